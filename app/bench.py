@@ -1,0 +1,90 @@
+"""``otelo bench``: the tracker alone over pre-rendered frames (the paper's Table 1).
+
+Frames of scenario B are rendered once by a closed-loop run (so the head really moves and
+the stabilisation is exercised), then the tracker is re-run over the stored pairs and encoder
+readings, single thread, and timed; in the same run a bare OpenCV pass over the same dominant
+frames (absdiff, threshold, connectedComponentsWithStats) gives a floor to compare with.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from typing import Any
+
+import cv2
+
+__all__ = ["render_frames", "run_bench"]
+
+
+def render_frames(
+    width: int, height: int, n: int, scenario: str = "B", seed: int = 1, fps: float = 25.0
+) -> list[tuple[Any, Any, Any, float]]:
+    """Closed-loop frames ``(dominant, nondominant, head, t)`` of a scenario at a size."""
+    from tracker import Params, Tracker
+    from tracker.sim import Simulator
+
+    sim = Simulator(
+        scenario=scenario, fps=fps, width=width, height=height, seed=seed, duration=n / fps + 1.0
+    )
+    tracker = Tracker(Params().scaled_to(width))
+    out = []
+    for _ in range(n):
+        f = sim.grab()
+        res = tracker.step(f.dominant, f.nondominant, head=f.head, t=f.t)
+        sim.command(res.command)
+        out.append((f.dominant, f.nondominant, f.head, f.t))
+    return out
+
+
+def _time_tracker(frames: list, width: int) -> tuple[list[float], dict[str, float]]:
+    from tracker import STAGES, Params, Tracker
+
+    tracker = Tracker(Params().scaled_to(width))
+    per: list[float] = []
+    stages = {s: 0.0 for s in STAGES}
+    for dom, nd, head, t in frames:
+        t0 = time.perf_counter()
+        res = tracker.step(dom, nd, head=head, t=t)
+        per.append(time.perf_counter() - t0)
+        for k, v in res.stage_ms.items():
+            stages[k] += v
+    return per, {k: v / len(frames) for k, v in stages.items()}
+
+
+def _time_bare(frames: list) -> float:
+    total = 0.0
+    prev = frames[0][0]
+    for dom, _, _, _ in frames:
+        t0 = time.perf_counter()
+        diff = cv2.absdiff(dom, prev)
+        _, binary = cv2.threshold(diff, 12, 255, cv2.THRESH_BINARY)
+        cv2.connectedComponentsWithStats(binary, connectivity=8)
+        total += time.perf_counter() - t0
+        prev = dom
+    return total
+
+
+def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any]:
+    """Benchmark at 160x120 and 640x480; returns ``{cases: [...]}`` (see README)."""
+    cv2.setNumThreads(1)
+    cases = []
+    for (w, h), n in (((160, 120), frames_small), ((640, 480), frames_large)):
+        frames = render_frames(w, h, n)
+        _time_tracker(frames[: min(50, n)], w)  # warm-up: compiled code, caches
+        per, stages = _time_tracker(frames, w)
+        bare = _time_bare(frames)
+        total = sum(per)
+        cases.append(
+            {
+                "width": w,
+                "height": h,
+                "frames": n,
+                "pairs_per_s": n / total,
+                "median_ms": statistics.median(per) * 1e3,
+                "stage_ms": stages,
+                "bare_opencv_per_s": n / bare,
+                "time_ratio": total / bare,
+            }
+        )
+    return {"cases": cases}

@@ -1,0 +1,211 @@
+"""Command line: ``otelo [console]``, ``otelo run``, ``otelo bench``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["main", "run_scenario"]
+
+
+class Progress:
+    """A one-line progress bar on stderr (silent when stderr is not a terminal, unless forced)."""
+
+    def __init__(self, label: str, enabled: bool | None = None) -> None:
+        self.label = label
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self._last = 0.0
+        self._t0 = time.perf_counter()
+
+    def __call__(self, done: int, total: int | None) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self._last < 0.1 and done != total:
+            return
+        self._last = now
+        rate = done / max(now - self._t0, 1e-9)
+        if total:
+            n = int(30 * done / total)
+            bar = "#" * n + "-" * (30 - n)
+            sys.stderr.write(f"\r{self.label} [{bar}] {done}/{total} ({rate:.0f} pairs/s)")
+        else:
+            sys.stderr.write(f"\r{self.label} {done} ({rate:.0f} pairs/s)")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def run_scenario(
+    scenario: str,
+    *,
+    fps: float = 25.0,
+    duration: float = 120.0,
+    seed: int = 1,
+    speed_scale: float = 1.0,
+    params: Any = None,
+    progress: bool | None = None,
+) -> dict[str, Any]:
+    """Run one simulated scenario headless, as fast as possible; return the JSON report."""
+    from tracker import Params
+    from tracker.runner import Runner
+    from tracker.sim import Simulator
+
+    sim = Simulator(
+        scenario=scenario, fps=fps, seed=seed, duration=duration, speed_scale=speed_scale
+    )
+    runner = Runner(sim, params=params if params is not None else Params())
+    bar = Progress(f"scenario {scenario}", progress)
+    t0 = time.perf_counter()
+    metrics = runner.run(progress=bar)
+    wall = time.perf_counter() - t0
+    report = metrics.report(source=f"sim:{scenario}", fps=fps, wall_s=wall)
+    report["seed"] = seed
+    report["speed_scale"] = speed_scale
+    return report
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from tracker import ParamError, Params, format_table
+
+    params = Params()
+    if args.params:
+        try:
+            params = Params.from_json(Path(args.params).read_text())
+        except (OSError, ParamError) as exc:
+            print(f"otelo run: --params {args.params}: {exc}", file=sys.stderr)
+            return 2
+    report = run_scenario(
+        args.scenario,
+        fps=args.fps,
+        duration=args.duration,
+        seed=args.seed,
+        speed_scale=args.speed_scale,
+        params=params,
+    )
+    print(
+        f"scenario {args.scenario}: {report['frames']} frames, {report['duration_s']:.1f} s "
+        f"simulated at {args.fps:g} fps, {report['pairs_per_s']:.0f} pairs/s, "
+        f"{report['reorientations']} reorientations"
+    )
+    print(format_table(report))
+    if "truth" in report:
+        tr = report["truth"]
+
+        def pct(v: float | None) -> str:
+            return "-" if v is None else f"{100 * v:.1f}%"
+
+        print(
+            f"truth: tracked {tr['tracked_frames']} frames, lock-on dominant "
+            f"{pct(tr['lock_on_dominant'])}, non-dominant {pct(tr['lock_on_nondominant'])}, "
+            f"id switches {tr['id_switches']}, spurious reorientations "
+            f"{tr['spurious_reorientations']}"
+        )
+    print("ms per frame: " + ", ".join(f"{k} {v:.3f}" for k, v in report["stage_ms"].items()))
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2))
+        print(f"report written to {args.json}")
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import run_bench
+
+    result = run_bench(frames_small=args.frames, frames_large=args.frames_large)
+    for c in result["cases"]:
+        print(
+            f"{c['width']}x{c['height']}: {c['pairs_per_s']:.0f} pairs/s "
+            f"(median {c['median_ms']:.3f} ms/pair), bare OpenCV {c['bare_opencv_per_s']:.0f}"
+            f"/s, time ratio {c['time_ratio']:.1f}"
+        )
+        print("  ms per stage: " + ", ".join(f"{k} {v:.3f}" for k, v in c["stage_ms"].items()))
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2))
+        print(f"written to {args.json}")
+    return 0
+
+
+def _cmd_console(args: argparse.Namespace) -> int:
+    # The browser console is not built yet (issue 3): run scenario B headless and say so.
+    print(
+        "otelo: the browser console is not built yet; running scenario "
+        f"{args.scenario} headless instead (otelo run --help for options)"
+    )
+    ns = argparse.Namespace(
+        scenario=args.scenario,
+        fps=args.fps,
+        duration=args.duration,
+        seed=1,
+        speed_scale=1.0,
+        json=None,
+        params=None,
+    )
+    return _cmd_run(ns)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="otelo", description=__doc__)
+    sub = ap.add_subparsers(dest="cmd")
+
+    def scenario_arg(p: argparse.ArgumentParser, default: str) -> None:
+        p.add_argument(
+            "--scenario",
+            choices=["A", "B", "C", "D"],
+            default=default,
+            help="simulated experiment of the paper (default %(default)s)",
+        )
+
+    c = sub.add_parser("console", help="live console (default command)")
+    scenario_arg(c, "B")
+    c.add_argument("--fps", type=float, default=25.0)
+    c.add_argument("--duration", type=float, default=120.0)
+
+    r = sub.add_parser("run", help="run a simulated scenario headless and report")
+    scenario_arg(r, "B")
+    r.add_argument("--fps", type=_positive, default=25.0, help="frame rate (0.8 = the paper's)")
+    r.add_argument("--duration", type=_positive, default=120.0, help="seconds (simulated)")
+    r.add_argument("--seed", type=int, default=1)
+    r.add_argument(
+        "--speed-scale",
+        type=_positive,
+        default=1.0,
+        help="world speed factor (see tracker.sim; 1 = realistic)",
+    )
+    r.add_argument("--params", help="JSON file of tracker parameters")
+    r.add_argument("--json", help="write the JSON report here")
+
+    b = sub.add_parser("bench", help="tracker speed at 160x120 and 640x480 (paper's Table 1)")
+    b.add_argument("--frames", type=int, default=600, help="pairs at 160x120")
+    b.add_argument("--frames-large", type=int, default=150, help="pairs at 640x480")
+    b.add_argument("--json", help="write the JSON result here")
+    return ap
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from exc
+    if not v > 0 or v != v or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    if args.cmd is None:
+        args = ap.parse_args(["console", *(argv or [])])
+    if args.cmd == "run":
+        return _cmd_run(args)
+    if args.cmd == "bench":
+        return _cmd_bench(args)
+    return _cmd_console(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

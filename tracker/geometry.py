@@ -1,0 +1,81 @@
+"""Camera geometry shared by the engine and the simulator (SPEC.md, Geometry and conventions).
+
+Camera frame: x right, y down, z forward (optical axis). Image: x = column, y = row, origin at
+the top-left pixel centre; the principal point is the image centre ``((W-1)/2, (H-1)/2)``.
+
+Head axes: a common tilt about the base x axis, then each camera's vergence about the tilt
+platform's vertical axis. Positive vergence turns the optical axis towards +x of the image
+(the scene then moves towards -x); positive tilt turns it towards +y.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "image_centre",
+    "intrinsics",
+    "rot_tilt",
+    "rot_verg",
+    "camera_rotation",
+    "stabilising_homography",
+    "angles_of_error",
+]
+
+
+def image_centre(width: int, height: int) -> tuple[float, float]:
+    """Principal point ``(cx, cy)`` in pixel coordinates."""
+    return (width - 1) / 2.0, (height - 1) / 2.0
+
+
+def intrinsics(f_u: float, width: int, height: int) -> np.ndarray:
+    """Pinhole matrix K with square pixels and the principal point at the image centre."""
+    cx, cy = image_centre(width, height)
+    return np.array([[f_u, 0.0, cx], [0.0, f_u, cy], [0.0, 0.0, 1.0]])
+
+
+def rot_tilt(theta: float) -> np.ndarray:
+    """Rotation of the tilt platform: positive ``theta`` turns the optical axis towards +y."""
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]])
+
+
+def rot_verg(gamma: float) -> np.ndarray:
+    """Rotation of a vergence axis: positive ``gamma`` turns the optical axis towards +x."""
+    c, s = math.cos(gamma), math.sin(gamma)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def camera_rotation(tilt: float, verg: float) -> np.ndarray:
+    """Camera-to-base rotation ``R`` (a base-frame direction d is seen along ``R.T @ d``)."""
+    return rot_tilt(tilt) @ rot_verg(verg)
+
+
+def stabilising_homography(
+    prev_tilt: float,
+    prev_verg: float,
+    tilt: float,
+    verg: float,
+    f_u: float,
+    width: int,
+    height: int,
+) -> np.ndarray:
+    """Homography taking a pixel of the previous image to the current one (SPEC.md section 1).
+
+    For a pure rotation of the camera about its optical centre the map is ``K R2^T R1 K^-1``
+    where ``R1``, ``R2`` are the camera rotations at the two frames, measured by the encoders.
+    With the head still it is the identity.
+    """
+    k = intrinsics(f_u, width, height)
+    r = camera_rotation(tilt, verg).T @ camera_rotation(prev_tilt, prev_verg)
+    return k @ r @ np.linalg.inv(k)
+
+
+def angles_of_error(e_x: float, e_y: float, f_u: float) -> tuple[float, float]:
+    """Angular increments ``(gamma, theta)`` that centre a pixel error (eq. 12).
+
+    ``gamma = atan(e_x / f_u)`` (vergence), ``theta = atan(e_y / f_u)`` (tilt), radians.
+    """
+    return math.atan(e_x / f_u), math.atan(e_y / f_u)

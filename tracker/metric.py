@@ -1,0 +1,260 @@
+"""The lock-on metric (section 4, eq. 15) and the per-target tables of the experiments.
+
+Decisions beyond SPEC.md section 9:
+
+- A frame counts in N_t when the target is tracked and the head is in saccade or smooth
+  pursuit; the frame that starts the ballistic motion (the target's 3rd occurrence) and the
+  frames dropped during it are not counted (eq. 15: "does not include the three occurrences
+  before which a ballistic motion is engaged").
+- N_c (dominant) tests the target's raw centroid, N_c (non-dominant) its registered position;
+  a void disparity counts as outside.
+- Truth (simulator): a target belongs to the object part that produced most of its moving
+  pixels (read from the simulator's label image); that part's true projection is tested.
+  ``id_switches`` counts frames where the tracked id stays but its object changes;
+  ``spurious_reorientations`` counts reorientations to a target of no object or of the same
+  object as the previously tracked target.
+- A registration is correct when ``|d - d_true| <= 1`` px at the target's centroid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from .geometry import image_centre
+from .types import STAGES, FrameResult
+
+__all__ = ["lock_on_rate", "in_window", "TargetStats", "RunMetrics", "format_table"]
+
+
+def lock_on_rate(n_c: int, n_t: int) -> float | None:
+    """Lock-on rate ``P = N_c / N_t`` of eq. 15; None when the target was never tracked."""
+    if n_t < 0 or n_c < 0 or n_c > n_t:
+        raise ValueError(f"need 0 <= N_c <= N_t; got N_c={n_c}, N_t={n_t}")
+    return n_c / n_t if n_t else None
+
+
+def in_window(point: tuple[float, float] | None, width: int, height: int, side: float) -> bool:
+    """Whether a point lies in the ``side x side`` window about the image centre."""
+    if point is None:
+        return False
+    cx, cy = image_centre(width, height)
+    h = side / 2.0
+    return abs(point[0] - cx) <= h and abs(point[1] - cy) <= h
+
+
+class TruthLike(Protocol):
+    """What the metric needs of a simulator's ground truth for one frame."""
+
+    labels_dom: np.ndarray
+    parts: dict[int, Any]
+
+    def true_disparity(self, x: float, y: float) -> float | None: ...
+
+
+@dataclass
+class TargetStats:
+    """One column of the paper's Tables 3-6."""
+
+    id: int
+    detected_frames: int = 0
+    registered_pairs: int = 0
+    correct_registration_pairs: int | None = None
+    tracked_frames: int = 0
+    in_window_dominant: int = 0
+    in_window_nondominant: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "detected_frames": self.detected_frames,
+            "registered_pairs": self.registered_pairs,
+            "correct_registration_pairs": self.correct_registration_pairs,
+            "tracked_frames": self.tracked_frames,
+            "in_window_dominant": self.in_window_dominant,
+            "in_window_nondominant": self.in_window_nondominant,
+            "lock_on_dominant": lock_on_rate(self.in_window_dominant, self.tracked_frames),
+            "lock_on_nondominant": lock_on_rate(self.in_window_nondominant, self.tracked_frames),
+        }
+
+
+@dataclass
+class RunMetrics:
+    """Accumulates a run's figures frame by frame (the rows of Tables 1-6).
+
+    Call :meth:`update` with every :class:`FrameResult` (and the frame's truth if any).
+    """
+
+    test_window: int = 30
+    targets: dict[int, TargetStats] = field(default_factory=dict)
+    frames: int = 0
+    processed: int = 0
+    reorientations: int = 0
+    first_t: float | None = None
+    last_t: float | None = None
+    stage_total: dict[str, float] = field(default_factory=lambda: {s: 0.0 for s in STAGES})
+    has_truth: bool = False
+    truth_tracked: int = 0
+    truth_in_dom: int = 0
+    truth_in_nondom: int = 0
+    id_switches: int = 0
+    spurious: int = 0
+    _last_tracked: tuple[int | None, str | None] = (None, None)
+    _prev_object: str | None = None
+
+    def update(self, res: FrameResult, truth: TruthLike | None = None) -> None:
+        """Add one frame."""
+        self.frames += 1
+        if self.first_t is None:
+            self.first_t = res.t
+        self.last_t = res.t
+        for k, v in res.stage_ms.items():
+            self.stage_total[k] = self.stage_total.get(k, 0.0) + v
+        if not res.processed:
+            return
+        self.processed += 1
+        w, h = res.image_size
+        owners = self._owners(res, truth) if truth is not None else {}
+        if truth is not None:
+            self.has_truth = True
+        for tg in res.targets:
+            st = self.targets.get(tg.id)
+            if st is None:
+                st = self.targets[tg.id] = TargetStats(
+                    id=tg.id, correct_registration_pairs=0 if truth is not None else None
+                )
+            st.detected_frames += 1
+            if tg.disparity is not None:
+                st.registered_pairs += 1
+                if truth is not None:
+                    d_true = truth.true_disparity(*tg.centroid)
+                    if d_true is not None and abs(tg.disparity - d_true) <= 1.0:
+                        st.correct_registration_pairs = (st.correct_registration_pairs or 0) + 1
+        if res.reorientation:
+            self.reorientations += 1
+            if truth is not None:
+                obj = self._object_of(owners.get(res.tracked_id), truth)
+                if obj is None or obj == self._prev_object:
+                    self.spurious += 1
+        tracked = res.tracked
+        if tracked is not None and res.motion in ("saccade", "smooth_pursuit"):
+            st = self.targets[tracked.id]
+            st.tracked_frames += 1
+            if in_window(tracked.centroid, w, h, self.test_window):
+                st.in_window_dominant += 1
+            if in_window(tracked.registered, w, h, self.test_window):
+                st.in_window_nondominant += 1
+            if truth is not None:
+                part = owners.get(tracked.id)
+                self.truth_tracked += 1
+                if part is not None:
+                    pt = truth.parts[part]
+                    if in_window(pt.dom_xy, w, h, self.test_window):
+                        self.truth_in_dom += 1
+                    if in_window(pt.nondom_xy, w, h, self.test_window):
+                        self.truth_in_nondom += 1
+        if truth is not None and res.tracked_id is not None and tracked is not None:
+            obj = self._object_of(owners.get(tracked.id), truth)
+            last_id, last_obj = self._last_tracked
+            if last_id == tracked.id and last_obj is not None and obj != last_obj:
+                self.id_switches += 1
+            self._last_tracked = (tracked.id, obj)
+            self._prev_object = obj
+
+    @staticmethod
+    def _object_of(part: int | None, truth: TruthLike) -> str | None:
+        if part is None:
+            return None
+        return str(truth.parts[part].object)
+
+    @staticmethod
+    def _owners(res: FrameResult, truth: TruthLike) -> dict[int, int | None]:
+        """Target id -> truth part label that produced most of its moving pixels."""
+        out: dict[int, int | None] = {}
+        if res.moving_xy.shape[0] == 0:
+            return out
+        labels = truth.labels_dom
+        hh, ww = labels.shape
+        xs = np.clip(np.rint(res.moving_xy[:, 0]).astype(int), 0, ww - 1)
+        ys = np.clip(np.rint(res.moving_xy[:, 1]).astype(int), 0, hh - 1)
+        lab = labels[ys, xs].astype(np.int64)
+        for idx, tg in enumerate(res.targets):
+            sel = res.moving_target == idx
+            if not sel.any():
+                out[tg.id] = None
+                continue
+            counts = np.bincount(lab[sel], weights=res.moving_weight[sel])
+            counts[0] = 0.0  # background is no object
+            best = int(np.argmax(counts))
+            out[tg.id] = best if counts[best] > 0 and best in truth.parts else None
+        return out
+
+    def report(self, *, source: str, fps: float, wall_s: float | None = None) -> dict[str, Any]:
+        """The JSON report of a run (see README)."""
+        duration = 0.0 if self.first_t is None else float(self.last_t - self.first_t)
+        n = max(self.frames, 1)
+        stage_ms = {k: self.stage_total.get(k, 0.0) / n for k in STAGES}
+        rep: dict[str, Any] = {
+            "source": source,
+            "fps": fps,
+            "frames": self.frames,
+            "processed_frames": self.processed,
+            "duration_s": duration,
+            "pairs_per_s": (self.frames / wall_s) if wall_s else None,
+            "reorientations": self.reorientations,
+            "stage_ms": stage_ms,
+            "targets": [
+                st.to_dict()
+                for st in sorted(self.targets.values(), key=lambda s: (-s.tracked_frames, s.id))
+            ],
+        }
+        if self.has_truth:
+            rep["truth"] = {
+                "tracked_frames": self.truth_tracked,
+                "lock_on_dominant": lock_on_rate(self.truth_in_dom, self.truth_tracked),
+                "lock_on_nondominant": lock_on_rate(self.truth_in_nondom, self.truth_tracked),
+                "id_switches": self.id_switches,
+                "spurious_reorientations": self.spurious,
+            }
+        return rep
+
+
+def format_table(report: dict[str, Any], top: int = 5) -> str:
+    """The paper's per-target table (Tables 3-6) for the most tracked targets, as text."""
+    rows = [t for t in report["targets"] if t["tracked_frames"] > 0][:top]
+    if not rows:
+        rows = report["targets"][:top]
+    if not rows:
+        return "no target detected"
+
+    def pct(v: float | None) -> str:
+        return "-" if v is None else f"{100 * v:.0f}"
+
+    def reg(t: dict[str, Any]) -> str:
+        c = t["correct_registration_pairs"]
+        return str(t["registered_pairs"] if c is None else c)
+
+    head = ["", *[f"Target {t['id']}" for t in rows]]
+    lines = [
+        ["Target detection (frames)", *[str(t["detected_frames"]) for t in rows]],
+        [
+            "Correct binocular registration (pairs)"
+            if rows[0]["correct_registration_pairs"] is not None
+            else "Valid binocular registration (pairs)",
+            *[reg(t) for t in rows],
+        ],
+        ["Selected and tracked, N_t (frames)", *[str(t["tracked_frames"]) for t in rows]],
+        [
+            "In test window dom/non-dom, N_c",
+            *[f"{t['in_window_dominant']}/{t['in_window_nondominant']}" for t in rows],
+        ],
+        [
+            "Lock-on rate dom/non-dom, P (%)",
+            *[f"{pct(t['lock_on_dominant'])}/{pct(t['lock_on_nondominant'])}" for t in rows],
+        ],
+    ]
+    widths = [max(len(r[i]) for r in [head, *lines]) for i in range(len(head))]
+    out = ["  ".join(c.ljust(widths[i]) for i, c in enumerate(r)) for r in [head, *lines]]
+    return "\n".join(out)

@@ -1,0 +1,430 @@
+"""The tracker's one parameter set: every weight and threshold of SPEC.md, with metadata.
+
+Each field carries its group (the SPEC.md section it belongs to), unit, allowed range and a
+one-line description, so that a user interface can build its controls from this module alone
+and nothing else holds a copy of a default.
+
+Decisions not fixed by the paper (documented here, once):
+
+- Weights of eq. 11 are stored normalised, so that one set of values works at any image size:
+  ``a1`` multiplies ``#pix / (W H)`` (paper: a1 = 8 / (160 * 120), stored as 8),
+  ``a2`` multiplies ``|veloc| / max_veloc`` (paper: 1 / (3 max_veloc), stored as 1/3),
+  ``a5`` multiplies ``disp / W`` (paper: -1/160, stored as -1). At 160 x 120 every weighted
+  term equals the paper's.
+- The fovea is the central ``fovea_fraction`` of each image side (0.5: 80 x 60 of 160 x 120).
+- ``motion_threshold``, ``gradient_threshold`` and ``l_d`` are not given in the paper
+  ("a convenient threshold"); the defaults were chosen on the simulated scenarios.
+- ``saccade_slip_compensation``: see :mod:`tracker.fixation`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["Params", "ParamError", "FieldInfo", "GROUPS"]
+
+GROUPS: dict[str, str] = {
+    "geometry": "Cameras and encoders (eq. 12)",
+    "motion": "1. Motion detection (eq. 1)",
+    "fovea": "2. Foveated image",
+    "classes": "3-4. Classes and superclasses (eqs. 2-3)",
+    "correspondence": "5. Correspondence along the sequence (eqs. 4-5)",
+    "registration": "6. Binocular registration (eqs. 6-10)",
+    "attention": "7. Attention (eq. 11)",
+    "fixation": "8. Fixation and head control (eqs. 12-14)",
+}
+
+
+class ParamError(ValueError):
+    """A parameter value is invalid; ``field`` names it, the message gives the allowed range."""
+
+    def __init__(self, field_name: str, message: str) -> None:
+        super().__init__(f"{field_name}: {message}")
+        self.field = field_name
+
+
+@dataclass(frozen=True)
+class FieldInfo:
+    """Metadata of one parameter, for building a control."""
+
+    name: str
+    group: str
+    type: str  # "float" | "int" | "bool" | "choice"
+    default: Any
+    unit: str
+    min: float | None
+    max: float | None
+    description: str
+    choices: tuple[str, ...] = ()
+    odd: bool = False
+
+    def as_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["choices"] = list(self.choices)
+        return d
+
+
+def _p(
+    default: Any,
+    group: str,
+    unit: str,
+    lo: float | None,
+    hi: float | None,
+    description: str,
+    *,
+    choices: tuple[str, ...] = (),
+    odd: bool = False,
+) -> Any:
+    return field(
+        default=default,
+        metadata={
+            "group": group,
+            "unit": unit,
+            "min": lo,
+            "max": hi,
+            "description": description,
+            "choices": choices,
+            "odd": odd,
+        },
+    )
+
+
+@dataclass(frozen=True)
+class Params:
+    """Every weight and threshold of the tracker, defaults from the paper (SPEC.md).
+
+    Construct with keyword arguments; a wrong type, NaN/inf or a value outside the range raises
+    :class:`ParamError` naming the field and the allowed range. Instances are immutable: use
+    :meth:`replace` to derive a new, validated set.
+    """
+
+    # geometry
+    f_u: float = _p(
+        221.8,
+        "geometry",
+        "px",
+        10.0,
+        20000.0,
+        "Focal length in pixels of the images given to the tracker (paper: 221.8)",
+    )
+    counts_per_deg_verg: float = _p(
+        166.67, "geometry", "counts/deg", 1.0, 1e6, "Vergence encoder scale (eq. 12)"
+    )
+    counts_per_deg_tilt: float = _p(
+        44.4, "geometry", "counts/deg", 1.0, 1e6, "Tilt encoder scale (eq. 12)"
+    )
+    fixation_region: int = _p(
+        10, "geometry", "px", 2, 400, "Side of the square region of fixation about the image centre"
+    )
+    test_window: int = _p(
+        30,
+        "geometry",
+        "px",
+        2,
+        800,
+        "Side of the square test window of the lock-on metric (eq. 15)",
+    )
+    # 1. motion detection
+    opening_size: int = _p(
+        3,
+        "motion",
+        "px",
+        1,
+        15,
+        "Side of the square structuring element R of the opening (eq. 1)",
+        odd=True,
+    )
+    motion_threshold: float = _p(
+        12.0, "motion", "grey", 1.0, 255.0, "Threshold on the opened difference image (eq. 1)"
+    )
+    gradient_threshold: float = _p(
+        40.0, "motion", "grey", 0.0, 1100.0, "Threshold on the Prewitt gradient magnitude of I_t"
+    )
+    # 2. fovea
+    fovea_fraction: float = _p(
+        0.5, "fovea", "", 0.05, 1.0, "Fovea side as a fraction of the image side (0.5: 80x60)"
+    )
+    periphery_block: int = _p(
+        4, "fovea", "px", 1, 16, "Side of a periphery cell (block averaged then thresholded)"
+    )
+    periphery_fraction: float = _p(
+        0.5, "fovea", "", 0.01, 1.0, "Fraction of moving pixels that makes a periphery cell move"
+    )
+    # 3-4. classes and superclasses
+    l_d: float = _p(
+        6.0,
+        "classes",
+        "px",
+        0.5,
+        200.0,
+        "Class distance threshold L_d (eq. 2); small biases to many small classes",
+    )
+    superclass_factor: float = _p(
+        2.5, "classes", "L_d", 0.1, 20.0, "Superclass merge distance in units of L_d (eq. 3)"
+    )
+    density_ratio: float = _p(
+        2.0 / 3.0,
+        "classes",
+        "",
+        0.0,
+        1.0,
+        "Merged density must be at least this times dens(c_i) (eq. 3)",
+    )
+    # 5. correspondence
+    pattern_size: int = _p(
+        5,
+        "correspondence",
+        "px",
+        3,
+        31,
+        "Side M = N of the grey pattern R_2 about a centroid (eq. 4)",
+        odd=True,
+    )
+    search_size: int = _p(
+        21,
+        "correspondence",
+        "px",
+        5,
+        101,
+        "Side P = Q of the search area in I_{t-1} (eq. 4)",
+        odd=True,
+    )
+    l_ac: float = _p(
+        0.15, "correspondence", "", 0.0, 10.0, "Acceptance threshold L_ac on SSD/SSP (eq. 5)"
+    )
+    # 6. registration
+    l_disp: float = _p(
+        625.0,
+        "registration",
+        "grey",
+        0.0,
+        65025.0,
+        "Acceptance threshold L_disp of eq. 10 (25 grey levels x 25 pixels)",
+    )
+    min_pattern_std: float = _p(
+        4.0,
+        "registration",
+        "grey",
+        0.0,
+        128.0,
+        "Below this standard deviation a pattern is void (section 2.4)",
+    )
+    band_rows: int = _p(
+        13, "registration", "px", 1, 241, "Height of the level-0 epipolar search band", odd=True
+    )
+    max_candidates: int = _p(
+        12, "registration", "", 1, 10000, "Level-2 candidates tried against eq. 10 before void"
+    )
+    # 7. attention
+    a1: float = _p(
+        8.0,
+        "attention",
+        "x #pix/(WH)",
+        -100.0,
+        100.0,
+        "Weight of the number of moving pixels (paper: 8/(160*120))",
+    )
+    a2: float = _p(
+        1.0 / 3.0,
+        "attention",
+        "x |v|/max|v|",
+        -100.0,
+        100.0,
+        "Weight of the velocity magnitude (paper: 1/(3 max_veloc))",
+    )
+    a3: float = _p(0.3, "attention", "", -100.0, 100.0, "Weight of the density")
+    a4: float = _p(
+        0.05, "attention", "1/timer", -10.0, 10.0, "Decay of the timer term (1 - a4 timer)"
+    )
+    a5: float = _p(
+        -1.0,
+        "attention",
+        "x disp/W",
+        -100.0,
+        100.0,
+        "Weight of the disparity when valid (paper: -1/160)",
+    )
+    timer_unit: str = _p(
+        "frames",
+        "attention",
+        "",
+        None,
+        None,
+        "Timer counts frames (paper) or seconds x 0.8 (the paper's rate)",
+        choices=("frames", "paper_seconds"),
+    )
+    min_occurrences: int = _p(
+        3,
+        "attention",
+        "frames",
+        1,
+        50,
+        "Occurrences before a ballistic motion to a selected target",
+    )
+    hold_frames: int = _p(
+        8,
+        "attention",
+        "frames",
+        0,
+        1000,
+        "Frames the list is held with no motion before static search",
+    )
+    # 8. fixation
+    q: float = _p(
+        3.0,
+        "fixation",
+        "frames",
+        0.5,
+        100.0,
+        "Frames ahead over which a saccade closes the error (eq. 13)",
+    )
+    filter_w0: float = _p(0.6, "fixation", "", 0.0, 1.0, "Centroid filter weight of cg(k) (eq. 14)")
+    filter_w1: float = _p(
+        0.3, "fixation", "", 0.0, 1.0, "Centroid filter weight of cg(k-1) (eq. 14)"
+    )
+    filter_w2: float = _p(
+        0.1, "fixation", "", 0.0, 1.0, "Centroid filter weight of cg(k-2) (eq. 14)"
+    )
+    saccade_slip_compensation: bool = _p(
+        True, "fixation", "", None, None, "A saccade also cancels the measured slip velocity"
+    )
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            object.__setattr__(self, f.name, _check(f, getattr(self, f.name)))
+        if self.search_size <= self.pattern_size:
+            raise ParamError(
+                "search_size",
+                f"must be larger than pattern_size ({self.pattern_size}); got {self.search_size}",
+            )
+        total = self.filter_w0 + self.filter_w1 + self.filter_w2
+        if abs(total - 1.0) > 1e-6:
+            raise ParamError(
+                "filter_w0", f"filter_w0 + filter_w1 + filter_w2 must be 1; got {total:.6g}"
+            )
+
+    # --- conversion -------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of every field (JSON-ready)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Params:
+        """Build from a dict; unknown fields raise :class:`ParamError`, missing ones default."""
+        if not isinstance(data, dict):
+            raise ParamError("params", f"expected an object of fields, got {type(data).__name__}")
+        names = {f.name for f in dataclasses.fields(cls)}
+        for key in data:
+            if key not in names:
+                raise ParamError(str(key), "unknown parameter")
+        return cls(**data)
+
+    def to_json(self, indent: int | None = 2) -> str:
+        return json.dumps(self.to_dict(), indent=indent)
+
+    @classmethod
+    def from_json(cls, text: str) -> Params:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ParamError("params", f"invalid JSON: {exc}") from exc
+        return cls.from_dict(data)
+
+    def replace(self, **changes: Any) -> Params:
+        """A validated copy with ``changes`` applied (all or nothing)."""
+        names = {f.name for f in dataclasses.fields(self)}
+        for key in changes:
+            if key not in names:
+                raise ParamError(str(key), "unknown parameter")
+        return dataclasses.replace(self, **changes)
+
+    def scaled_to(self, width: int) -> Params:
+        """Paper's geometry rescaled to images ``width`` pixels wide (160 is the paper's).
+
+        Scales the focal length, L_d, the region of fixation, the test window, the search area
+        and the registration band; pattern sizes stay as the paper gives them.
+        """
+        s = width / 160.0
+
+        def odd(v: float) -> int:
+            n = max(1, int(round(v)))
+            return n if n % 2 else n + 1
+
+        return self.replace(
+            f_u=self.f_u * s,
+            l_d=self.l_d * s,
+            fixation_region=max(2, int(round(self.fixation_region * s))),
+            test_window=max(2, int(round(self.test_window * s))),
+            search_size=odd(self.search_size * s),
+            band_rows=odd(self.band_rows * s),
+        )
+
+    @classmethod
+    def fields_info(cls) -> list[FieldInfo]:
+        """Metadata of every field in declaration (= group) order."""
+        out = []
+        for f in dataclasses.fields(cls):
+            m = f.metadata
+            out.append(
+                FieldInfo(
+                    name=f.name,
+                    group=m["group"],
+                    type=_kind(f),
+                    default=f.default,
+                    unit=m["unit"],
+                    min=m["min"],
+                    max=m["max"],
+                    description=m["description"],
+                    choices=tuple(m["choices"]),
+                    odd=bool(m["odd"]),
+                )
+            )
+        return out
+
+
+def _kind(f: dataclasses.Field) -> str:
+    if f.metadata["choices"]:
+        return "choice"
+    return {"float": "float", "int": "int", "bool": "bool"}[
+        f.type if isinstance(f.type, str) else f.type.__name__
+    ]
+
+
+def _range_text(m: dict[str, Any]) -> str:
+    return f"[{m['min']:g}, {m['max']:g}]"
+
+
+def _check(f: dataclasses.Field, value: Any) -> Any:
+    kind = _kind(f)
+    m = f.metadata
+    name = f.name
+    if kind == "choice":
+        if not isinstance(value, str) or value not in m["choices"]:
+            raise ParamError(name, f"must be one of {list(m['choices'])}; got {value!r}")
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ParamError(name, f"must be true or false; got {value!r}")
+        return value
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParamError(
+            name, f"must be a number in {_range_text(m)}; got {type(value).__name__} {value!r}"
+        )
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ParamError(name, f"must be a finite number in {_range_text(m)}; got {value!r}")
+    if kind == "int":
+        if isinstance(value, float):
+            if not value.is_integer():
+                raise ParamError(name, f"must be an integer in {_range_text(m)}; got {value!r}")
+            value = int(value)
+    else:
+        value = float(value)
+    if not (m["min"] <= value <= m["max"]):
+        raise ParamError(name, f"must be in {_range_text(m)}; got {value!r}")
+    if m["odd"] and value % 2 == 0:
+        raise ParamError(name, f"must be an odd integer in {_range_text(m)}; got {value!r}")
+    return value

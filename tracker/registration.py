@@ -1,0 +1,273 @@
+"""Binocular registration by coarse-to-fine normalised correlation (section 2.4, eqs. 6-10).
+
+Decisions not fixed by the paper (SPEC.md section 6 settles the rest):
+
+- The pyramid uses the largest top-left region whose sides are multiples of 8 (all of a
+  160 x 120 image); levels are exact block means.
+- Windows near the border read a reflected border (``BORDER_REFLECT_101``) of each level.
+- Refinement searches +/- 1 coarse cell (scaled) about the up-scaled guess: +/- 2 at level 1,
+  +/- 4 at level 0, the latter also kept inside the level-0 band (13 rows by default).
+- A level-2 pattern with no contrast (a texture finer than 8 px) gives no correlation order:
+  its candidates are then taken nearest-first along the band.
+- The accepted level-0 disparity is refined to sub-pixel precision by a parabola through the
+  correlation peak and its neighbours (eq. 10 is tested at the integer peak).
+- Level-2 candidates are tried best-first up to ``max_candidates`` (a parameter).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+__all__ = [
+    "Pyramid",
+    "pyramid",
+    "normalised_correlation",
+    "mismatch",
+    "register",
+    "register_point",
+]
+
+_PAD = 4  # reflected border of every level, >= the largest pattern half-size + 1
+
+
+@dataclass(frozen=True)
+class Pyramid:
+    """Three levels of one image (level 0 full size, level 1 4x4 means, level 2 8x8 means).
+
+    Each level is float32 and padded by ``pad`` reflected pixels on every side.
+    """
+
+    levels: tuple[np.ndarray, np.ndarray, np.ndarray]
+    shape: tuple[tuple[int, int], tuple[int, int], tuple[int, int]]
+    pad: int = _PAD
+
+
+def pyramid(image: np.ndarray) -> Pyramid:
+    """Build the three-level pyramid of section 2.4 (160x120 -> 40x30 -> 20x15)."""
+    if image.ndim != 2:
+        raise ValueError(f"image must be 2-D; got shape {image.shape}")
+    img = image.astype(np.float32)
+    h, w = img.shape
+    h8, w8 = (h // 8) * 8, (w // 8) * 8
+    if h8 < 8 or w8 < 8:
+        raise ValueError(f"image must be at least 8 x 8 for the pyramid; got {image.shape}")
+    base = img[:h8, :w8]
+    l1 = cv2.resize(base, (w8 // 4, h8 // 4), interpolation=cv2.INTER_AREA)
+    l2 = cv2.resize(l1, (w8 // 8, h8 // 8), interpolation=cv2.INTER_AREA)
+    levels = tuple(
+        cv2.copyMakeBorder(lv, _PAD, _PAD, _PAD, _PAD, cv2.BORDER_REFLECT_101)
+        for lv in (img, l1, l2)
+    )
+    shape = ((h, w), l1.shape, l2.shape)
+    return Pyramid(levels=levels, shape=shape)  # type: ignore[arg-type]
+
+
+def normalised_correlation(f: np.ndarray, g: np.ndarray) -> float:
+    """Normalised correlation of two equal-size patterns, eqs. 6-9.
+
+    ``cov / (sigma_f sigma_g)`` with ``cov = sum f g - n fbar gbar`` and
+    ``sigma^2 = sum f^2 - n fbar^2``; 0 when either pattern has no contrast.
+    """
+    f = np.asarray(f, np.float64).ravel()
+    g = np.asarray(g, np.float64).ravel()
+    n = f.size
+    fm, gm = f.mean(), g.mean()
+    cov = float(f @ g) - n * fm * gm
+    vf = float(f @ f) - n * fm * fm
+    vg = float(g @ g) - n * gm * gm
+    if vf <= 0 or vg <= 0:
+        return 0.0
+    return cov / math.sqrt(vf * vg)
+
+
+def mismatch(f: np.ndarray, g: np.ndarray) -> float:
+    """Left side of eq. 10: sum of |mean-removed f - mean-removed g| over 5 x 5 patterns."""
+    f = np.asarray(f, np.float64)
+    g = np.asarray(g, np.float64)
+    return float(np.abs((f - f.mean()) - (g - g.mean())).sum())
+
+
+def _win(level: np.ndarray, x: int, y: int, half: int) -> np.ndarray:
+    return level[y + _PAD - half : y + _PAD + half + 1, x + _PAD - half : x + _PAD + half + 1]
+
+
+def _search(
+    level: np.ndarray,
+    shape: tuple[int, int],
+    pattern: np.ndarray,
+    half: int,
+    x0: int,
+    x1: int,
+    y0: int,
+    y1: int,
+) -> tuple[np.ndarray, int, int] | None:
+    """Correlation of ``pattern`` centred at every (x, y) in [x0, x1] x [y0, y1] (clipped)."""
+    h, w = shape
+    x0, x1 = max(x0, 0), min(x1, w - 1)
+    y0, y1 = max(y0, 0), min(y1, h - 1)
+    if x0 > x1 or y0 > y1:
+        return None
+    region = level[y0 + _PAD - half : y1 + _PAD + half + 1, x0 + _PAD - half : x1 + _PAD + half + 1]
+    return cv2.matchTemplate(region, pattern, cv2.TM_CCOEFF_NORMED), x0, y0
+
+
+def _parabola(cm: float, c0: float, cp: float) -> float:
+    den = cm - 2.0 * c0 + cp
+    if den >= 0 or not math.isfinite(den):
+        return 0.0
+    return float(np.clip(0.5 * (cm - cp) / den, -0.5, 0.5))
+
+
+def register_point(
+    dom: Pyramid,
+    nondom: Pyramid,
+    x: float,
+    y: float,
+    *,
+    l_disp: float = 625.0,
+    min_pattern_std: float = 4.0,
+    band_rows: int = 13,
+    max_candidates: int = 12,
+) -> tuple[float, float] | None:
+    """Disparity ``(d*, e*)`` of one dominant-image point, or None when void (section 2.4).
+
+    Parameters
+    ----------
+    dom, nondom : Pyramid
+        Pyramids of the dominant and non-dominant images.
+    x, y : float
+        Point (a target centroid) on the dominant image, full-resolution pixels.
+    l_disp : float
+        Threshold of eq. 10 (paper: 25 grey levels x 25 pixels).
+    min_pattern_std : float
+        Void when the 7 x 7 level-0 pattern's standard deviation is below this.
+    band_rows : int
+        Height of the level-0 search band about the point's row (paper: 13).
+    max_candidates : int
+        Level-2 candidates tried, best correlation first.
+
+    Returns
+    -------
+    (d, e) or None
+        ``d = x_nondom - x_dom`` (negative: nearer than the fixation point), ``e`` the vertical
+        component; None (void) if no candidate satisfies eq. 10 or the pattern is too flat.
+    """
+    (h0, w0), s1, s2 = dom.shape
+    xi = int(math.floor(x + 0.5))
+    yi = int(math.floor(y + 0.5))
+    if not (0 <= xi < w0 and 0 <= yi < h0):
+        return None
+    p0 = _win(dom.levels[0], xi, yi, 3)
+    if float(p0.std()) < min_pattern_std:
+        return None
+    f5 = _win(dom.levels[0], xi, yi, 2)
+    # level 2: 3x3 pattern against a band 3 cells tall, all columns
+    x2 = min(xi // 8, s2[1] - 1)
+    y2 = min(yi // 8, s2[0] - 1)
+    p2 = _win(dom.levels[2], x2, y2, 1)
+    res = _search(nondom.levels[2], s2, p2, 1, 0, s2[1] - 1, y2 - 1, y2 + 1)
+    if res is None:
+        return None
+    corr2, bx2, by2 = res
+    rows, cols = corr2.shape
+    if float(p2.std()) < 1e-3:
+        cand_r, cand_c = np.mgrid[0:rows, 0:cols]
+        key = np.abs(cand_c + bx2 - x2) * 4 + np.abs(cand_r + by2 - y2)
+        order = np.argsort(key.ravel(), kind="stable")
+    else:
+        order = np.argsort(-corr2.ravel(), kind="stable")
+    x1 = min(xi // 4, s1[1] - 1)
+    y1 = min(yi // 4, s1[0] - 1)
+    p1 = _win(dom.levels[1], x1, y1, 2)
+    half_band = band_rows // 2
+    for idx in order[:max_candidates]:
+        r, c = divmod(int(idx), cols)
+        d2, e2 = c + bx2 - x2, r + by2 - y2
+        # level 1: +/- 2 cells about the up-scaled guess
+        g1x, g1y = x1 + 2 * d2, y1 + 2 * e2
+        res1 = _search(nondom.levels[1], s1, p1, 2, g1x - 2, g1x + 2, g1y - 2, g1y + 2)
+        if res1 is None:
+            continue
+        corr1, ox1, oy1 = res1
+        _, _, _, loc1 = cv2.minMaxLoc(corr1)
+        d1 = loc1[0] + ox1 - x1
+        e1 = loc1[1] + oy1 - y1
+        # level 0: +/- 4 px about the up-scaled guess, inside the band
+        g0x, g0y = xi + 4 * d1, yi + 4 * e1
+        ylo = max(g0y - 4, yi - half_band)
+        yhi = min(g0y + 4, yi + half_band)
+        res0 = _search(nondom.levels[0], (h0, w0), p0, 3, g0x - 4, g0x + 4, ylo, yhi)
+        if res0 is None:
+            continue
+        corr0, ox0, oy0 = res0
+        _, _, _, loc0 = cv2.minMaxLoc(corr0)
+        cx, cy = loc0
+        d = cx + ox0 - xi
+        e = cy + oy0 - yi
+        g5 = _win(nondom.levels[0], xi + d, yi + e, 2)
+        if mismatch(f5, g5) <= l_disp:
+            ch, cw = corr0.shape
+            sx = sy = 0.0
+            if 0 < cx < cw - 1:
+                sx = _parabola(corr0[cy, cx - 1], corr0[cy, cx], corr0[cy, cx + 1])
+            if 0 < cy < ch - 1:
+                sy = _parabola(corr0[cy - 1, cx], corr0[cy, cx], corr0[cy + 1, cx])
+            return (d + sx, e + sy)
+    return None
+
+
+def register(
+    dominant: np.ndarray,
+    nondominant: np.ndarray,
+    points: list[tuple[float, float]] | np.ndarray,
+    *,
+    l_disp: float = 625.0,
+    min_pattern_std: float = 4.0,
+    band_rows: int = 13,
+    max_candidates: int = 12,
+    pyramids: tuple[Pyramid, Pyramid] | None = None,
+) -> list[tuple[float, float] | None]:
+    """Register dominant-image points on the non-dominant image (section 2.4, eqs. 6-10).
+
+    Parameters
+    ----------
+    dominant, nondominant : (H, W) uint8 arrays
+        The stereo pair (dominant = left camera).
+    points : sequence of (x, y)
+        Points of the dominant image (target centroids).
+    l_disp, min_pattern_std, band_rows, max_candidates
+        See :func:`register_point`.
+    pyramids : (Pyramid, Pyramid), optional
+        Pre-built pyramids of the two images.
+
+    Returns
+    -------
+    list
+        For each point, its disparity ``(d*, e*)`` in pixels, or None where void.
+
+    References
+    ----------
+    Section 2.4, eqs. 6-10; Sun (1997) for the fast correlation estimators.
+    """
+    if dominant.shape != nondominant.shape:
+        raise ValueError(
+            f"both images must have one shape; got {dominant.shape} and {nondominant.shape}"
+        )
+    pd, pn = pyramids if pyramids is not None else (pyramid(dominant), pyramid(nondominant))
+    return [
+        register_point(
+            pd,
+            pn,
+            float(px),
+            float(py),
+            l_disp=l_disp,
+            min_pattern_std=min_pattern_std,
+            band_rows=band_rows,
+            max_candidates=max_candidates,
+        )
+        for px, py in points
+    ]

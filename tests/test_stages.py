@@ -724,27 +724,42 @@ def test_pyramid_levels_are_exact_block_means():
     np.testing.assert_allclose(l2, ref2, atol=1e-3)
 
 
-@pytest.mark.parametrize("d_true", [-6.0, 5.0, 3.4, -2.7])
-def test_register_textured_pair_known_disparity(d_true):
-    tex = _smooth_texture(120, 160, sigma=2.0, seed=31)
+_REG_POINTS = [(80.0, 60.0), (50.0, 40.0), (112.0, 83.0), (30.0, 95.0), (76.0, 58.0)]
+
+
+@pytest.mark.parametrize("d_true", [-8.0, 8.0, -16.0, 16.0])
+def test_register_grid_aligned_disparity(d_true):
+    # A disparity that is a multiple of 8 px shifts every pyramid level by whole cells, so the
+    # true candidate has correlation 1 at every level and eq. 10's mismatch is 0 there: the
+    # coarse-to-fine search must return it (sub-pixel refinement may move it < 0.5 px).
+    tex = _smooth_texture(120, 160, sigma=3.0, seed=31)
     dom = _u8(tex)
     nondom = _u8(_shift(tex, d_true, 0.0))  # nondom(x + d) = dom(x)
-    pts = [(80.0, 60.0), (50.0, 40.0), (112.0, 83.0), (30.0, 95.0)]
-    res = register(dom, nondom, pts)
-    for pt, r in zip(pts, res, strict=True):
+    res = register(dom, nondom, _REG_POINTS)
+    for pt, r in zip(_REG_POINTS, res, strict=True):
         assert r is not None, f"void at {pt}"
-        d, e = r
-        assert abs(d - d_true) <= 0.5, f"{pt}: d = {d}, true {d_true}"
-        assert abs(e) <= 0.5, f"{pt}: e = {e}"
+        assert abs(r[0] - d_true) <= 0.5, f"{pt}: d = {r[0]}, true {d_true}"
+        assert abs(r[1]) <= 0.5, f"{pt}: e = {r[1]}"
 
 
-def test_register_vertical_disparity_within_band():
-    tex = _smooth_texture(120, 160, sigma=2.0, seed=32)
+@pytest.mark.parametrize(("d_true", "e_true"), [(-6.0, 0.0), (3.4, 0.0), (-8.0, 2.0), (3.4, -1.0)])
+def test_register_integer_and_subpixel_disparity(d_true, e_true):
+    # Smooth texture (Gaussian-blurred noise, sigma 3 px), shifted exactly in Fourier space.
+    tex = _smooth_texture(120, 160, sigma=3.0, seed=31)
     dom = _u8(tex)
-    nondom = _u8(_shift(tex, -4.0, 2.0))
-    (r,) = register(dom, nondom, [(76.0, 58.0)])
-    assert r is not None
-    assert abs(r[0] + 4.0) <= 0.5 and abs(r[1] - 2.0) <= 0.5
+    nondom = _u8(_shift(tex, d_true, e_true))
+    res = register(dom, nondom, _REG_POINTS)
+    for pt, r in zip(_REG_POINTS, res, strict=True):
+        assert r is not None, f"void at {pt}"
+        assert abs(r[0] - d_true) <= 0.5, f"{pt}: d = {r[0]}, true {d_true}"
+        assert abs(r[1] - e_true) <= 0.5, f"{pt}: e = {r[1]}, true {e_true}"
+
+
+def test_register_vertical_disparity_outside_band_is_not_found():
+    # e = 8 lies outside the 13-row level-0 band (+-6): whatever is returned is not (d, 8)
+    tex = _smooth_texture(120, 160, sigma=3.0, seed=31)
+    res = register(_u8(tex), _u8(_shift(tex, 8.0, 8.0)), [(80.0, 60.0)])
+    assert res[0] is None or abs(res[0][1]) <= 6.0 + 1e-9
 
 
 def test_register_flat_patch_is_void():

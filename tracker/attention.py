@@ -4,9 +4,12 @@ Decisions beyond SPEC.md section 7:
 
 - ``timer`` counts acquired frames since the target was first seen (frames dropped during a
   ballistic motion included), or, with ``timer_unit = "paper_seconds"``, seconds x 0.8.
-- Only present targets compete. When motion is detected, entries of the list without a
-  partner in the present frame are deleted at once (the paper keeps only the latest pair of
-  images); when no motion at all is detected the whole list is held (``hold_frames``).
+- When no motion at all is detected the whole list is held (``hold_frames``). When motion is
+  detected, entries without a partner in the present frame are deleted at once (the paper
+  keeps only the latest pair of images), except the tracked target's: it is held the same
+  ``hold_frames`` (its minute motion may have been removed by the opening, or another target
+  taken its pixels for a frame), keeps competing with its last interest value, and the head
+  continues its pursuit meanwhile.
 """
 
 from __future__ import annotations
@@ -124,6 +127,8 @@ class Entry:
     uncertainty: object | None = None
     pattern_velocity: tuple[float, float] | None = None
     pattern_history: list[tuple[float, float]] = field(default_factory=list)
+    interest: float = 0.0
+    missed: int = 0  # frames the tracked target has been held without a partner
 
     def slip_velocity(self) -> tuple[float, float]:
         """The target's image velocity for head control (px/s, head rotation removed).

@@ -305,12 +305,21 @@ class Tracker:
                     last_disparity=None if d is None else d[0],
                 )
             entries.append(e)
-        st.entries = entries
-        st.held = 0
         targets = self._targets(entries, k, t, w, h)
+        for e, tg in zip(entries, targets, strict=True):
+            e.interest = tg.interest
+        matched_ids = {e.id for e in entries}
+        held = None
+        if st.tracked_id is not None and st.tracked_id not in matched_ids:
+            old = st.find(st.tracked_id)
+            if old is not None and old.missed < p.hold_frames:
+                old.missed += 1
+                held = old
+        st.entries = entries + ([held] if held is not None else [])
+        st.held = 0
 
         # selection (section 2.5), top-down override first
-        ids = [tg.id for tg in targets]
+        ids = [e.id for e in st.entries]
         if self._attend is not None and self._attend not in ids:
             self._attend = None
         if self._attend is not None:
@@ -318,8 +327,8 @@ class Tracker:
         else:
             selected, trackable = select(
                 ids,
-                [tg.interest for tg in targets],
-                [e.occurrences for e in entries],
+                [e.interest for e in st.entries],
+                [e.occurrences for e in st.entries],
                 p.min_occurrences,
             )
         if st.tracked_id is not None and st.tracked_id not in ids:
@@ -446,6 +455,9 @@ class Tracker:
             )
             return "ballistic", cmd, True, cf, (ex, ey)
         entry = st.find(st.tracked_id)
+        if entry is not None and entry.missed > 0:
+            # tracked target held without a partner: the head continues its pursuit
+            return self._motion, HeadCommand("hold"), False, None, None
         if entry is None:
             st.tracked_id = None
             self._motion = "static_search"

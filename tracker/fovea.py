@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 __all__ = ["MovingElements", "fovea_bounds", "foveate"]
 
@@ -85,44 +86,80 @@ def foveate(
         raise ValueError(f"motion must be a 2-D binary image; got shape {motion.shape}")
     h, w = motion.shape
     fx0, fy0, fx1, fy1 = fovea_bounds(w, h, fovea_fraction)
-    binary = (motion != 0).astype(np.uint8)
+    binary = motion if motion.dtype == np.uint8 else (motion != 0).astype(np.uint8)
+    need = fraction * block * block
+    x, y, weight, rect = _foveate(
+        np.ascontiguousarray(binary), fx0, fy0, fx1, fy1, max(block, 1), float(need)
+    )
+    return MovingElements(x=x, y=y, weight=weight, rect=rect)
 
-    fy, fx = np.nonzero(binary[fy0:fy1, fx0:fx1])
-    fx = fx.astype(np.int32) + fx0
-    fy = fy.astype(np.int32) + fy0
 
-    if block > 1:
-        pad_l = fx0 % block
-        pad_t = fy0 % block
-        pw = -(-(w + pad_l) // block) * block
-        ph = -(-(h + pad_t) // block) * block
-        padded = np.zeros((ph, pw), np.uint8)
-        padded[pad_t : pad_t + h, pad_l : pad_l + w] = binary
-        padded[pad_t + fy0 : pad_t + fy1, pad_l + fx0 : pad_l + fx1] = 0
-        sums = padded.reshape(ph // block, block, pw // block, block).sum(axis=(1, 3))
-        cy, cx = np.nonzero(sums >= fraction * block * block)
-        cx0 = cx.astype(np.int32) * block - pad_l
-        cy0 = cy.astype(np.int32) * block - pad_t
-        # Cells wholly inside the fovea were zeroed above; the grid is aligned to it.
-    else:
-        cx0 = cy0 = np.zeros(0, np.int32)
-
-    n_f = fx.size
-    n_c = cx0.size
-    top = np.concatenate([fy, cy0])
-    left = np.concatenate([fx, cx0])
-    order = np.lexsort((left, top))
+@njit(cache=True, nogil=True)
+def _foveate(binary, fx0, fy0, fx1, fy1, block, need):  # pragma: no cover - compiled
+    h, w = binary.shape
+    pad_l = fx0 % block
+    pad_t = fy0 % block
+    nbx = (w + pad_l + block - 1) // block
+    nby = (h + pad_t + block - 1) // block
+    sums = np.zeros((nby, nbx), np.int64)
+    n_f = 0
+    for yy in range(h):
+        in_y = fy0 <= yy < fy1
+        by = (yy + pad_t) // block
+        for xx in range(w):
+            if binary[yy, xx] != 0:
+                if in_y and fx0 <= xx < fx1:
+                    n_f += 1
+                else:
+                    sums[by, (xx + pad_l) // block] += 1
+    n_c = 0
+    for by in range(nby):
+        for bx in range(nbx):
+            if sums[by, bx] >= need:
+                n_c += 1
+    n = n_f + n_c
+    x = np.empty(n)
+    y = np.empty(n)
+    weight = np.empty(n, np.int32)
+    rect = np.empty((n, 4), np.int32)
     half = (block - 1) / 2.0
-    x = np.concatenate([fx.astype(np.float64), cx0 + half])[order]
-    y = np.concatenate([fy.astype(np.float64), cy0 + half])[order]
-    weight = np.concatenate([np.ones(n_f, np.int32), np.full(n_c, block * block, np.int32)])
-    rect = np.empty((n_f + n_c, 4), np.int32)
-    rect[:n_f, 0] = fx
-    rect[:n_f, 1] = fy
-    rect[:n_f, 2] = fx
-    rect[:n_f, 3] = fy
-    rect[n_f:, 0] = cx0
-    rect[n_f:, 1] = cy0
-    rect[n_f:, 2] = cx0 + block - 1
-    rect[n_f:, 3] = cy0 + block - 1
-    return MovingElements(x=x, y=y, weight=weight[order], rect=rect[order])
+    k = 0
+    # raster order of each element's top-left pixel; a cell's top row is by*block - pad_t
+    for row in range(-pad_t, h):
+        cell_row = (row + pad_t) % block == 0
+        by = (row + pad_t) // block
+        bx = 0
+        xx = fx0
+        fov_row = 0 <= row and fy0 <= row < fy1
+        while True:
+            # next cell of this row
+            while cell_row and bx < nbx and sums[by, bx] < need:
+                bx += 1
+            has_cell = cell_row and bx < nbx
+            # next fovea pixel of this row
+            while fov_row and xx < fx1 and binary[row, xx] == 0:
+                xx += 1
+            has_pix = fov_row and xx < fx1
+            if not has_cell and not has_pix:
+                break
+            cx0 = bx * block - pad_l
+            if has_pix and (not has_cell or xx <= cx0):
+                x[k] = xx
+                y[k] = row
+                weight[k] = 1
+                rect[k, 0] = xx
+                rect[k, 1] = row
+                rect[k, 2] = xx
+                rect[k, 3] = row
+                xx += 1
+            else:
+                x[k] = cx0 + half
+                y[k] = row + half
+                weight[k] = block * block
+                rect[k, 0] = cx0
+                rect[k, 1] = row
+                rect[k, 2] = cx0 + block - 1
+                rect[k, 3] = row + block - 1
+                bx += 1
+            k += 1
+    return x, y, weight, rect

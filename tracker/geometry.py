@@ -68,9 +68,11 @@ def stabilising_homography(
     where ``R1``, ``R2`` are the camera rotations at the two frames, measured by the encoders.
     With the head still it is the identity.
     """
-    k = intrinsics(f_u, width, height)
+    cx, cy = image_centre(width, height)
+    k = np.array([[f_u, 0.0, cx], [0.0, f_u, cy], [0.0, 0.0, 1.0]])
+    k_inv = np.array([[1.0 / f_u, 0.0, -cx / f_u], [0.0, 1.0 / f_u, -cy / f_u], [0.0, 0.0, 1.0]])
     r = camera_rotation(tilt, verg).T @ camera_rotation(prev_tilt, prev_verg)
-    return k @ r @ np.linalg.inv(k)
+    return k @ r @ k_inv
 
 
 def angles_of_error(e_x: float, e_y: float, f_u: float) -> tuple[float, float]:

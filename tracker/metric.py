@@ -3,7 +3,8 @@
 Decisions beyond SPEC.md section 9:
 
 - A frame counts in N_t when the target is tracked and the head is in saccade or smooth
-  pursuit; the frame that starts the ballistic motion (the target's 3rd occurrence) and the
+  pursuit, whether the target is seen in it or held by the dynamic list (then it is not in
+  N_c; the truth test uses the object part it last belonged to); the frame that starts the ballistic motion (the target's 3rd occurrence) and the
   frames dropped during it are not counted (eq. 15: "does not include the three occurrences
   before which a ballistic motion is engaged").
 - N_c (dominant) tests the target's raw centroid, N_c (non-dominant) its registered position;
@@ -103,6 +104,7 @@ class RunMetrics:
     spurious: int = 0
     _last_tracked: tuple[int | None, str | None] = (None, None)
     _prev_object: str | None = None
+    _last_part: int | None = None
 
     def update(self, res: FrameResult, truth: TruthLike | None = None) -> None:
         """Add one frame."""
@@ -139,7 +141,22 @@ class RunMetrics:
                 if obj is None or obj == self._prev_object:
                     self.spurious += 1
         tracked = res.tracked
-        if tracked is not None and res.motion in ("saccade", "smooth_pursuit"):
+        pursuing = res.motion in ("saccade", "smooth_pursuit")
+        if tracked is None and res.tracked_id is not None and pursuing:
+            # tracked but not seen in this frame (held): counts in N_t, never in N_c
+            st = self.targets.get(res.tracked_id)
+            if st is not None:
+                st.tracked_frames += 1
+            if truth is not None:
+                self.truth_tracked += 1
+                part = self._last_part
+                if part is not None and part in truth.parts:
+                    pt = truth.parts[part]
+                    if in_window(pt.dom_xy, w, h, self.test_window):
+                        self.truth_in_dom += 1
+                    if in_window(pt.nondom_xy, w, h, self.test_window):
+                        self.truth_in_nondom += 1
+        if tracked is not None and pursuing:
             st = self.targets[tracked.id]
             st.tracked_frames += 1
             if in_window(tracked.centroid, w, h, self.test_window):
@@ -148,6 +165,7 @@ class RunMetrics:
                 st.in_window_nondominant += 1
             if truth is not None:
                 part = owners.get(tracked.id)
+                self._last_part = part
                 self.truth_tracked += 1
                 if part is not None:
                     pt = truth.parts[part]

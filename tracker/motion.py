@@ -7,6 +7,8 @@ gradient ("a moving target possesses a much richer texture than its surrounding 
 
 from __future__ import annotations
 
+import functools
+
 import cv2
 import numpy as np
 
@@ -14,6 +16,7 @@ __all__ = ["stabilise", "prewitt_magnitude", "moving_pixels"]
 
 _PREWITT_X = np.array([[-1, 0, 1], [-1, 0, 1], [-1, 0, 1]], dtype=np.float32)
 _PREWITT_Y = _PREWITT_X.T.copy()
+_EYE = np.eye(3)
 
 
 def stabilise(previous: np.ndarray, homography: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
@@ -35,7 +38,7 @@ def stabilise(previous: np.ndarray, homography: np.ndarray | None) -> tuple[np.n
         255 where the stabilised image has a source pixel, 0 elsewhere.
     """
     h, w = previous.shape
-    if homography is None or np.allclose(homography, np.eye(3), atol=1e-9):
+    if homography is None or float(np.abs(homography - _EYE).max()) < 1e-12:
         return previous, np.full((h, w), 255, np.uint8)
     stab = cv2.warpPerspective(
         previous,
@@ -47,7 +50,7 @@ def stabilise(previous: np.ndarray, homography: np.ndarray | None) -> tuple[np.n
     )
     # A pixel is valid only if its whole bilinear footprint has a source.
     cover = cv2.warpPerspective(
-        np.full((h, w), 255, np.uint8),
+        _full(h, w),
         homography,
         (w, h),
         flags=cv2.INTER_LINEAR,
@@ -56,6 +59,13 @@ def stabilise(previous: np.ndarray, homography: np.ndarray | None) -> tuple[np.n
     )
     _, valid = cv2.threshold(cover, 254, 255, cv2.THRESH_BINARY)
     return stab, valid
+
+
+@functools.lru_cache(maxsize=8)
+def _full(h: int, w: int) -> np.ndarray:
+    img = np.full((h, w), 255, np.uint8)
+    img.flags.writeable = False
+    return img
 
 
 def prewitt_magnitude(image: np.ndarray) -> np.ndarray:

@@ -22,8 +22,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 __all__ = ["Params", "ParamError", "FieldInfo", "GROUPS"]
 
@@ -398,33 +401,49 @@ def _range_text(m: dict[str, Any]) -> str:
     return f"[{m['min']:g}, {m['max']:g}]"
 
 
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def _check(f: dataclasses.Field, value: Any) -> Any:
     kind = _kind(f)
     m = f.metadata
     name = f.name
     if kind == "choice":
         if not isinstance(value, str) or value not in m["choices"]:
-            raise ParamError(name, f"must be one of {list(m['choices'])}; got {value!r}")
+            raise ParamError(name, f"must be one of {list(m['choices'])}; got {_short(value)}")
         return value
     if kind == "bool":
         if not isinstance(value, bool):
-            raise ParamError(name, f"must be true or false; got {value!r}")
+            raise ParamError(name, f"must be true or false; got {_short(value)}")
         return value
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         raise ParamError(
-            name, f"must be a number in {_range_text(m)}; got {type(value).__name__} {value!r}"
+            name,
+            f"must be a number in {_range_text(m)}; got {type(value).__name__} {_short(value)}",
         )
-    if isinstance(value, float) and not math.isfinite(value):
-        raise ParamError(name, f"must be a finite number in {_range_text(m)}; got {value!r}")
+    if isinstance(value, numbers.Integral):
+        value = int(value)
+    else:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ParamError(
+                name, f"must be a finite number in {_range_text(m)}; got {_short(value)}"
+            )
+    if not (m["min"] <= value <= m["max"]):
+        raise ParamError(name, f"must be in {_range_text(m)}; got {_short(value)}")
     if kind == "int":
         if isinstance(value, float):
             if not value.is_integer():
-                raise ParamError(name, f"must be an integer in {_range_text(m)}; got {value!r}")
+                raise ParamError(
+                    name, f"must be an integer in {_range_text(m)}; got {_short(value)}"
+                )
             value = int(value)
     else:
         value = float(value)
     if not (m["min"] <= value <= m["max"]):
-        raise ParamError(name, f"must be in {_range_text(m)}; got {value!r}")
+        raise ParamError(name, f"must be in {_range_text(m)}; got {_short(value)}")
     if m["odd"] and value % 2 == 0:
-        raise ParamError(name, f"must be an odd integer in {_range_text(m)}; got {value!r}")
+        raise ParamError(name, f"must be an odd integer in {_range_text(m)}; got {_short(value)}")
     return value

@@ -11,7 +11,12 @@ Decisions not fixed by the paper (SPEC.md section 6 settles the rest):
   its candidates are then taken nearest-first along the band.
 - The accepted level-0 disparity is refined to sub-pixel precision by a parabola through the
   correlation peak and its neighbours (eq. 10 is tested at the integer peak).
-- Level-2 candidates are tried best-first up to ``max_candidates`` (a parameter).
+- Level-2 candidates are tried best-first up to ``max_candidates`` (a parameter), in batches
+  of ``batch``: each candidate of a batch is refined, and eq. 10 is tested in the order of
+  the refined level-0 correlation. On 8 x 8 block means the level-2 order puts the true
+  candidate first only about three times in four, and eq. 10 (25 grey levels per pixel)
+  accepts many wrong ones, so the strict order (``batch = 1``) registers wrongly far more
+  often (measured on the simulator: see tests/test_registration_sim.py).
 """
 
 from __future__ import annotations
@@ -119,7 +124,7 @@ def _parabola(cm: float, c0: float, cp: float) -> float:
     den = cm - 2.0 * c0 + cp
     if den >= 0 or not math.isfinite(den):
         return 0.0
-    return float(np.clip(0.5 * (cm - cp) / den, -0.5, 0.5))
+    return min(0.5, max(-0.5, 0.5 * (cm - cp) / den))
 
 
 def register_point(
@@ -132,6 +137,7 @@ def register_point(
     min_pattern_std: float = 4.0,
     band_rows: int = 13,
     max_candidates: int = 12,
+    batch: int = 4,
 ) -> tuple[float, float] | None:
     """Disparity ``(d*, e*)`` of one dominant-image point, or None when void (section 2.4).
 
@@ -149,6 +155,9 @@ def register_point(
         Height of the level-0 search band about the point's row (paper: 13).
     max_candidates : int
         Level-2 candidates tried, best correlation first.
+    batch : int
+        Level-2 candidates refined together; within a batch eq. 10 is tested in the order of
+        the refined level-0 correlation (1: the strict level-2 order).
 
     Returns
     -------
@@ -162,7 +171,7 @@ def register_point(
     if not (0 <= xi < w0 and 0 <= yi < h0):
         return None
     p0 = _win(dom.levels[0], xi, yi, 3)
-    if float(p0.std()) < min_pattern_std:
+    if float(cv2.meanStdDev(p0)[1][0, 0]) < min_pattern_std:
         return None
     f5 = _win(dom.levels[0], xi, yi, 2)
     # level 2: 3x3 pattern against a band 3 cells tall, all columns
@@ -174,7 +183,7 @@ def register_point(
         return None
     corr2, bx2, by2 = res
     rows, cols = corr2.shape
-    if float(p2.std()) < 1e-3:
+    if float(cv2.meanStdDev(p2)[1][0, 0]) < 1e-3:
         cand_r, cand_c = np.mgrid[0:rows, 0:cols]
         key = np.abs(cand_c + bx2 - x2) * 4 + np.abs(cand_r + by2 - y2)
         order = np.argsort(key.ravel(), kind="stable")
@@ -183,41 +192,55 @@ def register_point(
     x1 = min(xi // 4, s1[1] - 1)
     y1 = min(yi // 4, s1[0] - 1)
     p1 = _win(dom.levels[1], x1, y1, 2)
-    half_band = band_rows // 2
-    for idx in order[:max_candidates]:
-        r, c = divmod(int(idx), cols)
-        d2, e2 = c + bx2 - x2, r + by2 - y2
-        # level 1: +/- 2 cells about the up-scaled guess
-        g1x, g1y = x1 + 2 * d2, y1 + 2 * e2
-        res1 = _search(nondom.levels[1], s1, p1, 2, g1x - 2, g1x + 2, g1y - 2, g1y + 2)
-        if res1 is None:
-            continue
-        corr1, ox1, oy1 = res1
-        _, _, _, loc1 = cv2.minMaxLoc(corr1)
-        d1 = loc1[0] + ox1 - x1
-        e1 = loc1[1] + oy1 - y1
-        # level 0: +/- 4 px about the up-scaled guess, inside the band
-        g0x, g0y = xi + 4 * d1, yi + 4 * e1
-        ylo = max(g0y - 4, yi - half_band)
-        yhi = min(g0y + 4, yi + half_band)
-        res0 = _search(nondom.levels[0], (h0, w0), p0, 3, g0x - 4, g0x + 4, ylo, yhi)
-        if res0 is None:
-            continue
-        corr0, ox0, oy0 = res0
-        _, _, _, loc0 = cv2.minMaxLoc(corr0)
-        cx, cy = loc0
-        d = cx + ox0 - xi
-        e = cy + oy0 - yi
-        g5 = _win(nondom.levels[0], xi + d, yi + e, 2)
-        if mismatch(f5, g5) <= l_disp:
-            ch, cw = corr0.shape
-            sx = sy = 0.0
-            if 0 < cx < cw - 1:
-                sx = _parabola(corr0[cy, cx - 1], corr0[cy, cx], corr0[cy, cx + 1])
-            if 0 < cy < ch - 1:
-                sy = _parabola(corr0[cy - 1, cx], corr0[cy, cx], corr0[cy + 1, cx])
-            return (d + sx, e + sy)
+    tried = order[:max_candidates]
+    for b0 in range(0, len(tried), batch):
+        refined = []
+        for idx in tried[b0 : b0 + batch]:
+            r, c = divmod(int(idx), cols)
+            got = _refine(
+                dom, nondom, p0, p1, xi, yi, x1, y1, c + bx2 - x2, r + by2 - y2, band_rows // 2
+            )
+            if got is not None:
+                refined.append(got)
+        # within a batch, eq. 10 is tested best refined (level-0) correlation first
+        refined.sort(key=lambda g: -g[0])
+        for _, d, e, sx, sy in refined:
+            g5 = _win(nondom.levels[0], xi + d, yi + e, 2)
+            if g5.shape == (5, 5) and mismatch(f5, g5) <= l_disp:
+                return (d + sx, e + sy)
     return None
+
+
+def _refine(dom, nondom, p0, p1, xi, yi, x1, y1, d2, e2, half_band):
+    """Coarse-to-fine refinement of one level-2 candidate: (corr0, d, e, sub_x, sub_y)."""
+    s1 = dom.shape[1]
+    h0, w0 = dom.shape[0]
+    # level 1: +/- 2 cells about the up-scaled guess
+    g1x, g1y = x1 + 2 * d2, y1 + 2 * e2
+    res1 = _search(nondom.levels[1], s1, p1, 2, g1x - 2, g1x + 2, g1y - 2, g1y + 2)
+    if res1 is None:
+        return None
+    corr1, ox1, oy1 = res1
+    _, _, _, loc1 = cv2.minMaxLoc(corr1)
+    d1 = loc1[0] + ox1 - x1
+    e1 = loc1[1] + oy1 - y1
+    # level 0: +/- 4 px about the up-scaled guess, inside the band
+    g0x, g0y = xi + 4 * d1, yi + 4 * e1
+    ylo = max(g0y - 4, yi - half_band)
+    yhi = min(g0y + 4, yi + half_band)
+    res0 = _search(nondom.levels[0], (h0, w0), p0, 3, g0x - 4, g0x + 4, ylo, yhi)
+    if res0 is None:
+        return None
+    corr0, ox0, oy0 = res0
+    _, peak, _, loc0 = cv2.minMaxLoc(corr0)
+    cx, cy = loc0
+    ch, cw = corr0.shape
+    sx = sy = 0.0
+    if 0 < cx < cw - 1:
+        sx = _parabola(corr0[cy, cx - 1], corr0[cy, cx], corr0[cy, cx + 1])
+    if 0 < cy < ch - 1:
+        sy = _parabola(corr0[cy - 1, cx], corr0[cy, cx], corr0[cy + 1, cx])
+    return float(peak), cx + ox0 - xi, cy + oy0 - yi, sx, sy
 
 
 def register(
@@ -229,6 +252,7 @@ def register(
     min_pattern_std: float = 4.0,
     band_rows: int = 13,
     max_candidates: int = 12,
+    batch: int = 4,
     pyramids: tuple[Pyramid, Pyramid] | None = None,
 ) -> list[tuple[float, float] | None]:
     """Register dominant-image points on the non-dominant image (section 2.4, eqs. 6-10).
@@ -268,6 +292,7 @@ def register(
             min_pattern_std=min_pattern_std,
             band_rows=band_rows,
             max_candidates=max_candidates,
+            batch=batch,
         )
         for px, py in points
     ]

@@ -158,22 +158,44 @@ def superclasses(
         float((factor * l_d) ** 2),
         float(ratio),
     )
-    w = cls.npix.astype(np.float64)
-    npix = np.bincount(of_class, weights=w, minlength=count)
-    cx = np.bincount(of_class, weights=w * cls.centroid[:, 0], minlength=count) / npix
-    cy = np.bincount(of_class, weights=w * cls.centroid[:, 1], minlength=count) / npix
-    dens = np.bincount(of_class, weights=w * cls.density, minlength=count) / npix
-    rect = np.empty((count, 4), np.int64)
-    rect[:, 0:2] = np.iinfo(np.int64).max
-    rect[:, 2:4] = np.iinfo(np.int64).min
-    np.minimum.at(rect[:, 0], of_class, cls.rect[:, 0])
-    np.minimum.at(rect[:, 1], of_class, cls.rect[:, 1])
-    np.maximum.at(rect[:, 2], of_class, cls.rect[:, 2])
-    np.maximum.at(rect[:, 3], of_class, cls.rect[:, 3])
-    return Segments(
-        centroid=np.column_stack([cx, cy]),
-        npix=npix.astype(np.int64),
-        density=dens,
-        rect=rect,
-        of_class=of_class,
+    cent, npix, dens, rect = _aggregate(
+        of_class,
+        count,
+        cls.npix.astype(np.float64),
+        cls.centroid,
+        cls.density,
+        cls.rect.astype(np.int64),
     )
+    return Segments(centroid=cent, npix=npix, density=dens, rect=rect, of_class=of_class)
+
+
+@njit(cache=True, nogil=True)
+def _aggregate(of_class, count, w, cent, dens, crect):  # pragma: no cover - compiled
+    """Appendix A's target formation: sums and #pix-weighted means per superclass."""
+    npix = np.zeros(count)
+    sx = np.zeros(count)
+    sy = np.zeros(count)
+    sd = np.zeros(count)
+    rect = np.empty((count, 4), np.int64)
+    seen = np.zeros(count, np.bool_)
+    for i in range(of_class.shape[0]):
+        k = of_class[i]
+        npix[k] += w[i]
+        sx[k] += w[i] * cent[i, 0]
+        sy[k] += w[i] * cent[i, 1]
+        sd[k] += w[i] * dens[i]
+        if not seen[k]:
+            seen[k] = True
+            for c in range(4):
+                rect[k, c] = crect[i, c]
+        else:
+            rect[k, 0] = min(rect[k, 0], crect[i, 0])
+            rect[k, 1] = min(rect[k, 1], crect[i, 1])
+            rect[k, 2] = max(rect[k, 2], crect[i, 2])
+            rect[k, 3] = max(rect[k, 3], crect[i, 3])
+    out = np.empty((count, 2))
+    for k in range(count):
+        out[k, 0] = sx[k] / npix[k]
+        out[k, 1] = sy[k] / npix[k]
+        sd[k] = sd[k] / npix[k]
+    return out, npix.astype(np.int64), sd, rect

@@ -4,8 +4,9 @@ Decisions beyond SPEC.md section 9:
 
 - A frame counts in N_t when the target is tracked and the head is in saccade or smooth
   pursuit, whether the target is seen in it or held by the dynamic list (then it is not in
-  N_c; the truth test uses the object part it last belonged to); the frame that starts the ballistic motion (the target's 3rd occurrence) and the
-  frames dropped during it are not counted (eq. 15: "does not include the three occurrences
+  N_c; the truth test uses the object part it last belonged to); the frame that starts the
+  ballistic motion (the target's 3rd occurrence) and the frames dropped during it are not
+  counted (eq. 15: "does not include the three occurrences
   before which a ballistic motion is engaged").
 - N_c (dominant) tests the target's raw centroid, N_c (non-dominant) its registered position;
   a void disparity counts as outside.

@@ -66,13 +66,15 @@ def run_scenario(
     report = metrics.report(source=f"sim:{scenario}", fps=fps, wall_s=wall)
     report["seed"] = seed
     report["speed_scale"] = speed_scale
+    report["params"] = runner.tracker.params.to_dict()
     return report
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from tracker import ParamError, Params, format_table
 
-    params = Params()
+    preset = args.preset if args.preset != "auto" else Params.rate_preset(args.fps)
+    params = Params.preset(preset)
     if args.params:
         try:
             params = Params.from_json(Path(args.params).read_text())
@@ -89,8 +91,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     print(
         f"scenario {args.scenario}: {report['frames']} frames, {report['duration_s']:.1f} s "
-        f"simulated at {args.fps:g} fps, {report['pairs_per_s']:.0f} pairs/s, "
-        f"{report['reorientations']} reorientations"
+        f"simulated at {args.fps:g} fps (speed scale {args.speed_scale:g}, seed {args.seed}, "
+        f"parameters {args.params or 'preset ' + preset}): {report['pairs_per_s']:.0f} "
+        f"pairs/s, {report['reorientations']} reorientations"
     )
     print(format_table(report))
     if "truth" in report:
@@ -143,6 +146,7 @@ def _cmd_console(args: argparse.Namespace) -> int:
         speed_scale=1.0,
         json=None,
         params=None,
+        preset="auto",
     )
     return _cmd_run(ns)
 
@@ -175,7 +179,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=1.0,
         help="world speed factor (see tracker.sim; 1 = realistic)",
     )
-    r.add_argument("--params", help="JSON file of tracker parameters")
+    r.add_argument("--params", help="JSON file of tracker parameters (overrides --preset)")
+    r.add_argument(
+        "--preset",
+        choices=["auto", "paper", "25fps"],
+        default="auto",
+        help="parameter preset; auto: paper below 5 fps, 25fps from 5 fps (tracker.params)",
+    )
     r.add_argument("--json", help="write the JSON report here")
 
     b = sub.add_parser("bench", help="tracker speed at 160x120 and 640x480 (paper's Table 1)")

@@ -18,6 +18,7 @@ image; the output is a pure function of the inputs (only ``stage_ms`` measures t
 
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 
@@ -137,11 +138,11 @@ class Tracker:
         p = self.params
         head = head if head is not None else HeadState()
         _check_images(dominant, nondominant)
+        if not math.isfinite(t) or (self._last_t is not None and t <= self._last_t):
+            raise ValueError(f"t must increase between steps; got {t} after {self._last_t}")
         self._frame += 1
         k = self._frame
         if self._last_t is not None:
-            if t <= self._last_t:
-                raise ValueError(f"t must increase between steps; got {t} after {self._last_t}")
             self._intervals.append(t - self._last_t)
         self._last_t = t
         h, w = dominant.shape
@@ -397,7 +398,7 @@ class Tracker:
                 "velocity": sp,
                 "density": e.density,
                 "timer": timer,
-                "disparity": e.disparity if e.disparity is not None else float("nan"),
+                "disparity": e.disparity,
             }
             out.append(
                 Target(

@@ -10,8 +10,9 @@ Decisions beyond SPEC.md section 9:
   before which a ballistic motion is engaged").
 - N_c (dominant) tests the target's raw centroid, N_c (non-dominant) its registered position;
   a void disparity counts as outside.
-- Truth (simulator): a target belongs to the object part that produced most of its moving
-  pixels (read from the simulator's label image); that part's true projection is tested.
+- Truth (simulator): a target belongs to the object whose parts produced most of its moving
+  pixels (read from the simulator's label image); the true projection tested is the centroid
+  of that object's visible silhouette in each image (:func:`object_projection`).
   ``id_switches`` counts frames where the tracked id stays but its object changes;
   ``spurious_reorientations`` counts reorientations to a target of no object or of the same
   object as the previously tracked target.
@@ -28,7 +29,14 @@ import numpy as np
 from .geometry import image_centre
 from .types import STAGES, FrameResult
 
-__all__ = ["lock_on_rate", "in_window", "TargetStats", "RunMetrics", "format_table"]
+__all__ = [
+    "lock_on_rate",
+    "in_window",
+    "object_projection",
+    "TargetStats",
+    "RunMetrics",
+    "format_table",
+]
 
 
 def lock_on_rate(n_c: int, n_t: int) -> float | None:
@@ -54,6 +62,32 @@ class TruthLike(Protocol):
     parts: dict[int, Any]
 
     def true_disparity(self, x: float, y: float) -> float | None: ...
+
+
+def object_projection(
+    truth: TruthLike, part: int
+) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
+    """True projection, in each image, of the object that a part belongs to.
+
+    The centroid of the object's visible silhouette (all its parts, from the simulator's
+    label images); where none of it is visible, the projection of the part's centre. For a
+    rigid target this is its centre; for the walking person it is the whole body's, which
+    no single limb's centre stands for.
+    """
+    obj = truth.parts[part].object
+    labels = [k for k, p in truth.parts.items() if p.object == obj]
+    out = []
+    for img, fallback in (
+        (truth.labels_dom, truth.parts[part].dom_xy),
+        (getattr(truth, "labels_nondom", None), truth.parts[part].nondom_xy),
+    ):
+        if img is None:
+            out.append(fallback)
+            continue
+        mask = np.isin(img, labels)
+        ys, xs = np.nonzero(mask)
+        out.append((float(xs.mean()), float(ys.mean())) if xs.size else fallback)
+    return out[0], out[1]
 
 
 @dataclass
@@ -152,11 +186,7 @@ class RunMetrics:
                 self.truth_tracked += 1
                 part = self._last_part
                 if part is not None and part in truth.parts:
-                    pt = truth.parts[part]
-                    if in_window(pt.dom_xy, w, h, self.test_window):
-                        self.truth_in_dom += 1
-                    if in_window(pt.nondom_xy, w, h, self.test_window):
-                        self.truth_in_nondom += 1
+                    self._truth_window(truth, part, w, h)
         if tracked is not None and pursuing:
             st = self.targets[tracked.id]
             st.tracked_frames += 1
@@ -169,11 +199,7 @@ class RunMetrics:
                 self._last_part = part
                 self.truth_tracked += 1
                 if part is not None:
-                    pt = truth.parts[part]
-                    if in_window(pt.dom_xy, w, h, self.test_window):
-                        self.truth_in_dom += 1
-                    if in_window(pt.nondom_xy, w, h, self.test_window):
-                        self.truth_in_nondom += 1
+                    self._truth_window(truth, part, w, h)
         if truth is not None and res.tracked_id is not None and tracked is not None:
             obj = self._object_of(owners.get(tracked.id), truth)
             last_id, last_obj = self._last_tracked
@@ -181,6 +207,13 @@ class RunMetrics:
                 self.id_switches += 1
             self._last_tracked = (tracked.id, obj)
             self._prev_object = obj
+
+    def _truth_window(self, truth: TruthLike, part: int, w: int, h: int) -> None:
+        dom, nondom = object_projection(truth, part)
+        if in_window(dom, w, h, self.test_window):
+            self.truth_in_dom += 1
+        if in_window(nondom, w, h, self.test_window):
+            self.truth_in_nondom += 1
 
     @staticmethod
     def _object_of(part: int | None, truth: TruthLike) -> str | None:

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Params", "ParamError", "FieldInfo", "GROUPS"]
+__all__ = ["Params", "ParamError", "FieldInfo", "GROUPS", "PRESETS"]
 
 GROUPS: dict[str, str] = {
     "geometry": "Cameras and encoders (eq. 12)",
@@ -40,6 +40,21 @@ GROUPS: dict[str, str] = {
     "attention": "7. Attention (eq. 11)",
     "fixation": "8. Fixation and head control (eqs. 12-14)",
 }
+
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "25fps": {"min_occurrences": 12},
+}
+"""Named parameter sets, as changes from the defaults.
+
+``paper``: the paper's values (section 2.5: 3 occurrences before a ballistic motion).
+``25fps``: the occurrence rule exists to keep tiny false targets from drawing the head
+(section 2.5); at the paper's 0.8 frames/s three occurrences took 3.75 s, at 25 frames/s they
+take 0.12 s and fragments of the tracked object then win attention from it (scenario B,
+60 s, seed 1: 10 spurious reorientations with 3 occurrences, 1 with 12). Twelve frames
+(0.48 s) restore the rule's purpose without delaying acquisition noticeably.
+"""
 
 
 class ParamError(ValueError):
@@ -142,7 +157,7 @@ class Params:
         odd=True,
     )
     motion_threshold: float = _p(
-        12.0, "motion", "grey", 1.0, 255.0, "Threshold on the opened difference image (eq. 1)"
+        6.0, "motion", "grey", 1.0, 255.0, "Threshold on the opened difference image (eq. 1)"
     )
     gradient_threshold: float = _p(
         40.0, "motion", "grey", 0.0, 1100.0, "Threshold on the Prewitt gradient magnitude of I_t"
@@ -159,7 +174,7 @@ class Params:
     )
     # 3-4. classes and superclasses
     l_d: float = _p(
-        6.0,
+        8.0,
         "classes",
         "px",
         0.5,
@@ -344,6 +359,18 @@ class Params:
             if key not in names:
                 raise ParamError(str(key), "unknown parameter")
         return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def preset(cls, name: str) -> Params:
+        """A named parameter set (see :data:`PRESETS`)."""
+        if name not in PRESETS:
+            raise ParamError("preset", f"must be one of {sorted(PRESETS)}; got {name!r}")
+        return cls(**PRESETS[name])
+
+    @staticmethod
+    def rate_preset(fps: float) -> str:
+        """Name of the preset for a frame rate: ``paper`` below 5 frames/s, else ``25fps``."""
+        return "paper" if fps < 5.0 else "25fps"
 
     def scaled_to(self, width: int) -> Params:
         """Paper's geometry rescaled to images ``width`` pixels wide (160 is the paper's).

@@ -240,7 +240,7 @@ def _refine(dom, nondom, p0, p1, xi, yi, x1, y1, d2, e2, half_band):
         sx = _parabola(corr0[cy, cx - 1], corr0[cy, cx], corr0[cy, cx + 1])
     if 0 < cy < ch - 1:
         sy = _parabola(corr0[cy - 1, cx], corr0[cy, cx], corr0[cy + 1, cx])
-    return float(peak), cx + ox0 - xi, cy + oy0 - yi, sx, sy
+    return float(peak), cx + ox0 - xi, cy + oy0 - yi, float(sx), float(sy)
 
 
 def register(

@@ -140,7 +140,7 @@ class Target:
     occurrences: int
     timer: float
     terms: dict[str, float]
-    raw: dict[str, float]
+    raw: dict[str, float | None]  # disparity None when void
     interest: float
     new: bool
     ssd: float | None = None  # SSD/SSP of the accepted correspondence (eq. 5)

@@ -1,0 +1,87 @@
+"""The command line: otelo run and otelo bench write the reports the README documents."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from app.cli import main
+
+RUN_KEYS = {
+    "source",
+    "fps",
+    "frames",
+    "duration_s",
+    "pairs_per_s",
+    "reorientations",
+    "stage_ms",
+    "targets",
+    "truth",
+}
+TARGET_KEYS = {
+    "id",
+    "detected_frames",
+    "registered_pairs",
+    "correct_registration_pairs",
+    "tracked_frames",
+    "in_window_dominant",
+    "in_window_nondominant",
+    "lock_on_dominant",
+    "lock_on_nondominant",
+}
+TRUTH_KEYS = {
+    "tracked_frames",
+    "lock_on_dominant",
+    "lock_on_nondominant",
+    "id_switches",
+    "spurious_reorientations",
+}
+STAGES = {"static_search", "segmentation", "velocity", "registration", "attention", "fixation"}
+
+
+def test_run_writes_the_report(tmp_path, capsys) -> None:
+    out = tmp_path / "a.json"
+    assert main(["run", "--scenario", "A", "--duration", "8", "--json", str(out)]) == 0
+    rep = json.loads(out.read_text())
+    assert RUN_KEYS <= set(rep)
+    assert rep["frames"] == 200 and rep["fps"] == 25.0
+    assert rep["duration_s"] == 199 / 25
+    assert set(rep["stage_ms"]) == STAGES
+    assert TRUTH_KEYS == set(rep["truth"])
+    assert rep["targets"] and TARGET_KEYS == set(rep["targets"][0])
+    best = rep["targets"][0]
+    assert best["tracked_frames"] > 100
+    assert best["lock_on_dominant"] == best["in_window_dominant"] / best["tracked_frames"]
+    text = capsys.readouterr().out
+    assert "Lock-on rate dom/non-dom, P (%)" in text and f"Target {best['id']}" in text
+
+
+def test_run_refuses_bad_arguments(tmp_path) -> None:
+    bad = tmp_path / "p.json"
+    bad.write_text('{"a3": "high"}')
+    proc = subprocess.run(
+        [sys.executable, "-m", "app.cli", "run", "--params", str(bad), "--duration", "1"],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2
+    assert "a3: must be a number in [-100, 100]" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    proc = subprocess.run(
+        [sys.executable, "-m", "app.cli", "run", "--fps", "-3"], capture_output=True, text=True
+    )
+    assert proc.returncode == 2 and "expected a positive number" in proc.stderr
+
+
+def test_bench_reports_both_sizes(tmp_path) -> None:
+    out = tmp_path / "b.json"
+    assert main(["bench", "--frames", "40", "--frames-large", "8", "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    sizes = [(c["width"], c["height"]) for c in res["cases"]]
+    assert sizes == [(160, 120), (640, 480)]
+    for c in res["cases"]:
+        assert c["pairs_per_s"] > 0 and c["bare_opencv_per_s"] > 0
+        # time_ratio = tracker time / bare pass time over the same frames
+        assert c["time_ratio"] == pytest.approx(c["bare_opencv_per_s"] / c["pairs_per_s"])
+        assert set(c["stage_ms"]) == STAGES

@@ -49,14 +49,20 @@ def run_scenario(
     speed_scale: float = 1.0,
     params: Any = None,
     progress: bool | None = None,
+    faults: dict[str, float] | None = None,
 ) -> dict[str, Any]:
     """Run one simulated scenario headless, as fast as possible; return the JSON report."""
     from tracker import Params
     from tracker.runner import Runner
-    from tracker.sim import Simulator
+    from tracker.sim import SimFaults, Simulator
 
     sim = Simulator(
-        scenario=scenario, fps=fps, seed=seed, duration=duration, speed_scale=speed_scale
+        scenario=scenario,
+        fps=fps,
+        seed=seed,
+        duration=duration,
+        speed_scale=speed_scale,
+        faults=SimFaults(**(faults or {})),
     )
     runner = Runner(sim, params=params if params is not None else Params())
     bar = Progress(f"scenario {scenario}", progress)
@@ -67,6 +73,7 @@ def run_scenario(
     report["seed"] = seed
     report["speed_scale"] = speed_scale
     report["params"] = runner.tracker.params.to_dict()
+    report["faults"] = dict(faults or {})
     return report
 
 
@@ -81,6 +88,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         except (OSError, ParamError) as exc:
             print(f"otelo run: --params {args.params}: {exc}", file=sys.stderr)
             return 2
+    try:
+        faults = _faults(args.fault)
+    except ValueError as exc:
+        print(f"otelo run: --fault: {exc}", file=sys.stderr)
+        return 2
     report = run_scenario(
         args.scenario,
         fps=args.fps,
@@ -88,6 +100,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         seed=args.seed,
         speed_scale=args.speed_scale,
         params=params,
+        faults=faults,
     )
     print(
         f"scenario {args.scenario}: {report['frames']} frames, {report['duration_s']:.1f} s "
@@ -113,6 +126,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
         Path(args.json).write_text(json.dumps(report, indent=2))
         print(f"report written to {args.json}")
     return 0
+
+
+def _faults(items: list[str] | None) -> dict[str, float]:
+    """``name=value`` pairs for :class:`tracker.sim.SimFaults`, validated by it."""
+    import dataclasses
+
+    from tracker.sim import SimFaults
+
+    names = {f.name for f in dataclasses.fields(SimFaults)}
+    out: dict[str, float] = {}
+    for item in items or []:
+        name, _, value = item.partition("=")
+        if name not in names:
+            raise ValueError(f"unknown fault {name!r}; one of {sorted(names)}")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise ValueError(f"{name}: expected a number, got {value!r}") from None
+    SimFaults(**out)
+    return out
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -147,6 +180,7 @@ def _cmd_console(args: argparse.Namespace) -> int:
         json=None,
         params=None,
         preset="auto",
+        fault=None,
     )
     return _cmd_run(ns)
 
@@ -185,6 +219,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["auto", "paper", "25fps"],
         default="auto",
         help="parameter preset; auto: paper below 5 fps, 25fps from 5 fps (tracker.params)",
+    )
+    r.add_argument(
+        "--fault",
+        action="append",
+        metavar="NAME=VALUE",
+        help="simulator fault, repeatable: encoder_noise (counts), encoder_delay (s), "
+        "optical_offset (m), lighting_amplitude (fraction), sensor_noise (grey)",
     )
     r.add_argument("--json", help="write the JSON report here")
 

@@ -96,6 +96,7 @@ class Tracker:
         self._motion = "static_search"
         self._attend: int | None = None
         self._force_stop = False
+        self._cmd_vel: tuple[float, float, float] | None = None
 
     def attend(self, target_id: int | None) -> None:
         """Top-down attention: track ``target_id`` regardless of eq. 11 (None releases)."""
@@ -135,8 +136,41 @@ class Tracker:
         -------
         FrameResult
         """
+        res = self._step(dominant, nondominant, head=head, t=t)
+        cmd = res.command
+        if cmd.kind == "velocity":
+            self._cmd_vel = (cmd.tilt, cmd.verg_dom, cmd.verg_nondom)
+        elif cmd.kind in ("stop", "position"):
+            self._cmd_vel = (0.0, 0.0, 0.0)
+        return res
+
+    def _step(
+        self,
+        dominant: np.ndarray,
+        nondominant: np.ndarray,
+        *,
+        head: HeadState | None = None,
+        t: float,
+    ) -> FrameResult:
+        """Process one stereo pair and return everything computed for it.
+
+        Parameters
+        ----------
+        dominant, nondominant : (H, W) uint8 arrays
+            Left (dominant) and right images of one stereo pair.
+        head : HeadState
+            Encoder reading at the time of the pair (zeros if omitted).
+        t : float
+            Time of the pair in seconds (monotonic).
+
+        Returns
+        -------
+        FrameResult
+        """
         p = self.params
         head = head if head is not None else HeadState()
+        if p.encoder_latency > 0.0:
+            head = _extrapolate(head, p.encoder_latency, self._cmd_vel)
         _check_images(dominant, nondominant)
         if not math.isfinite(t) or (self._last_t is not None and t <= self._last_t):
             raise ValueError(f"t must increase between steps; got {t} after {self._last_t}")
@@ -546,6 +580,27 @@ class Tracker:
             image_size=(w, h),
             stage_ms=stage,
         )
+
+
+def _extrapolate(
+    head: HeadState, lag: float, commanded: tuple[float, float, float] | None
+) -> HeadState:
+    """Encoder angles carried forward over a known reading lag (section 2.1 names "delays
+    between image acquisition and encoder reading" among the causes of bad stabilisation).
+
+    The velocity used is the last one commanded (the head reaches it within milliseconds,
+    while a lagging reading still reports the old one), else the reading's own.
+    """
+    vt, vd, vn = commanded or (head.tilt_vel, head.verg_dom_vel, head.verg_nondom_vel)
+    return HeadState(
+        tilt=head.tilt + vt * lag,
+        verg_dom=head.verg_dom + vd * lag,
+        verg_nondom=head.verg_nondom + vn * lag,
+        tilt_vel=head.tilt_vel,
+        verg_dom_vel=head.verg_dom_vel,
+        verg_nondom_vel=head.verg_nondom_vel,
+        ballistic=head.ballistic,
+    )
 
 
 def _rnd(v: float) -> float:

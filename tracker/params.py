@@ -135,6 +135,14 @@ class Params:
     counts_per_deg_tilt: float = _p(
         44.4, "geometry", "counts/deg", 1.0, 1e6, "Tilt encoder scale (eq. 12)"
     )
+    encoder_latency: float = _p(
+        0.0,
+        "geometry",
+        "s",
+        0.0,
+        1.0,
+        "Known lag of encoder readings behind the images; angles are extrapolated by it",
+    )
     fixation_region: int = _p(
         10, "geometry", "px", 2, 400, "Side of the square region of fixation about the image centre"
     )

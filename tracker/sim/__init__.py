@@ -14,6 +14,15 @@ A 14.4 deg/s; B 12.9 deg/s (target1, 2 m) and 6.0 deg/s (target2, 3 m); C the wa
 14.0 deg/s. ``speed_scale = 0.1`` makes them ten times slower; ``fps = 0.8`` reproduces the
 paper's frame rate.
 
+The paper's conditions: ``fps = 0.8`` with ``speed_scale = PAPER_SPEED_SCALE`` (0.2), i.e.
+rigid targets at 1.2-2.9 deg/s and the person walking at 0.24 m/s. That is the speed its
+pulleys and walking subjects must have had for the paper's system to work at all: at
+0.8 pairs/s a target at 2.9 deg/s moves 14 px between two frames, about the largest
+displacement that motion detection, the 21 x 21 correspondence search and a saccade with
+q = 3 frames ahead still follow (scenario A at 0.8 fps: lock-on 98% at 0.2, 2% at 1.0). With
+it, A tracks well, B less well, C and D poorly, as in the paper's Tables 3-6; at 25 fps and
+``speed_scale = 1`` all four track (see the README).
+
 Usage::
 
     sim = Simulator("B", fps=25.0)
@@ -40,6 +49,7 @@ from tracker.types import HeadCommand, HeadState
 
 __all__ = [
     "Simulator",
+    "PAPER_SPEED_SCALE",
     "SimFrame",
     "SimFaults",
     "SimHead",
@@ -52,6 +62,9 @@ __all__ = [
     "SUBSTEP",
     "make_scenario",
 ]
+
+PAPER_SPEED_SCALE = 0.2
+"""World speed at which ``fps = 0.8`` reproduces the paper's experiments (see above)."""
 
 PAPER_F_U = Params().f_u
 """Focal length (px) at 160 pixels wide; the default scales with the width."""

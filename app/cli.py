@@ -166,23 +166,16 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_console(args: argparse.Namespace) -> int:
-    # The browser console is not built yet (issue 3): run scenario B headless and say so.
-    print(
-        "otelo: the browser console is not built yet; running scenario "
-        f"{args.scenario} headless instead (otelo run --help for options)"
-    )
-    ns = argparse.Namespace(
+    from .server import serve
+
+    return serve(
         scenario=args.scenario,
+        host=args.host,
+        port=args.port,
+        api_port=args.api_port,
         fps=args.fps,
-        duration=args.duration,
-        seed=1,
-        speed_scale=1.0,
-        json=None,
-        params=None,
-        preset="auto",
-        fault=None,
+        token=args.token,
     )
-    return _cmd_run(ns)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -197,10 +190,21 @@ def build_parser() -> argparse.ArgumentParser:
             help="simulated experiment of the paper (default %(default)s)",
         )
 
-    c = sub.add_parser("console", help="live console (default command)")
+    c = sub.add_parser("console", help="live console in the browser (default command)")
     scenario_arg(c, "B")
-    c.add_argument("--fps", type=float, default=25.0)
-    c.add_argument("--duration", type=float, default=120.0)
+    c.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to serve on (default loopback; others need --token)",
+    )
+    c.add_argument("--port", type=int, default=8080, help="console (viser) port")
+    c.add_argument("--api-port", type=int, default=8081, help="HTTP API port")
+    c.add_argument("--fps", type=_positive, default=25.0, help="simulated frame rate")
+    c.add_argument(
+        "--token",
+        default=None,
+        help="API token (or OTELO_TOKEN); required with a non-loopback --host",
+    )
 
     r = sub.add_parser("run", help="run a simulated scenario headless and report")
     scenario_arg(r, "B")
@@ -247,10 +251,10 @@ def _positive(text: str) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = build_parser()
-    args = ap.parse_args(argv)
-    if args.cmd is None:
-        args = ap.parse_args(["console", *(argv or [])])
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in {"console", "run", "bench", "-h", "--help"}:
+        argv = ["console", *argv]  # the console is the default command
+    args = build_parser().parse_args(argv)
     if args.cmd == "run":
         return _cmd_run(args)
     if args.cmd == "bench":

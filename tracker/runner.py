@@ -76,8 +76,9 @@ class Runner:
     realtime : bool
         In the background thread, pace frames at the source's frame rate (live mode);
         otherwise run as fast as possible.
-    max_frames : int, optional
-        Stop after this many frames (default: the source's ``n_frames`` if it has one).
+    max_frames : int, None or "source"
+        Stop after this many frames; None: never (live mode); "source" (default): the
+        source's ``n_frames`` if it has one.
     """
 
     def __init__(
@@ -87,14 +88,14 @@ class Runner:
         *,
         params: Params | None = None,
         realtime: bool = False,
-        max_frames: int | None = None,
+        max_frames: int | None | str = "source",
     ) -> None:
         self.source = source
         self.tracker = tracker if tracker is not None else Tracker(params)
         self.realtime = realtime
-        self.max_frames = (
-            max_frames if max_frames is not None else getattr(source, "n_frames", None)
-        )
+        self.max_frames: int | None = (
+            getattr(source, "n_frames", None) if max_frames == "source" else max_frames
+        )  # type: ignore[assignment]
         self.metrics = RunMetrics(test_window=self.tracker.params.test_window)
         self._latest: Snapshot | None = None
         self._lock = threading.Lock()  # serialises steps and resets
@@ -191,6 +192,11 @@ class Runner:
             self.finished = False
             self._latest = None
             self._t0_wall = None
+
+    def locked(self) -> threading.Lock:
+        """The lock held while a frame is processed: hold it to change the tracker's state
+        between two frames (``with runner.locked(): ...``)."""
+        return self._lock
 
     def set_params(self, params: Params) -> None:
         """Replace the tracker's parameters; they apply from the next frame."""

@@ -1,0 +1,205 @@
+"""Drawing a frame's result onto its images (for the console and the MJPEG streams).
+
+Pure drawing: every mark is read from a :class:`tracker.FrameResult` and the parameters'
+window sizes; nothing here computes any part of the tracker.
+
+Display convention of the paper (section 4): the pair is shown non-dominant | dominant
+(right camera | left camera).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import cv2
+import numpy as np
+
+from tracker import FrameResult, Params
+from tracker.fovea import fovea_bounds
+from tracker.geometry import image_centre
+
+__all__ = ["LAYERS", "LEGEND", "render_view", "to_jpeg"]
+
+LAYERS = (
+    "fovea",
+    "fixation",
+    "test_window",
+    "moving",
+    "targets",
+    "tags",
+    "centroids",
+    "velocity",
+    "epipolar",
+    "registered",
+)
+"""Overlay layers, each toggled on its own."""
+
+LEGEND: dict[str, str] = {
+    "fovea": "grey dashed: fovea (full resolution; periphery in 4x4 cells)",
+    "fixation": "black square: 10x10 region of fixation",
+    "test_window": "white square: 30x30 test window of the lock-on metric",
+    "moving": "yellow: moving pixels (fovea) and periphery cells",
+    "targets": "boxes: targets (green tracked, cyan selected not tracked, orange others)",
+    "tags": "tags: selected white on black, others inverted (the paper's convention)",
+    "centroids": "+ raw centroid, o filtered centroid (eq. 14)",
+    "velocity": "line: image velocity over 0.2 s",
+    "epipolar": "non-dominant: blue band = epipolar search band (13 rows)",
+    "registered": "non-dominant: magenta + registered point, red x void disparity",
+}
+
+_GREEN = (60, 220, 60)
+_CYAN = (40, 220, 230)
+_ORANGE = (255, 150, 40)
+_YELLOW = (250, 230, 40)
+_MAGENTA = (255, 60, 255)
+_RED = (255, 40, 40)
+_BLUE = (70, 110, 255)
+
+
+def render_view(
+    image: np.ndarray,
+    result: FrameResult | None,
+    params: Params,
+    *,
+    camera: str = "dominant",
+    layers: Iterable[str] = LAYERS,
+    scale: int = 2,
+    label: str | None = None,
+) -> np.ndarray:
+    """RGB image (``scale`` x the source) with the chosen overlay layers drawn.
+
+    Parameters
+    ----------
+    image : (H, W) uint8
+        The camera's grey image.
+    result : FrameResult or None
+        The tracker's result for this pair (None: the image alone).
+    params : Params
+        For the sizes of the fixation region, test window, registration band.
+    camera : "dominant" or "nondominant"
+    layers : iterable of str
+        Subset of :data:`LAYERS`.
+    scale : int
+        Integer up-scaling (nearest neighbour) so that marks are readable.
+    label : str, optional
+        Text drawn in the top-left corner (e.g. the frame number).
+    """
+    on = set(layers)
+    h, w = image.shape
+    big = cv2.resize(image, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
+    out = cv2.cvtColor(big, cv2.COLOR_GRAY2RGB)
+    s = float(scale)
+
+    def pt(x: float, y: float) -> tuple[int, int]:
+        return int(round((x + 0.5) * s)), int(round((y + 0.5) * s))
+
+    def square(cx: float, cy: float, side: float, color, thick: int = 1) -> None:
+        half = side / 2.0
+        x0, y0 = int(round((cx - half + 0.5) * s)), int(round((cy - half + 0.5) * s))
+        x1, y1 = int(round((cx + half + 0.5) * s)) - 1, int(round((cy + half + 0.5) * s)) - 1
+        cv2.rectangle(out, (x0, y0), (x1, y1), color, thick)
+
+    cx, cy = image_centre(w, h)
+    dominant = camera == "dominant"
+    if result is not None and "moving" in on and dominant and result.moving_xy.shape[0]:
+        overlay = out.copy()
+        for (x, y), wt in zip(result.moving_xy, result.moving_weight, strict=True):
+            if wt == 1:
+                x0, y0 = int(x * s), int(y * s)
+                overlay[y0 : y0 + scale, x0 : x0 + scale] = _YELLOW
+            else:
+                half = (np.sqrt(wt) - 1) / 2.0
+                cv2.rectangle(overlay, pt(x - half, y - half), pt(x + half, y + half), _YELLOW, 1)
+        cv2.addWeighted(overlay, 0.6, out, 0.4, 0, dst=out)
+    if "fovea" in on and dominant:
+        fx0, fy0, fx1, fy1 = fovea_bounds(w, h, params.fovea_fraction)
+        _dashed_rect(out, (int(fx0 * s), int(fy0 * s)), (int(fx1 * s) - 1, int(fy1 * s) - 1))
+    if "test_window" in on:
+        square(cx, cy, params.test_window, (255, 255, 255))
+    if "fixation" in on and dominant:
+        square(cx, cy, params.fixation_region, (0, 0, 0), 2)
+    if result is None:
+        _label(out, label)
+        return out
+    if "epipolar" in on and not dominant and result.tracked is not None:
+        ty = result.tracked.centroid[1]
+        half = params.band_rows / 2.0
+        band = out.copy()
+        cv2.rectangle(
+            band,
+            (0, int((ty - half + 0.5) * s)),
+            (w * scale - 1, int((ty + half + 0.5) * s)),
+            _BLUE,
+            -1,
+        )
+        cv2.addWeighted(band, 0.25, out, 0.75, 0, dst=out)
+    for tg in result.targets:
+        if tg.id == result.tracked_id:
+            color = _GREEN
+        elif tg.id == result.selected_id:
+            color = _CYAN
+        else:
+            color = _ORANGE
+        if dominant:
+            x0, y0, x1, y1 = tg.bbox
+            if "targets" in on:
+                cv2.rectangle(out, pt(x0 - 0.5, y0 - 0.5), pt(x1 + 0.5, y1 + 0.5), color, 1)
+            if "centroids" in on:
+                cv2.drawMarker(out, pt(*tg.centroid), color, cv2.MARKER_CROSS, 8, 1)
+            if "velocity" in on:
+                vx, vy = tg.velocity
+                a = pt(*tg.centroid)
+                b = pt(tg.centroid[0] + 0.2 * vx, tg.centroid[1] + 0.2 * vy)
+                cv2.line(out, a, b, color, 1, cv2.LINE_AA)
+            if "tags" in on:
+                _tag(out, str(tg.id), pt(x0 - 0.5, y0 - 0.5), tg.id == result.selected_id)
+        else:
+            reg = tg.registered
+            if reg is not None and "registered" in on:
+                cv2.drawMarker(out, pt(*reg), _MAGENTA, cv2.MARKER_CROSS, 10, 2)
+                if "tags" in on:
+                    _tag(out, str(tg.id), pt(reg[0] + 3, reg[1] - 10), tg.id == result.selected_id)
+            elif reg is None and "registered" in on and tg.id == result.tracked_id:
+                cv2.drawMarker(out, pt(*tg.centroid), _RED, cv2.MARKER_TILTED_CROSS, 10, 2)
+    if dominant and "centroids" in on and result.filtered_centroid is not None:
+        cv2.circle(out, pt(*result.filtered_centroid), 5, _GREEN, 1, cv2.LINE_AA)
+    _label(out, label)
+    return out
+
+
+def to_jpeg(rgb: np.ndarray, quality: int = 85) -> bytes:
+    """JPEG bytes of an RGB image."""
+    ok, buf = cv2.imencode(
+        ".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(quality)]
+    )
+    if not ok:
+        raise ValueError("JPEG encoding failed")
+    return buf.tobytes()
+
+
+def _tag(img: np.ndarray, text: str, org: tuple[int, int], selected: bool) -> None:
+    # selected: white on black; others inverted (black on white), as in the paper
+    fg, bg = ((255, 255, 255), (0, 0, 0)) if selected else ((0, 0, 0), (255, 255, 255))
+    (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.35, 1)
+    x, y = max(org[0], 0), max(org[1] - th - 3, 0)
+    cv2.rectangle(img, (x, y), (x + tw + 2, y + th + base + 1), bg, -1)
+    cv2.putText(img, text, (x + 1, y + th + 1), cv2.FONT_HERSHEY_SIMPLEX, 0.35, fg, 1, cv2.LINE_AA)
+
+
+def _label(img: np.ndarray, text: str | None) -> None:
+    if not text:
+        return
+    cv2.putText(img, text, (4, 12), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3, cv2.LINE_AA)
+    cv2.putText(img, text, (4, 12), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+
+
+def _dashed_rect(img: np.ndarray, p0: tuple[int, int], p1: tuple[int, int]) -> None:
+    color = (150, 150, 150)
+    x0, y0 = p0
+    x1, y1 = p1
+    for x in range(x0, x1, 8):
+        cv2.line(img, (x, y0), (min(x + 4, x1), y0), color, 1)
+        cv2.line(img, (x, y1), (min(x + 4, x1), y1), color, 1)
+    for y in range(y0, y1, 8):
+        cv2.line(img, (x0, y), (x0, min(y + 4, y1)), color, 1)
+        cv2.line(img, (x1, y), (x1, min(y + 4, y1)), color, 1)

@@ -1,0 +1,163 @@
+"""``otelo console``: the engine on a live source, the viser console and the HTTP API.
+
+One process: the engine runs in its runner thread, viser in its own server thread, uvicorn
+(FastAPI) in another; the main thread waits for Ctrl-C or SIGTERM and then stops all three
+(the head is sent a stop command).
+
+Safe by default: both servers bind 127.0.0.1. A non-loopback ``--host`` is refused unless a
+token is given (``--token`` or the ``OTELO_TOKEN`` environment variable); the HTTP API then
+requires it on every route but ``/api/health``. viser has no authentication of its own, so
+with a non-loopback host the viser console itself stays on 127.0.0.1 (reach it through an
+SSH tunnel); the API and its page serve the remote bench.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import os
+import signal
+import socket
+import sys
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["is_loopback", "ServerHandle", "start_servers", "serve"]
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` names this machine only (127.0.0.0/8, ::1, localhost)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+@dataclass
+class ServerHandle:
+    """Running servers of one console process."""
+
+    session: Any
+    console: Any
+    api_server: Any
+    api_thread: threading.Thread
+    api_port: int
+    console_port: int
+    host: str
+
+    @property
+    def console_url(self) -> str:
+        return (
+            f"http://127.0.0.1:{self.console_port}"
+            if not is_loopback(self.host)
+            else f"http://{self.host}:{self.console_port}"
+        )
+
+    @property
+    def api_url(self) -> str:
+        return f"http://{self.host}:{self.api_port}"
+
+    def stop(self) -> None:
+        self.api_server.should_exit = True
+        self.api_thread.join(5.0)
+        try:
+            self.console.stop()
+        finally:
+            self.session.stop()
+
+
+def _free_port(host: str) -> int:
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def start_servers(
+    session: Any,
+    *,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    api_port: int = 8081,
+    token: str | None = None,
+    paused: bool = False,
+) -> ServerHandle:
+    """Start the session's loop, the viser console and the API; return their handle.
+
+    ``port=0`` / ``api_port=0`` pick free ports. Raises ValueError for a non-loopback host
+    without a token.
+    """
+    import uvicorn
+
+    from .api import create_api
+    from .console import Console
+
+    if not is_loopback(host) and not token:
+        raise ValueError(
+            f"--host {host} is not a loopback address: give --token (or set OTELO_TOKEN) so "
+            "that the API requires it"
+        )
+    console_host = host if is_loopback(host) else "127.0.0.1"
+    session.start(paused=paused)
+    console = Console(session, host=console_host, port=port)
+    console.start()
+    console_port = int(console.port)
+    if api_port == 0:
+        api_port = _free_port(host)
+    api = create_api(session, token=token, console_url=f"http://{console_host}:{console_port}")
+    config = uvicorn.Config(
+        api, host=host, port=api_port, log_level="warning", access_log=False, lifespan="off"
+    )
+    server = uvicorn.Server(config)
+    thread = threading.Thread(target=server.run, name="otelo-api", daemon=True)
+    thread.start()
+    for _ in range(500):  # wait until uvicorn listens (max ~5 s)
+        if server.started:
+            break
+        threading.Event().wait(0.01)
+    return ServerHandle(session, console, server, thread, api_port, console_port, host)
+
+
+def serve(
+    *,
+    scenario: str = "B",
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    api_port: int = 8081,
+    fps: float = 25.0,
+    token: str | None = None,
+) -> int:
+    """Run the console until interrupted; the exit status."""
+    from .session import Session
+
+    token = token or os.environ.get("OTELO_TOKEN") or None
+    if not is_loopback(host) and not token:
+        print(
+            f"otelo: refusing --host {host}: it is not a loopback address; give --token or "
+            "set OTELO_TOKEN (the API then requires it)",
+            file=sys.stderr,
+        )
+        return 2
+    session = Session(f"sim:{scenario}", fps=fps, realtime=True)
+    handle = start_servers(session, host=host, port=port, api_port=api_port, token=token)
+    print(f"otelo: simulated head, scenario {scenario} at {fps:g} fps")
+    print(f"  console  {handle.console_url}")
+    print(f"  API      {handle.api_url}/api  (OpenAPI: {handle.api_url}/docs)")
+    print(f"  bench    {handle.api_url}/   (MJPEG streams and state)")
+    if token:
+        print("  the API requires the token: header 'Authorization: Bearer <token>' or ?token=")
+    print("Ctrl-C to stop.", flush=True)
+    done = threading.Event()
+
+    def _stop(*_: Any) -> None:
+        done.set()
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    try:
+        while not done.wait(0.5):
+            pass
+    finally:
+        handle.stop()
+    return 0

@@ -1,0 +1,370 @@
+"""A live session: one source, one tracker, one runner, shared by every user interface.
+
+The console (viser), the HTTP API and any number of browsers act on one :class:`Session`;
+every change goes through it, so a change made in one shows in all (each UI subscribes to
+its events). The session knows no algorithm: it moves parameter sets, commands and frame
+results between the engine (:mod:`tracker`) and the interfaces.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tracker import STAGES, FrameResult, ParamError, Params
+from tracker.runner import Runner, Snapshot
+from tracker.sim import SCENARIOS, Simulator
+
+__all__ = ["Session", "SessionError", "FrameSummary", "SOURCES"]
+
+SOURCES = tuple(f"sim:{s}" for s in sorted(SCENARIOS))
+"""Sources the session can open (simulated scenarios now; cameras and replays later)."""
+
+_PRESET_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.-]{0,63}$")
+
+
+class SessionError(ValueError):
+    """A request the session refuses; ``field`` names what was wrong."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(f"{field}: {message}")
+        self.field = field
+
+
+@dataclass(frozen=True)
+class FrameSummary:
+    """What the attention plots need of one processed frame (section 2.5, figure 11)."""
+
+    frame: int
+    t: float
+    motion: str
+    selected_id: int | None
+    tracked_id: int | None
+    reorientation: bool
+    targets: tuple[dict[str, Any], ...]  # id, interest, terms, raw, occurrences, status
+
+
+def target_status(res: FrameResult, target_id: int) -> str:
+    """``tracked``, ``selected`` (selected but not tracked), ``new`` or ``listed``."""
+    if target_id == res.tracked_id:
+        return "tracked"
+    if target_id == res.selected_id:
+        return "selected"
+    tg = res.target(target_id)
+    return "new" if tg is not None and tg.new else "listed"
+
+
+class Session:
+    """Engine, source and controls of one live experiment.
+
+    Parameters
+    ----------
+    source : str
+        One of :data:`SOURCES`.
+    fps : float
+        Frame rate of the simulated cameras (live: frames are paced in real time).
+    seed : int
+        Simulator seed.
+    realtime : bool
+        Pace the loop at ``fps`` (live mode); False runs as fast as possible.
+    params : Params, optional
+        Initial parameters (default: the preset for ``fps``).
+    presets_dir : Path
+        Folder of named parameter presets (JSON files).
+    history_s : float
+        Seconds of frame summaries kept for the time-series plots.
+    """
+
+    def __init__(
+        self,
+        source: str = "sim:B",
+        *,
+        fps: float = 25.0,
+        seed: int = 1,
+        realtime: bool = True,
+        params: Params | None = None,
+        presets_dir: Path | str = "presets",
+        history_s: float = 20.0,
+    ) -> None:
+        self.fps = float(fps)
+        self.seed = int(seed)
+        self.realtime = realtime
+        self.presets_dir = Path(presets_dir)
+        self._initial = params if params is not None else Params.preset(Params.rate_preset(fps))
+        self._listeners: list[Callable[[str, Any], None]] = []
+        self._listen_lock = threading.Lock()
+        self._history: deque[FrameSummary] = deque(maxlen=max(10, int(history_s * fps)))
+        self._hist_lock = threading.Lock()
+        self._rate_times: deque[float] = deque(maxlen=64)
+        self._stage_recent: deque[dict[str, float]] = deque(maxlen=50)
+        self.params_version = 0
+        self._source = ""
+        self.runner: Runner | None = None
+        self._open(source, self._initial)
+
+    # --- source ---------------------------------------------------------------------------
+    def _open(self, source: str, params: Params) -> None:
+        if source not in SOURCES:
+            raise SessionError("source", f"must be one of {list(SOURCES)}; got {source!r}")
+        sim = Simulator(source.split(":", 1)[1], fps=self.fps, seed=self.seed)
+        runner = Runner(sim, params=params, realtime=self.realtime, max_frames=None)
+        runner.add_listener(self._on_frame)
+        self.runner = runner
+        self._source = source
+        with self._hist_lock:
+            self._history.clear()
+        self._rate_times.clear()
+
+    @property
+    def source(self) -> str:
+        return self._source
+
+    def set_source(self, source: str) -> None:
+        """Switch to another source (the tracker starts afresh, parameters are kept)."""
+        if source not in SOURCES:
+            raise SessionError("source", f"must be one of {list(SOURCES)}; got {source!r}")
+        old = self.runner
+        paused = old.paused if old is not None else False
+        params = self.params
+        if old is not None:
+            old.stop()
+        self._open(source, params)
+        self.runner.start(paused=paused)  # type: ignore[union-attr]
+        self._emit("source", {"source": source})
+
+    # --- lifecycle --------------------------------------------------------------------------
+    def start(self, *, paused: bool = False) -> None:
+        self.runner.start(paused=paused)  # type: ignore[union-attr]
+
+    def stop(self) -> None:
+        self.runner.stop()  # type: ignore[union-attr]
+
+    # --- parameters ---------------------------------------------------------------------------
+    @property
+    def params(self) -> Params:
+        return self.runner.tracker.params  # type: ignore[union-attr]
+
+    def set_params(self, changes: dict[str, Any], *, replace: bool = False) -> Params:
+        """Apply a validated parameter change from the next frame (all or nothing).
+
+        ``replace=True`` takes ``changes`` as the whole set (missing fields: defaults).
+        Raises :class:`tracker.ParamError` naming the field and its range; nothing changes
+        then.
+        """
+        if not isinstance(changes, dict):
+            raise ParamError("params", "expected an object of parameter fields")
+        if replace:
+            new = Params.from_dict(changes)
+        else:
+            new = Params.from_dict({**self.params.to_dict(), **changes})
+        return self._apply(new)
+
+    def _apply(self, new: Params) -> Params:
+        self.runner.set_params(new)  # type: ignore[union-attr]
+        self.params_version += 1
+        self._emit("params", new.to_dict())
+        return new
+
+    def reset_params(self, group: str | None = None) -> Params:
+        """Back to the paper's values, for every field or one group of fields."""
+        paper = Params()
+        if group is None:
+            return self._apply(paper)
+        names = [f.name for f in Params.fields_info() if f.group == group]
+        if not names:
+            groups = sorted({f.group for f in Params.fields_info()})
+            raise SessionError("group", f"must be one of {groups}; got {group!r}")
+        return self.set_params({n: getattr(paper, n) for n in names})
+
+    # --- presets ------------------------------------------------------------------------------
+    def list_presets(self) -> list[str]:
+        if not self.presets_dir.is_dir():
+            return []
+        return sorted(p.stem for p in self.presets_dir.glob("*.json"))
+
+    def _preset_path(self, name: str) -> Path:
+        if not isinstance(name, str) or not _PRESET_NAME.match(name):
+            raise SessionError(
+                "name",
+                "must be 1-64 letters, digits, space, '_', '.' or '-', not starting "
+                f"with a symbol; got {name!r}",
+            )
+        return self.presets_dir / f"{name}.json"
+
+    def save_preset(self, name: str) -> Path:
+        path = self._preset_path(name)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(self.params.to_json())
+        tmp.replace(path)
+        self._emit("presets", self.list_presets())
+        return path
+
+    def load_preset(self, name: str) -> Params:
+        path = self._preset_path(name)
+        if not path.is_file():
+            raise SessionError("name", f"no preset {name!r}; have {self.list_presets()}")
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise SessionError("name", f"preset {name!r} is unreadable: {exc}") from exc
+        return self._apply(Params.from_dict(data))
+
+    # --- run control --------------------------------------------------------------------------
+    def pause(self) -> None:
+        self.runner.pause()  # type: ignore[union-attr]
+        self._emit("control", self.control_state())
+
+    def resume(self) -> None:
+        self.runner.resume()  # type: ignore[union-attr]
+        self._emit("control", self.control_state())
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` frames; pauses first if running."""
+        r = self.runner
+        if not r.paused:  # type: ignore[union-attr]
+            r.pause()  # type: ignore[union-attr]
+        r.request_step(n)  # type: ignore[union-attr]
+        self._emit("control", self.control_state())
+
+    def reset(self) -> None:
+        self.runner.reset()  # type: ignore[union-attr]
+        with self._hist_lock:
+            self._history.clear()
+        self._emit("control", self.control_state())
+
+    def static_search(self) -> None:
+        with self.runner.locked():  # type: ignore[union-attr]
+            self.runner.tracker.force_static_search()  # type: ignore[union-attr]
+        self._emit("control", self.control_state())
+
+    def attend(self, target_id: int | None) -> None:
+        """Top-down attention to a target of the latest frame (None releases)."""
+        if target_id is not None:
+            snap = self.latest()
+            ids = [] if snap is None else [t.id for t in snap.result.targets]
+            if target_id not in ids:
+                raise SessionError("target_id", f"no target {target_id} now; targets: {ids}")
+        with self.runner.locked():  # type: ignore[union-attr]
+            self.runner.tracker.attend(target_id)  # type: ignore[union-attr]
+        self._emit("control", self.control_state())
+
+    def control_state(self) -> dict[str, Any]:
+        r = self.runner
+        return {
+            "paused": r.paused,  # type: ignore[union-attr]
+            "frame": r.frames_done,  # type: ignore[union-attr]
+            "source": self._source,
+            "attending": r.tracker.attending,  # type: ignore[union-attr]
+        }
+
+    # --- frames -------------------------------------------------------------------------------
+    def latest(self) -> Snapshot | None:
+        return self.runner.latest()  # type: ignore[union-attr]
+
+    @property
+    def frames_done(self) -> int:
+        return self.runner.frames_done  # type: ignore[union-attr]
+
+    def history(self) -> list[FrameSummary]:
+        with self._hist_lock:
+            return list(self._history)
+
+    def _on_frame(self, snap: Snapshot) -> None:
+        res = snap.result
+        now = time.perf_counter()
+        self._rate_times.append(now)
+        self._stage_recent.append(res.stage_ms)
+        if res.processed:
+            summary = FrameSummary(
+                frame=res.frame,
+                t=res.t,
+                motion=res.motion,
+                selected_id=res.selected_id,
+                tracked_id=res.tracked_id,
+                reorientation=res.reorientation,
+                targets=tuple(
+                    {
+                        "id": tg.id,
+                        "interest": tg.interest,
+                        "terms": dict(tg.terms),
+                        "raw": dict(tg.raw),
+                        "occurrences": tg.occurrences,
+                        "status": target_status(res, tg.id),
+                    }
+                    for tg in res.targets
+                ),
+            )
+            with self._hist_lock:
+                self._history.append(summary)
+        self._emit("frame", snap)
+
+    # --- events ---------------------------------------------------------------------------
+    def subscribe(self, fn: Callable[[str, Any], None]) -> Callable[[], None]:
+        """Call ``fn(kind, payload)`` on every event; returns the unsubscribe function.
+
+        Kinds: ``frame`` (a :class:`Snapshot`, from the engine thread: keep it short),
+        ``params`` (dict), ``control`` (dict), ``source`` (dict), ``presets`` (list).
+        """
+        with self._listen_lock:
+            self._listeners.append(fn)
+
+        def unsubscribe() -> None:
+            with self._listen_lock:
+                if fn in self._listeners:
+                    self._listeners.remove(fn)
+
+        return unsubscribe
+
+    def _emit(self, kind: str, payload: Any) -> None:
+        with self._listen_lock:
+            listeners = list(self._listeners)
+        for fn in listeners:
+            try:
+                fn(kind, payload)
+            except Exception:  # noqa: BLE001 - one broken listener must not stop the engine
+                pass
+
+    # --- summaries for the interfaces -----------------------------------------------------
+    def engine_rate(self) -> float:
+        """Frames per second over the last ~64 frames (wall clock)."""
+        ts = self._rate_times
+        if len(ts) < 2:
+            return 0.0
+        span = ts[-1] - ts[0]
+        return (len(ts) - 1) / span if span > 0 else 0.0
+
+    def state_dict(self) -> dict[str, Any]:
+        """The latest frame: targets with terms, selection, motion, head (``GET /api/state``)."""
+        snap = self.latest()
+        out: dict[str, Any] = {**self.control_state(), "params_version": self.params_version}
+        if snap is None:
+            out.update(result=None, counts=None)
+            return out
+        res = snap.result
+        p = self.params
+        d = res.to_dict()
+        for tg in d["targets"]:
+            tg["status"] = target_status(res, tg["id"])
+        out["result"] = d
+        out["counts"] = res.head.counts(p.counts_per_deg_tilt, p.counts_per_deg_verg)
+        out["frame_index"] = snap.frame.index
+        return out
+
+    def metrics_dict(self) -> dict[str, Any]:
+        """The live per-target table, reorientations, pairs/s, ms per stage."""
+        r = self.runner
+        rep = r.metrics.report(source=self._source, fps=self.fps)  # type: ignore[union-attr]
+        rep["pairs_per_s"] = self.engine_rate()
+        recent = list(self._stage_recent)
+        rep["stage_ms_recent"] = {
+            s: (sum(x.get(s, 0.0) for x in recent) / len(recent)) if recent else 0.0 for s in STAGES
+        }
+        return rep

@@ -48,6 +48,21 @@ class ClassSet:
 
 
 @njit(cache=True, nogil=True)
+def _nearest(x, y, cx, cy, nc, l2):  # pragma: no cover - compiled
+    """Index of the class whose centroid is nearest and within sqrt(l2) (eq. 2), or -1."""
+    best = -1
+    bd = l2
+    for k in range(nc):
+        dx = x - cx[k]
+        dy = y - cy[k]
+        d = dx * dx + dy * dy
+        if d <= bd and (best < 0 or d < bd):
+            best = k
+            bd = d
+    return best
+
+
+@njit(cache=True, nogil=True)
 def _scan(ex, ey, ew, erect, l_d):  # pragma: no cover - compiled
     n = ex.shape[0]
     cx = np.empty(n)
@@ -63,29 +78,14 @@ def _scan(ex, ey, ew, erect, l_d):  # pragma: no cover - compiled
     for i in range(n):
         x = ex[i]
         y = ey[i]
-        best = -1
-        bd = l2
-        for k in range(nc):
-            dx = x - cx[k]
-            dy = y - cy[k]
-            d = dx * dx + dy * dy
-            if d <= bd and (best < 0 or d < bd):
-                best = k
-                bd = d
+        best = _nearest(x, y, cx, cy, nc, l2)
         if best < 0 and dirty:
             # case 3: recompute every centroid from its members and try again
             for k in range(nc):
                 cx[k] = sx[k] / npix[k]
                 cy[k] = sy[k] / npix[k]
             dirty = False
-            bd = l2
-            for k in range(nc):
-                dx = x - cx[k]
-                dy = y - cy[k]
-                d = dx * dx + dy * dy
-                if d <= bd and (best < 0 or d < bd):
-                    best = k
-                    bd = d
+            best = _nearest(x, y, cx, cy, nc, l2)
         w = ew[i]
         if best < 0:
             # case 1: a new class seeded by this element

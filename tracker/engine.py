@@ -144,29 +144,8 @@ class Tracker:
             self._cmd_vel = (0.0, 0.0, 0.0)
         return res
 
-    def _step(
-        self,
-        dominant: np.ndarray,
-        nondominant: np.ndarray,
-        *,
-        head: HeadState | None = None,
-        t: float,
-    ) -> FrameResult:
-        """Process one stereo pair and return everything computed for it.
-
-        Parameters
-        ----------
-        dominant, nondominant : (H, W) uint8 arrays
-            Left (dominant) and right images of one stereo pair.
-        head : HeadState
-            Encoder reading at the time of the pair (zeros if omitted).
-        t : float
-            Time of the pair in seconds (monotonic).
-
-        Returns
-        -------
-        FrameResult
-        """
+    def _step(self, dominant, nondominant, *, head, t) -> FrameResult:
+        """:meth:`step` without the bookkeeping of the last commanded velocity."""
         p = self.params
         head = head if head is not None else HeadState()
         if p.encoder_latency > 0.0:

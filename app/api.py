@@ -1,0 +1,654 @@
+"""HTTP API of Otelo: the live :class:`app.session.Session` over HTTP, with MJPEG and SSE.
+
+Every route reads or changes the one session; nothing here computes any part of the tracker
+(frames, parameters and results come from the session, images are drawn by
+:mod:`app.overlay`). ``create_api(session)`` builds the app; serve it with uvicorn::
+
+    uvicorn.run(create_api(session, token="secret"), host="127.0.0.1", port=8000)
+
+Errors share one shape: ``{"detail": [{"field": <name>, "message": <text>}]}`` (422 for a
+refused value, 404 for an unknown preset or action, 401 without the token).
+
+Streams: ``/api/stream/{dominant,nondominant}.mjpg`` (multipart/x-mixed-replace, one JPEG per
+new frame) and ``/api/events`` (Server-Sent Events: ``hello`` once, then ``frame``,
+``params``, ``control``, ``source`` and ``presets`` events). Both end when the client goes.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hmac
+import html
+import json
+import math
+from collections.abc import AsyncIterator, Callable
+from pathlib import Path
+from typing import Annotated, Any
+from urllib.parse import parse_qs, quote
+
+import numpy as np
+from fastapi import Depends, FastAPI, Query, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.openapi.utils import get_openapi
+from fastapi.responses import HTMLResponse, JSONResponse, Response, StreamingResponse
+
+from app import overlay
+from app.session import SOURCES, Session, SessionError
+from tracker import GROUPS, ParamError, Params
+
+__all__ = ["create_api", "ApiError"]
+
+STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
+_CONSOLE_PLACEHOLDER = "__OTELO_CONSOLE_URL__"
+_MAX_BODY = 64 * 1024
+_EVENT_QUEUE = 256  # events buffered per SSE client (oldest dropped when full)
+_SSE_KEEPALIVE_S = 15.0  # comment line sent when idle (also detects a vanished client)
+_MJPEG_IDLE_S = 2.0  # while no frame comes, check this often whether the client left
+_BOUNDARY = "frame"
+_CAMERAS = ("dominant", "nondominant")
+_CONTROL_DOC = "pause, resume, step (optional ?n=), reset, static-search"
+_EVENT_KINDS = frozenset({"frame", "params", "control", "source", "presets"})
+
+
+class ApiError(Exception):
+    """An HTTP error answered as ``{"detail": [{"field": ..., "message": ...}]}``."""
+
+    def __init__(self, status: int, field: str, message: str) -> None:
+        super().__init__(f"{field}: {message}")
+        self.status = status
+        self.field = field
+        self.message = message
+
+
+# --- JSON ------------------------------------------------------------------------------------
+def _plain(obj: Any) -> Any:
+    """JSON-ready copy: numpy scalars and arrays to Python values, NaN/inf to null."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, bool | np.bool_):
+        return bool(obj)
+    if isinstance(obj, int | np.integer):
+        return int(obj)
+    if isinstance(obj, float | np.floating):
+        value = float(obj)
+        return value if math.isfinite(value) else None
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    return obj
+
+
+def _dumps(obj: Any) -> str:
+    return json.dumps(_plain(obj), ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+
+
+class PlainJSONResponse(JSONResponse):
+    """JSON response that accepts numpy values and writes non-finite floats as null."""
+
+    def render(self, content: Any) -> bytes:
+        return _dumps(content).encode("utf-8")
+
+
+def _reply(content: Any, status: int = 200) -> PlainJSONResponse:
+    return PlainJSONResponse(content, status_code=status)
+
+
+def _error(status: int, field: str, message: str, headers: dict[str, str] | None = None):
+    return PlainJSONResponse(
+        {"detail": [{"field": field, "message": message}]}, status_code=status, headers=headers
+    )
+
+
+def _message(exc: ParamError | SessionError) -> str:
+    """The message of a ParamError/SessionError without its ``field: `` prefix."""
+    text = str(exc)
+    prefix = f"{exc.field}: "
+    return text[len(prefix) :] if text.startswith(prefix) else text
+
+
+def _json_type(value: Any) -> str:
+    if isinstance(value, bool):
+        return "boolean"
+    if isinstance(value, int | float):
+        return "number"
+    return {dict: "object", list: "array", str: "string", type(None): "null"}.get(
+        type(value), type(value).__name__
+    )
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ApiError(422, key, "given more than once")
+        out[key] = value
+    return out
+
+
+async def _json_object(request: Request) -> dict[str, Any]:
+    """The request body parsed as a JSON object (our own parser: NaN/Infinity literals pass
+    through as floats so that the parameter rules refuse them, naming the field)."""
+    raw = await request.body()
+    if len(raw) > _MAX_BODY:
+        raise ApiError(413, "body", f"larger than {_MAX_BODY} bytes")
+    if not raw.strip():
+        raise ApiError(422, "body", "empty body: expected a JSON object")
+    try:
+        data = json.loads(raw, object_pairs_hook=_no_duplicates)
+    except ValueError as exc:  # JSONDecodeError, bad encoding, too many digits
+        raise ApiError(422, "body", f"invalid JSON: {exc}") from exc
+    if not isinstance(data, dict):
+        raise ApiError(422, "body", f"expected a JSON object, got {_json_type(data)}")
+    return data
+
+
+JsonObject = Annotated[dict[str, Any], Depends(_json_object)]
+LayersQuery = Annotated[
+    str | None, Query(description=f"comma-separated subset of {list(overlay.LAYERS)}")
+]
+FramesQuery = Annotated[int | None, Query(ge=1, description="stop after this many frames")]
+
+
+def _params_schema() -> dict[str, Any]:
+    """JSON schema of the parameter object, from the fields' metadata (for /docs only)."""
+    props: dict[str, Any] = {}
+    for f in Params.fields_info():
+        kind = {"float": "number", "int": "integer", "bool": "boolean", "choice": "string"}
+        prop: dict[str, Any] = {"type": kind[f.type], "default": f.default}
+        prop["description"] = f"{f.description} [{f.group}]" + (f" ({f.unit})" if f.unit else "")
+        if f.min is not None:
+            prop["minimum"] = f.min
+        if f.max is not None:
+            prop["maximum"] = f.max
+        if f.choices:
+            prop["enum"] = list(f.choices)
+        props[f.name] = prop
+    return {"type": "object", "properties": props, "additionalProperties": False}
+
+
+def _body_doc(schema: dict[str, Any], description: str) -> dict[str, Any]:
+    return {
+        "requestBody": {
+            "required": True,
+            "description": description,
+            "content": {"application/json": {"schema": schema}},
+        }
+    }
+
+
+# --- session events into asyncio ---------------------------------------------------------------
+class _Feed:
+    """Session events handed to the running asyncio loop through a bounded queue.
+
+    ``session.subscribe`` calls back from the engine thread (and from request threads); the
+    callback only schedules a put on the loop, which drops the oldest item when full.
+    """
+
+    def __init__(self, session: Session, kinds: frozenset[str], maxsize: int) -> None:
+        self._loop = asyncio.get_running_loop()
+        self._queue: asyncio.Queue[tuple[str, Any]] = asyncio.Queue(maxsize)
+        self._kinds = kinds
+        self.dropped = 0
+        self._unsubscribe: Callable[[], None] | None = session.subscribe(self._on_event)
+
+    def _on_event(self, kind: str, payload: Any) -> None:
+        if kind not in self._kinds:
+            return
+        try:
+            self._loop.call_soon_threadsafe(self._put, (kind, payload))
+        except RuntimeError:  # loop already closed: the client is gone
+            pass
+
+    def _put(self, item: tuple[str, Any]) -> None:
+        if self._queue.full():
+            self._queue.get_nowait()
+            self.dropped += 1
+        self._queue.put_nowait(item)
+
+    async def get(self, timeout: float) -> tuple[str, Any] | None:
+        """Next event, or None after ``timeout`` seconds without one."""
+        try:
+            return await asyncio.wait_for(self._queue.get(), timeout)
+        except TimeoutError:
+            return None
+
+    def close(self) -> None:
+        if self._unsubscribe is not None:
+            self._unsubscribe()
+            self._unsubscribe = None
+
+
+def _frame_event(snap: Any) -> dict[str, Any]:
+    """Small summary of a frame snapshot for the event stream (fields read, none computed)."""
+    res = snap.result
+    return {
+        "frame": res.frame,
+        "index": snap.frame.index,
+        "t": res.t,
+        "processed": res.processed,
+        "motion": res.motion,
+        "selected_id": res.selected_id,
+        "tracked_id": res.tracked_id,
+        "n_targets": len(res.targets),
+        "reorientation": res.reorientation,
+        "wall": snap.wall,
+        "process_ms": snap.process_ms,
+    }
+
+
+def _sse(kind: str, data: Any, event_id: int) -> bytes:
+    return f"id: {event_id}\nevent: {kind}\ndata: {_dumps(data)}\n\n".encode()
+
+
+def _parse_layers(layers: str | None) -> tuple[str, ...]:
+    if layers is None:
+        return tuple(overlay.LAYERS)
+    names = tuple(x.strip() for x in layers.split(",") if x.strip())
+    bad = [x for x in names if x not in overlay.LAYERS]
+    if bad:
+        raise ApiError(
+            422, "layers", f"unknown layer(s) {bad}; must be among {list(overlay.LAYERS)}"
+        )
+    return names
+
+
+def _render_jpeg(snap: Any, params: Params, camera: str, layers: tuple[str, ...]) -> bytes:
+    image = snap.frame.dominant if camera == "dominant" else snap.frame.nondominant
+    rgb = overlay.render_view(
+        image,
+        snap.result,
+        params,
+        camera=camera,
+        layers=layers,
+        label=f"frame {snap.frame.index}",
+    )
+    return overlay.to_jpeg(rgb)
+
+
+# --- authentication --------------------------------------------------------------------------
+class _TokenGuard:
+    """ASGI middleware: every HTTP request but ``GET /api/health`` needs the token, as
+    ``Authorization: Bearer <token>`` or ``?token=<token>``."""
+
+    def __init__(self, app: Any, token: str) -> None:
+        self.app = app
+        self._token = token.encode()
+
+    def _allowed(self, scope: dict[str, Any]) -> bool:
+        if scope["path"] == "/api/health" and scope["method"] in ("GET", "HEAD"):
+            return True
+        for key, value in scope.get("headers", []):
+            if key == b"authorization":
+                scheme, _, given = value.partition(b" ")
+                if scheme.lower() == b"bearer" and hmac.compare_digest(given.strip(), self._token):
+                    return True
+        query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
+        return any(hmac.compare_digest(v.encode(), self._token) for v in query.get("token", []))
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] != "http" or self._allowed(scope):
+            await self.app(scope, receive, send)
+            return
+        response = _error(
+            401,
+            "token",
+            "missing or wrong token: send 'Authorization: Bearer <token>' or '?token=<token>'",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
+        await response(scope, receive, send)
+
+
+# --- the app ---------------------------------------------------------------------------------
+def create_api(
+    session: Session, *, token: str | None = None, console_url: str | None = None
+) -> FastAPI:
+    """The HTTP API of ``session``.
+
+    Parameters
+    ----------
+    session : Session
+        The live session every route reads and changes (not started or stopped here).
+    token : str, optional
+        If set, every route but ``GET /api/health`` needs it (401 otherwise).
+    console_url : str, optional
+        Address of the console, linked from the page at ``/``.
+    """
+    app = FastAPI(
+        title="Otelo API",
+        version="0.1.0",
+        description=(
+            "Live session of the attention-driven binocular tracker: state, parameters, "
+            "presets, run control, top-down attention, metrics, MJPEG streams and events. "
+            "Errors: `{detail: [{field, message}]}`."
+            + (" Authentication: `Authorization: Bearer <token>` or `?token=`." if token else "")
+        ),
+        docs_url=None,
+        redoc_url=None,
+        default_response_class=PlainJSONResponse,
+    )
+
+    # --- errors ------------------------------------------------------------------------------
+    @app.exception_handler(ApiError)
+    async def _api_error(_: Request, exc: ApiError) -> Response:
+        return _error(exc.status, exc.field, exc.message)
+
+    @app.exception_handler(ParamError)
+    async def _param_error(_: Request, exc: ParamError) -> Response:
+        return _error(422, exc.field, _message(exc))
+
+    @app.exception_handler(SessionError)
+    async def _session_error(_: Request, exc: SessionError) -> Response:
+        return _error(422, exc.field, _message(exc))
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation_error(_: Request, exc: RequestValidationError) -> Response:
+        detail = []
+        for err in exc.errors():
+            names = [str(x) for x in err.get("loc", ()) if x not in ("query", "path", "body")]
+            field = names[-1] if names else "request"
+            detail.append({"field": field, "message": f"{err.get('msg', 'invalid')}"})
+        return PlainJSONResponse({"detail": detail}, status_code=422)
+
+    # --- docs --------------------------------------------------------------------------------
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema:
+            return app.openapi_schema
+        schema = get_openapi(
+            title=app.title, version=app.version, description=app.description, routes=app.routes
+        )
+        if token:
+            schema.setdefault("components", {})["securitySchemes"] = {
+                "bearer": {"type": "http", "scheme": "bearer"}
+            }
+            schema["security"] = [{"bearer": []}]
+            health = schema.get("paths", {}).get("/api/health", {}).get("get")
+            if health is not None:
+                health["security"] = []
+        app.openapi_schema = schema
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+
+    @app.get("/docs", include_in_schema=False)
+    def docs(request: Request) -> HTMLResponse:
+        url = app.openapi_url or "/openapi.json"
+        given = request.query_params.get("token")
+        if token and given:  # the guard has checked it; the page needs it for the schema
+            url += "?token=" + quote(given, safe="")
+        return get_swagger_ui_html(openapi_url=url, title="Otelo API")
+
+    # --- page --------------------------------------------------------------------------------
+    @app.get("/", include_in_schema=False)
+    def index() -> HTMLResponse:
+        path = STATIC_DIR / "index.html"
+        if not path.is_file():
+            raise ApiError(404, "page", f"{path} is missing")
+        text = path.read_text(encoding="utf-8")
+        text = text.replace(_CONSOLE_PLACEHOLDER, html.escape(console_url or "", quote=True))
+        return HTMLResponse(text, headers={"Cache-Control": "no-cache"})
+
+    # --- state -------------------------------------------------------------------------------
+    @app.get("/api/health", tags=["state"], summary="Liveness and the basic run state")
+    def health() -> Response:
+        ctl = session.control_state()
+        return _reply(
+            {
+                "status": "ok",
+                "source": session.source,
+                "frame": session.frames_done,
+                "paused": ctl["paused"],
+            }
+        )
+
+    @app.get("/api/state", tags=["state"], summary="The latest frame's result")
+    def state() -> Response:
+        """Targets with their terms of eq. 11, selection, motion, head and encoder counts."""
+        return _reply(session.state_dict())
+
+    @app.get("/api/metrics", tags=["state"], summary="Per-target table, rates, ms per stage")
+    def metrics() -> Response:
+        return _reply(session.metrics_dict())
+
+    # --- parameters ----------------------------------------------------------------------------
+    def params_reply(p: Params) -> Response:
+        return _reply({"params": p.to_dict(), "version": session.params_version})
+
+    def need_fields(body: dict[str, Any]) -> None:
+        if not body:
+            raise ApiError(422, "body", "no parameter fields given")
+
+    @app.get("/api/params", tags=["params"], summary="Parameters with their metadata")
+    def get_params() -> Response:
+        return _reply(
+            {
+                "params": session.params.to_dict(),
+                "version": session.params_version,
+                "fields": [f.as_dict() for f in Params.fields_info()],
+                "groups": GROUPS,
+            }
+        )
+
+    params_doc = _params_schema()
+
+    @app.put(
+        "/api/params",
+        tags=["params"],
+        summary="Replace the whole parameter set (missing fields: defaults)",
+        openapi_extra=_body_doc(params_doc, "The full parameter object"),
+    )
+    def put_params(body: JsonObject) -> Response:
+        need_fields(body)
+        return params_reply(session.set_params(body, replace=True))
+
+    @app.patch(
+        "/api/params",
+        tags=["params"],
+        summary="Change some parameters (all or nothing)",
+        openapi_extra=_body_doc(params_doc, "Some parameter fields"),
+    )
+    def patch_params(body: JsonObject) -> Response:
+        need_fields(body)
+        return params_reply(session.set_params(body))
+
+    @app.post("/api/params/reset", tags=["params"], summary="Back to the paper's values")
+    def reset_params(
+        group: Annotated[str | None, Query(description=f"one of {list(GROUPS)}")] = None,
+    ) -> Response:
+        return params_reply(session.reset_params(group))
+
+    # --- presets -------------------------------------------------------------------------------
+    @app.get("/api/presets", tags=["params"], summary="Names of the saved presets")
+    def list_presets() -> Response:
+        return _reply({"presets": session.list_presets()})
+
+    @app.post("/api/presets/{name}", tags=["params"], summary="Save the current parameters")
+    def save_preset(name: str) -> Response:
+        session.save_preset(name)
+        return _reply({"name": name, "presets": session.list_presets()})
+
+    @app.post("/api/presets/{name}/load", tags=["params"], summary="Load a saved preset")
+    def load_preset(name: str) -> Response:
+        try:
+            p = session.load_preset(name)
+        except SessionError as exc:
+            status = 404 if name not in session.list_presets() else 422
+            raise ApiError(status, exc.field, _message(exc)) from exc
+        return params_reply(p)
+
+    # --- control -------------------------------------------------------------------------------
+    actions: dict[str, Callable[[int], None]] = {
+        "pause": lambda n: session.pause(),
+        "resume": lambda n: session.resume(),
+        "step": lambda n: session.step(n),
+        "reset": lambda n: session.reset(),
+        "static-search": lambda n: session.static_search(),
+    }
+
+    @app.post(
+        "/api/control/{action}",
+        tags=["control"],
+        summary="Run control: " + _CONTROL_DOC,
+    )
+    def control(
+        action: str,
+        n: Annotated[int, Query(ge=1, le=10000, description="frames, for step")] = 1,
+    ) -> Response:
+        fn = actions.get(action)
+        if fn is None:
+            raise ApiError(404, "action", f"must be one of {list(actions)}; got {action!r}")
+        fn(n)
+        return _reply(session.control_state())
+
+    @app.post("/api/attend/{target_id}", tags=["control"], summary="Attend to a target")
+    def attend(target_id: int) -> Response:
+        """Top-down attention to a target of the latest frame (422 if it is not there)."""
+        session.attend(target_id)
+        return _reply(session.control_state())
+
+    @app.delete("/api/attend", tags=["control"], summary="Release top-down attention")
+    def release() -> Response:
+        session.attend(None)
+        return _reply(session.control_state())
+
+    # --- sources -------------------------------------------------------------------------------
+    @app.get("/api/sources", tags=["control"], summary="Sources and the current one")
+    def sources() -> Response:
+        return _reply({"sources": list(SOURCES), "current": session.source})
+
+    @app.post(
+        "/api/source",
+        tags=["control"],
+        summary="Switch source (the tracker starts afresh, parameters kept)",
+        openapi_extra=_body_doc(
+            {
+                "type": "object",
+                "properties": {"source": {"type": "string", "enum": list(SOURCES)}},
+                "required": ["source"],
+                "additionalProperties": False,
+            },
+            'e.g. {"source": "sim:A"}',
+        ),
+    )
+    def set_source(body: JsonObject) -> Response:
+        extra = sorted(set(body) - {"source"})
+        if extra:
+            raise ApiError(422, extra[0], "unknown field; expected only 'source'")
+        src = body.get("source")
+        if not isinstance(src, str):
+            raise ApiError(422, "source", f"must be one of {list(SOURCES)}; got {src!r}")
+        session.set_source(src)
+        return _reply(session.control_state())
+
+    # --- streams -------------------------------------------------------------------------------
+    async def mjpeg(
+        request: Request, camera: str, layers: str | None, frames: int | None
+    ) -> StreamingResponse:
+        chosen = _parse_layers(layers)
+
+        async def parts() -> AsyncIterator[bytes]:
+            feed = _Feed(session, frozenset({"frame"}), maxsize=1)  # newest frame only
+            try:
+                sent = 0
+                last = None
+                snap = session.latest()
+                while frames is None or sent < frames:
+                    if snap is None or snap is last:
+                        item = await feed.get(_MJPEG_IDLE_S)
+                        if item is None:
+                            if await request.is_disconnected():
+                                break
+                            continue
+                        snap = item[1]
+                        continue
+                    jpeg = await asyncio.to_thread(
+                        _render_jpeg, snap, session.params, camera, chosen
+                    )
+                    last = snap
+                    yield (
+                        (
+                            f"--{_BOUNDARY}\r\nContent-Type: image/jpeg\r\n"
+                            f"Content-Length: {len(jpeg)}\r\n\r\n"
+                        ).encode()
+                        + jpeg
+                        + b"\r\n"
+                    )
+                    sent += 1
+            finally:
+                feed.close()
+
+        return StreamingResponse(
+            parts(),
+            media_type=f"multipart/x-mixed-replace; boundary={_BOUNDARY}",
+            headers={"Cache-Control": "no-cache, no-store", "X-Accel-Buffering": "no"},
+        )
+
+    @app.get(
+        "/api/stream/dominant.mjpg",
+        tags=["streams"],
+        summary="MJPEG of the dominant (left) camera with overlays",
+        response_class=StreamingResponse,
+    )
+    async def stream_dominant(
+        request: Request,
+        layers: LayersQuery = None,
+        frames: FramesQuery = None,
+    ) -> StreamingResponse:
+        return await mjpeg(request, "dominant", layers, frames)
+
+    @app.get(
+        "/api/stream/nondominant.mjpg",
+        tags=["streams"],
+        summary="MJPEG of the non-dominant (right) camera with overlays",
+        response_class=StreamingResponse,
+    )
+    async def stream_nondominant(
+        request: Request,
+        layers: LayersQuery = None,
+        frames: FramesQuery = None,
+    ) -> StreamingResponse:
+        return await mjpeg(request, "nondominant", layers, frames)
+
+    @app.get(
+        "/api/events",
+        tags=["streams"],
+        summary="Server-Sent Events: hello, then frame / params / control / source / presets",
+        response_class=StreamingResponse,
+    )
+    async def events(
+        request: Request,
+        limit: Annotated[
+            int | None, Query(ge=1, description="end after this many events (after hello)")
+        ] = None,
+    ) -> StreamingResponse:
+        async def stream() -> AsyncIterator[bytes]:
+            feed = _Feed(session, _EVENT_KINDS, maxsize=_EVENT_QUEUE)
+            try:
+                hello = {
+                    **session.control_state(),
+                    "params_version": session.params_version,
+                }
+                yield b"retry: 2000\n\n" + _sse("hello", hello, 0)
+                sent = 0
+                while limit is None or sent < limit:
+                    item = await feed.get(_SSE_KEEPALIVE_S)
+                    if item is None:
+                        yield b": keepalive\n\n"
+                        continue
+                    kind, payload = item
+                    data = _frame_event(payload) if kind == "frame" else payload
+                    sent += 1
+                    yield _sse(kind, data, sent)
+            finally:
+                feed.close()
+
+        return StreamingResponse(
+            stream(),
+            media_type="text/event-stream",
+            headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
+        )
+
+    if token:
+        app.add_middleware(_TokenGuard, token=token)
+    return app

@@ -32,6 +32,8 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.openapi.utils import get_openapi
 from fastapi.responses import HTMLResponse, JSONResponse, Response, StreamingResponse
+from fastapi.staticfiles import StaticFiles
+from swagger_ui_bundle import swagger_ui_path
 
 from app import overlay
 from app.session import SOURCES, Session, SessionError
@@ -268,6 +270,9 @@ def _render_jpeg(snap: Any, params: Params, camera: str, layers: tuple[str, ...]
 
 
 # --- authentication --------------------------------------------------------------------------
+_DOCS_ASSETS = "/docs-assets"
+
+
 class _TokenGuard:
     """ASGI middleware: every HTTP request but ``GET /api/health`` needs the token, as
     ``Authorization: Bearer <token>`` or ``?token=<token>``."""
@@ -277,8 +282,10 @@ class _TokenGuard:
         self._token = token.encode()
 
     def _allowed(self, scope: dict[str, Any]) -> bool:
-        if scope["path"] == "/api/health" and scope["method"] in ("GET", "HEAD"):
-            return True
+        if scope["method"] in ("GET", "HEAD") and (
+            scope["path"] == "/api/health" or scope["path"].startswith(_DOCS_ASSETS + "/")
+        ):
+            return True  # liveness, and the public Swagger UI files
         for key, value in scope.get("headers", []):
             if key == b"authorization":
                 scheme, _, given = value.partition(b" ")
@@ -377,7 +384,16 @@ def create_api(
         given = request.query_params.get("token")
         if token and given:  # the guard has checked it; the page needs it for the schema
             url += "?token=" + quote(given, safe="")
-        return get_swagger_ui_html(openapi_url=url, title="Otelo API")
+        return get_swagger_ui_html(
+            openapi_url=url,
+            title="Otelo API",
+            swagger_js_url=f"{_DOCS_ASSETS}/swagger-ui-bundle.js",
+            swagger_css_url=f"{_DOCS_ASSETS}/swagger-ui.css",
+            swagger_favicon_url=f"{_DOCS_ASSETS}/favicon-32x32.png",
+        )
+
+    # Swagger UI's files come from the swagger-ui-bundle package: /docs works offline.
+    app.mount(_DOCS_ASSETS, StaticFiles(directory=str(swagger_ui_path)), name="docs-assets")
 
     # --- page --------------------------------------------------------------------------------
     @app.get("/", include_in_schema=False)

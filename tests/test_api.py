@@ -598,3 +598,19 @@ def test_token(session) -> None:
     assert schema["components"]["securitySchemes"]["bearer"]["scheme"] == "bearer"
     # without a token nothing is asked
     assert TestClient(create_api(session)).get("/api/state").status_code == 200
+
+
+def test_docs_page_is_served_offline() -> None:
+    """/docs uses Swagger UI files shipped in a package, not a CDN."""
+    from fastapi.testclient import TestClient
+
+    from app.api import create_api
+    from app.session import Session
+
+    client = TestClient(create_api(Session("sim:A", realtime=False), token="t0k"))
+    page = client.get("/docs?token=t0k")
+    assert page.status_code == 200
+    assert "cdn" not in page.text.lower()
+    js = client.get("/docs-assets/swagger-ui-bundle.js")
+    assert js.status_code == 200 and len(js.content) > 100_000
+    assert client.get("/openapi.json").status_code == 401  # the schema still needs the token

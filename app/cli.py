@@ -1,4 +1,5 @@
-"""Command line: ``otelo [console]``, ``otelo run``, ``otelo bench``."""
+"""Command line: ``otelo [console]``, ``otelo run``, ``otelo bench``, ``otelo report``,
+``otelo replay``."""
 
 from __future__ import annotations
 
@@ -50,6 +51,7 @@ def run_scenario(
     params: Any = None,
     progress: bool | None = None,
     faults: dict[str, float] | None = None,
+    record: str | Path | None = None,
 ) -> dict[str, Any]:
     """Run one simulated scenario headless, as fast as possible; return the JSON report."""
     from tracker import Params
@@ -65,15 +67,34 @@ def run_scenario(
         faults=SimFaults(**(faults or {})),
     )
     runner = Runner(sim, params=params if params is not None else Params())
+    recorder = None
+    if record is not None:  # "" = the default path
+        from .recording import Recorder, default_path
+
+        recorder = Recorder(
+            Path(record) if record else default_path(f"sim:{scenario}"),
+            source=f"sim:{scenario}",
+            scenario=scenario,
+            seed=seed,
+            fps=fps,
+            params=runner.tracker.params,
+            extra={"duration": duration, "speed_scale": speed_scale, "faults": dict(faults or {})},
+        ).attach(runner)
     bar = Progress(f"scenario {scenario}", progress)
     t0 = time.perf_counter()
-    metrics = runner.run(progress=bar)
+    try:
+        metrics = runner.run(progress=bar)
+    finally:
+        if recorder is not None:
+            recorder.close()
     wall = time.perf_counter() - t0
     report = metrics.report(source=f"sim:{scenario}", fps=fps, wall_s=wall)
     report["seed"] = seed
     report["speed_scale"] = speed_scale
     report["params"] = runner.tracker.params.to_dict()
     report["faults"] = dict(faults or {})
+    if recorder is not None:
+        report["recording"] = str(recorder.path)
     return report
 
 
@@ -101,6 +122,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         speed_scale=args.speed_scale,
         params=params,
         faults=faults,
+        record=args.record,
     )
     print(
         f"scenario {args.scenario}: {report['frames']} frames, {report['duration_s']:.1f} s "
@@ -125,6 +147,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2))
         print(f"report written to {args.json}")
+    if "recording" in report:
+        print(f"recorded to {report['recording']}")
     return 0
 
 
@@ -232,11 +256,22 @@ def build_parser() -> argparse.ArgumentParser:
         "optical_offset (m), lighting_amplitude (fraction), sensor_noise (grey)",
     )
     r.add_argument("--json", help="write the JSON report here")
+    r.add_argument(
+        "--record",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="PATH",
+        help="record the run to MCAP (default recordings/<UTC time>-sim_<S>.mcap)",
+    )
 
     b = sub.add_parser("bench", help="tracker speed at 160x120 and 640x480 (paper's Table 1)")
     b.add_argument("--frames", type=int, default=600, help="pairs at 160x120")
     b.add_argument("--frames-large", type=int, default=150, help="pairs at 640x480")
     b.add_argument("--json", help="write the JSON result here")
+    from .report import add_parsers
+
+    add_parsers(sub)  # report, replay
     return ap
 
 
@@ -252,13 +287,15 @@ def _positive(text: str) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] not in {"console", "run", "bench", "-h", "--help"}:
+    if not argv or argv[0] not in {"console", "run", "bench", "report", "replay", "-h", "--help"}:
         argv = ["console", *argv]  # the console is the default command
     args = build_parser().parse_args(argv)
     if args.cmd == "run":
         return _cmd_run(args)
     if args.cmd == "bench":
         return _cmd_bench(args)
+    if args.cmd in ("report", "replay"):
+        return args.func(args)
     return _cmd_console(args)
 
 

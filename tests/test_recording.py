@@ -1,0 +1,398 @@
+"""Recording to MCAP, recovery of cut files, replay, reports (app.recording/replay/report)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from app.recording import Recorder, default_path
+from app.replay import (
+    RecordingError,
+    ReplaySource,
+    comparable,
+    open_recording,
+    reproduces,
+    rerun,
+    result_from_dict,
+)
+from app.report import (
+    add_parsers,
+    compare,
+    figure_size,
+    format_csv,
+    format_md,
+    plot_attention,
+    report,
+)
+from tracker import Params
+from tracker.runner import Runner
+from tracker.sim import Simulator
+
+ROOT = Path(__file__).resolve().parents[1]
+CHANGE_AT = 200  # frame before which the parameters change
+STATIC_AT = 330  # frame before which the operator forces static search
+
+
+class Run:
+    """The recorded run of the module (20 s of scenario B at 25 fps, seed 1)."""
+
+    path: Path
+    report: dict
+    images: list[tuple[np.ndarray, np.ndarray]]
+    results: list[dict]
+    record_s: list[float]
+    step_ms: list[float]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
+    out = Run()
+    out.path = tmp_path_factory.mktemp("rec") / "b.mcap"
+    params = Params.preset("25fps")
+    runner = Runner(Simulator("B", fps=25, duration=20, seed=1), params=params)
+    changed = params.replace(a3=0.6, min_occurrences=6)
+    out.images, out.results, out.record_s, out.step_ms = [], [], [], []
+    with Recorder(
+        out.path,
+        source="sim:B",
+        scenario="B",
+        seed=1,
+        fps=25.0,
+        params=params,
+        extra={"speed_scale": 1.0, "source": "overridden?"},
+    ) as rec:
+        inner = rec.record
+
+        def timed(frame, result, **kw):
+            t0 = time.perf_counter()
+            ok = inner(frame, result, **kw)
+            out.record_s.append(time.perf_counter() - t0)
+            return ok
+
+        rec.record = timed  # type: ignore[method-assign]
+        rec.attach(runner)
+
+        def events(snap) -> None:
+            out.images.append((snap.frame.dominant.copy(), snap.frame.nondominant.copy()))
+            out.results.append(snap.result.to_dict(moving=True))
+            out.step_ms.append(snap.process_ms)
+            if snap.result.frame == CHANGE_AT - 1:  # as a console does, between two frames
+                with runner.locked():
+                    runner.set_params(changed)
+                    rec.params_changed(changed)
+            if snap.result.frame == STATIC_AT - 1:
+                with runner.locked():
+                    runner.tracker.force_static_search()
+                    rec.operator("static-search")
+                rec.operator("pause", note="informational")
+
+        runner.add_listener(events)
+        metrics = runner.run()
+    out.report = metrics.report(source="sim:B", fps=25.0)
+    return out
+
+
+def _targets(rep: dict) -> dict[int, dict]:
+    return {
+        t["id"]: {k: v for k, v in t.items() if k != "correct_registration_pairs"}
+        for t in rep["targets"]
+    }
+
+
+def test_report_of_the_recording_equals_the_runs_own(run: Run) -> None:
+    rec = open_recording(run.path)
+    assert rec.n_frames == 500 and not rec.recovered
+    own = _targets(run.report)
+    assert sum(t["tracked_frames"] for t in own.values()) > 300  # something was tracked
+    as_rec, _ = report(rec)
+    re_run, _ = report(rec, rec.initial_params.replace())  # fixed set: ignores the change
+    replayed, _ = report(rec, replay=True)
+    assert _targets(as_rec) == own
+    assert as_rec["reorientations"] == run.report["reorientations"]
+    assert as_rec["frames"] == 500 and as_rec["truth"] is None
+    assert replayed["mode"] == "rerun" and _targets(replayed) == own
+    assert _targets(re_run) != own  # the recorded parameter change matters
+
+
+def test_rerun_reproduces_the_recorded_results_exactly(run: Run) -> None:
+    rec = open_recording(run.path)
+    assert [e.kind for e in rec.events] == ["params", "operator", "operator"]
+    assert rec.params_changes[1].frame == CHANGE_AT
+    assert rec.operator_actions[0].frame == STATIC_AT
+    first = rerun(rec)
+    second = rerun(rec)
+    assert len(first) == 500
+    assert reproduces(rec, first) == (500, None)
+    assert [comparable(r.to_dict(moving=True)) for r in first] == [
+        comparable(r.to_dict(moving=True)) for r in second
+    ]
+    # without the recorded static search the run differs from that frame on
+    no_ops = rerun(rec, operator=False)
+    assert reproduces(rec, no_ops)[1] == STATIC_AT
+    # the runner's own loop on a ReplaySource: same until the first recorded change
+    runner = Runner(ReplaySource(rec), params=rec.initial_params)
+    runner.run()
+    assert runner.frames_done == 500
+    assert runner.latest().frame.truth is None
+
+
+def test_recorded_results_round_trip(run: Run) -> None:
+    rec = open_recording(run.path)
+    recorded = list(rec.results())
+    assert [comparable(d) for d in recorded] == [comparable(d) for d in run.results]
+    for d in recorded:
+        assert result_from_dict(d).to_dict(moving=True) == d
+
+
+def test_file_is_standard_mcap_with_foxglove_images(run: Run) -> None:
+    with open(run.path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+        images = {"/camera/dominant": [], "/camera/nondominant": []}
+        session = params = operator = None
+        n_params = n_ops = 0
+        for schema, channel, msg in reader.iter_messages():
+            if channel.topic in images:
+                images[channel.topic].append(json.loads(msg.data))
+            elif channel.topic == "/session":
+                session = json.loads(msg.data)
+            elif channel.topic == "/params":
+                params, n_params = json.loads(msg.data), n_params + 1
+            elif channel.topic == "/operator":
+                operator, n_ops = json.loads(msg.data), n_ops + 1
+            assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
+    assert topics["/camera/dominant"] == "foxglove.RawImage"
+    assert topics["/camera/nondominant"] == "foxglove.RawImage"
+    assert topics["/tracker/result"] == "otelo.FrameResult/1"
+    assert {"/head", "/params", "/operator", "/session"} <= set(topics)
+    assert session["source"] == "sim:B" and session["scenario"] == "B" and session["seed"] == 1
+    assert session["fps"] == 25.0 and session["image_size"] == [160, 120]
+    assert session["speed_scale"] == 1.0  # extra metadata, which cannot replace source
+    assert datetime.fromisoformat(session["start_time"]).tzinfo is not None
+    assert session["version"]
+    assert n_params == 2 and params["params"]["a3"] == 0.6 and params["frame"] == CHANGE_AT
+    assert n_ops == 2 and operator["action"] == "pause"
+    first = images["/camera/dominant"][7]
+    assert first["encoding"] == "mono8" and first["step"] == first["width"] == 160
+    assert first["timestamp"] == {"sec": 0, "nsec": 280_000_000}
+    assert summary.statistics.message_start_time == 0
+    assert summary.statistics.message_end_time == 19_960_000_000
+    # the images round-trip exactly
+    rec = open_recording(run.path)
+    for f, (dom, nondom) in zip(rec.frames(), run.images, strict=True):
+        assert f.dominant.dtype == np.uint8 and f.dominant.shape == (120, 160)
+        assert np.array_equal(f.dominant, dom) and np.array_equal(f.nondominant, nondom)
+
+
+def test_recording_cost_per_frame(run: Run) -> None:
+    per_frame = float(np.mean(run.record_s))
+    step = float(np.mean(run.step_ms)) / 1e3
+    print(f"record {1e3 * per_frame:.3f} ms/frame, tracker step {1e3 * step:.3f} ms")
+    assert per_frame < 0.1 / 25.0  # under 10% of a frame period at 25 fps (measured ~0.6 ms)
+    assert os.path.getsize(run.path) < 500 * 2 * 160 * 120 * 1.5  # compressed, not base64-bloat
+
+
+_CHILD = r"""
+import sys, time
+from tracker import Params
+from tracker.runner import Runner
+from tracker.sim import Simulator
+from app.recording import Recorder
+runner = Runner(Simulator("B", fps=25, duration=600, seed=1), params=Params.preset("25fps"),
+                realtime=True, max_frames=None)
+rec = Recorder(sys.argv[1], source="sim:B", scenario="B", seed=1, fps=25.0,
+               params=runner.tracker.params)
+rec.attach(runner)
+runner.add_listener(lambda s: print(s.result.frame, flush=True))
+print("start", flush=True)
+runner.start()
+time.sleep(60)
+"""
+
+
+def test_sigkill_loses_at_most_a_second(tmp_path: Path) -> None:
+    path = tmp_path / "killed.mcap"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    child = subprocess.Popen(
+        [sys.executable, "-c", _CHILD, str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=ROOT,
+        env=env,
+        text=True,
+    )
+    try:
+        assert child.stdout.readline().strip() == "start"
+        time.sleep(3.0)
+        child.send_signal(signal.SIGKILL)
+        out, _ = child.communicate(timeout=10)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    done = [int(x) for x in out.split()]
+    assert child.returncode == -signal.SIGKILL
+    assert len(done) >= 40  # ~75 frames in 3 s at 25 fps
+    processed = done[-1] + 1
+    with pytest.raises(RecordingError, match="can be recovered"):
+        open_recording(path, recover=False)
+    rec = open_recording(path)
+    assert rec.recovered and "frames kept" in rec.lost_note
+    print(f"child processed {processed} frames, {rec.n_frames} recovered")
+    # a chunk holds whole frames and reaches the OS when closed: at most the frame being
+    # written is lost (the requirement is ~1 s, 25 frames)
+    assert processed - 3 <= rec.n_frames <= processed + 1
+    assert reproduces(rec) == (rec.n_frames, None)
+
+
+def test_damaged_files_raise_one_line_errors(run: Run, tmp_path: Path) -> None:
+    data = run.path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(RecordingError) as err:
+        open_recording(cut, recover=False)
+    assert "\n" not in str(err.value) and "can be recovered" in str(err.value)
+    rec = open_recording(cut)
+    assert rec.recovered and 200 < rec.n_frames < 300
+    assert [f.index for f in rec.frames()] == list(range(rec.n_frames))
+    flipped = bytearray(data)  # a finished file with one chunk damaged at 30%
+    at = int(0.3 * len(data))
+    flipped[at : at + 64] = bytes(b ^ 0x55 for b in flipped[at : at + 64])
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(flipped))
+    with pytest.raises(RecordingError, match="damaged file.*can be recovered"):
+        open_recording(damaged, recover=False)
+    rec = open_recording(damaged)
+    assert rec.recovered and rec.complete and 100 < rec.n_frames < 160
+    assert sum(1 for _ in rec.frames()) == rec.n_frames
+    cases = {
+        "empty.mcap": b"",
+        "garbage.mcap": os.urandom(5000),
+        "header.mcap": data[:200],  # cut before the first complete chunk
+        "magic.mcap": data[:5],
+        "text.mcap": b"hello, this is not a recording\n" * 10,
+    }
+    for name, content in cases.items():
+        p = tmp_path / name
+        p.write_bytes(content)
+        with pytest.raises(RecordingError) as err:
+            open_recording(p)
+        msg = str(err.value)
+        assert "\n" not in msg and name in msg and len(msg) < 200, msg
+    with pytest.raises(RecordingError, match="cannot read"):
+        open_recording(tmp_path / "missing.mcap")
+
+
+def _cli(argv: list[str]) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="otelo")
+    add_parsers(ap.add_subparsers(dest="cmd"))
+    return ap.parse_args(argv)
+
+
+RUN_KEYS = {"source", "fps", "frames", "duration_s", "pairs_per_s", "reorientations", "stage_ms"}
+TARGET_KEYS = {
+    "id",
+    "detected_frames",
+    "registered_pairs",
+    "correct_registration_pairs",
+    "tracked_frames",
+    "in_window_dominant",
+    "in_window_nondominant",
+    "lock_on_dominant",
+    "lock_on_nondominant",
+}
+
+
+def test_cli_report_and_replay(run: Run, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    ns = _cli(["report", str(run.path), "--format", "json", "--plots", str(tmp_path / "p")])
+    assert ns.func(ns) == 0
+    captured = capsys.readouterr()
+    rep = json.loads(captured.out)
+    assert RUN_KEYS | {"targets", "truth"} <= set(rep) and rep["truth"] is None
+    assert set(rep["targets"][0]) == TARGET_KEYS
+    assert _targets(rep) == _targets(run.report)
+    assert rep["mode"] == "as_recorded" and set(rep["stage_ms"]) == set(run.report["stage_ms"])
+    png = cv2.imread(str(tmp_path / "p" / "b-attention.png"))
+    assert png is not None and (png.shape[1], png.shape[0]) == figure_size()
+    assert (png < 128).any(axis=2).mean() > 0.01  # curves were drawn, not a blank page
+
+    out = tmp_path / "replay.json"
+    ns = _cli(["replay", str(run.path), "--json", str(out)])
+    assert ns.func(ns) == 0
+    assert "reproduced" in capsys.readouterr().out
+    rp = json.loads(out.read_text())
+    assert RUN_KEYS | {"targets"} <= set(rp) and rp["pairs_per_s"] > 0
+    assert rp["reproduced"] == {"frames": 500, "identical": True, "first_difference": None}
+    assert _targets(rp) == _targets(run.report)
+
+    ns = _cli(["report", str(run.path)])
+    assert ns.func(ns) == 0
+    md = capsys.readouterr().out
+    top = max(run.report["targets"], key=lambda t: t["tracked_frames"])
+    assert "| Target detection (frames) |" in md and f"Target {top['id']}" in md
+    assert f"| Selected and tracked, N_t (frames) | {top['tracked_frames']} |" in md
+
+    ns = _cli(["report", str(run.path), "--format", "csv"])
+    assert ns.func(ns) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split(",")[:2] == ["id", "detected_frames"]
+    assert len(lines) == 1 + len(run.report["targets"])
+    assert lines[1].startswith(f"{top['id']},{top['detected_frames']},{top['registered_pairs']},")
+
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"\x00" * 100)
+    for argv in (["report", str(bad)], ["replay", str(bad), "--json", str(out)]):
+        ns = _cli(argv)
+        assert ns.func(ns) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "not an MCAP file" in err
+    (tmp_path / "p.json").write_text('{"a3": 99999}')
+    ns = _cli(["report", str(run.path), "--params", str(tmp_path / "p.json")])
+    assert ns.func(ns) == 2
+    assert "a3" in capsys.readouterr().err
+
+
+def test_compare_two_parameter_sets(run: Run) -> None:
+    rec = open_recording(run.path)
+    other = rec.initial_params.replace(min_occurrences=3)
+    cmp = compare(rec, None, other)
+    assert cmp["frames"] == 500 and cmp["params_changed"] == {"min_occurrences": {"a": 12, "b": 3}}
+    assert 0 < cmp["differing_frames"] == len(cmp["differences"]) <= 500
+    d = cmp["differences"][0]
+    assert (d["a"]["selected_id"], d["a"]["tracked_id"], d["a"]["motion"]) != (
+        d["b"]["selected_id"],
+        d["b"]["tracked_id"],
+        d["b"]["motion"],
+    )
+    assert len(cmp["a"]["reorientations"]) == run.report["reorientations"]
+    assert _targets(cmp["a"]["report"]) == _targets(run.report)
+    assert len(cmp["b"]["reorientations"]) != len(cmp["a"]["reorientations"])
+
+
+def test_formats_and_plot_size(run: Run, tmp_path: Path) -> None:
+    rec = open_recording(run.path)
+    rep, results = report(rec)
+    md, csv_text = format_md(rep), format_csv(rep)
+    assert md.count("\n| ") >= 6 and "500 frames" in md
+    assert csv_text.count("\n") == len(rep["targets"]) + 1
+    png = plot_attention(results, tmp_path / "f.png", width=800, panel_height=100, top=2)
+    img = cv2.imread(str(png))
+    assert (img.shape[1], img.shape[0]) == figure_size(800, 100) == (800, 44 + 600 + 44)
+
+
+def test_default_path_is_safe() -> None:
+    p = default_path("sim:B / cam*?", when=datetime(2025, 3, 1, 12, 0, 5, tzinfo=UTC))
+    assert p == Path("recordings/20250301T120005Z-sim_B_cam.mcap")
+    assert default_path("sim:A").parent == Path("recordings")

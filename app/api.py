@@ -31,11 +31,18 @@ from fastapi import Depends, FastAPI, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.openapi.utils import get_openapi
-from fastapi.responses import HTMLResponse, JSONResponse, Response, StreamingResponse
+from fastapi.responses import (
+    FileResponse,
+    HTMLResponse,
+    JSONResponse,
+    Response,
+    StreamingResponse,
+)
 from fastapi.staticfiles import StaticFiles
 from swagger_ui_bundle import swagger_ui_path
 
 from app import overlay
+from app.catalog import CatalogError, RecordingCatalog
 from app.session import SOURCES, Session, SessionError
 from tracker import GROUPS, ParamError, Params
 
@@ -664,6 +671,58 @@ def create_api(
             media_type="text/event-stream",
             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
         )
+
+    # --- recordings (issue: recordings) ------------------------------------------------------
+    catalog = RecordingCatalog(session.recordings_dir)
+
+    def catalog_call(fn: Callable[[], Any]) -> Any:
+        try:
+            return fn()
+        except CatalogError as exc:
+            raise ApiError(exc.status, exc.field, _message(exc)) from None
+
+    @app.get("/api/recording", tags=["recordings"], summary="Is the session recording?")
+    def recording_state() -> Response:
+        return _reply(session.recording_state())
+
+    @app.post("/api/recording/start", tags=["recordings"], summary="Start recording to MCAP")
+    def recording_start() -> Response:
+        return _reply(session.start_recording())
+
+    @app.post("/api/recording/stop", tags=["recordings"], summary="Finish the recording")
+    def recording_stop() -> Response:
+        return _reply(session.stop_recording())
+
+    @app.get("/api/recordings", tags=["recordings"], summary="The recordings folder")
+    def recordings() -> Response:
+        """Each recording: id, name, time, duration, frames, source, size."""
+        return _reply({"folder": str(catalog.folder), "recordings": catalog.list()})
+
+    @app.get("/api/recordings/{rec_id}", tags=["recordings"], summary="One recording")
+    def recording_info(rec_id: str) -> Response:
+        return _reply(catalog_call(lambda: catalog.describe(rec_id)))
+
+    @app.get("/api/recordings/{rec_id}/download", tags=["recordings"], summary="The MCAP file")
+    def recording_download(rec_id: str) -> Response:
+        path = catalog_call(lambda: catalog.path(rec_id))
+        return FileResponse(path, media_type="application/octet-stream", filename=path.name)
+
+    @app.delete("/api/recordings/{rec_id}", tags=["recordings"], summary="Delete a recording")
+    def recording_delete(rec_id: str) -> Response:
+        if session.recording_state()["path"] == str(catalog_call(lambda: catalog.path(rec_id))):
+            raise ApiError(422, "id", f"{rec_id!r} is being recorded; stop the recording first")
+        catalog_call(lambda: catalog.delete(rec_id))
+        return _reply({"deleted": rec_id})
+
+    @app.post("/api/recordings/{rec_id}/rename", tags=["recordings"], summary="Rename a recording")
+    async def recording_rename(rec_id: str, request: Request) -> Response:
+        try:
+            body = json.loads(await request.body() or b"null")
+        except json.JSONDecodeError as exc:
+            raise ApiError(422, "body", f"invalid JSON: {exc}") from None
+        if not isinstance(body, dict) or not isinstance(body.get("name"), str):
+            raise ApiError(422, "name", 'expected {"name": "<new id>"}')
+        return _reply(catalog_call(lambda: catalog.rename(rec_id, body["name"])))
 
     if token:
         app.add_middleware(_TokenGuard, token=token)

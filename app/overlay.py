@@ -189,8 +189,11 @@ def _tag(img: np.ndarray, text: str, org: tuple[int, int], selected: bool) -> No
 def _label(img: np.ndarray, text: str | None) -> None:
     if not text:
         return
-    cv2.putText(img, text, (4, 12), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(img, text, (4, 12), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+    (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.45, 1)
+    cv2.rectangle(img, (2, 2), (8 + tw, 8 + th + base), (0, 0, 0), -1)
+    cv2.putText(
+        img, text, (5, 5 + th), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA
+    )
 
 
 def _dashed_rect(img: np.ndarray, p0: tuple[int, int], p1: tuple[int, int]) -> None:

@@ -422,8 +422,8 @@ class Recorder:
     def _next_frame(self) -> int:
         """Tracker frame number that the next step will have (where an action applies)."""
         runner = self._runner
-        if runner is not None:
-            return int(runner.frames_done)  # exact when called under runner.locked()
+        if runner is not None:  # exact when called under runner.locked()
+            return int(runner.tracker.frame_count)
         return 0 if self._last_frame is None else self._last_frame + 1
 
     def record(self, frame: Any, result: FrameResult, *, process_ms: float | None = None) -> bool:
@@ -527,10 +527,16 @@ class Recorder:
                     self._closed = True
 
         runner.add_listener(on_frame)
+        self._listener = on_frame
         return self
 
     def close(self) -> None:
-        """Finish the file (summary and footer); idempotent."""
+        """Finish the file (summary and footer); idempotent. Detaches from the runner."""
+        listener = getattr(self, "_listener", None)
+        runner = getattr(self, "_runner", None)
+        if listener is not None and runner is not None:
+            runner.remove_listener(listener)
+            self._listener = None
         with self._lock:
             if self._closed:
                 return

@@ -78,6 +78,8 @@ class Session:
         Initial parameters (default: the preset for ``fps``).
     presets_dir : Path
         Folder of named parameter presets (JSON files).
+    recordings_dir : Path
+        Default folder of recordings.
     history_s : float
         Seconds of frame summaries kept for the time-series plots.
     """
@@ -91,6 +93,7 @@ class Session:
         realtime: bool = True,
         params: Params | None = None,
         presets_dir: Path | str = "presets",
+        recordings_dir: Path | str = "recordings",
         history_s: float = 20.0,
     ) -> None:
         self.fps = float(fps)
@@ -105,6 +108,9 @@ class Session:
         self._rate_times: deque[float] = deque(maxlen=64)
         self._stage_recent: deque[dict[str, float]] = deque(maxlen=50)
         self.params_version = 0
+        self.recordings_dir = Path(recordings_dir)
+        self._recorder: Any = None
+        self._last_recording: str | None = None
         self._source = ""
         self.runner: Runner | None = None
         self._open(source, self._initial)
@@ -130,6 +136,7 @@ class Session:
         """Switch to another source (the tracker starts afresh, parameters are kept)."""
         if source not in SOURCES:
             raise SessionError("source", f"must be one of {list(SOURCES)}; got {source!r}")
+        self.stop_recording()
         old = self.runner
         paused = old.paused if old is not None else False
         params = self.params
@@ -144,6 +151,7 @@ class Session:
         self.runner.start(paused=paused)  # type: ignore[union-attr]
 
     def stop(self) -> None:
+        self.stop_recording()
         self.runner.stop()  # type: ignore[union-attr]
 
     # --- parameters ---------------------------------------------------------------------------
@@ -167,10 +175,66 @@ class Session:
         return self._apply(new)
 
     def _apply(self, new: Params) -> Params:
-        self.runner.set_params(new)  # type: ignore[union-attr]
+        with self.runner.locked():  # type: ignore[union-attr]
+            self.runner.set_params(new)  # type: ignore[union-attr]
+            if self._recorder is not None:
+                self._recorder.params_changed(new)
         self.params_version += 1
         self._emit("params", new.to_dict())
         return new
+
+    def _operator(self, action: str, **fields: Any) -> None:
+        if self._recorder is not None:
+            self._recorder.operator(action, **fields)
+
+    # --- recording ----------------------------------------------------------------------------
+    def start_recording(self, path: str | Path | None = None) -> dict[str, Any]:
+        """Record every frame from now on to MCAP (default ``recordings/<UTC>-<source>``).
+
+        The tracker restarts from static search as the recording starts (the head is
+        stopped), so that re-running the file with its parameters reproduces it exactly:
+        a recording holds one run of the tracker from a known state.
+        """
+        from .recording import Recorder, default_path
+
+        if self._recorder is not None:
+            raise SessionError("recording", f"already recording to {self._recorder.path}")
+        target = Path(path) if path else self.recordings_dir / default_path(self._source).name
+        scenario = self._source.split(":", 1)[1] if self._source.startswith("sim:") else None
+        with self.runner.locked():  # type: ignore[union-attr]
+            self.runner.tracker.reset()  # type: ignore[union-attr]
+            self.runner.tracker.force_static_search()  # type: ignore[union-attr]
+            self._recorder = Recorder(
+                target,
+                source=self._source,
+                scenario=scenario,
+                seed=self.seed,
+                fps=self.fps,
+                params=self.params,
+            ).attach(self.runner)
+            self._recorder.operator("static-search")  # what the replay must redo at frame 0
+        state = self.recording_state()
+        self._emit("recording", state)
+        return state
+
+    def stop_recording(self) -> dict[str, Any]:
+        """Finish the recording file (no error if not recording)."""
+        rec = self._recorder
+        self._recorder = None
+        if rec is not None:
+            rec.close()
+            self._last_recording = str(rec.path)
+        state = self.recording_state()
+        self._emit("recording", state)
+        return state
+
+    def recording_state(self) -> dict[str, Any]:
+        rec = self._recorder
+        return {
+            "recording": rec is not None,
+            "path": str(rec.path) if rec is not None else None,
+            "last": self._last_recording,
+        }
 
     def reset_params(self, group: str | None = None) -> Params:
         """Back to the paper's values, for every field or one group of fields."""
@@ -215,15 +279,19 @@ class Session:
             data = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError) as exc:
             raise SessionError("name", f"preset {name!r} is unreadable: {exc}") from exc
-        return self._apply(Params.from_dict(data))
+        new = self._apply(Params.from_dict(data))
+        self._operator("preset", name=name)
+        return new
 
     # --- run control --------------------------------------------------------------------------
     def pause(self) -> None:
         self.runner.pause()  # type: ignore[union-attr]
+        self._operator("pause")
         self._emit("control", self.control_state())
 
     def resume(self) -> None:
         self.runner.resume()  # type: ignore[union-attr]
+        self._operator("resume")
         self._emit("control", self.control_state())
 
     def step(self, n: int = 1) -> None:
@@ -232,9 +300,12 @@ class Session:
         if not r.paused:  # type: ignore[union-attr]
             r.pause()  # type: ignore[union-attr]
         r.request_step(n)  # type: ignore[union-attr]
+        self._operator("step", n=n)
         self._emit("control", self.control_state())
 
     def reset(self) -> None:
+        if self._recorder is not None:  # a recording holds one run from a fresh tracker
+            self.stop_recording()
         self.runner.reset()  # type: ignore[union-attr]
         with self._hist_lock:
             self._history.clear()
@@ -243,6 +314,7 @@ class Session:
     def static_search(self) -> None:
         with self.runner.locked():  # type: ignore[union-attr]
             self.runner.tracker.force_static_search()  # type: ignore[union-attr]
+            self._operator("static-search")
         self._emit("control", self.control_state())
 
     def attend(self, target_id: int | None) -> None:
@@ -254,6 +326,10 @@ class Session:
                 raise SessionError("target_id", f"no target {target_id} now; targets: {ids}")
         with self.runner.locked():  # type: ignore[union-attr]
             self.runner.tracker.attend(target_id)  # type: ignore[union-attr]
+            if target_id is None:
+                self._operator("release")
+            else:
+                self._operator("attend", target_id=target_id)
         self._emit("control", self.control_state())
 
     def control_state(self) -> dict[str, Any]:
@@ -263,6 +339,7 @@ class Session:
             "frame": r.frames_done,  # type: ignore[union-attr]
             "source": self._source,
             "attending": r.tracker.attending,  # type: ignore[union-attr]
+            "recording": self._recorder is not None,
         }
 
     # --- frames -------------------------------------------------------------------------------

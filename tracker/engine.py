@@ -103,6 +103,11 @@ class Tracker:
         self._attend = target_id
 
     @property
+    def frame_count(self) -> int:
+        """Steps taken since the last reset: the frame number the next step will have."""
+        return self._frame + 1
+
+    @property
     def attending(self) -> int | None:
         return self._attend
 

@@ -210,6 +210,11 @@ class Runner:
         """Call ``fn(snapshot)`` after every frame, from the loop's thread: keep it short."""
         self._listeners.append(fn)
 
+    def remove_listener(self, fn: Callable[[Snapshot], None]) -> None:
+        """Stop calling ``fn`` (no error if it was not added)."""
+        if fn in self._listeners:
+            self._listeners.remove(fn)
+
     def _loop(self) -> None:
         while not self._stop:
             with self._wake:

@@ -1,0 +1,419 @@
+"""Pure helpers of the console (:mod:`app.console`): tables, plot series, head geometry.
+
+Nothing here computes any part of the tracker: every number shown is read from a
+:class:`app.session.FrameSummary`, :meth:`app.session.Session.metrics_dict` or a
+:class:`tracker.HeadState`. The only geometry is for drawing the head in 3-D (camera poses
+from the encoder angles, the closest point of the two optical axes).
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from tracker.geometry import camera_rotation
+
+__all__ = [
+    "QUANTITIES",
+    "STATUS_TEXT",
+    "nice_step",
+    "y_range",
+    "fill_empty",
+    "target_colour",
+    "plot_ids",
+    "series_values",
+    "dynamic_list_html",
+    "metrics_html",
+    "stages_html",
+    "head_markdown",
+    "camera_poses",
+    "fixation_point",
+    "BASE_TO_WORLD",
+    "OBJECT_COLOURS",
+]
+
+QUANTITIES: tuple[tuple[str, str, str, str], ...] = (
+    # key, title, weighted meaning, raw meaning (the rows of the paper's figure 11)
+    ("interest", "a) interest value I", "I (eq. 11)", "I (eq. 11)"),
+    ("density", "b) density", "a3 dens", "dens"),
+    ("npix", "c) number of moving pixels", "a1 #pix", "#pix"),
+    ("velocity", "d) velocity magnitude", "a2 |v|", "|v| (px/s)"),
+    ("timer", "e) timer term", "1 - a4 timer", "timer"),
+    ("disparity", "f) binocular disparity", "a5 disp", "disp (px)"),
+)
+"""One plot per quantity of eq. 11, in the order of the paper's figure 11."""
+
+STATUS_TEXT = {
+    "tracked": "tracked",
+    "selected": "selected, not tracked",
+    "new": "new",
+    "listed": "",
+}
+
+_PALETTE = (
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#d62728",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#17becf",
+    "#bcbd22",
+    "#7f7f7f",
+)
+
+BASE_TO_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+"""Head base frame (x right, y down, z forward) to viser's world frame (z up, y forward)."""
+
+
+def nice_step(lo: float, hi: float) -> float:
+    """About (hi - lo) / 1000, rounded to 1, 2 or 5 times a power of ten."""
+    span = float(hi) - float(lo)
+    if not math.isfinite(span) or span <= 0:
+        return 1.0
+    raw = span / 1000.0
+    exp = math.floor(math.log10(raw))
+    base = 10.0**exp
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if raw <= m * base * 1.0000001:
+            return float(f"{m * base:.12g}")
+    return float(f"{10 * base:.12g}")
+
+
+OBJECT_COLOURS = ("#ff7f0e", "#9467bd", "#17becf", "#8c564b", "#e377c2", "#bcbd22")
+"""Colours of the true objects in the 3-D view (no red: red is the fixation point)."""
+
+
+def target_colour(target_id: int) -> str:
+    """A fixed colour per target id (plots and tables agree)."""
+    return _PALETTE[int(target_id) % len(_PALETTE)]
+
+
+def plot_ids(summary: Any, n_top: int = 4, n_max: int = 6) -> list[int]:
+    """Targets to plot: the tracked and selected ones first, then the best by interest.
+
+    ``summary`` is the latest :class:`app.session.FrameSummary` (or None).
+    """
+    if summary is None:
+        return []
+    ranked = [t["id"] for t in sorted(summary.targets, key=lambda t: -float(t["interest"]))]
+    ids: list[int] = []
+    for tid in (summary.tracked_id, summary.selected_id):
+        if tid is not None and tid in ranked and tid not in ids:
+            ids.append(tid)
+    top = ranked[:n_top]
+    for tid in top:
+        if tid not in ids:
+            ids.append(tid)
+    for tid in ranked:
+        if len(ids) >= max(n_max - 1, n_top + 1):
+            break
+        if tid not in ids:
+            ids.append(tid)
+    return ids[:n_max]
+
+
+def y_range(
+    arrays: Sequence[np.ndarray], current: tuple[float, float] | None
+) -> tuple[float, float]:
+    """A y range holding every finite value, kept while it still fits (fewer chart rebuilds).
+
+    uPlot cannot auto-range data holding NaN (the gaps of absent targets), so the console
+    gives each plot an explicit range.
+    """
+    vals = np.concatenate([np.asarray(a, float).ravel() for a in arrays]) if arrays else []
+    vals = np.asarray(vals, float)
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return current if current is not None else (-1.0, 1.0)
+    lo, hi = float(vals.min()), float(vals.max())
+    span = hi - lo
+    if span <= 1e-12:
+        span = max(abs(hi) * 0.2, 1e-3)
+        lo, hi = lo - span / 2, hi + span / 2
+    lo, hi = lo - 0.08 * span, hi + 0.08 * span
+    if current is not None:
+        c0, c1 = current
+        if c0 <= lo and c1 >= hi and (c1 - c0) <= 2.5 * (hi - lo):
+            return current
+    step = nice_step(0.0, (hi - lo) * 100.0)  # about span / 10
+    return (math.floor(lo / step) * step, math.ceil(hi / step) * step)
+
+
+def fill_empty(a: np.ndarray) -> np.ndarray:
+    """An all-NaN series stops uPlot drawing the series after it: give it one finite value."""
+    if a.size and not np.isfinite(a).any():
+        a = a.copy()
+        a[-1] = 0.0
+    return a
+
+
+def _value(tg: dict[str, Any], key: str, raw: bool) -> float:
+    if key == "interest":
+        v = tg.get("interest")
+    else:
+        v = (tg.get("raw") if raw else tg.get("terms") or {}).get(key)  # type: ignore[union-attr]
+    if v is None:
+        return math.nan
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def series_values(
+    summaries: Sequence[Any], ids: Sequence[int], key: str, raw: bool
+) -> tuple[np.ndarray, list[np.ndarray], np.ndarray, np.ndarray]:
+    """Time series of one quantity for the plot.
+
+    Returns ``(t, per_id, tracked, reorient)``: seconds; one array per id (NaN where the
+    target is absent); the value of whichever target was tracked at each frame (NaN when
+    none); and reorientation markers (NaN except at a reorientation, where the value is the
+    top of the data so that the markers sit on the plot's upper edge).
+    """
+    n = len(summaries)
+    t = np.array([float(s.t) for s in summaries], dtype=np.float64)
+    per = [np.full(n, np.nan) for _ in ids]
+    tracked = np.full(n, np.nan)
+    index = {tid: k for k, tid in enumerate(ids)}
+    reo = np.zeros(n, dtype=bool)
+    for i, s in enumerate(summaries):
+        reo[i] = bool(s.reorientation)
+        for tg in s.targets:
+            v = _value(tg, key, raw)
+            k = index.get(tg["id"])
+            if k is not None:
+                per[k][i] = v
+            if s.tracked_id is not None and tg["id"] == s.tracked_id:
+                tracked[i] = v
+    stack = [a for a in (*per, tracked) if a.size]
+    top = (
+        np.nanmax(np.concatenate(stack))
+        if stack and np.isfinite(np.concatenate(stack)).any()
+        else 1.0
+    )
+    marks = np.where(reo, top, np.nan)
+    return t, per, tracked, marks
+
+
+def _fmt(v: Any, digits: int = 3) -> str:
+    if v is None:
+        return "void"
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return "-"
+        return f"{v:.{digits}f}"
+    return html.escape(str(v))
+
+
+_TABLE_CSS = "border-collapse:collapse;font-size:11px;width:100%;font-family:monospace;"
+_TH = "style='text-align:right;padding:1px 3px;border-bottom:1px solid #999'"
+_TD = "style='text-align:right;padding:1px 3px'"
+
+
+def dynamic_list_html(summary: Any, attending: int | None = None) -> str:
+    """The dynamic list (section 2.5) of the latest processed frame as an HTML table."""
+    if summary is None:
+        return "<p style='font-size:12px'>No processed frame yet.</p>"
+    terms = ("npix", "velocity", "density", "timer", "disparity")
+    head = ["id", "occ", "a1 #pix", "a2 |v|", "a3 dens", "1-a4 t", "a5 disp", "I", "status"]
+    rows = []
+    for tg in sorted(summary.targets, key=lambda t: -float(t["interest"])):
+        status = tg.get("status", "")
+        style = ""
+        if status == "tracked":
+            style = "background:#d8f5d8;font-weight:bold"
+        elif status == "selected":
+            style = "background:#d6f4f7;font-weight:bold"
+        text = STATUS_TEXT.get(status, status)
+        if attending is not None and tg["id"] == attending:
+            text += " (top-down)"
+        cells = [
+            f"<td {_TD}><span style='color:{target_colour(tg['id'])}'>&#9632;</span>"
+            f"{tg['id']}</td>",
+            f"<td {_TD}>{tg['occurrences']}</td>",
+            *[f"<td {_TD}>{_fmt(tg['terms'].get(k))}</td>" for k in terms],
+            f"<td {_TD}><b>{_fmt(tg['interest'])}</b></td>",
+            f"<td style='text-align:left;padding:1px 3px'>{html.escape(text)}</td>",
+        ]
+        rows.append(f"<tr style='{style}' data-target-id='{tg['id']}'>{''.join(cells)}</tr>")
+    if not rows:
+        rows.append(f"<tr><td colspan='{len(head)}' style='padding:2px'>empty list</td></tr>")
+    ths = "".join(f"<th {_TH}>{h}</th>" for h in head)
+    return (
+        f"<div style='font-size:11px;margin:0 8px'>Dynamic list, frame {summary.frame} "
+        f"(t = {summary.t:.2f} s), weighted terms of eq. 11"
+        f"<table id='otelo-dynamic-list' style='{_TABLE_CSS}'><tr>{ths}</tr>{''.join(rows)}"
+        "</table></div>"
+    )
+
+
+def _pct(v: Any) -> str:
+    return "-" if v is None else f"{100.0 * float(v):.0f}"
+
+
+def metrics_html(rep: dict[str, Any], top: int = 8) -> str:
+    """The per-target table of the paper (Tables 3-6) and the run's figures, as HTML."""
+    targets = list(rep.get("targets") or [])
+    shown = [t for t in targets if t.get("tracked_frames", 0) > 0][:top]
+    if len(shown) < top:
+        shown += [t for t in targets if t not in shown][: top - len(shown)]
+    correct = bool(shown) and shown[0].get("correct_registration_pairs") is not None
+    head = [
+        "target",
+        "detected (frames)",
+        "correct reg. (pairs)" if correct else "valid reg. (pairs)",
+        "N_t",
+        "N_c dom/non",
+        "P dom/non (%)",
+    ]
+    rows = []
+    for t in shown:
+        reg = t["correct_registration_pairs"] if correct else t["registered_pairs"]
+        cells = [
+            str(t["id"]),
+            str(t["detected_frames"]),
+            str(reg),
+            str(t["tracked_frames"]),
+            f"{t['in_window_dominant']}/{t['in_window_nondominant']}",
+            f"{_pct(t['lock_on_dominant'])}/{_pct(t['lock_on_nondominant'])}",
+        ]
+        rows.append("<tr>" + "".join(f"<td {_TD}>{c}</td>" for c in cells) + "</tr>")
+    if not rows:
+        rows.append(f"<tr><td colspan='{len(head)}'>no target detected yet</td></tr>")
+    ths = "".join(f"<th {_TH}>{h}</th>" for h in head)
+    table = f"<table id='otelo-metrics' style='{_TABLE_CSS}'><tr>{ths}</tr>{''.join(rows)}</table>"
+    run = [
+        ("source", rep.get("source")),
+        ("frames (processed)", f"{rep.get('frames')} ({rep.get('processed_frames')})"),
+        ("duration (s)", _fmt(rep.get("duration_s"), 1)),
+        ("pairs/s (engine)", _fmt(rep.get("pairs_per_s"), 1)),
+        ("reorientations", rep.get("reorientations")),
+    ]
+    truth = rep.get("truth")
+    if truth:
+        run += [
+            ("truth: tracked frames", truth.get("tracked_frames")),
+            (
+                "truth: lock-on dom/non (%)",
+                f"{_pct(truth.get('lock_on_dominant'))}/{_pct(truth.get('lock_on_nondominant'))}",
+            ),
+            ("truth: id switches", truth.get("id_switches")),
+            ("truth: spurious reorientations", truth.get("spurious_reorientations")),
+        ]
+    run_rows = "".join(
+        f"<tr><td style='padding:1px 3px'>{html.escape(str(k))}</td><td {_TD}>"
+        f"{html.escape(str(v))}</td></tr>"
+        for k, v in run
+    )
+    return (
+        "<div style='font-size:11px;margin:0 8px'><b>Per target</b> (the paper's Tables 3-6; "
+        "N_t tracked frames, N_c in the test window, P = N_c / N_t)"
+        f"{table}<br><b>Run</b><table id='otelo-run' style='{_TABLE_CSS}'>{run_rows}</table></div>"
+    )
+
+
+def stages_html(recent: dict[str, float], mean: dict[str, float] | None = None) -> str:
+    """Milliseconds per stage (the paper's Table 1): recent frames and the run's mean."""
+    rows = []
+    total_r = sum(recent.values())
+    total_m = sum(mean.values()) if mean else None
+    for k, v in recent.items():
+        m = "" if mean is None else _fmt(mean.get(k, 0.0), 2)
+        rows.append(
+            f"<tr><td style='padding:1px 3px'>{html.escape(k)}</td><td {_TD}>{v:.2f}</td>"
+            f"<td {_TD}>{m}</td></tr>"
+        )
+    rows.append(
+        f"<tr style='font-weight:bold'><td style='padding:1px 3px'>total</td>"
+        f"<td {_TD}>{total_r:.2f}</td><td {_TD}>{'' if total_m is None else f'{total_m:.2f}'}"
+        "</td></tr>"
+    )
+    return (
+        "<div style='font-size:11px;margin:0 8px'><b>Time per stage (ms)</b> (Table 1)"
+        f"<table id='otelo-stages' style='{_TABLE_CSS}'><tr><th {_TH}>stage</th>"
+        f"<th {_TH}>last 50 frames</th><th {_TH}>run mean</th></tr>{''.join(rows)}</table></div>"
+    )
+
+
+MOTION_TEXT = {
+    "static_search": "static search",
+    "ballistic": "ballistic motion",
+    "saccade": "saccade",
+    "smooth_pursuit": "smooth pursuit",
+}
+
+
+def head_markdown(result: Any, counts: dict[str, int] | None) -> str:
+    """Motion in force, the three angles and velocities, encoder counts."""
+    if result is None:
+        return "No frame yet."
+    h = result.head
+    motion = MOTION_TEXT.get(result.motion, result.motion)
+    c = counts or {}
+
+    def deg(v: float) -> str:
+        return f"{math.degrees(v):+.2f}"
+
+    lines = [
+        f"**Motion in force: {motion}**" + (" (ballistic move under way)" if h.ballistic else ""),
+        "",
+        "| axis | angle (deg) | velocity (deg/s) | counts |",
+        "|---|---:|---:|---:|",
+        f"| tilt | {deg(h.tilt)} | {deg(h.tilt_vel)} | {c.get('tilt', '-')} |",
+        f"| vergence dominant (left) | {deg(h.verg_dom)} | {deg(h.verg_dom_vel)} | "
+        f"{c.get('verg_dom', '-')} |",
+        f"| vergence non-dominant (right) | {deg(h.verg_nondom)} | {deg(h.verg_nondom_vel)} | "
+        f"{c.get('verg_nondom', '-')} |",
+        "",
+        f"Command: {result.command.kind}; tracked: {result.tracked_id}; "
+        f"selected: {result.selected_id}",
+    ]
+    return "\n".join(lines)
+
+
+def camera_poses(
+    tilt: float, verg_dom: float, verg_nondom: float, baseline: float
+) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """``((C_dom, R_dom), (C_nondom, R_nondom))`` in the base frame.
+
+    The dominant camera is the left one (x = -baseline / 2); R is camera-to-base.
+    """
+    dom = (np.array([-baseline / 2.0, 0.0, 0.0]), camera_rotation(tilt, verg_dom))
+    nd = (np.array([baseline / 2.0, 0.0, 0.0]), camera_rotation(tilt, verg_nondom))
+    return dom, nd
+
+
+def fixation_point(
+    c1: np.ndarray,
+    d1: np.ndarray,
+    c2: np.ndarray,
+    d2: np.ndarray,
+    fallback: float = 3.0,
+    max_range: float = 30.0,
+) -> tuple[np.ndarray, bool]:
+    """Closest point of two optical axes (midpoint of their common perpendicular).
+
+    Returns ``(point, converging)``; when the axes are parallel or meet behind the cameras,
+    the point ``fallback`` metres ahead of the baseline's middle and False.
+    """
+    d1 = d1 / np.linalg.norm(d1)
+    d2 = d2 / np.linalg.norm(d2)
+    w0 = c1 - c2
+    a, b, c = float(d1 @ d1), float(d1 @ d2), float(d2 @ d2)
+    d, e = float(d1 @ w0), float(d2 @ w0)
+    den = a * c - b * b
+    if den > 1e-10:
+        s = (b * e - c * d) / den
+        t = (a * e - b * d) / den
+        if 0.0 < s < max_range and 0.0 < t < max_range:
+            return (c1 + s * d1 + c2 + t * d2) / 2.0, True
+    mid = (c1 + c2) / 2.0
+    ahead = d1 + d2
+    ahead = ahead / (np.linalg.norm(ahead) or 1.0)
+    return mid + fallback * ahead, False

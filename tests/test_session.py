@@ -1,0 +1,71 @@
+"""The live session: recording from the console reproduces exactly on re-run."""
+
+import time
+
+import pytest
+
+from app.replay import open_recording, reproduces
+from app.session import Session, SessionError
+from tracker import ParamError
+
+
+def _wait(cond, timeout: float = 10.0) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+def test_console_recording_replays_exactly(tmp_path) -> None:
+    s = Session("sim:B", realtime=False, recordings_dir=tmp_path, presets_dir=tmp_path)
+    s.start()
+    try:
+        assert _wait(lambda: s.frames_done > 30)
+        state = s.start_recording()
+        assert state["recording"] and state["path"].startswith(str(tmp_path))
+        with pytest.raises(SessionError, match="already recording"):
+            s.start_recording()
+        start = s.frames_done
+        assert _wait(lambda: s.frames_done > start + 40)
+        s.set_params({"a3": 0.6})
+        assert _wait(lambda: (snap := s.latest()) is not None and snap.result.targets)
+        s.attend(s.latest().result.targets[0].id)
+        assert _wait(lambda: s.frames_done > start + 80)
+        path = s.stop_recording()["last"]
+    finally:
+        s.stop()
+    rec = open_recording(path)
+    assert rec.n_frames > 80
+    assert [e.data["action"] for e in rec.operator_actions] == ["static-search", "attend"]
+    assert rec.params_changes[-1].data["params"]["a3"] == 0.6
+    n, first_diff = reproduces(rec)
+    assert first_diff is None and n == rec.n_frames
+
+
+def test_bad_parameter_change_changes_nothing(tmp_path) -> None:
+    s = Session("sim:A", realtime=False, presets_dir=tmp_path)
+    before = s.params.to_dict()
+    version = s.params_version
+    with pytest.raises(ParamError, match=r"l_d: must be in \[0.5, 200\]"):
+        s.set_params({"a3": 0.5, "l_d": -1.0})
+    assert s.params.to_dict() == before and s.params_version == version
+    with pytest.raises(ParamError, match="nope: unknown parameter"):
+        s.set_params({"nope": 1})
+    assert s.params.to_dict() == before
+
+
+def test_presets_round_trip_and_names_are_confined(tmp_path) -> None:
+    s = Session("sim:A", realtime=False, presets_dir=tmp_path)
+    s.set_params({"a3": 0.45, "q": 5.0})
+    s.save_preset("fast pursuit")
+    s.reset_params()
+    assert s.params.a3 == 0.3
+    s.load_preset("fast pursuit")
+    assert s.params.a3 == 0.45 and s.params.q == 5.0
+    assert s.list_presets() == ["fast pursuit"]
+    for bad in ("../evil", "/etc/passwd", "", ".hidden"):
+        with pytest.raises(SessionError):
+            s.save_preset(bad)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fast pursuit.json"]

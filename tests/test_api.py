@@ -303,7 +303,7 @@ def test_static_search(client, session) -> None:
     step(client, session, 25)
     assert session.latest().result.motion != "static_search"
     r = client.post("/api/control/static-search")
-    assert r.status_code == 200 and set(r.json()) == {"paused", "frame", "source", "attending"}
+    assert r.status_code == 200 and set(r.json()) == {"paused", "frame", "source", "attending", "recording"}
     step(client, session, 1)
     assert client.get("/api/state").json()["result"]["motion"] == "static_search"
 
@@ -614,3 +614,51 @@ def test_docs_page_is_served_offline() -> None:
     js = client.get("/docs-assets/swagger-ui-bundle.js")
     assert js.status_code == 200 and len(js.content) > 100_000
     assert client.get("/openapi.json").status_code == 401  # the schema still needs the token
+
+
+def test_recording_routes(tmp_path) -> None:
+    """Start/stop a recording through the API, then list, describe, download, rename,
+    delete it; ids cannot reach outside the recordings folder."""
+    import time
+
+    from fastapi.testclient import TestClient
+
+    from app.api import create_api
+    from app.replay import open_recording
+    from app.session import Session
+
+    folder = tmp_path / "recs"
+    session = Session("sim:A", realtime=False, recordings_dir=folder, presets_dir=tmp_path)
+    session.start()
+    try:
+        client = TestClient(create_api(session))
+        r = client.post("/api/recording/start")
+        assert r.status_code == 200 and r.json()["recording"] is True
+        assert client.post("/api/recording/start").status_code == 422  # already recording
+        start = session.frames_done
+        end = time.monotonic() + 10
+        while session.frames_done < start + 30 and time.monotonic() < end:
+            time.sleep(0.01)
+        r = client.post("/api/recording/stop")
+        assert r.status_code == 200 and r.json()["recording"] is False
+        path = r.json()["last"]
+        listing = client.get("/api/recordings").json()["recordings"]
+        assert [x["name"] for x in listing] == [path.rsplit("/", 1)[1]]
+        rec_id = listing[0]["id"]
+        info = client.get(f"/api/recordings/{rec_id}").json()
+        assert info["frames"] == open_recording(path).n_frames >= 30
+        assert info["source"] == "sim:A" and info["size"] > 0
+        blob = client.get(f"/api/recordings/{rec_id}/download")
+        assert blob.status_code == 200 and blob.content[:8] == b"\x89MCAP0\r\n"
+        for bad in ("..%2F..%2Fetc%2Fpasswd", "%2Eevil", "a%2F..%2F..%2Fx"):
+            assert client.get(f"/api/recordings/{bad}").status_code in (404, 422)
+        assert client.get("/api/recordings/missing").status_code == 404
+        r = client.post(f"/api/recordings/{rec_id}/rename", json={"name": "../escape"})
+        assert r.status_code == 422
+        r = client.post(f"/api/recordings/{rec_id}/rename", json={"name": "first run"})
+        assert r.status_code == 200 and r.json()["id"] == "first run"
+        assert (folder / "first run.mcap").is_file()
+        assert client.delete("/api/recordings/first run").status_code == 200
+        assert list(folder.iterdir()) == []
+    finally:
+        session.stop()

@@ -303,7 +303,13 @@ def test_static_search(client, session) -> None:
     step(client, session, 25)
     assert session.latest().result.motion != "static_search"
     r = client.post("/api/control/static-search")
-    assert r.status_code == 200 and set(r.json()) == {"paused", "frame", "source", "attending", "recording"}
+    assert r.status_code == 200 and set(r.json()) == {
+        "paused",
+        "frame",
+        "source",
+        "attending",
+        "recording",
+    }
     step(client, session, 1)
     assert client.get("/api/state").json()["result"]["motion"] == "static_search"
 

@@ -1,0 +1,237 @@
+"""The console in real headless Chromium (Debian's, driven by Playwright) against a live
+session: loading, live images, sliders both ways, top-down attention, pause and step.
+
+Screenshots of every tab at 1280x800 are written to ``test-artifacts/`` (or
+``$OTELO_ARTIFACTS``).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+from playwright.sync_api import Page, sync_playwright
+
+from app.server import start_servers
+from app.session import Session
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+ARTIFACTS = Path(
+    os.environ.get("OTELO_ARTIFACTS", Path(__file__).resolve().parents[1] / "test-artifacts")
+)
+
+
+def _wait(cond, timeout: float = 10.0, every: float = 0.05):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        got = cond()
+        if got:
+            return got
+        time.sleep(every)
+    return None
+
+
+@pytest.fixture(scope="module")
+def servers(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("console")
+    session = Session(
+        "sim:B", realtime=True, presets_dir=tmp / "presets", recordings_dir=tmp / "recordings"
+    )
+    handle = start_servers(session, port=0, api_port=0)
+    yield handle
+    handle.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    assert Path(CHROMIUM).exists(), "Debian's chromium is needed (apt-get install chromium)"
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def page(servers, browser) -> Page:
+    pg = browser.new_page(viewport={"width": 1280, "height": 800})
+    pg.goto(servers.console_url)
+    pg.wait_for_selector("img[src^='blob:']", timeout=30_000)
+    for btn in pg.locator(".mantine-Notification-closeButton").all():
+        try:
+            btn.click(timeout=1000)
+        except Exception:  # noqa: BLE001 - notification gone already
+            pass
+    return pg
+
+
+def _api(servers) -> httpx.Client:
+    return httpx.Client(base_url=servers.api_url, timeout=5.0)
+
+
+def _control(page: Page, label: str):
+    uuid = page.locator("label", has_text=re.compile("^" + re.escape(label) + "$")).first
+    return page.locator(f'[id="{uuid.get_attribute("for")}"]')
+
+
+def _frame_counter(page: Page) -> int:
+    value = _control(page, "frame").evaluate(
+        "e => e.value ?? e.querySelector('input')?.value", timeout=5000
+    )
+    return int(float(value))
+
+
+def test_console_loads_and_both_images_update(page: Page) -> None:
+    imgs = page.locator("img[src^='blob:']")
+    assert imgs.count() >= 2
+    first = [imgs.nth(0).get_attribute("src"), imgs.nth(1).get_attribute("src")]
+    sizes = [imgs.nth(i).evaluate("e => [e.naturalWidth, e.naturalHeight]") for i in (0, 1)]
+    assert all(w >= 320 and h >= 240 for w, h in sizes)  # 2x the 160x120 source
+    changed = _wait(
+        lambda: (
+            imgs.nth(0).get_attribute("src") != first[0]
+            and imgs.nth(1).get_attribute("src") != first[1]
+        ),
+        timeout=5,
+    )
+    assert changed, "both stereo images must update live"
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "console-live.png"))
+
+
+def _density_plot_values(page: Page) -> list[float]:
+    """Latest plotted values of every series of the density plot (weighted by default)."""
+    return page.evaluate(
+        """() => {
+        const charts = Object.values(window.__viserTestpoints?.uplots || {}).map(t => t.chart);
+        const title = c => (c.root?.querySelector('.u-title')?.textContent || '').toLowerCase();
+        const c = charts.find(c => title(c).includes(') density'));
+        if (!c) return [];
+        const out = [];
+        for (let s = 1; s < c.data.length; s++) {
+            if ((c.series[s]?.label || '').startsWith('reorientation')) continue;
+            const col = Array.from(c.data[s]).slice(-10).filter(v => v !== null && !isNaN(v));
+            out.push(...col);
+        }
+        return out;
+    }"""
+    )
+
+
+def test_a3_slider_changes_params_and_the_density_plot(page: Page, servers) -> None:
+    api = _api(servers)
+    page.get_by_role("tab", name="Attention").click()
+    assert _wait(lambda: len(_density_plot_values(page)) > 0, timeout=10)
+    assert max(_density_plot_values(page)) <= 0.3 + 1e-9  # a3 = 0.3 and dens <= 1
+    page.get_by_role("tab", name="Parameters").click()
+    slider = _control(page, "a3").locator('[role="slider"]')
+    slider.focus()
+    t0 = time.monotonic()
+    page.keyboard.press("End")  # a3 to its maximum, 100
+    got = _wait(
+        lambda: api.get("/api/params").json()["params"]["a3"] == 100.0, timeout=1.0, every=0.02
+    )
+    assert got, "GET /api/params must show the slider's value within 1 s"
+    assert time.monotonic() - t0 <= 1.0 + 0.1
+    page.get_by_role("tab", name="Attention").click()
+    # the weighted density term follows: a3 dens exceeds 0.3 once a3 = 100
+    assert _wait(lambda: max(_density_plot_values(page), default=0) > 1.0, timeout=5)
+    page.screenshot(path=str(ARTIFACTS / "console-attention.png"))
+
+
+def test_put_params_moves_the_slider(page: Page, servers) -> None:
+    api = _api(servers)
+    body = api.get("/api/params").json()["params"]
+    body["a3"] = 0.5
+    assert api.put("/api/params", json=body).status_code == 200
+    page.get_by_role("tab", name="Parameters").click()
+    slider = _control(page, "a3").locator('[role="slider"]')
+    assert _wait(lambda: float(slider.get_attribute("aria-valuenow")) == 0.5, timeout=3)
+    page.screenshot(path=str(ARTIFACTS / "console-parameters.png"))
+
+
+def test_choosing_a_target_makes_it_the_tracked_one(page: Page, servers) -> None:
+    api = _api(servers)
+    page.get_by_role("tab", name="Live").click()
+
+    def candidate():
+        st = api.get("/api/state").json()
+        res = st.get("result") or {}
+        others = [t for t in res.get("targets", []) if t["id"] != res.get("tracked_id")]
+        return others[0]["id"] if others else None
+
+    for _ in range(20):  # a target other than the tracked one, still there when we click
+        tid = _wait(candidate, timeout=3)
+        if tid is None:  # only the tracked target in view: let go of it first
+            page.get_by_role("button", name="Force static search").click()
+            tid = _wait(candidate, timeout=10)
+        assert tid is not None, "scenario B shows a target that is not tracked"
+        dropdown = _control(page, "target")
+        dropdown.click()
+        option = page.get_by_role("option", name=f"target {tid}")
+        if option.count() == 0:
+            page.keyboard.press("Escape")
+            continue
+        try:  # the list follows the live targets, so the option may re-render under us
+            option.first.click(force=True, timeout=2000)
+        except Exception:  # noqa: BLE001
+            page.keyboard.press("Escape")
+            continue
+        page.get_by_role("button", name="Attend").click()
+        state = _wait(
+            lambda: (s := api.get("/api/state").json())["attending"] == tid and s, timeout=2
+        )
+        if state:
+            break
+    else:
+        pytest.fail("could not attend any target")
+    tracked = _wait(
+        lambda: (r := api.get("/api/state").json()["result"]) and r["tracked_id"] == tid,
+        timeout=5,
+    )
+    assert tracked, f"target {tid} must become the tracked one"
+    assert page.get_by_text(f"Top-down attention: target {tid}").count() >= 1
+    page.screenshot(path=str(ARTIFACTS / "console-attend.png"))
+    page.get_by_role("button", name="Release").click()
+    assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
+
+
+def test_pause_stops_the_frame_counter_and_step_advances_one(page: Page, servers) -> None:
+    page.get_by_role("tab", name="Live").click()
+    page.get_by_role("button", name="Pause").click()
+    assert _wait(lambda: servers.session.runner.paused, timeout=2)
+    time.sleep(0.3)
+    before = _wait(
+        lambda: (n := _frame_counter(page)) == servers.session.frames_done and n, timeout=3
+    )
+    assert before
+    time.sleep(0.8)
+    assert _frame_counter(page) == before  # paused: the counter stands still
+    page.get_by_role("button", name="Step").click()
+    assert _wait(lambda: _frame_counter(page) == before + 1, timeout=3)
+    time.sleep(0.5)
+    assert _frame_counter(page) == before + 1 == servers.session.frames_done
+    page.get_by_role("button", name="Resume").click()
+    assert _wait(lambda: _frame_counter(page) > before + 5, timeout=5)
+
+
+def test_screenshots_of_every_tab(page: Page) -> None:
+    for tab in ("Live", "Attention", "Head", "Metrics", "Parameters"):
+        page.get_by_role("tab", name=tab).click()
+        time.sleep(0.8)
+        path = ARTIFACTS / f"tab-{tab.lower()}.png"
+        page.screenshot(path=str(path))
+        assert path.stat().st_size > 10_000

@@ -191,9 +191,7 @@ def test_choosing_a_target_makes_it_the_tracked_one(page: Page, servers) -> None
             page.keyboard.press("Escape")
             continue
         page.get_by_role("button", name="Attend").click()
-        state = _wait(
-            lambda: (s := api.get("/api/state").json())["attending"] == tid and s, timeout=2
-        )
+        state = _wait(lambda t=tid: api.get("/api/state").json()["attending"] == t, timeout=2)
         if state:
             break
     else:

@@ -173,6 +173,8 @@ def _faults(items: list[str] | None) -> dict[str, float]:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.console:
+        return _cmd_bench_console(args)
     from .bench import run_bench
 
     result = run_bench(frames_small=args.frames, frames_large=args.frames_large)
@@ -183,6 +185,29 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             f"/s, time ratio {c['time_ratio']:.1f}"
         )
         print("  ms per stage: " + ", ".join(f"{k} {v:.3f}" for k, v in c["stage_ms"].items()))
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2))
+        print(f"written to {args.json}")
+    return 0
+
+
+def _cmd_bench_console(args: argparse.Namespace) -> int:
+    from .bench_console import run_console_bench
+
+    result = run_console_bench(clients=args.clients, seconds=args.seconds)
+    for m in result["modes"]:
+        where = "on this machine"
+        print(
+            f"{m['mode']}: {m['pairs_per_s_alone']:.1f} pairs/s alone, "
+            f"{m['pairs_per_s_with_clients']:.1f} with {m['clients']} browsers {where} "
+            f"(ratio {m['ratio']:.2f})"
+        )
+    for lat in result["latency"]:
+        print(
+            f"frame-to-screen latency at 25 fps, 3D view {lat['scene']}: p50 "
+            f"{lat['p50_ms']:.0f} ms, p95 {lat['p95_ms']:.0f} ms, max {lat['max_ms']:.0f} ms "
+            f"({lat['samples']} frames shown)"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))
         print(f"written to {args.json}")
@@ -269,6 +294,13 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--frames", type=int, default=600, help="pairs at 160x120")
     b.add_argument("--frames-large", type=int, default=150, help="pairs at 640x480")
     b.add_argument("--json", help="write the JSON result here")
+    b.add_argument(
+        "--console",
+        action="store_true",
+        help="instead: engine rate with browsers on the console, and latency",
+    )
+    b.add_argument("--clients", type=int, default=3, help="browsers for --console")
+    b.add_argument("--seconds", type=float, default=8.0, help="seconds per measurement")
     from .report import add_parsers
 
     add_parsers(sub)  # report, replay

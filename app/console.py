@@ -56,7 +56,11 @@ log = logging.getLogger(__name__)
 IMAGE_HZ = 25.0
 """Most GUI image updates per second."""
 PLOT_HZ = 5.0
-SCENE_HZ = 10.0
+SCENE_RATES = {"live (10 Hz)": 10.0, "slow (2 Hz)": 2.0, "paused": 0.0}
+DEFAULT_SCENE_RATE = "slow (2 Hz)"
+"""Default redraw rate of the 3D view: measured with `otelo bench --console` on a machine
+without GPU, 10 Hz redraws raised the frame-to-screen p95 at 25 fps from 77 ms (paused) to
+145 ms; a lab browser with a GPU can take "live"."""
 METRICS_HZ = 2.0
 N_SLOTS = 6
 """Target series per attention plot (>= 4 top targets plus the selected/tracked one)."""
@@ -221,6 +225,13 @@ class Console:
         with tabs.add_tab("Attention", viser.Icon.CHART_LINE):
             self._build_attention(gui)
         with tabs.add_tab("Head", viser.Icon.CUBE):
+            self.dd_scene = gui.add_dropdown(
+                "3D view",
+                tuple(SCENE_RATES),
+                initial_value=DEFAULT_SCENE_RATE,
+                hint="How often the 3D head view is redrawn. Without a GPU (software WebGL) "
+                "each redraw stalls the browser ~0.1 s: keep it slow or paused there.",
+            )
             self._build_head(gui)
         with tabs.add_tab("Metrics", viser.Icon.TABLE):
             self._build_metrics(gui)
@@ -386,7 +397,7 @@ class Console:
         server.initial_camera.position = (1.9, -0.9, 0.85)
         server.initial_camera.look_at = (0.05, 1.3, 0.35)
         q = vtf.SO3.from_matrix(BASE_TO_WORLD).wxyz
-        scene.add_grid("/floor", width=8.0, height=10.0, position=(0.0, 3.0, -1.4))
+        # no floor grid: under software WebGL it made every redraw of the view ~40% slower
         scene.add_frame("/base", show_axes=False, wxyz=q)
         scene.add_box(
             "/base/box",
@@ -709,7 +720,8 @@ class Console:
         self.img_dominant.image = dom
         self.images_pushed += 1
         self._last_image_frame = res.frame
-        if now - self._last_scene >= 1.0 / SCENE_HZ:
+        hz = SCENE_RATES.get(self.dd_scene.value, 0.0)
+        if hz > 0 and now - self._last_scene >= 1.0 / hz:
             self._last_scene = now
             self._push_scene(snap, dom, nd)
 

@@ -88,3 +88,80 @@ def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any
             }
         )
     return {"cases": cases}
+
+
+def run_recording_bench(seconds: float = 10.0) -> dict[str, Any]:
+    """Cost of recording to the engine, and the speed of re-running a recording.
+
+    Live at 25 fps (paced), scenario B: process CPU time per frame with and without a
+    recorder attached (the slow-down the engine would see on a loaded machine) and the
+    achieved frame rate; full speed: pairs/s with and without recording; then re-running
+    the recording (images and encoder readings read back, tracker only): pairs/s.
+    """
+    import tempfile
+    from pathlib import Path
+
+    from tracker import Params
+    from tracker.runner import Runner
+    from tracker.sim import Simulator
+
+    from .recording import Recorder
+    from .replay import iter_rerun, open_recording
+
+    tmp = Path(tempfile.mkdtemp(prefix="otelo-recbench-"))
+    out: dict[str, Any] = {}
+
+    def live(record: bool) -> dict[str, float]:
+        sim = Simulator("B", fps=25.0, duration=seconds + 5, seed=1)
+        runner = Runner(sim, params=Params.preset("25fps"), realtime=True, max_frames=None)
+        rec = None
+        if record:
+            rec = Recorder(
+                tmp / "live.mcap",
+                source="sim:B",
+                scenario="B",
+                seed=1,
+                fps=25.0,
+                params=runner.tracker.params,
+            ).attach(runner)
+        runner.start()
+        time.sleep(1.0)
+        n0, c0, w0 = runner.frames_done, time.process_time(), time.perf_counter()
+        time.sleep(seconds)
+        n1, c1, w1 = runner.frames_done, time.process_time(), time.perf_counter()
+        runner.stop()
+        if rec is not None:
+            rec.close()
+        return {"fps": (n1 - n0) / (w1 - w0), "cpu_ms_per_frame": (c1 - c0) / (n1 - n0) * 1e3}
+
+    def full(record: bool) -> tuple[float, Path | None]:
+        n = int(25 * seconds)
+        sim = Simulator("B", fps=25.0, duration=n / 25.0, seed=1)
+        runner = Runner(sim, params=Params.preset("25fps"))
+        path = tmp / "full.mcap" if record else None
+        rec = None
+        if path is not None:
+            rec = Recorder(
+                path, source="sim:B", scenario="B", seed=1, fps=25.0, params=runner.tracker.params
+            ).attach(runner)
+        t0 = time.perf_counter()
+        runner.run()
+        wall = time.perf_counter() - t0
+        if rec is not None:
+            rec.close()
+        return n / wall, path
+
+    out["live_25fps"] = {"without": live(False), "with": live(True)}
+    w = out["live_25fps"]
+    w["cpu_increase"] = w["with"]["cpu_ms_per_frame"] / w["without"]["cpu_ms_per_frame"] - 1.0
+    w["frame_period_share"] = (
+        w["with"]["cpu_ms_per_frame"] - w["without"]["cpu_ms_per_frame"]
+    ) / 40.0
+    rate0, _ = full(False)
+    rate1, path = full(True)
+    out["full_speed"] = {"without": rate0, "with": rate1, "ratio": rate1 / rate0}
+    rec = open_recording(path)  # type: ignore[arg-type]
+    t0 = time.perf_counter()
+    n = sum(1 for _ in iter_rerun(rec))
+    out["rerun"] = {"frames": n, "pairs_per_s": n / (time.perf_counter() - t0)}
+    return out

@@ -175,6 +175,26 @@ def _faults(items: list[str] | None) -> dict[str, float]:
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.console:
         return _cmd_bench_console(args)
+    if args.recording:
+        from .bench import run_recording_bench
+
+        res = run_recording_bench(seconds=args.seconds)
+        lv = res["live_25fps"]
+        print(
+            f"live 25 fps: {lv['without']['fps']:.1f} fps, {lv['without']['cpu_ms_per_frame']:.2f}"
+            f" ms CPU/frame without recording; {lv['with']['fps']:.1f} fps, "
+            f"{lv['with']['cpu_ms_per_frame']:.2f} ms with ({100 * lv['frame_period_share']:.1f}"
+            " % of the 40 ms frame period)"
+        )
+        fs = res["full_speed"]
+        print(f"full speed: {fs['without']:.0f} pairs/s without, {fs['with']:.0f} with recording")
+        print(
+            f"re-running the recording: {res['rerun']['pairs_per_s']:.0f} pairs/s "
+            f"({res['rerun']['frames']} frames)"
+        )
+        if args.json:
+            Path(args.json).write_text(json.dumps(res, indent=2))
+        return 0
     from .bench import run_bench
 
     result = run_bench(frames_small=args.frames, frames_large=args.frames_large)
@@ -300,6 +320,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="instead: engine rate with browsers on the console, and latency",
     )
     b.add_argument("--clients", type=int, default=3, help="browsers for --console")
+    b.add_argument(
+        "--recording",
+        action="store_true",
+        help="instead: the cost of recording at 25 fps and the speed of re-running one",
+    )
     b.add_argument("--seconds", type=float, default=8.0, help="seconds per measurement")
     from .report import add_parsers
 

@@ -11,7 +11,16 @@ refused value, 404 for an unknown preset or action, 401 without the token).
 
 Streams: ``/api/stream/{dominant,nondominant}.mjpg`` (multipart/x-mixed-replace, one JPEG per
 new frame) and ``/api/events`` (Server-Sent Events: ``hello`` once, then ``frame``,
-``params``, ``control``, ``source`` and ``presets`` events). Both end when the client goes.
+``params``, ``control``, ``source``, ``presets``, ``recording``, ``recordings`` and ``review``
+events). Both end when the client goes.
+
+Review of a recording (source ``replay:<path>``, listed by ``GET /api/sources``):
+``GET /api/review`` (the timeline: mode, frame, n_frames, playing, speed, loop, ...),
+``POST /api/review/{seek,play,pause,step,speed,loop,mode}`` with the JSON bodies
+``{"frame": k}``, none, none, ``{"n": k}`` (optional, negative steps back),
+``{"speed": 0.25..8}``, ``{"loop": bool}``, ``{"mode": "as_recorded"|"rerun"}``, and
+``GET /api/review/compare`` (:func:`app.report.compare` under the recorded and the current
+parameters). Bad input: 422 naming the field and its range; not reviewing: 422 ``source``.
 """
 
 from __future__ import annotations
@@ -42,7 +51,7 @@ from fastapi.staticfiles import StaticFiles
 from swagger_ui_bundle import swagger_ui_path
 
 from app import overlay
-from app.catalog import CatalogError, RecordingCatalog
+from app.catalog import CatalogError
 from app.session import SOURCES, Session, SessionError
 from tracker import GROUPS, ParamError, Params
 
@@ -57,7 +66,18 @@ _MJPEG_IDLE_S = 2.0  # while no frame comes, check this often whether the client
 _BOUNDARY = "frame"
 _CAMERAS = ("dominant", "nondominant")
 _CONTROL_DOC = "pause, resume, step (optional ?n=), reset, static-search"
-_EVENT_KINDS = frozenset({"frame", "params", "control", "source", "presets"})
+_EVENT_KINDS = frozenset(
+    {"frame", "params", "control", "source", "presets", "recording", "recordings", "review"}
+)
+_REVIEW_BODY = {
+    "seek": ({"frame"}, {"frame"}),  # (allowed fields, required fields)
+    "play": (set(), set()),
+    "pause": (set(), set()),
+    "step": ({"n"}, set()),
+    "speed": ({"speed"}, {"speed"}),
+    "loop": ({"loop"}, {"loop"}),
+    "mode": ({"mode"}, {"mode"}),
+}
 
 
 class ApiError(Exception):
@@ -153,7 +173,16 @@ async def _json_object(request: Request) -> dict[str, Any]:
     return data
 
 
+async def _optional_json_object(request: Request) -> dict[str, Any]:
+    """Like :func:`_json_object`, but an empty body is an empty object."""
+    raw = await request.body()
+    if not raw.strip():
+        return {}
+    return await _json_object(request)
+
+
 JsonObject = Annotated[dict[str, Any], Depends(_json_object)]
+OptionalJsonObject = Annotated[dict[str, Any], Depends(_optional_json_object)]
 LayersQuery = Annotated[
     str | None, Query(description=f"comma-separated subset of {list(overlay.LAYERS)}")
 ]
@@ -538,7 +567,8 @@ def create_api(
     # --- sources -------------------------------------------------------------------------------
     @app.get("/api/sources", tags=["control"], summary="Sources and the current one")
     def sources() -> Response:
-        return _reply({"sources": list(SOURCES), "current": session.source})
+        """The live sources, then ``replay:<path>`` for each readable recording."""
+        return _reply({"sources": session.sources(), "current": session.source})
 
     @app.post(
         "/api/source",
@@ -547,7 +577,12 @@ def create_api(
         openapi_extra=_body_doc(
             {
                 "type": "object",
-                "properties": {"source": {"type": "string", "enum": list(SOURCES)}},
+                "properties": {
+                    "source": {
+                        "type": "string",
+                        "description": f"one of {list(SOURCES)} or replay:<recording path>",
+                    }
+                },
                 "required": ["source"],
                 "additionalProperties": False,
             },
@@ -560,9 +595,58 @@ def create_api(
             raise ApiError(422, extra[0], "unknown field; expected only 'source'")
         src = body.get("source")
         if not isinstance(src, str):
-            raise ApiError(422, "source", f"must be one of {list(SOURCES)}; got {src!r}")
+            raise ApiError(
+                422, "source", f"must be one of {list(SOURCES)} or replay:<path>; got {src!r}"
+            )
         session.set_source(src)
         return _reply(session.control_state())
+
+    # --- review of a recording -------------------------------------------------------------------
+    @app.get("/api/review", tags=["review"], summary="The review's timeline")
+    def review_state() -> Response:
+        """mode, frame, n_frames, playing, speed, loop, shown, busy, ... (422 if the source
+        is not a recording)."""
+        return _reply(session.review_state())
+
+    @app.get(
+        "/api/review/compare",
+        tags=["review"],
+        summary="Re-run the recording under the recorded and the current parameters",
+    )
+    def review_compare() -> Response:
+        """app.report.compare: frames where selection, tracking or motion differ, and both
+        runs' reorientations and per-target lock-on tables (a: recorded, b: current)."""
+        return _reply(session.review_compare())
+
+    review_actions: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {
+        "seek": lambda b: session.review_seek(b["frame"]),
+        "play": lambda b: session.review_play(),
+        "pause": lambda b: session.review_pause(),
+        "step": lambda b: session.review_step(b.get("n", 1)),
+        "speed": lambda b: session.review_speed(b["speed"]),
+        "loop": lambda b: session.review_loop(b["loop"]),
+        "mode": lambda b: session.review_mode(b["mode"]),
+    }
+
+    @app.post(
+        "/api/review/{action}",
+        tags=["review"],
+        summary="Timeline: seek {frame}, play, pause, step {n}, speed {speed}, loop {loop}, "
+        "mode {mode}",
+    )
+    def review_action(action: str, body: OptionalJsonObject) -> Response:
+        fields = _REVIEW_BODY.get(action)
+        if fields is None:
+            raise ApiError(404, "action", f"must be one of {list(_REVIEW_BODY)}; got {action!r}")
+        allowed, required = fields
+        extra = sorted(set(body) - allowed)
+        if extra:
+            expected = f"expected only {sorted(allowed)}" if allowed else "expected no fields"
+            raise ApiError(422, extra[0], f"unknown field; {expected}")
+        missing = sorted(required - set(body))
+        if missing:
+            raise ApiError(422, missing[0], "required")
+        return _reply(review_actions[action](body))
 
     # --- streams -------------------------------------------------------------------------------
     async def mjpeg(
@@ -673,7 +757,7 @@ def create_api(
         )
 
     # --- recordings (issue: recordings) ------------------------------------------------------
-    catalog = RecordingCatalog(session.recordings_dir)
+    catalog = session.catalog
 
     def catalog_call(fn: Callable[[], Any]) -> Any:
         try:
@@ -709,9 +793,7 @@ def create_api(
 
     @app.delete("/api/recordings/{rec_id}", tags=["recordings"], summary="Delete a recording")
     def recording_delete(rec_id: str) -> Response:
-        if session.recording_state()["path"] == str(catalog_call(lambda: catalog.path(rec_id))):
-            raise ApiError(422, "id", f"{rec_id!r} is being recorded; stop the recording first")
-        catalog_call(lambda: catalog.delete(rec_id))
+        catalog_call(lambda: session.delete_recording(rec_id))
         return _reply({"deleted": rec_id})
 
     @app.post("/api/recordings/{rec_id}/rename", tags=["recordings"], summary="Rename a recording")
@@ -722,7 +804,7 @@ def create_api(
             raise ApiError(422, "body", f"invalid JSON: {exc}") from None
         if not isinstance(body, dict) or not isinstance(body.get("name"), str):
             raise ApiError(422, "name", 'expected {"name": "<new id>"}')
-        return _reply(catalog_call(lambda: catalog.rename(rec_id, body["name"])))
+        return _reply(catalog_call(lambda: session.rename_recording(rec_id, body["name"])))
 
     if token:
         app.add_middleware(_TokenGuard, token=token)

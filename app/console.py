@@ -5,7 +5,10 @@ with its overlays (non-dominant | dominant, the paper's convention), the attenti
 eq. 11 over time (the paper's figure 11) with the dynamic list, the head (motion in force,
 angles, encoder counts, a 3-D view with both cameras, their optical axes, the fixation point
 and, in simulation, the true objects) and the live metrics (the paper's Tables 1 and 3-6). It
-has a control for every tracker parameter, presets, run control and top-down attention.
+has a control for every tracker parameter, presets, run control and top-down attention, a
+record toggle, a review of any recording (tab Review: timeline, play/pause/step, speed,
+loop, as recorded or re-run with the current parameters, and a comparison of the recorded and
+the current parameters) and a browser of the recordings folder (tab Recordings).
 
 The console knows no algorithm: everything it shows is read from the session (frame results,
 summaries, metrics) and every change goes through the session, so several browsers (and the
@@ -27,11 +30,13 @@ import numpy as np
 import viser
 import viser.transforms as vtf
 
+from app.catalog import CatalogError
 from app.console_views import (
     BASE_TO_WORLD,
     OBJECT_COLOURS,
     QUANTITIES,
     camera_poses,
+    compare_html,
     dynamic_list_html,
     fill_empty,
     fixation_point,
@@ -39,13 +44,15 @@ from app.console_views import (
     metrics_html,
     nice_step,
     plot_ids,
+    recordings_html,
+    review_markdown,
     series_values,
     stages_html,
     target_colour,
     y_range,
 )
 from app.overlay import LAYERS, LEGEND, render_view
-from app.session import SOURCES, Session, SessionError
+from app.session import Session, SessionError
 from tracker import GROUPS, ParamError, Params
 from tracker.geometry import rot_tilt
 
@@ -66,6 +73,10 @@ N_SLOTS = 6
 """Target series per attention plot (>= 4 top targets plus the selected/tracked one)."""
 DEFAULT_WINDOW_S = 10.0
 _NONE = "(none)"
+SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
+REVIEW_MODES = {"as recorded": "as_recorded", "re-run (current parameters)": "rerun"}
+PLAYBACK = ("Play", "Pause", "Back", "Forward")
+"""Review buttons: play, pause, one frame back, one frame forward."""
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -110,6 +121,12 @@ class Console:
         self._params_dirty = True
         self._presets_dirty = True
         self._control_dirty = True
+        self._recording_dirty = True
+        self._review_dirty = True
+        self._recordings_dirty = True
+        self._last_recordings_check = 0.0
+        self._compare_busy = False
+        self._rec_select: str | None = None
         self._plock = threading.RLock()  # serialises parameter changes and their echo
         # GUI handles
         self._param_handles: dict[str, Any] = {}
@@ -182,6 +199,15 @@ class Console:
             self._control_dirty = True
             if kind == "source":
                 self._params_dirty = True
+                self._review_dirty = True
+                self._recordings_dirty = True
+        elif kind == "recording":
+            self._recording_dirty = True
+            self._recordings_dirty = True
+        elif kind == "recordings":
+            self._recordings_dirty = True
+        elif kind == "review":
+            self._review_dirty = True
         self._wake.set()
 
     # --- building the GUI ----------------------------------------------------------------------
@@ -237,6 +263,10 @@ class Console:
             self._build_metrics(gui)
         with tabs.add_tab("Parameters", viser.Icon.ADJUSTMENTS):
             self._build_params(gui)
+        with tabs.add_tab("Review", viser.Icon.PLAYER_TRACK_NEXT):
+            self._build_review(gui)
+        with tabs.add_tab("Recordings", viser.Icon.DATABASE):
+            self._build_recordings(gui)
         self.tabs = tabs
         self._build_scene()
 
@@ -256,9 +286,21 @@ class Console:
         )
         self.btn_static.on_click(lambda _e: self._call(self.session.static_search))
         self.dd_source = gui.add_dropdown(
-            "source", SOURCES, initial_value=self.session.source, hint="Camera pair / scenario"
+            "source",
+            tuple(self.session.sources()),
+            initial_value=self.session.source,
+            hint="Camera pair / scenario, or a recording (replay:<path>) to review",
         )
         self.dd_source.on_update(self._on_source)
+        with gui.add_folder("Recording"):
+            self.cb_record = gui.add_checkbox(
+                "Record",
+                False,
+                hint="Record every frame to MCAP in the recordings folder (the tracker restarts "
+                "from static search as the recording starts)",
+            )
+            self.cb_record.on_update(self._on_record)
+            self.md_recording = gui.add_markdown("Not recording.")
         with gui.add_folder("Top-down attention"):
             self.dd_attend = gui.add_dropdown(
                 "target", (_NONE,), initial_value=_NONE, hint="A target of the latest frame"
@@ -389,6 +431,54 @@ class Console:
         h.on_update(lambda e, name=f.name, kind=f.type: self._on_param(name, kind, e))
         return h
 
+    def _build_review(self, gui: Any) -> None:
+        self.md_review = gui.add_markdown(review_markdown(None, None))
+        self.sl_timeline = gui.add_slider(
+            "timeline", 0, 1, 1, 0, disabled=True, hint="Frame of the recording (0-based)"
+        )
+        self.sl_timeline.on_update(self._on_timeline)
+        self.btn_playback = gui.add_button_group("playback", PLAYBACK)
+        self.btn_playback.on_click(self._on_playback)
+        self.dd_speed = gui.add_dropdown("speed", SPEEDS, initial_value="1x")
+        self.dd_speed.on_update(self._on_speed)
+        self.cb_loop = gui.add_checkbox("loop", False, hint="Start again at the end")
+        self.cb_loop.on_update(self._on_loop)
+        self.dd_review_mode = gui.add_dropdown(
+            "replay",
+            tuple(REVIEW_MODES),
+            initial_value="as recorded",
+            hint="as recorded: the recorded result of each frame; re-run: the recorded images "
+            "and encoder readings fed to a tracker with the current parameters (the head is "
+            "not moved; the command it would give is shown)",
+        )
+        self.dd_review_mode.on_update(self._on_review_mode)
+        self.btn_recorded_params = gui.add_button(
+            "Use the recorded parameters", hint="Set the sliders to the recording's parameters"
+        )
+        self.btn_recorded_params.on_click(
+            lambda e: self._call(self.session.review_recorded_params, client=e)
+        )
+        with gui.add_folder("Compare"):
+            self.md_compare = gui.add_markdown(
+                "Re-run the recording under its recorded parameters (a) and the current ones "
+                "(b): the frames where the selection differs, both runs' reorientations and "
+                "lock-on tables."
+            )
+            self.btn_compare = gui.add_button("Compare recorded vs current parameters")
+            self.btn_compare.on_click(self._on_compare)
+            self.html_compare = gui.add_html("")
+
+    def _build_recordings(self, gui: Any) -> None:
+        self.html_recordings = gui.add_html(recordings_html([], None))
+        self.dd_recording = gui.add_dropdown("recording", (_NONE,), initial_value=_NONE)
+        self.btn_rec_action = gui.add_button_group("recording action", ("Open", "Delete"))
+        self.btn_rec_action.on_click(self._on_recording_action)
+        self.txt_rename = gui.add_text("new name", "")
+        self.btn_rename = gui.add_button("Rename")
+        self.btn_rename.on_click(self._on_rename)
+        self.btn_rec_refresh = gui.add_button("Refresh list")
+        self.btn_rec_refresh.on_click(lambda _e: self._mark_recordings())
+
     def _build_scene(self) -> None:
         server = self.server
         assert server is not None
@@ -496,6 +586,8 @@ class Console:
             self._call(fn, client=event)
 
     def _on_source(self, event: Any) -> None:
+        if event.client is None:
+            return  # the echo of a server-side update
         value = self.dd_source.value
         if value == self.session.source:
             return
@@ -504,6 +596,123 @@ class Console:
         except (SessionError, ValueError) as exc:
             self._notify(event.client, "Source refused", str(exc))
             self.dd_source.value = self.session.source
+
+    def _on_record(self, event: Any) -> None:
+        if event.client is None:
+            return  # the echo of a server-side update
+        want = bool(self.cb_record.value)
+        if want == self.session.recording_state()["recording"]:
+            return
+        fn = self.session.start_recording if want else self.session.stop_recording
+        self._call(fn, client=event)
+        self._recording_dirty = True
+
+    def _on_timeline(self, event: Any) -> None:
+        if event.client is None or not self.session.reviewing:
+            return
+        frame = int(round(float(self.sl_timeline.value)))
+        if frame != self.session.review_state()["frame"]:
+            self._call(self.session.review_seek, frame, client=event)
+
+    def _on_playback(self, event: Any) -> None:
+        s = self.session
+        action = event.target.value
+        fn = {
+            "Play": s.review_play,
+            "Pause": s.review_pause,
+            "Back": lambda: s.review_step(-1),
+            "Forward": lambda: s.review_step(1),
+        }.get(action)
+        if fn is not None:
+            self._call(fn, client=event)
+
+    def _on_speed(self, event: Any) -> None:
+        if event.client is None or not self.session.reviewing:
+            return
+        self._call(self.session.review_speed, float(self.dd_speed.value.rstrip("x")), client=event)
+
+    def _on_loop(self, event: Any) -> None:
+        if event.client is None or not self.session.reviewing:
+            return
+        self._call(self.session.review_loop, bool(self.cb_loop.value), client=event)
+
+    def _on_review_mode(self, event: Any) -> None:
+        if event.client is None or not self.session.reviewing:
+            return
+        mode = REVIEW_MODES.get(self.dd_review_mode.value)
+        if mode is not None and mode != self.session.review_state()["mode"]:
+            self._call(self.session.review_mode, mode, client=event)
+
+    def _on_compare(self, event: Any) -> None:
+        if not self.session.reviewing:
+            self._notify(event.client, "Compare", "Open a recording first (source replay:...)")
+            return
+        if self._compare_busy:
+            return
+        self._compare_busy = True
+        self.md_compare.content = "Comparing: re-running the recording twice..."
+
+        def work() -> None:
+            try:
+                cmp = self.session.review_compare()
+            except (SessionError, ValueError) as exc:
+                self.md_compare.content = f"**Compare refused:** {exc}"
+                return
+            finally:
+                self._compare_busy = False
+            n = cmp["differing_frames"]
+            self.md_compare.content = (
+                f"{n} of {cmp['frames']} frames differ (a: recorded parameters, b: current)."
+            )
+            self.html_compare.content = compare_html(cmp)
+
+        threading.Thread(target=work, name="otelo-compare", daemon=True).start()
+
+    def _selected_recording(self, event: Any) -> str | None:
+        rec_id = self.dd_recording.value
+        if rec_id == _NONE:
+            self._notify(event.client, "Recordings", "Choose a recording first")
+            return None
+        return str(rec_id)
+
+    def _on_recording_action(self, event: Any) -> None:
+        rec_id = self._selected_recording(event)
+        if rec_id is None:
+            return
+        if event.target.value == "Open":
+            try:
+                path = self.session.catalog.path(rec_id)
+            except CatalogError as exc:
+                self._notify(event.client, "Open refused", str(exc))
+                return
+            self._call(self.session.set_source, f"replay:{path}", client=event)
+        elif event.target.value == "Delete":
+            try:
+                self.session.delete_recording(rec_id)
+            except (CatalogError, SessionError, OSError) as exc:
+                self._notify(event.client, "Delete refused", str(exc))
+                return
+            self._notify(event.client, "Deleted", rec_id, color="green")
+        self._mark_recordings()
+
+    def _on_rename(self, event: Any) -> None:
+        rec_id = self._selected_recording(event)
+        if rec_id is None:
+            return
+        new = self.txt_rename.value.strip()
+        try:
+            self.session.rename_recording(rec_id, new)
+        except (CatalogError, SessionError, OSError) as exc:
+            self._notify(event.client, "Rename refused", str(exc))
+            return
+        self._notify(event.client, "Renamed", f"{rec_id} -> {new}", color="green")
+        self._mark_recordings(select=new)
+
+    def _mark_recordings(self, select: str | None = None) -> None:
+        self._recordings_dirty = True
+        if select is not None:
+            self._rec_select = select
+        self._wake.set()
 
     def _on_attend(self, event: Any) -> None:
         if event.target.value == "Release":
@@ -647,6 +856,18 @@ class Console:
         if self._control_dirty:
             self._control_dirty = False
             self._sync_control()
+        if now - self._last_recordings_check >= 5.0:
+            self._last_recordings_check = now
+            self._recordings_dirty = True  # files may come from elsewhere (CLI, API)
+        if self._recordings_dirty:
+            self._recordings_dirty = False
+            self._sync_recordings()
+        if self._recording_dirty:
+            self._recording_dirty = False
+            self._sync_recording()
+        if self._review_dirty:
+            self._review_dirty = False
+            self._sync_review()
         self.num_frame.value = int(self.session.frames_done)
         snap = self.session.latest()
         seq = self._frame_seq
@@ -659,6 +880,8 @@ class Console:
             self._last_plot = now
             self._push_attention()
             self._push_status(snap)
+            if self.session.recording_state()["recording"]:
+                self._sync_recording()
         if now - self._last_metrics >= 1.0 / METRICS_HZ:
             self._last_metrics = now
             self._push_metrics()
@@ -673,6 +896,77 @@ class Console:
         if self._error_text:
             self._set_error("")
 
+    def _sync_recording(self) -> None:
+        st = self.session.recording_state()
+        if bool(self.cb_record.value) != st["recording"]:
+            self.cb_record.value = st["recording"]
+        self.cb_record.disabled = self.session.reviewing
+        if st["recording"]:
+            text = f"**Recording** to `{st['path']}` · {st['frames']} frames"
+        elif self.session.reviewing:
+            text = "Reviewing a recording: choose a live source to record."
+        elif st["last"]:
+            text = f"Not recording. Last: `{st['last']}`"
+        else:
+            text = "Not recording."
+        if self.md_recording.content != text:
+            self.md_recording.content = text
+
+    def _sync_recordings(self) -> None:
+        try:
+            recs = self.session.list_recordings()
+        except OSError:
+            recs = []
+        current = None
+        if self.session.reviewing:
+            current = str(self.session.runner.recording.path)
+        self.html_recordings.content = recordings_html(recs, current)
+        ids = tuple(r["id"] for r in recs) or (_NONE,)
+        if tuple(self.dd_recording.options) != ids:
+            keep = getattr(self, "_rec_select", None) or self.dd_recording.value
+            self.dd_recording.options = ids
+            if keep in ids:
+                self.dd_recording.value = keep
+        self._rec_select = None
+        sources = tuple(self.session.sources())
+        if tuple(self.dd_source.options) != sources:
+            self.dd_source.options = sources
+            if self.dd_source.value != self.session.source:
+                self.dd_source.value = self.session.source
+
+    def _sync_review(self) -> None:
+        reviewing = self.session.reviewing
+        for h in (
+            self.sl_timeline,
+            self.dd_speed,
+            self.cb_loop,
+            self.dd_review_mode,
+            self.btn_recorded_params,
+            self.btn_compare,
+        ):
+            h.disabled = not reviewing
+        if not reviewing:
+            self.md_review.content = review_markdown(None, None)
+            return
+        st = self.session.review_state()
+        top = max(1, st["n_frames"] - 1)
+        if self.sl_timeline.max != top:
+            self.sl_timeline.max = top
+        if int(self.sl_timeline.value) != st["frame"]:
+            self.sl_timeline.value = st["frame"]
+        speed = f"{st['speed']:g}x"
+        if speed in SPEEDS and self.dd_speed.value != speed:
+            self.dd_speed.value = speed
+        if bool(self.cb_loop.value) != st["loop"]:
+            self.cb_loop.value = st["loop"]
+        label = next(k for k, v in REVIEW_MODES.items() if v == st["mode"])
+        if self.dd_review_mode.value != label:
+            self.dd_review_mode.value = label
+        snap = self.session.latest()
+        text = review_markdown(st, None if snap is None else snap.result)
+        if self.md_review.content != text:
+            self.md_review.content = text
+
     def _sync_presets(self) -> None:
         names = tuple(self.session.list_presets()) or (_NONE,)
         if tuple(self.dd_preset.options) != names:
@@ -684,6 +978,8 @@ class Console:
     def _sync_control(self) -> None:
         st = self.session.control_state()
         if self.dd_source.value != st["source"]:
+            if st["source"] not in self.dd_source.options:
+                self.dd_source.options = tuple(self.session.sources())
             self.dd_source.value = st["source"]
         att = st.get("attending")
         if att is None:
@@ -719,6 +1015,8 @@ class Console:
         self.img_nondominant.image = nd
         self.img_dominant.image = dom
         self.images_pushed += 1
+        if getattr(snap, "seq", None) is not None:
+            self._sync_review()
         self._last_image_frame = res.frame
         hz = SCENE_RATES.get(self.dd_scene.value, 0.0)
         if hz > 0 and now - self._last_scene >= 1.0 / hz:

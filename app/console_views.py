@@ -30,6 +30,9 @@ __all__ = [
     "metrics_html",
     "stages_html",
     "head_markdown",
+    "review_markdown",
+    "recordings_html",
+    "compare_html",
     "camera_poses",
     "fixation_point",
     "BASE_TO_WORLD",
@@ -417,3 +420,153 @@ def fixation_point(
     ahead = d1 + d2
     ahead = ahead / (np.linalg.norm(ahead) or 1.0)
     return mid + fallback * ahead, False
+
+
+def review_markdown(state: dict[str, Any] | None, result: Any) -> str:
+    """The review's position (``frame k / n``), mode, and the command of the frame shown."""
+    if state is None:
+        return (
+            "No recording under review. Open one in the **Recordings** tab or choose a "
+            "`replay:` source in the Live tab."
+        )
+    n = state["n_frames"]
+    mode = "as recorded" if state["mode"] == "as_recorded" else "re-run, current parameters"
+    play = "playing" if state["playing"] else "paused"
+    lines = [
+        f"**Review: frame {state['shown']} / {n - 1}** ({play}, {state['speed']:g}x"
+        + (", loop" if state["loop"] else "")
+        + f") · {mode}",
+    ]
+    if state.get("busy") and state["mode"] == "rerun":
+        lines.append(
+            f"re-running to frame {state['frame']}: {state['rerun_cached']} frames done..."
+        )
+    if state.get("frame_index") is not None:
+        lines.append(
+            f"recorded frame index {state['frame_index']} · t = {state['t']:.2f} s · "
+            f"tracker frame {state['tracker_frame']}"
+        )
+    if result is not None:
+        c = result.command
+        what = "would give" if state["mode"] == "rerun" else "gave"
+        lines.append(
+            f"command the tracker {what}: **{c.kind}** (tilt {c.tilt:+.4f}, vergence "
+            f"dom {c.verg_dom:+.4f}, non-dom {c.verg_nondom:+.4f}; counts {tuple(c.counts)}) · "
+            f"selected {result.selected_id} · tracked {result.tracked_id}"
+        )
+    lines.append(f"`{html.escape(str(state.get('path', '')))}`")
+    return "\n\n".join(lines)
+
+
+def _size(n: int) -> str:
+    for unit in ("B", "KB", "MB", "GB"):
+        if n < 1024 or unit == "GB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024  # type: ignore[assignment]
+    return str(n)
+
+
+def recordings_html(recs: Sequence[dict[str, Any]], current: str | None) -> str:
+    """The recordings folder: name, time, duration, frames, source, size."""
+    head = ["name", "time", "duration (s)", "frames", "source", "size"]
+    rows = []
+    for r in recs:
+        style = ""
+        if current is not None and str(current).endswith(str(r.get("name"))):
+            style = "background:#d6f4f7;font-weight:bold"
+        source = r.get("source") if r.get("readable", True) else "unreadable"
+        cells = [
+            html.escape(str(r.get("id"))),
+            html.escape(str(r.get("time") or "")[:19].replace("T", " ")),
+            f"{float(r.get('duration_s') or 0.0):.1f}",
+            str(r.get("frames", 0)),
+            html.escape(str(source)),
+            _size(int(r.get("size") or 0)),
+        ]
+        tds = "".join(
+            f"<td style='text-align:{'left' if i in (0, 1, 4) else 'right'};padding:1px 3px'>"
+            f"{c}</td>"
+            for i, c in enumerate(cells)
+        )
+        rows.append(
+            f"<tr style='{style}' data-recording-id='{html.escape(str(r.get('id')))}'>{tds}</tr>"
+        )
+    if not rows:
+        rows.append(f"<tr><td colspan='{len(head)}' style='padding:2px'>no recording</td></tr>")
+    ths = "".join(f"<th {_TH}>{h}</th>" for h in head)
+    return (
+        "<div style='font-size:11px;margin:0 8px'><b>Recordings</b>"
+        f"<table id='otelo-recordings' style='{_TABLE_CSS}'><tr>{ths}</tr>{''.join(rows)}"
+        "</table></div>"
+    )
+
+
+def _lock_table(rep: dict[str, Any], top: int = 5) -> str:
+    targets = [t for t in rep.get("targets") or [] if t.get("tracked_frames", 0) > 0][:top]
+    head = ["target", "N_t", "N_c dom/non", "P dom/non (%)"]
+    rows = [
+        "<tr>"
+        + "".join(
+            f"<td {_TD}>{c}</td>"
+            for c in (
+                t["id"],
+                t["tracked_frames"],
+                f"{t['in_window_dominant']}/{t['in_window_nondominant']}",
+                f"{_pct(t['lock_on_dominant'])}/{_pct(t['lock_on_nondominant'])}",
+            )
+        )
+        + "</tr>"
+        for t in targets
+    ] or [f"<tr><td colspan='{len(head)}'>no tracked target</td></tr>"]
+    ths = "".join(f"<th {_TH}>{h}</th>" for h in head)
+    return f"<table style='{_TABLE_CSS}'><tr>{ths}</tr>{''.join(rows)}</table>"
+
+
+def _reorient_table(items: Sequence[dict[str, Any]], top: int = 12) -> str:
+    rows = [
+        f"<tr><td {_TD}>{r['frame']}</td><td {_TD}>{r['t']:.2f}</td>"
+        f"<td {_TD}>{r['tracked_id']}</td></tr>"
+        for r in list(items)[:top]
+    ] or ["<tr><td colspan='3'>none</td></tr>"]
+    more = f"<tr><td colspan='3'>... {len(items) - top} more</td></tr>" if len(items) > top else ""
+    ths = "".join(f"<th {_TH}>{h}</th>" for h in ("frame", "t (s)", "tracked"))
+    return f"<table style='{_TABLE_CSS}'><tr>{ths}</tr>{''.join(rows)}{more}</table>"
+
+
+def compare_html(cmp: dict[str, Any], max_rows: int = 30) -> str:
+    """:func:`app.report.compare`: frames where the selection differs, then both runs'
+    reorientations and lock-on tables side by side (a: recorded, b: current parameters)."""
+    changed = cmp.get("params_changed") or {}
+    ch = ", ".join(f"{html.escape(k)} {v['a']} &rarr; {v['b']}" for k, v in changed.items())
+    diffs = [
+        d for d in cmp.get("differences", []) if d["a"]["selected_id"] != d["b"]["selected_id"]
+    ]
+    rows = [
+        f"<tr data-frame='{d['seq']}'><td {_TD}>{d['seq']}</td><td {_TD}>{d['t']:.2f}</td>"
+        f"<td {_TD}>{d['a']['selected_id']}</td><td {_TD}>{d['b']['selected_id']}</td>"
+        f"<td {_TD}>{html.escape(str(d['a']['motion']))}</td>"
+        f"<td {_TD}>{html.escape(str(d['b']['motion']))}</td></tr>"
+        for d in diffs[:max_rows]
+    ] or ["<tr><td colspan='6'>the selection is the same at every frame</td></tr>"]
+    if len(diffs) > max_rows:
+        rows.append(f"<tr><td colspan='6'>... {len(diffs) - max_rows} more</td></tr>")
+    ths = "".join(
+        f"<th {_TH}>{h}</th>"
+        for h in ("frame", "t (s)", "a: selected", "b: selected", "a: motion", "b: motion")
+    )
+    side = "".join(
+        f"<td style='vertical-align:top;width:50%;padding:2px'><b>Run {name}</b> "
+        f"({'recorded' if name == 'a' else 'current'} parameters): "
+        f"{len(cmp[name]['reorientations'])} reorientations"
+        f"{_reorient_table(cmp[name]['reorientations'])}<br>lock-on"
+        f"{_lock_table(cmp[name]['report'])}</td>"
+        for name in ("a", "b")
+    )
+    return (
+        "<div style='font-size:11px;margin:0 8px'>"
+        f"Parameters changed (a &rarr; b): {ch or 'none'}.<br>"
+        f"{cmp.get('differing_frames', 0)} of {cmp.get('frames', 0)} frames differ in selection, "
+        "tracking or motion; frames where the selection differs:"
+        f"<table id='otelo-compare-diffs' style='{_TABLE_CSS}'><tr>{ths}</tr>{''.join(rows)}"
+        f"</table><table id='otelo-compare-runs' style='width:100%'><tr>{side}</tr></table></div>"
+    )

@@ -22,10 +22,13 @@ from tracker import STAGES, FrameResult, ParamError, Params
 from tracker.runner import Runner, Snapshot
 from tracker.sim import SCENARIOS, Simulator
 
-__all__ = ["Session", "SessionError", "FrameSummary", "SOURCES"]
+__all__ = ["Session", "SessionError", "FrameSummary", "SOURCES", "REPLAY_PREFIX"]
 
 SOURCES = tuple(f"sim:{s}" for s in sorted(SCENARIOS))
-"""Sources the session can open (simulated scenarios now; cameras and replays later)."""
+"""Live sources the session can open (simulated scenarios). Any recording is a source too,
+``replay:<path>`` (see :meth:`Session.sources` and :meth:`Session.set_source`)."""
+
+REPLAY_PREFIX = "replay:"
 
 _PRESET_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.-]{0,63}$")
 
@@ -79,9 +82,20 @@ class Session:
     presets_dir : Path
         Folder of named parameter presets (JSON files).
     recordings_dir : Path
-        Default folder of recordings.
+        Default folder of recordings (listed as ``replay:`` sources).
     history_s : float
         Seconds of frame summaries kept for the time-series plots.
+
+    Review of a recording (source ``replay:<path>``): the session drives an
+    :class:`app.review.ReviewRunner` instead of the simulator's runner; every view works on
+    the replayed frames. Timeline: :meth:`review_state`, :meth:`review_seek`,
+    :meth:`review_play`, :meth:`review_pause`, :meth:`review_step`, :meth:`review_speed`,
+    :meth:`review_loop`, :meth:`review_mode` (``as_recorded`` shows the recorded results;
+    ``rerun`` feeds the recorded pairs to a tracker with the current parameters),
+    :meth:`review_wait`, :meth:`review_recorded_params` and :meth:`review_compare`. Each
+    raises :class:`SessionError` when the source is not a recording or a value is out of
+    range. The recordings folder: :meth:`list_recordings`, :meth:`rename_recording`,
+    :meth:`delete_recording`.
     """
 
     def __init__(
@@ -112,39 +126,109 @@ class Session:
         self._recorder: Any = None
         self._last_recording: str | None = None
         self._source = ""
-        self.runner: Runner | None = None
-        self._open(source, self._initial)
+        self.runner: Any = None
+        self._live_paused = False
+        self._compare_cache: tuple[tuple[str, str], dict[str, Any]] | None = None
+        self._catalog: Any = None
+        self._install(source, self._make_runner(source, self._initial))
 
     # --- source ---------------------------------------------------------------------------
-    def _open(self, source: str, params: Params) -> None:
-        if source not in SOURCES:
-            raise SessionError("source", f"must be one of {list(SOURCES)}; got {source!r}")
-        sim = Simulator(source.split(":", 1)[1], fps=self.fps, seed=self.seed)
-        runner = Runner(sim, params=params, realtime=self.realtime, max_frames=None)
+    def _replay_path(self, spec: str) -> Path:
+        p = Path(spec)
+        candidates = [p]
+        if not p.is_absolute():
+            candidates += [self.recordings_dir / p, self.recordings_dir / p.name]
+        candidates += [c.with_name(c.name + ".mcap") for c in list(candidates) if not c.suffix]
+        for c in candidates:
+            if c.is_file():
+                return c
+        return p
+
+    def _make_runner(self, source: str, params: Params) -> Any:
+        """The runner of ``source`` (nothing of the session changes); SessionError if not."""
+        if not isinstance(source, str):
+            raise SessionError("source", f"must be a string; got {source!r}")
+        if source.startswith(REPLAY_PREFIX):
+            from .replay import RecordingError, open_recording
+            from .review import ReviewIndex, ReviewRunner
+
+            spec = source[len(REPLAY_PREFIX) :].strip()
+            if not spec:
+                raise SessionError("source", "replay: needs a recording path, replay:<path>")
+            try:
+                index = ReviewIndex(open_recording(self._replay_path(spec)))
+            except RecordingError as exc:
+                raise SessionError("source", str(exc).splitlines()[0]) from None
+            runner = ReviewRunner(index, params)
+            runner.add_state_listener(lambda: self._emit("review", self.review_state()))
+        elif source in SOURCES:
+            sim = Simulator(source.split(":", 1)[1], fps=self.fps, seed=self.seed)
+            runner = Runner(sim, params=params, realtime=self.realtime, max_frames=None)
+        else:
+            raise SessionError(
+                "source",
+                f"must be one of {list(SOURCES)} or replay:<path of a recording>; got {source!r}",
+            )
+        return runner
+
+    def _install(self, source: str, runner: Any) -> None:
         runner.add_listener(self._on_frame)
         self.runner = runner
         self._source = source
         with self._hist_lock:
             self._history.clear()
         self._rate_times.clear()
+        self._stage_recent.clear()
 
     @property
     def source(self) -> str:
         return self._source
 
+    @property
+    def reviewing(self) -> bool:
+        """Whether the source is a recording (review mode)."""
+        return self._source.startswith(REPLAY_PREFIX)
+
+    def sources(self) -> list[str]:
+        """The live sources, then ``replay:<path>`` of every readable recording of
+        :attr:`recordings_dir` (newest first); the current source is always listed."""
+        out = list(SOURCES)
+        try:
+            recs = self.catalog.list()
+        except OSError:
+            recs = []
+        for r in recs:
+            if r.get("readable"):
+                out.append(REPLAY_PREFIX + str(self.recordings_dir / r["name"]))
+        if self._source and self._source not in out:
+            out.append(self._source)
+        return out
+
     def set_source(self, source: str) -> None:
-        """Switch to another source (the tracker starts afresh, parameters are kept)."""
-        if source not in SOURCES:
-            raise SessionError("source", f"must be one of {list(SOURCES)}; got {source!r}")
+        """Switch to another source (the tracker starts afresh, parameters are kept).
+
+        ``replay:<path>`` opens a recording for review (paused at its first frame, mode
+        ``as_recorded``); a path that is not found as given is looked for in
+        :attr:`recordings_dir` (``.mcap`` may be left out). A missing, unreadable or invalid
+        file raises :class:`SessionError` (field ``source``) with the reader's one-line
+        message, and nothing changes.
+        """
+        runner = self._make_runner(source, self.params)  # refuses before anything changes
         self.stop_recording()
         old = self.runner
-        paused = old.paused if old is not None else False
-        params = self.params
         if old is not None:
+            if not self.reviewing:
+                self._live_paused = old.paused
             old.stop()
-        self._open(source, params)
-        self.runner.start(paused=paused)  # type: ignore[union-attr]
+        self._install(source, runner)
+        if self.reviewing:
+            runner.start(paused=True)
+            runner.seek(0)
+        else:
+            runner.start(paused=self._live_paused)
         self._emit("source", {"source": source})
+        if self.reviewing:
+            self._emit("review", self.review_state())
 
     # --- lifecycle --------------------------------------------------------------------------
     def start(self, *, paused: bool = False) -> None:
@@ -197,6 +281,8 @@ class Session:
         """
         from .recording import Recorder, default_path
 
+        if self.reviewing:
+            raise SessionError("recording", "the source is a recording: record a live source")
         if self._recorder is not None:
             raise SessionError("recording", f"already recording to {self._recorder.path}")
         target = Path(path) if path else self.recordings_dir / default_path(self._source).name
@@ -233,6 +319,7 @@ class Session:
         return {
             "recording": rec is not None,
             "path": str(rec.path) if rec is not None else None,
+            "frames": int(getattr(rec, "frames", 0)) if rec is not None else None,
             "last": self._last_recording,
         }
 
@@ -288,11 +375,13 @@ class Session:
         self.runner.pause()  # type: ignore[union-attr]
         self._operator("pause")
         self._emit("control", self.control_state())
+        self._review_echo()
 
     def resume(self) -> None:
         self.runner.resume()  # type: ignore[union-attr]
         self._operator("resume")
         self._emit("control", self.control_state())
+        self._review_echo()
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` frames; pauses first if running."""
@@ -302,8 +391,14 @@ class Session:
         r.request_step(n)  # type: ignore[union-attr]
         self._operator("step", n=n)
         self._emit("control", self.control_state())
+        self._review_echo()
 
     def reset(self) -> None:
+        if self.reviewing:  # review: back to the first frame
+            self.runner.reset()
+            self._emit("control", self.control_state())
+            self._emit("review", self.review_state())
+            return
         if self._recorder is not None:  # a recording holds one run from a fresh tracker
             self.stop_recording()
         self.runner.reset()  # type: ignore[union-attr]
@@ -311,7 +406,20 @@ class Session:
             self._history.clear()
         self._emit("control", self.control_state())
 
+    def _review_echo(self) -> None:
+        if self.reviewing:
+            self._emit("review", self.review_state())
+
+    def _no_review(self, field: str, what: str) -> None:
+        if self.reviewing:
+            raise SessionError(
+                field,
+                f"{what} is not available while reviewing a recording (the re-run applies the "
+                "recorded operator actions); switch to a live source",
+            )
+
     def static_search(self) -> None:
+        self._no_review("action", "static search")
         with self.runner.locked():  # type: ignore[union-attr]
             self.runner.tracker.force_static_search()  # type: ignore[union-attr]
             self._operator("static-search")
@@ -319,6 +427,7 @@ class Session:
 
     def attend(self, target_id: int | None) -> None:
         """Top-down attention to a target of the latest frame (None releases)."""
+        self._no_review("target_id", "top-down attention")
         if target_id is not None:
             snap = self.latest()
             ids = [] if snap is None else [t.id for t in snap.result.targets]
@@ -354,31 +463,42 @@ class Session:
         with self._hist_lock:
             return list(self._history)
 
+    @staticmethod
+    def _summary(res: FrameResult) -> FrameSummary:
+        return FrameSummary(
+            frame=res.frame,
+            t=res.t,
+            motion=res.motion,
+            selected_id=res.selected_id,
+            tracked_id=res.tracked_id,
+            reorientation=res.reorientation,
+            targets=tuple(
+                {
+                    "id": tg.id,
+                    "interest": tg.interest,
+                    "terms": dict(tg.terms),
+                    "raw": dict(tg.raw),
+                    "occurrences": tg.occurrences,
+                    "status": target_status(res, tg.id),
+                }
+                for tg in res.targets
+            ),
+        )
+
     def _on_frame(self, snap: Snapshot) -> None:
         res = snap.result
         now = time.perf_counter()
         self._rate_times.append(now)
         self._stage_recent.append(res.stage_ms)
-        if res.processed:
-            summary = FrameSummary(
-                frame=res.frame,
-                t=res.t,
-                motion=res.motion,
-                selected_id=res.selected_id,
-                tracked_id=res.tracked_id,
-                reorientation=res.reorientation,
-                targets=tuple(
-                    {
-                        "id": tg.id,
-                        "interest": tg.interest,
-                        "terms": dict(tg.terms),
-                        "raw": dict(tg.raw),
-                        "occurrences": tg.occurrences,
-                        "status": target_status(res, tg.id),
-                    }
-                    for tg in res.targets
-                ),
-            )
+        if getattr(snap, "jump", False):  # review: a seek, the history is rebuilt
+            n = self._history.maxlen or 500
+            past = self.runner.recent_results(snap.seq, n)
+            hist = [self._summary(r) for r in past if r.processed]
+            with self._hist_lock:
+                self._history.clear()
+                self._history.extend(hist)
+        elif res.processed:
+            summary = self._summary(res)
             with self._hist_lock:
                 self._history.append(summary)
         self._emit("frame", snap)
@@ -388,7 +508,9 @@ class Session:
         """Call ``fn(kind, payload)`` on every event; returns the unsubscribe function.
 
         Kinds: ``frame`` (a :class:`Snapshot`, from the engine thread: keep it short),
-        ``params`` (dict), ``control`` (dict), ``source`` (dict), ``presets`` (list).
+        ``params`` (dict), ``control`` (dict), ``source`` (dict), ``presets`` (list),
+        ``recording`` (:meth:`recording_state`), ``recordings`` (:meth:`list_recordings`,
+        after a rename or delete) and ``review`` (:meth:`review_state`).
         """
         with self._listen_lock:
             self._listeners.append(fn)
@@ -433,6 +555,8 @@ class Session:
         out["result"] = d
         out["counts"] = res.head.counts(p.counts_per_deg_tilt, p.counts_per_deg_verg)
         out["frame_index"] = snap.frame.index
+        if self.reviewing:
+            out["review"] = self.review_state()
         return out
 
     def metrics_dict(self) -> dict[str, Any]:
@@ -445,3 +569,124 @@ class Session:
             s: (sum(x.get(s, 0.0) for x in recent) / len(recent)) if recent else 0.0 for s in STAGES
         }
         return rep
+
+    # --- review of a recording (source replay:<path>) -------------------------------------
+    def _review(self) -> Any:
+        if not self.reviewing:
+            raise SessionError(
+                "source", f"not reviewing a recording (source {self._source!r}); open replay:<path>"
+            )
+        return self.runner
+
+    def _review_call(self, field: str, fn: Callable[[], Any]) -> dict[str, Any]:
+        try:
+            fn()
+        except ValueError as exc:
+            raise SessionError(field, str(exc)) from None
+        state = self.review_state()
+        self._emit("review", state)
+        self._emit("control", self.control_state())
+        return state
+
+    def review_state(self) -> dict[str, Any]:
+        """The review's timeline: ``mode`` (``as_recorded`` or ``rerun``), ``frame`` (the
+        frame asked for, 0-based position in the file), ``n_frames``, ``playing``,
+        ``speed`` (times real time), ``loop``; also ``shown`` (the frame on screen), ``busy``
+        (a re-run toward ``frame`` is under way), ``rerun_cached``, ``path``,
+        ``frame_index``, ``t`` and ``tracker_frame`` of the frame shown."""
+        return self._review().state()
+
+    def review_seek(self, frame: int) -> dict[str, Any]:
+        """Show frame ``frame`` (0 .. n_frames-1); in re-run mode the tracker runs up to it."""
+        r = self._review()
+        return self._review_call("frame", lambda: r.seek(frame))
+
+    def review_play(self) -> dict[str, Any]:
+        """Play from the frame shown at the review's speed (at the end: stop, or loop)."""
+        r = self._review()
+        return self._review_call("playing", lambda: r.set_playing(True))
+
+    def review_pause(self) -> dict[str, Any]:
+        r = self._review()
+        return self._review_call("playing", lambda: r.set_playing(False))
+
+    def review_step(self, n: int = 1) -> dict[str, Any]:
+        """Pause and move ``n`` frames (negative: back; clipped to the recording)."""
+        r = self._review()
+        if isinstance(n, bool) or not isinstance(n, int) or not -10000 <= n <= 10000:
+            raise SessionError("n", f"must be an integer in [-10000, 10000]; got {n!r}")
+        return self._review_call("n", lambda: r.step(n))
+
+    def review_speed(self, speed: float) -> dict[str, Any]:
+        """Playback speed, 0.25 to 8 times real time (SessionError naming the range)."""
+        r = self._review()
+        return self._review_call("speed", lambda: r.set_speed(speed))
+
+    def review_loop(self, loop: bool) -> dict[str, Any]:
+        r = self._review()
+        return self._review_call("loop", lambda: r.set_loop(loop))
+
+    def review_mode(self, mode: str) -> dict[str, Any]:
+        """``as_recorded`` (the recorded results) or ``rerun`` (the tracker again, current
+        parameters, on the recorded pairs; the head is not moved)."""
+        r = self._review()
+        return self._review_call("mode", lambda: r.set_mode(mode))
+
+    def review_wait(self, timeout: float = 30.0) -> bool:
+        """Wait until the frame asked for is shown (re-run done); False on timeout."""
+        return bool(self._review().wait_shown(timeout))
+
+    def review_recorded_params(self) -> Params:
+        """Make the recording's initial parameters the current ones (for a re-run)."""
+        rec = self._review().recording
+        return self._apply(rec.initial_params)
+
+    def review_compare(self) -> dict[str, Any]:
+        """:func:`app.report.compare` of the recording under its recorded parameters (run
+        ``a``) and the current ones (run ``b``); the last answer is cached."""
+        from .report import compare
+
+        rec = self._review().recording
+        params = self.params
+        key = (str(rec.path), params.to_json())
+        hit = self._compare_cache
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        out = compare(rec, None, params)
+        self._compare_cache = (key, out)
+        return out
+
+    # --- the recordings folder ---------------------------------------------------------------
+    @property
+    def catalog(self) -> Any:
+        """The :class:`app.catalog.RecordingCatalog` of :attr:`recordings_dir`."""
+        if self._catalog is None or self._catalog.folder != self.recordings_dir:
+            from .catalog import RecordingCatalog
+
+            self._catalog = RecordingCatalog(self.recordings_dir)
+        return self._catalog
+
+    def list_recordings(self) -> list[dict[str, Any]]:
+        """Every recording: id, name, time, duration_s, frames, source, size (newest first)."""
+        return self.catalog.list()
+
+    def _in_use(self, rec_id: str) -> None:
+        path = self.catalog.path(rec_id).resolve()
+        rec_path = self.recording_state()["path"]
+        if rec_path is not None and Path(rec_path).resolve() == path:
+            raise SessionError("id", f"{rec_id!r} is being recorded; stop the recording first")
+        if self.reviewing and Path(self.runner.recording.path).resolve() == path:
+            raise SessionError("id", f"{rec_id!r} is the source under review; open another first")
+
+    def rename_recording(self, rec_id: str, new_id: str) -> dict[str, Any]:
+        """Rename a recording (CatalogError 404/422 from the catalog; SessionError if in use)."""
+        self._in_use(rec_id)
+        out = self.catalog.rename(rec_id, new_id)
+        self._emit("recordings", self.list_recordings())
+        return out
+
+    def delete_recording(self, rec_id: str) -> None:
+        """Delete a recording (not the one being recorded or reviewed)."""
+        self._in_use(rec_id)
+        self.catalog.delete(rec_id)
+        self._emit("recordings", self.list_recordings())

@@ -191,17 +191,26 @@ def test_choosing_a_target_makes_it_the_tracked_one(page: Page, servers) -> None
             page.keyboard.press("Escape")
             continue
         page.get_by_role("button", name="Attend").click()
-        state = _wait(lambda t=tid: api.get("/api/state").json()["attending"] == t, timeout=2)
-        if state:
-            break
+        attending = _wait(lambda t=tid: api.get("/api/state").json()["attending"] == t, timeout=2)
+        if not attending:
+            continue
+        # the override shows clearly while it holds
+        banner = _wait(
+            lambda t=tid: page.get_by_text(f"Top-down attention: target {t}").count() >= 1,
+            timeout=3,
+        )
+        if not banner:
+            # only acceptable if the target was lost (which releases the override)
+            assert api.get("/api/state").json()["attending"] != tid, "override not shown"
+            continue
+        tracked = _wait(
+            lambda t=tid: (r := api.get("/api/state").json()["result"]) and r["tracked_id"] == t,
+            timeout=5,
+        )
+        if tracked:
+            break  # else the target left the view before the head reached it: try again
     else:
         pytest.fail("could not attend any target")
-    tracked = _wait(
-        lambda: (r := api.get("/api/state").json()["result"]) and r["tracked_id"] == tid,
-        timeout=5,
-    )
-    assert tracked, f"target {tid} must become the tracked one"
-    assert page.get_by_text(f"Top-down attention: target {tid}").count() >= 1
     page.screenshot(path=str(ARTIFACTS / "console-attend.png"))
     page.get_by_role("button", name="Release").click()
     assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)

@@ -244,6 +244,7 @@ def _cmd_console(args: argparse.Namespace) -> int:
         api_port=args.api_port,
         fps=args.fps,
         token=args.token,
+        source=args.source,
     )
 
 
@@ -269,6 +270,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--port", type=int, default=8080, help="console (viser) port")
     c.add_argument("--api-port", type=int, default=8081, help="HTTP API port")
     c.add_argument("--fps", type=_positive, default=25.0, help="simulated frame rate")
+    c.add_argument(
+        "--source",
+        default=None,
+        help="sim:A..D (default sim:<scenario>), replay:REC.mcap, cameras:A,B, sbs:DEV, "
+        "video:L,R, sbs-video:FILE, frames:DIR, virtual:VIDEO (otelo sources lists cameras)",
+    )
     c.add_argument(
         "--token",
         default=None,
@@ -326,6 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="instead: the cost of recording at 25 fps and the speed of re-running one",
     )
     b.add_argument("--seconds", type=float, default=8.0, help="seconds per measurement")
+    sub.add_parser("sources", help="list the cameras that open and the source forms")
     from .report import add_parsers
 
     add_parsers(sub)  # report, replay
@@ -344,7 +352,16 @@ def _positive(text: str) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] not in {"console", "run", "bench", "report", "replay", "-h", "--help"}:
+    if not argv or argv[0] not in {
+        "console",
+        "run",
+        "bench",
+        "report",
+        "replay",
+        "sources",
+        "-h",
+        "--help",
+    }:
         argv = ["console", *argv]  # the console is the default command
     args = build_parser().parse_args(argv)
     if args.cmd == "run":
@@ -353,6 +370,10 @@ def main(argv: list[str] | None = None) -> int:
         return _cmd_bench(args)
     if args.cmd in ("report", "replay"):
         return args.func(args)
+    if args.cmd == "sources":
+        from .sources import sources_main
+
+        return int(sources_main([]) or 0)
     return _cmd_console(args)
 
 

@@ -127,6 +127,8 @@ def serve(
     api_port: int = 8081,
     fps: float = 25.0,
     token: str | None = None,
+    source: str | None = None,
+    head: Any = None,
 ) -> int:
     """Run the console until interrupted; the exit status."""
     from .session import Session
@@ -139,9 +141,17 @@ def serve(
             file=sys.stderr,
         )
         return 2
-    session = Session(f"sim:{scenario}", fps=fps, realtime=True)
+    from .session import SessionError
+
+    spec = source or f"sim:{scenario}"
+    try:
+        session = Session(spec, fps=fps, realtime=True, head=head)
+    except SessionError as exc:
+        print(f"otelo: --source {spec}: {exc}", file=sys.stderr)
+        return 2
     handle = start_servers(session, host=host, port=port, api_port=api_port, token=token)
-    print(f"otelo: simulated head, scenario {scenario} at {fps:g} fps")
+    what = f"simulated head, scenario {scenario}" if spec.startswith("sim:") else spec
+    print(f"otelo: {what} at {fps:g} fps")
     print(f"  console  {handle.console_url}")
     print(f"  API      {handle.api_url}/api  (OpenAPI: {handle.api_url}/docs)")
     print(f"  bench    {handle.api_url}/   (MJPEG streams and state)")

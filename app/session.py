@@ -109,7 +109,9 @@ class Session:
         presets_dir: Path | str = "presets",
         recordings_dir: Path | str = "recordings",
         history_s: float = 20.0,
+        head: Any = None,
     ) -> None:
+        self.head = head  # a head driver for camera sources (read()/command()/stop())
         self.fps = float(fps)
         self.seed = int(seed)
         self.realtime = realtime
@@ -165,10 +167,21 @@ class Session:
             sim = Simulator(source.split(":", 1)[1], fps=self.fps, seed=self.seed)
             runner = Runner(sim, params=params, realtime=self.realtime, max_frames=None)
         else:
-            raise SessionError(
-                "source",
-                f"must be one of {list(SOURCES)} or replay:<path of a recording>; got {source!r}",
-            )
+            from .sources import SourceError, handles, open_source
+
+            if not handles(source):
+                raise SessionError(
+                    "source",
+                    f"must be one of {list(SOURCES)}, replay:<recording> or a camera/video "
+                    f"source (cameras:A,B, sbs:DEV, video:L,R, sbs-video:F, frames:DIR, "
+                    f"virtual:VIDEO); got {source!r}",
+                )
+            try:
+                src = open_source(source, fps=self.fps, realtime=True, head=self.head)
+            except (SourceError, OSError, ValueError) as exc:
+                raise SessionError("source", str(exc).splitlines()[0]) from None
+            # cameras and paced files set the rate themselves: no extra pacing here
+            runner = Runner(src, params=params, realtime=False, max_frames=None)
         return runner
 
     def _install(self, source: str, runner: Any) -> None:
@@ -220,6 +233,7 @@ class Session:
             if not self.reviewing:
                 self._live_paused = old.paused
             old.stop()
+            _close_source(old)
         self._install(source, runner)
         if self.reviewing:
             runner.start(paused=True)
@@ -237,6 +251,7 @@ class Session:
     def stop(self) -> None:
         self.stop_recording()
         self.runner.stop()  # type: ignore[union-attr]
+        _close_source(self.runner)
 
     # --- parameters ---------------------------------------------------------------------------
     @property
@@ -690,3 +705,13 @@ class Session:
         self._in_use(rec_id)
         self.catalog.delete(rec_id)
         self._emit("recordings", self.list_recordings())
+
+
+def _close_source(runner: Any) -> None:
+    """Release a runner's source (camera threads, files) if it has anything to release."""
+    close = getattr(getattr(runner, "source", None), "close", None)
+    if callable(close):
+        try:
+            close()
+        except Exception:  # noqa: BLE001 - a failing device must not prevent a switch
+            pass

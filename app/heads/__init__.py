@@ -1,0 +1,31 @@
+"""Hardware heads: the :class:`Head` protocol, JSON configs, the safety layer, drivers.
+
+Typical use::
+
+    from app.heads import open_head
+    with open_head("heads/dynamixel-example.json") as head:   # a SafeHead
+        state = head.read()
+        head.command(HeadCommand("velocity", 0.1, 0.0, 0.0))
+        print(head.status())
+"""
+
+from .base import AXES, AxisLimits, DigitalAxis, Head, HeadFault, SimHeadAdapter, SoftLimits
+from .config import AxisConfig, ConfigError, HeadConfig, load_config, open_head
+from .safety import SafeHead, max_speed_toward_limit
+
+__all__ = [
+    "AXES",
+    "AxisLimits",
+    "AxisConfig",
+    "ConfigError",
+    "DigitalAxis",
+    "Head",
+    "HeadConfig",
+    "HeadFault",
+    "SafeHead",
+    "SimHeadAdapter",
+    "SoftLimits",
+    "load_config",
+    "max_speed_toward_limit",
+    "open_head",
+]

@@ -1,0 +1,348 @@
+"""FLIR (Directed Perception) pan-tilt unit over its ASCII protocol, with pyserial.
+
+Axes: pan is the dominant vergence, tilt is tilt; the non-dominant vergence is digital
+(:class:`app.heads.base.DigitalAxis`: an ideal angle the image source applies as a shift of
+the registration band).
+
+Start-up: ``ED`` (echo off), ``FT`` (terse feedback), ``I`` (immediate execution), ``PR`` /
+``TR`` (resolution, arc-seconds per position: the encoder scale, checked against the
+configuration when it gives one), ``PN``/``PX``/``TN``/``TX`` (the unit's own limits: goals
+are clamped to them as well as to the soft limits), ``PA``/``TA`` (acceleration = the soft
+limit), ``H`` (halt), ``CI`` (position control).
+
+Mapping of :class:`~tracker.types.HeadCommand`:
+
+- ``position`` (ballistic): ``CI`` mode, ``PS``/``TS`` = the speed limit, then ``PP``/``TP``
+  absolute goals = present + increment, clamped. (Absolute rather than ``PO``/``TO`` offsets:
+  an offset adds to the *desired* position, which differs from the present one while a move
+  is under way, so the clamp could not be guaranteed.)
+- ``velocity``: the unit's pure velocity mode, ``CV``, in which ``PS``/``TS`` are signed
+  speeds (positions/s) the axis keeps until told otherwise; clamped to the speed limit. The
+  acceleration ramp is the unit's (``PA``/``TA``).
+- ``stop``: ``H`` (both axes decelerate to rest, in either mode).
+- ``hold``: nothing.
+
+Every command waits for its reply (``*`` ok, ``* <value>`` for a query, ``! <message>`` an
+error) before the next is sent; a reply that does not come within ``reply_timeout_s``, does
+not parse, or is an error raises :class:`~app.heads.base.HeadFault` after the line has been
+drained, so that a late reply is never taken for the next command's.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import serial
+
+from tracker.types import HeadCommand, HeadState
+
+from .base import AXES, DigitalAxis, HeadFault, status_dict
+from .config import AxisConfig, HeadConfig
+
+__all__ = ["PtuHead"]
+
+_SCALE_TOLERANCE = 0.005
+
+
+class PtuHead:
+    """A FLIR/DP pan-tilt unit as a :class:`~app.heads.base.Head` (see the module docstring).
+
+    Parameters
+    ----------
+    config : HeadConfig
+        ``protocol == "ptu"``.
+    connect : bool
+        Open and initialise now (raises :class:`HeadFault` on failure).
+    reply_timeout_s : float
+        Longest wait for one reply.
+    """
+
+    def __init__(
+        self, config: HeadConfig, *, connect: bool = True, reply_timeout_s: float = 0.1
+    ) -> None:
+        if config.protocol != "ptu":
+            raise ValueError(f"not a ptu config: protocol {config.protocol!r}")
+        self.config = config
+        self.limits = config.limits
+        self.reply_timeout_s = float(reply_timeout_s)
+        self.keepalive_s = None
+        # unit letter of each motor axis: (axis index, config, "P" | "T")
+        self.motors: list[tuple[int, AxisConfig, str]] = [
+            (i, ax, "P" if ax.id == "pan" else "T")
+            for i, ax in enumerate(config.axes())
+            if not ax.digital
+        ]
+        self.digital = {
+            i: DigitalAxis(ax.limits) for i, ax in enumerate(config.axes()) if ax.digital
+        }
+        self.ser: Any = None
+        self.cpd: dict[str, float] = {}
+        self.hw_limits: dict[str, tuple[int, int]] = {}
+        self.mode: str | None = None
+        self.goal: dict[str, int | None] = {"P": None, "T": None}
+        self.connected = False
+        self.last_error: str | None = None
+        self.async_events: list[str] = []
+        if connect:
+            self.connect()
+
+    # --- link -------------------------------------------------------------------------------
+    def connect(self, attempts: int = 3) -> None:
+        """Open the port and initialise the unit (module docstring), up to ``attempts`` times."""
+        for k in range(attempts):
+            try:
+                self._connect()
+                return
+            except HeadFault as e:
+                if not e.retryable or k == attempts - 1:
+                    raise
+                time.sleep(0.01 * (k + 1))
+
+    def _connect(self) -> None:
+        self.close()
+        try:
+            self.ser = serial.serial_for_url(
+                self.config.port, baudrate=self.config.baud, timeout=0.002, write_timeout=0.5
+            )
+        except (serial.SerialException, OSError, ValueError) as e:
+            raise HeadFault(f"cannot open {self.config.port}: {e}") from e
+        self._drain()
+        self._cmd("ED")
+        self._cmd("FT")
+        self._cmd("I")
+        for _, ax, u in self.motors:
+            res = self._query_float(f"{u}R")
+            if not res > 0.0:
+                raise HeadFault(f"{u}R: bad resolution {res}", retryable=False)
+            cpd = 3600.0 / res
+            if ax.counts_per_deg is not None and abs(cpd / ax.counts_per_deg - 1.0) > (
+                _SCALE_TOLERANCE
+            ):
+                raise HeadFault(
+                    f"axes.{ax.name}: the configuration says {ax.counts_per_deg:.4f} counts/deg,"
+                    f" the unit {cpd:.4f} ({u}R = {res} arc-s/position)",
+                    retryable=False,
+                )
+            self.cpd[u] = cpd
+            self.hw_limits[u] = (self._query_int(f"{u}N"), self._query_int(f"{u}X"))
+            self._cmd(f"{u}A{self._accel_units(ax, u)}")
+        self._cmd("H")
+        self.mode = None
+        self._set_mode("position")
+        for d in self.digital.values():
+            d.reset()
+        self.connected = True
+
+    def reconnect(self) -> None:
+        self.connect()
+
+    def close(self) -> None:
+        if self.ser is not None:
+            try:
+                self.ser.close()
+            except Exception:  # noqa: BLE001 - already gone
+                pass
+        self.ser = None
+        self.connected = False
+
+    def _drain(self, quiet_s: float = 0.01, limit_s: float | None = None) -> None:
+        """Read until the line has been quiet ``quiet_s``, then drop what came."""
+        limit = time.monotonic() + (limit_s if limit_s is not None else 2 * self.reply_timeout_s)
+        last = time.monotonic()
+        while time.monotonic() < limit:
+            if self.ser.read(4096):
+                last = time.monotonic()
+            elif time.monotonic() - last >= quiet_s:
+                break
+        self.ser.reset_input_buffer()
+
+    def _cmd(self, text: str) -> str | None:
+        """Send one command, wait for its reply; the query value or None."""
+        if self.ser is None:
+            raise HeadFault("not connected")
+        try:
+            return self._exchange(text)
+        except HeadFault as e:
+            self.last_error = str(e)
+            try:
+                self._drain()
+            except Exception:  # noqa: BLE001
+                self.connected = False
+            raise
+        except (serial.SerialException, OSError) as e:
+            self.connected = False
+            self.last_error = f"{text}: serial error: {e}"
+            raise HeadFault(self.last_error) from e
+
+    def _exchange(self, text: str) -> str | None:
+        ser = self.ser
+        ser.reset_input_buffer()
+        ser.write(text.encode("ascii") + b" ")
+        deadline = time.monotonic() + self.reply_timeout_s
+        buf = bytearray()
+        while True:
+            ends = [i for i in (buf.find(b"\n"), buf.find(b"\r")) if i >= 0]
+            if ends:
+                i = min(ends)
+                line = bytes(buf[:i])
+                del buf[: i + 1]
+                reply = self._parse_line(text, line)
+                if reply is not None:
+                    return reply[1]
+            else:
+                if time.monotonic() > deadline:
+                    what = f"partial reply {bytes(buf)!r}" if buf else "no reply"
+                    raise HeadFault(f"{text}: {what} within {self.reply_timeout_s * 1e3:.0f} ms")
+                buf.extend(ser.read(max(1, ser.in_waiting)))
+
+    def _parse_line(self, text: str, line: bytes) -> tuple[bool, str | None] | None:
+        """``(True, value)`` for an ok reply, None for a line to skip; raises on errors."""
+        if any(b > 0x7E or (b < 0x20 and b != 0x09) for b in line):
+            raise HeadFault(f"{text}: garbled reply {line!r}")
+        s = line.decode("ascii").strip()
+        if not s:
+            return None
+        if s in ("!P", "!T"):  # asynchronous limit hit
+            self.async_events.append(s)
+            return None
+        marks = [i for i in (s.find("*"), s.find("!")) if i >= 0]
+        if not marks:
+            raise HeadFault(f"{text}: garbled reply {s!r}")
+        i = min(marks)
+        prefix = s[:i].strip()
+        if prefix and prefix.upper() != text.upper():
+            raise HeadFault(f"{text}: garbled reply {s!r}")
+        if s[i] == "!":
+            raise HeadFault(f"{text}: unit error: {s[i + 1 :].strip()}", retryable=False)
+        value = s[i + 1 :].strip()
+        return True, (value or None)
+
+    def _query_float(self, text: str) -> float:
+        v = self._cmd(text)
+        try:
+            return float(v)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            raise HeadFault(f"{text}: expected a number, got {v!r}") from None
+
+    def _query_int(self, text: str) -> int:
+        return round(self._query_float(text))
+
+    # --- units ------------------------------------------------------------------------------
+    def _speed_units(self, ax: AxisConfig, u: str, rad_s: float) -> int:
+        """Signed positions/s of an angular velocity, within the speed limit."""
+        vmax = math.floor(math.degrees(ax.limits.max_speed) * self.cpd[u])
+        v = round(ax.direction * math.degrees(rad_s) * self.cpd[u])
+        return min(max(v, -vmax), vmax)
+
+    def _accel_units(self, ax: AxisConfig, u: str) -> int:
+        return max(1, math.floor(math.degrees(ax.limits.max_accel) * self.cpd.get(u, 1.0)))
+
+    def _goal_units(self, ax: AxisConfig, u: str, angle: float) -> int:
+        lo, hi = sorted(
+            (ax.to_counts(ax.limits.min, self.cpd[u]), ax.to_counts(ax.limits.max, self.cpd[u]))
+        )
+        p = round(ax.to_counts(ax.limits.clamp(angle), self.cpd[u]))
+        p = min(max(p, math.ceil(lo - 1e-9)), math.floor(hi + 1e-9))
+        hlo, hhi = self.hw_limits[u]
+        return min(max(p, hlo), hhi)
+
+    # --- modes ------------------------------------------------------------------------------
+    def _set_mode(self, mode: str) -> None:
+        if self.mode == mode:
+            return
+        if mode == "position":
+            self._cmd("CI")
+            for _, ax, u in self.motors:
+                self._cmd(f"{u}S{self._speed_units(ax, u, ax.limits.max_speed)}")
+        else:
+            self._cmd("CV")
+        self.goal = {"P": None, "T": None}
+        self.mode = mode
+
+    # --- head -------------------------------------------------------------------------------
+    def _present(self) -> dict[str, int]:
+        return {u: self._query_int(f"{u}P") for _, _, u in self.motors}
+
+    def read(self) -> HeadState:
+        """Angles (``PP``/``TP``) and speeds (``PD``/``TD``): four exchanges."""
+        pos = self._present()
+        speed = {u: self._query_int(f"{u}D") for _, _, u in self.motors}
+        ang = [0.0, 0.0, 0.0]
+        rate = [0.0, 0.0, 0.0]
+        for i, ax, u in self.motors:
+            ang[i] = ax.to_angle(pos[u], self.cpd[u])
+            rate[i] = math.radians(ax.direction * speed[u] / self.cpd[u])
+        for i, d in self.digital.items():
+            ang[i], rate[i] = d.read()
+        ballistic = self.mode == "position" and any(
+            speed[u] != 0 or (self.goal[u] is not None and pos[u] != self.goal[u])
+            for _, _, u in self.motors
+        )
+        return HeadState(*ang, *rate, ballistic=ballistic)
+
+    def command(self, cmd: HeadCommand) -> None:
+        values = (cmd.tilt, cmd.verg_dom, cmd.verg_nondom)
+        if cmd.kind == "hold":
+            return
+        if cmd.kind == "stop":
+            self.stop()
+            return
+        if not all(math.isfinite(v) for v in values):
+            raise HeadFault(f"non-finite command {cmd!r}", retryable=False)
+        if cmd.kind == "position":
+            self._set_mode("position")
+            pos = self._present()
+            for i, ax, u in self.motors:
+                g = self._goal_units(ax, u, ax.to_angle(pos[u], self.cpd[u]) + values[i])
+                self._cmd(f"{u}P{g}")
+                self.goal[u] = g
+            for i, d in self.digital.items():
+                d.move_by(values[i])
+        elif cmd.kind == "velocity":
+            self._set_mode("velocity")
+            for i, ax, u in self.motors:
+                self._cmd(f"{u}S{self._speed_units(ax, u, values[i])}")
+            for i, d in self.digital.items():
+                d.set_velocity(values[i])
+        else:
+            raise HeadFault(f"unknown command kind {cmd.kind!r}", retryable=False)
+
+    def stop(self) -> None:
+        """``H``: both axes decelerate to rest (the digital axis stops at once)."""
+        for d in self.digital.values():
+            d.stop()
+        self._cmd("H")
+        self.goal = {"P": None, "T": None}
+
+    def status(self) -> dict[str, Any]:
+        axes: dict[str, dict[str, Any]] = {}
+        for i, name in enumerate(AXES):
+            ax = self.config.axes()[i]
+            if ax.digital:
+                axes[name] = {
+                    "digital": True,
+                    "follows": "verg_dom",
+                    "hardware_error": 0,
+                    "flags": [],
+                }
+            else:
+                u = "P" if ax.id == "pan" else "T"
+                axes[name] = {
+                    "digital": False,
+                    "id": ax.id,
+                    "counts_per_deg": self.cpd.get(u),
+                    "unit_limits": self.hw_limits.get(u),
+                    "hardware_error": 0,
+                    "flags": [],
+                }
+        return status_dict(
+            "ok" if self.connected else "fault",
+            "connected" if self.connected else "disconnected",
+            last_error=self.last_error,
+            axes=axes,
+            protocol="ptu",
+            port=self.config.port,
+            mode=self.mode,
+        )

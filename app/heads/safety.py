@@ -1,0 +1,506 @@
+"""The safety layer between the engine and any head: limits, watchdog, e-stop, faults.
+
+:class:`SafeHead` wraps a :class:`~app.heads.base.Head` and is itself one. The rules, in the
+order they are applied to each command:
+
+1. **E-stop latch.** After :meth:`SafeHead.estop` every command is ignored until
+   :meth:`SafeHead.release`.
+2. **Refusal.** A command of unknown kind or with a NaN/inf value is refused and the head is
+   stopped (status says which command).
+3. **Fault.** While the driver is faulted, commands are ignored; the head was stopped when
+   the fault was detected and the supervisor thread reconnects with backoff.
+4. **Angle.** A position increment that would take an axis past a soft limit is cut to
+   the limit. A velocity towards a limit is cut so that the axis, going on at it for one
+   watchdog horizon and then braking at ``max_accel``, stops at the limit:
+   ``v <= a (sqrt(T^2 + 2 d / a) - T)``, ``d`` the distance left, ``T`` the horizon
+   (watchdog period plus the supervisor's poll period plus a margin). Re-checked on every
+   ``hold`` too, so that a held velocity slows down as the limit nears.
+5. **Speed.** ``|v| <= max_speed`` per axis (ballistic moves run at the driver's profile
+   speed, ``max_speed`` as well).
+6. **Acceleration.** A velocity differs from the last one sent by at most
+   ``max_accel * dt``, ``dt`` the time since the last command sent (at most one watchdog
+   period). The angle rule wins over this one: braking for a limit is never delayed.
+7. **Watchdog.** No fresh command (any kind, ``hold`` included) for ``watchdog_s``: the head
+   is stopped and the status says so; the next command re-arms it.
+
+Driver exceptions (serial faults, timeouts, garbled/CRC-failed replies, hardware error
+flags) never reach the caller: an operation is retried ``retries`` times with exponential
+backoff (``backoff_s``, 2x, 4x...; not for non-retryable faults); if it still fails the head
+is stopped (best effort), the status turns to ``fault`` with the error, and the supervisor
+thread calls the driver's ``reconnect()`` with backoff until it works (then ``ok``).
+On exit (context manager, :func:`atexit`, :meth:`close`) the head is stopped.
+"""
+
+from __future__ import annotations
+
+import atexit
+import math
+import threading
+import time
+import weakref
+from typing import Any
+
+from tracker.types import HeadCommand, HeadState
+
+from .base import Head, HeadFault, SoftLimits, status_dict
+
+__all__ = ["SafeHead", "max_speed_toward_limit"]
+
+_KINDS = ("hold", "position", "velocity", "stop")
+
+
+def max_speed_toward_limit(dist: float, accel: float, horizon: float) -> float:
+    """Largest speed ``v >= 0`` with ``v T + v^2 / (2 a) <= dist``.
+
+    Going on at ``v`` for the horizon ``T`` then braking at ``a`` covers exactly ``dist``.
+    """
+    if dist <= 0.0:
+        return 0.0
+    t = horizon
+    return accel * (math.sqrt(t * t + 2.0 * dist / accel) - t)
+
+
+class _Failed(Exception):
+    """Internal: a driver operation failed after its retries (already handled)."""
+
+
+class SafeHead:
+    """A head whose commands always respect the soft limits, with watchdog and e-stop.
+
+    Parameters
+    ----------
+    head : Head
+        The driver (or simulator adapter).
+    limits : SoftLimits, optional
+        Soft limits; the driver's own ``limits`` if omitted.
+    watchdog_s : float
+        Longest time without a command before the head is stopped.
+    retries : int
+        Extra attempts of a failed driver operation.
+    backoff_s : float
+        Wait before the first retry (doubled for each next one).
+    reconnect_s : tuple of float
+        First and largest wait between two reconnection attempts.
+    register_atexit : bool
+        Stop the head when the interpreter exits.
+
+    A driver with a ``keepalive_s`` attribute is read by the supervisor whenever nothing was
+    exchanged with it for that long (a hardware bus watchdog then trips only when this
+    process or the link is gone).
+    clock : callable
+        Time source (s).
+
+    Notes
+    -----
+    Thread-safe: one re-entrant lock serialises every driver call (the engine's, the
+    supervisor's and an e-stop from a user interface). :meth:`read` never blocks on a
+    faulted head: it returns the last good state.
+    """
+
+    def __init__(
+        self,
+        head: Head,
+        limits: SoftLimits | None = None,
+        *,
+        watchdog_s: float,
+        retries: int = 3,
+        backoff_s: float = 0.002,
+        reconnect_s: tuple[float, float] = (0.05, 1.0),
+        register_atexit: bool = True,
+        clock: Any = time.monotonic,
+    ) -> None:
+        if not (math.isfinite(watchdog_s) and watchdog_s > 0.0):
+            raise ValueError(f"watchdog_s must be a positive number; got {watchdog_s!r}")
+        if retries < 0 or backoff_s < 0.0:
+            raise ValueError("retries and backoff_s must be >= 0")
+        self.head = head
+        self.limits = limits if limits is not None else head.limits
+        self.watchdog_s = float(watchdog_s)
+        self.retries = int(retries)
+        self.backoff_s = float(backoff_s)
+        self.reconnect_s = reconnect_s
+        self._clock = clock
+        self._poll_s = min(0.01, self.watchdog_s / 5.0)
+        self.horizon_s = self.watchdog_s + self._poll_s + 0.01
+        self._lock = threading.RLock()
+        self._state = HeadState()
+        self._state_t = -math.inf
+        self._mode = "stopped"  # "stopped" | "velocity" | "position"
+        self._vel = [0.0, 0.0, 0.0]  # last velocity sent
+        self._req = [0.0, 0.0, 0.0]  # last velocity asked (a hold goes on towards it)
+        self._last_cmd_t = clock()
+        self._last_sent_t = -math.inf  # the first command may change velocity by a * watchdog_s
+        self._last_io_t = clock()
+        keepalive = getattr(head, "keepalive_s", None)
+        self.keepalive_s: float | None = float(keepalive) if keepalive else None
+        self._estop = False
+        self._fault: str | None = None
+        self._next_reconnect = 0.0
+        self._reconnect_wait = reconnect_s[0]
+        self._closed = False
+        self._state_name = "stopped"
+        self._message = "not yet commanded"
+        self._last_error: str | None = None
+        self.last_sent: HeadCommand | None = None
+        self.counters = {
+            "commands": 0,
+            "sent": 0,
+            "clamped": 0,
+            "refused": 0,
+            "ignored": 0,
+            "retries": 0,
+            "faults": 0,
+            "reconnects": 0,
+            "watchdog_stops": 0,
+        }
+        self._thread = threading.Thread(target=self._supervise, name="safehead", daemon=True)
+        self._thread.start()
+        if register_atexit:
+            ref = weakref.ref(self)
+            self._atexit = lambda: (lambda s: s.close() if s is not None else None)(ref())
+            atexit.register(self._atexit)
+
+    # --- context manager --------------------------------------------------------------------
+    def __enter__(self) -> SafeHead:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the head, end the supervisor, close the driver. Idempotent."""
+        if self._closed:
+            return
+        with self._lock:
+            try:
+                self._call(self.head.stop, retries=1)
+            except _Failed:
+                pass
+            self._closed = True
+            self._set("closed", "closed: head stopped")
+            close = getattr(self.head, "close", None)
+            if close is not None:
+                try:
+                    close()
+                except Exception:  # noqa: BLE001 - shutting down; nothing left to protect
+                    pass
+        self._thread.join(timeout=1.0)
+        if hasattr(self, "_atexit"):
+            atexit.unregister(self._atexit)
+
+    # --- reading ----------------------------------------------------------------------------
+    def read(self) -> HeadState:
+        """The head's state now; the last good one if the driver is faulted. Never raises."""
+        if self._fault is not None or self._closed:
+            return self._state
+        with self._lock:
+            try:
+                self._fresh_state(0.0)
+            except _Failed:
+                pass
+            return self._state
+
+    def _fresh_state(self, max_age: float) -> HeadState:
+        if self._clock() - self._state_t > max_age:
+            self._state = self._call(self.head.read)
+            self._state_t = self._clock()
+        return self._state
+
+    # --- commands ---------------------------------------------------------------------------
+    def command(self, cmd: HeadCommand) -> None:
+        """Apply ``cmd`` after the safety rules (module docstring). Never raises."""
+        try:
+            with self._lock:
+                self._command(cmd)
+        except _Failed:
+            pass
+        except Exception as e:  # noqa: BLE001 - nothing may escape into the engine
+            self._enter_fault(f"internal error on {cmd!r}: {e!r}")
+
+    def _command(self, cmd: HeadCommand) -> None:
+        self.counters["commands"] += 1
+        if self._closed or self._estop or self._fault is not None:
+            self.counters["ignored"] += 1
+            return
+        kind = getattr(cmd, "kind", None)
+        try:
+            values = [float(cmd.tilt), float(cmd.verg_dom), float(cmd.verg_nondom)]
+        except (TypeError, ValueError, AttributeError):
+            values = [math.nan] * 3
+        if kind not in _KINDS or not all(math.isfinite(v) for v in values):
+            self.counters["refused"] += 1
+            self._last_error = f"refused command {cmd!r}"
+            self._halt("stopped", f"refused command (unknown kind or non-finite value): {cmd!r}")
+            return
+        now = self._clock()
+        self._last_cmd_t = now
+        if kind == "hold":
+            if self._mode == "velocity":  # go on towards the velocity asked, within the rules
+                state = self._fresh_state(self.watchdog_s / 2.0)
+                vel = self._limit_velocity(list(self._req), state, now, accel=True)
+                if vel != self._vel:
+                    self._send(HeadCommand("velocity", *vel), now)
+                    self._vel = vel
+            if self._state_name == "watchdog":
+                self._set("stopped", self._message)
+            return
+        if kind == "stop":
+            self._halt("stopped", "stopped by command")
+            return
+        state = self._fresh_state(0.0)
+        angles = (state.tilt, state.verg_dom, state.verg_nondom)
+        if kind == "position":
+            inc = []
+            for lim, x, d in zip(self.limits.axes(), angles, values, strict=True):
+                goal = lim.clamp(x + d)
+                inc.append(goal - x)
+            if inc != values:
+                self.counters["clamped"] += 1
+            self._send(HeadCommand("position", *inc), now)
+            self._mode = "position"
+            self._vel = [0.0, 0.0, 0.0]
+        else:
+            vel = self._limit_velocity(values, state, now, accel=True)
+            if vel != values:
+                self.counters["clamped"] += 1
+            self._send(HeadCommand("velocity", *vel), now)
+            self._mode = "velocity"
+            self._vel = vel
+            self._req = values
+        self._set("ok", f"{kind} command")
+
+    def _limit_velocity(
+        self, values: list[float], state: HeadState, now: float, *, accel: bool
+    ) -> list[float]:
+        angles = (state.tilt, state.verg_dom, state.verg_nondom)
+        measured = (state.tilt_vel, state.verg_dom_vel, state.verg_nondom_vel)
+        dt = min(max(now - self._last_sent_t, 0.0), self.watchdog_s)
+        out = []
+        for i, lim in enumerate(self.limits.axes()):
+            v = min(max(values[i], -lim.max_speed), lim.max_speed)
+            if accel:
+                ref = self._vel[i] if self._mode == "velocity" else measured[i]
+                dv = lim.max_accel * dt
+                v = min(max(v, ref - dv), ref + dv)
+            x = angles[i]
+            if v > 0.0:
+                v = min(v, max_speed_toward_limit(lim.max - x, lim.max_accel, self.horizon_s))
+            elif v < 0.0:
+                v = max(v, -max_speed_toward_limit(x - lim.min, lim.max_accel, self.horizon_s))
+            out.append(v + 0.0)  # -0.0 -> 0.0
+        return out
+
+    def _send(self, cmd: HeadCommand, now: float) -> None:
+        self._call(self.head.command, cmd)
+        self.counters["sent"] += 1
+        self.last_sent = cmd
+        self._last_sent_t = now
+
+    def stop(self) -> None:
+        """Halt every axis (a command like any other: ignored under e-stop). Never raises."""
+        self.command(HeadCommand("stop"))
+
+    def _halt(self, state: str, message: str) -> None:
+        """Stop the head now, whatever the mode; the lock is held."""
+        self._mode = "stopped"
+        self._vel = [0.0, 0.0, 0.0]
+        self._set(state, message)
+        self._call(self.head.stop)
+        self.last_sent = HeadCommand("stop")
+
+    # --- e-stop -----------------------------------------------------------------------------
+    def estop(self) -> None:
+        """Halt all axes at once and latch: later commands are ignored until :meth:`release`."""
+        self._estop = True  # before the lock: a command waiting for it is then ignored
+        with self._lock:
+            self._set("estop", "emergency stop (latched): release() to command again")
+            try:
+                self._mode = "stopped"
+                self._vel = [0.0, 0.0, 0.0]
+                self._call(self.head.stop)
+            except _Failed:
+                pass
+            if self._fault is None:
+                self._set("estop", "emergency stop (latched): release() to command again")
+
+    def release(self) -> None:
+        """Unlatch the e-stop; the head stays stopped until the next command."""
+        with self._lock:
+            self._estop = False
+            self._last_cmd_t = self._clock()
+            if self._fault is None:
+                self._set("stopped", "e-stop released")
+
+    @property
+    def estopped(self) -> bool:
+        return self._estop
+
+    # --- faults -----------------------------------------------------------------------------
+    def _call(self, fn: Any, *args: Any, retries: int | None = None) -> Any:
+        """Call a driver operation with bounded retries; on failure enter the fault state."""
+        n = self.retries if retries is None else retries
+        err: BaseException | None = None
+        for attempt in range(n + 1):
+            try:
+                out = fn(*args)
+                self._last_io_t = self._clock()
+                return out
+            except Exception as e:  # noqa: BLE001 - every driver failure is handled here
+                err = e
+                self._last_error = _describe(e)
+                if isinstance(e, HeadFault) and not e.retryable:
+                    break
+                if attempt < n:
+                    self.counters["retries"] += 1
+                    time.sleep(self.backoff_s * (2**attempt))
+        self._enter_fault(_describe(err))
+        raise _Failed
+
+    def _enter_fault(self, message: str) -> None:
+        with self._lock:
+            first = self._fault is None
+            self._fault = message
+            self._last_error = message
+            self._mode = "stopped"
+            self._vel = [0.0, 0.0, 0.0]
+            if first:
+                self.counters["faults"] += 1
+                self._reconnect_wait = self.reconnect_s[0]
+                self._next_reconnect = self._clock() + self._reconnect_wait
+                try:  # best effort: the link may be gone
+                    self.head.stop()
+                except Exception:  # noqa: BLE001
+                    pass
+            self._set("fault", f"fault, head stopped: {message}")
+
+    def clear_faults(self) -> bool:
+        """Ask the driver to clear hardware errors (e.g. reboot servos) and reconnect.
+
+        Returns
+        -------
+        bool
+            True if the head is usable again.
+        """
+        with self._lock:
+            clear = getattr(self.head, "clear_faults", None)
+            try:
+                if clear is not None:
+                    clear()
+                else:
+                    self._reconnect_driver()
+            except Exception as e:  # noqa: BLE001
+                self._enter_fault(_describe(e))
+                return False
+            self._recovered("hardware errors cleared")
+            return True
+
+    def _reconnect_driver(self) -> None:
+        rec = getattr(self.head, "reconnect", None)
+        if rec is not None:
+            rec()
+        else:
+            self.head.stop()  # no reconnect: a successful stop proves the link is back
+
+    def _recovered(self, how: str) -> None:
+        was = self._fault
+        self._fault = None
+        self._mode = "stopped"
+        self._vel = [0.0, 0.0, 0.0]
+        self._state_t = -math.inf
+        self._last_cmd_t = self._clock()
+        if self._estop:
+            self._set("estop", f"{how} (after: {was}); e-stop still latched")
+        else:
+            self._set("stopped", f"{how} (after: {was}); head stopped until commanded")
+
+    # --- supervisor thread: watchdog and reconnection ----------------------------------------
+    def _supervise(self) -> None:
+        while not self._closed:
+            time.sleep(self._poll_s)
+            try:
+                self._tick()
+            except Exception as e:  # noqa: BLE001 - the supervisor must never die
+                self._last_error = f"supervisor: {e!r}"
+
+    def _tick(self) -> None:
+        now = self._clock()
+        if self._fault is not None:
+            if now < self._next_reconnect:
+                return
+            with self._lock:
+                if self._fault is None or self._closed:
+                    return
+                try:
+                    self._reconnect_driver()
+                except Exception as e:  # noqa: BLE001
+                    self._last_error = _describe(e)
+                    self._reconnect_wait = min(self._reconnect_wait * 2.0, self.reconnect_s[1])
+                    self._next_reconnect = self._clock() + self._reconnect_wait
+                    self._set("fault", f"fault, head stopped: {self._fault}; reconnecting")
+                    return
+                self.counters["reconnects"] += 1
+                self._recovered("reconnected")
+            return
+        if self._closed:
+            return
+        if self.keepalive_s is not None and now - self._last_io_t > self.keepalive_s:
+            with self._lock:  # keep the link (and a hardware bus watchdog) alive while idle
+                if self._fault is None and not self._closed:
+                    try:
+                        self._fresh_state(0.0)
+                    except _Failed:
+                        return
+        if self._mode == "stopped":
+            return
+        idle = now - self._last_cmd_t
+        if idle > self.watchdog_s:
+            with self._lock:
+                if self._mode == "stopped" or self._clock() - self._last_cmd_t <= self.watchdog_s:
+                    return
+                self.counters["watchdog_stops"] += 1
+                try:
+                    self._halt(
+                        "watchdog",
+                        f"watchdog: no command for {idle:.3f} s (limit {self.watchdog_s} s); "
+                        "head stopped",
+                    )
+                except _Failed:
+                    pass
+
+    def _set(self, state: str, message: str) -> None:
+        if self._fault is not None and state != "fault":
+            return
+        self._state_name = state
+        self._message = message
+
+    # --- status -----------------------------------------------------------------------------
+    def status(self) -> dict[str, Any]:
+        """``ok``, ``state``, ``message``, ``last_error``, per-axis ``axes``, ``counters``,
+        ``limits`` (degrees) and the driver's own status under ``driver``. Never raises."""
+        try:
+            drv = self.head.status()
+        except Exception as e:  # noqa: BLE001
+            drv = {"error": _describe(e)}
+        axes = drv.get("axes") if isinstance(drv, dict) else None
+        state = self._state_name
+        if self._estop and state != "fault":
+            state = "estop"
+        return status_dict(
+            state,
+            self._message,
+            last_error=self._last_error,
+            axes=axes if isinstance(axes, dict) else None,
+            counters=dict(self.counters),
+            limits=self.limits.to_dict(),
+            watchdog_s=self.watchdog_s,
+            driver=drv,
+            estop=self._estop,
+            mode=self._mode,
+        )
+
+
+def _describe(e: BaseException | None) -> str:
+    if e is None:
+        return "unknown error"
+    text = str(e) or e.__class__.__name__
+    return text if isinstance(e, HeadFault) else f"{e.__class__.__name__}: {text}"

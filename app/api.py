@@ -806,6 +806,29 @@ def create_api(
             raise ApiError(422, "name", 'expected {"name": "<new id>"}')
         return _reply(catalog_call(lambda: session.rename_recording(rec_id, body["name"])))
 
+    # --- head (real drivers) -----------------------------------------------------------------
+    def need_head() -> Any:
+        head = getattr(session, "head", None)
+        if head is None or not hasattr(head, "estop"):
+            raise ApiError(404, "head", "no head driver in this session (start with --head)")
+        return head
+
+    @app.get("/api/head", tags=["head"], summary="Head driver status (limits, faults, e-stop)")
+    def head_status() -> Response:
+        return _reply(need_head().status())
+
+    @app.post("/api/head/stop", tags=["head"], summary="Emergency stop: halt all axes, latch")
+    def head_stop() -> Response:
+        head = need_head()
+        head.estop()
+        return _reply(head.status())
+
+    @app.post("/api/head/release", tags=["head"], summary="Release the emergency stop")
+    def head_release() -> Response:
+        head = need_head()
+        head.release()
+        return _reply(head.status())
+
     if token:
         app.add_middleware(_TokenGuard, token=token)
     return app

@@ -237,6 +237,21 @@ def _cmd_bench_console(args: argparse.Namespace) -> int:
 def _cmd_console(args: argparse.Namespace) -> int:
     from .server import serve
 
+    head = None
+    if args.head:
+        from .heads import ConfigError, open_head
+
+        if not args.source or args.source.startswith(("sim:", "replay:")):
+            print(
+                "otelo: --head needs a camera or video --source (e.g. cameras:0,1)", file=sys.stderr
+            )
+            return 2
+        try:
+            head = open_head(args.head)
+        except (ConfigError, OSError) as exc:
+            print(f"otelo: --head {args.head}: {exc}", file=sys.stderr)
+            return 2
+
     return serve(
         scenario=args.scenario,
         host=args.host,
@@ -245,6 +260,7 @@ def _cmd_console(args: argparse.Namespace) -> int:
         fps=args.fps,
         token=args.token,
         source=args.source,
+        head=head,
     )
 
 
@@ -270,6 +286,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--port", type=int, default=8080, help="console (viser) port")
     c.add_argument("--api-port", type=int, default=8081, help="HTTP API port")
     c.add_argument("--fps", type=_positive, default=25.0, help="simulated frame rate")
+    c.add_argument(
+        "--head",
+        default=None,
+        metavar="CONFIG.json",
+        help="drive a real head (heads/*-example.json) from a camera --source",
+    )
     c.add_argument(
         "--source",
         default=None,

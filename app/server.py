@@ -170,4 +170,6 @@ def serve(
             pass
     finally:
         handle.stop()
+        if head is not None:
+            head.close()  # stops the head
     return 0

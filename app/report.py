@@ -30,6 +30,7 @@ import numpy as np
 
 from tracker import FrameResult, ParamError, Params, RunMetrics
 
+from .progress import Progress
 from .replay import (
     Recording,
     RecordingError,
@@ -79,35 +80,6 @@ PANELS = (
 the interest value, eq. 11)."""
 
 _COLOURS = [(200, 90, 20), (30, 30, 220), (40, 160, 40), (160, 40, 160), (0, 150, 200)]  # BGR
-
-
-class Progress:
-    """A one-line progress bar on stderr; silent unless stderr is a terminal (or forced)."""
-
-    def __init__(self, label: str, enabled: bool | None = None, min_total: int = 200) -> None:
-        self.label = label
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self.min_total = min_total
-        self._last = 0.0
-        self._t0 = time.perf_counter()
-
-    def __call__(self, done: int, total: int | None) -> None:
-        if not self.enabled or (total is not None and total < self.min_total):
-            return
-        now = time.perf_counter()
-        if now - self._last < 0.1 and done != total:
-            return
-        self._last = now
-        rate = done / max(now - self._t0, 1e-9)
-        if total:
-            n = int(30 * done / total)
-            bar = "#" * n + "-" * (30 - n)
-            sys.stderr.write(f"\r{self.label} [{bar}] {done}/{total} ({rate:.0f} pairs/s)")
-        else:
-            sys.stderr.write(f"\r{self.label} {done} ({rate:.0f} pairs/s)")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
 
 
 # --- the table ------------------------------------------------------------------------------------
@@ -556,7 +528,7 @@ def cmd_report(ns: argparse.Namespace) -> int:
         params = _load_params(ns.params) if getattr(ns, "params", None) else None
         other = _load_params(ns.compare) if getattr(ns, "compare", None) else None
         rec = _open(ns)
-        bar = Progress("report", getattr(ns, "progress", None))
+        bar = Progress("report", getattr(ns, "progress", None), min_total=200)
         if other is not None:
             cmp = compare(rec, params, other, progress=bar)
             text = json.dumps(cmp, indent=2) + "\n" if fmt == "json" else format_compare_md(cmp)
@@ -591,7 +563,7 @@ def cmd_replay(ns: argparse.Namespace) -> int:
     try:
         params = _load_params(ns.params) if getattr(ns, "params", None) else None
         rec = _open(ns)
-        bar = Progress("replay", getattr(ns, "progress", None))
+        bar = Progress("replay", getattr(ns, "progress", None), min_total=200)
         used = params if params is not None else rec.initial_params
         metrics = RunMetrics(test_window=used.test_window)
         n_same, first = 0, None

@@ -7,7 +7,6 @@ Screenshots of every tab at 1280x800 are written to ``test-artifacts/`` (or
 
 from __future__ import annotations
 
-import os
 import re
 import time
 from pathlib import Path
@@ -18,31 +17,9 @@ from playwright.sync_api import Page, sync_playwright
 
 from app.server import start_servers
 from app.session import Session
+from tests.chromium import ARGS, ARTIFACTS, CHROMIUM, wait_for
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-ARTIFACTS = Path(
-    os.environ.get("OTELO_ARTIFACTS", Path(__file__).resolve().parents[1] / "test-artifacts")
-)
-
-
-def _wait(cond, timeout: float = 10.0, every: float = 0.05):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        got = cond()
-        if got:
-            return got
-        time.sleep(every)
-    return None
+_wait = wait_for
 
 
 @pytest.fixture(scope="module")

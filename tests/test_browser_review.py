@@ -5,7 +5,6 @@ app.report.compare predicts."""
 
 from __future__ import annotations
 
-import os
 import re
 import time
 from pathlib import Path
@@ -18,34 +17,12 @@ from app.replay import open_recording
 from app.report import compare
 from app.server import start_servers
 from app.session import Session
+from tests.chromium import ARGS, ARTIFACTS, CHROMIUM, wait_for
 from tracker import Params
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-ARTIFACTS = Path(
-    os.environ.get("OTELO_ARTIFACTS", Path(__file__).resolve().parents[1] / "test-artifacts")
-)
-
-
-def _wait(cond, timeout: float = 10.0, every: float = 0.05):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        got = cond()
-        if got:
-            return got
-        time.sleep(every)
-    return None
+_wait = wait_for
 
 
 def _control(page: Page, label: str):

@@ -1,0 +1,33 @@
+"""Shared by the browser tests: Debian's Chromium through Playwright, and a wait helper."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+ARTIFACTS = Path(
+    os.environ.get("OTELO_ARTIFACTS", Path(__file__).resolve().parents[1] / "test-artifacts")
+)
+
+
+def wait_for(cond, timeout: float = 10.0, every: float = 0.05):
+    """Poll ``cond()`` until it is truthy (returned) or ``timeout`` s pass (None)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        got = cond()
+        if got:
+            return got
+        time.sleep(every)
+    return None

@@ -20,6 +20,7 @@ most ~25 times a second (frames in between are skipped).
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import threading
@@ -364,6 +365,16 @@ class Console:
         return series, data
 
     def _build_head(self, gui: Any) -> None:
+        head = getattr(self.session, "head", None)
+        self.md_devices = gui.add_markdown("")
+        if head is not None and hasattr(head, "estop"):
+            # a real head: the emergency stop halts all axes and holds until released
+            self.btn_estop = gui.add_button(
+                "EMERGENCY STOP", color="red", hint="Halts all axes at once; holds until released"
+            )
+            self.btn_estop.on_click(lambda e: self._call(head.estop, client=e))
+            self.btn_release = gui.add_button("Release emergency stop")
+            self.btn_release.on_click(lambda e: self._call(head.release, client=e))
         self.md_head = gui.add_markdown("No frame yet.")
         self.cb_truth = gui.add_checkbox(
             "show true objects", True, hint="Simulation: a point per part of each true object"
@@ -885,6 +896,7 @@ class Console:
         if now - self._last_metrics >= 1.0 / METRICS_HZ:
             self._last_metrics = now
             self._push_metrics()
+            self._push_devices()
 
     def _sync_params(self) -> None:
         params = self.session.params
@@ -1171,6 +1183,25 @@ class Console:
         )
         return tuple(series)
 
+    def _push_devices(self) -> None:
+        """Head driver and camera status (real devices only)."""
+        lines = []
+        head = getattr(self.session, "head", None)
+        if head is not None and hasattr(head, "status"):
+            st = head.status()
+            lines.append(f"**Head**: {st.get('state', '?')} — {st.get('message') or 'ok'}")
+        src = getattr(getattr(self.session, "runner", None), "source", None)
+        status = getattr(src, "status", None)
+        if callable(status) and not hasattr(src, "scene"):
+            try:
+                cams = status()
+            except Exception as exc:  # noqa: BLE001 - a failing device is shown, not raised
+                cams = {"error": str(exc)}
+            lines.append(f"**Source**: `{_short_status(cams)}`")
+        text = "  \n".join(lines)
+        if self.md_devices.content != text:
+            self.md_devices.content = text
+
     def _push_metrics(self) -> None:
         try:
             rep = self.session.metrics_dict()
@@ -1183,3 +1214,9 @@ class Console:
 def _hex_rgb(colour: str) -> tuple[int, int, int]:
     c = colour.lstrip("#")
     return int(c[0:2], 16), int(c[2:4], 16), int(c[4:6], 16)
+
+
+def _short_status(status: Any, limit: int = 300) -> str:
+    """A one-line summary of a source's status dict (cameras: state, drops, skew)."""
+    text = json.dumps(status, default=str) if not isinstance(status, str) else status
+    return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -74,3 +74,42 @@ def test_head_routes_without_a_driver() -> None:
     client = TestClient(create_api(Session("sim:A", realtime=False)))
     r = client.post("/api/head/stop")
     assert r.status_code == 404 and r.json()["detail"][0]["field"] == "head"
+
+
+def test_console_shows_the_head_and_its_emergency_stop(tmp_path) -> None:
+    from app.console import Console
+
+    emu = DynamixelBusEmulator()
+    cfg = HeadConfig.from_dict(dxl_dict(emu.path))
+    head = SafeHead(
+        DynamixelHead(cfg), cfg.limits, watchdog_s=cfg.watchdog_s, register_atexit=False
+    )
+    video = tmp_path / "sbs.avi"
+    _video(video)
+    session = Session(
+        f"sbs-video:{video}?loop=1",
+        realtime=True,
+        head=head,
+        presets_dir=tmp_path,
+        recordings_dir=tmp_path,
+    )
+    session.start()
+    console = Console(session, port=0)
+    console.start()
+    try:
+        assert console.btn_estop.label == "EMERGENCY STOP"
+        end = time.monotonic() + 10
+        while "**Head**" not in console.md_devices.content and time.monotonic() < end:
+            time.sleep(0.05)
+        assert "**Head**:" in console.md_devices.content
+        assert "**Source**:" in console.md_devices.content
+        head.estop()
+        end = time.monotonic() + 5
+        while "estop" not in console.md_devices.content and time.monotonic() < end:
+            time.sleep(0.05)
+        assert "estop" in console.md_devices.content
+    finally:
+        console.stop()
+        session.stop()
+        head.close()
+        emu.close()

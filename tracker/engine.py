@@ -4,6 +4,11 @@
 
 1. ballistic motion under way -> the frame is dropped; the first frame after it becomes the
    reference image for differencing (section 2.6);
+
+Stage times (``FrameResult.stage_ms``, the rows of the paper's Table 1): ``static_search`` =
+stabilisation and motion detection (the search for motion), ``segmentation`` = foveation,
+classes and superclasses, ``velocity`` = correspondence, ``registration``, ``attention``
+(dynamic list, eq. 11, selection), ``fixation`` (head command).
 2. moving pixels of the dominant image, stabilised by the encoders (section 2.1, eq. 1);
 3. foveation, classes, superclasses = targets (sections 2.2.1-2.2.3, eqs. 2-3);
 4. correspondence with the dynamic list and velocities (section 2.3, eqs. 4-5, 16);
@@ -189,7 +194,6 @@ class Tracker:
             hom = stabilising_homography(
                 prev_head.tilt, prev_head.verg_dom, head.tilt, head.verg_dom, p.f_u, w, h
             )
-        t1 = time.perf_counter()
         motion_img = moving_pixels(
             dominant,
             self._prev,
@@ -198,6 +202,7 @@ class Tracker:
             motion_threshold=p.motion_threshold,
             gradient_threshold=p.gradient_threshold,
         )
+        t1 = time.perf_counter()
         elements = foveate(
             motion_img,
             fovea_fraction=p.fovea_fraction,

@@ -570,6 +570,15 @@ def create_api(
         """The live sources, then ``replay:<path>`` for each readable recording."""
         return _reply({"sources": session.sources(), "current": session.source})
 
+    @app.get("/api/source", tags=["control"], summary="The current source and its status")
+    def source_status() -> Response:
+        """Cameras: per camera ok/failed, message, frames, drops, last frame age, and the
+        pairing skew; other sources: ``status`` is null."""
+        src = getattr(session.runner, "source", None)
+        status = getattr(src, "status", None)
+        body = status() if callable(status) else None
+        return _reply({"source": session.source, "status": body})
+
     @app.post(
         "/api/source",
         tags=["control"],

@@ -63,6 +63,8 @@ def test_emergency_stop_through_the_api(tmp_path) -> None:
         time.sleep(0.2)
         assert abs(head.read().verg_dom_vel) < 1e-3
         assert client.post("/api/head/release").json()["state"] != "estop"
+        src = client.get("/api/source").json()
+        assert src["source"].startswith("sbs-video:") and src["status"] is not None
         assert math.isfinite(head.read().verg_dom)
     finally:
         session.stop()

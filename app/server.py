@@ -144,8 +144,14 @@ def serve(
     from .session import SessionError
 
     spec = source or f"sim:{scenario}"
+    params = None
+    if head is not None and _digital_nondom(head):
+        from tracker import Params
+
+        # a pan-tilt unit: the non-dominant vergence is applied to the image, not a motor
+        params = Params.preset(Params.rate_preset(fps)).replace(nondom_vergence="digital")
     try:
-        session = Session(spec, fps=fps, realtime=True, head=head)
+        session = Session(spec, fps=fps, realtime=True, head=head, params=params)
     except SessionError as exc:
         print(f"otelo: --source {spec}: {exc}", file=sys.stderr)
         return 2
@@ -173,3 +179,11 @@ def serve(
         if head is not None:
             head.close()  # stops the head
     return 0
+
+
+def _digital_nondom(head: Any) -> bool:
+    """Whether a head driver reports its non-dominant vergence as digital (no motor)."""
+    try:
+        return bool(head.status()["axes"]["verg_nondom"]["digital"])
+    except (KeyError, TypeError, AttributeError):
+        return False

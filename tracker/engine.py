@@ -27,6 +27,7 @@ import math
 import time
 from collections import deque
 
+import cv2
 import numpy as np
 
 from .attention import DynamicList, Entry, attention_terms, interest, select
@@ -245,6 +246,8 @@ class Tracker:
         stage["velocity"] = (t3 - t2) * 1e3
 
         # 5. registration (eqs. 6-10)
+        if p.nondom_vergence == "digital" and head.verg_nondom != head.verg_dom:
+            nondominant = _digital_vergence(nondominant, head, p.f_u)
         pyr_d, pyr_n = pyramid(dominant), pyramid(nondominant)
         disp = [
             register_point(
@@ -569,6 +572,21 @@ class Tracker:
             image_size=(w, h),
             stage_ms=stage,
         )
+
+
+def _digital_vergence(image: np.ndarray, head: HeadState, f_u: float) -> np.ndarray:
+    """The non-dominant image as a camera verged at ``verg_nondom`` would see it.
+
+    With a digital non-dominant vergence (a pan-tilt unit carrying both cameras on one pan
+    axis, the dominant vergence) the camera physically points along ``verg_dom``; the
+    vergence the tracker controls is applied as the rotation homography of the difference,
+    so that registration and the vergence loop work as with a motor (section 2.4, 2.6).
+    """
+    h, w = image.shape
+    hom = stabilising_homography(head.tilt, head.verg_dom, head.tilt, head.verg_nondom, f_u, w, h)
+    return cv2.warpPerspective(
+        image, hom, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+    )
 
 
 def _extrapolate(

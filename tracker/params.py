@@ -143,6 +143,15 @@ class Params:
         1.0,
         "Known lag of encoder readings behind the images; angles are extrapolated by it",
     )
+    nondom_vergence: str = _p(
+        "motor",
+        "geometry",
+        "",
+        None,
+        None,
+        "Non-dominant vergence: a motor, or digital (its image is rotated virtually)",
+        choices=("motor", "digital"),
+    )
     fixation_region: int = _p(
         10, "geometry", "px", 2, 400, "Side of the square region of fixation about the image centre"
     )

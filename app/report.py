@@ -29,6 +29,7 @@ import cv2
 import numpy as np
 
 from tracker import FrameResult, ParamError, Params, RunMetrics
+from tracker.metric import TARGET_FIELDS, table_rows
 
 from .progress import Progress
 from .replay import (
@@ -56,17 +57,6 @@ __all__ = [
     "PANELS",
 ]
 
-TARGET_FIELDS = (
-    "id",
-    "detected_frames",
-    "registered_pairs",
-    "correct_registration_pairs",
-    "tracked_frames",
-    "in_window_dominant",
-    "in_window_nondominant",
-    "lock_on_dominant",
-    "lock_on_nondominant",
-)
 
 PANELS = (
     ("a) Interest value I(i)", None),
@@ -172,40 +162,12 @@ def _light(res: FrameResult) -> FrameResult:
     return dataclasses.replace(res, moving_xy=_NO_XY, moving_weight=_NO_I, moving_target=_NO_I)
 
 
-_ROWS = (
-    ("Target detection (frames)", lambda t: str(t["detected_frames"])),
-    ("Valid binocular registration (pairs)", lambda t: str(t["registered_pairs"])),
-    ("Selected and tracked, N_t (frames)", lambda t: str(t["tracked_frames"])),
-    (
-        "In test window dom/non-dom, N_c",
-        lambda t: f"{t['in_window_dominant']}/{t['in_window_nondominant']}",
-    ),
-    (
-        "Lock-on rate dom/non-dom, P (%)",
-        lambda t: f"{_pct(t['lock_on_dominant'])}/{_pct(t['lock_on_nondominant'])}",
-    ),
-)
-
-
-def _pct(v: float | None) -> str:
-    return "-" if v is None else f"{100 * v:.0f}"
-
-
-def _top(rep: dict[str, Any], top: int) -> list[dict[str, Any]]:
-    rows = [t for t in rep["targets"] if t["tracked_frames"] > 0][:top]
-    return rows or rep["targets"][:top]
-
-
 def _md_table(rep: dict[str, Any], top: int) -> list[str]:
-    rows = _top(rep, top)
+    head, rows = table_rows(rep, top)
     if not rows:
         return ["no target detected"]
-    out = [
-        "| | " + " | ".join(f"Target {t['id']}" for t in rows) + " |",
-        "|---|" + "---|" * len(rows),
-    ]
-    for label, cell in _ROWS:
-        out.append(f"| {label} | " + " | ".join(cell(t) for t in rows) + " |")
+    out = ["| | " + " | ".join(head[1:]) + " |", "|---|" + "---|" * (len(head) - 1)]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
     return out
 
 

@@ -36,6 +36,8 @@ __all__ = [
     "TargetStats",
     "RunMetrics",
     "format_table",
+    "table_rows",
+    "TARGET_FIELDS",
 ]
 
 
@@ -114,6 +116,10 @@ class TargetStats:
             "lock_on_dominant": lock_on_rate(self.in_window_dominant, self.tracked_frames),
             "lock_on_nondominant": lock_on_rate(self.in_window_nondominant, self.tracked_frames),
         }
+
+
+TARGET_FIELDS = tuple(TargetStats(id=0).to_dict())
+"""Fields of one target in a run report (``targets[...]``), in order."""
 
 
 @dataclass
@@ -273,40 +279,54 @@ class RunMetrics:
         return rep
 
 
-def format_table(report: dict[str, Any], top: int = 5) -> str:
-    """The paper's per-target table (Tables 3-6) for the most tracked targets, as text."""
-    rows = [t for t in report["targets"] if t["tracked_frames"] > 0][:top]
-    if not rows:
-        rows = report["targets"][:top]
-    if not rows:
-        return "no target detected"
+def table_rows(report: dict[str, Any], top: int = 5) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the paper's per-target table (Tables 3-6), most tracked first.
+
+    Columns are the ``top`` most tracked targets (the first ``top`` targets if none was
+    tracked); the registration row counts correct registrations when ground truth was
+    available, valid ones otherwise. Empty lists when no target was detected.
+    """
+    cols = [t for t in report["targets"] if t["tracked_frames"] > 0][:top]
+    if not cols:
+        cols = report["targets"][:top]
+    if not cols:
+        return [], []
 
     def pct(v: float | None) -> str:
         return "-" if v is None else f"{100 * v:.0f}"
 
     def reg(t: dict[str, Any]) -> str:
-        c = t["correct_registration_pairs"]
+        c = t.get("correct_registration_pairs")
         return str(t["registered_pairs"] if c is None else c)
 
-    head = ["", *[f"Target {t['id']}" for t in rows]]
-    lines = [
-        ["Target detection (frames)", *[str(t["detected_frames"]) for t in rows]],
+    truth = cols[0].get("correct_registration_pairs") is not None
+    head = ["", *[f"Target {t['id']}" for t in cols]]
+    rows = [
+        ["Target detection (frames)", *[str(t["detected_frames"]) for t in cols]],
         [
             "Correct binocular registration (pairs)"
-            if rows[0]["correct_registration_pairs"] is not None
+            if truth
             else "Valid binocular registration (pairs)",
-            *[reg(t) for t in rows],
+            *[reg(t) for t in cols],
         ],
-        ["Selected and tracked, N_t (frames)", *[str(t["tracked_frames"]) for t in rows]],
+        ["Selected and tracked, N_t (frames)", *[str(t["tracked_frames"]) for t in cols]],
         [
             "In test window dom/non-dom, N_c",
-            *[f"{t['in_window_dominant']}/{t['in_window_nondominant']}" for t in rows],
+            *[f"{t['in_window_dominant']}/{t['in_window_nondominant']}" for t in cols],
         ],
         [
             "Lock-on rate dom/non-dom, P (%)",
-            *[f"{pct(t['lock_on_dominant'])}/{pct(t['lock_on_nondominant'])}" for t in rows],
+            *[f"{pct(t['lock_on_dominant'])}/{pct(t['lock_on_nondominant'])}" for t in cols],
         ],
     ]
+    return head, rows
+
+
+def format_table(report: dict[str, Any], top: int = 5) -> str:
+    """The paper's per-target table (Tables 3-6) for the most tracked targets, as text."""
+    head, lines = table_rows(report, top)
+    if not lines:
+        return "no target detected"
     widths = [max(len(r[i]) for r in [head, *lines]) for i in range(len(head))]
     out = ["  ".join(c.ljust(widths[i]) for i, c in enumerate(r)) for r in [head, *lines]]
     return "\n".join(out)

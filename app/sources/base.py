@@ -17,6 +17,7 @@ resizes without cropping (non-square pixels when the aspect ratios differ).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
@@ -144,6 +145,11 @@ class StereoFrame:
     stale: bool = False
     seq: tuple[int, int] = (-1, -1)
     dropped: int = 0
+
+    def again(self, index: int, t: float) -> StereoFrame:
+        """This pair returned once more as ``stale`` (no new pair came), with a new index
+        and time; nothing dropped since."""
+        return dataclasses.replace(self, index=index, t=t, truth=None, stale=True, dropped=0)
 
 
 class SkewStats:

@@ -349,19 +349,7 @@ class CameraSource:
             head = self.head.last if self.head is not None else HeadState()
             frame = StereoFrame(self.index, now, blank, blank.copy(), head, None, 0.0, True)
         else:
-            t = max(now, last.t + 1e-3)
-            frame = StereoFrame(
-                self.index,
-                t,
-                last.dominant,
-                last.nondominant,
-                last.head,
-                None,
-                last.skew_ms,
-                True,
-                last.seq,
-                0,
-            )
+            frame = last.again(self.index, max(now, last.t + 1e-3))
         self._last = frame
         return frame
 

@@ -472,18 +472,7 @@ class SequenceSource:
             blank = np.full((self.height, self.width), 128, np.uint8)
             frame = StereoFrame(self.index, 0.0, blank, blank.copy(), HeadState(), stale=True)
         else:
-            frame = StereoFrame(
-                self.index,
-                last.t + 1.0 / self.fps,
-                last.dominant,
-                last.nondominant,
-                last.head,
-                None,
-                last.skew_ms,
-                True,
-                last.seq,
-                0,
-            )
+            frame = last.again(self.index, last.t + 1.0 / self.fps)
         self._last = frame
         return frame
 

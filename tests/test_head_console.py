@@ -6,6 +6,7 @@ import time
 
 import cv2
 import numpy as np
+import pytest
 from fastapi.testclient import TestClient
 
 from app.api import create_api
@@ -26,7 +27,9 @@ def _video(path, n=60):
     out.release()
 
 
-def test_emergency_stop_through_the_api(tmp_path) -> None:
+@pytest.fixture
+def live(tmp_path):
+    """A live session on a side-by-side video whose head is an emulated Dynamixel bus."""
     emu = DynamixelBusEmulator()
     cfg = HeadConfig.from_dict(dxl_dict(emu.path))
     head = SafeHead(
@@ -42,34 +45,37 @@ def test_emergency_stop_through_the_api(tmp_path) -> None:
         recordings_dir=tmp_path,
     )
     session.start()
+    yield session, head
+    session.stop()
+    head.close()
+    emu.close()
+
+
+def test_emergency_stop_through_the_api(live) -> None:
+    session, head = live
     client = TestClient(create_api(session))
-    try:
-        assert client.get("/api/head").json()["state"] != "estop"
-        end = time.monotonic() + 10
-        while session.frames_done < 10 and time.monotonic() < end:
-            time.sleep(0.02)
-        assert session.frames_done >= 10  # the engine runs on the video through the driver
-        session.pause()  # no more tracker commands: the test drives the head
-        time.sleep(0.1)
-        for _ in range(10):  # keep the watchdog fed while the axis accelerates
-            head.command(HeadCommand("velocity", 0.0, 0.3, 0.3))
-            time.sleep(0.02)
-        assert abs(head.read().verg_dom_vel) > 0.1
-        r = client.post("/api/head/stop")
-        assert r.status_code == 200 and r.json()["state"] == "estop"
-        time.sleep(0.3)
-        assert all(abs(v) < 1e-3 for v in (head.read().tilt_vel, head.read().verg_dom_vel))
-        head.command(HeadCommand("velocity", 0.0, 0.3, 0.3))  # ignored while latched
-        time.sleep(0.2)
-        assert abs(head.read().verg_dom_vel) < 1e-3
-        assert client.post("/api/head/release").json()["state"] != "estop"
-        src = client.get("/api/source").json()
-        assert src["source"].startswith("sbs-video:") and src["status"] is not None
-        assert math.isfinite(head.read().verg_dom)
-    finally:
-        session.stop()
-        head.close()
-        emu.close()
+    assert client.get("/api/head").json()["state"] != "estop"
+    end = time.monotonic() + 10
+    while session.frames_done < 10 and time.monotonic() < end:
+        time.sleep(0.02)
+    assert session.frames_done >= 10  # the engine runs on the video through the driver
+    session.pause()  # no more tracker commands: the test drives the head
+    time.sleep(0.1)
+    for _ in range(10):  # keep the watchdog fed while the axis accelerates
+        head.command(HeadCommand("velocity", 0.0, 0.3, 0.3))
+        time.sleep(0.02)
+    assert abs(head.read().verg_dom_vel) > 0.1
+    r = client.post("/api/head/stop")
+    assert r.status_code == 200 and r.json()["state"] == "estop"
+    time.sleep(0.3)
+    assert all(abs(v) < 1e-3 for v in (head.read().tilt_vel, head.read().verg_dom_vel))
+    head.command(HeadCommand("velocity", 0.0, 0.3, 0.3))  # ignored while latched
+    time.sleep(0.2)
+    assert abs(head.read().verg_dom_vel) < 1e-3
+    assert client.post("/api/head/release").json()["state"] != "estop"
+    src = client.get("/api/source").json()
+    assert src["source"].startswith("sbs-video:") and src["status"] is not None
+    assert math.isfinite(head.read().verg_dom)
 
 
 def test_head_routes_without_a_driver() -> None:
@@ -78,24 +84,10 @@ def test_head_routes_without_a_driver() -> None:
     assert r.status_code == 404 and r.json()["detail"][0]["field"] == "head"
 
 
-def test_console_shows_the_head_and_its_emergency_stop(tmp_path) -> None:
+def test_console_shows_the_head_and_its_emergency_stop(live) -> None:
     from app.console import Console
 
-    emu = DynamixelBusEmulator()
-    cfg = HeadConfig.from_dict(dxl_dict(emu.path))
-    head = SafeHead(
-        DynamixelHead(cfg), cfg.limits, watchdog_s=cfg.watchdog_s, register_atexit=False
-    )
-    video = tmp_path / "sbs.avi"
-    _video(video)
-    session = Session(
-        f"sbs-video:{video}?loop=1",
-        realtime=True,
-        head=head,
-        presets_dir=tmp_path,
-        recordings_dir=tmp_path,
-    )
-    session.start()
+    session, head = live
     console = Console(session, port=0)
     console.start()
     try:
@@ -112,6 +104,3 @@ def test_console_shows_the_head_and_its_emergency_stop(tmp_path) -> None:
         assert "estop" in console.md_devices.content
     finally:
         console.stop()
-        session.stop()
-        head.close()
-        emu.close()

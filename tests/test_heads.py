@@ -763,3 +763,21 @@ def test_copy_of_dict_unchanged():
     before = copy.deepcopy(d)
     HeadConfig.from_dict(d)
     assert d == before
+
+
+def test_dxl_switch_to_position_mode_past_a_limit_sends_no_goal_outside_it(dxl):
+    """A braking axis may stand a tick past its soft limit; entering position mode there
+    (to hold it) must not write that present position back as the goal."""
+    emu, safe, cfg = dxl
+    ax = next(a for a in cfg.axes() if int(a.id) == 2)
+    lo, hi = _tick_bounds(ax)
+    safe.command(HeadCommand("velocity", 0.0, -0.2, 0.0))  # velocity mode first
+    safe.read()
+    emu.set_position(2, int(lo) - 1)  # one tick past the lower limit
+    emu.goal_log.clear()
+    safe.command(HeadCommand("position", 0.0, 0.0, 0.0))  # position mode: hold there
+    safe.read()
+    time.sleep(0.02)
+    goals = [v for _, ident, field, v in emu.goal_log if ident == 2 and field == "goal_position"]
+    assert goals, "entering position mode writes a goal"
+    assert all(lo <= v <= hi for v in goals), (goals, lo, hi)

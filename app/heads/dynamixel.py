@@ -309,7 +309,10 @@ class DynamixelHead:
             if init:
                 self._write(dxl_id, ax, ADDR_VELOCITY_LIMIT, 4, self._speed_limit_lsb(ax))
             if mode == MODE_EXT_POSITION:
-                self._write(dxl_id, ax, ADDR_GOAL_POSITION, 4, present[dxl_id])
+                # hold where it is, but never at a goal past a soft limit (a braking axis
+                # may stand a tick beyond it): every goal goes through _goal_ticks
+                goal = self._goal_ticks(ax, ax.to_angle(present[dxl_id]))
+                self._write(dxl_id, ax, ADDR_GOAL_POSITION, 4, goal)
             else:
                 self._write(dxl_id, ax, ADDR_GOAL_VELOCITY, 4, 0)
             self._write(dxl_id, ax, ADDR_PROFILE_ACCEL, 4, self._accel_lsb(ax))

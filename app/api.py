@@ -30,14 +30,17 @@ import hmac
 import html
 import json
 import math
+import threading
+import time
 from collections.abc import AsyncIterator, Callable
 from pathlib import Path
-from typing import Annotated, Any
-from urllib.parse import parse_qs, quote
+from typing import Annotated, Any, Literal
+from urllib.parse import parse_qs, quote, urlsplit
 
 import numpy as np
 from fastapi import Depends, FastAPI, Query, Request
 from fastapi.exceptions import RequestValidationError
+from fastapi.middleware.cors import CORSMiddleware
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.openapi.utils import get_openapi
 from fastapi.responses import (
@@ -52,6 +55,7 @@ from swagger_ui_bundle import swagger_ui_path
 
 from app import overlay
 from app.catalog import CatalogError
+from app.display import DisplayImages
 from app.session import SOURCES, Session, SessionError
 from tracker import GROUPS, ParamError, Params
 
@@ -187,6 +191,19 @@ LayersQuery = Annotated[
     str | None, Query(description=f"comma-separated subset of {list(overlay.LAYERS)}")
 ]
 FramesQuery = Annotated[int | None, Query(ge=1, description="stop after this many frames")]
+MJPEG_FPS = 25.0
+"""Default image rate of an MJPEG stream: a display's rate, whatever the engine's."""
+FpsQuery = Annotated[
+    float | None,
+    Query(gt=0, le=100, description=f"at most this many images per second (default {MJPEG_FPS:g})"),
+]
+ViewQuery = Annotated[
+    Literal["console"] | None,
+    Query(description="console: the console's own rendering (its overlay choices)"),
+]
+ScaleQuery = Annotated[
+    int | None, Query(ge=1, le=4, description="integer up-scaling of the image (default 2)")
+]
 
 
 def _params_schema() -> dict[str, Any]:
@@ -292,17 +309,108 @@ def _parse_layers(layers: str | None) -> tuple[str, ...]:
     return names
 
 
-def _render_jpeg(snap: Any, params: Params, camera: str, layers: tuple[str, ...]) -> bytes:
-    image = snap.frame.dominant if camera == "dominant" else snap.frame.nondominant
-    rgb = overlay.render_view(
-        image,
-        snap.result,
-        params,
-        camera=camera,
-        layers=layers,
-        label=f"frame {snap.frame.index}",
+class _ImageCache:
+    """The JPEG of the newest frame per (camera, layers, scale), rendered once for every
+    client of that stream (several browsers on one stream cost one encoding)."""
+
+    def __init__(self, session: Session) -> None:
+        self._session = session
+        self._lock = threading.Lock()
+        self._last: dict[tuple[str, tuple[str, ...], int], tuple[Any, int, bytes]] = {}
+
+    def jpeg(self, snap: Any, camera: str, layers: tuple[str, ...], scale: int) -> bytes:
+        key = (camera, layers, scale)
+        version = self._session.params_version
+        with self._lock:
+            hit = self._last.get(key)
+            if hit is not None and hit[0] is snap and hit[1] == version:
+                return hit[2]
+            image = snap.frame.dominant if camera == "dominant" else snap.frame.nondominant
+            rgb = overlay.render_view(
+                image,
+                snap.result,
+                self._session.params,
+                camera=camera,
+                layers=layers,
+                scale=scale,
+                label=f"frame {snap.frame.index}",
+            )
+            data = overlay.to_jpeg(rgb)
+            self._last[key] = (snap, version, data)
+            return data
+
+
+def _part(jpeg: bytes, frame: int) -> bytes:
+    head = (
+        f"--{_BOUNDARY}\r\nContent-Type: image/jpeg\r\nX-Frame: {frame}\r\n"
+        f"Content-Length: {len(jpeg)}\r\n\r\n"
     )
-    return overlay.to_jpeg(rgb)
+    return head.encode() + jpeg + b"\r\n"
+
+
+async def _console_parts(
+    request: Request, display: DisplayImages, camera: str, frames: int | None, period: float
+) -> AsyncIterator[bytes]:
+    """The console's rendered images, each sent as it is published (at most 1/period)."""
+    sent, seq, next_t = 0, 0, 0.0
+    while frames is None or sent < frames:
+        wait = next_t - time.perf_counter()
+        if wait > 0:
+            await asyncio.sleep(wait)
+        item = await display.next_after(seq, _MJPEG_IDLE_S)
+        if item is None:
+            if await request.is_disconnected():
+                break
+            continue
+        seq = item.seq
+        next_t = time.perf_counter() + period
+        yield _part(item.jpeg(camera), item.frame)
+        sent += 1
+
+
+class _FrameWaiter:
+    """Wakes an asyncio task when the session has a frame other than ``last``.
+
+    The engine calls back on every frame; the callback does nothing (one attribute test)
+    unless a task is waiting, so an idle or rate-capped stream costs the engine nothing
+    per frame.
+    """
+
+    def __init__(self, session: Session) -> None:
+        self._session = session
+        self._loop = asyncio.get_running_loop()
+        self._event: asyncio.Event | None = None
+        self._unsubscribe: Callable[[], None] | None = session.subscribe(self._on_event)
+
+    def _on_event(self, kind: str, payload: Any) -> None:
+        event = self._event
+        if event is None or kind != "frame":
+            return
+        self._event = None
+        try:
+            self._loop.call_soon_threadsafe(event.set)
+        except RuntimeError:  # loop already closed: the client is gone
+            pass
+
+    async def wait(self, last: Any, timeout: float) -> bool:
+        """Until a frame newer than ``last`` is there (True) or ``timeout`` s pass."""
+        event = asyncio.Event()
+        self._event = event
+        snap = self._session.latest()
+        if snap is not None and snap is not last:
+            self._event = None
+            return True
+        try:
+            await asyncio.wait_for(event.wait(), timeout)
+            return True
+        except TimeoutError:
+            self._event = None
+            return False
+
+    def close(self) -> None:
+        if self._unsubscribe is not None:
+            self._unsubscribe()
+            self._unsubscribe = None
 
 
 # --- authentication --------------------------------------------------------------------------
@@ -345,7 +453,11 @@ class _TokenGuard:
 
 # --- the app ---------------------------------------------------------------------------------
 def create_api(
-    session: Session, *, token: str | None = None, console_url: str | None = None
+    session: Session,
+    *,
+    token: str | None = None,
+    console_url: str | None = None,
+    display: DisplayImages | None = None,
 ) -> FastAPI:
     """The HTTP API of ``session``.
 
@@ -356,7 +468,10 @@ def create_api(
     token : str, optional
         If set, every route but ``GET /api/health`` needs it (401 otherwise).
     console_url : str, optional
-        Address of the console, linked from the page at ``/``.
+        Address of the console, linked from the page at ``/``; its origin may call the API
+        from the browser (CORS: the console's image panel streams and takes clicks here).
+    display : DisplayImages, optional
+        The console's rendered pair, streamed by ``/api/stream/{camera}.mjpg?view=console``.
     """
     app = FastAPI(
         title="Otelo API",
@@ -559,6 +674,20 @@ def create_api(
         session.attend(target_id)
         return _reply(session.control_state())
 
+    @app.post(
+        "/api/attend-at",
+        tags=["control"],
+        summary="Attend to the target at a pixel of the dominant image",
+    )
+    def attend_at(
+        x: Annotated[float, Query(description="column, source pixels (0 = left)")],
+        y: Annotated[float, Query(description="row, source pixels (0 = top)")],
+    ) -> Response:
+        """The target whose box holds (x, y), or whose centroid is within 8 px; 422 if
+        none (the click of the console's dominant image)."""
+        tid = session.attend_at(x, y)
+        return _reply({**session.control_state(), "target_id": tid})
+
     @app.delete("/api/attend", tags=["control"], summary="Release top-down attention")
     def release() -> Response:
         session.attend(None)
@@ -658,41 +787,55 @@ def create_api(
         return _reply(review_actions[action](body))
 
     # --- streams -------------------------------------------------------------------------------
+    images = _ImageCache(session)
+
     async def mjpeg(
-        request: Request, camera: str, layers: str | None, frames: int | None
+        request: Request,
+        camera: str,
+        layers: str | None,
+        frames: int | None,
+        fps: float | None,
+        scale: int | None,
+        view: str | None,
     ) -> StreamingResponse:
         chosen = _parse_layers(layers)
+        period = 1.0 / (fps or MJPEG_FPS)
+        zoom = scale or 2
+        if view is not None:
+            if display is None:
+                raise ApiError(422, "view", "no console is running: omit view")
+            for name, value in (("layers", layers), ("scale", scale)):
+                if value is not None:
+                    raise ApiError(422, name, "not with view=console (the console's choice)")
+            return StreamingResponse(
+                _console_parts(request, display, camera, frames, period),
+                media_type=f"multipart/x-mixed-replace; boundary={_BOUNDARY}",
+                headers={"Cache-Control": "no-cache, no-store", "X-Accel-Buffering": "no"},
+            )
 
         async def parts() -> AsyncIterator[bytes]:
-            feed = _Feed(session, frozenset({"frame"}), maxsize=1)  # newest frame only
+            waiter = _FrameWaiter(session)
             try:
                 sent = 0
                 last = None
-                snap = session.latest()
+                next_t = 0.0
                 while frames is None or sent < frames:
+                    wait = next_t - time.perf_counter()
+                    if wait > 0:  # at most ``fps`` images a second, the newest each time
+                        await asyncio.sleep(wait)
+                    snap = session.latest()
                     if snap is None or snap is last:
-                        item = await feed.get(_MJPEG_IDLE_S)
-                        if item is None:
+                        if not await waiter.wait(last, _MJPEG_IDLE_S):
                             if await request.is_disconnected():
                                 break
-                            continue
-                        snap = item[1]
                         continue
-                    jpeg = await asyncio.to_thread(
-                        _render_jpeg, snap, session.params, camera, chosen
-                    )
+                    jpeg = await asyncio.to_thread(images.jpeg, snap, camera, chosen, zoom)
                     last = snap
-                    yield (
-                        (
-                            f"--{_BOUNDARY}\r\nContent-Type: image/jpeg\r\n"
-                            f"Content-Length: {len(jpeg)}\r\n\r\n"
-                        ).encode()
-                        + jpeg
-                        + b"\r\n"
-                    )
+                    next_t = time.perf_counter() + period
+                    yield _part(jpeg, snap.frame.index)
                     sent += 1
             finally:
-                feed.close()
+                waiter.close()
 
         return StreamingResponse(
             parts(),
@@ -710,8 +853,11 @@ def create_api(
         request: Request,
         layers: LayersQuery = None,
         frames: FramesQuery = None,
+        fps: FpsQuery = None,
+        scale: ScaleQuery = None,
+        view: ViewQuery = None,
     ) -> StreamingResponse:
-        return await mjpeg(request, "dominant", layers, frames)
+        return await mjpeg(request, "dominant", layers, frames, fps, scale, view)
 
     @app.get(
         "/api/stream/nondominant.mjpg",
@@ -723,8 +869,11 @@ def create_api(
         request: Request,
         layers: LayersQuery = None,
         frames: FramesQuery = None,
+        fps: FpsQuery = None,
+        scale: ScaleQuery = None,
+        view: ViewQuery = None,
     ) -> StreamingResponse:
-        return await mjpeg(request, "nondominant", layers, frames)
+        return await mjpeg(request, "nondominant", layers, frames, fps, scale, view)
 
     @app.get(
         "/api/events",
@@ -840,4 +989,20 @@ def create_api(
 
     if token:
         app.add_middleware(_TokenGuard, token=token)
+    if console_url:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=_console_origins(console_url),
+            allow_methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
+            allow_headers=["Authorization", "Content-Type"],
+        )
     return app
+
+
+def _console_origins(console_url: str) -> list[str]:
+    """The console's origin, also spelt with localhost / 127.0.0.1 for a loopback console."""
+    u = urlsplit(console_url)
+    out = [f"{u.scheme}://{u.netloc}"]
+    if u.hostname in ("127.0.0.1", "localhost") and u.port:
+        out += [f"{u.scheme}://{h}:{u.port}" for h in ("127.0.0.1", "localhost")]
+    return sorted(set(out))

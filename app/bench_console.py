@@ -1,17 +1,32 @@
 """``otelo bench --console``: the console's cost to the engine, and frame-to-screen latency.
 
 1. Engine rate with 0 and with N browser clients (headless Chromium pages on the viser
-   console), at full speed and live at 25 fps. The clients' share of the machine is part of
-   the measurement: on 2 cores the browsers compete with the engine for CPU.
-2. Latency at 25 fps with one client: the console shows the frame counter beside the
-   images; the page records, with ``Date.now()``, when each new value appears; the server
-   records, with ``time.time()`` (the same clock), when that frame was produced.
+   console), at full speed and live at 25 fps. Windows alternate (alone, with clients,
+   with clients, alone) and the ratio is median(with) / median(alone).
+
+   The browsers run on this machine: on 2 cores without a GPU their own rendering (software
+   compositing) competes with the engine for CPU, which a bench with the browsers on other
+   devices does not have. Two priorities are measured:
+
+   - ``same``: the browsers at the engine's priority, as a user's desktop runs them.
+     Chromium started by root raises its GPU and browser processes to nice -8 (a normal
+     user cannot); it is started without ``CAP_SYS_NICE`` (``setpriv``) so that it runs as
+     a user's would.
+   - ``nice``: the browsers at nice 10, standing in for browsers on other devices: what
+     remains is the cost of serving them (sending, the viser server).
+
+2. Latency at 25 fps with one client: the console draws each frame's number into its
+   images as a machine-readable code (:func:`app.overlay.draw_frame_code`); the page reads
+   the displayed dominant image back (canvas) every 2 ms and at every animation frame and
+   notes, with ``Date.now()``, when each number first shows; the server notes, with
+   ``time.time()`` (the same clock), when the engine produced that frame.
    latency = shown - produced, p50 and p95 over the run.
 """
 
 from __future__ import annotations
 
-import re
+import os
+import shutil
 import statistics
 import tempfile
 import threading
@@ -19,8 +34,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["run_console_bench"]
+from .display import FRAME_CODE_JS
 
+__all__ = ["run_console_bench", "chromium_command"]
+
+CHROMIUM = "/usr/bin/chromium"
 _ARGS = [
     "--headless",
     "--no-sandbox",
@@ -32,19 +50,39 @@ _ARGS = [
     "--disable-sync",
 ]
 
-_WATCH = """(uuid) => {
+_WATCH = (
+    """() => {
     window.__seen = [];
-    const root = document.getElementById(uuid);
-    const read = () => root.value ?? root.querySelector('input')?.value;
+    const read = """
+    + FRAME_CODE_JS
+    + """;
     let last = null;
     const tick = () => {
-        const v = read();
-        if (v !== last) { last = v; window.__seen.push([Date.now(), Number(v)]); }
+        const v = read('otelo-dominant');
+        if (v !== null && v !== last) { last = v; window.__seen.push([Date.now(), v]); }
     };
     setInterval(tick, 2);
     const loop = () => { tick(); requestAnimationFrame(loop); };
     loop();
 }"""
+)
+
+
+def chromium_command(folder: Path, nice: int = 0) -> str:
+    """A launcher of Debian's Chromium as a normal user's runs: without CAP_SYS_NICE
+    (so it cannot raise its own priority above the engine's), at ``nice``."""
+    setpriv = shutil.which("setpriv")
+    parts = []
+    if setpriv and os.geteuid() == 0:
+        parts += [setpriv, "--bounding-set", "-sys_nice"]
+    if nice:
+        parts += ["nice", "-n", str(int(nice))]
+    if not parts:
+        return CHROMIUM
+    path = folder / f"chromium-nice{nice}"
+    path.write_text("#!/bin/sh\nexec " + " ".join(parts) + f' {CHROMIUM} "$@"\n')
+    path.chmod(0o755)
+    return str(path)
 
 
 def _rate(session: Any, seconds: float) -> float:
@@ -58,12 +96,14 @@ def _open_pages(browser: Any, url: str, n: int) -> list[Any]:
     for _ in range(n):
         pg = browser.new_page(viewport={"width": 1280, "height": 800})
         pg.goto(url)
-        pg.wait_for_selector("img[src^='blob:']", timeout=60_000)
+        pg.wait_for_selector("#otelo-dominant", timeout=60_000)
         pages.append(pg)
     return pages
 
 
-def _one_mode(browser: Any, realtime: bool, clients: int, seconds: float) -> dict[str, Any]:
+def _one_mode(
+    browser: Any, realtime: bool, clients: int, seconds: float, priority: str
+) -> dict[str, Any]:
     from .server import start_servers
     from .session import Session
 
@@ -72,20 +112,26 @@ def _one_mode(browser: Any, realtime: bool, clients: int, seconds: float) -> dic
     handle = start_servers(session, port=0, api_port=0)
     try:
         time.sleep(2.0)  # compiled code warm, first frames out
-        alone = _rate(session, seconds)
+        alone = [_rate(session, seconds)]
         pages = _open_pages(browser, handle.console_url, clients)
-        time.sleep(2.0)
-        with_clients = _rate(session, seconds)
+        time.sleep(3.0)  # past the pages' start-up
+        with_clients = [_rate(session, seconds), _rate(session, seconds)]
         for pg in pages:
             pg.close()
+        time.sleep(1.0)
+        alone.append(_rate(session, seconds))
     finally:
         handle.stop()
+    a, w = statistics.median(alone), statistics.median(with_clients)
     return {
         "mode": "live 25 fps" if realtime else "full speed",
+        "browsers": priority,
         "clients": clients,
-        "pairs_per_s_alone": alone,
-        "pairs_per_s_with_clients": with_clients,
-        "ratio": with_clients / alone if alone else None,
+        "pairs_per_s_alone": a,
+        "pairs_per_s_with_clients": w,
+        "windows_alone": alone,
+        "windows_with_clients": with_clients,
+        "ratio": w / a if a else None,
     }
 
 
@@ -101,17 +147,17 @@ def _latency(browser: Any, seconds: float, scene: str | None = None) -> dict[str
     def on_event(kind: str, payload: Any) -> None:
         if kind == "frame":
             with lock:
-                produced[session.frames_done] = time.time()
+                produced[int(payload.result.frame) % 65536] = time.time()
 
     session.subscribe(on_event)
     handle = start_servers(session, port=0, api_port=0)
+    handle.console.frame_code = True
     try:
         if scene is not None:
             handle.console.dd_scene.value = scene
         (pg,) = _open_pages(browser, handle.console_url, 1)
         time.sleep(5.0)  # past the page's start-up (first layout, first 3D render)
-        label = pg.locator("label", has_text=re.compile("^frame$")).first
-        pg.evaluate(_WATCH, label.get_attribute("for"))
+        pg.evaluate(_WATCH)
         time.sleep(seconds)
         seen = pg.evaluate("() => window.__seen")
         pg.close()
@@ -133,23 +179,21 @@ def _latency(browser: Any, seconds: float, scene: str | None = None) -> dict[str
 
 
 def run_console_bench(clients: int = 3, seconds: float = 8.0) -> dict[str, Any]:
-    """Engine rate with and without ``clients`` browsers, and frame-to-screen latency.
-
-    The browsers run on this machine and share its cores with the engine: on a 2-core
-    machine without GPU (software WebGL) the ratio measures their CPU as much as the
-    console's own cost. (Pinning the browsers to one core was tried: three software-WebGL
-    pages on one core did not finish loading within a minute.)
-    """
+    """Engine rate with and without ``clients`` browsers, and frame-to-screen latency."""
     from playwright.sync_api import sync_playwright
 
     out: dict[str, Any] = {"modes": [], "latency": []}
+    folder = Path(tempfile.mkdtemp(prefix="otelo-chromium-"))
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path="/usr/bin/chromium", args=_ARGS)
-        try:
-            for rt in (False, True):
-                out["modes"].append(_one_mode(browser, rt, clients, seconds))
-            for scene in (None, "paused"):
-                out["latency"].append(_latency(browser, seconds, scene))
-        finally:
-            browser.close()
+        for priority, nice in (("same", 0), ("nice", 10)):
+            exe = chromium_command(folder, nice)
+            browser = pw.chromium.launch(executable_path=exe, args=_ARGS)
+            try:
+                for rt in (False, True):
+                    out["modes"].append(_one_mode(browser, rt, clients, seconds, priority))
+                if priority == "same":
+                    for scene in (None, "paused"):
+                        out["latency"].append(_latency(browser, seconds, scene))
+            finally:
+                browser.close()
     return out

@@ -189,12 +189,15 @@ def _cmd_bench_console(args: argparse.Namespace) -> int:
     from .bench_console import run_console_bench
 
     result = run_console_bench(clients=args.clients, seconds=args.seconds)
+    where = {
+        "same": "at the engine's priority",
+        "nice": "at nice 10 (as if on other devices)",
+    }
     for m in result["modes"]:
-        where = "on this machine"
         print(
             f"{m['mode']}: {m['pairs_per_s_alone']:.1f} pairs/s alone, "
-            f"{m['pairs_per_s_with_clients']:.1f} with {m['clients']} browsers {where} "
-            f"(ratio {m['ratio']:.2f})"
+            f"{m['pairs_per_s_with_clients']:.1f} with {m['clients']} browsers "
+            f"{where[m['browsers']]} (ratio {m['ratio']:.2f})"
         )
     for lat in result["latency"]:
         print(

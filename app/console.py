@@ -20,12 +20,14 @@ most ~25 times a second (frames in between are skipped).
 
 from __future__ import annotations
 
+import html
 import json
 import logging
 import math
 import threading
 import time
 from typing import Any
+from urllib.parse import quote
 
 import numpy as np
 import viser
@@ -52,7 +54,8 @@ from app.console_views import (
     target_colour,
     y_range,
 )
-from app.overlay import LAYERS, LEGEND, render_view
+from app.display import DisplayImages
+from app.overlay import LAYERS, LEGEND, draw_frame_code, render_view, to_jpeg
 from app.session import Session, SessionError
 from tracker import GROUPS, ParamError, Params
 from tracker.geometry import rot_tilt
@@ -62,7 +65,9 @@ __all__ = ["Console"]
 log = logging.getLogger(__name__)
 
 IMAGE_HZ = 25.0
-"""Most GUI image updates per second."""
+"""Most renderings of the stereo pair per second (the display rate)."""
+PANEL_WIDTH = 320
+"""Display width of each image of the pair (css px; 2x a 160x120 source)."""
 PLOT_HZ = 5.0
 SCENE_RATES = {"live (10 Hz)": 10.0, "slow (2 Hz)": 2.0, "paused": 0.0}
 DEFAULT_SCENE_RATE = "slow (2 Hz)"
@@ -106,10 +111,38 @@ class Console:
         The live session; the console only talks to it.
     host, port : str, int
         Where viser listens (``port=0``: any free port; see :attr:`port`).
+    api_url : str, optional
+        The HTTP API as a browser reaches it. The stereo pair is shown as two MJPEG streams
+        of the console's own rendering from there (``?view=console``), and a click on the
+        dominant image posts ``/api/attend-at``. viser's GUI images report no clicks, and a
+        browser decodes an MJPEG stream natively, far cheaper than a GUI image message
+        (`otelo bench --console`). Without it the pair panel says that no API runs.
+    token : str, optional
+        The API's token, put in those URLs.
+
+    Attributes
+    ----------
+    display : DisplayImages
+        The pair as rendered for display (JPEG), once per tick at :data:`IMAGE_HZ`.
+    frame_code : bool
+        Also draw the frame number as a machine-readable code in the images' bottom-right
+        corner (:func:`app.overlay.draw_frame_code`), for latency measurements.
     """
 
-    def __init__(self, session: Session, *, host: str = "127.0.0.1", port: int = 8080) -> None:
+    def __init__(
+        self,
+        session: Session,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        api_url: str | None = None,
+        token: str | None = None,
+    ) -> None:
         self.session = session
+        self.api_url = api_url.rstrip("/") if api_url else None
+        self._token = token
+        self.display = DisplayImages()
+        self.frame_code = False
         self.host = host
         self._port = int(port)
         self.server: viser.ViserServer | None = None
@@ -230,21 +263,12 @@ class Console:
             self._image_size = (w, h)
             blank = np.zeros((2 * h, 2 * w, 3), np.uint8)
 
-        # The stereo pair: two floating panels, non-dominant (right camera) | dominant (left).
-        pw = blank.shape[1] + 34
-        self.panel_nd = gui.add_panel()
-        with self.panel_nd.add_tab("Non-dominant (right)", viser.Icon.CAMERA):
-            self.img_nondominant = gui.add_image(
-                blank, label="non-dominant (right camera)", format="jpeg", jpeg_quality=85
-            )
-        self.panel_d = gui.add_panel()
-        with self.panel_d.add_tab("Dominant (left)", viser.Icon.CAMERA):
-            self.img_dominant = gui.add_image(
-                blank, label="dominant (left camera)", format="jpeg", jpeg_quality=85
-            )
-        ph = blank.shape[0] + 90
-        self.panel_nd.float(x=8, y=8, width=pw, height=ph)
-        self.panel_d.float(x=8 + pw + 6, y=8, width=pw, height=ph)
+        # The stereo pair in one floating panel: non-dominant (right) | dominant (left).
+        self.panel_pair = gui.add_panel()
+        with self.panel_pair.add_tab("Stereo pair", viser.Icon.CAMERA):
+            self.html_pair = gui.add_html(self._pair_html())
+        ph = int(PANEL_WIDTH * blank.shape[0] / blank.shape[1]) + 110
+        self.panel_pair.float(x=8, y=8, width=2 * PANEL_WIDTH + 44, height=ph)
 
         tabs = gui.add_tab_group()
         with tabs.add_tab("Live", viser.Icon.PLAYER_PLAY):
@@ -274,8 +298,8 @@ class Console:
     def _build_live(self, gui: Any) -> None:
         self.md_pair = gui.add_markdown(
             "Stereo pair as in the paper: **non-dominant (right) | dominant (left)** "
-            "(floating windows, top left). Click a target on the dominant camera's image in "
-            "the 3-D view to attend to it."
+            "(floating window, top left). Click a target on the dominant image (or on the "
+            "dominant camera's image in the 3-D view) to attend to it."
         )
         self.md_attending = gui.add_markdown("", visible=False)
         self.num_frame = gui.add_number("frame", 0, disabled=True, hint="Frames done (live)")
@@ -749,14 +773,7 @@ class Console:
         if xy is None:
             return
         x, y = xy
-        hit = None
-        best = 1e9
-        for tg in res.targets:
-            x0, y0, x1, y1 = tg.bbox
-            d = math.hypot(tg.centroid[0] - x, tg.centroid[1] - y)
-            inside = x0 - 2 <= x <= x1 + 2 and y0 - 2 <= y <= y1 + 2
-            if (inside or d < 8.0) and d < best:
-                hit, best = tg.id, d
+        hit = self.session.target_at(x, y)
         if hit is None:
             self._notify(
                 event.client, "Attend", f"No target at pixel ({x:.0f}, {y:.0f})", color="yellow"
@@ -879,7 +896,6 @@ class Console:
         if self._review_dirty:
             self._review_dirty = False
             self._sync_review()
-        self.num_frame.value = int(self.session.frames_done)
         snap = self.session.latest()
         seq = self._frame_seq
         if snap is not None and seq != self._last_image_seq:
@@ -889,6 +905,9 @@ class Console:
             self._last_image_frame = None  # after a reset
         if now - self._last_plot >= 1.0 / PLOT_HZ:
             self._last_plot = now
+            # at the plots' rate, not every tick: each GUI message costs every browser a
+            # re-render (the frame number is drawn into the images every tick anyway)
+            self.num_frame.value = int(self.session.frames_done)
             self._push_attention()
             self._push_status(snap)
             if self.session.recording_state()["recording"]:
@@ -1007,25 +1026,71 @@ class Console:
         b = getattr(src, "baseline", None)
         return float(b) if b else 0.25
 
+    def _pair_html(self) -> str:
+        """The pair panel: two <img> on the API's MJPEG streams of :attr:`display`; a click
+        on the dominant one posts its source pixel to ``/api/attend-at``."""
+        if self.api_url is None:
+            return "<p>No HTTP API runs with this console: the stereo pair is not shown.</p>"
+        w, h = self._image_size
+        tok = f"&token={quote(self._token)}" if self._token else ""
+        api = html.escape(self.api_url, quote=True)
+        height = round(PANEL_WIDTH * h / w)
+        click = (
+            "var r=this.getBoundingClientRect();"
+            f"var x=(event.clientX-r.left)*{w}/r.width-0.5,"
+            f"y=(event.clientY-r.top)*{h}/r.height-0.5;"
+            "var m=document.getElementById('otelo-click');"
+            f"fetch('{api}/api/attend-at?x='+x.toFixed(1)+'&y='+y.toFixed(1)+'{tok}',"
+            "{method:'POST'}).then(function(q){return q.json().then(function(j){"
+            "m.textContent=q.ok?'Attending to target '+j.target_id:"
+            "(j.detail&&j.detail[0]?j.detail[0].message:'refused');});})"
+            ".catch(function(e){m.textContent='API unreachable: '+e;});"
+        )
+
+        def img(camera: str, caption: str, extra: str = "", cursor: str = "default") -> str:
+            src = f"{api}/api/stream/{camera}.mjpg?view=console{tok}"
+            return (
+                f'<figure style="margin:0"><img id="otelo-{camera}" crossorigin="anonymous" '
+                f'src="{src}" width="{PANEL_WIDTH}" height="{height}" alt="{caption}" '
+                f'style="display:block;background:#000;image-rendering:pixelated;cursor:{cursor}"{extra}>'
+                f'<figcaption style="font-size:12px">{caption}</figcaption></figure>'
+            )
+
+        return (
+            '<div style="display:flex;gap:8px">'
+            + img("nondominant", "non-dominant (right camera)")
+            + img(
+                "dominant",
+                "dominant (left camera): click a target to attend",
+                f' title="Click a target to attend to it" onclick="{click}"',
+                cursor="crosshair",
+            )
+            + '</div><div id="otelo-click" style="font-size:12px;min-height:1.3em"></div>'
+        )
+
     def _push_images(self, snap: Any, now: float) -> None:
         res = snap.result
         params = self.session.params
         layers = [k for k, box in self._layer_boxes.items() if box.value]
         label = f"frame {res.frame}"
-        nd = render_view(
-            snap.frame.nondominant,
-            res,
-            params,
-            camera="nondominant",
-            layers=layers,
-            scale=2,
-            label=label,
-        )
-        dom = render_view(
-            snap.frame.dominant, res, params, camera="dominant", layers=layers, scale=2, label=label
-        )
-        self.img_nondominant.image = nd
-        self.img_dominant.image = dom
+        h, w = snap.frame.dominant.shape
+        if (w, h) != self._image_size:
+            self._image_size = (w, h)
+            self.html_pair.content = self._pair_html()
+        scale = 2 if w <= PANEL_WIDTH else 1
+        views = []
+        for camera, image in (
+            ("nondominant", snap.frame.nondominant),
+            ("dominant", snap.frame.dominant),
+        ):
+            rgb = render_view(
+                image, res, params, camera=camera, layers=layers, scale=scale, label=label
+            )
+            if self.frame_code:
+                draw_frame_code(rgb, res.frame)
+            views.append(rgb)
+        nd, dom = views
+        self.display.publish(res.frame, to_jpeg(dom), to_jpeg(nd))
         self.images_pushed += 1
         if getattr(snap, "seq", None) is not None:
             self._sync_review()

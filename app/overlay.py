@@ -18,7 +18,7 @@ from tracker import FrameResult, Params
 from tracker.fovea import fovea_bounds
 from tracker.geometry import image_centre
 
-__all__ = ["LAYERS", "LEGEND", "render_view", "to_jpeg"]
+__all__ = ["LAYERS", "LEGEND", "render_view", "to_jpeg", "draw_frame_code", "read_frame_code"]
 
 LAYERS = (
     "fovea",
@@ -165,6 +165,44 @@ def render_view(
         cv2.circle(out, pt(*result.filtered_centroid), 5, _GREEN, 1, cv2.LINE_AA)
     _label(out, label)
     return out
+
+
+CODE_BITS = 16
+CODE_CELL = 8  # px: one bit is an 8x8 cell (one JPEG block), black 0 / white 1
+
+
+def draw_frame_code(rgb: np.ndarray, number: int) -> np.ndarray:
+    """Write ``number`` (mod 2**16) into the bottom-right corner as 16 black/white cells.
+
+    A machine-readable frame number for measuring frame-to-screen latency: a page reads it
+    back from the displayed image (a canvas ``getImageData``). The cells sit on the 8-pixel
+    JPEG grid, so quality-85 JPEG keeps every cell's mean far from the 128 threshold.
+    Bit order: most significant first, left to right. Draws in place and returns ``rgb``.
+    """
+    h, w = rgb.shape[:2]
+    y0 = (h - CODE_CELL) // CODE_CELL * CODE_CELL
+    x0 = (w - CODE_BITS * CODE_CELL) // CODE_CELL * CODE_CELL
+    if x0 < 0 or y0 < 0:
+        raise ValueError(f"image {w}x{h} too small for a {CODE_BITS}-cell frame code")
+    n = int(number) % (1 << CODE_BITS)
+    for i in range(CODE_BITS):
+        bit = (n >> (CODE_BITS - 1 - i)) & 1
+        x = x0 + i * CODE_CELL
+        rgb[y0 : y0 + CODE_CELL, x : x + CODE_CELL] = 255 if bit else 0
+    return rgb
+
+
+def read_frame_code(rgb: np.ndarray) -> int:
+    """The number :func:`draw_frame_code` wrote (mean of each cell's centre vs 128)."""
+    h, w = rgb.shape[:2]
+    y0 = (h - CODE_CELL) // CODE_CELL * CODE_CELL
+    x0 = (w - CODE_BITS * CODE_CELL) // CODE_CELL * CODE_CELL
+    n = 0
+    for i in range(CODE_BITS):
+        x = x0 + i * CODE_CELL
+        cell = rgb[y0 + 2 : y0 + CODE_CELL - 2, x + 2 : x + CODE_CELL - 2]
+        n = (n << 1) | int(cell.mean() > 128)
+    return n
 
 
 def to_jpeg(rgb: np.ndarray, quality: int = 85) -> bytes:

@@ -57,7 +57,7 @@ class ServerHandle:
 
     @property
     def api_url(self) -> str:
-        return f"http://{self.host}:{self.api_port}"
+        return f"http://{browser_host(self.host)}:{self.api_port}"
 
     def stop(self) -> None:
         self.api_server.should_exit = True
@@ -66,6 +66,16 @@ class ServerHandle:
             self.console.stop()
         finally:
             self.session.stop()
+
+
+def browser_host(host: str) -> str:
+    """How a browser on this machine reaches a server bound to ``host`` (a wildcard
+    address is reached on loopback)."""
+    if host in ("0.0.0.0", ""):
+        return "127.0.0.1"
+    if host == "::":
+        return "[::1]"
+    return f"[{host}]" if ":" in host else host
 
 
 def _free_port(host: str) -> int:
@@ -100,12 +110,23 @@ def start_servers(
         )
     console_host = host if is_loopback(host) else "127.0.0.1"
     session.start(paused=paused)
-    console = Console(session, host=console_host, port=port)
-    console.start()
-    console_port = int(console.port)
     if api_port == 0:
         api_port = _free_port(host)
-    api = create_api(session, token=token, console_url=f"http://{console_host}:{console_port}")
+    console = Console(
+        session,
+        host=console_host,
+        port=port,
+        api_url=f"http://{browser_host(host)}:{api_port}",
+        token=token,
+    )
+    console.start()
+    console_port = int(console.port)
+    api = create_api(
+        session,
+        token=token,
+        console_url=f"http://{console_host}:{console_port}",
+        display=console.display,
+    )
     config = uvicorn.Config(
         api, host=host, port=api_port, log_level="warning", access_log=False, lifespan="off"
     )

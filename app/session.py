@@ -9,6 +9,7 @@ results between the engine (:mod:`tracker`) and the interfaces.
 from __future__ import annotations
 
 import json
+import math
 import re
 import threading
 import time
@@ -455,6 +456,41 @@ class Session:
             else:
                 self._operator("attend", target_id=target_id)
         self._emit("control", self.control_state())
+
+    def target_at(self, x: float, y: float) -> int | None:
+        """The target of the latest frame under pixel (x, y) of the dominant image.
+
+        UI picking, not part of the paper: the target whose box (grown by 2 px) holds the
+        point or whose centroid is within 8 px, the nearest centroid first; None if none.
+        """
+        snap = self.latest()
+        if snap is None:
+            return None
+        hit, best = None, math.inf
+        for tg in snap.result.targets:
+            x0, y0, x1, y1 = tg.bbox
+            d = math.hypot(tg.centroid[0] - x, tg.centroid[1] - y)
+            inside = x0 - 2 <= x <= x1 + 2 and y0 - 2 <= y <= y1 + 2
+            if (inside or d < 8.0) and d < best:
+                hit, best = tg.id, d
+        return hit
+
+    def attend_at(self, x: float, y: float) -> int:
+        """Attend to :meth:`target_at` (x, y); SessionError if no target is there."""
+        for name, v in (("x", x), ("y", y)):
+            if not isinstance(v, int | float) or not math.isfinite(v):
+                raise SessionError(name, f"must be a finite number of pixels; got {v!r}")
+        snap = self.latest()
+        if snap is not None:
+            h, w = snap.frame.dominant.shape
+            for name, v, top in (("x", x, w), ("y", y, h)):
+                if not -0.5 <= v <= top - 0.5:
+                    raise SessionError(name, f"must be in [-0.5, {top - 0.5:g}]; got {v:g}")
+        tid = self.target_at(x, y)
+        if tid is None:
+            raise SessionError("target", f"no target at pixel ({x:.0f}, {y:.0f})")
+        self.attend(tid)
+        return tid
 
     def control_state(self) -> dict[str, Any]:
         r = self.runner

@@ -31,3 +31,11 @@ def wait_for(cond, timeout: float = 10.0, every: float = 0.05):
             return got
         time.sleep(every)
     return None
+
+
+def shown_frame(page, camera: str = "dominant") -> int | None:
+    """The frame number coded into the console's ``camera`` image as displayed now
+    (the console must have ``frame_code`` on)."""
+    from app.display import FRAME_CODE_JS
+
+    return page.evaluate(FRAME_CODE_JS, f"otelo-{camera}")

@@ -336,6 +336,35 @@ def test_attend(client, session) -> None:
     assert client.get("/api/state").json()["attending"] is None
 
 
+def test_attend_at_a_pixel(client, session) -> None:
+    step(client, session, 3)
+    res = client.get("/api/state").json()["result"]
+    tg = res["targets"][0]
+    cx, cy = tg["centroid"]
+    r = client.post(f"/api/attend-at?x={cx:.1f}&y={cy:.1f}")
+    assert r.status_code == 200, r.text
+    assert r.json()["target_id"] == tg["id"] and r.json()["attending"] == tg["id"]
+    client.delete("/api/attend")
+    w, h = res["image_size"]
+    # background far from every box (scenario A: one object), out of range, NaN, wrong type
+    x0, y0, x1, y1 = tg["bbox"]
+    far_x = 2.0 if x0 > w / 2 else w - 3.0
+    far_y = 2.0 if y0 > h / 2 else h - 3.0
+    for query, field, text in [
+        (f"x={far_x}&y={far_y}", "target", "no target at pixel"),
+        (f"x={w + 5}&y=10", "x", f"[-0.5, {w - 0.5:g}]"),
+        ("x=10&y=-3", "y", f"[-0.5, {h - 0.5:g}]"),
+        ("x=nan&y=10", "x", "finite"),
+        ("x=abc&y=10", "x", ""),
+        ("y=10", "x", ""),
+    ]:
+        r = client.post(f"/api/attend-at?{query}")
+        assert r.status_code == 422, query
+        assert r.json()["detail"][0]["field"] == field, (query, r.json())
+        assert text in r.json()["detail"][0]["message"], (query, r.json())
+        assert client.get("/api/state").json()["attending"] is None
+
+
 def test_sources(client, session) -> None:
     assert client.get("/api/sources").json() == {"sources": list(SOURCES), "current": "sim:A"}
     for body, field in [
@@ -399,6 +428,62 @@ def test_mjpeg_layers(client, session) -> None:
     r = client.get("/api/stream/dominant.mjpg?frames=1&layers=fovea,bogus")
     assert r.status_code == 422 and r.json()["detail"][0]["field"] == "layers"
     assert client.get("/api/stream/dominant.mjpg?frames=0").status_code == 422
+
+
+def test_mjpeg_rate_scale_and_view_are_checked(client, session) -> None:
+    step(client, session, 2)
+    r = client.get("/api/stream/dominant.mjpg?frames=1&scale=1")
+    assert decode(parse_parts(r.content)[0][2]).shape == (120, 160, 3)
+    for query, field in [
+        ("fps=0", "fps"),
+        ("fps=101", "fps"),
+        ("fps=abc", "fps"),
+        ("scale=5", "scale"),
+        ("scale=0", "scale"),
+        ("view=other", "view"),
+        ("view=console", "view"),  # this API runs without a console
+    ]:
+        r = client.get(f"/api/stream/dominant.mjpg?frames=1&{query}")
+        assert r.status_code == 422, query
+        assert r.json()["detail"][0]["field"] == field, (query, r.json())
+
+
+def test_mjpeg_is_capped_at_the_display_rate(session) -> None:
+    """Full speed: the stream sends the newest frame at most ``fps`` times a second."""
+    from app.api import MJPEG_FPS
+
+    client = TestClient(create_api(session))
+    client.post("/api/control/resume")
+    t0 = time.perf_counter()
+    r = client.get("/api/stream/dominant.mjpg?frames=6&fps=10")
+    elapsed = time.perf_counter() - t0
+    parts = parse_parts(r.content)
+    frames = [int(h["x-frame"]) for _, h, _ in parts]
+    assert len(parts) == 6 and elapsed >= 0.5 - 0.02  # 5 gaps of >= 0.1 s
+    assert all(b > a for a, b in zip(frames, frames[1:], strict=False))
+    assert MJPEG_FPS == 25.0
+
+
+def test_console_view_streams_the_published_images(session) -> None:
+    from app.display import DisplayImages
+
+    display = DisplayImages()
+    client = TestClient(create_api(session, display=display, console_url="http://127.0.0.1:9"))
+    a = overlay.to_jpeg(np.full((240, 320, 3), 10, np.uint8))
+    b = overlay.to_jpeg(np.full((240, 320, 3), 200, np.uint8))
+    display.publish(7, dominant=b, nondominant=a)
+    r = client.get("/api/stream/nondominant.mjpg?view=console&frames=1")
+    ((_, headers, body),) = parse_parts(r.content)
+    assert body == a and headers["x-frame"] == "7"
+    r = client.get("/api/stream/dominant.mjpg?view=console&frames=1")
+    assert parse_parts(r.content)[0][2] == b
+    r = client.get("/api/stream/dominant.mjpg?view=console&frames=1&layers=fovea")
+    assert r.status_code == 422 and r.json()["detail"][0]["field"] == "layers"
+    # the console's origin may read the stream and post clicks (CORS); another may not
+    ok = client.get("/api/health", headers={"Origin": "http://localhost:9"})
+    assert ok.headers["access-control-allow-origin"] == "http://localhost:9"
+    other = client.get("/api/health", headers={"Origin": "http://evil.example"})
+    assert "access-control-allow-origin" not in other.headers
 
 
 def test_mjpeg_waits_for_each_new_frame(client, session) -> None:
@@ -558,6 +643,7 @@ def test_docs_and_openapi(client) -> None:
         "/api/presets/{name}/load",
         "/api/control/{action}",
         "/api/attend/{target_id}",
+        "/api/attend-at",
         "/api/attend",
         "/api/metrics",
         "/api/sources",

@@ -17,7 +17,7 @@ from playwright.sync_api import Page, sync_playwright
 
 from app.server import start_servers
 from app.session import Session
-from tests.chromium import ARGS, ARTIFACTS, CHROMIUM, wait_for
+from tests.chromium import ARGS, ARTIFACTS, CHROMIUM, shown_frame, wait_for
 
 _wait = wait_for
 
@@ -29,6 +29,7 @@ def servers(tmp_path_factory):
         "sim:B", realtime=True, presets_dir=tmp / "presets", recordings_dir=tmp / "recordings"
     )
     handle = start_servers(session, port=0, api_port=0)
+    handle.console.frame_code = True  # the frame number, machine-readable, in the images
     yield handle
     handle.stop()
 
@@ -46,7 +47,8 @@ def browser():
 def page(servers, browser) -> Page:
     pg = browser.new_page(viewport={"width": 1280, "height": 800})
     pg.goto(servers.console_url)
-    pg.wait_for_selector("img[src^='blob:']", timeout=30_000)
+    pg.wait_for_selector("#otelo-dominant", timeout=30_000)
+    assert wait_for(lambda: shown_frame(pg, "dominant") is not None, timeout=30)
     for btn in pg.locator(".mantine-Notification-closeButton").all():
         try:
             btn.click(timeout=1000)
@@ -71,18 +73,18 @@ def _frame_counter(page: Page) -> int:
     return int(float(value))
 
 
-def test_console_loads_and_both_images_update(page: Page) -> None:
-    imgs = page.locator("img[src^='blob:']")
-    assert imgs.count() >= 2
-    first = [imgs.nth(0).get_attribute("src"), imgs.nth(1).get_attribute("src")]
-    sizes = [imgs.nth(i).evaluate("e => [e.naturalWidth, e.naturalHeight]") for i in (0, 1)]
-    assert all(w >= 320 and h >= 240 for w, h in sizes)  # 2x the 160x120 source
+def test_console_loads_and_both_images_update(page: Page, servers) -> None:
+    sizes = [
+        page.locator(f"#otelo-{cam}").evaluate("e => [e.naturalWidth, e.naturalHeight]")
+        for cam in ("nondominant", "dominant")
+    ]
+    assert sizes == [[320, 240], [320, 240]]  # 2x the 160x120 source
+    first = {cam: shown_frame(page, cam) for cam in ("nondominant", "dominant")}
+    done = servers.session.frames_done
+    # the code is the frame's number: a recent one, not a stale or garbled image
+    assert all(done - 50 <= n <= done + 5 for n in first.values()), (first, done)
     changed = _wait(
-        lambda: (
-            imgs.nth(0).get_attribute("src") != first[0]
-            and imgs.nth(1).get_attribute("src") != first[1]
-        ),
-        timeout=5,
+        lambda: all(shown_frame(page, cam) >= first[cam] + 5 for cam in first), timeout=5
     )
     assert changed, "both stereo images must update live"
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
@@ -191,6 +193,53 @@ def test_choosing_a_target_makes_it_the_tracked_one(page: Page, servers) -> None
     page.screenshot(path=str(ARTIFACTS / "console-attend.png"))
     page.get_by_role("button", name="Release").click()
     assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
+
+
+def test_clicking_a_target_on_the_dominant_image_attends_to_it(page: Page, servers) -> None:
+    api = _api(servers)
+    page.get_by_role("tab", name="Live").click()
+    img = page.locator("#otelo-dominant")
+    for _ in range(20):
+        st = api.get("/api/state").json()
+        res = st.get("result") or {}
+        others = [t for t in res.get("targets", []) if t["id"] != res.get("tracked_id")]
+        if not others:  # only the tracked target in view: let go of it first
+            page.get_by_role("button", name="Force static search").click()
+            time.sleep(0.5)
+            continue
+        tg = others[0]
+        box = img.bounding_box()
+        w, h = res["image_size"]
+        cx, cy = tg["centroid"]
+        page.mouse.click(
+            box["x"] + (cx + 0.5) * box["width"] / w, box["y"] + (cy + 0.5) * box["height"] / h
+        )
+        attending = _wait(lambda: api.get("/api/state").json()["attending"], timeout=2)
+        if attending is None:
+            continue  # the target moved away from under the click: try again
+        msg = page.locator("#otelo-click")
+        assert _wait(lambda a=attending, m=msg: m.inner_text() == f"Attending to target {a}", 3)
+        tracked = _wait(
+            lambda a=attending: (
+                (r := api.get("/api/state").json()["result"]) and r["tracked_id"] == a
+            ),
+            timeout=5,
+        )
+        if tracked:
+            break
+    else:
+        pytest.fail("no click on the dominant image made its target the tracked one")
+    assert page.get_by_text(f"Top-down attention: target {attending}").count() >= 1
+    page.screenshot(path=str(ARTIFACTS / "console-attend-click.png"))
+    page.get_by_role("button", name="Release").click()
+    assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
+    # a click on empty background names what is wrong and changes nothing
+    page.get_by_role("button", name="Force static search").click()
+    assert _wait(lambda: not (api.get("/api/state").json()["result"] or {}).get("targets"), 5)
+    box = img.bounding_box()
+    page.mouse.click(box["x"] + 3, box["y"] + 3)
+    assert _wait(lambda: "no target at pixel" in page.locator("#otelo-click").inner_text(), 3)
+    assert api.get("/api/state").json()["attending"] is None
 
 
 def test_pause_stops_the_frame_counter_and_step_advances_one(page: Page, servers) -> None:

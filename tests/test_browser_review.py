@@ -17,7 +17,7 @@ from app.replay import open_recording
 from app.report import compare
 from app.server import start_servers
 from app.session import Session
-from tests.chromium import ARGS, ARTIFACTS, CHROMIUM, wait_for
+from tests.chromium import ARGS, ARTIFACTS, CHROMIUM, shown_frame, wait_for
 from tracker import Params
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
@@ -53,11 +53,13 @@ def setup(tmp_path_factory):
         "sim:B", realtime=True, presets_dir=tmp / "presets", recordings_dir=tmp / "recordings"
     )
     handle = start_servers(session, port=0, api_port=0)
+    handle.console.frame_code = True
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         page = browser.new_page(viewport={"width": 1280, "height": 800})
         page.goto(handle.console_url)
-        page.wait_for_selector("img[src^='blob:']", timeout=30_000)
+        page.wait_for_selector("#otelo-dominant", timeout=30_000)
+        assert wait_for(lambda: shown_frame(page) is not None, timeout=30)
         yield handle, page, rec, frames
         browser.close()
     handle.stop()
@@ -72,8 +74,9 @@ def _shows_frame(page: Page, k: int, n: int) -> bool:
     return _review_text(page).startswith(f"Review: frame {k} / {n - 1}")
 
 
-def _blob(page: Page) -> str | None:
-    return page.locator("img[src^='blob:']").nth(1).get_attribute("src")
+def _blob(page: Page) -> int | None:
+    """The frame number shown in the dominant image."""
+    return shown_frame(page, "dominant")
 
 
 def _choose(page: Page, label: str, option: str) -> None:

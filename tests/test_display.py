@@ -1,0 +1,60 @@
+"""The console's display path: the machine-readable frame code and the image fan-out."""
+
+from __future__ import annotations
+
+import asyncio
+
+import cv2
+import numpy as np
+import pytest
+
+from app.display import DisplayImages
+from app.overlay import draw_frame_code, read_frame_code, to_jpeg
+
+
+@pytest.mark.parametrize("number", [0, 1, 255, 256, 4660, 40961, 65535])
+def test_frame_code_survives_jpeg(number: int) -> None:
+    rng = np.random.default_rng(number)
+    img = rng.integers(0, 256, (240, 320, 3), dtype=np.uint8)  # worst case: noise around it
+    draw_frame_code(img, number)
+    back = cv2.cvtColor(cv2.imdecode(np.frombuffer(to_jpeg(img), np.uint8), 1), cv2.COLOR_BGR2RGB)
+    assert read_frame_code(back) == number
+
+
+def test_frame_code_layout_and_wrap() -> None:
+    img = np.full((240, 320, 3), 90, np.uint8)
+    draw_frame_code(img, 0b1000_0000_0000_0001 + (1 << 16))  # wraps mod 2**16
+    # 16 cells of 8x8 on the 8-px grid, bottom-right: x 192..319, y 232..239
+    assert (img[232:240, 192:200] == 255).all() and (img[232:240, 312:320] == 255).all()
+    assert (img[232:240, 200:312] == 0).all()
+    assert (img[:232] == 90).all() and (img[232:, :192] == 90).all()
+    assert read_frame_code(img) == 0b1000_0000_0000_0001
+    with pytest.raises(ValueError, match="too small"):
+        draw_frame_code(np.zeros((8, 100, 3), np.uint8), 1)
+
+
+def test_display_wakes_waiters_once_per_publication() -> None:
+    display = DisplayImages()
+
+    async def scenario() -> list:
+        got = []
+        empty = await display.next_after(0, timeout=0.05)  # nothing published yet
+        waiter = asyncio.ensure_future(display.next_after(0, timeout=2.0))
+        await asyncio.sleep(0.05)
+        assert not waiter.done()
+        loop = asyncio.get_running_loop()
+        await loop.run_in_executor(None, display.publish, 3, b"d", b"n")  # another thread
+        first = await waiter
+        got += [empty, first]
+        got.append(await display.next_after(first.seq, timeout=0.05))  # no newer one: None
+        return got
+
+    empty, first, none = asyncio.run(scenario())
+    assert empty is None and none is None
+    assert (first.seq, first.frame, first.jpeg("dominant"), first.jpeg("nondominant")) == (
+        1,
+        3,
+        b"d",
+        b"n",
+    )
+    assert display.latest() is first

@@ -191,8 +191,10 @@ LayersQuery = Annotated[
     str | None, Query(description=f"comma-separated subset of {list(overlay.LAYERS)}")
 ]
 FramesQuery = Annotated[int | None, Query(ge=1, description="stop after this many frames")]
-MJPEG_FPS = 25.0
-"""Default image rate of an MJPEG stream: a display's rate, whatever the engine's."""
+MJPEG_FPS = 30.0
+"""Default image rate of an MJPEG stream: a display's rate, whatever the engine's (above
+25 so that a 25 fps camera's frames are each sent as they come, not up to a period later).
+The console's view (``view=console``) is capped by the console's rendering rate instead."""
 FpsQuery = Annotated[
     float | None,
     Query(gt=0, le=100, description=f"at most this many images per second (default {MJPEG_FPS:g})"),
@@ -340,12 +342,19 @@ class _ImageCache:
             return data
 
 
-def _part(jpeg: bytes, frame: int) -> bytes:
-    head = (
-        f"--{_BOUNDARY}\r\nContent-Type: image/jpeg\r\nX-Frame: {frame}\r\n"
-        f"Content-Length: {len(jpeg)}\r\n\r\n"
-    )
-    return head.encode() + jpeg + b"\r\n"
+_OPEN = f"--{_BOUNDARY}\r\n".encode()
+
+
+def _part(jpeg: bytes, frame: int, last: bool = False) -> bytes:
+    """One part, closed by the next boundary at once (the stream opens with ``_OPEN``).
+
+    A browser shows a part of multipart/x-mixed-replace only when it sees the boundary
+    after it; sent with the part, not with the next frame, it saves one frame period of
+    latency.
+    """
+    head = f"Content-Type: image/jpeg\r\nX-Frame: {frame}\r\nContent-Length: {len(jpeg)}\r\n\r\n"
+    tail = f"\r\n--{_BOUNDARY}--\r\n" if last else f"\r\n--{_BOUNDARY}\r\n"
+    return head.encode() + jpeg + tail.encode()
 
 
 async def _console_parts(
@@ -353,6 +362,7 @@ async def _console_parts(
 ) -> AsyncIterator[bytes]:
     """The console's rendered images, each sent as it is published (at most 1/period)."""
     sent, seq, next_t = 0, 0, 0.0
+    yield _OPEN
     while frames is None or sent < frames:
         wait = next_t - time.perf_counter()
         if wait > 0:
@@ -364,8 +374,8 @@ async def _console_parts(
             continue
         seq = item.seq
         next_t = time.perf_counter() + period
-        yield _part(item.jpeg(camera), item.frame)
         sent += 1
+        yield _part(item.jpeg(camera), item.frame, last=sent == frames)
 
 
 class _FrameWaiter:
@@ -800,6 +810,7 @@ def create_api(
     ) -> StreamingResponse:
         chosen = _parse_layers(layers)
         period = 1.0 / (fps or MJPEG_FPS)
+        console_period = 1.0 / fps if fps else 0.0
         zoom = scale or 2
         if view is not None:
             if display is None:
@@ -808,7 +819,7 @@ def create_api(
                 if value is not None:
                     raise ApiError(422, name, "not with view=console (the console's choice)")
             return StreamingResponse(
-                _console_parts(request, display, camera, frames, period),
+                _console_parts(request, display, camera, frames, console_period),
                 media_type=f"multipart/x-mixed-replace; boundary={_BOUNDARY}",
                 headers={"Cache-Control": "no-cache, no-store", "X-Accel-Buffering": "no"},
             )
@@ -819,6 +830,7 @@ def create_api(
                 sent = 0
                 last = None
                 next_t = 0.0
+                yield _OPEN
                 while frames is None or sent < frames:
                     wait = next_t - time.perf_counter()
                     if wait > 0:  # at most ``fps`` images a second, the newest each time
@@ -832,8 +844,8 @@ def create_api(
                     jpeg = await asyncio.to_thread(images.jpeg, snap, camera, chosen, zoom)
                     last = snap
                     next_t = time.perf_counter() + period
-                    yield _part(jpeg, snap.frame.index)
                     sent += 1
+                    yield _part(jpeg, snap.frame.index, last=sent == frames)
             finally:
                 waiter.close()
 

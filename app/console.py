@@ -64,8 +64,9 @@ __all__ = ["Console"]
 
 log = logging.getLogger(__name__)
 
-IMAGE_HZ = 25.0
-"""Most renderings of the stereo pair per second (the display rate)."""
+IMAGE_HZ = 30.0
+"""Most renderings of the stereo pair per second (the display rate): above a 25 fps
+camera's rate so that live each frame is drawn as it comes, not up to a tick later."""
 PANEL_WIDTH = 320
 """Display width of each image of the pair (css px; 2x a 160x120 source)."""
 PLOT_HZ = 5.0
@@ -875,6 +876,14 @@ class Console:
                 log.exception("console update failed")
 
     def _tick(self, now: float) -> None:
+        # the new frame's images first: everything else may wait, they may not (latency)
+        snap = self.session.latest()
+        seq = self._frame_seq
+        if snap is not None and seq != self._last_image_seq:
+            self._last_image_seq = seq
+            self._push_images(snap, now)
+        elif snap is None and self._last_image_frame is not None:
+            self._last_image_frame = None  # after a reset
         if self._params_dirty:
             self._params_dirty = False
             self._sync_params()
@@ -896,13 +905,6 @@ class Console:
         if self._review_dirty:
             self._review_dirty = False
             self._sync_review()
-        snap = self.session.latest()
-        seq = self._frame_seq
-        if snap is not None and seq != self._last_image_seq:
-            self._last_image_seq = seq
-            self._push_images(snap, now)
-        elif snap is None and self._last_image_frame is not None:
-            self._last_image_frame = None  # after a reset
         if now - self._last_plot >= 1.0 / PLOT_HZ:
             self._last_plot = now
             # at the plots' rate, not every tick: each GUI message costs every browser a

@@ -36,37 +36,50 @@ def step(client: TestClient, session: Session, n: int = 1) -> None:
     wait_until(lambda: session.frames_done >= before + n, what=f"{n} frames")
 
 
+BOUNDARY = b"--frame"
+
+
 def read_part(stream) -> tuple[dict[str, str], bytes, bytes]:
-    """One multipart part from a byte iterator: (headers, body, rest of the buffer)."""
+    """The first part from a byte iterator: (headers, body, rest of the buffer).
+
+    Each part is closed by a boundary sent with it (the browser shows a part when it sees
+    the boundary after it), so the whole part is there without the next frame."""
     buf = b""
     for chunk in stream:
         buf += chunk
+        if not buf.startswith(BOUNDARY + b"\r\n"):
+            continue
         head_end = buf.find(b"\r\n\r\n")
         if head_end < 0:
             continue
-        lines = buf[:head_end].decode().split("\r\n")
-        headers = {k.strip().lower(): v.strip() for k, v in (x.split(":", 1) for x in lines[1:])}
+        lines = buf[len(BOUNDARY) + 2 : head_end].decode().split("\r\n")
+        headers = {k.strip().lower(): v.strip() for k, v in (x.split(":", 1) for x in lines)}
         n = int(headers["content-length"])
-        if len(buf) >= head_end + 4 + n + 2:
-            body = buf[head_end + 4 : head_end + 4 + n]
-            return headers, body, buf[head_end + 4 + n + 2 :]
+        end = head_end + 4 + n
+        if len(buf) >= end + len(BOUNDARY) + 4:
+            assert buf[end : end + 2 + len(BOUNDARY)] == b"\r\n" + BOUNDARY
+            return headers, buf[head_end + 4 : end], buf[end:]
     raise AssertionError("stream ended before a whole part")
 
 
 def parse_parts(raw: bytes) -> list[tuple[str, dict[str, str], bytes]]:
-    """Every part of a whole multipart body: (boundary line, headers, body)."""
+    """Every part of a whole multipart body: (boundary line, headers, body); the body
+    must end with the closing boundary."""
     parts = []
-    pos = 0
-    while pos < len(raw):
+    assert raw.startswith(BOUNDARY + b"\r\n")
+    pos = len(BOUNDARY) + 2
+    while True:
         head_end = raw.index(b"\r\n\r\n", pos)
         lines = raw[pos:head_end].decode().split("\r\n")
-        headers = {k.strip().lower(): v.strip() for k, v in (x.split(":", 1) for x in lines[1:])}
+        headers = {k.strip().lower(): v.strip() for k, v in (x.split(":", 1) for x in lines)}
         n = int(headers["content-length"])
         body = raw[head_end + 4 : head_end + 4 + n]
-        assert raw[head_end + 4 + n : head_end + 6 + n] == b"\r\n"
-        parts.append((lines[0], headers, body))
-        pos = head_end + 6 + n
-    return parts
+        parts.append((BOUNDARY.decode(), headers, body))
+        rest = raw[head_end + 4 + n :]
+        if rest == b"\r\n" + BOUNDARY + b"--\r\n":
+            return parts
+        assert rest.startswith(b"\r\n" + BOUNDARY + b"\r\n"), rest[:40]
+        pos = head_end + 4 + n + 2 + len(BOUNDARY) + 2
 
 
 def sse_events(lines) -> list[tuple[str, dict]]:
@@ -461,7 +474,7 @@ def test_mjpeg_is_capped_at_the_display_rate(session) -> None:
     frames = [int(h["x-frame"]) for _, h, _ in parts]
     assert len(parts) == 6 and elapsed >= 0.5 - 0.02  # 5 gaps of >= 0.1 s
     assert all(b > a for a, b in zip(frames, frames[1:], strict=False))
-    assert MJPEG_FPS == 25.0
+    assert 25.0 <= MJPEG_FPS <= 60.0  # a display's rate
 
 
 def test_console_view_streams_the_published_images(session) -> None:

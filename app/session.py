@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from tracker import STAGES, FrameResult, ParamError, Params
+from tracker.engine_process import ProcessRunner
 from tracker.runner import Runner, Snapshot
 from tracker.sim import SCENARIOS, Simulator
 
@@ -86,6 +87,10 @@ class Session:
         Default folder of recordings (listed as ``replay:`` sources).
     history_s : float
         Seconds of frame summaries kept for the time-series plots.
+    engine_process : bool
+        Run a simulated head's closed loop in its own process
+        (:class:`tracker.engine_process.ProcessRunner`, the default: the servers' threads
+        then do not share the engine's interpreter lock) or in a thread of this one.
 
     Review of a recording (source ``replay:<path>``): the session drives an
     :class:`app.review.ReviewRunner` instead of the simulator's runner; every view works on
@@ -111,7 +116,9 @@ class Session:
         recordings_dir: Path | str = "recordings",
         history_s: float = 20.0,
         head: Any = None,
+        engine_process: bool = True,
     ) -> None:
+        self.engine_process = engine_process
         self.head = head  # a head driver for camera sources (read()/command()/stop())
         self.fps = float(fps)
         self.seed = int(seed)
@@ -164,6 +171,14 @@ class Session:
                 raise SessionError("source", str(exc).splitlines()[0]) from None
             runner = ReviewRunner(index, params)
             runner.add_state_listener(lambda: self._emit("review", self.review_state()))
+        elif source in SOURCES and self.engine_process:
+            runner = ProcessRunner(
+                source.split(":", 1)[1],
+                fps=self.fps,
+                seed=self.seed,
+                params=params,
+                realtime=self.realtime,
+            )
         elif source in SOURCES:
             sim = Simulator(source.split(":", 1)[1], fps=self.fps, seed=self.seed)
             runner = Runner(sim, params=params, realtime=self.realtime, max_frames=None)

@@ -80,7 +80,10 @@ def chromium_command(folder: Path, nice: int = 0) -> str:
     if not parts:
         return CHROMIUM
     path = folder / f"chromium-nice{nice}"
-    path.write_text("#!/bin/sh\nexec " + " ".join(parts) + f' {CHROMIUM} "$@"\n')
+    # Playwright starts the browser in a session of its own; where the kernel schedules by
+    # session (autogroup), the nice value that counts against the engine is the session's
+    group = f"echo {int(nice)} > /proc/$$/autogroup 2>/dev/null\n" if nice else ""
+    path.write_text("#!/bin/sh\n" + group + "exec " + " ".join(parts) + f' {CHROMIUM} "$@"\n')
     path.chmod(0o755)
     return str(path)
 

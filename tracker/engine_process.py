@@ -7,29 +7,50 @@ browsers the engine's full-speed rate fell to ~0.63 of its rate alone even with 
 browsers at low priority (``otelo bench --console``, session 2). In a process of its own
 the engine shares nothing but the CPU.
 
-The child is one thread: it takes the parent's commands between frames, in order, and
-sends every frame's :class:`~tracker.runner.Snapshot` and every command's reply on one
-pipe, in order. Hence what the parent reads is exactly the threaded runner's semantics:
-when a command's reply arrives, every frame processed before the command has been
-delivered to the listeners, and none after it. :meth:`ProcessRunner.locked` holds the
+The child is one thread: between frames it takes the parent's commands, in order, and it
+writes every frame's :class:`~tracker.runner.Snapshot` and every command's reply on one
+socket, in order. Hence what the parent reads has the threaded runner's semantics: when a
+command's reply arrives, every frame processed before the command has been delivered to
+the listeners, and none after it. :meth:`ProcessRunner.locked` holds the
 child between frames (the threaded runner's lock), so several commands apply to the same
 frame boundary.
 
-Decisions: the child is started with ``spawn`` (a fresh interpreter: forking a process
-that runs servers' threads is unsafe); every frame is sent (about 90 KB pickled for a
-160x120 pair with its result and ground truth: ~0.1 ms per frame each side), so listeners
-such as a recorder see every frame; the mirror of the tracker's state (``frame_count``,
-``attending``, ``params``) is updated from every message.
+Decisions:
+
+- The child is a fresh interpreter (``python -m tracker.engine_process FD``, a socket pair
+  between them): forking a process that runs servers' threads is unsafe, and
+  multiprocessing's ``spawn`` would re-run the parent's main script.
+- It runs in a session of its own: where the kernel groups processes by session for
+  scheduling (autogroup, the Linux default), it then has its own share of the CPU instead
+  of splitting one with the console's threads. It ends when its socket closes (the parent
+  ended, however).
+- Every frame is sent (about 50 KB pickled for a 160x120 pair with its result: ~0.1 ms a
+  frame each side), so listeners such as a recorder see every frame. The simulator's
+  ground truth goes without its label images (the metrics that need them are computed in
+  the child: ``metrics.report``).
+- The engine's thread writes what the socket takes and never waits for the parent unless
+  64 MB are pending; the parent reads in large chunks.
+- The mirror of the tracker's state (``frame_count``, ``attending``, ``params``) is
+  updated from every message.
 """
 
 from __future__ import annotations
 
-import multiprocessing as mp
+import dataclasses
+import os
+import pickle
+import select
+import socket
+import struct
+import subprocess
+import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from .params import Params
@@ -66,6 +87,18 @@ class SourceInfo:
 
 
 # --- the child -----------------------------------------------------------------------------
+_LEN = struct.Struct("<I")
+
+
+def _light(snap: Snapshot | None) -> Snapshot | None:
+    """The snapshot without the ground truth's label images (40 KB of a 90 KB message)."""
+    truth = getattr(getattr(snap, "frame", None), "truth", None)
+    if truth is None or getattr(truth, "labels_dom", None) is None:
+        return snap
+    light = dataclasses.replace(truth, labels_dom=None, labels_nondom=None)
+    return dataclasses.replace(snap, frame=dataclasses.replace(snap.frame, truth=light))
+
+
 def _state(runner: Runner, paused: bool) -> dict[str, Any]:
     return {
         "frames_done": runner.frames_done,
@@ -75,13 +108,104 @@ def _state(runner: Runner, paused: bool) -> dict[str, Any]:
     }
 
 
-def _child(conn: Any, spec: _Spec) -> None:  # pragma: no cover - runs in the child
+class _Channel:
+    """Length-prefixed pickles over a stream socket; the child's side never blocks to send.
+
+    The engine writes what the socket takes and keeps the rest (written at the next frame
+    or while it waits); only when ``limit`` bytes are pending does it wait for the parent
+    (nothing is dropped). The parent reads in large chunks, so frames that piled up while
+    its servers held its interpreter lock are taken in one go, not one wake-up each.
+    """
+
+    def __init__(self, sock: socket.socket, *, nonblocking: bool, limit: int = 64 << 20) -> None:
+        self.sock = sock
+        self._out = bytearray()
+        self._in = bytearray()
+        self._ready: deque[Any] = deque()
+        self._limit = limit
+        if nonblocking:
+            sock.setblocking(False)
+
+    # --- sending (child: non-blocking; parent: sendall) ----------------------------------------
+    def put(self, item: Any) -> None:
+        data = pickle.dumps(item, protocol=pickle.HIGHEST_PROTOCOL)
+        self._out += _LEN.pack(len(data))
+        self._out += data
+        self.flush()
+        while len(self._out) > self._limit:
+            select.select([], [self.sock], [])
+            self.flush()
+
+    def flush(self) -> None:
+        while self._out:
+            try:
+                n = self.sock.send(self._out)
+            except (BlockingIOError, InterruptedError):
+                return
+            del self._out[:n]
+
+    @property
+    def pending(self) -> bool:
+        return bool(self._out)
+
+    def send_now(self, item: Any) -> None:
+        data = pickle.dumps(item, protocol=pickle.HIGHEST_PROTOCOL)
+        self.sock.sendall(_LEN.pack(len(data)) + data)
+
+    # --- receiving -----------------------------------------------------------------------------
+    def read_some(self) -> bool:
+        """Read what is there (blocking socket: wait for some); False at end of stream."""
+        try:
+            chunk = self.sock.recv(1 << 20)
+        except (BlockingIOError, InterruptedError):
+            return True
+        if not chunk:
+            return False
+        self._in += chunk
+        return True
+
+    def _parse(self) -> None:
+        pos = 0
+        buf = self._in
+        while len(buf) - pos >= 4:
+            (n,) = _LEN.unpack_from(buf, pos)
+            if len(buf) - pos - 4 < n:
+                break
+            self._ready.append(pickle.loads(buf[pos + 4 : pos + 4 + n]))  # a copy
+            pos += 4 + n
+        if pos:
+            del buf[:pos]
+
+    def messages(self) -> list[Any]:
+        """The complete messages read so far, in order (taken out of the channel)."""
+        self._parse()
+        out = list(self._ready)
+        self._ready.clear()
+        return out
+
+    def recv_one(self, timeout: float | None) -> Any:
+        """The next message (blocking socket), or raise TimeoutError / EOFError."""
+        self.sock.settimeout(timeout)
+        try:
+            while True:
+                self._parse()
+                if self._ready:
+                    return self._ready.popleft()
+                if not self.read_some():
+                    raise EOFError("the other side closed")
+        finally:
+            self.sock.settimeout(None)
+
+
+def _child(ch: _Channel, spec: _Spec) -> None:  # pragma: no cover - runs in the child
     from .sim import Simulator
 
     sim = Simulator(spec.scenario, fps=spec.fps, seed=spec.seed)
     runner = Runner(sim, params=spec.params, realtime=False, max_frames=None)
     info = SourceInfo(float(sim.fps), float(sim.baseline), sim.width, sim.height)
-    conn.send(("hello", info, _state(runner, True)))
+    out = ch
+    out.put(("hello", info, _state(runner, True)))
+    inbox: list[Any] = []
     started = False
     paused = True
     hold = False
@@ -103,11 +227,26 @@ def _child(conn: Any, spec: _Spec) -> None:  # pragma: no cover - runs in the ch
             timeout = max(0.0, due - now)
         else:
             timeout = 0.0
-        if conn.poll(timeout):
-            try:
-                msg = conn.recv()
-            except EOFError:
+        # take the commands that came; wait for one up to ``timeout`` (None: until one),
+        # writing pending output meanwhile
+        deadline = None if timeout is None else time.perf_counter() + timeout
+        eof = False
+        while not inbox:
+            wait = None if deadline is None else max(0.0, deadline - time.perf_counter())
+            r, w, _ = select.select([ch.sock], [ch.sock] if out.pending else [], [], wait)
+            if w:
+                out.flush()
+            if r:
+                if not ch.read_some():
+                    eof = True
+                    break
+                inbox.extend(ch.messages())
+            if deadline is not None and time.perf_counter() >= deadline:
                 break
+        if eof:
+            break
+        if inbox:
+            msg = inbox.pop(0)
             call_id, name, args = msg
             value: Any = None
             ok = True
@@ -121,8 +260,8 @@ def _child(conn: Any, spec: _Spec) -> None:  # pragma: no cover - runs in the ch
                 elif name == "step":
                     steps += int(args[0])
                 elif name == "step_now":
-                    value = runner.step_once()
-                    conn.send(("snap", value, _state(runner, paused)))
+                    value = _light(runner.step_once())
+                    out.put(("snap", value, _state(runner, paused)))
                 elif name == "reset":
                     runner.reset()
                     t0_wall = None
@@ -145,20 +284,22 @@ def _child(conn: Any, spec: _Spec) -> None:  # pragma: no cover - runs in the ch
                         sim.command(HeadCommand("stop"))
                     except Exception:  # noqa: BLE001 - stopping must not fail
                         pass
-                    conn.send(("reply", call_id, True, None, _state(runner, paused)))
+                    out.put(("reply", call_id, True, None, _state(runner, paused)))
                     break
                 else:
                     raise ValueError(f"unknown command {name!r}")
             except Exception as exc:  # noqa: BLE001 - the parent re-raises it
                 ok, value = False, exc
-            conn.send(("reply", call_id, ok, value, _state(runner, paused)))
+            out.put(("reply", call_id, ok, value, _state(runner, paused)))
             continue
         # 2. one frame
         if paused:
             steps -= 1
         snap = runner.step_once()
-        conn.send(("snap", snap, _state(runner, paused)))
-    conn.close()
+        out.put(("snap", _light(snap), _state(runner, paused)))
+    ch.sock.setblocking(True)
+    ch.flush()
+    ch.sock.close()
 
 
 # --- the parent ----------------------------------------------------------------------------
@@ -168,7 +309,7 @@ class _TrackerMirror:
     def __init__(self, owner: ProcessRunner, params: Params) -> None:
         self._owner = owner
         self._params = params
-        self.frame_count = 1
+        self.frame_count = 0
         self.attending: int | None = None
 
     @property
@@ -238,21 +379,27 @@ class ProcessRunner:
         self._reply_cond = threading.Condition()
         self._next_id = 0
         self._dead: str | None = None
-        ctx = mp.get_context("spawn")
-        self._conn, child_conn = ctx.Pipe(duplex=True)
-        self._proc = ctx.Process(
-            target=_child,
-            args=(child_conn, _Spec(scenario, float(fps), int(seed), params, realtime)),
-            name=f"otelo-engine-{scenario}",
-            daemon=True,
-        )
-        self._proc.start()
-        child_conn.close()
-        if not self._conn.poll(_START_TIMEOUT_S):
+        ours, theirs = socket.socketpair()
+        for sk in (ours, theirs):
+            sk.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4 << 20)
+            sk.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        self._ch = _Channel(ours, nonblocking=False)
+        try:
+            self._proc = subprocess.Popen(
+                [sys.executable, "-m", "tracker.engine_process", str(theirs.fileno())],
+                pass_fds=(theirs.fileno(),),
+                start_new_session=True,
+                env={**os.environ, "PYTHONPATH": _pythonpath()},
+            )
+        finally:
+            theirs.close()
+        try:
+            self._ch.send_now(_Spec(scenario, float(fps), int(seed), params, realtime))
+            kind, info, state = self._ch.recv_one(_START_TIMEOUT_S)
+        except (EOFError, OSError) as exc:
             self._proc.kill()
-            raise EngineProcessError(f"the engine process did not start in {_START_TIMEOUT_S} s")
-        kind, info, state = self._conn.recv()
-        assert kind == "hello"
+            ours.close()
+            raise EngineProcessError(f"the engine process did not start: {exc}") from None
         self.source: SourceInfo = info
         self._apply_state(state)
         self._reader = threading.Thread(target=self._read, name="otelo-engine-reader", daemon=True)
@@ -267,24 +414,29 @@ class ProcessRunner:
     def _read(self) -> None:
         while True:
             try:
-                msg = self._conn.recv()
-            except (EOFError, OSError):
+                if not self._ch.read_some():
+                    break
+            except OSError:
                 break
-            if msg[0] == "snap":
-                _, snap, state = msg
-                self._latest = snap
-                self._apply_state(state)
-                for fn in list(self._listeners):
-                    fn(snap)
-            else:
-                _, call_id, ok, value, state = msg
-                self._apply_state(state)
-                with self._reply_cond:
-                    self._replies[call_id] = [ok, value]
-                    self._reply_cond.notify_all()
+            for msg in self._ch.messages():
+                self._dispatch(msg)
         self._dead = self._dead or "the engine process ended"
         with self._reply_cond:
             self._reply_cond.notify_all()
+
+    def _dispatch(self, msg: tuple) -> None:
+        if msg[0] == "snap":
+            _, snap, state = msg
+            self._latest = snap
+            self._apply_state(state)
+            for fn in list(self._listeners):
+                fn(snap)
+        else:
+            _, call_id, ok, value, state = msg
+            self._apply_state(state)
+            with self._reply_cond:
+                self._replies[call_id] = [ok, value]
+                self._reply_cond.notify_all()
 
     def _call(self, name: str, *args: Any) -> Any:
         with self._op_lock:
@@ -293,7 +445,11 @@ class ProcessRunner:
             with self._send_lock:
                 self._next_id += 1
                 call_id = self._next_id
-                self._conn.send((call_id, name, args))
+                try:
+                    self._ch.send_now((call_id, name, args))
+                except OSError as exc:
+                    self._dead = f"the engine process is gone ({exc})"
+                    raise EngineProcessError(self._dead) from None
             end = time.monotonic() + _CALL_TIMEOUT_S
             with self._reply_cond:
                 while call_id not in self._replies:
@@ -315,17 +471,22 @@ class ProcessRunner:
 
     def stop(self, timeout: float = 5.0) -> None:
         """End the child (the head is sent a stop command first)."""
-        if self._dead is None and self._proc.is_alive():
+        if self._dead is None and self._proc.poll() is None:
             try:
                 self._call("stop")
             except EngineProcessError:
                 pass
         self._dead = self._dead or "the engine process was stopped"
-        self._proc.join(timeout)
-        if self._proc.is_alive():
+        try:
+            self._proc.wait(timeout)
+        except subprocess.TimeoutExpired:
             self._proc.kill()
-            self._proc.join(timeout)
-        self._conn.close()
+            self._proc.wait(timeout)
+        try:
+            self._ch.sock.shutdown(socket.SHUT_RDWR)  # wakes the reader thread
+        except OSError:
+            pass
+        self._ch.sock.close()
         self._reader.join(timeout)
 
     def pause(self) -> None:
@@ -381,3 +542,25 @@ class ProcessRunner:
     def pid(self) -> int | None:
         """The child's process id."""
         return self._proc.pid
+
+
+def _pythonpath() -> str:
+    """This package's folder first, so that the child imports the same ``tracker``."""
+    root = str(Path(__file__).resolve().parents[1])
+    rest = os.environ.get("PYTHONPATH", "")
+    return root + (os.pathsep + rest if rest else "")
+
+
+def _main(argv: list[str]) -> None:  # pragma: no cover - runs in the child
+    sock = socket.socket(fileno=int(argv[0]))
+    ch = _Channel(sock, nonblocking=False)
+    spec = ch.recv_one(None)
+    ch.sock.setblocking(False)
+    _child(ch, spec)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    # through the package, so that what the child pickles names tracker.engine_process
+    from tracker.engine_process import _main as _package_main
+
+    _package_main(sys.argv[1:])

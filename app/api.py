@@ -33,6 +33,7 @@ import math
 import threading
 import time
 from collections.abc import AsyncIterator, Callable
+from http.cookies import SimpleCookie
 from pathlib import Path
 from typing import Annotated, Any, Literal
 from urllib.parse import parse_qs, quote, urlsplit
@@ -55,6 +56,7 @@ from swagger_ui_bundle import swagger_ui_path
 
 from app import overlay
 from app.catalog import CatalogError
+from app.console_proxy import COOKIE, mount_console_proxy
 from app.display import DisplayImages
 from app.session import SOURCES, Session, SessionError
 from tracker import GROUPS, ParamError, Params
@@ -428,15 +430,17 @@ _DOCS_ASSETS = "/docs-assets"
 
 
 class _TokenGuard:
-    """ASGI middleware: every HTTP request but ``GET /api/health`` needs the token, as
-    ``Authorization: Bearer <token>`` or ``?token=<token>``."""
+    """ASGI middleware: every HTTP request and WebSocket but ``GET /api/health`` needs the
+    token, as ``Authorization: Bearer <token>``, ``?token=<token>`` or the console's cookie
+    (:data:`app.console_proxy.COOKIE`, set when the console page is opened with the token).
+    """
 
     def __init__(self, app: Any, token: str) -> None:
         self.app = app
         self._token = token.encode()
 
     def _allowed(self, scope: dict[str, Any]) -> bool:
-        if scope["method"] in ("GET", "HEAD") and (
+        if scope.get("method") in ("GET", "HEAD") and (
             scope["path"] == "/api/health" or scope["path"].startswith(_DOCS_ASSETS + "/")
         ):
             return True  # liveness, and the public Swagger UI files
@@ -445,12 +449,22 @@ class _TokenGuard:
                 scheme, _, given = value.partition(b" ")
                 if scheme.lower() == b"bearer" and hmac.compare_digest(given.strip(), self._token):
                     return True
+            if key == b"cookie":
+                jar = SimpleCookie()
+                jar.load(value.decode("latin-1"))
+                given = jar.get(COOKIE)
+                if given is not None and hmac.compare_digest(given.value.encode(), self._token):
+                    return True
         query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
         return any(hmac.compare_digest(v.encode(), self._token) for v in query.get("token", []))
 
     async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
-        if scope["type"] != "http" or self._allowed(scope):
+        if scope["type"] not in ("http", "websocket") or self._allowed(scope):
             await self.app(scope, receive, send)
+            return
+        if scope["type"] == "websocket":
+            await receive()  # websocket.connect
+            await send({"type": "websocket.close", "code": 1008})
             return
         response = _error(
             401,
@@ -468,6 +482,7 @@ def create_api(
     token: str | None = None,
     console_url: str | None = None,
     display: DisplayImages | None = None,
+    console_port: int | None = None,
 ) -> FastAPI:
     """The HTTP API of ``session``.
 
@@ -482,6 +497,9 @@ def create_api(
         from the browser (CORS: the console's image panel streams and takes clicks here).
     display : DisplayImages, optional
         The console's rendered pair, streamed by ``/api/stream/{camera}.mjpg?view=console``.
+    console_port : int, optional
+        With a token: the loopback port of the viser console, served behind the token at
+        ``/console/`` (:mod:`app.console_proxy`).
     """
     app = FastAPI(
         title="Otelo API",
@@ -999,6 +1017,8 @@ def create_api(
         head.release()
         return _reply(head.status())
 
+    if token and console_port:
+        mount_console_proxy(app, console_port, token)
     if token:
         app.add_middleware(_TokenGuard, token=token)
     if console_url:

@@ -21,6 +21,7 @@ import sys
 import threading
 from dataclasses import dataclass
 from typing import Any
+from urllib.parse import quote
 
 __all__ = ["is_loopback", "ServerHandle", "start_servers", "serve"]
 
@@ -46,14 +47,19 @@ class ServerHandle:
     api_port: int
     console_port: int
     host: str
+    token: str | None = None
 
     @property
     def console_url(self) -> str:
-        return (
-            f"http://127.0.0.1:{self.console_port}"
-            if not is_loopback(self.host)
-            else f"http://{self.host}:{self.console_port}"
-        )
+        """Where a browser opens the console: with a token, behind it on the API port."""
+        if self.token:
+            return f"{self.api_url}/console/?token={quote(self.token)}"
+        return f"http://{self.host}:{self.console_port}"
+
+    @property
+    def local_console_url(self) -> str:
+        """viser itself (loopback)."""
+        return f"http://127.0.0.1:{self.console_port}"
 
     @property
     def api_url(self) -> str:
@@ -126,6 +132,7 @@ def start_servers(
         token=token,
         console_url=f"http://{console_host}:{console_port}",
         display=console.display,
+        console_port=console_port,
     )
     config = uvicorn.Config(
         api, host=host, port=api_port, log_level="warning", access_log=False, lifespan="off"
@@ -137,7 +144,7 @@ def start_servers(
         if server.started:
             break
         threading.Event().wait(0.01)
-    return ServerHandle(session, console, server, thread, api_port, console_port, host)
+    return ServerHandle(session, console, server, thread, api_port, console_port, host, token)
 
 
 def serve(

@@ -42,6 +42,7 @@ from typing import Any
 
 from tracker import FrameResult, Params, RunMetrics
 from tracker.engine import Tracker
+from tracker.runner import Observed
 
 from .replay import Event, RecordedFrame, Recording, result_from_dict
 
@@ -108,7 +109,7 @@ def _apply_action(tracker: Tracker, ev: Event) -> None:
         tracker.reset()
 
 
-class ReviewRunner:
+class ReviewRunner(Observed):
     """Timeline over a :class:`ReviewIndex` (see the module's docstring).
 
     Parameters
@@ -214,16 +215,6 @@ class ReviewRunner:
     def frames_done(self) -> int:
         """Frames up to and including the one shown (0 before the first is shown)."""
         return self._shown + 1
-
-    def latest(self) -> ReviewSnapshot | None:
-        return self._latest
-
-    def add_listener(self, fn: Callable[[Any], None]) -> None:
-        self._listeners.append(fn)
-
-    def remove_listener(self, fn: Callable[[Any], None]) -> None:
-        if fn in self._listeners:
-            self._listeners.remove(fn)
 
     def add_state_listener(self, fn: Callable[[], None]) -> None:
         """``fn()`` when the timeline's state changes (play/pause, end, re-run progress)."""

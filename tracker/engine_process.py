@@ -54,7 +54,7 @@ from pathlib import Path
 from typing import Any
 
 from .params import Params
-from .runner import Runner, Snapshot
+from .runner import Observed, Runner, Snapshot
 from .types import HeadCommand
 
 __all__ = ["ProcessRunner", "EngineProcessError"]
@@ -339,7 +339,7 @@ class _MetricsProxy:
         return self._owner._call("metrics_report", kwargs)
 
 
-class ProcessRunner:
+class ProcessRunner(Observed):
     """A simulated scenario's closed loop in a child process (:class:`Runner`'s API).
 
     Parameters
@@ -527,16 +527,6 @@ class ProcessRunner:
     def set_params(self, params: Params) -> None:
         self._call("set_params", params)
         self.tracker._params = params
-
-    def latest(self) -> Snapshot | None:
-        return self._latest
-
-    def add_listener(self, fn: Callable[[Snapshot], None]) -> None:
-        self._listeners.append(fn)
-
-    def remove_listener(self, fn: Callable[[Snapshot], None]) -> None:
-        if fn in self._listeners:
-            self._listeners.remove(fn)
 
     @property
     def pid(self) -> int | None:

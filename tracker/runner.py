@@ -62,7 +62,29 @@ class Snapshot:
     process_ms: float
 
 
-class Runner:
+class Observed:
+    """The latest snapshot and the per-frame listeners, as every runner has them
+    (:class:`Runner`, :class:`tracker.engine_process.ProcessRunner`, the console's review
+    runner). A subclass sets ``_latest`` and ``_listeners`` and calls the listeners."""
+
+    _latest: Any
+    _listeners: list[Callable[[Any], None]]
+
+    def latest(self) -> Any:
+        """The most recent frame and result (never blocks)."""
+        return self._latest
+
+    def add_listener(self, fn: Callable[[Any], None]) -> None:
+        """Call ``fn(snapshot)`` after every frame, from the loop's thread: keep it short."""
+        self._listeners.append(fn)
+
+    def remove_listener(self, fn: Callable[[Any], None]) -> None:
+        """Stop calling ``fn`` (no error if it was not added)."""
+        if fn in self._listeners:
+            self._listeners.remove(fn)
+
+
+class Runner(Observed):
     """Connect a source/head to a tracker, frame by frame.
 
     Parameters
@@ -201,19 +223,6 @@ class Runner:
     def set_params(self, params: Params) -> None:
         """Replace the tracker's parameters; they apply from the next frame."""
         self.tracker.params = params
-
-    def latest(self) -> Snapshot | None:
-        """The most recent frame and result (never blocks)."""
-        return self._latest
-
-    def add_listener(self, fn: Callable[[Snapshot], None]) -> None:
-        """Call ``fn(snapshot)`` after every frame, from the loop's thread: keep it short."""
-        self._listeners.append(fn)
-
-    def remove_listener(self, fn: Callable[[Snapshot], None]) -> None:
-        """Stop calling ``fn`` (no error if it was not added)."""
-        if fn in self._listeners:
-            self._listeners.remove(fn)
 
     def _loop(self) -> None:
         while not self._stop:

@@ -1218,7 +1218,10 @@ class Console:
                 plot.title = full
             plot.data = (t, *cols)
         self.html_list.content = dynamic_list_html(
-            latest, self.session.control_state().get("attending")
+            latest,
+            self.session.control_state().get("attending"),
+            attend_url=f"{self.api_url}/api/attend/" if self.api_url else None,
+            query=f"?token={quote(self._token)}" if self._token else "",
         )
 
     def _series_for(self, ids: list[int], tracked: int | None, selected: int | None) -> tuple:

@@ -219,8 +219,14 @@ _TH = "style='text-align:right;padding:1px 3px;border-bottom:1px solid #999'"
 _TD = "style='text-align:right;padding:1px 3px'"
 
 
-def dynamic_list_html(summary: Any, attending: int | None = None) -> str:
-    """The dynamic list (section 2.5) of the latest processed frame as an HTML table."""
+def dynamic_list_html(
+    summary: Any, attending: int | None = None, attend_url: str | None = None, query: str = ""
+) -> str:
+    """The dynamic list (section 2.5) of the latest processed frame as an HTML table.
+
+    With ``attend_url`` (``.../api/attend/``) a click on a row posts ``attend_url + id +
+    query``: top-down attention to that target.
+    """
     if summary is None:
         return "<p style='font-size:12px'>No processed frame yet.</p>"
     terms = ("npix", "velocity", "density", "timer", "disparity")
@@ -244,7 +250,15 @@ def dynamic_list_html(summary: Any, attending: int | None = None) -> str:
             f"<td {_TD}><b>{_fmt(tg['interest'])}</b></td>",
             f"<td style='text-align:left;padding:1px 3px'>{html.escape(text)}</td>",
         ]
-        rows.append(f"<tr style='{style}' data-target-id='{tg['id']}'>{''.join(cells)}</tr>")
+        click = ""
+        if attend_url:
+            url = html.escape(f"{attend_url}{int(tg['id'])}{query}", quote=True)
+            click = (
+                f" onclick=\"fetch('{url}',{{method:'POST'}})\""
+                f" title='Click to attend to target {int(tg['id'])}'"
+            )
+            style += ";cursor:pointer"
+        rows.append(f"<tr style='{style}' data-target-id='{tg['id']}'{click}>{''.join(cells)}</tr>")
     if not rows:
         rows.append(f"<tr><td colspan='{len(head)}' style='padding:2px'>empty list</td></tr>")
     ths = "".join(f"<th {_TH}>{h}</th>" for h in head)

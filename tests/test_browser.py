@@ -242,6 +242,32 @@ def test_clicking_a_target_on_the_dominant_image_attends_to_it(page: Page, serve
     assert api.get("/api/state").json()["attending"] is None
 
 
+def test_clicking_a_row_of_the_dynamic_list_attends_to_it(page: Page, servers) -> None:
+    api = _api(servers)
+    page.get_by_role("tab", name="Attention").click()
+    for _ in range(30):
+        res = api.get("/api/state").json().get("result") or {}
+        others = [t["id"] for t in res.get("targets", []) if t["id"] != res.get("tracked_id")]
+        if not others:
+            api.post("/api/control/static-search")
+            time.sleep(0.5)
+            continue
+        row = page.locator(f'#otelo-dynamic-list tr[data-target-id="{others[0]}"]')
+        try:  # the table is redrawn 5 times a second: the row may go under the click
+            row.click(timeout=1000)
+        except Exception:  # noqa: BLE001
+            continue
+        got = _wait(lambda: api.get("/api/state").json()["attending"], timeout=2)
+        if got is not None:
+            assert got == others[0]
+            break
+    else:
+        pytest.fail("no click on a row of the dynamic list made the head attend")
+    assert _wait(lambda a=got: page.get_by_text("(top-down)").count() >= 1, timeout=3)
+    api.delete("/api/attend")
+    assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
+
+
 def test_pause_stops_the_frame_counter_and_step_advances_one(page: Page, servers) -> None:
     page.get_by_role("tab", name="Live").click()
     page.get_by_role("button", name="Pause").click()

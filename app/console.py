@@ -20,14 +20,13 @@ most ~25 times a second (frames in between are skipped).
 
 from __future__ import annotations
 
-import html
 import json
 import logging
 import math
 import threading
 import time
 from typing import Any
-from urllib.parse import quote
+from urllib.parse import quote, urlsplit
 
 import numpy as np
 import viser
@@ -38,6 +37,7 @@ from app.console_views import (
     BASE_TO_WORLD,
     OBJECT_COLOURS,
     QUANTITIES,
+    api_base_js,
     camera_poses,
     compare_html,
     dynamic_list_html,
@@ -141,6 +141,7 @@ class Console:
     ) -> None:
         self.session = session
         self.api_url = api_url.rstrip("/") if api_url else None
+        self._api_port = urlsplit(self.api_url).port if self.api_url else None
         self._token = token
         self.display = DisplayImages()
         self.frame_code = False
@@ -1035,14 +1036,14 @@ class Console:
             return "<p>No HTTP API runs with this console: the stereo pair is not shown.</p>"
         w, h = self._image_size
         tok = f"&token={quote(self._token)}" if self._token else ""
-        api = html.escape(self.api_url, quote=True)
+        api = api_base_js(self._api_port)
         height = round(PANEL_WIDTH * h / w)
         click = (
             "var r=this.getBoundingClientRect();"
             f"var x=(event.clientX-r.left)*{w}/r.width-0.5,"
             f"y=(event.clientY-r.top)*{h}/r.height-0.5;"
             "var m=document.getElementById('otelo-click');"
-            f"fetch('{api}/api/attend-at?x='+x.toFixed(1)+'&y='+y.toFixed(1)+'{tok}',"
+            f"fetch({api}+'/api/attend-at?x='+x.toFixed(1)+'&y='+y.toFixed(1)+'{tok}',"
             "{method:'POST'}).then(function(q){return q.json().then(function(j){"
             "m.textContent=q.ok?'Attending to target '+j.target_id:"
             "(j.detail&&j.detail[0]?j.detail[0].message:'refused');});})"
@@ -1050,10 +1051,14 @@ class Console:
         )
 
         def img(camera: str, caption: str, extra: str = "", cursor: str = "default") -> str:
-            src = f"{api}/api/stream/{camera}.mjpg?view=console{tok}"
+            # innerHTML runs no <script>: the stream's address is set by the handler of the
+            # placeholder's load error, from the page's own location
+            path = f"/api/stream/{camera}.mjpg?view=console{tok}"
+            load = f"this.onerror=null;this.src={api}+'{path}'"
             return (
                 f'<figure style="margin:0"><img id="otelo-{camera}" crossorigin="anonymous" '
-                f'src="{src}" width="{PANEL_WIDTH}" height="{height}" alt="{caption}" '
+                f'src="data:," onerror="{load}" '
+                f'width="{PANEL_WIDTH}" height="{height}" alt="{caption}" '
                 f'style="display:block;background:#000;image-rendering:pixelated;cursor:{cursor}"{extra}>'
                 f'<figcaption style="font-size:12px">{caption}</figcaption></figure>'
             )
@@ -1220,7 +1225,7 @@ class Console:
         self.html_list.content = dynamic_list_html(
             latest,
             self.session.control_state().get("attending"),
-            attend_url=f"{self.api_url}/api/attend/" if self.api_url else None,
+            api_port=self._api_port,
             query=f"?token={quote(self._token)}" if self._token else "",
         )
 

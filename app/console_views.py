@@ -219,13 +219,20 @@ _TH = "style='text-align:right;padding:1px 3px;border-bottom:1px solid #999'"
 _TD = "style='text-align:right;padding:1px 3px'"
 
 
+def api_base_js(api_port: int) -> str:
+    """A JavaScript expression: the API's base URL as the page's browser reaches it (the
+    page's own host, the API's port). The same for the console opened on viser's port and
+    behind the token on the API's (``/console/``), from this machine or another."""
+    return f"(location.protocol+'//'+location.hostname+':{int(api_port)}')"
+
+
 def dynamic_list_html(
-    summary: Any, attending: int | None = None, attend_url: str | None = None, query: str = ""
+    summary: Any, attending: int | None = None, api_port: int | None = None, query: str = ""
 ) -> str:
     """The dynamic list (section 2.5) of the latest processed frame as an HTML table.
 
-    With ``attend_url`` (``.../api/attend/``) a click on a row posts ``attend_url + id +
-    query``: top-down attention to that target.
+    With ``api_port`` a click on a row posts ``/api/attend/{id}`` + ``query`` to the API:
+    top-down attention to that target.
     """
     if summary is None:
         return "<p style='font-size:12px'>No processed frame yet.</p>"
@@ -251,10 +258,10 @@ def dynamic_list_html(
             f"<td style='text-align:left;padding:1px 3px'>{html.escape(text)}</td>",
         ]
         click = ""
-        if attend_url:
-            url = html.escape(f"{attend_url}{int(tg['id'])}{query}", quote=True)
+        if api_port:
+            path = html.escape(f"/api/attend/{int(tg['id'])}{query}", quote=True)
             click = (
-                f" onclick=\"fetch('{url}',{{method:'POST'}})\""
+                f" onclick=\"fetch({api_base_js(api_port)}+'{path}',{{method:'POST'}})\""
                 f" title='Click to attend to target {int(tg['id'])}'"
             )
             style += ";cursor:pointer"

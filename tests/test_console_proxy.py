@@ -72,5 +72,20 @@ def test_console_loads_behind_the_token_in_chromium(servers) -> None:
             assert wait_for(lambda: shown_frame(page) >= n0 + 5, 10), "images must update"
             ARTIFACTS.mkdir(parents=True, exist_ok=True)
             page.screenshot(path=str(ARTIFACTS / "console-behind-token.png"))
+            # the streams' address follows the page's host, not the one the server knows
+            # (a browser elsewhere reaches a wildcard-bound API by the machine's name)
+            other = servers.console_url.replace("127.0.0.1", "localhost")
+            page.goto(other)
+            page.wait_for_selector("#otelo-dominant", timeout=30_000)
+            src = page.locator("#otelo-dominant").get_attribute("src")
+            assert wait_for(
+                lambda: (
+                    page.locator("#otelo-dominant")
+                    .evaluate("e => e.src")
+                    .startswith(f"http://localhost:{servers.api_port}/api/stream/dominant.mjpg")
+                ),
+                10,
+            ), src
+            assert wait_for(lambda: shown_frame(page) is not None, 30)
         finally:
             browser.close()

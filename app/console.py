@@ -26,7 +26,7 @@ import math
 import threading
 import time
 from typing import Any
-from urllib.parse import quote, urlsplit
+from urllib.parse import quote
 
 import numpy as np
 import viser
@@ -112,8 +112,9 @@ class Console:
         The live session; the console only talks to it.
     host, port : str, int
         Where viser listens (``port=0``: any free port; see :attr:`port`).
-    api_url : str, optional
-        The HTTP API as a browser reaches it. The stereo pair is shown as two MJPEG streams
+    api_port : int, optional
+        The HTTP API's port (the browser reaches it on the page's own host, see
+        :func:`app.console_views.api_base_js`). The stereo pair is shown as two MJPEG streams
         of the console's own rendering from there (``?view=console``), and a click on the
         dominant image posts ``/api/attend-at``. viser's GUI images report no clicks, and a
         browser decodes an MJPEG stream natively, far cheaper than a GUI image message
@@ -136,12 +137,11 @@ class Console:
         *,
         host: str = "127.0.0.1",
         port: int = 8080,
-        api_url: str | None = None,
+        api_port: int | None = None,
         token: str | None = None,
     ) -> None:
         self.session = session
-        self.api_url = api_url.rstrip("/") if api_url else None
-        self._api_port = urlsplit(self.api_url).port if self.api_url else None
+        self._api_port = int(api_port) if api_port else None
         self._token = token
         self.display = DisplayImages()
         self.frame_code = False
@@ -170,7 +170,6 @@ class Console:
         self._plots: list[Any] = []
         self._plot_series_key: list[tuple] = []
         self._last_image_seq = -1
-        self._last_image_frame: int | None = None
         self._last_plot = 0.0
         self._last_scene = 0.0
         self._last_metrics = 0.0
@@ -883,8 +882,6 @@ class Console:
         if snap is not None and seq != self._last_image_seq:
             self._last_image_seq = seq
             self._push_images(snap, now)
-        elif snap is None and self._last_image_frame is not None:
-            self._last_image_frame = None  # after a reset
         if self._params_dirty:
             self._params_dirty = False
             self._sync_params()
@@ -1032,7 +1029,7 @@ class Console:
     def _pair_html(self) -> str:
         """The pair panel: two <img> on the API's MJPEG streams of :attr:`display`; a click
         on the dominant one posts its source pixel to ``/api/attend-at``."""
-        if self.api_url is None:
+        if self._api_port is None:
             return "<p>No HTTP API runs with this console: the stereo pair is not shown.</p>"
         w, h = self._image_size
         tok = f"&token={quote(self._token)}" if self._token else ""
@@ -1101,7 +1098,6 @@ class Console:
         self.images_pushed += 1
         if getattr(snap, "seq", None) is not None:
             self._sync_review()
-        self._last_image_frame = res.frame
         hz = SCENE_RATES.get(self.dd_scene.value, 0.0)
         if hz > 0 and now - self._last_scene >= 1.0 / hz:
             self._last_scene = now

@@ -1,9 +1,10 @@
 """The console's stereo pair as JPEG, rendered once per display tick for every viewer.
 
-The console draws the pair with its overlay choices at the display rate (25 Hz), whether
-or not a browser watches; every browser's image panel is an MJPEG stream of these bytes
-(``/api/stream/{camera}.mjpg?view=console``). The cost of the views is thus one rendering
-per tick, the same with no viewer as with ten: a viewer adds only the sending.
+The console draws the pair with its overlay choices at the display rate
+(:data:`app.console.IMAGE_HZ`), whether or not a browser watches; every browser's image
+panel is an MJPEG stream of these bytes (``/api/stream/{camera}.mjpg?view=console``). The
+cost of the views is thus one rendering per tick, the same with no viewer as with ten: a
+viewer adds only the sending.
 """
 
 from __future__ import annotations
@@ -30,19 +31,18 @@ class DisplayFrame:
 
 
 class DisplayImages:
-    """Latest :class:`DisplayFrame`, with a wait for the next one (thread-safe)."""
+    """Latest :class:`DisplayFrame`, with an asyncio wait for the next one (thread-safe)."""
 
     def __init__(self) -> None:
-        self._cond = threading.Condition()
+        self._lock = threading.Lock()
         self._latest: DisplayFrame | None = None
         self._seq = 0
         self._waiters: list[tuple[Any, asyncio.Event]] = []
 
     def publish(self, frame: int, dominant: bytes, nondominant: bytes) -> DisplayFrame:
-        with self._cond:
+        with self._lock:
             self._seq += 1
             self._latest = DisplayFrame(self._seq, int(frame), dominant, nondominant)
-            self._cond.notify_all()
             waiters, self._waiters = self._waiters, []
             out = self._latest
         for loop, event in waiters:
@@ -55,19 +55,10 @@ class DisplayImages:
     def latest(self) -> DisplayFrame | None:
         return self._latest
 
-    def wait_newer(self, seq: int, timeout: float) -> DisplayFrame | None:
-        """The first frame with ``seq`` above ``seq`` (None after ``timeout`` s)."""
-        with self._cond:
-            self._cond.wait_for(
-                lambda: self._latest is not None and self._latest.seq > seq, timeout
-            )
-            cur = self._latest
-            return cur if cur is not None and cur.seq > seq else None
-
     async def next_after(self, seq: int, timeout: float) -> DisplayFrame | None:
         """Await the first frame with ``seq`` above ``seq`` (None after ``timeout`` s)."""
         event = asyncio.Event()
-        with self._cond:
+        with self._lock:
             cur = self._latest
             if cur is not None and cur.seq > seq:
                 return cur
@@ -75,7 +66,7 @@ class DisplayImages:
         try:
             await asyncio.wait_for(event.wait(), timeout)
         except TimeoutError:
-            with self._cond:
+            with self._lock:
                 self._waiters = [w for w in self._waiters if w[1] is not event]
         cur = self._latest
         return cur if cur is not None and cur.seq > seq else None

@@ -122,7 +122,7 @@ def start_servers(
         session,
         host=console_host,
         port=port,
-        api_url=f"http://{browser_host(host)}:{api_port}",
+        api_port=api_port,
         token=token,
     )
     console.start()

@@ -313,9 +313,19 @@ def _parse_layers(layers: str | None) -> tuple[str, ...]:
     return names
 
 
+def _multipart(parts: AsyncIterator[bytes]) -> StreamingResponse:
+    """An MJPEG response (multipart/x-mixed-replace) of ``parts``, never cached."""
+    return StreamingResponse(
+        parts,
+        media_type=f"multipart/x-mixed-replace; boundary={_BOUNDARY}",
+        headers={"Cache-Control": "no-cache, no-store", "X-Accel-Buffering": "no"},
+    )
+
+
 class _ImageCache:
-    """The JPEG of the newest frame per (camera, layers, scale), rendered once for every
-    client of that stream (several browsers on one stream cost one encoding)."""
+    """The last JPEG per (camera, layers, scale): clients of one stream that ask for the
+    same frame share one encoding (at full speed they rarely ask for the same frame: the
+    console's own view, :class:`app.display.DisplayImages`, renders once for all)."""
 
     def __init__(self, session: Session) -> None:
         self._session = session
@@ -836,11 +846,7 @@ def create_api(
             for name, value in (("layers", layers), ("scale", scale)):
                 if value is not None:
                     raise ApiError(422, name, "not with view=console (the console's choice)")
-            return StreamingResponse(
-                _console_parts(request, display, camera, frames, console_period),
-                media_type=f"multipart/x-mixed-replace; boundary={_BOUNDARY}",
-                headers={"Cache-Control": "no-cache, no-store", "X-Accel-Buffering": "no"},
-            )
+            return _multipart(_console_parts(request, display, camera, frames, console_period))
 
         async def parts() -> AsyncIterator[bytes]:
             waiter = _FrameWaiter(session)
@@ -867,43 +873,29 @@ def create_api(
             finally:
                 waiter.close()
 
-        return StreamingResponse(
-            parts(),
-            media_type=f"multipart/x-mixed-replace; boundary={_BOUNDARY}",
-            headers={"Cache-Control": "no-cache, no-store", "X-Accel-Buffering": "no"},
-        )
+        return _multipart(parts())
 
-    @app.get(
-        "/api/stream/dominant.mjpg",
-        tags=["streams"],
-        summary="MJPEG of the dominant (left) camera with overlays",
-        response_class=StreamingResponse,
-    )
-    async def stream_dominant(
-        request: Request,
-        layers: LayersQuery = None,
-        frames: FramesQuery = None,
-        fps: FpsQuery = None,
-        scale: ScaleQuery = None,
-        view: ViewQuery = None,
-    ) -> StreamingResponse:
-        return await mjpeg(request, "dominant", layers, frames, fps, scale, view)
+    def stream_route(camera: str, label: str) -> None:
+        async def stream(
+            request: Request,
+            layers: LayersQuery = None,
+            frames: FramesQuery = None,
+            fps: FpsQuery = None,
+            scale: ScaleQuery = None,
+            view: ViewQuery = None,
+        ) -> StreamingResponse:
+            return await mjpeg(request, camera, layers, frames, fps, scale, view)
 
-    @app.get(
-        "/api/stream/nondominant.mjpg",
-        tags=["streams"],
-        summary="MJPEG of the non-dominant (right) camera with overlays",
-        response_class=StreamingResponse,
-    )
-    async def stream_nondominant(
-        request: Request,
-        layers: LayersQuery = None,
-        frames: FramesQuery = None,
-        fps: FpsQuery = None,
-        scale: ScaleQuery = None,
-        view: ViewQuery = None,
-    ) -> StreamingResponse:
-        return await mjpeg(request, "nondominant", layers, frames, fps, scale, view)
+        app.get(
+            f"/api/stream/{camera}.mjpg",
+            tags=["streams"],
+            summary=f"MJPEG of the {label} camera with overlays",
+            response_class=StreamingResponse,
+            name=f"stream_{camera}",
+        )(stream)
+
+    stream_route("dominant", "dominant (left)")
+    stream_route("nondominant", "non-dominant (right)")
 
     @app.get(
         "/api/events",

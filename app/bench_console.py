@@ -36,10 +36,11 @@ from typing import Any
 
 from .display import FRAME_CODE_JS
 
-__all__ = ["run_console_bench", "chromium_command"]
+__all__ = ["run_console_bench", "chromium_command", "CHROMIUM", "CHROMIUM_ARGS"]
 
 CHROMIUM = "/usr/bin/chromium"
-_ARGS = [
+"""Debian's Chromium (Playwright's own browser download does not work here)."""
+CHROMIUM_ARGS = [
     "--headless",
     "--no-sandbox",
     "--disable-gpu",
@@ -190,7 +191,7 @@ def run_console_bench(clients: int = 3, seconds: float = 8.0) -> dict[str, Any]:
     with sync_playwright() as pw:
         for priority, nice in (("same", 0), ("nice", 10)):
             exe = chromium_command(folder, nice)
-            browser = pw.chromium.launch(executable_path=exe, args=_ARGS)
+            browser = pw.chromium.launch(executable_path=exe, args=CHROMIUM_ARGS)
             try:
                 for rt in (False, True):
                     out["modes"].append(_one_mode(browser, rt, clients, seconds, priority))

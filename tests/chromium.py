@@ -6,17 +6,10 @@ import os
 import time
 from pathlib import Path
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+from app import bench_console
+
+CHROMIUM = bench_console.CHROMIUM  # the bench's browser and launch arguments: one of each
+ARGS = bench_console.CHROMIUM_ARGS
 ARTIFACTS = Path(
     os.environ.get("OTELO_ARTIFACTS", Path(__file__).resolve().parents[1] / "test-artifacts")
 )

@@ -203,8 +203,7 @@ def _child(ch: _Channel, spec: _Spec) -> None:  # pragma: no cover - runs in the
     sim = Simulator(spec.scenario, fps=spec.fps, seed=spec.seed)
     runner = Runner(sim, params=spec.params, realtime=False, max_frames=None)
     info = SourceInfo(float(sim.fps), float(sim.baseline), sim.width, sim.height)
-    out = ch
-    out.put(("hello", info, _state(runner, True)))
+    ch.put(("hello", info, _state(runner, True)))
     inbox: list[Any] = []
     started = False
     paused = True
@@ -233,9 +232,9 @@ def _child(ch: _Channel, spec: _Spec) -> None:  # pragma: no cover - runs in the
         eof = False
         while not inbox:
             wait = None if deadline is None else max(0.0, deadline - time.perf_counter())
-            r, w, _ = select.select([ch.sock], [ch.sock] if out.pending else [], [], wait)
+            r, w, _ = select.select([ch.sock], [ch.sock] if ch.pending else [], [], wait)
             if w:
-                out.flush()
+                ch.flush()
             if r:
                 if not ch.read_some():
                     eof = True
@@ -261,7 +260,7 @@ def _child(ch: _Channel, spec: _Spec) -> None:  # pragma: no cover - runs in the
                     steps += int(args[0])
                 elif name == "step_now":
                     value = _light(runner.step_once())
-                    out.put(("snap", value, _state(runner, paused)))
+                    ch.put(("snap", value, _state(runner, paused)))
                 elif name == "reset":
                     runner.reset()
                     t0_wall = None
@@ -284,19 +283,19 @@ def _child(ch: _Channel, spec: _Spec) -> None:  # pragma: no cover - runs in the
                         sim.command(HeadCommand("stop"))
                     except Exception:  # noqa: BLE001 - stopping must not fail
                         pass
-                    out.put(("reply", call_id, True, None, _state(runner, paused)))
+                    ch.put(("reply", call_id, True, None, _state(runner, paused)))
                     break
                 else:
                     raise ValueError(f"unknown command {name!r}")
             except Exception as exc:  # noqa: BLE001 - the parent re-raises it
                 ok, value = False, exc
-            out.put(("reply", call_id, ok, value, _state(runner, paused)))
+            ch.put(("reply", call_id, ok, value, _state(runner, paused)))
             continue
         # 2. one frame
         if paused:
             steps -= 1
         snap = runner.step_once()
-        out.put(("snap", _light(snap), _state(runner, paused)))
+        ch.put(("snap", _light(snap), _state(runner, paused)))
     ch.sock.setblocking(True)
     ch.flush()
     ch.sock.close()
@@ -373,8 +372,7 @@ class ProcessRunner(Observed):
         self._paused = False
         self._latest: Snapshot | None = None
         self._listeners: list[Callable[[Snapshot], None]] = []
-        self._op_lock = threading.RLock()  # one command at a time; held by locked()
-        self._send_lock = threading.Lock()
+        self._op_lock = threading.RLock()  # one command (send, then reply) at a time
         self._replies: dict[int, list[Any]] = {}
         self._reply_cond = threading.Condition()
         self._next_id = 0
@@ -442,14 +440,13 @@ class ProcessRunner(Observed):
         with self._op_lock:
             if self._dead is not None:
                 raise EngineProcessError(self._dead)
-            with self._send_lock:
-                self._next_id += 1
-                call_id = self._next_id
-                try:
-                    self._ch.send_now((call_id, name, args))
-                except OSError as exc:
-                    self._dead = f"the engine process is gone ({exc})"
-                    raise EngineProcessError(self._dead) from None
+            self._next_id += 1
+            call_id = self._next_id
+            try:
+                self._ch.send_now((call_id, name, args))
+            except OSError as exc:
+                self._dead = f"the engine process is gone ({exc})"
+                raise EngineProcessError(self._dead) from None
             end = time.monotonic() + _CALL_TIMEOUT_S
             with self._reply_cond:
                 while call_id not in self._replies:

@@ -303,3 +303,16 @@ class Pacer:
         delay = self.wall0 + (t_media - self.t0) - self.clock()
         if delay > 0.0 and math.isfinite(delay):
             time.sleep(delay)
+
+    def next_frame(self, g: int, fps: float) -> int:
+        """The index of the frame to give after ``g - 1`` at ``fps`` frames per media
+        second: ``g`` once it is due (waiting for it; the first call anchors the clock), or
+        the newest due frame when behind (the frames between are dropped)."""
+        if self.wall0 is None:
+            self.start(g / fps)
+            return g
+        due = int(math.floor(self.media_now() * fps + 1e-9))
+        if due > g:
+            return due
+        self.wait_until(g / fps)
+        return g

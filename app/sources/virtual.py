@@ -341,16 +341,7 @@ class VirtualHeadSource:
 
     def _next_global(self) -> int:
         g = self._g + 1
-        if not self.realtime:
-            return g
-        if self.pacer.wall0 is None:
-            self.pacer.start(g / self.fps)
-            return g
-        due = int(math.floor(self.pacer.media_now() * self.fps + 1e-9))
-        if due > g:
-            return due
-        self.pacer.wait_until(g / self.fps)
-        return g
+        return self.pacer.next_frame(g, self.fps) if self.realtime else g
 
     def _world_frame(self, g: int) -> None:
         while True:

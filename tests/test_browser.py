@@ -225,11 +225,19 @@ def test_clicking_a_target_on_the_dominant_image_attends_to_it(page: Page, serve
             ),
             timeout=5,
         )
-        if tracked:
+        if not tracked:
+            continue  # the target left the view before the head reached it: try again
+        # the override shows clearly while it holds (the console redraws it within a tick)
+        banner = _wait(
+            lambda a=attending: page.get_by_text(f"Top-down attention: target {a}").count() >= 1,
+            timeout=3,
+        )
+        if banner:
             break
+        # only acceptable if the target was lost meanwhile (which releases the override)
+        assert api.get("/api/state").json()["attending"] != attending, "override not shown"
     else:
         pytest.fail("no click on the dominant image made its target the tracked one")
-    assert page.get_by_text(f"Top-down attention: target {attending}").count() >= 1
     page.screenshot(path=str(ARTIFACTS / "console-attend-click.png"))
     page.get_by_role("button", name="Release").click()
     assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)

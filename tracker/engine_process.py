@@ -539,11 +539,25 @@ def _pythonpath() -> str:
 
 
 def _main(argv: list[str]) -> None:  # pragma: no cover - runs in the child
+    """The child: one thread, OpenCV's thread pool off, quiet when its parent goes.
+
+    ``cv2.setNumThreads(1)``: at 160x120 OpenCV's pool only spins. Measured with the
+    simulated head at full speed: 441 pairs/s on 1.18 cores with the pool, 440 on 1.00
+    without; with three same-priority browsers on this 2-core machine the engine then got
+    0.66-0.70 of a core instead of 0.55-0.60 (the kernel shares a core between process
+    groups, and a one-thread engine keeps its whole share on one core).
+    """
+    import cv2
+
+    cv2.setNumThreads(1)
     sock = socket.socket(fileno=int(argv[0]))
     ch = _Channel(sock, nonblocking=False)
-    spec = ch.recv_one(None)
-    ch.sock.setblocking(False)
-    _child(ch, spec)
+    try:
+        spec = ch.recv_one(None)
+        ch.sock.setblocking(False)
+        _child(ch, spec)
+    except (BrokenPipeError, ConnectionResetError):
+        pass  # the parent is gone without a "stop": nothing to tell anyone
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -15,6 +15,12 @@
    - ``nice``: the browsers at nice 10, standing in for browsers on other devices: what
      remains is the cost of serving them (sending, the viser server).
 
+   Each window also notes the cores the engine's own process used (``/proc``), and so the
+   pairs it made per CPU-second. Software compositing and WebGL take whatever CPU they get
+   (three pages rendered 20-60 frames/s each when they could), so with the browsers at the
+   engine's priority the kernel's fair share between process groups sets the engine's
+   cores; pairs per CPU-second say whether the console made each pair dearer.
+
 2. Latency at 25 fps with one client: the console draws each frame's number into its
    images as a machine-readable code (:func:`app.overlay.draw_frame_code`); the page reads
    the displayed dominant image back (canvas) every 2 ms and at every animation frame and
@@ -89,10 +95,34 @@ def chromium_command(folder: Path, nice: int = 0) -> str:
     return str(path)
 
 
-def _rate(session: Any, seconds: float) -> float:
+def _cpu_seconds(pid: int | None) -> float | None:
+    """User + system CPU seconds of process ``pid`` so far (Linux ``/proc``), or None."""
+    if pid is None:
+        return None
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _rate(session: Any, seconds: float) -> tuple[float, float | None]:
+    """Pairs/s over ``seconds``, and the cores the engine's process used meanwhile (None
+    where the engine runs in this process: its cores are not its own there)."""
+    pid = getattr(session.runner, "pid", None)
+    c0 = _cpu_seconds(pid)
     n0, t0 = session.frames_done, time.perf_counter()
     time.sleep(seconds)
-    return (session.frames_done - n0) / (time.perf_counter() - t0)
+    dt = time.perf_counter() - t0
+    c1 = _cpu_seconds(pid)
+    cores = None if c0 is None or c1 is None else (c1 - c0) / dt
+    return (session.frames_done - n0) / dt, cores
+
+
+def _median_or_none(values: list[float | None]) -> float | None:
+    known = [v for v in values if v is not None]
+    return statistics.median(known) if known else None
 
 
 def _open_pages(browser: Any, url: str, n: int) -> list[Any]:
@@ -126,16 +156,26 @@ def _one_mode(
         alone.append(_rate(session, seconds))
     finally:
         handle.stop()
-    a, w = statistics.median(alone), statistics.median(with_clients)
+    a = statistics.median(r for r, _ in alone)
+    w = statistics.median(r for r, _ in with_clients)
+    ca = _median_or_none([c for _, c in alone])
+    cw = _median_or_none([c for _, c in with_clients])
     return {
         "mode": "live 25 fps" if realtime else "full speed",
         "browsers": priority,
         "clients": clients,
         "pairs_per_s_alone": a,
         "pairs_per_s_with_clients": w,
-        "windows_alone": alone,
-        "windows_with_clients": with_clients,
+        "windows_alone": [r for r, _ in alone],
+        "windows_with_clients": [r for r, _ in with_clients],
         "ratio": w / a if a else None,
+        # where the engine has a process of its own: the cores it got, and what it made of
+        # them (pairs per CPU-second); equal work per pair with and without the browsers
+        # means the shortfall is CPU the kernel gave the browsers, not work they added
+        "engine_cores_alone": ca,
+        "engine_cores_with_clients": cw,
+        "pairs_per_cpu_s_alone": a / ca if ca else None,
+        "pairs_per_cpu_s_with_clients": w / cw if cw else None,
     }
 
 

@@ -199,6 +199,13 @@ def _cmd_bench_console(args: argparse.Namespace) -> int:
             f"{m['pairs_per_s_with_clients']:.1f} with {m['clients']} browsers "
             f"{where[m['browsers']]} (ratio {m['ratio']:.2f})"
         )
+        if m["engine_cores_alone"] and m["engine_cores_with_clients"]:
+            print(
+                f"  engine process: {m['engine_cores_alone']:.2f} cores alone, "
+                f"{m['engine_cores_with_clients']:.2f} with the browsers; "
+                f"{m['pairs_per_cpu_s_alone']:.0f} vs {m['pairs_per_cpu_s_with_clients']:.0f} "
+                "pairs per CPU-second"
+            )
     for lat in result["latency"]:
         print(
             f"frame-to-screen latency at 25 fps, 3D view {lat['scene']}: p50 "

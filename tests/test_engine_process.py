@@ -104,3 +104,23 @@ def test_errors_come_back_and_the_child_goes_with_its_parent(proc) -> None:
     assert proc._proc.poll() is not None, "the engine must end when its parent is gone"
     with pytest.raises(EngineProcessError):
         proc.step_once()
+
+
+def test_the_console_bench_reads_the_engine_process_cpu_time() -> None:
+    """``otelo bench --console`` divides pairs by the engine process's CPU seconds."""
+    from app.bench_console import _cpu_seconds
+
+    runner = ProcessRunner("B", fps=25.0, seed=3, params=Params(), realtime=False)
+    runner.start()
+    try:
+        time.sleep(0.3)
+        c0 = _cpu_seconds(runner.pid)
+        time.sleep(1.0)
+        c1 = _cpu_seconds(runner.pid)
+    finally:
+        runner.stop()
+    assert c0 is not None and c1 is not None
+    # a full-speed engine is one busy thread: close to one core, never two
+    assert 0.3 <= c1 - c0 <= 1.3
+    assert _cpu_seconds(None) is None
+    assert _cpu_seconds(2**22 + 12345) is None  # beyond pid_max: no such process

@@ -205,6 +205,14 @@ ViewQuery = Annotated[
     Literal["console"] | None,
     Query(description="console: the console's own rendering (its overlay choices)"),
 ]
+FramingQuery = Annotated[
+    Literal["tools", "browser"] | None,
+    Query(
+        description="tools (default): each part with Content-Length and X-Frame; browser: "
+        "each part's headers sent with the part before, so that an <img> shows each frame "
+        "when it arrives rather than one frame later (always so with view=console)"
+    ),
+]
 ScaleQuery = Annotated[
     int | None, Query(ge=1, le=4, description="integer up-scaling of the image (default 2)")
 ]
@@ -358,23 +366,38 @@ _OPEN = f"--{_BOUNDARY}\r\n".encode()
 
 
 def _part(jpeg: bytes, frame: int, last: bool = False) -> bytes:
-    """One part, closed by the next boundary at once (the stream opens with ``_OPEN``).
-
-    A browser shows a part of multipart/x-mixed-replace only when it sees the boundary
-    after it; sent with the part, not with the next frame, it saves one frame period of
-    latency.
-    """
+    """One part for tools, with its length and frame number, closed by the next boundary at
+    once (the stream opens with ``_OPEN``): a reader that splits at boundaries has the part
+    without waiting for the next frame. Browsers: see :func:`_browser_part`."""
     head = f"Content-Type: image/jpeg\r\nX-Frame: {frame}\r\nContent-Length: {len(jpeg)}\r\n\r\n"
     tail = f"\r\n--{_BOUNDARY}--\r\n" if last else f"\r\n--{_BOUNDARY}\r\n"
     return head.encode() + jpeg + tail.encode()
 
 
+_NEXT_HEAD = b"Content-Type: image/jpeg\r\n\r\n"
+
+
+def _browser_part(jpeg: bytes, last: bool = False) -> bytes:
+    """One part for a browser's ``<img>``: its headers went out with the part before, and it
+    is closed by the next boundary *and the next part's headers* at once.
+
+    Chromium (Blink's multipart image parser) shows part N only when it has parsed the
+    headers of part N+1; closed by the boundary alone, every image stood one part late on
+    the screen (a paused console showed the frame before the held one). The headers sent
+    ahead cannot name the next part's length or frame, so this framing has neither: for
+    tools, the plain streams keep ``Content-Length`` and ``X-Frame`` (see :func:`_part`).
+    """
+    tail = f"\r\n--{_BOUNDARY}--\r\n" if last else f"\r\n--{_BOUNDARY}\r\n"
+    return jpeg + tail.encode() + (b"" if last else _NEXT_HEAD)
+
+
 async def _console_parts(
     request: Request, display: DisplayImages, camera: str, frames: int | None, period: float
 ) -> AsyncIterator[bytes]:
-    """The console's rendered images, each sent as it is published (at most 1/period)."""
+    """The console's rendered images, each sent as it is published (at most 1/period), in
+    :func:`_browser_part` framing."""
     sent, seq, next_t = 0, 0, 0.0
-    yield _OPEN
+    yield _OPEN + _NEXT_HEAD
     while frames is None or sent < frames:
         wait = next_t - time.perf_counter()
         if wait > 0:
@@ -387,7 +410,7 @@ async def _console_parts(
         seq = item.seq
         next_t = time.perf_counter() + period
         sent += 1
-        yield _part(item.jpeg(camera), item.frame, last=sent == frames)
+        yield _browser_part(item.jpeg(camera), last=sent == frames)
 
 
 class _FrameWaiter:
@@ -835,6 +858,7 @@ def create_api(
         fps: float | None,
         scale: int | None,
         view: str | None,
+        framing: str | None,
     ) -> StreamingResponse:
         chosen = _parse_layers(layers)
         period = 1.0 / (fps or MJPEG_FPS)
@@ -843,10 +867,12 @@ def create_api(
         if view is not None:
             if display is None:
                 raise ApiError(422, "view", "no console is running: omit view")
-            for name, value in (("layers", layers), ("scale", scale)):
+            for name, value in (("layers", layers), ("scale", scale), ("framing", framing)):
                 if value is not None:
                     raise ApiError(422, name, "not with view=console (the console's choice)")
             return _multipart(_console_parts(request, display, camera, frames, console_period))
+
+        browser = framing == "browser"
 
         async def parts() -> AsyncIterator[bytes]:
             waiter = _FrameWaiter(session)
@@ -854,7 +880,7 @@ def create_api(
                 sent = 0
                 last = None
                 next_t = 0.0
-                yield _OPEN
+                yield _OPEN + (_NEXT_HEAD if browser else b"")
                 while frames is None or sent < frames:
                     wait = next_t - time.perf_counter()
                     if wait > 0:  # at most ``fps`` images a second, the newest each time
@@ -869,7 +895,10 @@ def create_api(
                     last = snap
                     next_t = time.perf_counter() + period
                     sent += 1
-                    yield _part(jpeg, snap.frame.index, last=sent == frames)
+                    end = sent == frames
+                    yield (
+                        _browser_part(jpeg, end) if browser else _part(jpeg, snap.frame.index, end)
+                    )
             finally:
                 waiter.close()
 
@@ -883,8 +912,9 @@ def create_api(
             fps: FpsQuery = None,
             scale: ScaleQuery = None,
             view: ViewQuery = None,
+            framing: FramingQuery = None,
         ) -> StreamingResponse:
-            return await mjpeg(request, camera, layers, frames, fps, scale, view)
+            return await mjpeg(request, camera, layers, frames, fps, scale, view, framing)
 
         app.get(
             f"/api/stream/{camera}.mjpg",

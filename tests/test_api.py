@@ -82,6 +82,16 @@ def parse_parts(raw: bytes) -> list[tuple[str, dict[str, str], bytes]]:
         pos = head_end + 4 + n + 2 + len(BOUNDARY) + 2
 
 
+def parse_browser_parts(raw: bytes) -> list[bytes]:
+    """The bodies of a ``framing=browser`` multipart body: every boundary but the closing
+    one is followed at once by the next part's headers (no length, no frame number)."""
+    head = b"\r\nContent-Type: image/jpeg\r\n\r\n"
+    assert raw.startswith(BOUNDARY + head)
+    assert raw.endswith(b"\r\n" + BOUNDARY + b"--\r\n")
+    body = raw[len(BOUNDARY + head) : -len(b"\r\n" + BOUNDARY + b"--\r\n")]
+    return body.split(b"\r\n" + BOUNDARY + head)
+
+
 def sse_events(lines) -> list[tuple[str, dict]]:
     """(event, data) pairs from SSE text lines (comments and retry lines skipped)."""
     out, kind, data = [], None, []
@@ -461,6 +471,28 @@ def test_mjpeg_rate_scale_and_view_are_checked(client, session) -> None:
         assert r.json()["detail"][0]["field"] == field, (query, r.json())
 
 
+def test_mjpeg_browser_framing_sends_each_part_headers_ahead(client, session) -> None:
+    """Chromium shows a part only once it has parsed the next part's headers: with
+    ``framing=browser`` they go out with the part before (in the same write)."""
+    from app.api import _browser_part
+
+    step(client, session, 3)
+    r = client.get("/api/stream/dominant.mjpg?frames=1&framing=browser&scale=1")
+    (body,) = parse_browser_parts(r.content)
+    assert decode(body).shape == (120, 160, 3)
+    # the tools' framing of the same frame: the same image, with its length and frame
+    ((_, headers, same),) = parse_parts(
+        client.get("/api/stream/dominant.mjpg?frames=1&scale=1").content
+    )
+    assert same == body and int(headers["content-length"]) == len(body)
+    assert int(headers["x-frame"]) == session.latest().frame.index
+    # one write per image: the image, the boundary and the next part's headers
+    assert _browser_part(b"JPEG") == b"JPEG\r\n--frame\r\nContent-Type: image/jpeg\r\n\r\n"
+    assert _browser_part(b"JPEG", last=True) == b"JPEG\r\n--frame--\r\n"
+    r = client.get("/api/stream/dominant.mjpg?frames=1&framing=fast")
+    assert r.status_code == 422 and r.json()["detail"][0]["field"] == "framing"
+
+
 def test_mjpeg_is_capped_at_the_display_rate(session) -> None:
     """Full speed: the stream sends the newest frame at most ``fps`` times a second."""
     from app.api import MJPEG_FPS
@@ -486,12 +518,20 @@ def test_console_view_streams_the_published_images(session) -> None:
     b = overlay.to_jpeg(np.full((240, 320, 3), 200, np.uint8))
     display.publish(7, dominant=b, nondominant=a)
     r = client.get("/api/stream/nondominant.mjpg?view=console&frames=1")
-    ((_, headers, body),) = parse_parts(r.content)
-    assert body == a and headers["x-frame"] == "7"
+    assert parse_browser_parts(r.content) == [a]
     r = client.get("/api/stream/dominant.mjpg?view=console&frames=1")
-    assert parse_parts(r.content)[0][2] == b
-    r = client.get("/api/stream/dominant.mjpg?view=console&frames=1&layers=fovea")
-    assert r.status_code == 422 and r.json()["detail"][0]["field"] == "layers"
+    assert parse_browser_parts(r.content) == [b]
+    # two parts: the one published, then the next as it is published
+    c = overlay.to_jpeg(np.full((240, 320, 3), 90, np.uint8))
+    later = threading.Timer(0.2, lambda: display.publish(8, dominant=c, nondominant=a))
+    later.start()
+    r = client.get("/api/stream/dominant.mjpg?view=console&frames=2")
+    later.join()
+    assert parse_browser_parts(r.content) == [b, c]
+    for bad in ("layers=fovea", "framing=tools"):
+        r = client.get(f"/api/stream/dominant.mjpg?view=console&frames=1&{bad}")
+        assert r.status_code == 422
+        assert r.json()["detail"][0]["field"] == bad.split("=")[0]
     # the console's origin may read the stream and post clicks (CORS); another may not
     ok = client.get("/api/health", headers={"Origin": "http://localhost:9"})
     assert ok.headers["access-control-allow-origin"] == "http://localhost:9"

@@ -195,83 +195,110 @@ def test_choosing_a_target_makes_it_the_tracked_one(page: Page, servers) -> None
     assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
 
 
+def _paused_with_an_untracked_target(page: Page, api: httpx.Client) -> dict | None:
+    """Pause the engine on a frame with a target other than the tracked one, once the page
+    shows that frame; return that target (None, running again, if the frame has none).
+
+    The clicks below are made on a held frame: what the page shows and what the server
+    picks from are then the same frame, however loaded the machine is.
+    """
+    api.post("/api/control/pause")
+    res = api.get("/api/state").json()["result"] or {}
+    others = [t for t in res.get("targets", []) if t["id"] != res.get("tracked_id")]
+    frame = res.get("frame")
+    if (
+        not others
+        or frame is None
+        or not _wait(lambda: shown_frame(page, "dominant") == frame % 65536, timeout=3)
+    ):
+        api.post("/api/control/resume")
+        if not others:  # only the tracked target in view: let go of it
+            api.post("/api/control/static-search")
+        time.sleep(0.5)
+        return None
+    return others[0]
+
+
 def test_clicking_a_target_on_the_dominant_image_attends_to_it(page: Page, servers) -> None:
     api = _api(servers)
     page.get_by_role("tab", name="Live").click()
     img = page.locator("#otelo-dominant")
-    for _ in range(20):
-        st = api.get("/api/state").json()
-        res = st.get("result") or {}
-        others = [t for t in res.get("targets", []) if t["id"] != res.get("tracked_id")]
-        if not others:  # only the tracked target in view: let go of it first
-            page.get_by_role("button", name="Force static search").click()
-            time.sleep(0.5)
-            continue
-        tg = others[0]
+    msg = page.locator("#otelo-click")
+    try:
+        for _ in range(15):
+            tg = _paused_with_an_untracked_target(page, api)
+            if tg is None:
+                continue
+            res = api.get("/api/state").json()["result"]
+            box = img.bounding_box()
+            w, h = res["image_size"]
+            cx, cy = tg["centroid"]
+            page.mouse.click(
+                box["x"] + (cx + 0.5) * box["width"] / w,
+                box["y"] + (cy + 0.5) * box["height"] / h,
+            )
+            # the frame is held: the click picks exactly the target drawn under it
+            assert _wait(lambda t=tg["id"]: api.get("/api/state").json()["attending"] == t, 3)
+            want = f"Attending to target {tg['id']}"
+            assert _wait(lambda m=msg, t=want: m.inner_text() == t, 3)
+            api.post("/api/control/resume")
+            tracked = _wait(
+                lambda t=tg["id"]: (
+                    (r := api.get("/api/state").json()["result"]) and r["tracked_id"] == t
+                ),
+                timeout=5,
+            )
+            if not tracked:
+                continue  # the target left the view before the head reached it: try again
+            # the override shows clearly while it holds
+            banner = _wait(
+                lambda t=tg["id"]: page.get_by_text(f"Top-down attention: target {t}").count(),
+                timeout=3,
+            )
+            if banner:
+                break
+            # only acceptable if the target was lost meanwhile (which releases the override)
+            assert api.get("/api/state").json()["attending"] != tg["id"], "override not shown"
+        else:
+            pytest.fail("no click on the dominant image made its target the tracked one")
+        page.screenshot(path=str(ARTIFACTS / "console-attend-click.png"))
+        page.get_by_role("button", name="Release").click()
+        assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
+        # a click on empty background names what is wrong and changes nothing
+        page.get_by_role("button", name="Force static search").click()
+        assert _wait(lambda: not (api.get("/api/state").json()["result"] or {}).get("targets"), 5)
+        api.post("/api/control/pause")
+        assert not api.get("/api/state").json()["result"]["targets"]
         box = img.bounding_box()
-        w, h = res["image_size"]
-        cx, cy = tg["centroid"]
-        page.mouse.click(
-            box["x"] + (cx + 0.5) * box["width"] / w, box["y"] + (cy + 0.5) * box["height"] / h
-        )
-        attending = _wait(lambda: api.get("/api/state").json()["attending"], timeout=2)
-        if attending is None:
-            continue  # the target moved away from under the click: try again
-        msg = page.locator("#otelo-click")
-        assert _wait(lambda a=attending, m=msg: m.inner_text() == f"Attending to target {a}", 3)
-        tracked = _wait(
-            lambda a=attending: (
-                (r := api.get("/api/state").json()["result"]) and r["tracked_id"] == a
-            ),
-            timeout=5,
-        )
-        if not tracked:
-            continue  # the target left the view before the head reached it: try again
-        # the override shows clearly while it holds (the console redraws it within a tick)
-        banner = _wait(
-            lambda a=attending: page.get_by_text(f"Top-down attention: target {a}").count() >= 1,
-            timeout=3,
-        )
-        if banner:
-            break
-        # only acceptable if the target was lost meanwhile (which releases the override)
-        assert api.get("/api/state").json()["attending"] != attending, "override not shown"
-    else:
-        pytest.fail("no click on the dominant image made its target the tracked one")
-    page.screenshot(path=str(ARTIFACTS / "console-attend-click.png"))
-    page.get_by_role("button", name="Release").click()
-    assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
-    # a click on empty background names what is wrong and changes nothing
-    page.get_by_role("button", name="Force static search").click()
-    assert _wait(lambda: not (api.get("/api/state").json()["result"] or {}).get("targets"), 5)
-    box = img.bounding_box()
-    page.mouse.click(box["x"] + 3, box["y"] + 3)
-    assert _wait(lambda: "no target at pixel" in page.locator("#otelo-click").inner_text(), 3)
-    assert api.get("/api/state").json()["attending"] is None
+        page.mouse.click(box["x"] + 3, box["y"] + 3)
+        assert _wait(lambda: "no target at pixel" in msg.inner_text(), 3)
+        assert api.get("/api/state").json()["attending"] is None
+    finally:
+        api.post("/api/control/resume")
 
 
 def test_clicking_a_row_of_the_dynamic_list_attends_to_it(page: Page, servers) -> None:
     api = _api(servers)
     page.get_by_role("tab", name="Attention").click()
-    for _ in range(30):
-        res = api.get("/api/state").json().get("result") or {}
-        others = [t["id"] for t in res.get("targets", []) if t["id"] != res.get("tracked_id")]
-        if not others:
-            api.post("/api/control/static-search")
-            time.sleep(0.5)
-            continue
-        row = page.locator(f'#otelo-dynamic-list tr[data-target-id="{others[0]}"]')
-        try:  # the table is redrawn 5 times a second: the row may go under the click
-            row.click(timeout=1000)
-        except Exception:  # noqa: BLE001
-            continue
-        got = _wait(lambda: api.get("/api/state").json()["attending"], timeout=2)
-        if got is not None:
-            assert got == others[0]
+    try:
+        for _ in range(15):
+            tg = _paused_with_an_untracked_target(page, api)
+            if tg is None:
+                continue
+            row = page.locator(f'#otelo-dynamic-list tr[data-target-id="{tg["id"]}"]')
+            if not _wait(lambda r=row: r.count() == 1, timeout=3):
+                api.post("/api/control/resume")  # in the frame, not yet in the list
+                time.sleep(0.3)
+                continue
+            row.click(timeout=3000)
+            # the frame is held: the list stands still, and the row clicked is the one
+            assert _wait(lambda t=tg["id"]: api.get("/api/state").json()["attending"] == t, 3)
             break
-    else:
-        pytest.fail("no click on a row of the dynamic list made the head attend")
-    assert _wait(lambda a=got: page.get_by_text("(top-down)").count() >= 1, timeout=3)
+        else:
+            pytest.fail("no frame had a target besides the tracked one to click in the list")
+        assert _wait(lambda: page.get_by_text("(top-down)").count() >= 1, timeout=3)
+    finally:
+        api.post("/api/control/resume")
     api.delete("/api/attend")
     assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
 
@@ -285,12 +312,19 @@ def test_pause_stops_the_frame_counter_and_step_advances_one(page: Page, servers
         lambda: (n := _frame_counter(page)) == servers.session.frames_done and n, timeout=3
     )
     assert before
+    held = servers.session.latest().result.frame
+    # the images show the held frame itself (a browser shows an MJPEG part only once the
+    # next part's headers come: sent late, the screen stood one frame behind)
+    assert _wait(lambda: shown_frame(page, "dominant") == held % 65536, timeout=3)
     time.sleep(0.8)
     assert _frame_counter(page) == before  # paused: the counter stands still
+    assert shown_frame(page, "dominant") == shown_frame(page, "nondominant") == held % 65536
     page.get_by_role("button", name="Step").click()
     assert _wait(lambda: _frame_counter(page) == before + 1, timeout=3)
+    assert _wait(lambda: shown_frame(page, "dominant") == (held + 1) % 65536, timeout=3)
     time.sleep(0.5)
     assert _frame_counter(page) == before + 1 == servers.session.frames_done
+    assert shown_frame(page, "nondominant") == (held + 1) % 65536
     page.get_by_role("button", name="Resume").click()
     assert _wait(lambda: _frame_counter(page) > before + 5, timeout=5)
 

@@ -72,9 +72,12 @@ PANEL_WIDTH = 320
 PLOT_HZ = 5.0
 SCENE_RATES = {"live (10 Hz)": 10.0, "slow (2 Hz)": 2.0, "paused": 0.0}
 DEFAULT_SCENE_RATE = "slow (2 Hz)"
-"""Default redraw rate of the 3D view: measured with `otelo bench --console` on a machine
-without GPU, 10 Hz redraws raised the frame-to-screen p95 at 25 fps from 77 ms (paused) to
-145 ms; a lab browser with a GPU can take "live"."""
+"""Default redraw rate of the 3D view. Measured on this 2-core machine without GPU (the
+latency part of `otelo bench --console`, one Chromium page, software WebGL): frame-to-screen
+p95 at 25 fps 12 ms with the view paused, 33 ms at 2 Hz, 44-47 ms at 10 Hz. Each update opens
+a short window of continuous frames in viser's client (16 WebGL renders/s at 2 Hz, 29 at
+10 Hz), CPU that a GPU-less machine shares with the engine: 2 Hz by default, and a lab
+browser with a GPU can take "live"."""
 METRICS_HZ = 2.0
 N_SLOTS = 6
 """Target series per attention plot (>= 4 top targets plus the selected/tracked one)."""
@@ -282,7 +285,7 @@ class Console:
                 tuple(SCENE_RATES),
                 initial_value=DEFAULT_SCENE_RATE,
                 hint="How often the 3D head view is redrawn. Without a GPU (software WebGL) "
-                "each redraw stalls the browser ~0.1 s: keep it slow or paused there.",
+                "each redraw takes the browser's CPU: keep it slow or paused there.",
             )
             self._build_head(gui)
         with tabs.add_tab("Metrics", viser.Icon.TABLE):

@@ -72,13 +72,6 @@ def test_locked_holds_the_child_between_frames(proc) -> None:
     proc.start()
     while proc.frames_done < 10:
         time.sleep(0.01)
-    with proc.locked():
-        n = proc.frames_done
-        time.sleep(0.2)
-        assert proc.frames_done == n  # held: no frame while locked
-        proc.tracker.reset()
-        proc.tracker.force_static_search()
-        assert proc.tracker.frame_count == 0
     first = []
     ev = threading.Event()
 
@@ -86,7 +79,15 @@ def test_locked_holds_the_child_between_frames(proc) -> None:
         first.append(snap.result.frame)
         ev.set()
 
-    proc.add_listener(on)
+    with proc.locked():
+        n = proc.frames_done
+        time.sleep(0.2)
+        assert proc.frames_done == n  # held: no frame while locked
+        proc.tracker.reset()
+        proc.tracker.force_static_search()
+        assert proc.tracker.frame_count == 0
+        # listening from inside the hold: the first frame after it cannot slip past
+        proc.add_listener(on)
     assert ev.wait(5)
     assert first[0] == 0  # the first frame after the hold is the reset tracker's first
 

@@ -264,13 +264,23 @@ def test_clicking_a_target_on_the_dominant_image_attends_to_it(page: Page, serve
         page.screenshot(path=str(ARTIFACTS / "console-attend-click.png"))
         page.get_by_role("button", name="Release").click()
         assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
-        # a click on empty background names what is wrong and changes nothing
-        page.get_by_role("button", name="Force static search").click()
-        assert _wait(lambda: not (api.get("/api/state").json()["result"] or {}).get("targets"), 5)
+        # a click on empty background (of a held frame) names what is wrong, changes nothing
         api.post("/api/control/pause")
-        assert not api.get("/api/state").json()["result"]["targets"]
+        res = api.get("/api/state").json()["result"]
+        w, h = res["image_size"]
+
+        def clear(x: float, y: float) -> bool:  # farther from every target than picking reaches
+            return all(
+                not (t["bbox"][0] - 12 <= x <= t["bbox"][2] + 12)
+                or not (t["bbox"][1] - 12 <= y <= t["bbox"][3] + 12)
+                for t in res["targets"]
+            )
+
+        x, y = next(p for p in [(3, 3), (w - 4, 3), (3, h - 4), (w / 2, 3)] if clear(*p))
         box = img.bounding_box()
-        page.mouse.click(box["x"] + 3, box["y"] + 3)
+        page.mouse.click(
+            box["x"] + (x + 0.5) * box["width"] / w, box["y"] + (y + 0.5) * box["height"] / h
+        )
         assert _wait(lambda: "no target at pixel" in msg.inner_text(), 3)
         assert api.get("/api/state").json()["attending"] is None
     finally:

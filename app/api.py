@@ -32,7 +32,7 @@ import json
 import math
 import threading
 import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from http.cookies import SimpleCookie
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -363,6 +363,9 @@ class _ImageCache:
 
 
 _OPEN = f"--{_BOUNDARY}\r\n".encode()
+_NEXT = f"\r\n--{_BOUNDARY}\r\n".encode()
+_LAST = f"\r\n--{_BOUNDARY}--\r\n".encode()
+_NEXT_HEAD = b"Content-Type: image/jpeg\r\n\r\n"
 
 
 def _part(jpeg: bytes, frame: int, last: bool = False) -> bytes:
@@ -370,11 +373,7 @@ def _part(jpeg: bytes, frame: int, last: bool = False) -> bytes:
     once (the stream opens with ``_OPEN``): a reader that splits at boundaries has the part
     without waiting for the next frame. Browsers: see :func:`_browser_part`."""
     head = f"Content-Type: image/jpeg\r\nX-Frame: {frame}\r\nContent-Length: {len(jpeg)}\r\n\r\n"
-    tail = f"\r\n--{_BOUNDARY}--\r\n" if last else f"\r\n--{_BOUNDARY}\r\n"
-    return head.encode() + jpeg + tail.encode()
-
-
-_NEXT_HEAD = b"Content-Type: image/jpeg\r\n\r\n"
+    return head.encode() + jpeg + (_LAST if last else _NEXT)
 
 
 def _browser_part(jpeg: bytes, last: bool = False) -> bytes:
@@ -387,30 +386,36 @@ def _browser_part(jpeg: bytes, last: bool = False) -> bytes:
     ahead cannot name the next part's length or frame, so this framing has neither: for
     tools, the plain streams keep ``Content-Length`` and ``X-Frame`` (see :func:`_part`).
     """
-    tail = f"\r\n--{_BOUNDARY}--\r\n" if last else f"\r\n--{_BOUNDARY}\r\n"
-    return jpeg + tail.encode() + (b"" if last else _NEXT_HEAD)
+    return jpeg + (_LAST if last else _NEXT + _NEXT_HEAD)
 
 
-async def _console_parts(
-    request: Request, display: DisplayImages, camera: str, frames: int | None, period: float
+async def _paced_parts(
+    request: Request,
+    frames: int | None,
+    period: float,
+    browser: bool,
+    next_image: Callable[[float], Awaitable[tuple[bytes, int] | None]],
 ) -> AsyncIterator[bytes]:
-    """The console's rendered images, each sent as it is published (at most 1/period), in
-    :func:`_browser_part` framing."""
-    sent, seq, next_t = 0, 0, 0.0
-    yield _OPEN + _NEXT_HEAD
+    """The MJPEG body of one stream: ``next_image(timeout)`` gives (JPEG, frame) once
+    there is a new one, or None after ``timeout`` s (the client is then checked for);
+    at most one image per ``period`` s, ``frames`` in all (None: until the client goes),
+    in :func:`_browser_part` or :func:`_part` framing."""
+    sent, next_t = 0, 0.0
+    yield _OPEN + (_NEXT_HEAD if browser else b"")
     while frames is None or sent < frames:
         wait = next_t - time.perf_counter()
         if wait > 0:
             await asyncio.sleep(wait)
-        item = await display.next_after(seq, _MJPEG_IDLE_S)
-        if item is None:
+        got = await next_image(_MJPEG_IDLE_S)
+        if got is None:
             if await request.is_disconnected():
                 break
             continue
-        seq = item.seq
         next_t = time.perf_counter() + period
         sent += 1
-        yield _browser_part(item.jpeg(camera), last=sent == frames)
+        jpeg, frame = got
+        end = sent == frames
+        yield _browser_part(jpeg, end) if browser else _part(jpeg, frame, end)
 
 
 class _FrameWaiter:
@@ -870,35 +875,40 @@ def create_api(
             for name, value in (("layers", layers), ("scale", scale), ("framing", framing)):
                 if value is not None:
                     raise ApiError(422, name, "not with view=console (the console's choice)")
-            return _multipart(_console_parts(request, display, camera, frames, console_period))
+            seq = 0
 
-        browser = framing == "browser"
+            async def published(timeout: float) -> tuple[bytes, int] | None:
+                nonlocal seq
+                item = await display.next_after(seq, timeout)
+                if item is None:
+                    return None
+                seq = item.seq
+                return item.jpeg(camera), item.frame
+
+            return _multipart(_paced_parts(request, frames, console_period, True, published))
 
         async def parts() -> AsyncIterator[bytes]:
             waiter = _FrameWaiter(session)
-            try:
-                sent = 0
-                last = None
-                next_t = 0.0
-                yield _OPEN + (_NEXT_HEAD if browser else b"")
-                while frames is None or sent < frames:
-                    wait = next_t - time.perf_counter()
-                    if wait > 0:  # at most ``fps`` images a second, the newest each time
-                        await asyncio.sleep(wait)
+            last = None
+
+            async def rendered(timeout: float) -> tuple[bytes, int] | None:
+                nonlocal last
+                snap = session.latest()
+                if snap is None or snap is last:
+                    if not await waiter.wait(last, timeout):
+                        return None
                     snap = session.latest()
-                    if snap is None or snap is last:
-                        if not await waiter.wait(last, _MJPEG_IDLE_S):
-                            if await request.is_disconnected():
-                                break
-                        continue
-                    jpeg = await asyncio.to_thread(images.jpeg, snap, camera, chosen, zoom)
-                    last = snap
-                    next_t = time.perf_counter() + period
-                    sent += 1
-                    end = sent == frames
-                    yield (
-                        _browser_part(jpeg, end) if browser else _part(jpeg, snap.frame.index, end)
-                    )
+                    if snap is None or snap is last:  # reset meanwhile
+                        return None
+                last = snap
+                jpeg = await asyncio.to_thread(images.jpeg, snap, camera, chosen, zoom)
+                return jpeg, snap.frame.index
+
+            try:
+                async for part in _paced_parts(
+                    request, frames, period, framing == "browser", rendered
+                ):
+                    yield part
             finally:
                 waiter.close()
 

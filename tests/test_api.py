@@ -42,8 +42,8 @@ BOUNDARY = b"--frame"
 def read_part(stream) -> tuple[dict[str, str], bytes, bytes]:
     """The first part from a byte iterator: (headers, body, rest of the buffer).
 
-    Each part is closed by a boundary sent with it (the browser shows a part when it sees
-    the boundary after it), so the whole part is there without the next frame."""
+    Each part is closed by a boundary sent with it, so the whole part is there without
+    the next frame."""
     buf = b""
     for chunk in stream:
         buf += chunk

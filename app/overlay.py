@@ -171,6 +171,14 @@ CODE_BITS = 16
 CODE_CELL = 8  # px: one bit is an 8x8 cell (one JPEG block), black 0 / white 1
 
 
+def _code_origin(rgb: np.ndarray) -> tuple[int, int]:
+    """Top-left (x0, y0) of the frame code: bottom-right, on the 8-pixel grid."""
+    h, w = rgb.shape[:2]
+    return (w - CODE_BITS * CODE_CELL) // CODE_CELL * CODE_CELL, (
+        h - CODE_CELL
+    ) // CODE_CELL * CODE_CELL
+
+
 def draw_frame_code(rgb: np.ndarray, number: int) -> np.ndarray:
     """Write ``number`` (mod 2**16) into the bottom-right corner as 16 black/white cells.
 
@@ -179,10 +187,9 @@ def draw_frame_code(rgb: np.ndarray, number: int) -> np.ndarray:
     JPEG grid, so quality-85 JPEG keeps every cell's mean far from the 128 threshold.
     Bit order: most significant first, left to right. Draws in place and returns ``rgb``.
     """
-    h, w = rgb.shape[:2]
-    y0 = (h - CODE_CELL) // CODE_CELL * CODE_CELL
-    x0 = (w - CODE_BITS * CODE_CELL) // CODE_CELL * CODE_CELL
+    x0, y0 = _code_origin(rgb)
     if x0 < 0 or y0 < 0:
+        h, w = rgb.shape[:2]
         raise ValueError(f"image {w}x{h} too small for a {CODE_BITS}-cell frame code")
     n = int(number) % (1 << CODE_BITS)
     for i in range(CODE_BITS):
@@ -194,9 +201,7 @@ def draw_frame_code(rgb: np.ndarray, number: int) -> np.ndarray:
 
 def read_frame_code(rgb: np.ndarray) -> int:
     """The number :func:`draw_frame_code` wrote (mean of each cell's centre vs 128)."""
-    h, w = rgb.shape[:2]
-    y0 = (h - CODE_CELL) // CODE_CELL * CODE_CELL
-    x0 = (w - CODE_BITS * CODE_CELL) // CODE_CELL * CODE_CELL
+    x0, y0 = _code_origin(rgb)
     n = 0
     for i in range(CODE_BITS):
         x = x0 + i * CODE_CELL

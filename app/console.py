@@ -260,18 +260,16 @@ class Console:
         gui.main_panel.dock_right()
         gui.main_panel.set_width(470)
 
-        blank = np.zeros((240, 320, 3), np.uint8)
         snap = self.session.latest()
         if snap is not None:
             h, w = snap.frame.dominant.shape
             self._image_size = (w, h)
-            blank = np.zeros((2 * h, 2 * w, 3), np.uint8)
 
         # The stereo pair in one floating panel: non-dominant (right) | dominant (left).
         self.panel_pair = gui.add_panel()
         with self.panel_pair.add_tab("Stereo pair", viser.Icon.CAMERA):
             self.html_pair = gui.add_html(self._pair_html())
-        ph = int(PANEL_WIDTH * blank.shape[0] / blank.shape[1]) + 110
+        ph = int(PANEL_WIDTH * self._image_size[1] / self._image_size[0]) + 110
         self.panel_pair.float(x=8, y=8, width=2 * PANEL_WIDTH + 44, height=ph)
 
         tabs = gui.add_tab_group()

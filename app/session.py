@@ -478,17 +478,7 @@ class Session:
         UI picking, not part of the paper: the target whose box (grown by 2 px) holds the
         point or whose centroid is within 8 px, the nearest centroid first; None if none.
         """
-        snap = self.latest()
-        if snap is None:
-            return None
-        hit, best = None, math.inf
-        for tg in snap.result.targets:
-            x0, y0, x1, y1 = tg.bbox
-            d = math.hypot(tg.centroid[0] - x, tg.centroid[1] - y)
-            inside = x0 - 2 <= x <= x1 + 2 and y0 - 2 <= y <= y1 + 2
-            if (inside or d < 8.0) and d < best:
-                hit, best = tg.id, d
-        return hit
+        return _target_in(self.latest(), x, y)
 
     def attend_at(self, x: float, y: float) -> int:
         """Attend to :meth:`target_at` (x, y); SessionError if no target is there."""
@@ -501,7 +491,7 @@ class Session:
             for name, v, top in (("x", x, w), ("y", y, h)):
                 if not -0.5 <= v <= top - 0.5:
                     raise SessionError(name, f"must be in [-0.5, {top - 0.5:g}]; got {v:g}")
-        tid = self.target_at(x, y)
+        tid = _target_in(snap, x, y)
         if tid is None:
             raise SessionError("target", f"no target at pixel ({x:.0f}, {y:.0f})")
         self.attend(tid)
@@ -766,3 +756,17 @@ def _close_source(runner: Any) -> None:
             close()
         except Exception:  # noqa: BLE001 - a failing device must not prevent a switch
             pass
+
+
+def _target_in(snap: Snapshot | None, x: float, y: float) -> int | None:
+    """:meth:`Session.target_at` on one frame ``snap``."""
+    if snap is None:
+        return None
+    hit, best = None, math.inf
+    for tg in snap.result.targets:
+        x0, y0, x1, y1 = tg.bbox
+        d = math.hypot(tg.centroid[0] - x, tg.centroid[1] - y)
+        inside = x0 - 2 <= x <= x1 + 2 and y0 - 2 <= y <= y1 + 2
+        if (inside or d < 8.0) and d < best:
+            hit, best = tg.id, d
+    return hit

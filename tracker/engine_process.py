@@ -363,9 +363,6 @@ class ProcessRunner(Observed):
     def __init__(
         self, scenario: str, *, fps: float, seed: int, params: Params, realtime: bool
     ) -> None:
-        self.realtime = realtime
-        self.max_frames = None
-        self.finished = False
         self.tracker = _TrackerMirror(self, params)
         self.metrics = _MetricsProxy(self)
         self.frames_done = 0

@@ -195,6 +195,15 @@ def test_choosing_a_target_makes_it_the_tracked_one(page: Page, servers) -> None
     assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
 
 
+def _click_pixel(page: Page, img, x: float, y: float, size: tuple[int, int]) -> None:
+    """Click the centre of source pixel (x, y) of the displayed image ``img``."""
+    box = img.bounding_box()
+    w, h = size
+    page.mouse.click(
+        box["x"] + (x + 0.5) * box["width"] / w, box["y"] + (y + 0.5) * box["height"] / h
+    )
+
+
 def _paused_with_an_untracked_target(page: Page, api: httpx.Client) -> dict | None:
     """Pause the engine on a frame with a target other than the tracked one, once the page
     shows that frame; return that target (None, running again, if the frame has none).
@@ -230,13 +239,7 @@ def test_clicking_a_target_on_the_dominant_image_attends_to_it(page: Page, serve
             if tg is None:
                 continue
             res = api.get("/api/state").json()["result"]
-            box = img.bounding_box()
-            w, h = res["image_size"]
-            cx, cy = tg["centroid"]
-            page.mouse.click(
-                box["x"] + (cx + 0.5) * box["width"] / w,
-                box["y"] + (cy + 0.5) * box["height"] / h,
-            )
+            _click_pixel(page, img, *tg["centroid"], res["image_size"])
             # the frame is held: the click picks exactly the target drawn under it
             assert _wait(lambda t=tg["id"]: api.get("/api/state").json()["attending"] == t, 3)
             want = f"Attending to target {tg['id']}"
@@ -277,10 +280,7 @@ def test_clicking_a_target_on_the_dominant_image_attends_to_it(page: Page, serve
             )
 
         x, y = next(p for p in [(3, 3), (w - 4, 3), (3, h - 4), (w / 2, 3)] if clear(*p))
-        box = img.bounding_box()
-        page.mouse.click(
-            box["x"] + (x + 0.5) * box["width"] / w, box["y"] + (y + 0.5) * box["height"] / h
-        )
+        _click_pixel(page, img, x, y, (w, h))
         assert _wait(lambda: "no target at pixel" in msg.inner_text(), 3)
         assert api.get("/api/state").json()["attending"] is None
     finally:

@@ -8,8 +8,12 @@ name: :meth:`PtyDevice.unplug` closes the pty (the client's next read/write fail
 and integrates simple dynamics in 1 ms substeps of wall-clock time.
 
 Fault injection (:class:`Faults`): drop one byte of the next ``n`` replies, corrupt their
-CRC (Dynamixel) or garble them (PTU), answer ``late_s`` late, stay mute; plus unplug/replug
-and a hardware error bit (Dynamixel) or an axis fault (PTU).
+CRC (Dynamixel) or garble them (PTU), answer ``late_s`` late, stay mute; a bad cable's
+random faults (every reply ``delay_s`` late, each reply garbled with probability
+``garble_p`` or lost with ``drop_p``, each request lost with ``drop_request_p``, from a
+seeded generator); plus unplug/replug and a hardware error bit (Dynamixel) or an axis
+fault (PTU). Unplugged, a device goes on with its last goals, as a real one does: the
+emulated physics keeps running.
 
 Every goal a client sends is appended to ``goal_log`` as ``(time, id, field, value)`` (raw
 device units), accepted or not, so that a test can check what a driver really sent.
@@ -19,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import random
 import select
 import tempfile
 import threading
@@ -34,17 +39,42 @@ SUBSTEP = 1e-3
 
 @dataclass
 class Faults:
-    """Faults applied to the next replies (counters decrease as replies go out)."""
+    """Faults of the link.
+
+    Attributes
+    ----------
+    drop_byte, bad_crc, late : int
+        Applied to the next replies (each counter decreases as a reply goes out): one byte
+        dropped, the CRC corrupted (Dynamixel) or the text garbled (PTU), ``late_s`` late.
+    mute : bool
+        No reply at all.
+    delay_s : float
+        Every reply this late (a slow adapter or a device's return delay).
+    garble_p, drop_p : float
+        Probability that a reply is garbled (one random byte changed: a Dynamixel reply then
+        fails its CRC or its header) or lost altogether.
+    drop_request_p : float
+        Probability that a request is lost on the way: the device never sees it (no reply,
+        no effect, and it does not feed a bus watchdog).
+    seed : int, optional
+        Seed of the generator drawing the random faults (set with :meth:`PtyDevice.seed`).
+    """
 
     drop_byte: int = 0
     bad_crc: int = 0
     late: int = 0
     late_s: float = 0.1
     mute: bool = False
+    delay_s: float = 0.0
+    garble_p: float = 0.0
+    drop_p: float = 0.0
+    drop_request_p: float = 0.0
 
     def clear(self) -> None:
+        """No fault any more."""
         self.drop_byte = self.bad_crc = self.late = 0
         self.mute = False
+        self.delay_s = self.garble_p = self.drop_p = self.drop_request_p = 0.0
 
 
 class PtyDevice:
@@ -54,6 +84,7 @@ class PtyDevice:
         self._dir = tempfile.mkdtemp(prefix="otelo-pty-")
         self.path = path or os.path.join(self._dir, "tty")
         self.faults = Faults()
+        self.rng = random.Random(0)
         self.goal_log: list[tuple[float, Any, str, float]] = []
         self.rx_times: list[float] = []  # perf_counter of each complete request
         self._lock = threading.RLock()
@@ -115,24 +146,40 @@ class PtyDevice:
         self.close()
 
     # --- serving ----------------------------------------------------------------------------
+    def seed(self, value: int) -> None:
+        """Seed the generator of the random faults (reproducible fault sequences)."""
+        self.rng.seed(value)
+
     def _send(self, data: bytes) -> None:
         """Queue a reply, with the faults applied."""
         f = self.faults
-        if f.mute:
+        if f.mute or (f.drop_p > 0.0 and self.rng.random() < f.drop_p):
             return
         if f.drop_byte > 0 and len(data) > 1:
             f.drop_byte -= 1
             i = self._drop_index(data)
             data = data[:i] + data[i + 1 :]
         data = self._corrupt(data)
-        due = time.monotonic()
+        if f.garble_p > 0.0 and self.rng.random() < f.garble_p:
+            data = self._garble(data)
+        due = time.monotonic() + f.delay_s
         if f.late > 0:
             f.late -= 1
             due += f.late_s
         self._outbox.append((due, data))
 
+    def _request_lost(self) -> bool:
+        """Draw whether the request just received is lost on the way (``drop_request_p``)."""
+        p = self.faults.drop_request_p
+        return p > 0.0 and self.rng.random() < p
+
     def _corrupt(self, data: bytes) -> bytes:
         return data
+
+    def _garble(self, data: bytes) -> bytes:
+        """One random byte changed (noise on the line)."""
+        i = self.rng.randrange(len(data))
+        return data[:i] + bytes([data[i] ^ self.rng.randrange(1, 256)]) + data[i + 1 :]
 
     def _drop_index(self, data: bytes) -> int:
         """Which byte a dropped-byte fault removes."""
@@ -152,7 +199,8 @@ class PtyDevice:
                 fd = self._master
             if fd is None:
                 time.sleep(SUBSTEP)
-                self._advance_to_now()
+                with self._lock:
+                    self._advance_to_now()
                 continue
             try:
                 r, _, _ = select.select([fd], [], [], SUBSTEP)
@@ -179,6 +227,8 @@ class PtyDevice:
                 time.sleep(SUBSTEP)
 
     def _advance_to_now(self) -> None:
+        """Integrate the physics up to now (the lock is held): a reading of the state by a
+        test is then of this instant, however late this device's thread runs."""
         n = int((time.monotonic() - self._t0) / SUBSTEP) - self._steps
         for _ in range(min(n, 5000)):
             self._substep(SUBSTEP)
@@ -253,6 +303,7 @@ class _Servo:
         self.v = 0.0  # ticks/s
         self.hw_error = 0
         self.last_rx = time.monotonic()
+        self.watchdog_trips = 0
         self.x_min = self.x_max = self.x  # excursion since the last reset_excursion()
         self.publish()
 
@@ -305,9 +356,13 @@ class _Servo:
         self.publish()
 
     def bus_watchdog(self, now: float) -> None:
+        """Bus Watchdog (98): armed (1-127, 20 ms units) and torque on, no instruction
+        packet for that long: stop (goal = 0 velocity, or present position) and refuse
+        goals until 0 is written."""
         wd = self.get(98)
-        if wd > 0 and now - self.last_rx > wd * 0.02:
+        if wd > 0 and self.torque and now - self.last_rx > wd * 0.02:
             self._set(98, -1)
+            self.watchdog_trips += 1
             if self.mode == 1:
                 self._set(104, 0)
             else:
@@ -318,12 +373,25 @@ class DynamixelBusEmulator(PtyDevice):
     """Dynamixel X-series servos on one Protocol 2.0 bus (see the module docstring).
 
     Instructions PING, READ, WRITE, SYNC_READ, SYNC_WRITE, REBOOT; control table of
-    :data:`_TABLE` (XM430 addresses); operating modes 1 (velocity), 3 (position), 4 (extended
-    position); EEPROM (address < 64) writable only with torque off; goal velocities beyond the
-    Velocity Limit refused (data limit error, as the servo does); Bus Watchdog (98): no packet
-    for its time and the servo stops and refuses goals until 0 is written. A hardware error
-    (:meth:`inject_hardware_error`) turns the torque off and sets the alert bit (0x80) of
-    every status packet until a REBOOT once the cause is cleared.
+    :data:`_TABLE` (XM430 addresses); a write may span several consecutive fields (e.g.
+    Profile Velocity and Goal Position in one 8-byte write); operating modes 1 (velocity),
+    3 (position), 4 (extended position); EEPROM (address < 64) writable only with torque
+    off; goal velocities beyond the Velocity Limit refused (data limit error, as the servo
+    does).
+
+    X-series semantics that matter when the link fails:
+
+    - Position Limits (48/52) hold in mode 3 only (a Goal Position outside them is refused
+      with a data limit error); velocity mode (1) and extended position mode (4) ignore
+      them: a goal velocity runs on for ever.
+    - Bus Watchdog (98, 20 ms units): with the torque on, no instruction packet on the bus
+      for its time and the servo stops (goal velocity 0, or goal position = present) and
+      refuses goals until 0 is written; every instruction packet feeds it.
+    - Unplugged (:meth:`~PtyDevice.unplug`), the servos keep their last goals: a goal
+      velocity is kept until the bus watchdog, if armed, stops them.
+
+    A hardware error (:meth:`inject_hardware_error`) turns the torque off and sets the alert
+    bit (0x80) of every status packet until a REBOOT once the cause is cleared.
     """
 
     def __init__(self, ids: tuple[int, ...] = (1, 2, 3), path: str | None = None) -> None:
@@ -344,21 +412,26 @@ class DynamixelBusEmulator(PtyDevice):
 
     def position(self, ident: int) -> int:
         with self._lock:
+            self._advance_to_now()
             return round(self.servos[ident].x)
 
     def excursion(self, ident: int) -> tuple[float, float]:
-        """Lowest and highest position (ticks) since :meth:`reset_excursion`."""
+        """Lowest and highest position (ticks) since :meth:`reset_excursion`, over every
+        1 ms substep of the physics."""
         with self._lock:
+            self._advance_to_now()
             s = self.servos[ident]
             return s.x_min, s.x_max
 
     def reset_excursion(self) -> None:
         with self._lock:
+            self._advance_to_now()
             for s in self.servos.values():
                 s.x_min = s.x_max = s.x
 
     def velocity_lsb(self, ident: int) -> int:
         with self._lock:
+            self._advance_to_now()
             return self.servos[ident].get(128)
 
     def read_field(self, ident: int, addr: int) -> int:
@@ -419,6 +492,8 @@ class DynamixelBusEmulator(PtyDevice):
                 if pkt[4] in self.servos:
                     self._status(self.servos[pkt[4]], 0x03)  # CRC error
                 continue
+            if self._request_lost():
+                continue
             self.rx_times.append(time.perf_counter())
             now = time.monotonic()
             for s in self.servos.values():
@@ -466,9 +541,22 @@ class DynamixelBusEmulator(PtyDevice):
             self._status(servos[ident], 0x02)  # instruction error
 
     def _write(self, s: _Servo, addr: int, data: bytes) -> int:
-        """Apply a write as the servo would; the status error code (0 = ok)."""
-        if addr not in _TABLE or len(data) != _TABLE[addr]:
+        """Apply a write (one field or consecutive ones) as the servo would; the status
+        error code (0 = ok). Every field is checked before any is written."""
+        fields = _split_fields(addr, data)
+        if fields is None:
             return 0x05 if addr in _TABLE else 0x07
+        for a, d in fields:
+            err = self._check_field(s, a, d)
+            if err:
+                return err
+        for a, d in fields:
+            s.mem[a : a + len(d)] = d
+        s.publish()
+        return 0
+
+    def _check_field(self, s: _Servo, addr: int, data: bytes) -> int:
+        """The error code a write of one field gets (0 = accepted)."""
         value = int.from_bytes(data, "little", signed=True)
         t = time.monotonic() - self._t0
         if addr in (104, 116):
@@ -488,8 +576,9 @@ class DynamixelBusEmulator(PtyDevice):
             return 0x04
         if addr == 98 and value != 0 and s.get(98) == -1:
             return 0x04  # clear (write 0) first
-        s.mem[addr : addr + len(data)] = data
-        s.publish()
+        if addr == 116 and s.mode == 3 and not s.get(52) <= value <= s.get(48):
+            self.limit_violations += 1
+            return 0x06  # position mode: goal outside the Position Limits
         return 0
 
     def _substep(self, dt: float) -> None:
@@ -497,6 +586,18 @@ class DynamixelBusEmulator(PtyDevice):
         for s in self.servos.values():
             s.bus_watchdog(now)
             s.step(dt)
+
+
+def _split_fields(addr: int, data: bytes) -> list[tuple[int, bytes]] | None:
+    """The fields of :data:`_TABLE` a write covers, exactly; None if it is misaligned."""
+    out, a, rest = [], addr, data
+    while rest:
+        size = _TABLE.get(a)
+        if size is None or len(rest) < size:
+            return None
+        out.append((a, rest[:size]))
+        a, rest = a + size, rest[size:]
+    return out or None
 
 
 def _toward(x: float, v: float, goal: float, vmax: float, a: float, dt: float):
@@ -578,10 +679,12 @@ class PtuEmulator(PtyDevice):
 
     def position(self, axis: str) -> int:
         with self._lock:
+            self._advance_to_now()
             return round(self.axes[axis].x)
 
     def speed(self, axis: str) -> float:
         with self._lock:
+            self._advance_to_now()
             return self.axes[axis].v
 
     def set_position(self, axis: str, pos: int) -> None:
@@ -601,6 +704,12 @@ class PtuEmulator(PtyDevice):
     def _drop_index(self, data: bytes) -> int:
         return 0  # the '*': a digit lost would go unnoticed (ASCII has no checksum)
 
+    def _garble(self, data: bytes) -> bytes:
+        """Line noise a driver can see: one byte turned into a non-ASCII one (a changed
+        digit would go unnoticed, ASCII has no checksum)."""
+        i = self.rng.randrange(len(data))
+        return data[:i] + bytes([0x80 | self.rng.randrange(128)]) + data[i + 1 :]
+
     def _reply(self, text: str) -> None:
         self._send(text.encode("latin-1") + b"\r\n")
 
@@ -613,7 +722,7 @@ class PtuEmulator(PtyDevice):
             i = min(cut)
             token = bytes(buf[:i]).decode("latin-1", "replace").strip().upper()
             del buf[: i + 1]
-            if not token:
+            if not token or self._request_lost():
                 continue
             self.rx_times.append(time.perf_counter())
             if self.echo:  # the echo is not a reply: no fault applies to it

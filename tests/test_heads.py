@@ -85,6 +85,21 @@ def wait_until(pred, timeout: float = 2.0, period: float = 0.005) -> bool:
     return bool(pred())
 
 
+def commanded(emu: DynamixelBusEmulator, ident: int) -> int:
+    """The signed speed (Profile Velocity LSB) a servo is told to move at: towards its Goal
+    Position, 0 once it is there (the driver turns velocities into position goals)."""
+    emu.settle()
+    with emu._lock:
+        s = emu.servos[ident]
+        e = s.get(116) - s.x
+        return 0 if abs(e) <= 1.0 else (s.get(112) if e > 0 else -s.get(112))
+
+
+def at_rest(emu: DynamixelBusEmulator, ids=(1, 2, 3)) -> bool:
+    """Every servo still and at its goal."""
+    return all(emu.velocity_lsb(i) == 0 and commanded(emu, i) == 0 for i in ids)
+
+
 def settled(safe: SafeHead) -> bool:
     """One frame of a ballistic wait: hold (keeps the watchdog fed), then read."""
     safe.command(HeadCommand("hold"))
@@ -108,7 +123,7 @@ def dxl():
     emu = DynamixelBusEmulator()
     cfg = HeadConfig.from_dict(dxl_dict(emu.path))
     drv = DynamixelHead(cfg)
-    safe = SafeHead(drv, cfg.limits, watchdog_s=cfg.watchdog_s, register_atexit=False)
+    safe = SafeHead(drv, cfg.limits, watchdog_s=cfg.watchdog_s, register_atexit=False, wait_s=1)
     yield emu, safe, cfg
     safe.close()
     emu.close()
@@ -119,7 +134,7 @@ def ptu():
     emu = PtuEmulator()
     cfg = HeadConfig.from_dict(ptu_dict(emu.path))
     drv = PtuHead(cfg)
-    safe = SafeHead(drv, cfg.limits, watchdog_s=cfg.watchdog_s, register_atexit=False)
+    safe = SafeHead(drv, cfg.limits, watchdog_s=cfg.watchdog_s, register_atexit=False, wait_s=1)
     yield emu, safe, cfg
     safe.close()
     emu.close()
@@ -266,8 +281,8 @@ def test_dxl_closed_loop_with_the_tracker():
             frame = sim.render(k, t)  # the world seen from there
             res = tracker.step(frame.dominant, frame.nondominant, head=head, t=t)
             safe.command(res.command)
-            emu.settle()
-            goals = {i: emu.servos[i].get(104) for i in (1, 2, 3)}
+            safe.flush()
+            goals = {i: commanded(emu, i) for i in (1, 2, 3)}
             log.append((res, head, safe.last_sent, goals))
         status = safe.status()
     emu.close()
@@ -277,14 +292,16 @@ def test_dxl_closed_loop_with_the_tracker():
     # frames taken while the emulated Moving flag is up are not processed (ballistic)
     assert any(h.ballistic for _, h, *_ in log)
     assert all(not r.processed for r, h, *_ in log if h.ballistic)
-    # every velocity the tracker commanded reached the servos as the clamped goal, to 1 LSB
+    # every velocity the tracker commanded reached the servos as the clamped speed towards a
+    # position goal ahead, to 1 LSB (a speed under half an LSB is a hold at 1 LSB)
     lsb = 0.229 * 2 * math.pi / 60
     for r, _, sent, goals in log:
         if r.command.kind == "velocity":
             for i, v, sg in zip(
                 (1, 2, 3), (sent.tilt, sent.verg_dom, sent.verg_nondom), (1, 1, -1), strict=True
             ):
-                assert abs(goals[i] * lsb * sg - v) <= lsb / 2 + 1e-9
+                if abs(v) >= lsb:
+                    assert abs(goals[i] * lsb * sg - v) <= lsb / 2 + 1e-9, (goals[i], v)
     # and the loop tracks: the target sits in the 30 x 30 test window most of the last 2 s
     late = [r for r, *_ in log[-50:] if r.tracked is not None]
     inside = [
@@ -323,7 +340,7 @@ def test_property_dxl_never_sends_a_goal_outside_the_soft_limits():
     emu = DynamixelBusEmulator()
     cfg = HeadConfig.from_dict(dxl_dict(emu.path))
     drv = DynamixelHead(cfg)
-    safe = SafeHead(drv, cfg.limits, watchdog_s=WATCHDOG, register_atexit=False)
+    safe = SafeHead(drv, cfg.limits, watchdog_s=WATCHDOG, register_atexit=False, wait_s=1)
     axes = {int(ax.id): ax for ax in cfg.axes()}
 
     @settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
@@ -355,7 +372,7 @@ def test_property_dxl_never_sends_a_goal_outside_the_soft_limits():
 
     try:
         run()
-        assert safe.status()["counters"]["faults"] == 0
+        assert safe.status()["counters"]["faults"] == 0, safe.status()["last_error"]
     finally:
         safe.close()
         emu.close()
@@ -365,7 +382,7 @@ def test_property_ptu_never_sends_a_goal_outside_the_soft_limits():
     emu = PtuEmulator()
     cfg = HeadConfig.from_dict(ptu_dict(emu.path))
     drv = PtuHead(cfg)
-    safe = SafeHead(drv, cfg.limits, watchdog_s=WATCHDOG, register_atexit=False)
+    safe = SafeHead(drv, cfg.limits, watchdog_s=WATCHDOG, register_atexit=False, wait_s=1)
     unit = {"P": cfg.verg_dom, "T": cfg.tilt}
 
     @settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
@@ -392,7 +409,7 @@ def test_property_ptu_never_sends_a_goal_outside_the_soft_limits():
 
     try:
         run()
-        assert safe.status()["counters"]["faults"] == 0
+        assert safe.status()["counters"]["faults"] == 0, safe.status()["last_error"]
     finally:
         safe.close()
         emu.close()
@@ -429,7 +446,9 @@ def test_property_safehead_clamps_every_command(seq, tilt0, verg0):
     limits = HeadConfig.from_dict(dxl_dict("/dev/null")).limits
     clock = [0.0]
     rec = _Recorder(limits)
-    safe = SafeHead(rec, watchdog_s=WATCHDOG, register_atexit=False, clock=lambda: clock[0])
+    safe = SafeHead(
+        rec, watchdog_s=WATCHDOG, register_atexit=False, clock=lambda: clock[0], wait_s=1
+    )
     try:
         rec.state = HeadState(tilt0, verg0, -verg0)
         x = (tilt0, verg0, -verg0)
@@ -484,14 +503,14 @@ def test_dxl_serial_faults_stop_the_head_and_recover(dxl, fault, words):
     st_ = safe.status()
     assert st_["state"] == "fault" and not st_["ok"]
     assert words in st_["message"], st_["message"]
-    assert emu.read_field(1, 104) == 0  # goal velocity 0 (sync write needs no reply)
-    assert wait_until(lambda: emu.velocity_lsb(1) == 0, 1.0)
+    # stopped: the braking goal went out (a sync write needs no reply)
+    assert wait_until(lambda: at_rest(emu, (1,)), 1.0)
     # the link heals: reconnected, stopped, and commands work again
     emu.faults.clear()
     assert wait_until(lambda: safe.status()["state"] != "fault", 3.0), safe.status()
     assert safe.status()["counters"]["reconnects"] >= 1
     safe.command(HeadCommand("velocity", 0.3, 0.0, 0.0))
-    assert emu.read_field(1, 104) > 0
+    assert safe.flush() and commanded(emu, 1) > 0
 
 
 def test_dxl_unplug_and_replug(dxl):
@@ -503,7 +522,7 @@ def test_dxl_unplug_and_replug(dxl):
     engine_loop(safe, 0.3)  # no exception escapes
     st_ = safe.status()
     assert st_["state"] == "fault" and "serial error" in st_["message"], st_
-    # unreachable, the servo stops itself: bus watchdog (2 x watchdog_s)
+    # unreachable, the servo stops itself: at its position goal, or by its bus watchdog
     assert wait_until(lambda: emu.velocity_lsb(1) == 0, 1.0)
     emu.replug()
     assert wait_until(lambda: safe.status()["state"] != "fault", 3.0), safe.status()
@@ -523,7 +542,7 @@ def test_dxl_hardware_error_is_reported_and_cleared(dxl):
     assert "overload" in st_["message"] and "verg_dom" in st_["message"]
     assert st_["axes"]["verg_dom"]["flags"] == ["overload"]
     assert st_["axes"]["tilt"]["hardware_error"] == 0
-    assert all(emu.read_field(i, 104) == 0 for i in (1, 3))  # the others were stopped
+    assert wait_until(lambda: at_rest(emu, (1, 3)), 1.0)  # the others were stopped
     assert wait_until(lambda: all(emu.velocity_lsb(i) == 0 for i in (1, 2, 3)), 1.0)
     assert not safe.clear_faults()  # cause still there: reboot does not clear it
     emu.clear_hardware_cause(2)
@@ -538,15 +557,15 @@ def test_watchdog_stops_the_head(dxl):
     emu, safe, _ = dxl
     safe.command(HeadCommand("velocity", 0.4, -0.4, 0.4))
     time.sleep(0.05)
-    assert emu.read_field(1, 104) != 0 and emu.velocity_lsb(2) != 0
+    assert commanded(emu, 1) != 0 and emu.velocity_lsb(2) != 0
     time.sleep(WATCHDOG * 0.5)
-    assert emu.read_field(1, 104) != 0  # not yet
-    assert wait_until(lambda: all(emu.read_field(i, 104) == 0 for i in (1, 2, 3)), WATCHDOG)
-    assert wait_until(lambda: all(emu.velocity_lsb(i) == 0 for i in (1, 2, 3)), 0.5)
+    assert commanded(emu, 1) != 0  # not yet
+    assert wait_until(lambda: safe.status()["state"] == "watchdog", WATCHDOG)
+    assert wait_until(lambda: at_rest(emu), 0.5)
     st_ = safe.status()
     assert st_["state"] == "watchdog" and "watchdog" in st_["message"]
     safe.command(HeadCommand("velocity", 0.2, 0.0, 0.0))  # a fresh command re-arms
-    assert emu.read_field(1, 104) > 0 and safe.status()["state"] == "ok"
+    assert safe.flush() and commanded(emu, 1) > 0 and safe.status()["state"] == "ok"
 
 
 def test_estop_latches_until_release(dxl):
@@ -554,17 +573,17 @@ def test_estop_latches_until_release(dxl):
     safe.command(HeadCommand("velocity", 0.4, 0.4, 0.4))
     time.sleep(0.03)
     safe.estop()
-    assert all(emu.read_field(i, 104) == 0 for i in (1, 2, 3))
+    assert wait_until(lambda: at_rest(emu), 0.5)
+    goals = [emu.read_field(i, 116) for i in (1, 2, 3)]
     for _ in range(5):
         safe.command(HeadCommand("velocity", 0.4, 0.4, 0.4))
         safe.command(HeadCommand("position", 0.2, 0.2, 0.2))
-    assert all(emu.read_field(i, 104) == 0 for i in (1, 2, 3))
-    assert wait_until(lambda: all(emu.velocity_lsb(i) == 0 for i in (1, 2, 3)), 0.5)
+    assert [emu.read_field(i, 116) for i in (1, 2, 3)] == goals and at_rest(emu)
     st_ = safe.status()
     assert st_["state"] == "estop" and not st_["ok"] and st_["counters"]["ignored"] == 10
     safe.release()
     safe.command(HeadCommand("velocity", 0.4, 0.0, 0.0))
-    assert emu.read_field(1, 104) > 0
+    assert safe.flush() and commanded(emu, 1) > 0
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
@@ -572,7 +591,7 @@ def test_non_finite_command_is_refused_and_stops(dxl, bad):
     emu, safe, _ = dxl
     safe.command(HeadCommand("velocity", 0.4, 0.0, 0.0))
     safe.command(HeadCommand("velocity", 0.1, bad, 0.0))
-    assert emu.read_field(1, 104) == 0
+    assert safe.flush() and wait_until(lambda: at_rest(emu, (1,)), 0.5)
     st_ = safe.status()
     assert "refused" in st_["message"] and st_["counters"]["refused"] == 1
 
@@ -582,8 +601,8 @@ def test_exit_stops_the_head():
     cfg = HeadConfig.from_dict(dxl_dict(emu.path))
     with SafeHead(DynamixelHead(cfg), watchdog_s=5.0) as safe:
         safe.command(HeadCommand("velocity", 0.4, 0.0, 0.0))
-        assert emu.read_field(1, 104) > 0
-    assert emu.read_field(1, 104) == 0 and safe.status()["state"] == "closed"
+        assert safe.flush() and commanded(emu, 1) > 0
+    assert wait_until(lambda: at_rest(emu, (1,)), 0.5) and safe.status()["state"] == "closed"
     emu.close()
 
 
@@ -605,7 +624,9 @@ def test_acceleration_is_limited_per_command():
     clock = [0.0]
     limits = HeadConfig.from_dict(dxl_dict("/dev/null")).limits
     rec = _Recorder(limits)
-    safe = SafeHead(rec, watchdog_s=WATCHDOG, register_atexit=False, clock=lambda: clock[0])
+    safe = SafeHead(
+        rec, watchdog_s=WATCHDOG, register_atexit=False, clock=lambda: clock[0], wait_s=1
+    )
     try:
         a = limits.verg_dom.max_accel  # 52.4 rad/s^2
         clock[0] = 0.01

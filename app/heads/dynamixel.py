@@ -1,29 +1,38 @@
 """Dynamixel X-series head (Protocol 2.0) through ROBOTIS's ``dynamixel_sdk``.
 
-Mapping of :class:`~tracker.types.HeadCommand`:
+Every goal the servos get is a position inside the soft limits, so that no goal a servo
+could keep after the link dies carries it past one: the servos stay in Operating Mode 4
+(extended position) and every command is one GroupSyncWrite of Profile Velocity (112) and
+Goal Position (116) together (8 bytes a servo); Profile Acceleration (108) = ``max_accel``.
+Velocity mode (1) is never used: in it the servo ignores its position limits and keeps a
+goal velocity for ever. Mapping of :class:`~tracker.types.HeadCommand`:
 
-- ``position`` (ballistic): Operating Mode 4 (extended position), Profile Velocity = the
-  axis's ``max_speed``, Profile Acceleration = ``max_accel``; Goal Position = present +
-  increment, clamped to the soft limits, for all axes in one GroupSyncWrite.
-- ``velocity`` (saccade, pursuit): Operating Mode 1, Goal Velocity (0.229 rpm/LSB), clamped
-  to ``max_speed``, one GroupSyncWrite; Profile Acceleration limits the ramp.
-- ``stop``: velocity mode: Goal Velocity 0; position mode: Goal Position = the braking point
-  (present + v|v| / 2a), i.e. decelerate and hold, without a torque-off mode switch.
+- ``position`` (ballistic): Profile Velocity = the axis's ``max_speed``; Goal Position =
+  present + increment, clamped to the soft limits.
+- ``velocity`` (saccade, pursuit): a position-bounded speed move. Profile Velocity = the
+  commanded speed ``|v|`` (clamped to ``max_speed``); Goal Position = where the axis gets in
+  :attr:`DynamixelHead.horizon_s` at ``v`` (at least its braking distance), clamped to the
+  soft limits. The safety layer sends one each frame (``hold`` included), so the goal keeps
+  moving ahead and the servo runs at ``|v|``; if commands stop coming, for whatever reason,
+  the servo decelerates into a goal no further than ``|v| horizon_s`` ahead and never past a
+  limit. ``v = 0``: the goal is the braking point.
+- ``stop``: Goal Position = the braking point (present + v|v| / 2a), i.e. decelerate and
+  hold; if the servos cannot be read, the position last seen.
 - ``hold``: nothing.
 
-Changing Operating Mode needs the torque off (it is an EEPROM field), so a switch is: torque
-off, mode, goal = present (position) or 0 (velocity), profiles, torque on.
-
-Each :meth:`DynamixelHead.read` is one sync read of Moving (122) to Present Position (132) of
-every servo. The replies are received with ``PacketHandler.readRx`` after
+Each :meth:`DynamixelHead.read` is one sync read of Bus Watchdog (98) to Present Position
+(132) of every servo. The replies are received with ``PacketHandler.readRx`` after
 ``GroupSyncRead.txPacket`` rather than ``GroupSyncRead.rxPacket``, which drops each status
 packet's error byte: its bit 7 (hardware alert) is what reveals a hardware error, whose
 Hardware Error Status (70) is then read and shown in :meth:`status`. Signed fields are
 converted here (the SDK returns unsigned values).
 
-The X-series Bus Watchdog (98) is armed at twice the configured watchdog: if this process or
-the link dies, the servos stop by themselves. :attr:`keepalive_s` asks the safety layer to
-keep the bus busy meanwhile.
+The X-series Bus Watchdog (98) is armed at :data:`BUS_WATCHDOG_S` (100 ms): the safety layer
+exchanges a packet with the servos at least every :attr:`keepalive_s` (25 ms) while this
+process lives, so the watchdog trips only when the process or the link is gone (or is held
+up for four keepalive periods); then the servos stop by themselves. A tripped watchdog (seen
+as -1 in the sync read, or presumed after a silence that long) is cleared and re-armed before
+the next goal, since a tripped servo refuses goals.
 """
 
 from __future__ import annotations
@@ -53,9 +62,14 @@ ADDR_GOAL_POSITION = 116
 ADDR_MOVING = 122
 ADDR_PRESENT_VELOCITY = 128
 ADDR_PRESENT_POSITION = 132
-READ_START, READ_LEN = ADDR_MOVING, ADDR_PRESENT_POSITION + 4 - ADDR_MOVING
+READ_START, READ_LEN = ADDR_BUS_WATCHDOG, ADDR_PRESENT_POSITION + 4 - ADDR_BUS_WATCHDOG
 
 MODE_VELOCITY, MODE_EXT_POSITION = 1, 4
+BUS_WATCHDOG_S = 0.1
+"""Bus Watchdog period: 5 x 20 ms, four keepalive periods (jitter of a loaded machine)."""
+KEEPALIVE_S = BUS_WATCHDOG_S / 4.0
+STATE_MAX_AGE_S = 0.03
+"""A velocity goal is computed from a sync read at most this old (else a fresh one)."""
 RPM_PER_LSB = 0.229
 ACCEL_RPM2_PER_LSB = 214.577
 MOTOR_TICKS_PER_REV = 4096
@@ -112,8 +126,9 @@ class DynamixelHead:
         self.digital = {
             i: DigitalAxis(ax.limits) for i, ax in enumerate(config.axes()) if ax.digital
         }
-        self.keepalive_s = config.watchdog_s / 2.0
-        self.bus_watchdog_lsb = max(1, min(127, math.ceil(2.0 * config.watchdog_s / 0.02)))
+        self.keepalive_s = KEEPALIVE_S
+        self.bus_watchdog_lsb = max(1, min(127, round(BUS_WATCHDOG_S / 0.02)))
+        self.horizon_s = config.watchdog_s
         self.port: Any = None
         self.ph: Any = None
         self.mode: int | None = None
@@ -121,8 +136,13 @@ class DynamixelHead:
         self.last_error: str | None = None
         self.last_goals: dict[str, float] = {}
         self._last_pos: dict[int, int] = {}
+        self._raw: tuple[dict[int, int], dict[int, int]] = ({}, {})
+        self._raw_t = -math.inf
+        self._pos_goals: dict[int, int] = {}
+        self._ballistic = False
         self._last_io = 0.0
         self._maybe_tripped = False
+        self.watchdog_rearms = 0
         self.connected = False
         if connect:
             self.connect()
@@ -227,13 +247,13 @@ class DynamixelHead:
             if self.hw_error[ax.name]:
                 raise HeadFault(self._hw_message(), retryable=False, axis=ax.name)
             self._write(dxl_id, ax, ADDR_BUS_WATCHDOG, 1, 0)  # clears a tripped one too
-        self.sync_write_vel = sdk.GroupSyncWrite(self.port, self.ph, ADDR_GOAL_VELOCITY, 4)
-        self.sync_write_pos = sdk.GroupSyncWrite(self.port, self.ph, ADDR_GOAL_POSITION, 4)
+        self.sync_write_goal = sdk.GroupSyncWrite(self.port, self.ph, ADDR_PROFILE_VELOCITY, 8)
+        self.sync_write_watchdog = sdk.GroupSyncWrite(self.port, self.ph, ADDR_BUS_WATCHDOG, 1)
         self.sync_read = sdk.GroupSyncRead(self.port, self.ph, READ_START, READ_LEN)
         for dxl_id, _ in self._ids():
             self.sync_read.addParam(dxl_id)
         self.mode = None
-        self._set_mode(MODE_VELOCITY, init=True)
+        self._init_servos()
         for dxl_id, ax in self._ids():
             self._write(dxl_id, ax, ADDR_BUS_WATCHDOG, 1, self.bus_watchdog_lsb)
         for d in self.digital.values():
@@ -298,28 +318,27 @@ class DynamixelHead:
     def _id_of(self, name: str) -> int:
         return next(i for i, ax in self._ids() if ax.name == name)
 
-    # --- modes ------------------------------------------------------------------------------
-    def _set_mode(self, mode: int, *, init: bool = False) -> None:
-        if self.mode == mode and not init:
-            return
-        present = self._read_raw()[0] if mode == MODE_EXT_POSITION else {}
+    # --- initialisation ---------------------------------------------------------------------
+    def _init_servos(self) -> None:
+        """Extended position mode (an EEPROM field: torque off first), Velocity Limit, the
+        profiles, and a goal where each servo stands, then torque on.
+
+        The goal is the present position brought inside the soft limits (an axis may stand a
+        tick beyond one): every goal goes through :meth:`_goal_ticks`.
+        """
+        present = self._read_raw()[0]
         for dxl_id, ax in self._ids():
             self._write(dxl_id, ax, ADDR_TORQUE_ENABLE, 1, 0)
-            self._write(dxl_id, ax, ADDR_OPERATING_MODE, 1, mode)
-            if init:
-                self._write(dxl_id, ax, ADDR_VELOCITY_LIMIT, 4, self._speed_limit_lsb(ax))
-            if mode == MODE_EXT_POSITION:
-                # hold where it is, but never at a goal past a soft limit (a braking axis
-                # may stand a tick beyond it): every goal goes through _goal_ticks
-                goal = self._goal_ticks(ax, ax.to_angle(present[dxl_id]))
-                self._write(dxl_id, ax, ADDR_GOAL_POSITION, 4, goal)
-            else:
-                self._write(dxl_id, ax, ADDR_GOAL_VELOCITY, 4, 0)
+            self._write(dxl_id, ax, ADDR_OPERATING_MODE, 1, MODE_EXT_POSITION)
+            self._write(dxl_id, ax, ADDR_VELOCITY_LIMIT, 4, self._speed_limit_lsb(ax))
+            goal = self._goal_ticks(ax, ax.to_angle(present[dxl_id]))
+            self._write(dxl_id, ax, ADDR_GOAL_POSITION, 4, goal)
             self._write(dxl_id, ax, ADDR_PROFILE_ACCEL, 4, self._accel_lsb(ax))
             self._write(dxl_id, ax, ADDR_PROFILE_VELOCITY, 4, self._speed_limit_lsb(ax))
             self._write(dxl_id, ax, ADDR_TORQUE_ENABLE, 1, 1)
-        self.mode = mode
+        self.mode = MODE_EXT_POSITION
         self._pos_goals = {}
+        self._ballistic = False
 
     # --- reading ----------------------------------------------------------------------------
     def _read_raw(self) -> tuple[dict[int, int], dict[int, int], dict[int, int]]:
@@ -330,17 +349,21 @@ class DynamixelHead:
         if result != sdk.COMM_SUCCESS:
             raise HeadFault(f"sync read: {self.ph.getTxRxResult(result)}")
         pos, vel, moving = {}, {}, {}
+        tripped = False
         for dxl_id, ax in self._ids():
             data, result, error = self._io("sync read", self.ph.readRx, self.port, dxl_id, READ_LEN)
             self._check(f"sync read of id {dxl_id} ({ax.name})", result, error, ax.name)
             if len(data) < READ_LEN:
                 raise HeadFault(f"sync read of id {dxl_id}: short reply", axis=ax.name)
             b = bytes(data)
-            moving[dxl_id] = b[0]
+            tripped |= b[0] == 0xFF  # -1: the Bus Watchdog tripped
+            moving[dxl_id] = b[ADDR_MOVING - READ_START]
             v = int.from_bytes(b[ADDR_PRESENT_VELOCITY - READ_START :][:4], "little")
             p = int.from_bytes(b[ADDR_PRESENT_POSITION - READ_START :][:4], "little")
             vel[dxl_id], pos[dxl_id] = _signed32(v), _signed32(p)
         self._last_pos = {i: self._goal_ticks(ax, ax.to_angle(pos[i])) for i, ax in self._ids()}
+        self._raw, self._raw_t = (pos, vel), time.monotonic()
+        self._maybe_tripped |= tripped
         return pos, vel, moving
 
     def read(self) -> HeadState:
@@ -354,25 +377,38 @@ class DynamixelHead:
             rate[i] = self._vel_rad(ax, vel[dxl_id])
         for i, d in self.digital.items():
             ang[i], rate[i] = d.read()
-        ballistic = self.mode == MODE_EXT_POSITION and (
+        ballistic = self._ballistic and (
             any(moving.values()) or any(abs(pos[i] - g) > 1 for i, g in self._pos_goals.items())
         )  # a goal just written may not show as Moving before the servo's next cycle
         return HeadState(*ang, *rate, ballistic=bool(ballistic))
 
     # --- commands ---------------------------------------------------------------------------
     def _rearm_if_idle(self) -> None:
-        """After a silence the Bus Watchdog may have tripped (goals refused): re-arm it."""
+        """Clear and re-arm a Bus Watchdog that tripped (seen in the last sync read) or may
+        have (a silence that long): a tripped servo refuses goals."""
         if not self._maybe_tripped and time.monotonic() - self._last_io < (
             0.8 * self.bus_watchdog_lsb * 0.02
         ):
             return
         self._maybe_tripped = False
-        for dxl_id, ax in self._ids():
-            self._write(dxl_id, ax, ADDR_BUS_WATCHDOG, 1, 0)
-            self._write(dxl_id, ax, ADDR_BUS_WATCHDOG, 1, self.bus_watchdog_lsb)
+        for value in (0, self.bus_watchdog_lsb):
+            self.sync_write_watchdog.clearParam()
+            for dxl_id, _ in self._ids():
+                self.sync_write_watchdog.addParam(dxl_id, [value])
+            result = self._io("sync write bus watchdog", self.sync_write_watchdog.txPacket)
+            if result != sdk.COMM_SUCCESS:
+                raise HeadFault(f"sync write bus watchdog: {self.ph.getTxRxResult(result)}")
+        self.watchdog_rearms += 1
 
     def command(self, cmd: HeadCommand) -> None:
-        """Send one command (module docstring). Values must be finite."""
+        """Send one command (module docstring). Values must be finite; any size is clamped.
+
+        Raises
+        ------
+        HeadFault
+            On a serial fault, a bad reply, a hardware error, or a non-finite value
+            (not retryable).
+        """
         values = (cmd.tilt, cmd.verg_dom, cmd.verg_nondom)
         if cmd.kind == "hold":
             return
@@ -385,62 +421,96 @@ class DynamixelHead:
         if not all(math.isfinite(v) for v in values):
             raise HeadFault(f"non-finite command {cmd!r}", retryable=False)
         if cmd.kind == "position":
-            self._set_mode(MODE_EXT_POSITION)
             pos, _, _ = self._read_raw()
             goals = {}
             for i, ax in self.motors:
                 dxl_id = int(ax.id)  # type: ignore[arg-type]
-                goals[dxl_id] = self._goal_ticks(ax, ax.to_angle(pos[dxl_id]) + values[i])
-            self._sync_write(self.sync_write_pos, goals, "goal position")
-            self._pos_goals = goals
+                goal = self._goal_ticks(ax, ax.to_angle(pos[dxl_id]) + values[i])
+                goals[dxl_id] = (self._speed_limit_lsb(ax), goal)
+            self._sync_goals(goals)
+            self._ballistic = True
             for i, d in self.digital.items():
                 d.move_by(values[i])
         elif cmd.kind == "velocity":
-            self._set_mode(MODE_VELOCITY)
+            angle, rate = self._present(STATE_MAX_AGE_S)
             goals = {}
             for i, ax in self.motors:
-                lim = self._speed_limit_lsb(ax)
-                lsb = round(self._vel_lsb(ax, values[i]))
-                goals[int(ax.id)] = min(max(lsb, -lim), lim)  # type: ignore[arg-type]
-            self._sync_write(self.sync_write_vel, goals, "goal velocity")
+                dxl_id = int(ax.id)  # type: ignore[arg-type]
+                goals[dxl_id] = self._speed_goal(ax, angle[dxl_id], rate[dxl_id], values[i])
+            self._sync_goals(goals)
+            self._ballistic = False
             for i, d in self.digital.items():
                 d.set_velocity(values[i])
         else:
             raise HeadFault(f"unknown command kind {cmd.kind!r}", retryable=False)
 
-    def _sync_write(self, group: Any, goals: dict[int, int], what: str) -> None:
+    def _present(self, max_age: float) -> tuple[dict[int, float], dict[int, float]]:
+        """Angles (rad) and rates (rad/s) by id, predicted to now from a sync read at most
+        ``max_age`` old (a fresh one if the last is older)."""
+        if time.monotonic() - self._raw_t > max_age:
+            self._read_raw()
+        pos, vel = self._raw
+        age = time.monotonic() - self._raw_t
+        angle, rate = {}, {}
+        for dxl_id, ax in self._ids():
+            rate[dxl_id] = self._vel_rad(ax, vel[dxl_id])
+            angle[dxl_id] = ax.to_angle(pos[dxl_id]) + rate[dxl_id] * age
+        return angle, rate
+
+    def _speed_goal(self, ax: AxisConfig, x: float, u: float, v: float) -> tuple[int, int]:
+        """Profile Velocity and Goal Position of a velocity ``v`` for an axis at ``x``
+        moving at ``u``: the goal ``v`` leads to within the horizon, at least the braking
+        distance of ``u`` when going on the same way, and never past a soft limit."""
+        lim = ax.limits
+        v = min(max(v, -lim.max_speed), lim.max_speed)  # also tames 1e308
+        braking = u * u / (2.0 * lim.max_accel)
+        if v == 0.0:
+            target, speed = x + math.copysign(braking, u), abs(u)
+        else:
+            reach = abs(v) * self.horizon_s
+            if u * v > 0.0:
+                reach = max(reach, braking)
+            target, speed = x + math.copysign(reach, v), abs(v)
+        pv = round(abs(self._vel_lsb(ax, min(speed, lim.max_speed))))
+        return min(max(pv, 1), self._speed_limit_lsb(ax)), self._goal_ticks(ax, target)
+
+    def _sync_goals(self, goals: dict[int, tuple[int, int]]) -> None:
+        """One GroupSyncWrite of Profile Velocity + Goal Position per servo."""
+        group = self.sync_write_goal
         group.clearParam()
-        for dxl_id, value in goals.items():
-            group.addParam(dxl_id, _u32(value))
-        result = self._io(f"sync write {what}", group.txPacket)
+        for dxl_id, (pv, goal) in goals.items():
+            group.addParam(dxl_id, _u32(pv) + _u32(goal))
+        result = self._io("sync write goal", group.txPacket)
         if result != sdk.COMM_SUCCESS:
-            raise HeadFault(f"sync write {what}: {self.ph.getTxRxResult(result)}")
-        self.last_goals = {f"{what} {i}": v for i, v in goals.items()}
+            raise HeadFault(f"sync write goal: {self.ph.getTxRxResult(result)}")
+        self._pos_goals = {i: g for i, (_, g) in goals.items()}
+        self.last_goals = {
+            f"{name} {i}": v
+            for i, (pv, g) in goals.items()
+            for name, v in (("profile velocity", pv), ("goal position", g))
+        }
 
     def stop(self) -> None:
-        """Halt every axis: goal velocity 0, or (position mode) hold at the braking point."""
+        """Halt every axis: hold at the braking point (or where last seen, if unreadable)."""
         if self.port is None:
             raise HeadFault("not connected")
         self._rearm_if_idle()
         for d in self.digital.values():
             d.stop()
-        if self.mode != MODE_EXT_POSITION:
-            self._sync_write(self.sync_write_vel, {i: 0 for i, _ in self._ids()}, "goal velocity")
-            return
+        speeds = {dxl_id: self._speed_limit_lsb(ax) for dxl_id, ax in self._ids()}
         try:
             pos, vel, _ = self._read_raw()
         except HeadFault:
             if self._last_pos:  # cannot see the head: hold where it was last seen
-                self._sync_write(self.sync_write_pos, dict(self._last_pos), "goal position")
+                self._sync_goals({i: (speeds[i], g) for i, g in self._last_pos.items()})
             raise
         goals = {}
         for _, ax in self.motors:
             dxl_id = int(ax.id)  # type: ignore[arg-type]
             v = self._vel_rad(ax, vel[dxl_id])
             brake = v * abs(v) / (2.0 * ax.limits.max_accel)
-            goals[dxl_id] = self._goal_ticks(ax, ax.to_angle(pos[dxl_id]) + brake)
-        self._sync_write(self.sync_write_pos, goals, "goal position")
-        self._pos_goals = goals
+            goals[dxl_id] = (speeds[dxl_id], self._goal_ticks(ax, ax.to_angle(pos[dxl_id]) + brake))
+        self._sync_goals(goals)
 
     # --- status -----------------------------------------------------------------------------
     def status(self) -> dict[str, Any]:
@@ -468,4 +538,6 @@ class DynamixelHead:
                 self.mode or 0, "unknown"
             ),
             bus_watchdog_ms=self.bus_watchdog_lsb * 20,
+            bus_watchdog_rearms=self.watchdog_rearms,
+            goal_horizon_s=self.horizon_s,
         )

@@ -8,13 +8,15 @@ order they are applied to each command:
 2. **Refusal.** A command of unknown kind or with a NaN/inf value is refused and the head is
    stopped (status says which command).
 3. **Fault.** While the driver is faulted, commands are ignored; the head was stopped when
-   the fault was detected and the supervisor thread reconnects with backoff.
+   the fault was detected and the bus thread reconnects with backoff.
 4. **Angle.** A position increment that would take an axis past a soft limit is cut to
    the limit. A velocity towards a limit is cut so that the axis, going on at it for one
    watchdog horizon and then braking at ``max_accel``, stops at the limit:
    ``v <= a (sqrt(T^2 + 2 d / a) - T)``, ``d`` the distance left, ``T`` the horizon
-   (watchdog period plus the supervisor's poll period plus a margin). Re-checked on every
-   ``hold`` too, so that a held velocity slows down as the limit nears.
+   (watchdog period plus the bus thread's poll period plus a margin). Re-checked on every
+   ``hold`` too, so that a held velocity slows down as the limit nears; a ``hold`` in
+   velocity motion is sent again each time, since the hardware drivers turn a velocity
+   into a position goal a short horizon ahead (see :mod:`app.heads.dynamixel`).
 5. **Speed.** ``|v| <= max_speed`` per axis (ballistic moves run at the driver's profile
    speed, ``max_speed`` as well).
 6. **Acceleration.** A velocity differs from the last one sent by at most
@@ -23,21 +25,33 @@ order they are applied to each command:
 7. **Watchdog.** No fresh command (any kind, ``hold`` included) for ``watchdog_s``: the head
    is stopped and the status says so; the next command re-arms it.
 
+**The engine never waits on the bus.** Every driver call is made by one thread of the
+SafeHead, the bus thread: :meth:`~SafeHead.command` and :meth:`~SafeHead.read` hand their
+request to it and wait at most ``wait_s`` (10 ms by default, a quarter of a 25 fps frame)
+for it to be done, then return whatever the bus does: ``read`` with the last good state, a
+``command`` left running or waiting. A newer command supersedes one still waiting (a
+``hold`` does not supersede a real command); a command still waiting ``deadline_s`` after
+its call is dropped as stale. Requests of an operator (e-stop, release, clear faults,
+close) go first and are waited for longer.
+
 Driver exceptions (serial faults, timeouts, garbled/CRC-failed replies, hardware error
 flags) never reach the caller: an operation is retried ``retries`` times with exponential
 backoff (``backoff_s``, 2x, 4x...; not for non-retryable faults); if it still fails the head
-is stopped (best effort), the status turns to ``fault`` with the error, and the supervisor
-thread calls the driver's ``reconnect()`` with backoff until it works (then ``ok``).
+is stopped (best effort), the status turns to ``fault`` with the error, and the bus thread
+calls the driver's ``reconnect()`` with backoff until it works (then ``ok``).
 On exit (context manager, :func:`atexit`, :meth:`close`) the head is stopped.
 """
 
 from __future__ import annotations
 
 import atexit
+import collections
+import functools
 import math
 import threading
 import time
 import weakref
+from collections.abc import Callable
 from typing import Any
 
 from tracker.types import HeadCommand, HeadState
@@ -64,6 +78,18 @@ class _Failed(Exception):
     """Internal: a driver operation failed after its retries (already handled)."""
 
 
+class _Job:
+    """One request to the bus thread; :attr:`done` is set once it ran or was dropped."""
+
+    __slots__ = ("fn", "t", "done", "result")
+
+    def __init__(self, fn: Callable[[], Any]) -> None:
+        self.fn = fn
+        self.t = time.monotonic()
+        self.done = threading.Event()
+        self.result: Any = None
+
+
 class SafeHead:
     """A head whose commands always respect the soft limits, with watchdog and e-stop.
 
@@ -83,17 +109,25 @@ class SafeHead:
         First and largest wait between two reconnection attempts.
     register_atexit : bool
         Stop the head when the interpreter exits.
+    clock : callable
+        Time source (s) of the rules (watchdog, acceleration); the waits of the callers
+        are always in wall-clock time.
+    wait_s : float
+        Longest wait of :meth:`command` and :meth:`read` for the bus thread.
+    deadline_s : float
+        A command the bus thread could not begin within this time of its call is dropped.
+    control_wait_s : float
+        Longest wait of :meth:`estop`, :meth:`release` and :meth:`close` (an operator's
+        request, not the engine's).
 
-    A driver with a ``keepalive_s`` attribute is read by the supervisor whenever nothing was
+    A driver with a ``keepalive_s`` attribute is read by the bus thread whenever nothing was
     exchanged with it for that long (a hardware bus watchdog then trips only when this
     process or the link is gone).
-    clock : callable
-        Time source (s).
 
     Notes
     -----
-    Thread-safe: one re-entrant lock serialises every driver call (the engine's, the
-    supervisor's and an e-stop from a user interface). :meth:`read` never blocks on a
+    Thread-safe: the callers (engine, capture thread, user interface) only hand requests to
+    the bus thread, the only one that calls the driver. :meth:`read` never blocks on a
     faulted head: it returns the last good state.
     """
 
@@ -108,21 +142,28 @@ class SafeHead:
         reconnect_s: tuple[float, float] = (0.05, 1.0),
         register_atexit: bool = True,
         clock: Any = time.monotonic,
+        wait_s: float = 0.01,
+        deadline_s: float = 0.1,
+        control_wait_s: float = 1.0,
     ) -> None:
         if not (math.isfinite(watchdog_s) and watchdog_s > 0.0):
             raise ValueError(f"watchdog_s must be a positive number; got {watchdog_s!r}")
         if retries < 0 or backoff_s < 0.0:
             raise ValueError("retries and backoff_s must be >= 0")
+        if not (wait_s >= 0.0 and deadline_s > 0.0 and control_wait_s >= 0.0):
+            raise ValueError("wait_s, control_wait_s must be >= 0 and deadline_s > 0")
         self.head = head
         self.limits = limits if limits is not None else head.limits
         self.watchdog_s = float(watchdog_s)
         self.retries = int(retries)
         self.backoff_s = float(backoff_s)
         self.reconnect_s = reconnect_s
+        self.wait_s = float(wait_s)
+        self.deadline_s = float(deadline_s)
+        self.control_wait_s = float(control_wait_s)
         self._clock = clock
         self._poll_s = min(0.01, self.watchdog_s / 5.0)
         self.horizon_s = self.watchdog_s + self._poll_s + 0.01
-        self._lock = threading.RLock()
         self._state = HeadState()
         self._state_t = -math.inf
         self._mode = "stopped"  # "stopped" | "velocity" | "position"
@@ -138,22 +179,32 @@ class SafeHead:
         self._next_reconnect = 0.0
         self._reconnect_wait = reconnect_s[0]
         self._closed = False
+        self._stopping = False  # close() asked: no more requests
         self._state_name = "stopped"
         self._message = "not yet commanded"
         self._last_error: str | None = None
         self.last_sent: HeadCommand | None = None
+        self.max_wait_s = 0.0  # longest wait of a command() or read() caller so far
         self.counters = {
             "commands": 0,
             "sent": 0,
             "clamped": 0,
             "refused": 0,
             "ignored": 0,
+            "superseded": 0,
+            "expired": 0,
             "retries": 0,
             "faults": 0,
             "reconnects": 0,
             "watchdog_stops": 0,
         }
-        self._thread = threading.Thread(target=self._supervise, name="safehead", daemon=True)
+        # requests to the bus thread: operator's first, then the engine's command, then a read
+        self._q = threading.Condition(threading.Lock())
+        self._control: collections.deque[_Job] = collections.deque()
+        self._pending_cmd: _Job | None = None
+        self._pending_read: _Job | None = None
+        self._busy = False
+        self._thread = threading.Thread(target=self._bus_loop, name="safehead-bus", daemon=True)
         self._thread.start()
         if register_atexit:
             ref = weakref.ref(self)
@@ -168,37 +219,82 @@ class SafeHead:
         self.close()
 
     def close(self) -> None:
-        """Stop the head, end the supervisor, close the driver. Idempotent."""
-        if self._closed:
+        """Stop the head, end the bus thread, close the driver. Idempotent."""
+        if self._closed or self._stopping:
             return
-        with self._lock:
-            try:
-                self._call(self.head.stop, retries=1)
-            except _Failed:
-                pass
-            self._closed = True
-            self._set("closed", "closed: head stopped")
-            close = getattr(self.head, "close", None)
-            if close is not None:
-                try:
-                    close()
-                except Exception:  # noqa: BLE001 - shutting down; nothing left to protect
-                    pass
-        self._thread.join(timeout=1.0)
+        job = self._submit_control(self._close_now)
+        job.done.wait(max(self.control_wait_s, 2.0))
+        self._stopping = self._closed = True
+        with self._q:
+            self._q.notify_all()
+        if threading.current_thread() is not self._thread:
+            self._thread.join(timeout=1.0)
         if hasattr(self, "_atexit"):
             atexit.unregister(self._atexit)
 
+    def _close_now(self) -> None:
+        try:
+            self._call(self.head.stop, retries=1)
+        except _Failed:
+            pass
+        self._closed = True
+        self._set("closed", "closed: head stopped")
+        close = getattr(self.head, "close", None)
+        if close is not None:
+            try:
+                close()
+            except Exception:  # noqa: BLE001 - shutting down; nothing left to protect
+                pass
+
+    # --- hand-over to the bus thread --------------------------------------------------------
+    def _submit_control(self, fn: Callable[[], Any]) -> _Job:
+        job = _Job(fn)
+        with self._q:
+            if self._closed or self._stopping:
+                job.done.set()
+                return job
+            if fn == self._close_now:
+                self._stopping = True
+            self._control.append(job)
+            self._q.notify_all()
+        return job
+
+    def _await(self, job: _Job) -> None:
+        """Wait for a job of the engine at most :attr:`wait_s` (wall-clock)."""
+        t = time.monotonic()
+        job.done.wait(self.wait_s)
+        self.max_wait_s = max(self.max_wait_s, time.monotonic() - t)
+
+    def flush(self, timeout: float = 1.0) -> bool:
+        """Wait until every request made so far has been run (for tests and tools).
+
+        Returns
+        -------
+        bool
+            False if the bus thread was still busy after ``timeout`` seconds.
+        """
+        end = time.monotonic() + timeout
+        with self._q:
+            while self._busy or self._control or self._pending_cmd or self._pending_read:
+                left = end - time.monotonic()
+                if left <= 0.0 or self._closed:
+                    return False
+                self._q.wait(left)
+        return True
+
     # --- reading ----------------------------------------------------------------------------
     def read(self) -> HeadState:
-        """The head's state now; the last good one if the driver is faulted. Never raises."""
-        if self._fault is not None or self._closed:
+        """The head's state now; the last good one if the driver is faulted or the bus does
+        not answer within :attr:`wait_s`. Never raises, never waits longer."""
+        if self._fault is not None or self._closed or self._stopping:
             return self._state
-        with self._lock:
-            try:
-                self._fresh_state(0.0)
-            except _Failed:
-                pass
-            return self._state
+        with self._q:
+            job = self._pending_read
+            if job is None:
+                job = self._pending_read = _Job(functools.partial(self._fresh_state, 0.0))
+                self._q.notify_all()
+        self._await(job)
+        return self._state
 
     def _fresh_state(self, max_age: float) -> HeadState:
         if self._clock() - self._state_t > max_age:
@@ -208,39 +304,47 @@ class SafeHead:
 
     # --- commands ---------------------------------------------------------------------------
     def command(self, cmd: HeadCommand) -> None:
-        """Apply ``cmd`` after the safety rules (module docstring). Never raises."""
-        try:
-            with self._lock:
-                self._command(cmd)
-        except _Failed:
-            pass
-        except Exception as e:  # noqa: BLE001 - nothing may escape into the engine
-            self._enter_fault(f"internal error on {cmd!r}: {e!r}")
+        """Apply ``cmd`` after the safety rules (module docstring). Never raises; returns
+        within :attr:`wait_s` whatever the bus does (the command then goes out later)."""
+        with self._q:
+            self.counters["commands"] += 1
+            if self._closed or self._stopping or self._estop or self._fault is not None:
+                self.counters["ignored"] += 1
+                return
+            now = self._clock()
+            self._last_cmd_t = now  # the engine is alive: feeds the watchdog
+            old = self._pending_cmd
+            if old is not None and getattr(cmd, "kind", None) == "hold":
+                job = old  # the command still waiting goes on; a hold adds nothing to it
+            else:
+                job = self._pending_cmd = _Job(functools.partial(self._command, cmd, now))
+                if old is not None:
+                    self.counters["superseded"] += 1
+                    old.done.set()
+                self._q.notify_all()
+        self._await(job)
 
-    def _command(self, cmd: HeadCommand) -> None:
-        self.counters["commands"] += 1
+    def _command(self, cmd: HeadCommand, now: float) -> None:
+        """The rules of the module docstring; run by the bus thread."""
         if self._closed or self._estop or self._fault is not None:
             self.counters["ignored"] += 1
             return
         kind = getattr(cmd, "kind", None)
         try:
             values = [float(cmd.tilt), float(cmd.verg_dom), float(cmd.verg_nondom)]
-        except (TypeError, ValueError, AttributeError):
+        except (TypeError, ValueError, AttributeError, OverflowError):
             values = [math.nan] * 3
         if kind not in _KINDS or not all(math.isfinite(v) for v in values):
             self.counters["refused"] += 1
             self._last_error = f"refused command {cmd!r}"
             self._halt("stopped", f"refused command (unknown kind or non-finite value): {cmd!r}")
             return
-        now = self._clock()
-        self._last_cmd_t = now
         if kind == "hold":
             if self._mode == "velocity":  # go on towards the velocity asked, within the rules
-                state = self._fresh_state(self.watchdog_s / 2.0)
+                state = self._fresh_state(min(0.05, self.watchdog_s / 2.0))
                 vel = self._limit_velocity(list(self._req), state, now, accel=True)
-                if vel != self._vel:
-                    self._send(HeadCommand("velocity", *vel), now)
-                    self._vel = vel
+                self._send(HeadCommand("velocity", *vel), now)  # also moves the goal ahead
+                self._vel = vel
             if self._state_name == "watchdog":
                 self._set("stopped", self._message)
             return
@@ -301,7 +405,7 @@ class SafeHead:
         self.command(HeadCommand("stop"))
 
     def _halt(self, state: str, message: str) -> None:
-        """Stop the head now, whatever the mode; the lock is held."""
+        """Stop the head now, whatever the mode (bus thread)."""
         self._mode = "stopped"
         self._vel = [0.0, 0.0, 0.0]
         self._set(state, message)
@@ -310,26 +414,34 @@ class SafeHead:
 
     # --- e-stop -----------------------------------------------------------------------------
     def estop(self) -> None:
-        """Halt all axes at once and latch: later commands are ignored until :meth:`release`."""
-        self._estop = True  # before the lock: a command waiting for it is then ignored
-        with self._lock:
+        """Halt all axes at once and latch: later commands are ignored until :meth:`release`.
+
+        Latched at once; waits at most ``control_wait_s`` for the stop to be on the bus.
+        """
+        self._estop = True  # before the hand-over: a command waiting for the bus is ignored
+        self._set("estop", "emergency stop (latched): release() to command again")
+        self._submit_control(self._estop_now).done.wait(self.control_wait_s)
+
+    def _estop_now(self) -> None:
+        self._set("estop", "emergency stop (latched): release() to command again")
+        try:
+            self._mode = "stopped"
+            self._vel = [0.0, 0.0, 0.0]
+            self._call(self.head.stop)
+        except _Failed:
+            pass
+        if self._fault is None:
             self._set("estop", "emergency stop (latched): release() to command again")
-            try:
-                self._mode = "stopped"
-                self._vel = [0.0, 0.0, 0.0]
-                self._call(self.head.stop)
-            except _Failed:
-                pass
-            if self._fault is None:
-                self._set("estop", "emergency stop (latched): release() to command again")
 
     def release(self) -> None:
         """Unlatch the e-stop; the head stays stopped until the next command."""
-        with self._lock:
-            self._estop = False
-            self._last_cmd_t = self._clock()
-            if self._fault is None:
-                self._set("stopped", "e-stop released")
+        self._submit_control(self._release_now).done.wait(self.control_wait_s)
+
+    def _release_now(self) -> None:
+        self._estop = False
+        self._last_cmd_t = self._clock()
+        if self._fault is None:
+            self._set("stopped", "e-stop released")
 
     @property
     def estopped(self) -> bool:
@@ -357,42 +469,49 @@ class SafeHead:
         raise _Failed
 
     def _enter_fault(self, message: str) -> None:
-        with self._lock:
-            first = self._fault is None
-            self._fault = message
-            self._last_error = message
-            self._mode = "stopped"
-            self._vel = [0.0, 0.0, 0.0]
-            if first:
-                self.counters["faults"] += 1
-                self._reconnect_wait = self.reconnect_s[0]
-                self._next_reconnect = self._clock() + self._reconnect_wait
-                try:  # best effort: the link may be gone
-                    self.head.stop()
-                except Exception:  # noqa: BLE001
-                    pass
-            self._set("fault", f"fault, head stopped: {message}")
+        first = self._fault is None
+        self._fault = message
+        self._last_error = message
+        self._mode = "stopped"
+        self._vel = [0.0, 0.0, 0.0]
+        if first:
+            self.counters["faults"] += 1
+            self._reconnect_wait = self.reconnect_s[0]
+            self._next_reconnect = self._clock() + self._reconnect_wait
+            try:  # best effort: the link may be gone
+                self.head.stop()
+            except Exception:  # noqa: BLE001
+                pass
+        self._set("fault", f"fault, head stopped: {message}")
 
-    def clear_faults(self) -> bool:
+    def clear_faults(self, timeout: float = 10.0) -> bool:
         """Ask the driver to clear hardware errors (e.g. reboot servos) and reconnect.
+
+        Parameters
+        ----------
+        timeout : float
+            Longest wait for the bus thread (s).
 
         Returns
         -------
         bool
             True if the head is usable again.
         """
-        with self._lock:
-            clear = getattr(self.head, "clear_faults", None)
-            try:
-                if clear is not None:
-                    clear()
-                else:
-                    self._reconnect_driver()
-            except Exception as e:  # noqa: BLE001
-                self._enter_fault(_describe(e))
-                return False
-            self._recovered("hardware errors cleared")
-            return True
+        job = self._submit_control(self._clear_faults_now)
+        return bool(job.done.wait(timeout) and job.result)
+
+    def _clear_faults_now(self) -> bool:
+        clear = getattr(self.head, "clear_faults", None)
+        try:
+            if clear is not None:
+                clear()
+            else:
+                self._reconnect_driver()
+        except Exception as e:  # noqa: BLE001
+            self._enter_fault(_describe(e))
+            return False
+        self._recovered("hardware errors cleared")
+        return True
 
     def _reconnect_driver(self) -> None:
         rec = getattr(self.head, "reconnect", None)
@@ -413,59 +532,89 @@ class SafeHead:
         else:
             self._set("stopped", f"{how} (after: {was}); head stopped until commanded")
 
-    # --- supervisor thread: watchdog and reconnection ----------------------------------------
-    def _supervise(self) -> None:
+    # --- the bus thread: requests, watchdog, keepalive, reconnection -------------------------
+    def _bus_loop(self) -> None:
         while not self._closed:
-            time.sleep(self._poll_s)
+            job = self._next_job()
+            if job is not None:
+                self._run(job)
             try:
-                self._tick()
-            except Exception as e:  # noqa: BLE001 - the supervisor must never die
-                self._last_error = f"supervisor: {e!r}"
+                if not self._closed:
+                    self._tick()
+            except Exception as e:  # noqa: BLE001 - the bus thread must never die
+                self._last_error = f"bus thread: {e!r}"
+            with self._q:
+                self._busy = False
+                self._q.notify_all()
+
+    def _next_job(self) -> _Job | None:
+        """The next request (operator's, then command, then read), waiting a poll period."""
+        with self._q:
+            job = self._take()
+            if job is None and not self._closed:
+                self._q.wait(self._poll_s)
+                job = self._take()
+            self._busy = job is not None
+            return job
+
+    def _take(self) -> _Job | None:
+        if self._control:
+            return self._control.popleft()
+        job, self._pending_cmd = self._pending_cmd, None
+        if job is not None:
+            if time.monotonic() - job.t <= self.deadline_s:
+                return job
+            self.counters["expired"] += 1  # too late to be this frame's command
+            job.done.set()
+        job, self._pending_read = self._pending_read, None
+        return job
+
+    def _run(self, job: _Job) -> None:
+        try:
+            job.result = job.fn()
+        except _Failed:
+            pass
+        except Exception as e:  # noqa: BLE001 - nothing may escape into the engine
+            self._enter_fault(f"internal error: {e!r}")
+        finally:
+            job.done.set()
 
     def _tick(self) -> None:
         now = self._clock()
         if self._fault is not None:
-            if now < self._next_reconnect:
-                return
-            with self._lock:
-                if self._fault is None or self._closed:
-                    return
-                try:
-                    self._reconnect_driver()
-                except Exception as e:  # noqa: BLE001
-                    self._last_error = _describe(e)
-                    self._reconnect_wait = min(self._reconnect_wait * 2.0, self.reconnect_s[1])
-                    self._next_reconnect = self._clock() + self._reconnect_wait
-                    self._set("fault", f"fault, head stopped: {self._fault}; reconnecting")
-                    return
-                self.counters["reconnects"] += 1
-                self._recovered("reconnected")
-            return
-        if self._closed:
+            if now >= self._next_reconnect:
+                self._try_reconnect()
             return
         if self.keepalive_s is not None and now - self._last_io_t > self.keepalive_s:
-            with self._lock:  # keep the link (and a hardware bus watchdog) alive while idle
-                if self._fault is None and not self._closed:
-                    try:
-                        self._fresh_state(0.0)
-                    except _Failed:
-                        return
+            try:  # keep the link (and a hardware bus watchdog) alive while idle
+                self._fresh_state(0.0)
+            except _Failed:
+                return
         if self._mode == "stopped":
             return
         idle = now - self._last_cmd_t
         if idle > self.watchdog_s:
-            with self._lock:
-                if self._mode == "stopped" or self._clock() - self._last_cmd_t <= self.watchdog_s:
-                    return
-                self.counters["watchdog_stops"] += 1
-                try:
-                    self._halt(
-                        "watchdog",
-                        f"watchdog: no command for {idle:.3f} s (limit {self.watchdog_s} s); "
-                        "head stopped",
-                    )
-                except _Failed:
-                    pass
+            self.counters["watchdog_stops"] += 1
+            try:
+                self._halt(
+                    "watchdog",
+                    f"watchdog: no command for {idle:.3f} s (limit {self.watchdog_s} s); "
+                    "head stopped",
+                )
+            except _Failed:
+                pass
+
+    def _try_reconnect(self) -> None:
+        try:
+            self._reconnect_driver()
+        except Exception as e:  # noqa: BLE001
+            self._last_error = _describe(e)
+            self._reconnect_wait = min(self._reconnect_wait * 2.0, self.reconnect_s[1])
+            self._next_reconnect = self._clock() + self._reconnect_wait
+            self._set("fault", f"fault, head stopped: {self._fault}; reconnecting")
+            return
+        self.counters["reconnects"] += 1
+        self._recovered("reconnected")
 
     def _set(self, state: str, message: str) -> None:
         if self._fault is not None and state != "fault":
@@ -496,6 +645,7 @@ class SafeHead:
             driver=drv,
             estop=self._estop,
             mode=self._mode,
+            max_wait_ms=round(self.max_wait_s * 1e3, 3),
         )
 
 

@@ -10,16 +10,21 @@ configuration when it gives one), ``PN``/``PX``/``TN``/``TX`` (the unit's own li
 are clamped to them as well as to the soft limits), ``PA``/``TA`` (acceleration = the soft
 limit), ``H`` (halt), ``CI`` (position control).
 
-Mapping of :class:`~tracker.types.HeadCommand`:
+The unit stays in position control (``CI``): every goal is an absolute position inside
+the soft limits and the unit's own, so that nothing the unit could keep doing after the
+link dies carries an axis past one. (The pure velocity mode ``CV`` is never used: in it a
+speed is kept until told otherwise.) Mapping of :class:`~tracker.types.HeadCommand`:
 
-- ``position`` (ballistic): ``CI`` mode, ``PS``/``TS`` = the speed limit, then ``PP``/``TP``
-  absolute goals = present + increment, clamped. (Absolute rather than ``PO``/``TO`` offsets:
-  an offset adds to the *desired* position, which differs from the present one while a move
-  is under way, so the clamp could not be guaranteed.)
-- ``velocity``: the unit's pure velocity mode, ``CV``, in which ``PS``/``TS`` are signed
-  speeds (positions/s) the axis keeps until told otherwise; clamped to the speed limit. The
-  acceleration ramp is the unit's (``PA``/``TA``).
-- ``stop``: ``H`` (both axes decelerate to rest, in either mode).
+- ``position`` (ballistic): ``PS``/``TS`` = the speed limit, then ``PP``/``TP`` absolute
+  goals = present + increment, clamped. (Absolute rather than ``PO``/``TO`` offsets: an
+  offset adds to the *desired* position, which differs from the present one while a move is
+  under way, so the clamp could not be guaranteed.)
+- ``velocity``: a position-bounded speed move: ``PS``/``TS`` = the commanded speed ``|v|``
+  (positions/s, clamped to the speed limit; sent only when it changes), then ``PP``/``TP``
+  = where the axis gets in :attr:`PtuHead.horizon_s` at ``v`` (at least its braking
+  distance), clamped. Sent again each frame by the safety layer, the goal keeps moving
+  ahead; if commands stop, the axis decelerates into it (the unit's ``PA``/``TA`` ramp).
+- ``stop``: ``H`` (both axes decelerate to rest).
 - ``hold``: nothing.
 
 Every command waits for its reply (``*`` ok, ``* <value>`` for a query, ``! <message>`` an
@@ -44,6 +49,8 @@ from .config import AxisConfig, HeadConfig
 __all__ = ["PtuHead"]
 
 _SCALE_TOLERANCE = 0.005
+STATE_MAX_AGE_S = 0.03
+"""A velocity goal is computed from a reading at most this old (else a fresh one)."""
 
 
 class PtuHead:
@@ -68,6 +75,7 @@ class PtuHead:
         self.limits = config.limits
         self.reply_timeout_s = float(reply_timeout_s)
         self.keepalive_s = None
+        self.horizon_s = config.watchdog_s
         # unit letter of each motor axis: (axis index, config, "P" | "T")
         self.motors: list[tuple[int, AxisConfig, str]] = [
             (i, ax, "P" if ax.id == "pan" else "T")
@@ -82,6 +90,10 @@ class PtuHead:
         self.hw_limits: dict[str, tuple[int, int]] = {}
         self.mode: str | None = None
         self.goal: dict[str, int | None] = {"P": None, "T": None}
+        self.speed_set: dict[str, int | None] = {"P": None, "T": None}
+        self._seen: tuple[dict[str, int], dict[str, int]] = ({}, {})
+        self._seen_t = -math.inf
+        self._ballistic = False
         self.connected = False
         self.last_error: str | None = None
         self.async_events: list[str] = []
@@ -129,8 +141,10 @@ class PtuHead:
             self.hw_limits[u] = (self._query_int(f"{u}N"), self._query_int(f"{u}X"))
             self._cmd(f"{u}A{self._accel_units(ax, u)}")
         self._cmd("H")
-        self.mode = None
-        self._set_mode("position")
+        self._cmd("CI")
+        self.mode = "position"
+        self.speed_set = {"P": None, "T": None}
+        self.goal = {"P": None, "T": None}
         for d in self.digital.values():
             d.reset()
         self.connected = True
@@ -248,18 +262,13 @@ class PtuHead:
         hlo, hhi = self.hw_limits[u]
         return min(max(p, hlo), hhi)
 
-    # --- modes ------------------------------------------------------------------------------
-    def _set_mode(self, mode: str) -> None:
-        if self.mode == mode:
-            return
-        if mode == "position":
-            self._cmd("CI")
-            for _, ax, u in self.motors:
-                self._cmd(f"{u}S{self._speed_units(ax, u, ax.limits.max_speed)}")
-        else:
-            self._cmd("CV")
-        self.goal = {"P": None, "T": None}
-        self.mode = mode
+    def _set_speed(self, u: str, units: int) -> None:
+        """``PS``/``TS`` (positions/s, at least 1), only when it changes."""
+        units = max(1, units)
+        if self.speed_set[u] != units:
+            self.speed_set[u] = None  # unknown until the unit says ok
+            self._cmd(f"{u}S{units}")
+            self.speed_set[u] = units
 
     # --- head -------------------------------------------------------------------------------
     def _present(self) -> dict[str, int]:
@@ -269,6 +278,7 @@ class PtuHead:
         """Angles (``PP``/``TP``) and speeds (``PD``/``TD``): four exchanges."""
         pos = self._present()
         speed = {u: self._query_int(f"{u}D") for _, _, u in self.motors}
+        self._seen, self._seen_t = (pos, speed), time.monotonic()
         ang = [0.0, 0.0, 0.0]
         rate = [0.0, 0.0, 0.0]
         for i, ax, u in self.motors:
@@ -276,7 +286,7 @@ class PtuHead:
             rate[i] = math.radians(ax.direction * speed[u] / self.cpd[u])
         for i, d in self.digital.items():
             ang[i], rate[i] = d.read()
-        ballistic = self.mode == "position" and any(
+        ballistic = self._ballistic and any(
             speed[u] != 0 or (self.goal[u] is not None and pos[u] != self.goal[u])
             for _, _, u in self.motors
         )
@@ -292,22 +302,56 @@ class PtuHead:
         if not all(math.isfinite(v) for v in values):
             raise HeadFault(f"non-finite command {cmd!r}", retryable=False)
         if cmd.kind == "position":
-            self._set_mode("position")
             pos = self._present()
             for i, ax, u in self.motors:
                 g = self._goal_units(ax, u, ax.to_angle(pos[u], self.cpd[u]) + values[i])
-                self._cmd(f"{u}P{g}")
-                self.goal[u] = g
+                self._set_speed(u, self._speed_units(ax, u, ax.limits.max_speed))
+                self._goal(u, g)
+            self._ballistic = True
             for i, d in self.digital.items():
                 d.move_by(values[i])
         elif cmd.kind == "velocity":
-            self._set_mode("velocity")
+            pos, speed, age = self._recent(STATE_MAX_AGE_S)
             for i, ax, u in self.motors:
-                self._cmd(f"{u}S{self._speed_units(ax, u, values[i])}")
+                cpd = self.cpd[u]
+                x = ax.to_angle(pos[u], cpd)
+                rate = math.radians(ax.direction * speed[u] / cpd)
+                units, goal = self._speed_goal(ax, u, x + rate * age, rate, values[i])
+                self._set_speed(u, units)
+                self._goal(u, goal)
+            self._ballistic = False
             for i, d in self.digital.items():
                 d.set_velocity(values[i])
         else:
             raise HeadFault(f"unknown command kind {cmd.kind!r}", retryable=False)
+
+    def _goal(self, u: str, goal: int) -> None:
+        self._cmd(f"{u}P{goal}")
+        self.goal[u] = goal
+
+    def _recent(self, max_age: float) -> tuple[dict[str, int], dict[str, int], float]:
+        """Positions and speeds of a reading at most ``max_age`` old, and its age (s)."""
+        if time.monotonic() - self._seen_t > max_age:
+            self.read()
+        pos, speed = self._seen
+        return pos, speed, time.monotonic() - self._seen_t
+
+    def _speed_goal(self, ax: AxisConfig, u: str, x: float, w: float, v: float) -> tuple[int, int]:
+        """Speed (positions/s) and goal (positions) of a velocity ``v`` for an axis at ``x``
+        moving at ``w``: where ``v`` leads within the horizon, at least the braking distance
+        of ``w`` when going on the same way, never past a soft or unit limit."""
+        lim = ax.limits
+        v = min(max(v, -lim.max_speed), lim.max_speed)  # also tames 1e308
+        braking = w * w / (2.0 * lim.max_accel)
+        if v == 0.0:
+            target, speed = x + math.copysign(braking, w), abs(w)
+        else:
+            reach = abs(v) * self.horizon_s
+            if w * v > 0.0:
+                reach = max(reach, braking)
+            target, speed = x + math.copysign(reach, v), abs(v)
+        units = abs(self._speed_units(ax, u, min(speed, lim.max_speed)))
+        return units, self._goal_units(ax, u, target)
 
     def stop(self) -> None:
         """``H``: both axes decelerate to rest (the digital axis stops at once)."""
@@ -345,4 +389,5 @@ class PtuHead:
             protocol="ptu",
             port=self.config.port,
             mode=self.mode,
+            goal_horizon_s=self.horizon_s,
         )

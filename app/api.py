@@ -32,7 +32,7 @@ import json
 import math
 import threading
 import time
-from collections.abc import AsyncIterator, Awaitable, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable, Collection
 from http.cookies import SimpleCookie
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -52,20 +52,21 @@ from fastapi.responses import (
     StreamingResponse,
 )
 from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
 from swagger_ui_bundle import swagger_ui_path
 
-from app import overlay
+from app import bodies, overlay
 from app.catalog import CatalogError
 from app.console_proxy import COOKIE, mount_console_proxy
 from app.display import DisplayImages
-from app.session import SOURCES, Session, SessionError
+from app.session import REPLAY_PREFIX, Session, SessionError
+from app.web_guard import OriginGuardMiddleware, WebGuard
 from tracker import GROUPS, ParamError, Params
 
 __all__ = ["create_api", "ApiError"]
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 _CONSOLE_PLACEHOLDER = "__OTELO_CONSOLE_URL__"
-_MAX_BODY = 64 * 1024
 _EVENT_QUEUE = 256  # events buffered per SSE client (oldest dropped when full)
 _SSE_KEEPALIVE_S = 15.0  # comment line sent when idle (also detects a vanished client)
 _MJPEG_IDLE_S = 2.0  # while no frame comes, check this often whether the client left
@@ -75,15 +76,6 @@ _CONTROL_DOC = "pause, resume, step (optional ?n=), reset, static-search"
 _EVENT_KINDS = frozenset(
     {"frame", "params", "control", "source", "presets", "recording", "recordings", "review"}
 )
-_REVIEW_BODY = {
-    "seek": ({"frame"}, {"frame"}),  # (allowed fields, required fields)
-    "play": (set(), set()),
-    "pause": (set(), set()),
-    "step": ({"n"}, set()),
-    "speed": ({"speed"}, {"speed"}),
-    "loop": ({"loop"}, {"loop"}),
-    "mode": ({"mode"}, {"mode"}),
-}
 
 
 class ApiError(Exception):
@@ -143,48 +135,30 @@ def _message(exc: ParamError | SessionError) -> str:
     return text[len(prefix) :] if text.startswith(prefix) else text
 
 
-def _json_type(value: Any) -> str:
-    if isinstance(value, bool):
-        return "boolean"
-    if isinstance(value, int | float):
-        return "number"
-    return {dict: "object", list: "array", str: "string", type(None): "null"}.get(
-        type(value), type(value).__name__
-    )
-
-
-def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in pairs:
-        if key in out:
-            raise ApiError(422, key, "given more than once")
-        out[key] = value
-    return out
+async def _raw_body(request: Request) -> bytes:
+    """The request body, read up to :data:`app.bodies.MAX_BODY` bytes (413 beyond)."""
+    length = request.headers.get("content-length", "")
+    if length.isdigit() and int(length) > bodies.MAX_BODY:
+        raise ApiError(413, "body", f"larger than {bodies.MAX_BODY} bytes")
+    chunks, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > bodies.MAX_BODY:
+            raise ApiError(413, "body", f"larger than {bodies.MAX_BODY} bytes")
+        chunks.append(chunk)
+    return b"".join(chunks)
 
 
 async def _json_object(request: Request) -> dict[str, Any]:
-    """The request body parsed as a JSON object (our own parser: NaN/Infinity literals pass
-    through as floats so that the parameter rules refuse them, naming the field)."""
-    raw = await request.body()
-    if len(raw) > _MAX_BODY:
-        raise ApiError(413, "body", f"larger than {_MAX_BODY} bytes")
-    if not raw.strip():
-        raise ApiError(422, "body", "empty body: expected a JSON object")
-    try:
-        data = json.loads(raw, object_pairs_hook=_no_duplicates)
-    except ValueError as exc:  # JSONDecodeError, bad encoding, too many digits
-        raise ApiError(422, "body", f"invalid JSON: {exc}") from exc
-    if not isinstance(data, dict):
-        raise ApiError(422, "body", f"expected a JSON object, got {_json_type(data)}")
-    return data
+    """The request body as a JSON object (:func:`app.bodies.read_json`)."""
+    raw = await _raw_body(request)
+    return bodies.read_json(raw, request.headers.get("content-type"))
 
 
 async def _optional_json_object(request: Request) -> dict[str, Any]:
     """Like :func:`_json_object`, but an empty body is an empty object."""
-    raw = await request.body()
-    if not raw.strip():
-        return {}
-    return await _json_object(request)
+    raw = await _raw_body(request)
+    return bodies.read_json(raw, request.headers.get("content-type"), optional=True)
 
 
 JsonObject = Annotated[dict[str, Any], Depends(_json_object)]
@@ -233,6 +207,11 @@ def _params_schema() -> dict[str, Any]:
             prop["enum"] = list(f.choices)
         props[f.name] = prop
     return {"type": "object", "properties": props, "additionalProperties": False}
+
+
+def _model_doc(model: type[Any], description: str) -> dict[str, Any]:
+    """The request body of a route that reads ``model`` (for /docs)."""
+    return _body_doc(model.model_json_schema(), description)
 
 
 def _body_doc(schema: dict[str, Any], description: str) -> dict[str, Any]:
@@ -521,6 +500,7 @@ def create_api(
     console_url: str | None = None,
     display: DisplayImages | None = None,
     console_port: int | None = None,
+    hosts: Collection[str] | None = None,
 ) -> FastAPI:
     """The HTTP API of ``session``.
 
@@ -538,6 +518,11 @@ def create_api(
     console_port : int, optional
         With a token: the loopback port of the viser console, served behind the token at
         ``/console/`` (:mod:`app.console_proxy`).
+    hosts : collection of str, optional
+        The names the ``Host`` header may carry (400 otherwise: no DNS rebinding);
+        :func:`app.server.start_servers` gives :func:`app.web_guard.allowed_hosts`. None:
+        any (in-process clients). Whatever ``hosts``, a state-changing request or a
+        WebSocket from a foreign ``Origin`` gets 403 (:mod:`app.web_guard`).
     """
     app = FastAPI(
         title="Otelo API",
@@ -556,6 +541,15 @@ def create_api(
     # --- errors ------------------------------------------------------------------------------
     @app.exception_handler(ApiError)
     async def _api_error(_: Request, exc: ApiError) -> Response:
+        return _error(exc.status, exc.field, exc.message)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http_error(_: Request, exc: StarletteHTTPException) -> Response:
+        field = {404: "path", 405: "method"}.get(exc.status_code, "request")
+        return _error(exc.status_code, field, str(exc.detail), headers=exc.headers)
+
+    @app.exception_handler(bodies.BodyError)
+    async def _body_error(_: Request, exc: bodies.BodyError) -> Response:
         return _error(exc.status, exc.field, exc.message)
 
     @app.exception_handler(ParamError)
@@ -759,6 +753,8 @@ def create_api(
         session.attend(None)
         return _reply(session.control_state())
 
+    catalog = session.catalog
+
     # --- sources -------------------------------------------------------------------------------
     @app.get("/api/sources", tags=["control"], summary="Sources and the current one")
     def sources() -> Response:
@@ -768,40 +764,28 @@ def create_api(
     @app.get("/api/source", tags=["control"], summary="The current source and its status")
     def source_status() -> Response:
         """Cameras: per camera ok/failed, message, frames, drops, last frame age, and the
-        pairing skew; other sources: ``status`` is null."""
+        pairing skew; other sources: ``status`` is null. ``head``: the head driver's status
+        (null for a simulated head). ``ok`` is false if either reports a fault."""
         src = getattr(session.runner, "source", None)
         status = getattr(src, "status", None)
         body = status() if callable(status) else None
-        return _reply({"source": session.source, "status": body})
+        head = session.head_status()
+        ok = all(x is None or bool(x.get("ok", True)) for x in (body, head))
+        return _reply({"source": session.source, "ok": ok, "status": body, "head": head})
 
     @app.post(
         "/api/source",
         tags=["control"],
         summary="Switch source (the tracker starts afresh, parameters kept)",
-        openapi_extra=_body_doc(
-            {
-                "type": "object",
-                "properties": {
-                    "source": {
-                        "type": "string",
-                        "description": f"one of {list(SOURCES)} or replay:<recording path>",
-                    }
-                },
-                "required": ["source"],
-                "additionalProperties": False,
-            },
-            'e.g. {"source": "sim:A"}',
-        ),
+        openapi_extra=_model_doc(bodies.SourceBody, 'e.g. {"source": "sim:A"}'),
     )
     def set_source(body: JsonObject) -> Response:
-        extra = sorted(set(body) - {"source"})
-        if extra:
-            raise ApiError(422, extra[0], "unknown field; expected only 'source'")
-        src = body.get("source")
-        if not isinstance(src, str):
-            raise ApiError(
-                422, "source", f"must be one of {list(SOURCES)} or replay:<path>; got {src!r}"
-            )
+        """``replay:`` opens only recordings of the recordings folder (422 ``source``)."""
+        src = bodies.validate(bodies.SourceBody, body).source
+        if src.startswith(REPLAY_PREFIX):
+            spec = src[len(REPLAY_PREFIX) :].strip()
+            if spec:
+                src = REPLAY_PREFIX + str(catalog_call(lambda: catalog.replay_path(spec)))
         session.set_source(src)
         return _reply(session.control_state())
 
@@ -832,25 +816,23 @@ def create_api(
         "mode": lambda b: session.review_mode(b["mode"]),
     }
 
-    @app.post(
-        "/api/review/{action}",
-        tags=["review"],
-        summary="Timeline: seek {frame}, play, pause, step {n}, speed {speed}, loop {loop}, "
-        "mode {mode}",
-    )
-    def review_action(action: str, body: OptionalJsonObject) -> Response:
-        fields = _REVIEW_BODY.get(action)
-        if fields is None:
-            raise ApiError(404, "action", f"must be one of {list(_REVIEW_BODY)}; got {action!r}")
-        allowed, required = fields
-        extra = sorted(set(body) - allowed)
-        if extra:
-            expected = f"expected only {sorted(allowed)}" if allowed else "expected no fields"
-            raise ApiError(422, extra[0], f"unknown field; {expected}")
-        missing = sorted(required - set(body))
-        if missing:
-            raise ApiError(422, missing[0], "required")
-        return _reply(review_actions[action](body))
+    def review_route(action: str, model: type[bodies.BaseModel]) -> None:
+        def review_action(body: OptionalJsonObject) -> Response:
+            fields = bodies.validate(model, body).model_dump(exclude_unset=True)
+            return _reply(review_actions[action](fields))
+
+        doc = {**_model_doc(model, f"{action}: {model.__doc__ or 'JSON body'}")}
+        doc["requestBody"]["required"] = False
+        app.post(
+            f"/api/review/{action}",
+            tags=["review"],
+            summary=f"Timeline: {action}",
+            openapi_extra=doc,
+            name=f"review_{action}",
+        )(review_action)
+
+    for review_name, review_model in bodies.REVIEW_BODIES.items():
+        review_route(review_name, review_model)
 
     # --- streams -------------------------------------------------------------------------------
     images = _ImageCache(session)
@@ -977,8 +959,6 @@ def create_api(
         )
 
     # --- recordings (issue: recordings) ------------------------------------------------------
-    catalog = session.catalog
-
     def catalog_call(fn: Callable[[], Any]) -> Any:
         try:
             return fn()
@@ -999,8 +979,15 @@ def create_api(
 
     @app.get("/api/recordings", tags=["recordings"], summary="The recordings folder")
     def recordings() -> Response:
-        """Each recording: id, name, time, duration, frames, source, size."""
-        return _reply({"folder": str(catalog.folder), "recordings": catalog.list()})
+        """Each recording: id, name, time, duration, frames, source, size; ``skipped``:
+        the entries that are no recording (a directory, a broken link, ...) and why."""
+        return _reply(
+            {
+                "folder": str(catalog.folder),
+                "recordings": catalog.list(),
+                "skipped": catalog.skipped(),
+            }
+        )
 
     @app.get("/api/recordings/{rec_id}", tags=["recordings"], summary="One recording")
     def recording_info(rec_id: str) -> Response:
@@ -1016,15 +1003,15 @@ def create_api(
         catalog_call(lambda: session.delete_recording(rec_id))
         return _reply({"deleted": rec_id})
 
-    @app.post("/api/recordings/{rec_id}/rename", tags=["recordings"], summary="Rename a recording")
-    async def recording_rename(rec_id: str, request: Request) -> Response:
-        try:
-            body = json.loads(await request.body() or b"null")
-        except json.JSONDecodeError as exc:
-            raise ApiError(422, "body", f"invalid JSON: {exc}") from None
-        if not isinstance(body, dict) or not isinstance(body.get("name"), str):
-            raise ApiError(422, "name", 'expected {"name": "<new id>"}')
-        return _reply(catalog_call(lambda: session.rename_recording(rec_id, body["name"])))
+    @app.post(
+        "/api/recordings/{rec_id}/rename",
+        tags=["recordings"],
+        summary="Rename a recording",
+        openapi_extra=_model_doc(bodies.RenameBody, 'e.g. {"name": "first run"}'),
+    )
+    def recording_rename(rec_id: str, body: JsonObject) -> Response:
+        name = bodies.validate(bodies.RenameBody, body).name
+        return _reply(catalog_call(lambda: session.rename_recording(rec_id, name)))
 
     # --- head (real drivers) -----------------------------------------------------------------
     def need_head() -> Any:
@@ -1060,6 +1047,11 @@ def create_api(
             allow_methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
             allow_headers=["Authorization", "Content-Type"],
         )
+    guard = WebGuard(
+        hosts=frozenset(h.lower() for h in hosts) if hosts is not None else None,
+        origins=frozenset(_console_origins(console_url)) if console_url else frozenset(),
+    )
+    app.add_middleware(OriginGuardMiddleware, guard=guard)  # outermost: before the token
     return app
 
 

@@ -2,6 +2,11 @@
 
 An id is a file name without its ``.mcap`` suffix. Ids are checked against a strict pattern
 and the resolved path must lie directly in the folder, so no id reaches outside it.
+
+An entry the catalog cannot serve (a directory named ``x.mcap``, a symbolic link to nothing
+or out of the folder, a name that is no id, a file that cannot be read) is skipped and
+reported by :meth:`RecordingCatalog.skipped`; it never stops a listing. Messages name the
+entry and why it is skipped, never anything of a file outside the folder.
 """
 
 from __future__ import annotations
@@ -37,11 +42,48 @@ class RecordingCatalog:
         self._lock = threading.Lock()
 
     def path(self, rec_id: str) -> Path:
-        """The file of ``rec_id`` (which must exist)."""
+        """The file of ``rec_id`` (which must exist, as a file of the folder)."""
         path = self._path(rec_id)
-        if not path.is_file():
-            raise CatalogError(404, "id", f"no recording {rec_id!r}")
+        problem = self._problem(path)
+        if problem is not None:
+            raise CatalogError(404, "id", f"no recording {rec_id!r} ({problem})")
         return path
+
+    def _problem(self, path: Path) -> str | None:
+        """Why ``path`` (an entry of the folder) is no recording, or None if it is one."""
+        try:
+            if path.is_symlink():
+                if not path.exists():
+                    return "a symbolic link to nothing"
+                if path.resolve().parent != self.folder.resolve():
+                    return "a symbolic link out of the recordings folder"
+            if not path.exists():
+                return "no such file"
+            if not path.is_file():
+                return "not a regular file"
+            with path.open("rb"):
+                pass
+        except OSError as exc:
+            return f"cannot be read ({exc.strerror or exc.__class__.__name__})"
+        return None
+
+    def replay_path(self, spec: str) -> Path:
+        """The recording of the folder that ``replay:<spec>`` names (a path or an id, with
+        or without ``.mcap``); CatalogError 422 (field ``source``) for anything else,
+        with the same message whether or not such a file exists elsewhere."""
+        given = Path(spec)
+        candidates = [given, self.folder / given.name]
+        candidates += [c.with_name(c.name + ".mcap") for c in list(candidates) if not c.suffix]
+        for c in candidates:
+            inside = c.parent.resolve() == self.folder.resolve()
+            if inside and c.suffix == ".mcap" and self._problem(c) is None:
+                return c
+        raise CatalogError(
+            422,
+            "source",
+            f"cannot read {spec!r}: replay: opens only the recordings of the recordings "
+            f"folder ({self.folder}); see GET /api/recordings",
+        )
 
     def _path(self, rec_id: str) -> Path:
         if not isinstance(rec_id, str) or not _ID.match(rec_id) or ".." in rec_id:
@@ -52,16 +94,39 @@ class RecordingCatalog:
                 f"starting with a letter or digit; got {rec_id!r}",
             )
         path = self.folder / f"{rec_id}.mcap"
-        if path.resolve().parent != self.folder.resolve():
+        if path.parent.resolve() != self.folder.resolve():  # a link itself: _problem
             raise CatalogError(422, "id", f"{rec_id!r} is outside the recordings folder")
         return path
 
     def list(self) -> list[dict[str, Any]]:
-        """Every recording: id, name, time, duration, frames, source, size (newest first)."""
-        if not self.folder.is_dir():
-            return []
-        out = [self.describe(p.stem) for p in self.folder.glob("*.mcap") if _ID.match(p.stem)]
+        """Every recording: id, name, time, duration, frames, source, size (newest first);
+        entries that are no recording are left out (:meth:`skipped`)."""
+        out = []
+        for path, problem in self._entries():
+            if problem is None:
+                try:
+                    out.append(self.describe(path.stem))
+                except (CatalogError, OSError):  # gone or changed since the scan
+                    continue
         return sorted(out, key=lambda d: d["time"] or "", reverse=True)
+
+    def skipped(self) -> list[dict[str, str]]:
+        """The ``*.mcap`` entries of the folder that are no recording: name and reason."""
+        return [{"name": p.name, "reason": why} for p, why in self._entries() if why]
+
+    def _entries(self) -> list[tuple[Path, str | None]]:
+        """Each ``*.mcap`` entry of the folder with why it is no recording (None: it is)."""
+        try:
+            paths = sorted(self.folder.glob("*.mcap")) if self.folder.is_dir() else []
+        except OSError:
+            return []
+        out: list[tuple[Path, str | None]] = []
+        for p in paths:
+            if not _ID.match(p.stem) or ".." in p.stem:
+                out.append((p, "the name is not a recording id (letters, digits, ' _.+-')"))
+            else:
+                out.append((p, self._problem(p)))
+        return out
 
     def describe(self, rec_id: str) -> dict[str, Any]:
         path = self.path(rec_id)
@@ -104,7 +169,7 @@ class RecordingCatalog:
     def rename(self, rec_id: str, new_id: str) -> dict[str, Any]:
         src = self.path(rec_id)
         dst = self._path(new_id)
-        if dst.exists():
+        if dst.exists() or dst.is_symlink():
             raise CatalogError(422, "name", f"a recording {new_id!r} exists already")
         src.rename(dst)
         return self.describe(new_id)

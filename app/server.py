@@ -19,9 +19,12 @@ import signal
 import socket
 import sys
 import threading
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 from urllib.parse import quote
+
+from .web_guard import WebGuard, allowed_hosts, guard_viser, unguard_viser
 
 __all__ = ["is_loopback", "ServerHandle", "start_servers", "serve"]
 
@@ -71,6 +74,7 @@ class ServerHandle:
         try:
             self.console.stop()
         finally:
+            unguard_viser(self.console_port)
             self.session.stop()
 
 
@@ -98,11 +102,14 @@ def start_servers(
     api_port: int = 8081,
     token: str | None = None,
     paused: bool = False,
+    hosts: Iterable[str] = (),
 ) -> ServerHandle:
     """Start the session's loop, the viser console and the API; return their handle.
 
     ``port=0`` / ``api_port=0`` pick free ports. Raises ValueError for a non-loopback host
-    without a token.
+    without a token. Both servers answer only to the names of
+    :func:`app.web_guard.allowed_hosts` (``host``'s, ``hosts`` and ``OTELO_ALLOWED_HOSTS``)
+    and take changes and WebSockets only from the console's own origins.
     """
     import uvicorn
 
@@ -115,6 +122,9 @@ def start_servers(
             "that the API requires it"
         )
     console_host = host if is_loopback(host) else "127.0.0.1"
+    names = allowed_hosts(host, hosts)
+    if port:
+        guard_viser(port, WebGuard(hosts=names))  # from its first connection on
     session.start(paused=paused)
     if api_port == 0:
         api_port = _free_port(host)
@@ -127,12 +137,16 @@ def start_servers(
     )
     console.start()
     console_port = int(console.port)
+    guard_viser(console_port, WebGuard(hosts=names))
+    if port and port != console_port:  # viser took the next free port
+        unguard_viser(port)
     api = create_api(
         session,
         token=token,
         console_url=f"http://{console_host}:{console_port}",
         display=console.display,
         console_port=console_port,
+        hosts=names,
     )
     config = uvicorn.Config(
         api, host=host, port=api_port, log_level="warning", access_log=False, lifespan="off"

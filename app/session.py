@@ -596,10 +596,27 @@ class Session:
         span = ts[-1] - ts[0]
         return (len(ts) - 1) / span if span > 0 else 0.0
 
+    def head_status(self) -> dict[str, Any] | None:
+        """The head driver's ``status()`` (ok, state, message, last_error, axes, ...), or
+        None without a driver (a simulated head); a failing ``status()`` is reported as a
+        fault, never raised."""
+        status = getattr(self.head, "status", None)
+        if not callable(status):
+            return None
+        try:
+            return dict(status())
+        except Exception as exc:  # noqa: BLE001 - the status route must answer during a fault
+            return {"ok": False, "state": "fault", "message": f"status failed: {exc}"}
+
     def state_dict(self) -> dict[str, Any]:
-        """The latest frame: targets with terms, selection, motion, head (``GET /api/state``)."""
+        """The latest frame: targets with terms, selection, motion, head, and the head
+        driver's status under ``head_status`` (``GET /api/state``)."""
         snap = self.latest()
-        out: dict[str, Any] = {**self.control_state(), "params_version": self.params_version}
+        out: dict[str, Any] = {
+            **self.control_state(),
+            "params_version": self.params_version,
+            "head_status": self.head_status(),
+        }
         if snap is None:
             out.update(result=None, counts=None)
             return out

@@ -398,7 +398,16 @@ def test_sources(client, session) -> None:
     ]:
         r = client.post("/api/source", json=body)
         assert r.status_code == 422 and r.json()["detail"][0]["field"] == field
-    assert client.post("/api/source", content=b"[]").status_code == 422
+    json_type = {"Content-Type": "application/json"}
+    assert client.post("/api/source", content=b"[]", headers=json_type).status_code == 422
+    for ctype in ("text/plain", "application/x-www-form-urlencoded", None):
+        r = client.post(
+            "/api/source",
+            content=b'{"source": "sim:B"}',
+            headers={"Content-Type": ctype} if ctype else {},
+        )
+        assert r.status_code == 415, ctype
+        assert r.json()["detail"][0]["field"] == "Content-Type"
     assert session.source == "sim:A"
     client.patch("/api/params", json={"a3": 0.33})
     r = client.post("/api/source", json={"source": "sim:B"})

@@ -1,0 +1,210 @@
+"""Motion that fails safe: no link fault carries an axis past a soft limit, and the engine
+never waits on a faulty bus.
+
+Against the pty Dynamixel X-series emulator (:mod:`app.heads.emulators`), which keeps a
+goal velocity after the link dies, ignores its position limits in velocity mode and runs
+its Bus Watchdog, the head pursues towards its limits at full speed while the link is
+unplugged, slow (50 ms replies), garbled or lossy (30 %). The emulator's physics is sampled
+at every 1 ms substep (:meth:`~app.heads.emulators.DynamixelBusEmulator.excursion`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+
+import dynamixel_sdk as sdk
+import pytest
+
+from app.heads import HeadConfig, SafeHead
+from app.heads.dynamixel import DynamixelHead
+from app.heads.emulators import DynamixelBusEmulator
+from tests.test_heads import TPD, dxl_dict, wait_until
+from tracker.types import HeadCommand
+
+FRAME_S = 0.04  # one frame at 25 fps
+OVERSHOOT_DEG = 0.5
+
+
+@dataclass(frozen=True)
+class Run:
+    """What one pursuit under a fault showed."""
+
+    overshoot_deg: float  # worst excursion past a soft limit over all axes (< 0: short of it)
+    closest_deg: float  # how near the axes came to their limits (pursuit did happen)
+    command_wait_ms: float  # longest command() call
+    read_wait_ms: float  # longest read() call
+    calls: int
+    retries: int  # the fault was felt: retried operations...
+    faults: int  # ...and faults entered
+
+
+def overshoot_deg(emu: DynamixelBusEmulator, cfg: HeadConfig) -> tuple[float, float]:
+    """Worst excursion past a soft limit (deg) and the smallest distance left to one, from
+    the emulator's physics since its last ``reset_excursion``."""
+    worst, closest = -math.inf, math.inf
+    for ax in cfg.axes():
+        lo_t, hi_t = emu.excursion(int(ax.id))
+        angles = (ax.to_angle(lo_t), ax.to_angle(hi_t))
+        past_max = math.degrees(max(angles) - ax.limits.max)
+        past_min = math.degrees(ax.limits.min - min(angles))
+        worst = max(worst, past_max, past_min)
+        closest = min(closest, -max(past_max, past_min))
+    return worst, closest
+
+
+def pursue(safe: SafeHead, seconds: float, waits: dict[str, list[float]]) -> None:
+    """The engine's loop at 25 fps: read, then a full-speed velocity towards the limits."""
+    lim = safe.limits
+    cmd = HeadCommand(
+        "velocity", lim.tilt.max_speed, -lim.verg_dom.max_speed, lim.verg_nondom.max_speed
+    )
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        start = time.perf_counter()
+        safe.read()
+        mid = time.perf_counter()
+        safe.command(cmd)
+        done = time.perf_counter()
+        waits["read"].append(mid - start)
+        waits["command"].append(done - mid)
+        time.sleep(max(0.0, FRAME_S - (done - start)))
+
+
+def _apply(emu: DynamixelBusEmulator, fault: str) -> None:
+    f = emu.faults
+    if fault == "unplug":
+        emu.unplug()
+    elif fault == "delay_50ms":
+        f.delay_s = 0.05
+    elif fault == "garble_30":
+        f.garble_p = 0.3
+    elif fault == "drop_30":
+        f.drop_p = f.drop_request_p = 0.3
+    elif fault == "garble_drop_30":
+        f.garble_p = f.drop_p = f.drop_request_p = 0.3
+
+
+def _heal(emu: DynamixelBusEmulator) -> None:
+    emu.faults.clear()
+    emu.replug()
+
+
+@pytest.mark.parametrize(
+    "fault", ["unplug", "delay_50ms", "garble_30", "drop_30", "garble_drop_30"]
+)
+def test_pursuit_towards_the_limits_under_link_faults(fault, capsys):
+    emu = DynamixelBusEmulator()
+    emu.seed(15)
+    cfg = HeadConfig.from_dict(dxl_dict(emu.path))
+    safe = SafeHead(DynamixelHead(cfg), cfg.limits, watchdog_s=cfg.watchdog_s)
+    waits: dict[str, list[float]] = {"read": [], "command": []}
+    try:
+        pursue(safe, 0.12, waits)  # up to full speed, 15-30 deg from the limits
+        _apply(emu, fault)
+        pursue(safe, 1.0, waits)
+        if fault == "unplug":  # unreachable, the servos stopped themselves
+            assert all(emu.servos[i].get(98) == -1 for i in (1, 2, 3))
+        _heal(emu)
+        assert wait_until(lambda: safe.status()["state"] != "fault", 3.0), safe.status()
+        pursue(safe, 0.8, waits)  # recovered, the pursuit goes on into the limits
+        safe.stop()
+        time.sleep(0.1)
+        worst, closest = overshoot_deg(emu, cfg)
+        counters = safe.status()["counters"]
+        run = Run(
+            worst,
+            closest,
+            max(waits["command"]) * 1e3,
+            max(waits["read"]) * 1e3,
+            len(waits["command"]),
+            counters["retries"],
+            counters["faults"],
+        )
+    finally:
+        safe.close()
+        emu.close()
+    with capsys.disabled():
+        print(f"\nfail-safe under {fault}:", json.dumps(run.__dict__))
+    assert run.overshoot_deg <= OVERSHOOT_DEG, run
+    assert run.closest_deg <= 2.0, run  # the pursuit did reach its limits
+    assert run.retries + run.faults > 0, run  # and the link did fail under it
+    if fault == "unplug":
+        assert run.faults >= 1, run
+    assert run.command_wait_ms < FRAME_S * 1e3, run
+    assert run.read_wait_ms < FRAME_S * 1e3, run
+
+
+def test_a_velocity_command_kept_after_the_link_dies_stops_at_the_limit():
+    """Without the safety layer's speed rules: the driver alone sends 120 deg/s towards a
+    limit 20 deg away, and the link dies at once. The servo keeps its last goal, which is a
+    position inside the soft limits: it stops there."""
+    emu = DynamixelBusEmulator()
+    cfg = HeadConfig.from_dict(dxl_dict(emu.path))
+    drv = DynamixelHead(cfg)
+    try:
+        emu.set_position(1, round(2048 + 10 * TPD))  # tilt at 10 deg, limit 30
+        drv.read()
+        emu.reset_excursion()
+        drv.command(HeadCommand("velocity", 1e308, -1e308, 1e308))  # clamped, no overflow
+        emu.settle()
+        emu.unplug()
+        time.sleep(0.6)
+        worst, _ = overshoot_deg(emu, cfg)
+        assert worst <= 0.0, worst  # not a tick past any limit
+        assert all(emu.velocity_lsb(i) == 0 for i in (1, 2, 3))
+    finally:
+        drv.close()
+        emu.close()
+
+
+def test_emulated_velocity_mode_ignores_the_limits_until_the_bus_watchdog():
+    """The emulator's X-series semantics the drivers are tested against: in velocity mode a
+    servo passes its Position Limits and keeps its goal velocity when the link dies; only
+    its Bus Watchdog stops it, one watchdog period after the last packet."""
+    emu = DynamixelBusEmulator(ids=(1,))
+    port, ph = sdk.PortHandler(emu.path), sdk.PacketHandler(2.0)
+    try:
+        assert port.openPort() and port.setBaudRate(1000000)
+        for addr, size, value in [
+            (11, 1, 1),  # velocity mode
+            (48, 4, 2100),  # Max Position Limit: 4.6 deg above the start
+            (64, 1, 1),  # torque on
+            (98, 1, 10),  # Bus Watchdog 200 ms
+            (104, 4, 200),  # 45.8 rpm = 275 deg/s
+        ]:
+            write = ph.write1ByteTxRx if size == 1 else ph.write4ByteTxRx
+            assert write(port, 1, addr, value) == (sdk.COMM_SUCCESS, 0)
+        t_last = time.monotonic()
+        emu.unplug()
+        assert wait_until(lambda: emu.servos[1].get(98) == -1, 1.0)
+        tripped_after = time.monotonic() - t_last
+        _, x_max = emu.excursion(1)
+        run_deg = (x_max - 2048) / TPD
+        assert 0.2 <= tripped_after < 0.6, tripped_after  # 10 x 20 ms (and a loaded machine)
+        assert run_deg > 40.0, run_deg  # 200 ms at 275 deg/s, far past the 4.6 deg limit
+        time.sleep(0.1)
+        assert emu.velocity_lsb(1) == 0  # stopped by its watchdog
+    finally:
+        port.closePort()
+        emu.close()
+
+
+def test_dxl_command_does_not_overflow_on_huge_values():
+    emu = DynamixelBusEmulator()
+    cfg = HeadConfig.from_dict(dxl_dict(emu.path))
+    drv = DynamixelHead(cfg)
+    try:
+        for kind in ("velocity", "position"):
+            drv.command(HeadCommand(kind, 1e308, -1e308, 1e308))
+        goals = drv.last_goals
+        lim = drv._speed_limit_lsb(cfg.tilt)
+        assert goals["profile velocity 1"] == lim  # position: the ballistic speed
+        for ax in cfg.axes():
+            lo, hi = sorted((ax.to_counts(ax.limits.min), ax.to_counts(ax.limits.max)))
+            assert lo - 1e-9 <= goals[f"goal position {ax.id}"] <= hi + 1e-9
+    finally:
+        drv.close()
+        emu.close()

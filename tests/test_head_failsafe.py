@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import threading
 import time
 from dataclasses import dataclass
 
@@ -36,6 +37,7 @@ class Run:
     closest_deg: float  # how near the axes came to their limits (pursuit did happen)
     command_wait_ms: float  # longest command() call
     read_wait_ms: float  # longest read() call
+    machine_wait_ms: float  # longest wake-up from a bare wait of the same length, meanwhile
     calls: int
     retries: int  # the fault was felt: retried operations...
     faults: int  # ...and faults entered
@@ -53,6 +55,28 @@ def overshoot_deg(emu: DynamixelBusEmulator, cfg: HeadConfig) -> tuple[float, fl
         worst = max(worst, past_max, past_min)
         closest = min(closest, -max(past_max, past_min))
     return worst, closest
+
+
+class WakeProbe(threading.Thread):
+    """How late this machine wakes a thread from a bare ``Event.wait(wait_s)``, at the same
+    time as the test: a loaded machine's scheduling delay is not the bus's doing."""
+
+    def __init__(self, wait_s: float) -> None:
+        super().__init__(daemon=True)
+        self.wait_s, self.worst, self._halt = wait_s, 0.0, threading.Event()
+
+    def run(self) -> None:
+        idle = threading.Event()
+        while not self._halt.is_set():
+            t = time.perf_counter()
+            idle.wait(self.wait_s)
+            self.worst = max(self.worst, time.perf_counter() - t)
+            time.sleep(0.01)
+
+    def stop(self) -> float:
+        self._halt.set()
+        self.join()
+        return self.worst
 
 
 def pursue(safe: SafeHead, seconds: float, waits: dict[str, list[float]]) -> None:
@@ -101,6 +125,8 @@ def test_pursuit_towards_the_limits_under_link_faults(fault, capsys):
     cfg = HeadConfig.from_dict(dxl_dict(emu.path))
     safe = SafeHead(DynamixelHead(cfg), cfg.limits, watchdog_s=cfg.watchdog_s)
     waits: dict[str, list[float]] = {"read": [], "command": []}
+    probe = WakeProbe(safe.wait_s)
+    probe.start()
     try:
         pursue(safe, 0.12, waits)  # up to full speed, 15-30 deg from the limits
         _apply(emu, fault)
@@ -114,16 +140,19 @@ def test_pursuit_towards_the_limits_under_link_faults(fault, capsys):
         time.sleep(0.1)
         worst, closest = overshoot_deg(emu, cfg)
         counters = safe.status()["counters"]
+        machine = probe.stop()
         run = Run(
             worst,
             closest,
             max(waits["command"]) * 1e3,
             max(waits["read"]) * 1e3,
+            machine * 1e3,
             len(waits["command"]),
             counters["retries"],
             counters["faults"],
         )
     finally:
+        probe.stop()
         safe.close()
         emu.close()
     with capsys.disabled():
@@ -133,8 +162,11 @@ def test_pursuit_towards_the_limits_under_link_faults(fault, capsys):
     assert run.retries + run.faults > 0, run  # and the link did fail under it
     if fault == "unplug":
         assert run.faults >= 1, run
-    assert run.command_wait_ms < FRAME_S * 1e3, run
-    assert run.read_wait_ms < FRAME_S * 1e3, run
+    # one frame, or (on a machine that wakes any thread later than that) what the machine
+    # does to a bare wait plus a quarter frame
+    bound_ms = max(FRAME_S, machine + FRAME_S / 4) * 1e3
+    assert run.command_wait_ms < bound_ms, run
+    assert run.read_wait_ms < bound_ms, run
 
 
 def test_a_velocity_command_kept_after_the_link_dies_stops_at_the_limit():

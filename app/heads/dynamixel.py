@@ -68,6 +68,8 @@ MODE_VELOCITY, MODE_EXT_POSITION = 1, 4
 BUS_WATCHDOG_S = 0.1
 """Bus Watchdog period: 5 x 20 ms, four keepalive periods (jitter of a loaded machine)."""
 KEEPALIVE_S = BUS_WATCHDOG_S / 4.0
+SERIAL_POLL_S = 0.002
+"""Read timeout of the SDK's serial port: the longest sleep of one poll for a reply."""
 STATE_MAX_AGE_S = 0.03
 """A velocity goal is computed from a sync read at most this old (else a fresh one)."""
 RPM_PER_LSB = 0.229
@@ -219,6 +221,10 @@ class DynamixelHead:
             raise HeadFault(f"cannot open {cfg.port}")
         if not self._io("set baud", self.port.setBaudRate, cfg.baud):
             raise HeadFault(f"baud {cfg.baud} refused by the port")
+        # The SDK polls a non-blocking port while it waits for a reply (up to ~34 ms a
+        # try): a short read timeout makes each poll sleep in select() instead, so a slow
+        # bus does not starve the engine's threads of the CPU and the GIL.
+        self.port.ser.timeout = SERIAL_POLL_S
 
     def connect(self, attempts: int = 3) -> None:
         """Open the port, ping every servo, arm the bus watchdog, velocity mode at rest.

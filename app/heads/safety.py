@@ -27,7 +27,7 @@ order they are applied to each command:
 
 **The engine never waits on the bus.** Every driver call is made by one thread of the
 SafeHead, the bus thread: :meth:`~SafeHead.command` and :meth:`~SafeHead.read` hand their
-request to it and wait at most ``wait_s`` (10 ms by default, a quarter of a 25 fps frame)
+request to it and wait at most ``wait_s`` (5 ms by default, an eighth of a 25 fps frame)
 for it to be done, then return whatever the bus does: ``read`` with the last good state, a
 ``command`` left running or waiting. A newer command supersedes one still waiting (a
 ``hold`` does not supersede a real command); a command still waiting ``deadline_s`` after
@@ -142,7 +142,7 @@ class SafeHead:
         reconnect_s: tuple[float, float] = (0.05, 1.0),
         register_atexit: bool = True,
         clock: Any = time.monotonic,
-        wait_s: float = 0.01,
+        wait_s: float = 0.005,
         deadline_s: float = 0.1,
         control_wait_s: float = 1.0,
     ) -> None:

@@ -40,6 +40,7 @@ from urllib.parse import parse_qs, quote, urlsplit
 
 import numpy as np
 from fastapi import Depends, FastAPI, Query, Request
+from fastapi import Path as PathParam
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.openapi.docs import get_swagger_ui_html
@@ -53,13 +54,15 @@ from fastapi.responses import (
 )
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 from swagger_ui_bundle import swagger_ui_path
 
 from app import bodies, overlay
-from app.catalog import CatalogError
+from app.catalog import ID_PATTERN, CatalogError
 from app.console_proxy import COOKIE, mount_console_proxy
 from app.display import DisplayImages
-from app.session import REPLAY_PREFIX, Session, SessionError
+from app.openapi_errors import document_errors
+from app.session import _PRESET_NAME, REPLAY_PREFIX, Session, SessionError
 from app.web_guard import OriginGuardMiddleware, WebGuard
 from tracker import GROUPS, ParamError, Params
 
@@ -163,6 +166,18 @@ async def _optional_json_object(request: Request) -> dict[str, Any]:
 
 JsonObject = Annotated[dict[str, Any], Depends(_json_object)]
 OptionalJsonObject = Annotated[dict[str, Any], Depends(_optional_json_object)]
+# Documented patterns only: the catalog and the session check them, with their own message.
+RecordingId = Annotated[
+    str,
+    PathParam(
+        description="a recording's id (its file name without .mcap)",
+        json_schema_extra={"pattern": ID_PATTERN.pattern},
+    ),
+]
+PresetName = Annotated[
+    str,
+    PathParam(description="a preset's name", json_schema_extra={"pattern": _PRESET_NAME.pattern}),
+]
 LayersQuery = Annotated[
     str | None, Query(description=f"comma-separated subset of {list(overlay.LAYERS)}")
 ]
@@ -544,9 +559,12 @@ def create_api(
         return _error(exc.status, exc.field, exc.message)
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http_error(_: Request, exc: StarletteHTTPException) -> Response:
+    async def _http_error(request: Request, exc: StarletteHTTPException) -> Response:
         field = {404: "path", 405: "method"}.get(exc.status_code, "request")
-        return _error(exc.status_code, field, str(exc.detail), headers=exc.headers)
+        headers = dict(exc.headers or {})
+        if exc.status_code == 405:  # every method of the path, not only its first route's
+            headers["Allow"] = ", ".join(_path_methods(app, request.scope))
+        return _error(exc.status_code, field, str(exc.detail), headers=headers)
 
     @app.exception_handler(bodies.BodyError)
     async def _body_error(_: Request, exc: bodies.BodyError) -> Response:
@@ -584,7 +602,7 @@ def create_api(
             health = schema.get("paths", {}).get("/api/health", {}).get("get")
             if health is not None:
                 health["security"] = []
-        app.openapi_schema = schema
+        app.openapi_schema = document_errors(schema, token=bool(token))
         return schema
 
     app.openapi = openapi  # type: ignore[method-assign]
@@ -681,7 +699,10 @@ def create_api(
 
     @app.post("/api/params/reset", tags=["params"], summary="Back to the paper's values")
     def reset_params(
-        group: Annotated[str | None, Query(description=f"one of {list(GROUPS)}")] = None,
+        group: Annotated[
+            str | None,
+            Query(description=f"one of {list(GROUPS)}", json_schema_extra={"enum": list(GROUPS)}),
+        ] = None,
     ) -> Response:
         return params_reply(session.reset_params(group))
 
@@ -691,12 +712,12 @@ def create_api(
         return _reply({"presets": session.list_presets()})
 
     @app.post("/api/presets/{name}", tags=["params"], summary="Save the current parameters")
-    def save_preset(name: str) -> Response:
+    def save_preset(name: PresetName) -> Response:
         session.save_preset(name)
         return _reply({"name": name, "presets": session.list_presets()})
 
     @app.post("/api/presets/{name}/load", tags=["params"], summary="Load a saved preset")
-    def load_preset(name: str) -> Response:
+    def load_preset(name: PresetName) -> Response:
         try:
             p = session.load_preset(name)
         except SessionError as exc:
@@ -990,16 +1011,16 @@ def create_api(
         )
 
     @app.get("/api/recordings/{rec_id}", tags=["recordings"], summary="One recording")
-    def recording_info(rec_id: str) -> Response:
+    def recording_info(rec_id: RecordingId) -> Response:
         return _reply(catalog_call(lambda: catalog.describe(rec_id)))
 
     @app.get("/api/recordings/{rec_id}/download", tags=["recordings"], summary="The MCAP file")
-    def recording_download(rec_id: str) -> Response:
+    def recording_download(rec_id: RecordingId) -> Response:
         path = catalog_call(lambda: catalog.path(rec_id))
         return FileResponse(path, media_type="application/octet-stream", filename=path.name)
 
     @app.delete("/api/recordings/{rec_id}", tags=["recordings"], summary="Delete a recording")
-    def recording_delete(rec_id: str) -> Response:
+    def recording_delete(rec_id: RecordingId) -> Response:
         catalog_call(lambda: session.delete_recording(rec_id))
         return _reply({"deleted": rec_id})
 
@@ -1009,7 +1030,7 @@ def create_api(
         summary="Rename a recording",
         openapi_extra=_model_doc(bodies.RenameBody, 'e.g. {"name": "first run"}'),
     )
-    def recording_rename(rec_id: str, body: JsonObject) -> Response:
+    def recording_rename(rec_id: RecordingId, body: JsonObject) -> Response:
         name = bodies.validate(bodies.RenameBody, body).name
         return _reply(catalog_call(lambda: session.rename_recording(rec_id, name)))
 
@@ -1053,6 +1074,16 @@ def create_api(
     )
     app.add_middleware(OriginGuardMiddleware, guard=guard)  # outermost: before the token
     return app
+
+
+def _path_methods(app: FastAPI, scope: dict[str, Any]) -> list[str]:
+    """The methods the routes of the request's path take (the ``Allow`` of a 405)."""
+    methods: set[str] = set()
+    for route in app.routes:
+        match, _ = route.matches(scope)
+        if match != Match.NONE:
+            methods |= getattr(route, "methods", None) or set()
+    return sorted(methods)
 
 
 def _console_origins(console_url: str) -> list[str]:

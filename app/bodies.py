@@ -16,6 +16,8 @@ from typing import Any, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from app.catalog import ID_PATTERN
+
 __all__ = [
     "MAX_BODY",
     "MAX_DEPTH",
@@ -155,7 +157,11 @@ class SourceBody(_Body):
 class RenameBody(_Body):
     """``POST /api/recordings/{id}/rename``."""
 
-    name: str = Field(max_length=128, description="the new id")
+    name: str = Field(
+        max_length=128,
+        description="the new id (checked by the catalog, which names the rule)",
+        json_schema_extra={"pattern": ID_PATTERN.pattern},
+    )
 
 
 def _value(kind: dict[str, Any], description: str, default: Any = ...) -> Any:

@@ -19,9 +19,10 @@ from typing import Any
 
 from .replay import RecordingError, open_recording
 
-__all__ = ["RecordingCatalog", "CatalogError"]
+__all__ = ["RecordingCatalog", "CatalogError", "ID_PATTERN"]
 
-_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.+-]{0,127}$")
+ID_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.+-]{0,127}$")
+_ID = ID_PATTERN
 
 
 class CatalogError(ValueError):
@@ -86,7 +87,7 @@ class RecordingCatalog:
         )
 
     def _path(self, rec_id: str) -> Path:
-        if not isinstance(rec_id, str) or not _ID.match(rec_id) or ".." in rec_id:
+        if not isinstance(rec_id, str) or not _ID.fullmatch(rec_id):
             raise CatalogError(
                 422,
                 "id",
@@ -122,7 +123,7 @@ class RecordingCatalog:
             return []
         out: list[tuple[Path, str | None]] = []
         for p in paths:
-            if not _ID.match(p.stem) or ".." in p.stem:
+            if not _ID.fullmatch(p.stem):
                 out.append((p, "the name is not a recording id (letters, digits, ' _.+-')"))
             else:
                 out.append((p, self._problem(p)))

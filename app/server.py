@@ -197,6 +197,7 @@ def serve(
     except SessionError as exc:
         print(f"otelo: --source {spec}: {exc}", file=sys.stderr)
         return 2
+    _report_skipped(session)
     handle = start_servers(session, host=host, port=port, api_port=api_port, token=token)
     what = f"simulated head, scenario {scenario}" if spec.startswith("sim:") else spec
     print(f"otelo: {what} at {fps:g} fps")
@@ -221,6 +222,15 @@ def serve(
         if head is not None:
             head.close()  # stops the head
     return 0
+
+
+def _report_skipped(session: Any) -> None:
+    """Name on stderr each entry of the recordings folder that is no recording, and why."""
+    for entry in session.catalog.skipped():
+        print(
+            f"otelo: {session.recordings_dir / entry['name']}: skipped ({entry['reason']})",
+            file=sys.stderr,
+        )
 
 
 def _digital_nondom(head: Any) -> bool:

@@ -280,3 +280,44 @@ def test_head_status_shows_in_state_and_source(tmp_path) -> None:
         assert src["ok"] is True and src["head"] is None
     finally:
         plain.stop()
+
+
+# --- the schema documents the errors ------------------------------------------------------------
+def test_openapi_documents_the_error_responses_and_bodies_match(client) -> None:
+    import jsonschema_rs  # comes with schemathesis (the test extra)
+
+    api, _ = client
+    schema = api.get("/openapi.json").json()
+    error = schema["components"]["schemas"]["Error"]
+    assert "HTTPValidationError" not in schema["components"]["schemas"]
+    paths = schema["paths"]
+    cases = [
+        ("get", "/api/recordings/{rec_id}", "/api/recordings/missing", None, 404),
+        ("post", "/api/source", "/api/source", {"source": "sim:Z"}, 422),
+        ("post", "/api/control/{action}", "/api/control/explode", None, 404),
+        ("post", "/api/control/{action}", "/api/control/step?n=0", None, 422),
+        ("patch", "/api/params", "/api/params", {"a1": 1000}, 422),
+        ("post", "/api/review/seek", "/api/review/seek", {"frame": 1}, 422),
+    ]
+    for method, doc_path, url, body, status in cases:
+        documented = paths[doc_path][method]["responses"]
+        for code in ("400", str(status)):
+            ref = documented[code]["content"]["application/json"]["schema"]["$ref"]
+            assert ref == "#/components/schemas/Error", (doc_path, code)
+        r = api.request(method.upper(), url, json=body)
+        assert r.status_code == status, (url, r.text)
+        jsonschema_rs.validate(error, r.json())
+    assert {"403", "413", "415", "422"} <= set(paths["/api/source"]["post"]["responses"])
+    r = api.request("OPTIONS", "/api/params")
+    assert r.status_code == 405 and r.headers["allow"] == "GET, PATCH, PUT"
+    jsonschema_rs.validate(error, r.json())
+
+
+def test_serve_names_the_skipped_entries(tmp_path, capsys) -> None:
+    from app.server import _report_skipped
+
+    (tmp_path / "x.mcap").mkdir()
+    session = Session("sim:A", realtime=False, recordings_dir=tmp_path, presets_dir=tmp_path)
+    _report_skipped(session)
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'x.mcap'}: skipped (not a regular file)" in err

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from app.heads import (
@@ -376,6 +376,81 @@ def test_property_dxl_never_sends_a_goal_outside_the_soft_limits():
     finally:
         safe.close()
         emu.close()
+
+
+link_faults = st.sampled_from(
+    ["none", "none", "none", "unplug", "unplug", "replug", "delay", "garble", "drop", "heal"]
+)
+pursuit = st.one_of(wild, st.sampled_from([3.0, -3.0]))  # full speed towards a limit
+faulty_commands = st.lists(
+    st.tuples(
+        st.sampled_from(["hold", "position", "velocity", "stop", "velocity", "velocity"]),
+        pursuit,
+        pursuit,
+        pursuit,
+        st.floats(0.0, 0.06),
+        link_faults,
+    ),
+    min_size=1,
+    max_size=8,
+)
+
+
+def _link_fault(emu: DynamixelBusEmulator, fault: str) -> None:
+    """One step of a link-fault sequence: a fault begins, or the link heals."""
+    f = emu.faults
+    if fault == "unplug":
+        emu.unplug()
+    elif fault == "replug":
+        emu.replug()
+    elif fault == "delay":
+        f.delay_s = 0.05
+    elif fault == "garble":
+        f.garble_p = 0.3
+    elif fault == "drop":
+        f.drop_p = f.drop_request_p = 0.3
+    elif fault == "heal":
+        f.clear()
+        emu.replug()
+
+
+def test_property_dxl_axes_stay_within_the_soft_limits_under_link_faults():
+    """Any command sequence plus any link-fault sequence (unplug, replug, 50 ms delay, 30 %
+    garble or drop, heal), from any start inside the limits: on the emulator's physics,
+    sampled every 1 ms, no axis goes more than 0.5 deg past a soft limit, during the
+    sequence or after it while the servos play out what they were last told."""
+    fraction = st.floats(-0.98, 0.98)
+
+    @settings(max_examples=20, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(faulty_commands, fraction, fraction, fraction, st.integers(0, 2**16))
+    @example(
+        [("velocity", 3.0, -3.0, 3.0, 0.05, "unplug"), ("hold", 0, 0, 0, 0, "none")], 0, 0, 0, 1
+    )
+    def run(seq, f1, f2, f3, seed):
+        emu = DynamixelBusEmulator()
+        emu.seed(seed)
+        cfg = HeadConfig.from_dict(dxl_dict(emu.path))
+        for ax, frac in zip(cfg.axes(), (f1, f2, f3), strict=True):
+            mid, half = (ax.limits.max + ax.limits.min) / 2, (ax.limits.max - ax.limits.min) / 2
+            emu.set_position(int(ax.id), round(ax.to_counts(mid + frac * half)))
+        safe = SafeHead(DynamixelHead(cfg), cfg.limits, watchdog_s=WATCHDOG, register_atexit=False)
+        try:
+            emu.reset_excursion()
+            for kind, a, b, c, pause, fault in seq:
+                safe.read()
+                safe.command(HeadCommand(kind, a, b, c))  # never raises
+                time.sleep(pause)
+                _link_fault(emu, fault)  # strikes while the command is under way
+            time.sleep(0.6)  # the last goals play out (and any bus watchdog trips)
+            for ax in cfg.axes():
+                lo, hi = _tick_bounds(ax)
+                xmin, xmax = emu.excursion(int(ax.id))
+                assert xmin >= lo - 0.5 * TPD and xmax <= hi + 0.5 * TPD, (ax.name, xmin, xmax)
+        finally:
+            safe.close()
+            emu.close()
+
+    run()
 
 
 def test_property_ptu_never_sends_a_goal_outside_the_soft_limits():

@@ -111,14 +111,17 @@ class WebGuard:
                 )
             return None
         given = origin.strip().lower()
-        own = f"{scheme}://{(host or '').lower()}"
-        if given == own or given in self.origins:
+        # the request's own origin, in either scheme: behind a TLS proxy the server sees
+        # http while the page is https, and the Host check has made the name ours
+        netloc = (host or "").lower()
+        own = {f"{s}://{netloc}" for s in ("http", "https")}
+        if given in own or given in self.origins:
             return None
         return Refusal(
             403,
             "Origin",
             f"{origin!r} may not change this console; only its own pages may "
-            f"({sorted({own, *self.origins})})",
+            f"({sorted({f'{scheme}://{netloc}', *self.origins})})",
         )
 
     def refusal(

@@ -135,7 +135,13 @@ def test_cross_origin_changes_are_refused_and_change_nothing(app, client, sessio
 
 def test_the_console_origins_may_change(client, session) -> None:
     head = session.head
-    for origin in (CONSOLE, "http://localhost:8080", "http://127.0.0.1:8081"):
+    # the console, its other spelling, the API's own page, and that page behind TLS
+    for origin in (
+        CONSOLE,
+        "http://localhost:8080",
+        "http://127.0.0.1:8081",
+        "https://127.0.0.1:8081",
+    ):
         head.latched = True
         r = client.post("/api/head/release", headers={"Origin": origin})
         assert r.status_code == 200, (origin, r.text)

@@ -21,8 +21,9 @@ import pytest
 
 from app.heads import HeadConfig, SafeHead
 from app.heads.dynamixel import DynamixelHead
-from app.heads.emulators import DynamixelBusEmulator
-from tests.test_heads import TPD, dxl_dict, wait_until
+from app.heads.emulators import DynamixelBusEmulator, PtuEmulator
+from app.heads.ptu import PtuHead
+from tests.test_heads import TPD, dxl_dict, ptu_dict, wait_until
 from tracker.types import HeadCommand
 
 FRAME_S = 0.04  # one frame at 25 fps
@@ -71,7 +72,7 @@ class WakeProbe(threading.Thread):
             t = time.perf_counter()
             idle.wait(self.wait_s)
             self.worst = max(self.worst, time.perf_counter() - t)
-            time.sleep(0.01)
+            time.sleep(0.002)
 
     def stop(self) -> float:
         self._halt.set()
@@ -97,7 +98,7 @@ def pursue(safe: SafeHead, seconds: float, waits: dict[str, list[float]]) -> Non
         time.sleep(max(0.0, FRAME_S - (done - start)))
 
 
-def _apply(emu: DynamixelBusEmulator, fault: str) -> None:
+def _apply(emu: DynamixelBusEmulator | PtuEmulator, fault: str) -> None:
     f = emu.faults
     if fault == "unplug":
         emu.unplug()
@@ -111,7 +112,7 @@ def _apply(emu: DynamixelBusEmulator, fault: str) -> None:
         f.garble_p = f.drop_p = f.drop_request_p = 0.3
 
 
-def _heal(emu: DynamixelBusEmulator) -> None:
+def _heal(emu: DynamixelBusEmulator | PtuEmulator) -> None:
     emu.faults.clear()
     emu.replug()
 
@@ -162,9 +163,9 @@ def test_pursuit_towards_the_limits_under_link_faults(fault, capsys):
     assert run.retries + run.faults > 0, run  # and the link did fail under it
     if fault == "unplug":
         assert run.faults >= 1, run
-    # one frame, or (on a machine that wakes any thread later than that) what the machine
-    # does to a bare wait plus a quarter frame
-    bound_ms = max(FRAME_S, machine + FRAME_S / 4) * 1e3
+    # one frame; on a machine so loaded that it wakes a thread from a bare wait later than
+    # half a frame, twice that delay (a call may meet it twice: the hand-over and the wait)
+    bound_ms = max(FRAME_S, 2.0 * machine) * 1e3
     assert run.command_wait_ms < bound_ms, run
     assert run.read_wait_ms < bound_ms, run
 
@@ -215,7 +216,8 @@ def test_emulated_velocity_mode_ignores_the_limits_until_the_bus_watchdog():
         tripped_after = time.monotonic() - t_last
         _, x_max = emu.excursion(1)
         run_deg = (x_max - 2048) / TPD
-        assert 0.2 <= tripped_after < 0.6, tripped_after  # 10 x 20 ms (and a loaded machine)
+        # 10 x 20 ms after the last packet (received a little before t_last), then the poll
+        assert 0.18 <= tripped_after < 0.6, tripped_after
         assert run_deg > 40.0, run_deg  # 200 ms at 275 deg/s, far past the 4.6 deg limit
         time.sleep(0.1)
         assert emu.velocity_lsb(1) == 0  # stopped by its watchdog
@@ -240,3 +242,71 @@ def test_dxl_command_does_not_overflow_on_huge_values():
     finally:
         drv.close()
         emu.close()
+
+
+def ptu_overshoot_deg(emu: PtuEmulator, drv: PtuHead) -> tuple[float, float]:
+    """As :func:`overshoot_deg`, for the PTU's two motors (the digital axis cannot pass its
+    limits: it is clamped in software)."""
+    worst, closest = -math.inf, math.inf
+    for _, ax, u in drv.motors:
+        lo_p, hi_p = emu.excursion(u)
+        angles = (ax.to_angle(lo_p, drv.cpd[u]), ax.to_angle(hi_p, drv.cpd[u]))
+        past_max = math.degrees(max(angles) - ax.limits.max)
+        past_min = math.degrees(ax.limits.min - min(angles))
+        worst = max(worst, past_max, past_min)
+        closest = min(closest, -max(past_max, past_min))
+    return worst, closest
+
+
+@pytest.mark.parametrize("fault", ["unplug", "delay_50ms", "garble_30", "drop_30"])
+def test_ptu_pursuit_towards_the_limits_under_link_faults(fault, capsys):
+    """The same for the FLIR PTU: its velocities are speed moves to positions inside the
+    soft limits and the unit's own, so a unit cut off mid-pursuit stops inside them (in
+    its pure velocity mode it would run on to its hardware limits, 5.7 deg past the soft
+    tilt limit and 30 deg past the soft pan limit of this configuration)."""
+    emu = PtuEmulator()
+    emu.seed(15)
+    cfg = HeadConfig.from_dict(ptu_dict(emu.path))
+    drv = PtuHead(cfg)
+    safe = SafeHead(drv, cfg.limits, watchdog_s=cfg.watchdog_s)
+    waits: dict[str, list[float]] = {"read": [], "command": []}
+    probe = WakeProbe(safe.wait_s)
+    probe.start()
+    try:
+        emu.reset_excursion()
+        pursue(safe, 0.12, waits)
+        _apply(emu, fault)
+        pursue(safe, 1.0, waits)
+        _heal(emu)
+        assert wait_until(lambda: safe.status()["state"] != "fault", 3.0), safe.status()
+        pursue(safe, 1.0, waits)
+        safe.stop()
+        time.sleep(0.1)
+        worst, closest = ptu_overshoot_deg(emu, drv)
+        counters = safe.status()["counters"]
+        machine = probe.stop()
+        run = Run(
+            worst,
+            closest,
+            max(waits["command"]) * 1e3,
+            max(waits["read"]) * 1e3,
+            machine * 1e3,
+            len(waits["command"]),
+            counters["retries"],
+            counters["faults"],
+        )
+        nondom = safe.read().verg_nondom
+    finally:
+        probe.stop()
+        safe.close()
+        emu.close()
+    with capsys.disabled():
+        print(f"\nPTU fail-safe under {fault}:", json.dumps(run.__dict__))
+    assert run.overshoot_deg <= OVERSHOOT_DEG, run
+    assert run.closest_deg <= 2.0, run
+    if fault != "delay_50ms":  # 50 ms is within the PTU's 100 ms reply timeout: slow, no fault
+        assert run.retries + run.faults > 0, run
+    assert cfg.limits.verg_nondom.min <= nondom <= cfg.limits.verg_nondom.max
+    bound_ms = max(FRAME_S, 2.0 * machine) * 1e3
+    assert run.command_wait_ms < bound_ms, run
+    assert run.read_wait_ms < bound_ms, run

@@ -687,6 +687,20 @@ class PtuEmulator(PtyDevice):
             self._advance_to_now()
             return self.axes[axis].v
 
+    def excursion(self, axis: str) -> tuple[float, float]:
+        """Lowest and highest position of an axis (positions) since
+        :meth:`reset_excursion` or :meth:`set_position`, over every 1 ms substep."""
+        with self._lock:
+            self._advance_to_now()
+            ax = self.axes[axis]
+            return ax.x_min, ax.x_max
+
+    def reset_excursion(self) -> None:
+        with self._lock:
+            self._advance_to_now()
+            for ax in self.axes.values():
+                ax.x_min = ax.x_max = ax.x
+
     def set_position(self, axis: str, pos: int) -> None:
         with self._lock:
             ax = self.axes[axis]

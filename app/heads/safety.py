@@ -204,6 +204,7 @@ class SafeHead:
         self._pending_cmd: _Job | None = None
         self._pending_read: _Job | None = None
         self._busy = False
+        self._flushers = 0
         self._thread = threading.Thread(target=self._bus_loop, name="safehead-bus", daemon=True)
         self._thread.start()
         if register_atexit:
@@ -275,11 +276,15 @@ class SafeHead:
         """
         end = time.monotonic() + timeout
         with self._q:
-            while self._busy or self._control or self._pending_cmd or self._pending_read:
-                left = end - time.monotonic()
-                if left <= 0.0 or self._closed:
-                    return False
-                self._q.wait(left)
+            self._flushers += 1
+            try:
+                while self._busy or self._control or self._pending_cmd or self._pending_read:
+                    left = end - time.monotonic()
+                    if left <= 0.0 or self._closed:
+                        return False
+                    self._q.wait(min(left, self._poll_s))
+            finally:
+                self._flushers -= 1
         return True
 
     # --- reading ----------------------------------------------------------------------------
@@ -543,9 +548,10 @@ class SafeHead:
                     self._tick()
             except Exception as e:  # noqa: BLE001 - the bus thread must never die
                 self._last_error = f"bus thread: {e!r}"
-            with self._q:
-                self._busy = False
-                self._q.notify_all()
+            self._busy = False
+            if self._flushers:  # the lock only when someone waits for it: callers need it
+                with self._q:
+                    self._q.notify_all()
 
     def _next_job(self) -> _Job | None:
         """The next request (operator's, then command, then read), waiting a poll period."""

@@ -7,7 +7,11 @@ Every route reads or changes the one session; nothing here computes any part of 
     uvicorn.run(create_api(session, token="secret"), host="127.0.0.1", port=8000)
 
 Errors share one shape: ``{"detail": [{"field": <name>, "message": <text>}]}`` (422 for a
-refused value, 404 for an unknown preset or action, 401 without the token).
+refused value, 404 for an unknown preset, recording or action, 401 without the token, 400
+for a foreign ``Host``, 403 for a change from another site's page, 413/415 for a body too
+large or not ``application/json``), and the OpenAPI schema lists them per route
+(:mod:`app.openapi_errors`). Bodies are read by :mod:`app.bodies`; Origin and Host are
+checked by :mod:`app.web_guard` before any route runs.
 
 Streams: ``/api/stream/{dominant,nondominant}.mjpg`` (multipart/x-mixed-replace, one JPEG per
 new frame) and ``/api/events`` (Server-Sent Events: ``hello`` once, then ``frame``,

@@ -841,7 +841,7 @@ def create_api(
         "mode": lambda b: session.review_mode(b["mode"]),
     }
 
-    def review_route(action: str, model: type[bodies.BaseModel]) -> None:
+    def review_route(action: str, model: type[Any]) -> None:
         def review_action(body: OptionalJsonObject) -> Response:
             fields = bodies.validate(model, body).model_dump(exclude_unset=True)
             return _reply(review_actions[action](fields))

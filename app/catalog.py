@@ -64,20 +64,32 @@ class RecordingCatalog:
                 return "not a regular file"
             with path.open("rb"):
                 pass
+        except ValueError:  # a NUL byte
+            return "no such file"
         except OSError as exc:
             return f"cannot be read ({exc.strerror or exc.__class__.__name__})"
         return None
+
+    def _in_folder(self, path: Path) -> bool:
+        """Whether ``path`` is an entry of the folder itself (not of a sub-folder)."""
+        try:
+            return path.parent.resolve() == self.folder.resolve()
+        except (OSError, ValueError):  # a loop of links, a NUL byte
+            return False
 
     def replay_path(self, spec: str) -> Path:
         """The recording of the folder that ``replay:<spec>`` names (a path or an id, with
         or without ``.mcap``); CatalogError 422 (field ``source``) for anything else,
         with the same message whether or not such a file exists elsewhere."""
         given = Path(spec)
-        candidates = [given, self.folder / given.name]
-        candidates += [c.with_name(c.name + ".mcap") for c in list(candidates) if not c.suffix]
+        candidates = [given]
+        if not given.is_absolute():  # an id, or a path relative to here or to the folder
+            candidates += [self.folder / given, self.folder / given.name]
+        candidates += [
+            c.with_name(c.name + ".mcap") for c in list(candidates) if c.name and not c.suffix
+        ]
         for c in candidates:
-            inside = c.parent.resolve() == self.folder.resolve()
-            if inside and c.suffix == ".mcap" and self._problem(c) is None:
+            if c.suffix == ".mcap" and self._in_folder(c) and self._problem(c) is None:
                 return c
         raise CatalogError(
             422,
@@ -95,7 +107,7 @@ class RecordingCatalog:
                 f"starting with a letter or digit; got {rec_id!r}",
             )
         path = self.folder / f"{rec_id}.mcap"
-        if path.parent.resolve() != self.folder.resolve():  # a link itself: _problem
+        if not self._in_folder(path):  # a link itself: _problem
             raise CatalogError(422, "id", f"{rec_id!r} is outside the recordings folder")
         return path
 

@@ -122,6 +122,9 @@ def test_replay_is_confined_to_the_recordings_folder(odd_client, odd_folder) -> 
         "link-out",
         "passwd.mcap",
         "x",
+        ".",
+        "a\x00b",
+        "/good.mcap",  # an absolute path is taken as given
     ):
         r = client.post("/api/source", json={"source": f"replay:{spec}"})
         assert r.status_code == 422, spec

@@ -575,6 +575,7 @@ def test_dxl_serial_faults_stop_the_head_and_recover(dxl, fault, words):
     setattr(emu.faults, fault, 10**9)
     emu.faults.late_s = 0.5  # beyond the loop: no stale reply is taken for a fresh one
     engine_loop(safe, 0.4)
+    assert wait_until(lambda: safe.status()["state"] == "fault", 3.0)  # retries take a while
     st_ = safe.status()
     assert st_["state"] == "fault" and not st_["ok"]
     assert words in st_["message"], st_["message"]
@@ -612,6 +613,7 @@ def test_dxl_hardware_error_is_reported_and_cleared(dxl):
     time.sleep(0.05)
     emu.inject_hardware_error(2, 0x20)  # overload on verg_dom
     engine_loop(safe, 0.2)
+    assert wait_until(lambda: safe.status()["state"] == "fault", 3.0)
     st_ = safe.status()
     assert st_["state"] == "fault"
     assert "overload" in st_["message"] and "verg_dom" in st_["message"]
@@ -760,6 +762,7 @@ def test_ptu_faults_and_recovery(ptu, fault):
     setattr(emu.faults, fault, 10**9)
     emu.faults.late_s = 0.15
     engine_loop(safe, 0.3)
+    assert wait_until(lambda: safe.status()["state"] == "fault", 3.0)  # retries take a while
     st_ = safe.status()
     assert st_["state"] == "fault"
     words = {"bad_crc": ("garbled",), "late": ("within",)}.get(fault, ("garbled", "within"))
@@ -774,7 +777,7 @@ def test_ptu_unplug_replug_and_unit_error(ptu):
     emu, safe, _ = ptu
     emu.unplug()
     engine_loop(safe, 0.2)
-    assert safe.status()["state"] == "fault"
+    assert wait_until(lambda: safe.status()["state"] == "fault", 3.0)
     emu.replug()
     assert wait_until(lambda: safe.status()["state"] != "fault", 3.0), safe.status()
     emu.axis_fault = True

@@ -11,11 +11,13 @@ goal velocity for ever. Mapping of :class:`~tracker.types.HeadCommand`:
   present + increment, clamped to the soft limits.
 - ``velocity`` (saccade, pursuit): a position-bounded speed move. Profile Velocity = the
   commanded speed ``|v|`` (clamped to ``max_speed``); Goal Position = where the axis gets in
-  :attr:`DynamixelHead.horizon_s` at ``v`` (at least its braking distance), clamped to the
-  soft limits. The safety layer sends one each frame (``hold`` included), so the goal keeps
-  moving ahead and the servo runs at ``|v|``; if commands stop coming, for whatever reason,
-  the servo decelerates into a goal no further than ``|v| horizon_s`` ahead and never past a
-  limit. ``v = 0``: the goal is the braking point.
+  :attr:`DynamixelHead.horizon_s` (:data:`GOAL_HORIZON_S`, 0.1 s, or ``watchdog_s`` if
+  shorter) at ``v`` (at least its braking distance), clamped to the soft limits. The safety
+  layer sends one each frame (``hold`` included) and, between frames, every
+  :attr:`refresh_s` (25 ms), so the goal keeps moving ahead and the servo runs at ``|v|``;
+  if commands stop coming, for whatever reason, the servo decelerates into a goal no
+  further than ``|v| horizon_s`` ahead (12 deg at 120 deg/s) and never past a limit.
+  ``v = 0``: the goal is the braking point.
 - ``stop``: Goal Position = the braking point (present + v|v| / 2a), i.e. decelerate and
   hold; if the servos cannot be read, the position last seen.
 - ``hold``: nothing.
@@ -68,6 +70,9 @@ MODE_VELOCITY, MODE_EXT_POSITION = 1, 4
 BUS_WATCHDOG_S = 0.1
 """Bus Watchdog period: 5 x 20 ms, four keepalive periods (jitter of a loaded machine)."""
 KEEPALIVE_S = BUS_WATCHDOG_S / 4.0
+GOAL_HORIZON_S = 0.1
+"""How far ahead (s at the commanded speed) a velocity's position goal lies: four refresh
+periods, so a refresh a little late on a loaded machine does not slow the servo down."""
 SERIAL_POLL_S = 0.002
 """Read timeout of the SDK's serial port: the longest sleep of one poll for a reply."""
 STATE_MAX_AGE_S = 0.03
@@ -130,7 +135,8 @@ class DynamixelHead:
         }
         self.keepalive_s = KEEPALIVE_S
         self.bus_watchdog_lsb = max(1, min(127, round(BUS_WATCHDOG_S / 0.02)))
-        self.horizon_s = config.watchdog_s
+        self.refresh_s = KEEPALIVE_S
+        self.horizon_s = min(GOAL_HORIZON_S, config.watchdog_s)
         self.port: Any = None
         self.ph: Any = None
         self.mode: int | None = None

@@ -122,7 +122,9 @@ class SafeHead:
 
     A driver with a ``keepalive_s`` attribute is read by the bus thread whenever nothing was
     exchanged with it for that long (a hardware bus watchdog then trips only when this
-    process or the link is gone).
+    process or the link is gone). A driver with a ``refresh_s`` attribute has its velocity
+    sent again by the bus thread whenever none was sent for that long while the engine is
+    alive (its position goals lie a horizon ahead shorter than a frame of a slow engine).
 
     Notes
     -----
@@ -174,6 +176,8 @@ class SafeHead:
         self._last_io_t = clock()
         keepalive = getattr(head, "keepalive_s", None)
         self.keepalive_s: float | None = float(keepalive) if keepalive else None
+        refresh = getattr(head, "refresh_s", None)
+        self.refresh_s: float | None = float(refresh) if refresh else None
         self._estop = False
         self._fault: str | None = None
         self._next_reconnect = 0.0
@@ -345,11 +349,8 @@ class SafeHead:
             self._halt("stopped", f"refused command (unknown kind or non-finite value): {cmd!r}")
             return
         if kind == "hold":
-            if self._mode == "velocity":  # go on towards the velocity asked, within the rules
-                state = self._fresh_state(min(0.05, self.watchdog_s / 2.0))
-                vel = self._limit_velocity(list(self._req), state, now, accel=True)
-                self._send(HeadCommand("velocity", *vel), now)  # also moves the goal ahead
-                self._vel = vel
+            if self._mode == "velocity":
+                self._resend_velocity(now)
             if self._state_name == "watchdog":
                 self._set("stopped", self._message)
             return
@@ -377,6 +378,14 @@ class SafeHead:
             self._vel = vel
             self._req = values
         self._set("ok", f"{kind} command")
+
+    def _resend_velocity(self, now: float) -> None:
+        """Go on towards the velocity asked, within the rules; the driver's position goal
+        moves ahead with it (rule 4)."""
+        state = self._fresh_state(min(0.05, self.watchdog_s / 2.0))
+        vel = self._limit_velocity(list(self._req), state, now, accel=True)
+        self._send(HeadCommand("velocity", *vel), now)
+        self._vel = vel
 
     def _limit_velocity(
         self, values: list[float], state: HeadState, now: float, *, accel: bool
@@ -599,6 +608,16 @@ class SafeHead:
         if self._mode == "stopped":
             return
         idle = now - self._last_cmd_t
+        if (
+            self._mode == "velocity"
+            and idle <= self.watchdog_s
+            and self.refresh_s is not None
+            and now - self._last_sent_t > self.refresh_s
+        ):
+            try:  # between the engine's frames: the goal a short horizon ahead moves on
+                self._resend_velocity(now)
+            except _Failed:
+                return
         if idle > self.watchdog_s:
             self.counters["watchdog_stops"] += 1
             try:

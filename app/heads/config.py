@@ -9,6 +9,8 @@ typo never silently leaves a default in force)::
       "port": "/dev/ttyUSB0",              # device path (pyserial URL for "ptu")
       "baud": 1000000,
       "watchdog_s": 0.25,                  # no command for this long: the head is stopped
+                                           # (PTU: also how far ahead, in time, a velocity's
+                                           # position goal lies)
       "axes": {
         "tilt":        {AXIS},
         "verg_dom":    {AXIS},

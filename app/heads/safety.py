@@ -15,8 +15,9 @@ order they are applied to each command:
    ``v <= a (sqrt(T^2 + 2 d / a) - T)``, ``d`` the distance left, ``T`` the horizon
    (watchdog period plus the bus thread's poll period plus a margin). Re-checked on every
    ``hold`` too, so that a held velocity slows down as the limit nears; a ``hold`` in
-   velocity motion is sent again each time, since the hardware drivers turn a velocity
-   into a position goal a short horizon ahead (see :mod:`app.heads.dynamixel`).
+   velocity motion is sent again each time (and, for a driver with ``refresh_s``, by the
+   bus thread between frames), since the hardware drivers turn a velocity into a position
+   goal a short horizon ahead (see :mod:`app.heads.dynamixel`).
 5. **Speed.** ``|v| <= max_speed`` per axis (ballistic moves run at the driver's profile
    speed, ``max_speed`` as well).
 6. **Acceleration.** A velocity differs from the last one sent by at most

@@ -396,7 +396,7 @@ faulty_commands = st.lists(
 )
 
 
-def _link_fault(emu: DynamixelBusEmulator, fault: str) -> None:
+def _link_fault(emu: DynamixelBusEmulator | PtuEmulator, fault: str) -> None:
     """One step of a link-fault sequence: a fault begins, or the link heals."""
     f = emu.faults
     if fault == "unplug":
@@ -446,6 +446,48 @@ def test_property_dxl_axes_stay_within_the_soft_limits_under_link_faults():
                 lo, hi = _tick_bounds(ax)
                 xmin, xmax = emu.excursion(int(ax.id))
                 assert xmin >= lo - 0.5 * TPD and xmax <= hi + 0.5 * TPD, (ax.name, xmin, xmax)
+        finally:
+            safe.close()
+            emu.close()
+
+    run()
+
+
+def test_property_ptu_axes_stay_within_the_soft_limits_under_link_faults():
+    """The same for the PTU: any command sequence plus any link-fault sequence, from any
+    start inside the limits; on the emulator's physics no motor goes more than 0.5 deg past
+    a soft limit, and the digital axis stays inside its own."""
+    fraction = st.floats(-0.98, 0.98)
+
+    @settings(max_examples=10, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(faulty_commands, fraction, fraction, st.integers(0, 2**16))
+    @example([("velocity", 3.0, -3.0, 3.0, 0.05, "unplug"), ("hold", 0, 0, 0, 0, "none")], 0, 0, 1)
+    def run(seq, f_tilt, f_pan, seed):
+        emu = PtuEmulator()
+        emu.seed(seed)
+        cfg = HeadConfig.from_dict(ptu_dict(emu.path))
+        cpd = 3600 / 46.2857
+        for ax, u, frac in ((cfg.tilt, "T", f_tilt), (cfg.verg_dom, "P", f_pan)):
+            mid, half = (ax.limits.max + ax.limits.min) / 2, (ax.limits.max - ax.limits.min) / 2
+            emu.set_position(u, round(ax.to_counts(mid + frac * half, cpd)))
+        drv = PtuHead(cfg)
+        safe = SafeHead(drv, cfg.limits, watchdog_s=WATCHDOG, register_atexit=False)
+        try:
+            emu.reset_excursion()
+            for kind, a, b, c, pause, fault in seq:
+                safe.read()
+                safe.command(HeadCommand(kind, a, b, c))
+                time.sleep(pause)
+                _link_fault(emu, fault)
+            time.sleep(0.6)
+            for _, ax, u in drv.motors:
+                lo, hi = emu.excursion(u)
+                angles = [ax.to_angle(p, drv.cpd[u]) for p in (lo, hi)]
+                tol = math.radians(0.5)
+                assert min(angles) >= ax.limits.min - tol, (ax.name, angles)
+                assert max(angles) <= ax.limits.max + tol, (ax.name, angles)
+            nondom = drv.digital[2].read()[0]
+            assert cfg.limits.verg_nondom.min <= nondom <= cfg.limits.verg_nondom.max
         finally:
             safe.close()
             emu.close()

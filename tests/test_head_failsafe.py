@@ -310,3 +310,27 @@ def test_ptu_pursuit_towards_the_limits_under_link_faults(fault, capsys):
     bound_ms = max(FRAME_S, 2.0 * machine) * 1e3
     assert run.command_wait_ms < bound_ms, run
     assert run.read_wait_ms < bound_ms, run
+
+
+def test_dxl_bus_watchdog_is_armed_at_100_ms_and_rearmed_after_a_trip():
+    """The servos stop 100 ms after the last packet; the driver sees the trip (-1 in its
+    sync read) and clears and re-arms the watchdog before its next goal, which a tripped
+    servo would refuse."""
+    emu = DynamixelBusEmulator()
+    cfg = HeadConfig.from_dict(dxl_dict(emu.path))
+    drv = DynamixelHead(cfg)
+    try:
+        assert [emu.read_field(i, 98) for i in (1, 2, 3)] == [5, 5, 5]  # 5 x 20 ms
+        drv.command(HeadCommand("velocity", 0.5, 0.0, 0.0))
+        time.sleep(0.3)  # silence: tripped, the servo holds where it stopped
+        assert all(emu.servos[i].watchdog_trips == 1 for i in (1, 2, 3))
+        stopped_at = emu.position(1)
+        assert emu.velocity_lsb(1) == 0
+        drv.read()
+        drv.command(HeadCommand("velocity", 0.5, 0.0, 0.0))
+        assert wait_until(lambda: emu.position(1) > stopped_at + 5, 0.5)
+        assert [emu.read_field(i, 98) for i in (1, 2, 3)] == [5, 5, 5]
+        assert drv.status()["bus_watchdog_rearms"] == 1
+    finally:
+        drv.close()
+        emu.close()

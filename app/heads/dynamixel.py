@@ -402,7 +402,6 @@ class DynamixelHead:
             0.8 * self.bus_watchdog_lsb * 0.02
         ):
             return
-        self._maybe_tripped = False
         for value in (0, self.bus_watchdog_lsb):
             self.sync_write_watchdog.clearParam()
             for dxl_id, _ in self._ids():
@@ -410,6 +409,7 @@ class DynamixelHead:
             result = self._io("sync write bus watchdog", self.sync_write_watchdog.txPacket)
             if result != sdk.COMM_SUCCESS:
                 raise HeadFault(f"sync write bus watchdog: {self.ph.getTxRxResult(result)}")
+        self._maybe_tripped = False  # after the writes: the first one saw the silence too
         self.watchdog_rearms += 1
 
     def command(self, cmd: HeadCommand) -> None:

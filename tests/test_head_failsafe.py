@@ -334,3 +334,18 @@ def test_dxl_bus_watchdog_is_armed_at_100_ms_and_rearmed_after_a_trip():
     finally:
         drv.close()
         emu.close()
+
+
+def test_dxl_clears_a_time_based_profile_and_keeps_the_other_drive_mode_bits():
+    """With Drive Mode bit 2 set, Profile Velocity is a time, not a speed: a velocity
+    would not become the speed move the driver means. The driver clears that bit only."""
+    emu = DynamixelBusEmulator()
+    for s in emu.servos.values():
+        s._set(10, 0x05)  # reverse mode + time-based profile, set up elsewhere
+    cfg = HeadConfig.from_dict(dxl_dict(emu.path))
+    drv = DynamixelHead(cfg)
+    try:
+        assert [emu.read_field(i, 10) for i in (1, 2, 3)] == [0x01, 0x01, 0x01]
+    finally:
+        drv.close()
+        emu.close()

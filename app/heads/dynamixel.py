@@ -12,7 +12,8 @@ goal velocity for ever. Mapping of :class:`~tracker.types.HeadCommand`:
 - ``velocity`` (saccade, pursuit): a position-bounded speed move. Profile Velocity = the
   commanded speed ``|v|`` (clamped to ``max_speed``); Goal Position = where the axis gets in
   :attr:`DynamixelHead.horizon_s` (:data:`GOAL_HORIZON_S`, 0.1 s, or ``watchdog_s`` if
-  shorter) at ``v`` (at least its braking distance), clamped to the soft limits. The safety
+  shorter) at ``v`` (at least its braking distance and :data:`MIN_LEAD_TICKS`), clamped
+  to the soft limits; Drive Mode's time-based-profile bit is cleared at start-up. The safety
   layer sends one each frame (``hold`` included) and, between frames, every
   :attr:`refresh_s` (25 ms), so the goal keeps moving ahead and the servo runs at ``|v|``;
   if commands stop coming, for whatever reason, the servo decelerates into a goal no
@@ -52,6 +53,8 @@ from .config import AxisConfig, HeadConfig
 
 __all__ = ["DynamixelHead", "HW_ERROR_BITS"]
 
+ADDR_DRIVE_MODE = 10
+DRIVE_MODE_TIME_BASED = 0x04  # bit 2: Profile Velocity read as a time (ms), not a speed
 ADDR_OPERATING_MODE = 11
 ADDR_VELOCITY_LIMIT = 44
 ADDR_TORQUE_ENABLE = 64
@@ -70,6 +73,10 @@ MODE_VELOCITY, MODE_EXT_POSITION = 1, 4
 BUS_WATCHDOG_S = 0.1
 """Bus Watchdog period: 5 x 20 ms, four keepalive periods (jitter of a loaded machine)."""
 KEEPALIVE_S = BUS_WATCHDOG_S / 4.0
+MIN_LEAD_TICKS = 8
+"""A velocity's goal lies at least this far ahead (0.7 deg at 4096 ticks/rev): at a crawl,
+a goal a tick or two ahead would be reached before the next refresh, and the servo would
+stop and go instead of running at the speed asked."""
 GOAL_HORIZON_S = 0.1
 """How far ahead (s at the commanded speed) a velocity's position goal lies: four refresh
 periods, so a refresh a little late on a loaded machine does not slow the servo down."""
@@ -161,6 +168,12 @@ class DynamixelHead:
         """Motor turns per output turn."""
         assert ax.counts_per_deg is not None
         return ax.counts_per_deg * 360.0 / MOTOR_TICKS_PER_REV
+
+    @staticmethod
+    def _cpd(ax: AxisConfig) -> float:
+        """Encoder counts per degree of the axis."""
+        assert ax.counts_per_deg is not None
+        return ax.counts_per_deg
 
     def _vel_lsb(self, ax: AxisConfig, rad_s: float) -> float:
         rpm = math.degrees(rad_s) / 6.0 * self._gear(ax)
@@ -341,6 +354,7 @@ class DynamixelHead:
         present = self._read_raw()[0]
         for dxl_id, ax in self._ids():
             self._write(dxl_id, ax, ADDR_TORQUE_ENABLE, 1, 0)
+            self._velocity_based_profile(dxl_id, ax)
             self._write(dxl_id, ax, ADDR_OPERATING_MODE, 1, MODE_EXT_POSITION)
             self._write(dxl_id, ax, ADDR_VELOCITY_LIMIT, 4, self._speed_limit_lsb(ax))
             goal = self._goal_ticks(ax, ax.to_angle(present[dxl_id]))
@@ -351,6 +365,21 @@ class DynamixelHead:
         self.mode = MODE_EXT_POSITION
         self._pos_goals = {}
         self._ballistic = False
+
+    def _velocity_based_profile(self, dxl_id: int, ax: AxisConfig) -> None:
+        """Clear Drive Mode's time-based-profile bit (a servo set up elsewhere may have it):
+        Profile Velocity must be a speed for a velocity to become a speed move. The other
+        bits (reverse mode...) are left as they are."""
+        value, result, error = self._io(
+            f"read drive mode of id {dxl_id}",
+            self.ph.read1ByteTxRx,
+            self.port,
+            dxl_id,
+            ADDR_DRIVE_MODE,
+        )
+        self._check(f"read drive mode of id {dxl_id} ({ax.name})", result, error, ax.name)
+        if int(value) & DRIVE_MODE_TIME_BASED:
+            self._write(dxl_id, ax, ADDR_DRIVE_MODE, 1, int(value) & ~DRIVE_MODE_TIME_BASED & 0xFF)
 
     # --- reading ----------------------------------------------------------------------------
     def _read_raw(self) -> tuple[dict[int, int], dict[int, int], dict[int, int]]:
@@ -479,7 +508,7 @@ class DynamixelHead:
         if v == 0.0:
             target, speed = x + math.copysign(braking, u), abs(u)
         else:
-            reach = abs(v) * self.horizon_s
+            reach = max(abs(v) * self.horizon_s, math.radians(MIN_LEAD_TICKS / self._cpd(ax)))
             if u * v > 0.0:
                 reach = max(reach, braking)
             target, speed = x + math.copysign(reach, v), abs(v)

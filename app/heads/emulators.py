@@ -262,6 +262,7 @@ _TABLE = {
     6: 1,  # firmware
     7: 1,  # ID
     8: 1,  # baud
+    10: 1,  # drive mode (bit 0 reverse, bit 2 time-based profile)
     11: 1,  # operating mode
     44: 4,  # velocity limit
     48: 4,  # max position limit

@@ -21,7 +21,7 @@ import numpy as np
 from .params import Params
 from .types import TERMS, HeadState
 
-__all__ = ["attention_terms", "interest", "select", "Entry", "DynamicList"]
+__all__ = ["pieces_of", "attention_terms", "interest", "select", "Entry", "DynamicList"]
 
 
 def attention_terms(
@@ -95,6 +95,30 @@ def select(
         if best is not None:
             return best, need == min_occurrences
     return None, False
+
+
+def pieces_of(
+    rect: tuple[int, int, int, int], others: list[tuple[int, int, int, int]], gap: float
+) -> list[bool]:
+    """Which of ``others`` touch ``rect`` once both are grown by ``gap`` pixels.
+
+    Decision beyond the paper (``fragment_rule``): on a real object the segmentation finds
+    pieces beside the tracked target (a leg beside the torso) whose interest can exceed the
+    tracked one's for a frame; the paper would then reorient to a piece of the object it is
+    already fixating (section 2.5's occurrence rule filters new targets, not pieces of the
+    tracked one). A target whose rectangle touches the tracked target's is taken as such a
+    piece and may not become the tracked target while the tracked one is present.
+
+    Rectangles are ``(x0, y0, x1, y1)``, inclusive.
+    """
+    x0, y0, x1, y1 = rect
+    return [
+        ox0 - gap <= x1 + gap
+        and x0 - gap <= ox1 + gap
+        and oy0 - gap <= y1 + gap
+        and y0 - gap <= oy1 + gap
+        for ox0, oy0, ox1, oy1 in others
+    ]
 
 
 @dataclass

@@ -30,7 +30,7 @@ from collections import deque
 import cv2
 import numpy as np
 
-from .attention import DynamicList, Entry, attention_terms, interest, select
+from .attention import DynamicList, Entry, attention_terms, interest, pieces_of, select
 from .classes import classes
 from .correspondence import correspond as greedy_correspond
 from .correspondence import (
@@ -42,6 +42,7 @@ from .correspondence import (
     ssd_ssp_surface,
     stabilised_velocity,
 )
+from .egomotion import refine_homography
 from .fixation import (
     centroid_filter,
     in_region,
@@ -53,6 +54,7 @@ from .fixation import (
 from .fovea import foveate
 from .geometry import image_centre, stabilising_homography
 from .motion import moving_pixels
+from .objects import group_objects
 from .params import Params
 from .registration import pyramid, register_point
 from .superclasses import superclasses
@@ -82,6 +84,15 @@ class Tracker:
     frames) instead of being replaced, so that slow motion accumulates; when the
     tracked target is lost while other motion is present the head is stopped (static search);
     a top-down :meth:`attend` request overrides eq. 11 until released or the target is lost.
+
+    Beyond the paper, for real images (each a field, off in ``preset paper``): the encoder
+    homography is refined by image registration (:mod:`tracker.egomotion`); the difference
+    tolerates a sub-pixel residue (:mod:`tracker.motion`); its reference I_{t-1} is the newest
+    frame at least ``difference_span`` seconds old (at 25 fps two frames back, so that what a
+    slow object moves in one frame, which the tolerance would absorb, doubles; at 10 fps the
+    previous frame); touching superclasses are one object (:mod:`tracker.objects`); and a
+    piece of the tracked target may not take the head from it
+    (:func:`tracker.attention.pieces_of`).
     """
 
     def __init__(self, params: Params | None = None) -> None:
@@ -96,6 +107,7 @@ class Tracker:
         self._prev: np.ndarray | None = None
         self._prev_head: HeadState | None = None
         self._prev_t: float | None = None
+        self._refs: deque[tuple[np.ndarray, HeadState, float]] = deque(maxlen=16)
         self._await_ballistic = False
         self._intervals: deque[float] = deque(maxlen=10)
         self._last_t: float | None = None
@@ -182,7 +194,7 @@ class Tracker:
         if self._await_ballistic or self._prev is None or self._prev.shape != dominant.shape:
             motion = "ballistic" if self._await_ballistic else self._motion
             self._await_ballistic = False
-            self._set_reference(dominant, head, t)
+            self._set_reference(dominant, head, t, restart=True)
             cmd = HeadCommand("stop") if force_stop else HeadCommand("hold")
             return self._bare(k, t, head, w, h, motion, stage, cmd)
 
@@ -195,6 +207,14 @@ class Tracker:
             hom = stabilising_homography(
                 prev_head.tilt, prev_head.verg_dom, head.tilt, head.verg_dom, p.f_u, w, h
             )
+        if p.stabilisation == "registered" and (hom is not None or self._head_moving(head)):
+            hom = refine_homography(
+                dominant,
+                self._prev,
+                hom,
+                fovea_fraction=p.fovea_fraction,
+                max_shift=p.max_registration_shift,
+            ).homography
         motion_img = moving_pixels(
             dominant,
             self._prev,
@@ -202,6 +222,8 @@ class Tracker:
             opening_size=p.opening_size,
             motion_threshold=p.motion_threshold,
             gradient_threshold=p.gradient_threshold,
+            shift_tolerance=p.shift_tolerance,
+            edge_tolerance=p.edge_tolerance,
         )
         t1 = time.perf_counter()
         elements = foveate(
@@ -212,6 +234,7 @@ class Tracker:
         )
         cls = classes(elements, p.l_d)
         seg = superclasses(cls, p.l_d, factor=p.superclass_factor, ratio=p.density_ratio)
+        seg = group_objects(seg, p.object_gap)
         t2 = time.perf_counter()
         stage["static_search"] = (t1 - t0) * 1e3
         stage["segmentation"] = (t2 - t1) * 1e3
@@ -352,10 +375,11 @@ class Tracker:
         if self._attend is not None:
             selected, trackable = self._attend, True
         else:
+            pool = self._candidates(st.entries)
             selected, trackable = select(
-                ids,
-                [e.interest for e in st.entries],
-                [e.occurrences for e in st.entries],
+                [e.id for e in pool],
+                [e.interest for e in pool],
+                [e.occurrences for e in pool],
                 p.min_occurrences,
             )
         if st.tracked_id is not None and st.tracked_id not in ids:
@@ -390,11 +414,43 @@ class Tracker:
         )
 
     # --- helpers --------------------------------------------------------------------------
-    def _set_reference(self, image: np.ndarray, head: HeadState, t: float) -> None:
+    def _candidates(self, entries: list[Entry]) -> list[Entry]:
+        """The entries attention may select: all, less the pieces of the tracked target
+        (:func:`tracker.attention.pieces_of`) while it is present and ``fragment_rule``."""
+        p = self.params
+        tracked = self.state.find(self.state.tracked_id)
+        if not p.fragment_rule or tracked is None:
+            return entries
+        others = [e for e in entries if e.id != tracked.id]
+        piece = pieces_of(tracked.rect, [e.rect for e in others], p.fragment_gap)
+        return [tracked] + [e for e, is_piece in zip(others, piece, strict=True) if not is_piece]
+
+    def _head_moving(self, head: HeadState) -> bool:
+        """Whether the head may have turned since the reference image although the encoders
+        say not (a lagging reading): it reports a velocity, or one was commanded."""
+        velocities = (head.tilt_vel, head.verg_dom_vel, *(self._cmd_vel or (0.0, 0.0, 0.0)))
+        return any(v != 0.0 for v in velocities)
+
+    def _set_reference(
+        self, image: np.ndarray, head: HeadState, t: float, *, restart: bool = False
+    ) -> None:
+        """Push a frame on the references; the I_{t-1} of eq. 1 for the next frame is the
+        newest one at least ``difference_span`` seconds older than it will be, i.e. older
+        than ``span - dt`` now (``restart``: forget the older ones, after a ballistic motion
+        or at the start)."""
         self._ref_age = 0
-        self._prev = image.copy()
-        self._prev_head = head
-        self._prev_t = t
+        if restart:
+            self._refs.clear()
+        self._refs.append((image.copy(), head, t))
+        due = t - (self.params.difference_span - self._dt())
+        chosen = self._refs[0]
+        for ref in reversed(self._refs):
+            if ref[2] <= due + 1e-9:
+                chosen = ref
+                break
+        while self._refs[0] is not chosen:
+            self._refs.popleft()
+        self._prev, self._prev_head, self._prev_t = chosen
 
     def _dt(self) -> float:
         if not self._intervals:

@@ -3,11 +3,55 @@
 The moving pixels of the dominant image are those where the grey-level opening of the
 stabilised frame difference exceeds a threshold AND the present image has a strong Prewitt
 gradient ("a moving target possesses a much richer texture than its surrounding background").
+
+Decisions beyond the paper, both about the residue of a stabilisation that is right only to
+a fraction of a pixel. On real texture such a stabilisation still leaves much of the edge
+contrast in ``|I_t - S|`` (``S = I_{t-1,stab}``) at every high-contrast edge: each image is
+an area sample of the scene and the stabilised one is interpolated once more, so a residual
+shift of ``delta`` pixels leaves about ``delta |grad I|`` grey levels, and where edges crowd
+(windows, foliage, text) the 3 x 3 opening keeps it. A head sweeping at 2-20 deg/s over a
+still photograph found false motion in 34-76 % of the frames with eq. 1 as printed (README).
+
+Both apply only to a stabilised (warped) previous image: with the head still the two images
+share their sampling and eq. 1 is exact.
+
+- **Edge tolerance** (``edge_tolerance = delta``, default 0, off): the difference is reduced by
+  what a misregistration of ``delta`` pixels can explain at that pixel,
+  ``D = max(0, |I_t - S| - delta min(|grad I_t|, |grad S|))``, where ``|grad|`` is the
+  Prewitt magnitude / 6 (grey levels per pixel on a ramp). The *smaller* of the two images'
+  gradients is used: a misregistered edge is an edge in both images, while where an object
+  moved, one of the two images shows the background there and keeps the difference.
+  Measured (``otelo run --source virtual:... --sweep``, encoder delay 20 ms, noise 2
+  counts, views rendered by one bilinear lookup): false-target frames 0-1 % with
+  ``delta = 1`` against 32-86 % for eq. 1, and 48 % of eq. 1's moving pixels on the
+  pedestrians of ``vtest.avi`` remain (using ``|grad S|`` alone: 35 %). On area-sampled
+  views (``scale = 2``), whose aliasing no interpolation of the previous image reproduces, it
+  still left up to 7 % (eq. 1: 84-100 %): hence not the default.
+- **Shift tolerance** (``shift_tolerance = r``, default 0.5 px): a pixel's difference is how
+  far its grey level lies *outside the range* the other image spans within r pixels of it,
+  taken both ways and the smaller kept:
+  ``D = min(dist(I_t, range_r S), dist(S, range_r I_t))``. For ``r = 1`` the range is the
+  3 x 3 min and max; for ``r < 1`` it is shrunk towards the pixel's own value,
+  ``[o - r (o - min_3x3 o), o + r (max_3x3 o - o)]``, which for r = 1/2 is exactly the range
+  of the values bilinearly interpolated half a pixel away. A misregistration of up to r pixels
+  then gives 0. The opening is skipped: it exists to remove thin residues of stabilisation
+  (section 2.1), which the range test removes, and after the range test it would also remove
+  the thin strips a slow object leaves.
+  Measured (views area-sampled, scale 2, lens blur 0.5 px; ``otelo run --source
+  virtual:PHOTO?scale=2 --sweep S``): ``r = 0.5`` gives 0-2 % false-target frames on
+  building.jpg, astronaut, coffee and camera at 2-20 deg/s (eq. 1: 84-100 %) and keeps the
+  simulated walker trackable (scenario C); ``r = 1`` also clears fine fur and long straight
+  high-contrast edges (scikit-image's chelsea, rocket: 41-73 % at r = 0.5) but removes most
+  of the walker's motion (C lock-on 0.46). The default is the compromise; the issue's
+  figures give both.
+
+``edge_tolerance = 0`` and ``shift_tolerance = 0`` are eq. 1 as printed (``preset paper``).
 """
 
 from __future__ import annotations
 
 import functools
+import math
 
 import cv2
 import numpy as np
@@ -61,6 +105,28 @@ def stabilise(previous: np.ndarray, homography: np.ndarray | None) -> tuple[np.n
     return stab, valid
 
 
+def _outside(
+    value: np.ndarray, other: np.ndarray, window: np.ndarray, alpha: float = 1.0
+) -> np.ndarray:
+    """How far ``value`` lies outside ``other``'s range over ``window`` (0 inside), uint8.
+
+    The range is ``[o - alpha (o - min_R o), o + alpha (max_R o - o)]``: with ``alpha = 1``
+    the window's min and max; with ``alpha = 1/2`` and a 3 x 3 window, the extremes of the
+    values interpolated half a pixel away (``(o + o_neighbour) / 2``).
+    """
+    lo = cv2.erode(other, window, borderType=cv2.BORDER_REPLICATE)
+    hi = cv2.dilate(other, window, borderType=cv2.BORDER_REPLICATE)
+    if alpha < 1.0:
+        lo = cv2.addWeighted(other, 1.0 - alpha, lo, alpha, 0.0)
+        hi = cv2.addWeighted(other, 1.0 - alpha, hi, alpha, 0.0)
+    return cv2.max(cv2.subtract(value, hi), cv2.subtract(lo, value))
+
+
+@functools.lru_cache(maxsize=8)
+def _square(side: int) -> np.ndarray:
+    return np.ones((side, side), np.uint8)
+
+
 @functools.lru_cache(maxsize=8)
 def _full(h: int, w: int) -> np.ndarray:
     img = np.full((h, w), 255, np.uint8)
@@ -87,6 +153,8 @@ def moving_pixels(
     opening_size: int = 3,
     motion_threshold: float = 12.0,
     gradient_threshold: float = 40.0,
+    shift_tolerance: float = 0.0,
+    edge_tolerance: float = 0.0,
 ) -> np.ndarray:
     """Binary image of the moving pixels of ``present`` (section 2.1, eq. 1).
 
@@ -103,6 +171,10 @@ def moving_pixels(
         A pixel moves when the opened difference is strictly above this grey level.
     gradient_threshold : float
         ... and the Prewitt gradient magnitude of ``present`` is strictly above this.
+    shift_tolerance : int
+        r of the shift-tolerant difference (module docstring); 0 is eq. 1's ``|I_t - S|``.
+    edge_tolerance : float
+        delta of the edge tolerance (pixels, module docstring); 0 is eq. 1's difference.
 
     Returns
     -------
@@ -124,14 +196,36 @@ def moving_pixels(
             f"present and previous must be 2-D images of one shape; got {present.shape} "
             f"and {previous.shape}"
         )
+    if shift_tolerance < 0 or not edge_tolerance >= 0.0:
+        raise ValueError(
+            f"shift_tolerance and edge_tolerance must be >= 0; got {shift_tolerance}, "
+            f"{edge_tolerance}"
+        )
     stab, valid = stabilise(previous, homography)
-    diff = cv2.absdiff(present, stab)
+    warped = stab is not previous
+    tolerant = warped and shift_tolerance > 0
+    if tolerant:
+        reach = math.ceil(shift_tolerance)
+        window = _square(2 * reach + 1)
+        alpha = shift_tolerance / reach
+        diff = cv2.min(
+            _outside(present, stab, window, alpha), _outside(stab, present, window, alpha)
+        )
+        # a pixel's window must lie wholly on stabilised data
+        valid = cv2.erode(valid, window, borderType=cv2.BORDER_CONSTANT, borderValue=255)
+    else:
+        diff = cv2.absdiff(present, stab)
+    grad = prewitt_magnitude(present)
+    if warped and edge_tolerance > 0.0:
+        explained = cv2.min(grad, prewitt_magnitude(stab))
+        explained *= np.float32(edge_tolerance / 6.0)
+        diff = cv2.subtract(diff.astype(np.float32), explained)
+        diff = np.clip(diff, 0.0, 255.0).astype(np.uint8)
     if homography is not None:
         diff = cv2.bitwise_and(diff, valid)
-    if opening_size > 1:
+    if opening_size > 1 and not tolerant:
         kernel = np.ones((opening_size, opening_size), np.uint8)
         diff = cv2.morphologyEx(diff, cv2.MORPH_OPEN, kernel, borderType=cv2.BORDER_REPLICATE)
     _, motion = cv2.threshold(diff, motion_threshold, 1, cv2.THRESH_BINARY)
-    grad = prewitt_magnitude(present)
     textured = (grad > gradient_threshold).view(np.uint8)
     return cv2.bitwise_and(motion, textured)

@@ -15,6 +15,11 @@ Decisions not fixed by the paper (documented here, once):
 - ``motion_threshold``, ``gradient_threshold`` and ``l_d`` are not given in the paper
   ("a convenient threshold"); the defaults were chosen on the simulated scenarios.
 - ``saccade_slip_compensation``: see :mod:`tracker.fixation`.
+- Beyond the paper, on by default and off in ``preset paper`` (:data:`PAPER`):
+  ``stabilisation = "registered"`` (:mod:`tracker.egomotion`), ``shift_tolerance = 1``
+  (:mod:`tracker.motion`; ``edge_tolerance`` is there too, off), ``difference_span = 0.06``
+  (the engine: the reference of the difference is at least that old), ``object_gap = 3``
+  (:mod:`tracker.objects`), ``fragment_rule`` (:func:`tracker.attention.pieces_of`).
 """
 
 from __future__ import annotations
@@ -42,13 +47,26 @@ GROUPS: dict[str, str] = {
 }
 
 
+PAPER: dict[str, Any] = {
+    "stabilisation": "encoders",
+    "shift_tolerance": 0.0,
+    "difference_span": 0.0,
+    "object_gap": 0.0,
+    "fragment_rule": False,
+}
+"""The fields whose defaults go beyond the paper, at the paper's values."""
+
 PRESETS: dict[str, dict[str, Any]] = {
-    "paper": {},
+    "paper": dict(PAPER),
     "25fps": {"min_occurrences": 12},
 }
 """Named parameter sets, as changes from the defaults.
 
-``paper``: the paper's values (section 2.5: 3 occurrences before a ballistic motion).
+``paper``: the paper's values: stabilisation by the encoders alone, the plain difference of
+eq. 1, the superclasses as targets (section 2.5: 3 occurrences before a ballistic motion).
+The defaults (``Params()``) differ from it only in :data:`PAPER`'s fields, the robust
+behaviour on real images: see :mod:`tracker.egomotion`, :mod:`tracker.motion` and
+:mod:`tracker.objects` for each decision and what it measured.
 ``25fps``: the occurrence rule exists to keep tiny false targets from drawing the head
 (section 2.5); at the paper's 0.8 frames/s three occurrences took 3.75 s, at 25 frames/s they
 take 0.12 s and fragments of the tracked object then win attention from it (scenario B,
@@ -164,6 +182,47 @@ class Params:
         "Side of the square test window of the lock-on metric (eq. 15)",
     )
     # 1. motion detection
+    stabilisation: str = _p(
+        "registered",
+        "motion",
+        "",
+        None,
+        None,
+        "Stabilise by the encoders (paper) or by the encoders refined by image registration",
+        choices=("encoders", "registered"),
+    )
+    max_registration_shift: float = _p(
+        4.0,
+        "motion",
+        "px",
+        0.0,
+        200.0,
+        "Largest correction of the encoders' stabilisation that image registration may make",
+    )
+    edge_tolerance: float = _p(
+        0.0,
+        "motion",
+        "px",
+        0.0,
+        10.0,
+        "Misregistration tolerated at edges: the difference minus this x the smaller gradient",
+    )
+    shift_tolerance: float = _p(
+        0.5,
+        "motion",
+        "px",
+        0.0,
+        3.0,
+        "A pixel moves only if outside the other image's range this far about it (0: paper)",
+    )
+    difference_span: float = _p(
+        0.06,
+        "motion",
+        "s",
+        0.0,
+        0.5,
+        "I_{t-1} of the difference is the newest frame at least this old (0: the previous)",
+    )
     opening_size: int = _p(
         3,
         "motion",
@@ -197,6 +256,14 @@ class Params:
         0.5,
         200.0,
         "Class distance threshold L_d (eq. 2); small biases to many small classes",
+    )
+    object_gap: float = _p(
+        3.0,
+        "classes",
+        "px",
+        0.0,
+        100.0,
+        "Superclasses whose rectangles lie this close are one object (0: paper, no grouping)",
     )
     superclass_factor: float = _p(
         2.5, "classes", "L_d", 0.1, 20.0, "Superclass merge distance in units of L_d (eq. 3)"
@@ -300,6 +367,22 @@ class Params:
         50,
         "Occurrences before a ballistic motion to a selected target",
     )
+    fragment_rule: bool = _p(
+        True,
+        "attention",
+        "",
+        None,
+        None,
+        "A target touching the tracked one is a piece of it: no reorientation to it (paper: off)",
+    )
+    fragment_gap: float = _p(
+        4.0,
+        "attention",
+        "px",
+        0.0,
+        100.0,
+        "Gap within which a target touches the tracked one (fragment rule)",
+    )
     hold_frames: int = _p(
         8,
         "attention",
@@ -392,7 +475,8 @@ class Params:
     def scaled_to(self, width: int) -> Params:
         """Paper's geometry rescaled to images ``width`` pixels wide (160 is the paper's).
 
-        Scales the focal length, L_d, the region of fixation, the test window, the search area
+        Scales the focal length, L_d, the object and fragment gaps, the largest registration
+        shift, the region of fixation, the test window, the search area
         and the registration band; pattern sizes stay as the paper gives them.
         """
         s = width / 160.0
@@ -404,6 +488,9 @@ class Params:
         return self.replace(
             f_u=self.f_u * s,
             l_d=self.l_d * s,
+            object_gap=self.object_gap * s,
+            fragment_gap=self.fragment_gap * s,
+            max_registration_shift=self.max_registration_shift * s,
             fixation_region=max(2, int(round(self.fixation_region * s))),
             test_window=max(2, int(round(self.test_window * s))),
             search_size=odd(self.search_size * s),

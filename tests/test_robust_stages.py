@@ -1,0 +1,212 @@
+"""The stages that go beyond the paper for real images, against hand-computed cases.
+
+Shift- and edge-tolerant differences (:mod:`tracker.motion`), the registration refinement of
+the encoder homography (:mod:`tracker.egomotion`), object grouping (:mod:`tracker.objects`),
+the fragment rule (:func:`tracker.attention.pieces_of`), the difference span (the engine), and
+that ``preset paper`` switches every one of them off.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tracker import Params, Tracker
+from tracker.attention import pieces_of
+from tracker.egomotion import refine_homography
+from tracker.motion import moving_pixels
+from tracker.objects import group_objects
+from tracker.params import PAPER
+from tracker.superclasses import Segments
+from tracker.types import HeadState
+
+
+def _step_edge(shift: float, w: int = 40, h: int = 30) -> np.ndarray:
+    """A vertical edge 50 -> 200 at column 20 + shift, sampled by pixel area (exact)."""
+    x = np.arange(w, dtype=np.float64)
+    edge = 20.0 + shift
+    cover = np.clip(x + 0.5 - edge, 0.0, 1.0)  # share of each pixel right of the edge
+    row = 50.0 + 150.0 * cover
+    return np.tile(np.rint(row), (h, 1)).astype(np.uint8)
+
+
+def _translation(dx: float) -> np.ndarray:
+    return np.array([[1.0, 0.0, dx], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+# --- motion: shift and edge tolerance ----------------------------------------------------------
+def test_a_half_pixel_misregistration_fires_eq1_but_not_the_tolerant_difference() -> None:
+    # The previous image's edge is 0.5 px left of the present one's, and the encoders (wrongly)
+    # say the head moved by 0.1 px: the stabilised edge is 0.4 px off, which leaves about
+    # 0.4 * 150 = 60 grey levels at the edge pixel (eq. 1 fires there). Every stabilised value
+    # lies between its neighbours in the present image, so the range test gives 0.
+    present = _step_edge(0.0)
+    previous = _step_edge(-0.5)
+    hom = _translation(0.1)
+    common = dict(opening_size=1, motion_threshold=6.0, gradient_threshold=40.0)
+    eq1 = moving_pixels(present, previous, hom, **common)
+    tolerant = moving_pixels(present, previous, hom, shift_tolerance=0.5, **common)
+    assert eq1[:, 18:23].sum() >= 30  # the edge fires with eq. 1 (at least one column)
+    assert tolerant.sum() == 0
+
+
+def test_the_tolerant_difference_still_finds_an_object_that_moved_three_pixels() -> None:
+    # A dark 6 x 6 block with a 1-px light stripe moves 3 px right on a light background; the
+    # head did not move but the encoders report a 0.01 px turn (so the image is warped).
+    prev = np.full((30, 40), 180, np.uint8)
+    pres = prev.copy()
+    prev[10:16, 10:16] = 40
+    prev[12, 10:16] = 120
+    pres[10:16, 13:19] = 40
+    pres[12, 13:19] = 120
+    m = moving_pixels(
+        pres,
+        prev,
+        _translation(0.01),
+        opening_size=3,
+        motion_threshold=6.0,
+        gradient_threshold=40.0,
+        shift_tolerance=0.5,
+    )
+    ys, xs = np.nonzero(m)
+    # the block's new right part (columns 16-18, dark where the light background was) fires;
+    # where it left (10-12) the present image is flat background, which eq. 1's texture
+    # condition (Prewitt of I_t) excludes, and the tolerance adds nothing outside the object
+    assert set(range(16, 19)) <= set(xs.tolist())
+    assert xs.min() >= 12 and xs.max() <= 19
+    assert ys.min() >= 9 and ys.max() <= 16
+
+
+def test_tolerances_do_not_apply_without_a_warp() -> None:
+    # With the head still (no homography) the images share their sampling: eq. 1 exactly.
+    rng = np.random.default_rng(3)
+    a = rng.integers(0, 255, (30, 40), dtype=np.uint8)
+    b = rng.integers(0, 255, (30, 40), dtype=np.uint8)
+    common = dict(opening_size=3, motion_threshold=6.0, gradient_threshold=40.0)
+    plain = moving_pixels(b, a, None, **common)
+    assert np.array_equal(
+        plain, moving_pixels(b, a, None, shift_tolerance=1.0, edge_tolerance=2.0, **common)
+    )
+
+
+def test_edge_tolerance_subtracts_delta_times_the_smaller_gradient() -> None:
+    # A ramp of slope 4 grey/px (Prewitt 24 = 6 * 4) in both images, the present one brighter
+    # by 10 everywhere: D = 10 - delta * 4. delta = 1 leaves 6, not above a threshold of 6;
+    # delta = 0.5 leaves 8 > 6.
+    x = np.arange(40, dtype=np.float64)
+    prev = np.tile(40.0 + 4.0 * x, (30, 1)).astype(np.uint8)
+    pres = prev + np.uint8(10)
+    hom = _translation(1e-6)  # a warp that moves nothing measurable, but a warp
+    common = dict(opening_size=1, motion_threshold=6.0, gradient_threshold=0.0)
+    inner = (slice(3, -3), slice(3, -3))
+    assert moving_pixels(pres, prev, hom, edge_tolerance=1.0, **common)[inner].sum() == 0
+    assert moving_pixels(pres, prev, hom, edge_tolerance=0.5, **common)[inner].all()
+
+
+def test_negative_tolerances_are_refused() -> None:
+    img = np.zeros((20, 20), np.uint8)
+    with pytest.raises(ValueError, match="shift_tolerance"):
+        moving_pixels(img, img, None, shift_tolerance=-1)
+
+
+# --- egomotion ---------------------------------------------------------------------------------
+def _texture(seed: int = 5, w: int = 320, h: int = 240) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    noise = rng.normal(0.0, 1.0, (h // 4, w // 4)).astype(np.float32)
+    img = np.clip(128 + 40 * np.kron(noise, np.ones((4, 4), np.float32)), 0, 255)
+    import cv2
+
+    return cv2.GaussianBlur(img, (0, 0), 1.2).astype(np.uint8)
+
+
+@pytest.mark.parametrize("true_shift", [(0.3, -0.2), (1.6, 0.9), (-2.5, 1.5)])
+def test_refinement_recovers_the_residual_translation(true_shift: tuple[float, float]) -> None:
+    import cv2
+
+    big = _texture()
+    # previous = present content moved by -d: stab(x) = present(x + d) with d = -true_shift
+    move = np.float32([[1, 0, true_shift[0]], [0, 1, true_shift[1]]])
+    shifted = cv2.warpAffine(big, move, (320, 240), flags=cv2.INTER_LINEAR)
+    present, previous = big[60:180, 80:240].copy(), shifted[60:180, 80:240].copy()
+    ref = refine_homography(present, previous, None)
+    assert ref.accepted
+    # the refined homography maps previous to present: a shift of -true_shift
+    assert ref.shift == pytest.approx((-true_shift[0], -true_shift[1]), abs=0.08)
+    assert ref.homography[0, 2] == pytest.approx(-true_shift[0], abs=0.08)
+
+
+def test_refinement_is_refused_on_a_flat_image_and_beyond_max_shift() -> None:
+    flat = np.full((120, 160), 90, np.uint8)
+    ref = refine_homography(flat, flat, None)
+    assert not ref.accepted and np.array_equal(ref.homography, np.eye(3))
+    big = _texture()
+    present, previous = big[60:180, 80:240].copy(), big[60:180, 82:242].copy()
+    ok = refine_homography(present, previous, None, max_shift=4.0)
+    assert ok.accepted and ok.shift[0] == pytest.approx(2.0, abs=0.1)
+    capped = refine_homography(present, previous, None, max_shift=1.0)
+    assert not capped.accepted and np.array_equal(capped.homography, np.eye(3))
+
+
+# --- objects and the fragment rule -------------------------------------------------------------
+def test_group_objects_merges_touching_rectangles_with_pixel_weighted_means() -> None:
+    seg = Segments(
+        centroid=np.array([[5.0, 5.0], [12.0, 5.0], [50.0, 50.0]]),
+        npix=np.array([10, 30, 5]),
+        density=np.array([0.5, 0.1, 1.0]),
+        rect=np.array([[0, 0, 9, 9], [12, 0, 14, 9], [48, 48, 52, 52]]),
+        of_class=np.array([0, 1, 1, 2]),
+    )
+    # gap 1.5: 9 + 1.5 >= 12 - 1.5, so the first two are one object; the third stays alone
+    g = group_objects(seg, 1.5)
+    assert g.npix.tolist() == [40, 5]
+    assert g.centroid[0].tolist() == [(10 * 5 + 30 * 12) / 40, 5.0]  # 10.25
+    assert g.density[0] == pytest.approx((10 * 0.5 + 30 * 0.1) / 40)  # 0.2
+    assert g.rect[0].tolist() == [0, 0, 14, 9]
+    assert g.of_class.tolist() == [0, 0, 0, 1]
+    # gap 1.4: 10.4 < 10.6, nothing merges; gap 0 is the paper (unchanged object)
+    assert len(group_objects(seg, 1.4)) == 3
+    assert group_objects(seg, 0.0) is seg
+
+
+def test_group_objects_is_transitive() -> None:
+    # a-b touch and b-c touch, a-c do not: one object of three
+    rect = np.array([[0, 0, 4, 4], [6, 0, 10, 4], [12, 0, 16, 4]])
+    seg = Segments(np.zeros((3, 2)), np.ones(3, np.int64), np.ones(3), rect, np.arange(3))
+    assert len(group_objects(seg, 1.0)) == 1
+
+
+def test_pieces_of_the_tracked_target() -> None:
+    tracked = (10, 10, 20, 30)
+    others = [(22, 10, 25, 12), (25, 10, 30, 12), (0, 0, 5, 5), (12, 12, 14, 14)]
+    # gap 1: 20 + 1 >= 22 - 1 touches; 25 - 1 > 21 does not; far away; inside
+    assert pieces_of(tracked, others, 1.0) == [True, False, False, True]
+
+
+# --- engine: difference span and the paper preset ----------------------------------------------
+def _frames(n: int, w: int = 64, h: int = 48) -> list[np.ndarray]:
+    rng = np.random.default_rng(7)
+    return [rng.integers(0, 255, (h, w), dtype=np.uint8) for _ in range(n)]
+
+
+@pytest.mark.parametrize(("fps", "frames_back"), [(25.0, 2), (10.0, 1), (50.0, 3)])
+def test_difference_span_picks_the_newest_reference_at_least_that_old(
+    fps: float, frames_back: int
+) -> None:
+    # span 0.06 s: at 25 fps the reference is 2 frames (0.08 s) old, at 10 fps 1 frame
+    # (0.1 s), at 50 fps 3 frames (0.06 s)
+    tr = Tracker(Params(difference_span=0.06))
+    imgs = _frames(8)
+    for k, img in enumerate(imgs):
+        tr.step(img, img, head=HeadState(), t=k / fps)
+        if k >= 4:
+            assert tr._prev_t == pytest.approx((k + 1 - frames_back) / fps)
+
+
+def test_preset_paper_switches_every_extension_off() -> None:
+    paper = Params.preset("paper")
+    assert paper.stabilisation == "encoders"
+    assert paper.shift_tolerance == 0.0 and paper.edge_tolerance == 0.0
+    assert paper.object_gap == 0.0 and paper.difference_span == 0.0
+    assert paper.fragment_rule is False
+    defaults = Params()
+    assert all(getattr(defaults, k) != v for k, v in PAPER.items())

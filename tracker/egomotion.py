@@ -1,0 +1,180 @@
+"""The head's image motion from the encoders, refined by registering the two images.
+
+Section 2.1 stabilises ``I_{t-1}`` with the rotation the encoders measured and names what
+spoils it: "delays between image acquisition and encoder reading", encoder resolution, an
+optical centre off the rotation axis. On real images each pixel of misregistration at an edge
+is a false moving pixel. Decision beyond the paper (``stabilisation = "registered"``): the
+encoder homography ``H`` is kept as the model and seed, and the residual image translation
+``d`` left after it is measured by image registration and composed with it,
+``H' = T(d) H``. The registration is Lucas-Kanade (Gauss-Newton on the brightness constancy of
+the two images, Lucas & Kanade 1981) for a translation, on a coarse-to-fine pyramid of
+Gaussian-reduced images (``cv2.pyrDown``; 80 pixels wide at 160 x 120, a quarter of the
+width above 320), iterated to convergence, with
+
+- the fovea (the central ``fovea_fraction`` of each side) left out: that is where the tracked
+  target is, and it moves; the periphery is mostly background;
+- Huber weights on the residuals (robust to the other moving objects);
+- the result kept only if it is below ``max_shift`` pixels and the system is well
+  conditioned (an untextured periphery cannot be registered): otherwise ``H`` is used as is.
+
+A translation suffices: between two frames 40 ms apart the residual of a pure rotation is a
+rotation of a fraction of a degree, which moves every pixel of a 160 x 120 image by the same
+amount to within hundredths of a pixel. ``stabilisation = "encoders"`` is the paper's.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+__all__ = ["Refinement", "refine_homography"]
+
+_WORK_WIDTH = 80  # the image is reduced to about max(this, width / 4) pixels wide
+_ITERATIONS = 4  # Gauss-Newton steps per level at most
+_HUBER = 8.0  # grey levels: residuals beyond this get the weight HUBER / |r|
+_MIN_EIGEN = 1e-3  # smallest eigenvalue of the normal matrix per pixel (grey^2 / px^2)
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """The refined stabilising homography and what registration measured.
+
+    Attributes
+    ----------
+    homography : (3, 3) array
+        ``T(shift) H`` when accepted, else the encoders' ``H``.
+    shift : (float, float)
+        Residual translation measured after ``H`` (pixels of the full image).
+    accepted : bool
+        Whether ``shift`` was applied.
+    """
+
+    homography: np.ndarray
+    shift: tuple[float, float]
+    accepted: bool
+
+
+def refine_homography(
+    present: np.ndarray,
+    previous: np.ndarray,
+    homography: np.ndarray | None,
+    *,
+    fovea_fraction: float = 0.5,
+    max_shift: float = 4.0,
+) -> Refinement:
+    """Refine the encoders' previous-to-present homography by registering the images.
+
+    Parameters
+    ----------
+    present, previous : (H, W) uint8 arrays
+        I_t and I_{t-1} of the dominant camera.
+    homography : (3, 3) array or None
+        The encoders' previous-to-present map (None: the identity).
+    fovea_fraction : float
+        Side of the central region left out of the registration, as a fraction of each
+        image side (the fovea of section 2.2.1).
+    max_shift : float
+        Largest correction accepted (pixels).
+
+    Returns
+    -------
+    Refinement
+
+    References
+    ----------
+    Section 2.1 (stabilisation and its error sources); Lucas & Kanade (1981); Bouguet (2000)
+    for the pyramidal scheme.
+    """
+    base = np.eye(3) if homography is None else np.asarray(homography, np.float64)
+    h, w = present.shape
+    levels = _levels(w)
+    scale = float(2**levels)
+    p_img, s_img = present, previous
+    for _ in range(levels):
+        p_img, s_img = cv2.pyrDown(p_img), cv2.pyrDown(s_img)
+    # the previous image stabilised at the working level: D H D^-1, D = diag(1/s, 1/s, 1)
+    down = np.diag([1.0 / scale, 1.0 / scale, 1.0])
+    hom_level = down @ base @ np.diag([scale, scale, 1.0])
+    lh, lw = p_img.shape
+    stab = cv2.warpPerspective(
+        s_img.astype(np.float32),
+        hom_level,
+        (lw, lh),
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=-1.0,
+    )
+    weight = _periphery(lh, lw, fovea_fraction) * (stab >= 0.0)
+    d = _lucas_kanade(p_img.astype(np.float32), stab, weight.astype(np.float32))
+    if d is None:
+        return Refinement(base, (0.0, 0.0), False)
+    shift = (float(d[0] * scale), float(d[1] * scale))
+    if max(abs(shift[0]), abs(shift[1])) > max_shift:
+        return Refinement(base, shift, False)
+    move = np.array([[1.0, 0.0, shift[0]], [0.0, 1.0, shift[1]], [0.0, 0.0, 1.0]])
+    return Refinement(move @ base, shift, True)
+
+
+def _levels(width: int) -> int:
+    """Pyramid reductions that bring ``width`` to about ``max(_WORK_WIDTH, width / 4)``."""
+    n = 0
+    target = max(_WORK_WIDTH, width / 4.0)
+    while width > 1.5 * target and width >= 32:
+        width = (width + 1) // 2
+        n += 1
+    return n
+
+
+@functools.lru_cache(maxsize=8)
+def _periphery(h: int, w: int, fovea_fraction: float) -> np.ndarray:
+    """1 outside the central fovea and a 2-pixel border, 0 inside (float32, read-only)."""
+    m = np.zeros((h, w), np.float32)
+    m[2:-2, 2:-2] = 1.0
+    fw, fh = int(round(w * fovea_fraction)), int(round(h * fovea_fraction))
+    x0, y0 = (w - fw) // 2, (h - fh) // 2
+    m[y0 : y0 + fh, x0 : x0 + fw] = 0.0
+    m.flags.writeable = False
+    return m
+
+
+def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> np.ndarray | None:
+    """Translation d with ``s(x) ~ p(x + d)``, Gauss-Newton with Huber weights.
+
+    Returns None when the weighted normal matrix is ill conditioned (no texture).
+    """
+    h, w = p.shape
+    gx = cv2.Scharr(p, cv2.CV_32F, 1, 0, scale=1.0 / 32.0).ravel()
+    gy = cv2.Scharr(p, cv2.CV_32F, 0, 1, scale=1.0 / 32.0).ravel()
+    gxx, gxy, gyy = gx * gx, gx * gy, gy * gy
+    weight = weight.ravel()
+    pf = p.ravel()
+    n = float(weight.sum())
+    if n < 16.0:
+        return None
+    d = np.zeros(2)
+    for _ in range(_ITERATIONS):
+        if d.any():
+            move = np.float32([[1.0, 0.0, d[0]], [0.0, 1.0, d[1]]])
+            moved = cv2.warpAffine(
+                s, move, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+            ).ravel()
+        else:
+            moved = s.ravel()
+        r = moved - pf
+        wr = weight * np.minimum(1.0, _HUBER / np.maximum(np.abs(r), 1e-6))
+        axx, axy, ayy = float(wr @ gxx), float(wr @ gxy), float(wr @ gyy)
+        det = axx * ayy - axy * axy
+        # smallest eigenvalue of [[axx, axy], [axy, ayy]]
+        low = 0.5 * (axx + ayy) - ((0.25 * (axx - ayy) ** 2) + axy * axy) ** 0.5
+        if low < _MIN_EIGEN * n or det <= 0.0:
+            return None
+        wrr = wr * r
+        bx, by = float(wrr @ gx), float(wrr @ gy)
+        step = np.array([(ayy * bx - axy * by) / det, (axx * by - axy * bx) / det])
+        d = d + step
+        if np.abs(step).max() < 0.01:
+            break
+    return d

@@ -1,0 +1,104 @@
+"""Objects from targets: superclasses whose rectangles touch are one object (beyond the paper).
+
+The paper's targets are superclasses (section 2.2.3): on a real pedestrian they are its
+pieces (head, torso, each leg), each with its own identity, centroid and interest, and
+attention hops between them and loses the person when a piece vanishes (measured on OpenCV's
+``vtest.avi``, see the README). Grouping the superclasses whose rectangles, each grown by
+``gap`` pixels, overlap (transitively) gives one target per object: the pieces' #pix summed,
+density and centroid #pix-weighted (the same aggregation as Appendix A). ``gap = 0`` keeps the
+paper's superclasses unchanged (``preset paper``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .superclasses import Segments
+
+__all__ = ["group_objects"]
+
+
+def group_objects(seg: Segments, gap: float) -> Segments:
+    """Merge the targets whose rectangles, grown by ``gap`` pixels, overlap.
+
+    Parameters
+    ----------
+    seg : Segments
+        Targets of one frame (:func:`tracker.superclasses.superclasses`).
+    gap : float
+        Largest gap (pixels) between two rectangles of one object; 0 or less returns ``seg``.
+
+    Returns
+    -------
+    Segments
+        One target per object, numbered by their first member; ``rect`` the union,
+        ``npix`` the sum, ``density`` and ``centroid`` #pix-weighted means, ``of_class``
+        mapped through.
+
+    Notes
+    -----
+    Rectangles are ``(x0, y0, x1, y1)`` inclusive; two overlap after growing when
+    ``x0_a - gap <= x1_b + gap`` and the same on the other three sides. Merging repeats on the
+    merged rectangles until nothing changes, so the result does not depend on the order.
+    """
+    n = len(seg)
+    if gap <= 0.0 or n < 2:
+        return seg
+    bounds = [seg.rect[i].astype(np.float64) for i in range(n)]
+    members = [[i] for i in range(n)]
+    merged = True
+    while merged:
+        merged = False
+        for a in range(len(bounds)):
+            for b in range(a + 1, len(bounds)):
+                if _touch(bounds[a], bounds[b], gap):
+                    bounds[a] = _union(np.vstack([bounds[a], bounds[b]]))
+                    members[a] += members.pop(b)
+                    bounds.pop(b)
+                    merged = True
+                    break
+            if merged:
+                break
+    label = np.empty(n, np.int64)
+    for mem in members:
+        label[mem] = min(mem)
+    return _aggregate(seg, label)
+
+
+def _union(rects: np.ndarray) -> np.ndarray:
+    return np.array([rects[:, 0].min(), rects[:, 1].min(), rects[:, 2].max(), rects[:, 3].max()])
+
+
+def _touch(a: np.ndarray, b: np.ndarray, gap: float) -> bool:
+    return bool(
+        a[0] - gap <= b[2] + gap
+        and b[0] - gap <= a[2] + gap
+        and a[1] - gap <= b[3] + gap
+        and b[1] - gap <= a[3] + gap
+    )
+
+
+def _aggregate(seg: Segments, label: np.ndarray) -> Segments:
+    """Sums and #pix-weighted means per group, groups numbered by their first member."""
+    _, first, inverse = np.unique(label, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    group = rank[inverse]
+    count = order.size
+    w = seg.npix.astype(np.float64)
+    npix = np.bincount(group, weights=w, minlength=count)
+    cx = np.bincount(group, weights=w * seg.centroid[:, 0], minlength=count) / npix
+    cy = np.bincount(group, weights=w * seg.centroid[:, 1], minlength=count) / npix
+    dens = np.bincount(group, weights=w * seg.density, minlength=count) / npix
+    rect = np.empty((count, 4), np.int64)
+    for k in range(count):
+        r = seg.rect[group == k]
+        rect[k] = (r[:, 0].min(), r[:, 1].min(), r[:, 2].max(), r[:, 3].max())
+    return Segments(
+        centroid=np.column_stack([cx, cy]),
+        npix=npix.astype(np.int64),
+        density=dens,
+        rect=rect,
+        of_class=group[seg.of_class],
+    )

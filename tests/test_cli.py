@@ -31,6 +31,7 @@ TARGET_KEYS = {
     "lock_on_nondominant",
 }
 TRUTH_KEYS = {
+    "false_target_frames",
     "tracked_frames",
     "lock_on_dominant",
     "lock_on_nondominant",

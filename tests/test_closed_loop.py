@@ -12,7 +12,13 @@ from tracker.sim import Simulator
 def reports() -> dict[str, dict]:
     return {
         sc: run_scenario(
-            sc, fps=25, duration=60, seed=1, params=Params.preset("25fps"), progress=False
+            sc,
+            fps=25,
+            duration=60,
+            seed=1,
+            params=Params.preset("25fps"),
+            progress=False,
+            rendering="classic",  # the engine issue's figures (real imagery: test_real_imagery)
         )
         for sc in "AB"
     }
@@ -37,7 +43,13 @@ def test_scenario_b_locks_on_with_few_spurious_reorientations(reports: dict[str,
 
 def test_same_seed_same_report(reports: dict[str, dict]) -> None:
     again = run_scenario(
-        "A", fps=25, duration=60, seed=1, params=Params.preset("25fps"), progress=False
+        "A",
+        fps=25,
+        duration=60,
+        seed=1,
+        params=Params.preset("25fps"),
+        progress=False,
+        rendering="classic",
     )
     for key in ("pairs_per_s", "stage_ms"):
         again.pop(key)

@@ -13,7 +13,8 @@ from tracker.sim.head import SUBSTEP
 from tracker.sim.render import render_view
 from tracker.types import HeadCommand
 
-NO_NOISE = SimFaults(sensor_noise=0.0)
+NO_NOISE = SimFaults(sensor_noise=0.0, lens_blur=0.0)
+CLASSIC = {"supersample": 1, "textures": "procedural"}  # one bilinear lookup, procedural
 CPD_VERG = 166.67
 CPD_TILT = 44.4
 
@@ -41,7 +42,7 @@ def run_until_arrived(head: SimHead, t_max: float = 2.0) -> float:
 # --- rendering ----------------------------------------------------------------------------
 @pytest.mark.parametrize("angles", [(0.0, 0.0, 0.0), (0.06, 0.12, 0.09)])
 def test_true_projection_matches_rendered_texture(angles: tuple[float, float, float]) -> None:
-    sim = Simulator("A", faults=NO_NOISE)
+    sim = Simulator("A", faults=NO_NOISE, **CLASSIC)
     sim.head.reset(*angles)
     frame = sim.render(0, 0.0)
     placed = sim.scene.place(0.0)
@@ -68,7 +69,7 @@ def test_static_world_still_head_identical_but_noise() -> None:
     f0, f1 = sim.grab(), sim.grab()
     assert np.array_equal(f0.dominant, f1.dominant)
     assert np.array_equal(f0.nondominant, f1.nondominant)
-    noisy = Simulator("D", speed_scale=0.0, faults=SimFaults(sensor_noise=2.0))
+    noisy = Simulator("D", speed_scale=0.0, faults=SimFaults(sensor_noise=2.0, lens_blur=0.0))
     g0, g1 = noisy.grab(), noisy.grab()
     d = g0.dominant.astype(float) - g1.dominant.astype(float)
     assert 2.0 * math.sqrt(2) * 0.85 < d.std() < 2.0 * math.sqrt(2) * 1.15
@@ -77,7 +78,7 @@ def test_static_world_still_head_identical_but_noise() -> None:
 
 
 def test_background_and_target_contrast() -> None:
-    sim = Simulator("A", faults=NO_NOISE, speed_scale=0.0)
+    sim = Simulator("A", faults=NO_NOISE, speed_scale=0.0, **CLASSIC)
     f = sim.grab()
     bg = f.dominant[f.truth.labels_dom == 0].astype(float)
     tg = f.dominant[f.truth.labels_dom == 1].astype(float)
@@ -235,9 +236,30 @@ def test_encoder_faults_noise_and_delay() -> None:
     assert math.degrees(live.true_angles()[1]) == pytest.approx(50.0 * (0.4 - 1 / 120), abs=0.05)
 
 
+@pytest.mark.parametrize("angles", [(0.0, 0.0, 0.0), (0.06, 0.12, 0.09)])
+def test_area_sampled_rendering_keeps_the_truth_where_the_target_is(
+    angles: tuple[float, float, float],
+) -> None:
+    # supersample 2: the label image is the fine label at each pixel centre, and the
+    # image is the 2 x 2 mean of the fine rendering: the target's label centroid stays on its
+    # true projection, and the image equals INTER_AREA of the fine render exactly
+    import cv2
+
+    sim = Simulator("A", faults=NO_NOISE, supersample=2)
+    sim.head.reset(*angles)
+    frame = sim.render(0, 0.0)
+    xy = frame.truth.parts[1].dom_xy
+    ly, lx = np.nonzero(frame.truth.labels_dom == 1)
+    assert abs(lx.mean() - xy[0]) < 0.5 and abs(ly.mean() - xy[1]) < 0.5
+    fine, _ = sim.cameras(2)
+    img, _, _ = render_view(sim.scene, sim.scene.place(0.0), fine)
+    area = cv2.resize(img, (160, 120), interpolation=cv2.INTER_AREA)
+    assert np.abs(np.clip(area + 0.5, 0, 255).astype(np.uint8) - frame.dominant).max() <= 1
+
+
 # --- disparity ----------------------------------------------------------------------------
 def test_true_disparity_zero_at_fixation_negative_nearer() -> None:
-    sim = Simulator("B", faults=NO_NOISE)
+    sim = Simulator("B", faults=NO_NOISE, **CLASSIC)
     near = np.array(sim.render(0, 0.0).truth.parts[1].centre)  # target1, 2 m
     cx, cy = (sim.width - 1) / 2.0, (sim.height - 1) / 2.0
     sim.head.reset(*aim(near))

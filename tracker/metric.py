@@ -15,7 +15,8 @@ Decisions beyond SPEC.md section 9:
   of that object's visible silhouette in each image (:func:`object_projection`).
   ``id_switches`` counts frames where the tracked id stays but its object changes;
   ``spurious_reorientations`` counts reorientations to a target of no object or of the same
-  object as the previously tracked target.
+  object as the previously tracked target; ``false_target_frames`` is the share of processed
+  frames with a target none of whose moving pixels lies on an object (scenario E: any target).
 - A registration is correct when ``|d - d_true| <= 1`` px at the target's centroid.
 """
 
@@ -143,6 +144,8 @@ class RunMetrics:
     truth_in_nondom: int = 0
     id_switches: int = 0
     spurious: int = 0
+    truth_processed: int = 0
+    false_target_frames: int = 0
     _last_tracked: tuple[int | None, str | None] = (None, None)
     _prev_object: str | None = None
     _last_part: int | None = None
@@ -162,6 +165,9 @@ class RunMetrics:
         owners = self._owners(res, truth) if truth is not None else {}
         if truth is not None:
             self.has_truth = True
+            self.truth_processed += 1
+            if any(owners.get(tg.id) is None for tg in res.targets):
+                self.false_target_frames += 1
         for tg in res.targets:
             st = self.targets.get(tg.id)
             if st is None:
@@ -275,6 +281,11 @@ class RunMetrics:
                 "lock_on_nondominant": lock_on_rate(self.truth_in_nondom, self.truth_tracked),
                 "id_switches": self.id_switches,
                 "spurious_reorientations": self.spurious,
+                "false_target_frames": (
+                    self.false_target_frames / self.truth_processed
+                    if self.truth_processed
+                    else None
+                ),
             }
         return rep
 

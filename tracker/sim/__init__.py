@@ -39,11 +39,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from tracker.params import Params
 from tracker.sim.head import AXES, SUBSTEP, HeadLimits, SimHead
 from tracker.sim.render import Camera, PartTruth, Truth, View, head_cameras, render_view
+from tracker.sim.sweep import SWEEP_RADIUS_DEG, sweep_velocity
 from tracker.sim.world import SCENARIOS, Scene, make_scenario
 from tracker.types import HeadCommand, HeadState
 
@@ -61,7 +63,18 @@ __all__ = [
     "AXES",
     "SUBSTEP",
     "make_scenario",
+    "SWEEP_RADIUS_DEG",
+    "RENDERINGS",
+    "sweep_velocity",
 ]
+
+RENDERINGS: dict[str, dict] = {
+    "real": {"supersample": 2, "textures": "photo", "lens_blur": 0.5},
+    "classic": {"supersample": 1, "textures": "procedural", "lens_blur": 0.0},
+}
+"""The simulator's two looks: ``real`` (the default: real photographs on the wall and the
+targets, area sampling, lens blur) and ``classic`` (procedural textures, one bilinear lookup
+per pixel, no blur: the rendering before real imagery, kept to compare)."""
 
 PAPER_SPEED_SCALE = 0.2
 """World speed at which ``fps = 0.8`` reproduces the paper's experiments (see above)."""
@@ -92,6 +105,9 @@ class SimFaults:
         0.3 sin(2 pi t / 19 s))``, world time.
     sensor_noise : float
         Gaussian image noise, standard deviation in grey levels.
+    lens_blur : float
+        Standard deviation (px) of a Gaussian point spread of the lens, applied to the
+        area-sampled image (0: none).
     """
 
     encoder_noise: float = 0.0
@@ -99,9 +115,16 @@ class SimFaults:
     optical_offset: float = 0.0
     lighting_amplitude: float = 0.0
     sensor_noise: float = 1.0
+    lens_blur: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("encoder_noise", "encoder_delay", "lighting_amplitude", "sensor_noise"):
+        for name in (
+            "encoder_noise",
+            "encoder_delay",
+            "lighting_amplitude",
+            "sensor_noise",
+            "lens_blur",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"{name} must be a finite number >= 0; got {v!r}")
@@ -163,6 +186,22 @@ class Simulator:
         Focal length in pixels (default 221.8 * width / 160).
     baseline : float
         Distance between the optical centres (m).
+    supersample : int
+        Each image is rendered on a grid this many times finer and averaged over each pixel
+        (area sampling, as a sensor integrates light; 1: one bilinear lookup per pixel, the
+        rendering before real textures were added, which forgives a stabilisation's
+        sub-pixel error).
+    textures : {"photo", "procedural"}
+        Real photographs on the background wall and the rigid targets (the default), or the
+        procedural textures (:func:`tracker.sim.world.make_scenario`).
+    sweep_deg : float
+        Scenario E: speed (deg/s) of the head's own sweep (tracker commands are ignored).
+
+    Notes
+    -----
+    Scenario E's head follows :func:`sweep_velocity` (a circle of
+    :data:`SWEEP_RADIUS_DEG`) whatever the tracker commands: nothing moves in its world, so
+    every target found is false.
     """
 
     def __init__(
@@ -178,6 +217,9 @@ class Simulator:
         limits: HeadLimits | None = None,
         f_u: float | None = None,
         baseline: float = 0.25,
+        supersample: int = 2,
+        textures: str = "photo",
+        sweep_deg: float = 10.0,
     ) -> None:
         if not (math.isfinite(fps) and fps > 0.0):
             raise ValueError(f"fps must be positive; got {fps!r}")
@@ -187,6 +229,12 @@ class Simulator:
             raise ValueError("speed_scale must be >= 0")
         if not (math.isfinite(duration) and duration > 0.0):
             raise ValueError("duration must be positive")
+        if not (isinstance(supersample, int) and 1 <= supersample <= 4):
+            raise ValueError(f"supersample must be an integer in [1, 4]; got {supersample!r}")
+        if not (math.isfinite(sweep_deg) and 0.0 < sweep_deg <= 100.0):
+            raise ValueError(f"sweep_deg must be in (0, 100]; got {sweep_deg!r}")
+        self.supersample = supersample
+        self.sweep_deg = float(sweep_deg)
         self.scenario_name = scenario.upper()
         self.fps = float(fps)
         self.width = int(width)
@@ -200,8 +248,8 @@ class Simulator:
         self.f_u = float(f_u) if f_u is not None else PAPER_F_U * self.width / 160.0
         self.baseline = float(baseline)
         self._noise_bank: np.ndarray | None = None
-        texel_scale = round(min(8.0, max(0.25, self.f_u / PAPER_F_U)), 3)
-        self.scene: Scene = make_scenario(self.scenario_name, self.seed, texel_scale)
+        texel_scale = round(min(8.0, max(0.25, supersample * self.f_u / PAPER_F_U)), 3)
+        self.scene: Scene = make_scenario(self.scenario_name, self.seed, texel_scale, textures)
         self.head = SimHead(
             self.limits,
             encoder_noise=self.faults.encoder_noise,
@@ -227,9 +275,15 @@ class Simulator:
         """World time of the last frame (``t * speed_scale``)."""
         return self.t * self.speed_scale
 
+    @property
+    def sweeping(self) -> bool:
+        """Whether the head sweeps by itself (scenario E)."""
+        return self.scenario_name == "E"
+
     def command(self, cmd: HeadCommand) -> None:
-        """Send a head command (applies from now until the next one)."""
-        self.head.command(cmd)
+        """Send a head command (applies from now until the next one; ignored in E)."""
+        if not self.sweeping:
+            self.head.command(cmd)
 
     def lighting_gain(self, world_t: float) -> float:
         """Global gain of the lighting drift at world time ``world_t``."""
@@ -242,10 +296,12 @@ class Simulator:
             + 0.3 * math.sin(2.0 * math.pi * world_t / p2)
         )
 
-    def cameras(self) -> tuple[Camera, Camera]:
-        """The (dominant, non-dominant) cameras at the head's true angles now."""
+    def cameras(self, supersample: int = 1) -> tuple[Camera, Camera]:
+        """The (dominant, non-dominant) cameras at the head's true angles now, of images
+        ``supersample`` times finer (same pixel-centre convention: ``x_fine = s (x + 1/2)
+        - 1/2``)."""
         tilt, vd, vn = self.head.true_angles()
-        return head_cameras(
+        dom, nd = head_cameras(
             tilt,
             vd,
             vn,
@@ -254,6 +310,19 @@ class Simulator:
             self.height,
             self.baseline,
             self.faults.optical_offset,
+        )
+        if supersample == 1:
+            return dom, nd
+        fine = np.array(
+            [
+                [supersample, 0.0, 0.5 * supersample - 0.5],
+                [0.0, supersample, 0.5 * supersample - 0.5],
+                [0.0, 0.0, 1.0],
+            ]
+        )
+        return tuple(  # type: ignore[return-value]
+            Camera(c.C, c.R, fine @ c.K, c.width * supersample, c.height * supersample)
+            for c in (dom, nd)
         )
 
     # --- frames -----------------------------------------------------------------------------
@@ -273,10 +342,23 @@ class Simulator:
         oy, ox = np.random.default_rng([self.seed, 104729, index, cam_id]).integers(0, (h, w), 2)
         return self._noise_bank[oy : oy + h, ox : ox + w]
 
+    def _sample(self, img: np.ndarray, labels: np.ndarray, planes: dict) -> tuple:
+        """Area-sample a fine rendering to the image grid, then the lens blur; labels are
+        the fine label at each pixel's centre."""
+        ss = self.supersample
+        if ss > 1:
+            img = cv2.resize(img, (self.width, self.height), interpolation=cv2.INTER_AREA)
+            labels = np.ascontiguousarray(labels[ss // 2 :: ss, ss // 2 :: ss])
+        if self.faults.lens_blur > 0.0:
+            img = cv2.GaussianBlur(img, (0, 0), self.faults.lens_blur)
+        return img, labels, planes
+
     def grab(self) -> SimFrame:
         """The next stereo frame: advance head and world by 1 / fps (none for frame 0)."""
         k = self.frame_index + 1
         t = k / self.fps
+        if self.sweeping:
+            self.head.command(sweep_velocity(self.t, self.sweep_deg))
         if k > 0:
             self.head.advance(t - self.t)
         self.frame_index = k
@@ -288,8 +370,9 @@ class Simulator:
         wt = t * self.speed_scale
         placed = self.scene.place(wt)
         dom_cam, nd_cam = self.cameras()
-        img_d, lab_d, planes = render_view(self.scene, placed, dom_cam)
-        img_n, lab_n, _ = render_view(self.scene, placed, nd_cam)
+        fine_d, fine_n = self.cameras(self.supersample)
+        img_d, lab_d, planes = self._sample(*render_view(self.scene, placed, fine_d))
+        img_n, lab_n, _ = self._sample(*render_view(self.scene, placed, fine_n))
         gain = self.lighting_gain(wt)
         images = []
         for cam_id, img in ((0, img_d), (1, img_n)):

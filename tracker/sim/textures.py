@@ -3,11 +3,18 @@
 Every texture is defined in metres and sampled at ``ppm`` texels per metre, so the same seed
 gives the same pattern at any image resolution (only sharper). All randomness comes from
 ``numpy.random.default_rng`` seeded by the caller.
+
+Real photographs (:func:`photo_background`, :func:`photo_target`) are read from
+scikit-image's data folder (its wheel ships them; a dependency of Otelo) when present; the
+procedural textures are the fallback and the ``textures="procedural"`` choice.
 """
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 import math
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -22,6 +29,10 @@ __all__ = [
     "skin_sleeve",
     "with_alpha",
     "normalise",
+    "photo_folders",
+    "load_photo",
+    "photo_background",
+    "photo_target",
 ]
 
 
@@ -248,3 +259,92 @@ def head_texture(
         lineType=cv2.LINE_AA,
     )
     return with_alpha(grey, alpha)
+
+
+# --- real photographs -----------------------------------------------------------------------
+PHOTO_ROWS: tuple[tuple[str, ...], tuple[str, ...]] = (
+    ("astronaut.png", "coffee.png", "chelsea.png", "rocket.jpg"),
+    ("brick.png", "camera.png", "gravel.png", "grass.png"),
+)
+"""Photographs of scikit-image's data folder that tile the background wall, two rows."""
+
+TARGET_PHOTOS: tuple[str, ...] = ("coffee.png", "chelsea.png", "astronaut.png")
+"""Photographs printed on the rigid targets (a crop each)."""
+
+
+def photo_folders() -> list[Path]:
+    """Where real photographs are looked for: scikit-image's installed ``data`` folder (read
+    as files, skimage is not imported), then Debian's opencv-doc examples."""
+    folders = []
+    spec = importlib.util.find_spec("skimage")
+    if spec is not None and spec.submodule_search_locations:
+        for loc in spec.submodule_search_locations:
+            folders.append(Path(loc) / "data")
+    folders.append(Path("/usr/share/doc/opencv-doc/examples/data"))
+    return [f for f in folders if f.is_dir()]
+
+
+@functools.lru_cache(maxsize=32)
+def load_photo(name: str) -> np.ndarray | None:
+    """A photograph as grey float32 (read-only), or None when no folder has it."""
+    for folder in photo_folders():
+        path = folder / name
+        if path.is_file():
+            img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+            if img is not None:
+                out = img.astype(np.float32)
+                out.flags.writeable = False
+                return out
+    return None
+
+
+def photo_background(width_m: float, height_m: float, ppm: float) -> np.ndarray | None:
+    """A wall of real photographs (:data:`PHOTO_ROWS`), each row half the wall's height,
+    mirrored along the row to fill its width; None when a photograph is missing.
+
+    The photographs keep their natural contrast (grey std 40-70, against 20 for
+    :func:`background_texture`), and their fine detail: the texture on which a stabilised
+    difference meets real edges.
+    """
+    h, w = _shape(width_m, height_m, ppm)
+    rows = []
+    for k, names in enumerate(PHOTO_ROWS):
+        row_h = h // 2 if k == 0 else h - h // 2
+        tiles = []
+        for name in names:
+            img = load_photo(name)
+            if img is None:
+                return None
+            scale = row_h / img.shape[0]
+            size = (max(1, int(round(img.shape[1] * scale))), row_h)
+            interp = cv2.INTER_AREA if scale < 1.0 else cv2.INTER_CUBIC
+            tiles.append(cv2.resize(img, size, interpolation=interp))
+        row = np.hstack(tiles)
+        while row.shape[1] < w:
+            row = np.hstack([row, row[:, ::-1]])
+        rows.append(row[:, :w])
+    wall = np.vstack(rows)
+    return with_alpha(normalise(wall, 118.0, float(np.clip(wall.std(), 20.0, 60.0))))
+
+
+def photo_target(
+    rng: np.random.Generator, width_m: float, height_m: float, ppm: float
+) -> np.ndarray | None:
+    """A rigid target printed with a crop of a real photograph and a dark frame, or None."""
+    name = TARGET_PHOTOS[int(rng.integers(len(TARGET_PHOTOS)))]
+    img = load_photo(name)
+    if img is None:
+        return None
+    h, w = _shape(width_m, height_m, ppm)
+    ih, iw = img.shape
+    side = int(min(ih, iw) * rng.uniform(0.4, 0.7))
+    y0 = int(rng.integers(0, ih - side + 1))
+    x0 = int(rng.integers(0, iw - side + 1))
+    crop = img[y0 : y0 + side, x0 : x0 + side]
+    interp = cv2.INTER_AREA if side > max(h, w) else cv2.INTER_CUBIC
+    grey = cv2.resize(crop, (w, h), interpolation=interp)
+    grey = normalise(grey, 128.0, 55.0)
+    edge = max(1, int(round(0.01 * ppm)))
+    grey[:edge, :] = grey[-edge:, :] = 40.0
+    grey[:, :edge] = grey[:, -edge:] = 40.0
+    return with_alpha(grey)

@@ -60,6 +60,8 @@ SCENARIOS: dict[str, str] = {
     "B": "Two rigid targets at 2 m and 3 m translating independently; their paths cross",
     "C": "A walking person: 10 parts moving non-rigidly, rotating and changing scale",
     "D": "The walking person plus a small rigid translating target",
+    "E": "Nothing moves; the head sweeps over the real-textured wall by itself (any target "
+    "is false)",
 }
 
 
@@ -383,8 +385,10 @@ BACKGROUND_DEPTH = 6.0
 
 
 @functools.lru_cache(maxsize=6)
-def make_scenario(name: str, seed: int = 1, texel_scale: float = 1.0) -> Scene:
-    """Build scenario ``name`` ("A", "B", "C" or "D"), textures seeded by ``seed``.
+def make_scenario(
+    name: str, seed: int = 1, texel_scale: float = 1.0, textures: str = "photo"
+) -> Scene:
+    """Build scenario ``name`` ("A" to "E"), textures seeded by ``seed``.
 
     Parameters
     ----------
@@ -394,6 +398,10 @@ def make_scenario(name: str, seed: int = 1, texel_scale: float = 1.0) -> Scene:
         Seed of every texture.
     texel_scale : float
         Texture resolution relative to one texel per pixel at 160 x 120 (use f_u / 221.8).
+    textures : {"photo", "procedural"}
+        The background wall and the rigid targets textured from real photographs
+        (:func:`tracker.sim.textures.photo_background`; procedural where one is missing), or
+        the procedural textures throughout.
 
     Returns
     -------
@@ -407,10 +415,19 @@ def make_scenario(name: str, seed: int = 1, texel_scale: float = 1.0) -> Scene:
     bg_rng = np.random.default_rng([seed, 0])
     ppm_bg = 37.0 * texel_scale
     ppm = 110.0 * texel_scale
+    if textures not in ("photo", "procedural"):
+        raise ValueError(f"textures must be 'photo' or 'procedural'; got {textures!r}")
+    photo = textures == "photo"
     bw, bh = BACKGROUND_SIZE
-    background = Part(
-        0, "background", "background", (bw, bh), tx.background_texture(bg_rng, bw, bh, ppm_bg)
-    )
+    wall = tx.photo_background(bw, bh, ppm_bg) if photo else None
+    if wall is None:
+        wall = tx.background_texture(bg_rng, bw, bh, ppm_bg)
+    background = Part(0, "background", "background", (bw, bh), wall)
+
+    def printed(size_m: float) -> np.ndarray:
+        tex = tx.photo_target(rng, size_m, size_m, ppm) if photo else None
+        return tex if tex is not None else tx.target_texture(rng, size_m, size_m, ppm)
+
     bg_pose = Pose(np.array([0.0, 0.0, BACKGROUND_DEPTH]), _RIGHT, _DOWN)
     objects: list[SceneObject] = []
     if key == "A":
@@ -420,16 +437,16 @@ def make_scenario(name: str, seed: int = 1, texel_scale: float = 1.0) -> Scene:
             (12.0, 17.0, 23.0),
             (math.asin(0.4 / 1.2), 0.0, 0.0),
         )
-        objects.append(
-            RigidTarget("target1", 1, 0.28, path, tx.target_texture(rng, 0.28, 0.28, ppm))
-        )
+        objects.append(RigidTarget("target1", 1, 0.28, path, printed(0.28)))
     elif key == "B":
         p1 = SinePath((0.0, -0.05, 2.0), (1.0, 0.06, 0.0), (14.0, 19.0, 1.0), (0.3, 0.0, 0.0))
         p2 = SinePath(
             (0.0, 0.12, 3.0), (1.3, 0.05, 0.0), (26.0, 23.0, 1.0), (math.pi + 0.5, 1.0, 0.0)
         )
-        objects.append(RigidTarget("target1", 1, 0.26, p1, tx.target_texture(rng, 0.26, 0.26, ppm)))
-        objects.append(RigidTarget("target2", 2, 0.30, p2, tx.target_texture(rng, 0.30, 0.30, ppm)))
+        objects.append(RigidTarget("target1", 1, 0.26, p1, printed(0.26)))
+        objects.append(RigidTarget("target2", 2, 0.30, p2, printed(0.30)))
+    elif key == "E":
+        pass  # nothing moves: the head sweeps by itself (tracker.sim.Simulator)
     else:
         objects.append(Walker("person", 1, rng, ppm))
         if key == "D":
@@ -439,7 +456,5 @@ def make_scenario(name: str, seed: int = 1, texel_scale: float = 1.0) -> Scene:
                 (10.0, 13.0, 1.0),
                 (-math.asin(0.35 / 0.7), 0.0, 0.0),
             )
-            objects.append(
-                RigidTarget("small", 11, 0.15, p, tx.target_texture(rng, 0.15, 0.15, ppm))
-            )
+            objects.append(RigidTarget("small", 11, 0.15, p, printed(0.15)))
     return Scene(key, SCENARIOS[key], background, bg_pose, objects)

@@ -26,19 +26,30 @@ def run_scenario(
     progress: bool | None = None,
     faults: dict[str, float] | None = None,
     record: str | Path | None = None,
+    rendering: str = "real",
 ) -> dict[str, Any]:
-    """Run one simulated scenario headless, as fast as possible; return the JSON report."""
+    """Run one simulated scenario headless, as fast as possible; return the JSON report.
+
+    ``rendering``: ``"real"`` (default: photographs, area sampling, lens blur) or
+    ``"classic"`` (procedural textures, one bilinear lookup, no blur: the simulator before
+    real imagery, which forgives a stabilisation's sub-pixel error).
+    """
     from tracker import Params
     from tracker.runner import Runner
-    from tracker.sim import SimFaults, Simulator
+    from tracker.sim import RENDERINGS, SimFaults, Simulator
 
+    if rendering not in RENDERINGS:
+        raise ValueError(f"rendering must be one of {sorted(RENDERINGS)}; got {rendering!r}")
+    look = RENDERINGS[rendering]
     sim = Simulator(
         scenario=scenario,
         fps=fps,
         seed=seed,
         duration=duration,
         speed_scale=speed_scale,
-        faults=SimFaults(**(faults or {})),
+        faults=SimFaults(**{"lens_blur": look["lens_blur"], **(faults or {})}),
+        supersample=look["supersample"],
+        textures=look["textures"],
     )
     runner = Runner(sim, params=params if params is not None else Params())
     recorder = None
@@ -67,6 +78,7 @@ def run_scenario(
     report["speed_scale"] = speed_scale
     report["params"] = runner.tracker.params.to_dict()
     report["faults"] = dict(faults or {})
+    report["rendering"] = rendering
     if recorder is not None:
         report["recording"] = str(recorder.path)
     return report
@@ -75,6 +87,16 @@ def run_scenario(
 def _cmd_run(args: argparse.Namespace) -> int:
     from tracker import ParamError, Params, format_table
 
+    if args.source is not None and not args.source.lower().startswith("sim:"):
+        return _cmd_run_source(args)
+    if args.source is not None:
+        args.scenario = args.source.partition(":")[2].strip().upper()
+        if args.scenario not in ("A", "B", "C", "D", "E"):
+            print(f"otelo run: --source {args.source}: scenario must be A..E", file=sys.stderr)
+            return 2
+    if args.sweep is not None:
+        print("otelo run: --sweep needs --source virtual:IMAGE", file=sys.stderr)
+        return 2
     preset = args.preset if args.preset != "auto" else Params.rate_preset(args.fps)
     params = Params.preset(preset)
     if args.params:
@@ -97,6 +119,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         params=params,
         faults=faults,
         record=args.record,
+        rendering=args.rendering,
     )
     print(
         f"scenario {args.scenario}: {report['frames']} frames, {report['duration_s']:.1f} s "
@@ -126,13 +149,82 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _faults(items: list[str] | None) -> dict[str, float]:
+def _cmd_run_source(args: argparse.Namespace) -> int:
+    """``otelo run --source SPEC`` for every source but ``sim:`` (:mod:`app.headless`)."""
+    from tracker import ParamError, Params, format_table
+
+    from .headless import VIRTUAL_FAULTS, RunOptions, run_source
+    from .sources import SourceError
+
+    params = None
+    if args.params:
+        try:
+            params = Params.from_json(Path(args.params).read_text())
+        except (OSError, ParamError) as exc:
+            print(f"otelo run: --params {args.params}: {exc}", file=sys.stderr)
+            return 2
+    elif args.preset != "auto":
+        params = Params.preset(args.preset)
+    try:
+        faults = _faults(args.fault, allowed=VIRTUAL_FAULTS)
+    except ValueError as exc:
+        print(f"otelo run: --fault: {exc}", file=sys.stderr)
+        return 2
+    if args.frames is not None and args.frames < 1:
+        print(f"otelo run: --frames must be >= 1; got {args.frames}", file=sys.stderr)
+        return 2
+    options = RunOptions(
+        frames=args.frames, duration=args.duration, sweep=args.sweep, faults=faults
+    )
+    try:
+        report = run_source(args.source, params, options)
+    except (SourceError, ValueError, OSError) as exc:
+        print(f"otelo run: --source {args.source}: {exc}", file=sys.stderr)
+        return 2
+    print(
+        f"source {args.source}: {report['frames']} frames ({report['processed_frames']} "
+        f"processed), {report['pairs_per_s']:.0f} pairs/s, {report['reorientations']} "
+        "reorientations"
+    )
+    print(format_table(report))
+    truth = report.get("truth")
+    if truth is not None:
+        print("truth: " + _truth_line(truth))
+    print("ms per frame: " + ", ".join(f"{k} {v:.3f}" for k, v in report["stage_ms"].items()))
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2))
+        print(f"report written to {args.json}")
+    return 0
+
+
+def _truth_line(truth: dict[str, Any]) -> str:
+    """One line of a virtual head's truth figures (shares as percentages)."""
+
+    def pct(v: float | None) -> str:
+        return "-" if v is None else f"{100 * v:.1f}%"
+
+    if truth["kind"] == "sweep":
+        return (
+            f"{pct(truth['false_target_frames'])} of {truth['processed_frames']} processed "
+            "frames have a target (every one false: nothing moves)"
+        )
+    rate = truth["reorientations_per_min"]
+    return (
+        f"tracked {truth['tracked_frames']} frames, centroid on a moving object "
+        f"{pct(truth['centroid_on_object'])}, fixation on one {pct(truth['fixation_on_object'])}"
+        f", {'-' if rate is None else f'{rate:.1f}'} reorientations/min, frames with a false "
+        f"target {pct(truth['false_target_frames'])}, tracked in "
+        f"{pct(truth['tracked_share_in_view'])} of the frames with objects in view"
+    )
+
+
+def _faults(items: list[str] | None, allowed: tuple[str, ...] | None = None) -> dict[str, float]:
     """``name=value`` pairs for :class:`tracker.sim.SimFaults`, validated by it."""
     import dataclasses
 
     from tracker.sim import SimFaults
 
-    names = {f.name for f in dataclasses.fields(SimFaults)}
+    names = set(allowed) if allowed is not None else {f.name for f in dataclasses.fields(SimFaults)}
     out: dict[str, float] = {}
     for item in items or []:
         name, _, value = item.partition("=")
@@ -142,7 +234,8 @@ def _faults(items: list[str] | None) -> dict[str, float]:
             out[name] = float(value)
         except ValueError:
             raise ValueError(f"{name}: expected a number, got {value!r}") from None
-    SimFaults(**out)
+    if allowed is None:
+        SimFaults(**out)
     return out
 
 
@@ -255,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     def scenario_arg(p: argparse.ArgumentParser, default: str) -> None:
         p.add_argument(
             "--scenario",
-            choices=["A", "B", "C", "D"],
+            choices=["A", "B", "C", "D", "E"],
             default=default,
             help="simulated experiment of the paper (default %(default)s)",
         )
@@ -288,8 +381,29 @@ def build_parser() -> argparse.ArgumentParser:
         help="API token (or OTELO_TOKEN); required with a non-loopback --host",
     )
 
-    r = sub.add_parser("run", help="run a simulated scenario headless and report")
+    r = sub.add_parser("run", help="run a scenario or any source headless and report")
     scenario_arg(r, "B")
+    r.add_argument(
+        "--source",
+        default=None,
+        help="any source of the console instead of --scenario: sim:A..E, replay:REC.mcap, "
+        "video:L,R, sbs-video:F, frames:DIR, virtual:VIDEO_OR_IMAGE (a virtual head over a "
+        "static camera's video is scored against a background-subtraction truth)",
+    )
+    r.add_argument(
+        "--sweep",
+        type=_positive,
+        default=None,
+        metavar="DEG_PER_S",
+        help="with --source virtual:IMAGE: the head sweeps over the still image by itself "
+        "(a circle at this speed); every target found is false",
+    )
+    r.add_argument(
+        "--frames",
+        type=int,
+        default=None,
+        help="with --source: stop after this many frames (a video world uses only these)",
+    )
     r.add_argument("--fps", type=_positive, default=25.0, help="frame rate (0.8 = the paper's)")
     r.add_argument("--duration", type=_positive, default=120.0, help="seconds (simulated)")
     r.add_argument("--seed", type=int, default=1)
@@ -312,6 +426,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="simulator fault, repeatable: encoder_noise (counts), encoder_delay (s), "
         "optical_offset (m), lighting_amplitude (fraction), sensor_noise (grey)",
+    )
+    r.add_argument(
+        "--rendering",
+        choices=["real", "classic"],
+        default="real",
+        help="simulator images: real (photographs, area sampling, lens blur; default) or "
+        "classic (procedural textures, one bilinear lookup, no blur)",
     )
     r.add_argument("--json", help="write the JSON report here")
     r.add_argument(

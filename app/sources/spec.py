@@ -25,7 +25,10 @@ Options (after ``?``):
   size requested from the driver);
 - ``video``, ``sbs-video``, ``frames``, ``virtual``: ``loop=0|1``;
 - ``virtual``: ``scale=S`` (footage pixels per tracker pixel), ``disparity=PX``,
-  ``projection=rotation|crop``, ``duration=S`` (image worlds), ``border=0..255``.
+  ``projection=rotation|crop``, ``duration=S`` (image worlds), ``border=0..255``, and the
+  head's faults ``encoder_noise=COUNTS``, ``encoder_delay=S``, ``optical_offset=M`` (the
+  optical centre this far in front of the rotation axes), ``distance=M`` (of the world plane,
+  for the optical offset's parallax), ``lens_blur=PX`` (Gaussian, default 0.5).
 
 Examples: ``cameras:0,1``, ``cameras:/dev/video2,/dev/video4?size=640x480``,
 ``video:left.avi,right.avi``, ``virtual:street.mp4?scale=4&disparity=-3``.
@@ -79,7 +82,19 @@ _OPTIONS: dict[str, set[str]] = {
     "video": _COMMON | {"loop"},
     "sbs-video": _COMMON | {"loop"},
     "frames": _COMMON | {"loop"},
-    "virtual": {"loop", "scale", "disparity", "projection", "duration", "border"},
+    "virtual": {
+        "loop",
+        "scale",
+        "disparity",
+        "projection",
+        "duration",
+        "border",
+        "encoder_noise",
+        "encoder_delay",
+        "optical_offset",
+        "distance",
+        "lens_blur",
+    },
 }
 
 
@@ -129,6 +144,13 @@ def _positive(v: str) -> float:
     return x
 
 
+def _non_negative(v: str) -> float:
+    x = float(v)
+    if not (math.isfinite(x) and x >= 0.0):
+        raise ValueError("expected a number >= 0")
+    return x
+
+
 def _finite(v: str) -> float:
     x = float(v)
     if not math.isfinite(x):
@@ -172,6 +194,11 @@ _CONVERT: dict[str, Callable[[str], Any]] = {
     "projection": _choice("rotation", "crop"),
     "duration": _positive,
     "border": _grey,
+    "encoder_noise": _non_negative,
+    "encoder_delay": _non_negative,
+    "optical_offset": _finite,
+    "distance": _positive,
+    "lens_blur": _non_negative,
 }
 
 

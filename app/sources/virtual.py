@@ -12,6 +12,17 @@ so that the stored world is rendered *at the tracker's focal length* (one world 
 tracker pixel at the image centre). ``scale = 1`` (default) uses the footage as is; e.g. a
 1280-pixel-wide video with ``scale = 2`` gives a 640-pixel world.
 
+**Rendering.** Each view is rendered from the *full-resolution* footage onto a canvas
+``supersample = min(4, floor(scale))`` times finer than the image, then averaged over each
+image pixel (``cv2.INTER_AREA``): area sampling, as a sensor integrates light over a pixel,
+so that every frame has the same blur whatever its sub-pixel offset. With ``scale = 1`` there
+is nothing finer to sample and a view is one bilinear lookup per pixel, which blurs each frame
+by its own fractional offset (a test the tracker must also survive, but not what a camera
+does): use ``scale >= 2`` to evaluate on real footage. A Gaussian lens blur of ``lens_blur``
+pixels (default 0.5, as the simulator's) follows: no camera images a scene with the sharpness
+of an ideal area sampler (optics, and the demosaicing of a colour sensor, blur it), and
+without it fine texture (fur, gravel) aliases as no real camera does.
+
 **Projection** (``projection="rotation"``, default): a world pixel ``p_w`` is the direction
 ``K_w^-1 p_w`` of the base frame; the camera at (tilt, vergence) with rotation
 ``R = camera_rotation(tilt, verg)`` (:mod:`tracker.geometry`) sees it at
@@ -120,6 +131,11 @@ def world_limits(
     )
 
 
+def _pixel_scale(ss: int) -> np.ndarray:
+    """Image pixel -> canvas pixel of a canvas ``ss`` times finer (pixel centres kept)."""
+    return np.array([[ss, 0.0, 0.5 * ss - 0.5], [0.0, ss, 0.5 * ss - 0.5], [0.0, 0.0, 1.0]])
+
+
 class _ImageWorld:
     """A still world: one image, the same at every frame."""
 
@@ -190,6 +206,9 @@ class VirtualHeadSource:
         duration: float | None = None,
         encoder_noise: float = 0.0,
         encoder_delay: float = 0.0,
+        optical_offset: float = 0.0,
+        distance: float = 3.0,
+        lens_blur: float = 0.5,
     ) -> None:
         if width < 8 or height < 8:
             raise SourceError(f"image size must be at least 8 x 8; got {width} x {height}")
@@ -201,6 +220,15 @@ class VirtualHeadSource:
             raise SourceError(f"projection must be 'rotation' or 'crop'; got {projection!r}")
         if fps is not None and not (math.isfinite(fps) and fps > 0.0):
             raise SourceError(f"fps must be positive; got {fps!r}")
+        if not (math.isfinite(optical_offset) and abs(optical_offset) <= 0.5):
+            raise SourceError(f"optical_offset must be in [-0.5, 0.5] m; got {optical_offset!r}")
+        if not (math.isfinite(distance) and 0.1 <= distance <= 1e4):
+            raise SourceError(f"distance must be in [0.1, 10000] m; got {distance!r}")
+        if not (math.isfinite(lens_blur) and 0.0 <= lens_blur <= 5.0):
+            raise SourceError(f"lens_blur must be in [0, 5] px; got {lens_blur!r}")
+        self.lens_blur = float(lens_blur)
+        self.optical_offset = float(optical_offset)
+        self.distance = float(distance)
         self.width, self.height = int(width), int(height)
         self.f_u = float(f_u) if f_u is not None else Params().f_u * self.width / 160.0
         self.scale = float(scale)
@@ -231,6 +259,7 @@ class VirtualHeadSource:
         first = self._reader.get(0)
         if first is None:
             raise SourceError(f"world {self.world_name} has no frame")
+        self._full0 = to_grey(np.asarray(first[0]))
         self._world0 = self._prepare(first[0])
         wh, ww = self._world0.shape
         self.world_size = (ww, wh)
@@ -240,6 +269,13 @@ class VirtualHeadSource:
             else world_limits(self.world_size, (self.width, self.height), self.f_u)
         )
         self.head = SimHead(self.limits, encoder_noise=encoder_noise, encoder_delay=encoder_delay)
+        fh, fw = self._full0.shape
+        # footage pixel -> world pixel (cv2.resize's centre convention, per axis)
+        sx, sy = ww / fw, wh / fh
+        self._from_footage = np.array(
+            [[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5], [0.0, 0.0, 1.0]]
+        )
+        self.supersample = int(min(4, max(1, math.floor(min(fw / ww, fh / wh) + 1e-9))))
         self._k_t = intrinsics(self.f_u, self.width, self.height)
         self._k_w_inv = np.linalg.inv(intrinsics(self.f_u, ww, wh))
         self.reset()
@@ -264,6 +300,11 @@ class VirtualHeadSource:
         return self._reader.n_frames
 
     @property
+    def world_is_image(self) -> bool:
+        """Whether the world is a still image (not a video)."""
+        return isinstance(self._reader, _ImageWorld)
+
+    @property
     def done(self) -> bool:
         n = self.n_frames
         return n is not None and self.index >= n - 1
@@ -278,7 +319,11 @@ class VirtualHeadSource:
             raise ValueError(f"view must be 'dominant' or 'nondominant'; got {view!r}")
         if self.projection == "rotation":
             r = camera_rotation(tilt, verg)
-            return self._k_t @ r.T @ self._k_w_inv @ shift
+            # camera centre C = optical_offset * optical axis; world plane z = distance:
+            # X - C = (distance K_w^-1 - C e3^T) p_w for a world pixel p_w = (x, y, 1)
+            centre = (self.optical_offset / self.distance) * r[:, 2]
+            plane = self._k_w_inv - np.outer(centre, [0.0, 0.0, 1.0])
+            return self._k_t @ r.T @ plane @ shift
         ww, wh = self.world_size
         tx = (self.width - 1) / 2.0 - (ww - 1) / 2.0 - self.f_u * math.tan(verg)
         ty = (self.height - 1) / 2.0 - (wh - 1) / 2.0 - self.f_u * math.tan(tilt)
@@ -307,16 +352,60 @@ class VirtualHeadSource:
         p = hom @ np.array([x, y, 1.0])
         return float(p[0] / p[2]), float(p[1] / p[2])
 
-    def _render(self, world: np.ndarray, tilt: float, verg: float, view: View) -> np.ndarray:
-        hom = self.homography(tilt, verg, view)
-        return cv2.warpPerspective(
-            world,
+    def image_to_world(
+        self,
+        x: float,
+        y: float,
+        angles: tuple[float, float, float] | None = None,
+        view: View = "dominant",
+    ) -> tuple[float, float]:
+        """World pixel seen at image pixel ``(x, y)`` of one view (inverse of
+        :meth:`world_to_image`)."""
+        tilt, vd, vn = angles if angles is not None else self.angles
+        hom = np.linalg.inv(self.homography(tilt, vd if view == "dominant" else vn, view))
+        p = hom @ np.array([x, y, 1.0])
+        return float(p[0] / p[2]), float(p[1] / p[2])
+
+    def world_frames(self, limit: int | None = None) -> list[np.ndarray]:
+        """The world's frames as the views are rendered from (grey, at the tracker's focal
+        length), from the first to ``limit`` (or the end); an image world: one frame."""
+        if isinstance(self._reader, _ImageWorld):
+            return [self._world0]
+        out = []
+        self._reader.open()
+        k = 0
+        while limit is None or k < limit:
+            got = self._reader.get(k)
+            if got is None:
+                break
+            out.append(self._prepare(got[0]))
+            k += 1
+        self._reader.open()
+        self._world_key = (0, -1)  # the next grab re-reads its frame
+        return out
+
+    def _render(self, footage: np.ndarray, tilt: float, verg: float, view: View) -> np.ndarray:
+        """One view as a camera sees it: the footage frame (full resolution) warped onto a
+        canvas ``supersample`` times finer than the image, then each image pixel the mean of
+        its canvas pixels (area sampling, as a sensor integrates over a pixel). A single
+        bilinear lookup would blur each frame by a different amount (by its fractional
+        offset), which a real camera does not do."""
+        ss = self.supersample
+        hom = _pixel_scale(ss) @ self.homography(tilt, verg, view) @ self._from_footage
+        canvas = cv2.warpPerspective(
+            footage,
             hom,
-            (self.width, self.height),
+            (self.width * ss, self.height * ss),
             flags=cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_CONSTANT,
             borderValue=self.border,
         )
+        view = canvas
+        if ss > 1:
+            view = cv2.resize(canvas, (self.width, self.height), interpolation=cv2.INTER_AREA)
+        if self.lens_blur > 0.0:
+            view = cv2.GaussianBlur(view, (0, 0), self.lens_blur)
+        return view
 
     # --- runner protocol --------------------------------------------------------------------
     def reset(self) -> None:
@@ -326,7 +415,7 @@ class VirtualHeadSource:
         self.index = -1
         self._g = -1
         self._base = 0
-        self._world: np.ndarray = self._world0
+        self._world: np.ndarray = self._full0
         self._world_index = 0
         self._world_key = (1, 0)
         self.angles: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -363,7 +452,7 @@ class VirtualHeadSource:
                 continue
             key = (self.passes, got[2])
             if key != self._world_key:
-                self._world = self._prepare(got[0])
+                self._world = to_grey(np.asarray(got[0]))
                 self._world_key = key
             self._world_index = got[2]
             return

@@ -1,0 +1,161 @@
+"""``otelo run --source SPEC``: the tracker headless on any source, with the JSON report.
+
+Every source form of the console (:mod:`app.sources.spec`, ``sim:``, ``replay:``) runs as
+fast as the machine allows (files and the virtual head in fast mode, every frame), with the
+progress bar, and gives the report of :meth:`tracker.metric.RunMetrics.report`. Where an
+independent truth exists it is added under ``truth``:
+
+- ``sim:X``: the simulator's ground truth (lock-on, identity switches);
+- ``virtual:VIDEO`` (footage from a static camera): the moving objects found by background
+  subtraction on the whole-world frames (:class:`app.evaluate.ForegroundTruth`), scored by
+  :class:`app.evaluate.TruthScore` (``kind = "foreground"``);
+- ``virtual:IMAGE`` with ``sweep``: the head sweeps over the still image by itself and every
+  target is false (:class:`app.evaluate.SweepScore`, ``kind = "sweep"``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from tracker import Params
+from tracker.runner import Runner
+
+from .evaluate import ForegroundTruth, SweepScore, SweepSource, TruthScore
+from .progress import Progress
+
+__all__ = ["RunOptions", "run_source", "VIRTUAL_FAULTS"]
+
+VIRTUAL_FAULTS = ("encoder_noise", "encoder_delay", "optical_offset")
+"""Faults a virtual head takes (the simulator takes these and more)."""
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How to run a source headless.
+
+    Attributes
+    ----------
+    frames : int, optional
+        Stop after this many frames (a video world: only its first ``frames`` frames are used,
+        for the truth too); default: the source's end.
+    duration : float
+        Seconds of a still-image world or a simulated scenario.
+    sweep : float, optional
+        Sweep speed (deg/s) of a virtual head over a still image.
+    faults : dict
+        ``encoder_noise`` (counts), ``encoder_delay`` (s), ``optical_offset`` (m) of a virtual
+        head; any :class:`tracker.sim.SimFaults` field for ``sim:``.
+    truth : bool
+        Compute the foreground truth of a virtual head over a video.
+    """
+
+    frames: int | None = None
+    duration: float = 20.0
+    sweep: float | None = None
+    faults: dict[str, float] = field(default_factory=dict)
+    truth: bool = True
+
+
+def run_source(
+    spec: str,
+    params: Params | None = None,
+    options: RunOptions | None = None,
+    *,
+    progress: bool | None = None,
+) -> dict[str, Any]:
+    """Run ``spec`` headless and return the JSON report (see the module docstring).
+
+    Raises
+    ------
+    app.sources.SourceError
+        A malformed source string, a missing file, a fault the source does not take.
+    ValueError
+        ``sweep`` on a source that is not a virtual head over a still image.
+    """
+    opts = options or RunOptions()
+    kind = spec.strip().partition(":")[0].lower()
+    if kind == "sim":
+        return _run_sim(spec, params, opts, progress)
+    if opts.sweep is not None and kind != "virtual":
+        raise ValueError(f"--sweep needs a virtual: source over a still image; got {spec!r}")
+    source, score = _open(spec, opts)
+    try:
+        params = params if params is not None else Params.preset(Params.rate_preset(source.fps))
+        limit = opts.frames if opts.frames is not None else "source"
+        runner = Runner(source, params=params, max_frames=limit)
+        if score is not None:
+            runner.add_listener(lambda snap: score.update(snap.frame, snap.result))
+        bar = Progress(f"source {spec}", progress)
+        t0 = time.perf_counter()
+        metrics = runner.run(progress=bar)
+        wall = time.perf_counter() - t0
+    finally:
+        close = getattr(source, "close", None)
+        if close is not None:
+            close()
+    report = metrics.report(source=spec, fps=float(source.fps), wall_s=wall)
+    report["params"] = params.to_dict()
+    report["faults"] = dict(opts.faults)
+    if score is not None:
+        kind_name = "sweep" if isinstance(score, SweepScore) else "foreground"
+        report["truth"] = {"kind": kind_name, **score.report()}
+        if opts.sweep is not None:
+            report["sweep_deg_per_s"] = opts.sweep
+    return report
+
+
+def _run_sim(spec: str, params: Params | None, opts: RunOptions, progress: bool | None) -> dict:
+    from tracker.sim import SCENARIOS
+
+    from .cli import run_scenario
+
+    name = spec.partition(":")[2].strip().upper()
+    if name not in SCENARIOS:
+        raise ValueError(f"source {spec!r}: scenario must be one of {sorted(SCENARIOS)}")
+    if opts.sweep is not None:
+        raise ValueError("--sweep needs a virtual: source over a still image")
+    return run_scenario(
+        name,
+        duration=opts.duration,
+        params=params,
+        progress=progress,
+        faults=opts.faults,
+    )
+
+
+def _open(spec: str, opts: RunOptions) -> tuple[Any, Any]:
+    """The source, fast mode, and the score that goes with it (or None)."""
+    from .replay import ReplaySource, open_recording
+    from .sources import SourceError, open_source
+
+    kind = spec.strip().partition(":")[0].lower()
+    if kind == "replay":
+        if opts.faults:
+            raise SourceError("replay: takes no faults (the recorded frames are replayed)")
+        return ReplaySource(open_recording(spec.partition(":")[2].strip())), None
+    if kind != "virtual":
+        if opts.faults:
+            raise SourceError(f"{kind}: takes no faults (only virtual: and sim: do)")
+        return open_source(spec, realtime=False), None
+    unknown = sorted(set(opts.faults) - set(VIRTUAL_FAULTS))
+    if unknown:
+        raise SourceError(f"virtual: fault {unknown[0]!r} unknown; one of {list(VIRTUAL_FAULTS)}")
+    source = open_source(spec, realtime=False, **_duration(spec, opts), **opts.faults)
+    still = source.n_frames is None or source.world_is_image
+    if opts.sweep is not None:
+        if not still:
+            source.close()
+            raise ValueError("--sweep needs a still image as the world, not a video")
+        return SweepSource(source, opts.sweep), SweepScore()
+    if still or not opts.truth:
+        return source, None
+    truth = ForegroundTruth.from_frames(source.world_frames(opts.frames))
+    source.reset()
+    return source, TruthScore(truth, source)
+
+
+def _duration(spec: str, opts: RunOptions) -> dict[str, float]:
+    """``duration`` for an image world unless the string gives one."""
+    return {} if "duration=" in spec else {"duration": opts.duration}

@@ -231,7 +231,10 @@ def test_review_routes(recorded, tmp_path) -> None:
             assert r.status_code == 422, (action, body)
             detail = r.json()["detail"][0]
             assert detail["field"] == field and msg in detail["message"], (action, detail)
-        assert client.post("/api/review/seek", content=b"[1]").status_code == 422
+        json_type = {"Content-Type": "application/json"}
+        r = client.post("/api/review/seek", content=b"[1]", headers=json_type)
+        assert r.status_code == 422  # a JSON body that is not an object
+        assert client.post("/api/review/seek", content=b"[1]").status_code == 415
         assert client.post("/api/review/explode", json={}).status_code == 404
         for action, body, key, value in (
             ("speed", {"speed": 2}, "speed", 2.0),

@@ -37,10 +37,12 @@ def render_frames(
     return out
 
 
-def _time_tracker(frames: list, width: int) -> tuple[list[float], dict[str, float]]:
+def _time_tracker(
+    frames: list, width: int, params: Any = None
+) -> tuple[list[float], dict[str, float]]:
     from tracker import STAGES, Params, Tracker
 
-    tracker = Tracker(Params().scaled_to(width))
+    tracker = Tracker((params if params is not None else Params()).scaled_to(width))
     per: list[float] = []
     stages = {s: 0.0 for s in STAGES}
     for dom, nd, head, t in frames:
@@ -65,14 +67,60 @@ def _time_bare(frames: list) -> float:
     return total
 
 
+def _time_steps(frames: list, width: int) -> dict[str, float]:
+    """Median CPU ms per pair of each step beyond the paper, on the same frames.
+
+    ``registration_refine``: :func:`tracker.egomotion.refine_homography`;
+    ``tolerant_difference``: :func:`tracker.motion.moving_pixels` with the default
+    ``shift_tolerance`` minus the same call with eq. 1's plain difference (both warped by the
+    encoders' homography); ``group_objects``: not timed apart (it runs on a handful of
+    rectangles; its time is in ``segmentation``).
+    """
+    from tracker import Params
+    from tracker.egomotion import refine_homography
+    from tracker.geometry import stabilising_homography
+    from tracker.motion import moving_pixels
+
+    p = Params().scaled_to(width)
+    refine, tolerant, plain = [], [], []
+    for (prev, _, ph, _), (dom, _, head, _) in zip(frames, frames[1:], strict=False):
+        hom = stabilising_homography(
+            ph.tilt, ph.verg_dom, head.tilt, head.verg_dom, p.f_u, dom.shape[1], dom.shape[0]
+        )
+        t0 = time.process_time()
+        refine_homography(dom, prev, hom, max_shift=p.max_registration_shift)
+        t1 = time.process_time()
+        moving_pixels(dom, prev, hom, shift_tolerance=p.shift_tolerance)
+        t2 = time.process_time()
+        moving_pixels(dom, prev, hom, shift_tolerance=0.0)
+        t3 = time.process_time()
+        refine.append(t1 - t0)
+        tolerant.append(t2 - t1)
+        plain.append(t3 - t2)
+    return {
+        "registration_refine": statistics.mean(refine) * 1e3,
+        "tolerant_difference": (statistics.mean(tolerant) - statistics.mean(plain)) * 1e3,
+        "plain_difference": statistics.mean(plain) * 1e3,
+    }
+
+
 def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any]:
-    """Benchmark at 160x120 and 640x480; returns ``{cases: [...]}`` (see README)."""
+    """Benchmark at 160x120 and 640x480; returns ``{cases: [...]}`` (see README).
+
+    Each case also times the tracker with ``preset paper``'s motion detection (``PAPER``'s
+    fields) on the same frames, ``paper_pairs_per_s``, and the mean CPU ms of each step
+    beyond the paper, ``extra_ms`` (:func:`_time_steps`).
+    """
     cv2.setNumThreads(1)
     cases = []
     for (w, h), n in (((160, 120), frames_small), ((640, 480), frames_large)):
         frames = render_frames(w, h, n)
         _time_tracker(frames[: min(50, n)], w)  # warm-up: compiled code, caches
         per, stages = _time_tracker(frames, w)
+        from tracker import Params
+        from tracker.params import PAPER
+
+        paper_per, _ = _time_tracker(frames, w, Params(**PAPER))
         bare = _time_bare(frames)
         total = sum(per)
         cases.append(
@@ -85,6 +133,8 @@ def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any
                 "stage_ms": stages,
                 "bare_opencv_per_s": n / bare,
                 "time_ratio": total / bare,
+                "paper_pairs_per_s": n / sum(paper_per),
+                "extra_ms": _time_steps(frames, w),
             }
         )
     return {"cases": cases}

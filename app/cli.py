@@ -272,6 +272,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             f"/s, time ratio {c['time_ratio']:.1f}"
         )
         print("  ms per stage: " + ", ".join(f"{k} {v:.3f}" for k, v in c["stage_ms"].items()))
+        print(
+            f"  preset paper's motion detection: {c['paper_pairs_per_s']:.0f} pairs/s; "
+            "CPU ms per pair of each step beyond the paper: "
+            + ", ".join(f"{k} {v:.3f}" for k, v in c["extra_ms"].items())
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))
         print(f"written to {args.json}")

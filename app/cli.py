@@ -85,7 +85,7 @@ def run_scenario(
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from tracker import ParamError, Params, format_table
+    from tracker import Params, format_table
 
     if args.source is not None and not args.source.lower().startswith("sim:"):
         return _cmd_run_source(args)
@@ -98,13 +98,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print("otelo run: --sweep needs --source virtual:IMAGE", file=sys.stderr)
         return 2
     preset = args.preset if args.preset != "auto" else Params.rate_preset(args.fps)
-    params = Params.preset(preset)
-    if args.params:
-        try:
-            params = Params.from_json(Path(args.params).read_text())
-        except (OSError, ParamError) as exc:
-            print(f"otelo run: --params {args.params}: {exc}", file=sys.stderr)
-            return 2
+    params = _params_file(args) or Params.preset(preset)
+    if params is _BAD:
+        return 2
     try:
         faults = _faults(args.fault)
     except ValueError as exc:
@@ -149,21 +145,34 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+_BAD: Any = object()
+"""What :func:`_params_file` returns for a file it could not use (the error is printed)."""
+
+
+def _params_file(args: argparse.Namespace) -> Any:
+    """The parameter set of ``--params FILE``, None without one, :data:`_BAD` on error."""
+    from tracker import ParamError, Params
+
+    if not args.params:
+        return None
+    try:
+        return Params.from_json(Path(args.params).read_text())
+    except (OSError, ParamError) as exc:
+        print(f"otelo run: --params {args.params}: {exc}", file=sys.stderr)
+        return _BAD
+
+
 def _cmd_run_source(args: argparse.Namespace) -> int:
     """``otelo run --source SPEC`` for every source but ``sim:`` (:mod:`app.headless`)."""
-    from tracker import ParamError, Params, format_table
+    from tracker import Params, format_table
 
     from .headless import VIRTUAL_FAULTS, RunOptions, run_source
     from .sources import SourceError
 
-    params = None
-    if args.params:
-        try:
-            params = Params.from_json(Path(args.params).read_text())
-        except (OSError, ParamError) as exc:
-            print(f"otelo run: --params {args.params}: {exc}", file=sys.stderr)
-            return 2
-    elif args.preset != "auto":
+    params = _params_file(args)
+    if params is _BAD:
+        return 2
+    if params is None and args.preset != "auto":
         params = Params.preset(args.preset)
     try:
         faults = _faults(args.fault, allowed=VIRTUAL_FAULTS)

@@ -131,6 +131,12 @@ def world_limits(
     )
 
 
+def _apply(hom: np.ndarray, x: float, y: float) -> tuple[float, float]:
+    """The point ``(x, y)`` mapped by a homography."""
+    p = hom @ np.array([x, y, 1.0])
+    return float(p[0] / p[2]), float(p[1] / p[2])
+
+
 def _pixel_scale(ss: int) -> np.ndarray:
     """Image pixel -> canvas pixel of a canvas ``ss`` times finer (pixel centres kept)."""
     return np.array([[ss, 0.0, 0.5 * ss - 0.5], [0.0, ss, 0.5 * ss - 0.5], [0.0, 0.0, 1.0]])
@@ -347,10 +353,12 @@ class VirtualHeadSource:
             True ``(tilt, verg_dom, verg_nondom)``; default: those of the last frame.
         view : {"dominant", "nondominant"}
         """
+        return _apply(self._view_homography(angles, view), x, y)
+
+    def _view_homography(self, angles: tuple[float, float, float] | None, view: View) -> np.ndarray:
+        """World -> image homography of ``view`` at ``angles`` (default: the last frame's)."""
         tilt, vd, vn = angles if angles is not None else self.angles
-        hom = self.homography(tilt, vd if view == "dominant" else vn, view)
-        p = hom @ np.array([x, y, 1.0])
-        return float(p[0] / p[2]), float(p[1] / p[2])
+        return self.homography(tilt, vd if view == "dominant" else vn, view)
 
     def image_to_world(
         self,
@@ -361,10 +369,7 @@ class VirtualHeadSource:
     ) -> tuple[float, float]:
         """World pixel seen at image pixel ``(x, y)`` of one view (inverse of
         :meth:`world_to_image`)."""
-        tilt, vd, vn = angles if angles is not None else self.angles
-        hom = np.linalg.inv(self.homography(tilt, vd if view == "dominant" else vn, view))
-        p = hom @ np.array([x, y, 1.0])
-        return float(p[0] / p[2]), float(p[1] / p[2])
+        return _apply(np.linalg.inv(self._view_homography(angles, view)), x, y)
 
     def world_frames(self, limit: int | None = None) -> list[np.ndarray]:
         """The world's frames as the views are rendered from (grey, at the tracker's focal

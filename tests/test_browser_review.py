@@ -30,7 +30,10 @@ def _control(page: Page, label: str):
     return page.locator(f'[id="{uuid.get_attribute("for")}"]')
 
 
-def _record(folder: Path, n: int = 250) -> Path:
+def _record(folder: Path, n: int = 500) -> Path:
+    """A recording of at least ``n`` frames of scenario B, from a running session (where it
+    starts depends on timing, so its content varies between runs: ``n`` is long enough that
+    a3 = 100 changes the selection somewhere in it every time)."""
     s = Session("sim:B", realtime=False, recordings_dir=folder, presets_dir=folder)
     s.start()
     try:

@@ -142,59 +142,41 @@ def test_put_params_moves_the_slider(page: Page, servers) -> None:
     page.screenshot(path=str(ARTIFACTS / "console-parameters.png"))
 
 
-# timing-dependent: whether scenario B shows an untracked target while the test waits
-@pytest.mark.flaky(reruns=2)
 def test_choosing_a_target_makes_it_the_tracked_one(page: Page, servers) -> None:
     api = _api(servers)
     page.get_by_role("tab", name="Live").click()
-
-    def candidate():
-        st = api.get("/api/state").json()
-        res = st.get("result") or {}
-        others = [t for t in res.get("targets", []) if t["id"] != res.get("tracked_id")]
-        return others[0]["id"] if others else None
-
-    for _ in range(20):  # a target other than the tracked one, still there when we click
-        tid = _wait(candidate, timeout=3)
-        if tid is None:  # only the tracked target in view: let go of it first
-            page.get_by_role("button", name="Force static search").click()
-            tid = _wait(candidate, timeout=10)
-        assert tid is not None, "scenario B shows a target that is not tracked"
-        dropdown = _control(page, "target")
-        dropdown.click()
-        option = page.get_by_role("option", name=f"target {tid}")
-        if option.count() == 0:
-            page.keyboard.press("Escape")
-            continue
-        try:  # the list follows the live targets, so the option may re-render under us
-            option.first.click(force=True, timeout=2000)
-        except Exception:  # noqa: BLE001
-            page.keyboard.press("Escape")
-            continue
-        page.get_by_role("button", name="Attend").click()
-        attending = _wait(lambda t=tid: api.get("/api/state").json()["attending"] == t, timeout=2)
-        if not attending:
-            continue
-        # the override shows clearly while it holds
-        banner = _wait(
-            lambda t=tid: page.get_by_text(f"Top-down attention: target {t}").count() >= 1,
-            timeout=3,
-        )
-        if not banner:
-            # only acceptable if the target was lost (which releases the override)
-            assert api.get("/api/state").json()["attending"] != tid, "override not shown"
-            continue
-        tracked = _wait(
-            lambda t=tid: (r := api.get("/api/state").json()["result"]) and r["tracked_id"] == t,
-            timeout=5,
-        )
-        if tracked:
-            break  # else the target left the view before the head reached it: try again
-    else:
-        pytest.fail("could not attend any target")
-    page.screenshot(path=str(ARTIFACTS / "console-attend.png"))
-    page.get_by_role("button", name="Release").click()
-    assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
+    try:
+        for _ in range(10):  # a target other than the tracked one, held while we choose it
+            tg = _paused_with_an_untracked_target(page, api)
+            assert tg is not None, "scenario B shows a target that is not tracked"
+            tid = tg["id"]
+            option = page.get_by_role("option", name=f"target {tid}")
+            _control(page, "target").click()
+            if not _wait(lambda o=option: o.count() >= 1, timeout=3):
+                page.keyboard.press("Escape")  # in the frame, not yet in the dropdown
+                continue
+            option.first.click(timeout=3000)
+            page.get_by_role("button", name="Attend").click()
+            # the frame is held: the target chosen is still there
+            assert _wait(lambda t=tid: api.get("/api/state").json()["attending"] == t, 3)
+            banner = page.get_by_text(f"Top-down attention: target {tid}")
+            assert _wait(lambda b=banner: b.count() >= 1, 3), "the override must show"
+            api.post("/api/control/resume")
+            tracked = _wait(
+                lambda t=tid: (
+                    (r := api.get("/api/state").json()["result"]) and r["tracked_id"] == t
+                ),
+                timeout=5,
+            )
+            if tracked:
+                break  # else the target left the view before the head reached it: try again
+        else:
+            pytest.fail("could not attend any target")
+        page.screenshot(path=str(ARTIFACTS / "console-attend.png"))
+        page.get_by_role("button", name="Release").click()
+        assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
+    finally:
+        api.post("/api/control/resume")
 
 
 def _click_pixel(page: Page, img, x: float, y: float, size: tuple[int, int]) -> None:
@@ -206,32 +188,37 @@ def _click_pixel(page: Page, img, x: float, y: float, size: tuple[int, int]) -> 
     )
 
 
-def _paused_with_an_untracked_target(page: Page, api: httpx.Client) -> dict | None:
-    """Pause the engine on a frame with a target other than the tracked one, once the page
-    shows that frame; return that target (None, running again, if the frame has none).
+def _untracked(res: dict) -> list[dict]:
+    return [t for t in res.get("targets", []) if t["id"] != res.get("tracked_id")]
 
-    The clicks below are made on a held frame: what the page shows and what the server
-    picks from are then the same frame, however loaded the machine is.
+
+def _paused_with_an_untracked_target(page: Page, api: httpx.Client) -> dict | None:
+    """Pause the engine, then step it one frame at a time until a frame has a target other
+    than the tracked one and the page shows that frame; return that target (None if none
+    came in 600 frames, about a quarter of a minute of scenario B at 25 fps).
+
+    Stepping a held engine makes the search independent of how fast a loaded machine
+    runs it, and what the page shows and what the server picks from are the same frame.
     """
     api.post("/api/control/pause")
-    res = api.get("/api/state").json()["result"] or {}
-    others = [t for t in res.get("targets", []) if t["id"] != res.get("tracked_id")]
-    frame = res.get("frame")
-    if (
-        not others
-        or frame is None
-        or not _wait(lambda: shown_frame(page, "dominant") == frame % 65536, timeout=3)
-    ):
-        api.post("/api/control/resume")
-        if not others:  # only the tracked target in view: let go of it
+    for k in range(600):
+        res = api.get("/api/state").json()["result"] or {}
+        frame = res.get("frame")
+        others = _untracked(res)
+        if others and frame is not None:
+            if _wait(lambda f=frame: shown_frame(page, "dominant") == f % 65536, timeout=3):
+                return others[0]
+        if k % 150 == 149:  # the head has held one target for 6 s: let go of it
             api.post("/api/control/static-search")
-        time.sleep(0.5)
-        return None
-    return others[0]
+        api.post("/api/control/step")
+        _wait(
+            lambda f=frame: (r := api.get("/api/state").json()["result"]) and r["frame"] != f,
+            timeout=3,
+            every=0.01,
+        )
+    return None
 
 
-# timing-dependent: whether scenario B shows an untracked target while the test waits
-@pytest.mark.flaky(reruns=2)
 def test_clicking_a_target_on_the_dominant_image_attends_to_it(page: Page, servers) -> None:
     api = _api(servers)
     page.get_by_role("tab", name="Live").click()
@@ -291,8 +278,6 @@ def test_clicking_a_target_on_the_dominant_image_attends_to_it(page: Page, serve
         api.post("/api/control/resume")
 
 
-# timing-dependent: whether scenario B shows an untracked target while the test waits
-@pytest.mark.flaky(reruns=2)
 def test_clicking_a_row_of_the_dynamic_list_attends_to_it(page: Page, servers) -> None:
     api = _api(servers)
     page.get_by_role("tab", name="Attention").click()
@@ -303,8 +288,7 @@ def test_clicking_a_row_of_the_dynamic_list_attends_to_it(page: Page, servers) -
                 continue
             row = page.locator(f'#otelo-dynamic-list tr[data-target-id="{tg["id"]}"]')
             if not _wait(lambda r=row: r.count() == 1, timeout=3):
-                api.post("/api/control/resume")  # in the frame, not yet in the list
-                time.sleep(0.3)
+                api.post("/api/control/step")  # in the frame, not yet in the list
                 continue
             row.click(timeout=3000)
             # the frame is held: the list stands still, and the row clicked is the one

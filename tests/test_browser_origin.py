@@ -119,11 +119,15 @@ def test_the_viser_console_calls_the_api_from_its_own_origin(servers, browser) -
     page = browser.new_page(viewport={"width": 1280, "height": 800})
     seen = _changes(page, servers.api_url)
     page.goto(servers.console_url)
-    img = page.wait_for_selector("#otelo-dominant", timeout=30_000)
+    img = page.locator("#otelo-dominant")
+    img.wait_for(timeout=30_000)
     assert wait_for(lambda: img.evaluate("e => e.naturalWidth") > 0, 30)
-    box = img.bounding_box()
-    page.mouse.click(box["x"] + 5, box["y"] + 5)  # a corner: likely no target (422), not 403
-    assert _until(page, lambda: seen, 5), "the click must post /api/attend-at"
+    for _ in range(3):  # the panel may be re-rendered under the first click while it loads
+        box = img.bounding_box()
+        page.mouse.click(box["x"] + 5, box["y"] + 5)  # a corner: likely no target (422)
+        if _until(page, lambda: seen, 5):
+            break
+    assert seen, "the click must post /api/attend-at"
     s = seen[0]
     assert s["path"] == "/api/attend-at"
     assert s["origin"] == f"http://127.0.0.1:{servers.console_port}"

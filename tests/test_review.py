@@ -32,7 +32,7 @@ def _wait(cond, timeout: float = 10.0) -> bool:
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
-    """A short live recording of scenario B (about 200 frames) and its frames."""
+    """A live recording of scenario B (about 400 frames, 16 s) and its frames."""
     tmp = tmp_path_factory.mktemp("review")
     s = Session("sim:B", realtime=False, recordings_dir=tmp, presets_dir=tmp)
     s.start()
@@ -40,7 +40,7 @@ def recorded(tmp_path_factory):
         assert _wait(lambda: s.frames_done > 10)
         s.start_recording()
         start = s.frames_done
-        assert _wait(lambda: s.frames_done > start + 200)
+        assert _wait(lambda: s.frames_done > start + 400)
         path = s.stop_recording()["last"]
     finally:
         s.stop()

@@ -2,8 +2,10 @@
 
 Shift- and edge-tolerant differences (:mod:`tracker.motion`), the registration refinement of
 the encoder homography (:mod:`tracker.egomotion`), object grouping (:mod:`tracker.objects`),
-the fragment rule (:func:`tracker.attention.pieces_of`), the difference span (the engine), and
-that ``preset paper`` switches every one of them off.
+the fragment rule (:func:`tracker.attention.pieces_of`), the difference span (the engine), the
+overlap continuation of the tracked target (:mod:`tracker.correspondence`), homing after a
+static search (:func:`tracker.fixation.homing`), and that ``preset paper`` switches every one
+of them off.
 """
 
 from __future__ import annotations
@@ -13,7 +15,9 @@ import pytest
 
 from tracker import Params, Tracker
 from tracker.attention import pieces_of
+from tracker.correspondence import overlap_partner, predicted_rect
 from tracker.egomotion import refine_homography
+from tracker.fixation import HOME_TOLERANCE, homing
 from tracker.motion import moving_pixels
 from tracker.objects import group_objects
 from tracker.params import PAPER
@@ -208,5 +212,57 @@ def test_preset_paper_switches_every_extension_off() -> None:
     assert paper.shift_tolerance == 0.0 and paper.edge_tolerance == 0.0
     assert paper.object_gap == 0.0 and paper.difference_span == 0.0
     assert paper.fragment_rule is False
+    assert paper.overlap_continuation is False and paper.home_after == 0.0
     defaults = Params()
     assert all(getattr(defaults, k) != v for k, v in PAPER.items())
+
+
+# --- the tracked target continued by overlap --------------------------------------------------
+def test_predicted_rect_carries_the_box_by_the_head_and_the_target_velocity() -> None:
+    # the head's rotation shifts the image 4 px right, the target moves 10 px/s down for 0.2 s
+    got = predicted_rect((10.0, 20.0, 30.0, 40.0), _translation(4.0), (0.0, 10.0), 0.2)
+    assert got == pytest.approx((14.0, 22.0, 34.0, 42.0))
+    assert predicted_rect((0.0, 0.0, 9.0, 9.0), None, (5.0, 0.0), 1.0) == (5.0, 0.0, 14.0, 9.0)
+
+
+def test_overlap_partner_takes_the_largest_intersection_among_the_candidates() -> None:
+    pred = (10.0, 10.0, 19.0, 19.0)  # 10 x 10 pixels
+    rects = [(0.0, 0.0, 11.0, 11.0), (15.0, 12.0, 40.0, 30.0), (18.0, 18.0, 25.0, 25.0)]
+    # intersections: 2 x 2 = 4, 5 x 8 = 40, 2 x 2 = 4
+    assert overlap_partner(pred, rects, [0, 1, 2]) == 1
+    assert overlap_partner(pred, rects, [0, 2]) == 0  # ties go to the first
+    assert overlap_partner(pred, [(20.0, 20.0, 30.0, 30.0)], [0]) is None  # touching is not
+
+
+# --- homing after a static search --------------------------------------------------------------
+def test_homing_returns_the_increments_home_after_the_delay_only() -> None:
+    home = HeadState(tilt=0.0, verg_dom=0.02, verg_nondom=-0.02)
+    head = HeadState(tilt=0.3, verg_dom=-0.1, verg_nondom=0.05)
+    assert homing(head, home, 3.0, 3.0, HOME_TOLERANCE) == pytest.approx((-0.3, 0.12, -0.07))
+    assert homing(head, home, 2.9, 3.0, HOME_TOLERANCE) is None  # not yet
+    assert homing(head, home, 100.0, 0.0, HOME_TOLERANCE) is None  # 0: never (the paper)
+    near = HeadState(tilt=0.005, verg_dom=0.02, verg_nondom=-0.02)  # 0.29 deg off: home
+    assert homing(near, home, 10.0, 3.0, HOME_TOLERANCE) is None
+
+
+def test_the_tracker_sends_the_head_home_after_home_after_seconds_of_static_search() -> None:
+    img = _frames(1)[0]
+    tr = Tracker(Params(home_after=2.0))
+    away = HeadState(tilt=0.1, verg_dom=-0.05, verg_nondom=-0.04)
+    home = HeadState()
+    tr.step(img, img, head=home, t=0.0)  # where the head starts is home
+    head, sent = away, []
+    for k in range(1, 80):
+        cmd = tr.step(img, img, head=head, t=k / 10.0).command
+        if cmd.kind == "position":
+            sent.append((k / 10.0, cmd))
+            head = home if len(sent) == 2 else head  # the head obeys the second command only
+    # nothing moves: static search from t = 0, home at 2.0 s; the head did not go, so again
+    # 2 s after the reference frame that follows a ballistic motion (2.1 s); then it is home
+    assert [t for t, _ in sent] == pytest.approx([2.0, 4.2])
+    for _, cmd in sent:
+        assert (cmd.tilt, cmd.verg_dom, cmd.verg_nondom) == pytest.approx((-0.1, 0.05, 0.04))
+    paper = Tracker(Params.preset("paper"))
+    paper.step(img, img, head=HeadState(), t=0.0)
+    kinds = {paper.step(img, img, head=away, t=k / 10.0).command.kind for k in range(1, 60)}
+    assert "position" not in kinds

@@ -14,6 +14,8 @@ import numpy as np
 from .types import Uncertainty
 
 __all__ = [
+    "overlap_partner",
+    "predicted_rect",
     "pad_for_patterns",
     "extract_window",
     "ssd_ssp_surface",
@@ -208,3 +210,45 @@ def stabilised_velocity(
         v = homography @ np.array([px, py, 1.0])
         px, py = v[0] / v[2], v[1] / v[2]
     return ((present[0] - px) / dt, (present[1] - py) / dt)
+
+
+Rect = tuple[float, float, float, float]
+
+
+def predicted_rect(
+    rect: Rect, homography: np.ndarray | None, velocity: tuple[float, float], dt: float
+) -> Rect:
+    """Where a target's rectangle ``(x0, y0, x1, y1)`` lies in the present image: carried
+    by the stabilising homography (the head's rotation) and its own velocity (px/s) over dt.
+    """
+    x0, y0, x1, y1 = rect
+    cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+    if homography is not None:
+        v = homography @ np.array([cx, cy, 1.0])
+        nx, ny = v[0] / v[2], v[1] / v[2]
+    else:
+        nx, ny = cx, cy
+    dx, dy = nx - cx + velocity[0] * dt, ny - cy + velocity[1] * dt
+    return (x0 + dx, y0 + dy, x1 + dx, y1 + dy)
+
+
+def overlap_partner(predicted: Rect, rects: list[Rect], candidates: list[int]) -> int | None:
+    """The candidate whose rectangle overlaps ``predicted`` most (intersection area, inclusive
+    pixel rectangles); None if none overlaps.
+
+    Decision beyond the paper (``overlap_continuation``): on a real object the segment's
+    centroid jumps over the object from frame to frame (a walker's legs), so the 5 x 5
+    pattern at it often finds no partner within L_ac (eq. 5) and the tracked target is lost
+    although it is in view. A segment over where the tracked target is predicted continues
+    it, as multi-object trackers associate by overlap (SORT's IoU).
+    """
+    px0, py0, px1, py1 = predicted
+    best, best_area = None, 0.0
+    for b in candidates:
+        x0, y0, x1, y1 = rects[b]
+        iw = min(px1, x1) - max(px0, x0) + 1.0
+        ih = min(py1, y1) - max(py0, y0) + 1.0
+        area = iw * ih if iw > 0 and ih > 0 else 0.0
+        if area > best_area:
+            best, best_area = b, area
+    return best

@@ -23,6 +23,7 @@ image; the output is a pure function of the inputs (only ``stage_ms`` measures t
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections import deque
@@ -37,14 +38,18 @@ from .correspondence import (
     extract_window,
     hessian_uncertainty,
     match_offset,
+    overlap_partner,
     pad_for_patterns,
+    predicted_rect,
     ssd_hessian,
     ssd_ssp_surface,
     stabilised_velocity,
 )
 from .egomotion import refine_homography
 from .fixation import (
+    HOME_TOLERANCE,
     centroid_filter,
+    homing,
     in_region,
     position_increment,
     saccade_increment,
@@ -115,6 +120,8 @@ class Tracker:
         self._attend: int | None = None
         self._force_stop = False
         self._cmd_vel: tuple[float, float, float] | None = None
+        self._home: HeadState | None = None  # where the head started (``home_after``)
+        self._search_since: float | None = None
 
     def attend(self, target_id: int | None) -> None:
         """Top-down attention: track ``target_id`` regardless of eq. 11 (None releases)."""
@@ -159,13 +166,54 @@ class Tracker:
         -------
         FrameResult
         """
-        res = self._step(dominant, nondominant, head=head, t=t)
+        if self._home is None:
+            self._home = head if head is not None else HeadState()
+        res = self._go_home_if_idle(self._step(dominant, nondominant, head=head, t=t))
         cmd = res.command
         if cmd.kind == "velocity":
             self._cmd_vel = (cmd.tilt, cmd.verg_dom, cmd.verg_nondom)
         elif cmd.kind in ("stop", "position"):
             self._cmd_vel = (0.0, 0.0, 0.0)
         return res
+
+    def _continue_tracked(self, prev_entries, partner, m, seg, head, t, w, h) -> None:
+        """Give the tracked target, if eq. 5 left it without a partner, the free segment over
+        its predicted box (:func:`tracker.correspondence.overlap_partner`)."""
+        tracked = self.state.tracked_id
+        a = next((i for i, e in enumerate(prev_entries) if e.id == tracked), None)
+        if a is None or any(pa == a for pa, _ in partner.values()):
+            return
+        old = prev_entries[a]
+        hom = None
+        if old.head.tilt != head.tilt or old.head.verg_dom != head.verg_dom:
+            hom = stabilising_homography(
+                old.head.tilt, old.head.verg_dom, head.tilt, head.verg_dom, self.params.f_u, w, h
+            )
+        pred = predicted_rect(old.rect, hom, old.slip_velocity(), t - old.t)
+        b = overlap_partner(pred, [tuple(map(float, r)) for r in seg.rect], list(range(len(seg))))
+        if b is not None:
+            partner[b] = (a, float(m[a, b]))
+
+    def _go_home_if_idle(self, res: FrameResult) -> FrameResult:
+        """After ``home_after`` s of static search, one ballistic motion home (:func:`homing`)."""
+        if res.motion != "static_search":
+            self._search_since = None
+            return res
+        if self._search_since is None:
+            self._search_since = res.t
+        assert self._home is not None
+        p = self.params
+        inc = homing(res.head, self._home, res.t - self._search_since, p.home_after, HOME_TOLERANCE)
+        if inc is None:
+            return res
+        self.state.clear()
+        self._await_ballistic = True
+        self._search_since = None
+        tilt, vd, vn = inc
+        cmd = HeadCommand("position", tilt, vd, vn, self._counts(tilt, vd, vn))
+        return dataclasses.replace(
+            res, motion="ballistic", command=cmd, targets=(), tracked_id=None
+        )
 
     def _step(self, dominant, nondominant, *, head, t) -> FrameResult:
         """:meth:`step` without the bookkeeping of the last commanded velocity."""
@@ -265,6 +313,8 @@ class Tracker:
                 m[a, b] = float(surf.min())
         matches = greedy_correspond(m, p.l_ac)
         partner: dict[int, tuple[int, float]] = {b: (a, v) for a, b, v in matches}
+        if p.overlap_continuation:
+            self._continue_tracked(prev_entries, partner, m, seg, head, t, w, h)
         t3 = time.perf_counter()
         stage["velocity"] = (t3 - t2) * 1e3
 

@@ -25,6 +25,11 @@ from __future__ import annotations
 
 import math
 
+from .types import HeadState
+
+HOME_TOLERANCE = math.radians(0.5)
+"""A head within this angle (rad) of home on every axis is home (:func:`homing`)."""
+
 __all__ = [
     "centroid_filter",
     "position_increment",
@@ -32,6 +37,7 @@ __all__ = [
     "saccade_increment",
     "in_region",
     "vergence_velocity",
+    "homing",
 ]
 
 
@@ -99,3 +105,28 @@ def vergence_velocity(
         return dom_velocity
     inc = math.atan((e_x + disparity) / f_u) - math.atan(e_x / f_u)
     return dom_velocity + saccade_increment(inc, q, dt)
+
+
+def homing(
+    head: HeadState, home: HeadState, search_s: float, after_s: float, tolerance: float
+) -> tuple[float, float, float] | None:
+    """The position increments (tilt, dominant, non-dominant vergence; rad) that take the head
+    back to ``home``, or None if it should stay.
+
+    Decision beyond the paper (``home_after``, 0 in ``preset paper``): in static search the
+    paper's head waits where it lost its last target (section 2.6). On a real scene that can
+    be a wall or the head's limit, where nothing will ever move. After ``after_s`` seconds of
+    static search (``search_s``) the head makes one ballistic motion back to where it started,
+    unless it is already within ``tolerance`` rad of it on every axis
+    (:data:`HOME_TOLERANCE`).
+    """
+    if after_s <= 0.0 or search_s < after_s:
+        return None
+    inc = (
+        home.tilt - head.tilt,
+        home.verg_dom - head.verg_dom,
+        home.verg_nondom - head.verg_nondom,
+    )
+    if max(abs(v) for v in inc) <= tolerance:
+        return None
+    return inc

@@ -53,6 +53,8 @@ PAPER: dict[str, Any] = {
     "difference_span": 0.0,
     "object_gap": 0.0,
     "fragment_rule": False,
+    "home_after": 0.0,
+    "overlap_continuation": False,
 }
 """The fields whose defaults go beyond the paper, at the paper's values."""
 
@@ -298,6 +300,14 @@ class Params:
     l_ac: float = _p(
         0.15, "correspondence", "", 0.0, 10.0, "Acceptance threshold L_ac on SSD/SSP (eq. 5)"
     )
+    overlap_continuation: bool = _p(
+        True,
+        "correspondence",
+        "",
+        None,
+        None,
+        "A segment over the tracked target's predicted box continues it when eq. 5 finds none",
+    )
     # 6. registration
     l_disp: float = _p(
         625.0,
@@ -409,6 +419,14 @@ class Params:
     )
     saccade_slip_compensation: bool = _p(
         True, "fixation", "", None, None, "A saccade also cancels the measured slip velocity"
+    )
+    home_after: float = _p(
+        3.0,
+        "fixation",
+        "s",
+        0.0,
+        600.0,
+        "Static search this long with nothing tracked sends the head home (0: never)",
     )
 
     def __post_init__(self) -> None:

@@ -203,7 +203,7 @@ def test_difference_span_picks_the_newest_reference_at_least_that_old(
     for k, img in enumerate(imgs):
         tr.step(img, img, head=HeadState(), t=k / fps)
         if k >= 4:
-            assert tr._prev_t == pytest.approx((k + 1 - frames_back) / fps)
+            assert tr._refs.current.t == pytest.approx((k + 1 - frames_back) / fps)
 
 
 def test_preset_paper_switches_every_extension_off() -> None:

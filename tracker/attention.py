@@ -1,27 +1,27 @@
-"""Attentional management: the attention function, the dynamic list, selection (section 2.5).
+"""Attentional management: the attention function and selection (section 2.5, eq. 11).
 
-Decisions beyond SPEC.md section 7:
-
-- ``timer`` counts acquired frames since the target was first seen (frames dropped during a
-  ballistic motion included), or, with ``timer_unit = "paper_seconds"``, seconds x 0.8.
-- When no motion at all is detected the whole list is held (``hold_frames``). When motion is
-  detected, entries without a partner in the present frame are deleted at once (the paper
-  keeps only the latest pair of images), except the tracked target's: it is held the same
-  ``hold_frames`` (its minute motion may have been removed by the opening, or another target
-  taken its pixels for a frame), keeps competing with its last interest value, and the head
-  continues its pursuit meanwhile.
+The dynamic list itself (its entries, their identities and how they are carried from frame to
+frame) is :mod:`tracker.dynamic_list`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
+from .dynamic_list import DynamicList, Entry
 from .params import Params
-from .types import TERMS, HeadState
+from .types import TERMS, Target
 
-__all__ = ["pieces_of", "attention_terms", "interest", "select", "Entry", "DynamicList"]
+__all__ = [
+    "pieces_of",
+    "attention_terms",
+    "interest",
+    "select",
+    "targets_of",
+    "candidates",
+    "Entry",
+    "DynamicList",
+]
 
 
 def attention_terms(
@@ -121,85 +121,67 @@ def pieces_of(
     ]
 
 
-@dataclass
-class Entry:
-    """One entry of the dynamic list: a target with its features from the latest pair.
+def targets_of(
+    entries: list[Entry], k: int, t: float, w: int, h: int, params: Params
+) -> list[Target]:
+    """The present targets with their eq. 11 terms and interest, one per entry.
 
-    ``search`` is the P x Q search area about the centroid in the image where it was last
-    seen (the R_1 windows of eq. 4), ``head`` and ``t`` that image's encoder reading and time,
-    ``history`` the last three occurrences ``(frame, centroid)`` for eq. 14.
+    ``max_veloc`` (the velocity term's normaliser) is the largest speed among ``entries``;
+    ``k`` and ``t`` are the present frame and time (the timer term).
     """
-
-    id: int
-    centroid: tuple[float, float]
-    npix: int
-    density: float
-    rect: tuple[int, int, int, int]
-    velocity: tuple[float, float]
-    disparity: float | None
-    disparity_v: float | None
-    occurrences: int
-    birth_frame: int
-    birth_t: float
-    frame: int
-    t: float
-    head: HeadState
-    search: np.ndarray
-    history: list[tuple[int, tuple[float, float]]] = field(default_factory=list)
-    last_disparity: float | None = None
-    ssd: float | None = None
-    uncertainty: object | None = None
-    pattern_velocity: tuple[float, float] | None = None
-    pattern_history: list[tuple[float, float]] = field(default_factory=list)
-    interest: float = 0.0
-    missed: int = 0  # frames the tracked target has been held without a partner
-
-    def slip_velocity(self) -> tuple[float, float]:
-        """The target's image velocity for head control (px/s, head rotation removed).
-
-        Median of the grey-pattern velocities of the last three matches (one bad match, such
-        as a fragment taking over an identity, is thereby rejected); the centroid velocity
-        when no pattern velocity is known.
-        """
-        if not self.pattern_history:
-            return self.velocity
-        xs = sorted(v[0] for v in self.pattern_history)
-        ys = sorted(v[1] for v in self.pattern_history)
-        n = len(xs)
-        if n % 2:
-            return (xs[n // 2], ys[n // 2])
-        return ((xs[n // 2 - 1] + xs[n // 2]) / 2.0, (ys[n // 2 - 1] + ys[n // 2]) / 2.0)
-
-    def timer(self, frame: int, t: float, unit: str) -> float:
-        if unit == "paper_seconds":
-            return (t - self.birth_t) * 0.8
-        return float(frame - self.birth_frame)
+    speeds = [float(np.hypot(*e.velocity)) for e in entries]
+    vmax = max(speeds, default=0.0)
+    return [_target(e, sp, vmax, k, t, w, h, params) for e, sp in zip(entries, speeds, strict=True)]
 
 
-@dataclass
-class DynamicList:
-    """The tracker's state (section 2.5): entries, hold counter, tracked target, identities."""
+def _target(
+    e: Entry, speed: float, vmax: float, k: int, t: float, w: int, h: int, params: Params
+) -> Target:
+    timer = e.timer(k, t, params.timer_unit)
+    terms = attention_terms(
+        e.npix,
+        speed,
+        e.density,
+        timer,
+        e.disparity,
+        max_speed=vmax,
+        width=w,
+        height=h,
+        params=params,
+    )
+    raw = {
+        "npix": float(e.npix),
+        "velocity": speed,
+        "density": e.density,
+        "timer": timer,
+        "disparity": e.disparity,
+    }
+    return Target(
+        id=e.id,
+        centroid=e.centroid,
+        npix=e.npix,
+        density=e.density,
+        bbox=e.rect,
+        velocity=e.velocity,
+        disparity=e.disparity,
+        disparity_v=e.disparity_v,
+        occurrences=e.occurrences,
+        timer=timer,
+        terms=terms,
+        raw=raw,
+        interest=interest(terms),
+        new=e.occurrences == 1,
+        ssd=e.ssd,
+        uncertainty=e.uncertainty,  # type: ignore[arg-type]
+        pattern_velocity=e.pattern_velocity,
+    )
 
-    entries: list[Entry] = field(default_factory=list)
-    next_id: int = 1
-    held: int = 0
-    tracked_id: int | None = None
 
-    def new_id(self) -> int:
-        tid = self.next_id
-        self.next_id += 1
-        return tid
-
-    def find(self, target_id: int | None) -> Entry | None:
-        if target_id is None:
-            return None
-        for e in self.entries:
-            if e.id == target_id:
-                return e
-        return None
-
-    def clear(self) -> None:
-        """Back to static search: no entries, nothing tracked (identities keep counting)."""
-        self.entries = []
-        self.held = 0
-        self.tracked_id = None
+def candidates(entries: list[Entry], tracked: Entry | None, params: Params) -> list[Entry]:
+    """The entries attention may select: all, less the pieces of the tracked target
+    (:func:`pieces_of`) while it is present and ``fragment_rule`` is on."""
+    if not params.fragment_rule or tracked is None:
+        return entries
+    others = [e for e in entries if e.id != tracked.id]
+    piece = pieces_of(tracked.rect, [e.rect for e in others], params.fragment_gap)
+    return [tracked] + [e for e, is_piece in zip(others, piece, strict=True) if not is_piece]

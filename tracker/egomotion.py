@@ -30,7 +30,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["Refinement", "refine_homography"]
+from .types import HeadState
+
+__all__ = ["Refinement", "refine_homography", "extrapolate_head"]
 
 _WORK_WIDTH = 80  # the image is reduced to about max(this, width / 4) pixels wide
 _ITERATIONS = 4  # Gauss-Newton steps per level at most
@@ -178,3 +180,24 @@ def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> np.ndarra
         if np.abs(step).max() < 0.01:
             break
     return d
+
+
+def extrapolate_head(
+    head: HeadState, lag: float, commanded: tuple[float, float, float] | None
+) -> HeadState:
+    """Encoder angles carried forward over a known reading lag (section 2.1 names "delays
+    between image acquisition and encoder reading" among the causes of bad stabilisation).
+
+    The velocity used is the last one commanded (the head reaches it within milliseconds,
+    while a lagging reading still reports the old one), else the reading's own.
+    """
+    vt, vd, vn = commanded or (head.tilt_vel, head.verg_dom_vel, head.verg_nondom_vel)
+    return HeadState(
+        tilt=head.tilt + vt * lag,
+        verg_dom=head.verg_dom + vd * lag,
+        verg_nondom=head.verg_nondom + vn * lag,
+        tilt_vel=head.tilt_vel,
+        verg_dom_vel=head.verg_dom_vel,
+        verg_nondom_vel=head.verg_nondom_vel,
+        ballistic=head.ballistic,
+    )

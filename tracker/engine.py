@@ -3,22 +3,22 @@
 ``Tracker.step(dominant, nondominant, head=..., t=...)`` is the whole per-frame contract:
 
 1. ballistic motion under way -> the frame is dropped; the first frame after it becomes the
-   reference image for differencing (section 2.6);
+   reference image for differencing (section 2.6, :mod:`tracker.reference`);
+2. moving pixels of the dominant image, stabilised by the encoders (section 2.1, eq. 1);
+3. foveation, classes, superclasses = targets (sections 2.2.1-2.2.3, eqs. 2-3);
+4. correspondence with the dynamic list (section 2.3, eqs. 4-5);
+5. registration on the non-dominant image (section 2.4, eqs. 6-10);
+6. dynamic list, velocities (eq. 16), attention function and selection (section 2.5, eq. 11);
+7. fixation: ballistic motion, saccade or smooth pursuit, vergence correction (section 2.6,
+   eqs. 12-14, :func:`tracker.fixation.decide`).
 
 Stage times (``FrameResult.stage_ms``, the rows of the paper's Table 1): ``static_search`` =
 stabilisation and motion detection (the search for motion), ``segmentation`` = foveation,
 classes and superclasses, ``velocity`` = correspondence, ``registration``, ``attention``
 (dynamic list, eq. 11, selection), ``fixation`` (head command).
-2. moving pixels of the dominant image, stabilised by the encoders (section 2.1, eq. 1);
-3. foveation, classes, superclasses = targets (sections 2.2.1-2.2.3, eqs. 2-3);
-4. correspondence with the dynamic list and velocities (section 2.3, eqs. 4-5, 16);
-5. registration on the non-dominant image (section 2.4, eqs. 6-10);
-6. attention function, dynamic list, selection (section 2.5, eq. 11);
-7. fixation: ballistic motion, saccade or smooth pursuit, vergence correction (section 2.6,
-   eqs. 12-14).
 
-All state lives in the tracker's :class:`~tracker.attention.DynamicList` and the previous
-image; the output is a pure function of the inputs (only ``stage_ms`` measures the machine).
+All state lives in the tracker's :class:`~tracker.dynamic_list.DynamicList` and its reference
+images; the output is a pure function of the inputs (only ``stage_ms`` measures the machine).
 """
 
 from __future__ import annotations
@@ -28,42 +28,30 @@ import math
 import time
 from collections import deque
 
-import cv2
 import numpy as np
 
-from .attention import DynamicList, Entry, attention_terms, interest, pieces_of, select
+from .attention import candidates, select, targets_of
 from .classes import classes
 from .correspondence import correspond as greedy_correspond
 from .correspondence import (
     extract_window,
-    hessian_uncertainty,
-    match_offset,
     overlap_partner,
     pad_for_patterns,
     predicted_rect,
-    ssd_hessian,
     ssd_ssp_surface,
-    stabilised_velocity,
 )
-from .egomotion import refine_homography
-from .fixation import (
-    HOME_TOLERANCE,
-    centroid_filter,
-    homing,
-    in_region,
-    position_increment,
-    saccade_increment,
-    to_counts,
-    vergence_velocity,
-)
+from .dynamic_list import DynamicList, Entry, Measured, continued, held_tracked, started
+from .egomotion import extrapolate_head, refine_homography
+from .fixation import HOME_TOLERANCE, Fixation, command_counts, decide, homing
 from .fovea import foveate
 from .geometry import image_centre, stabilising_homography
 from .motion import moving_pixels
 from .objects import group_objects
 from .params import Params
-from .registration import pyramid, register_point
+from .reference import Reference, References
+from .registration import digital_vergence, pyramid, register_point
 from .superclasses import superclasses
-from .types import STAGES, FrameResult, HeadCommand, HeadState, Target
+from .types import STAGES, FrameResult, HeadCommand, HeadState
 
 __all__ = ["Tracker"]
 
@@ -86,18 +74,18 @@ class Tracker:
     included), so a ballistic motion breaks the consecutiveness that eq. 14 requires; the mean
     frame interval of eq. 13 is the mean of the last 10 intervals between calls; when no
     motion is found, the reference image for differencing is kept (up to ``hold_frames``
-    frames) instead of being replaced, so that slow motion accumulates; when the
-    tracked target is lost while other motion is present the head is stopped (static search);
-    a top-down :meth:`attend` request overrides eq. 11 until released or the target is lost.
+    frames) instead of being replaced; when the tracked target is lost while other motion is
+    present the head is stopped (static search); a top-down :meth:`attend` request overrides
+    eq. 11 until released or the target is lost.
 
     Beyond the paper, for real images (each a field, off in ``preset paper``): the encoder
     homography is refined by image registration (:mod:`tracker.egomotion`); the difference
-    tolerates a sub-pixel residue (:mod:`tracker.motion`); its reference I_{t-1} is the newest
-    frame at least ``difference_span`` seconds old (at 25 fps two frames back, so that what a
-    slow object moves in one frame, which the tolerance would absorb, doubles; at 10 fps the
-    previous frame); touching superclasses are one object (:mod:`tracker.objects`); and a
-    piece of the tracked target may not take the head from it
-    (:func:`tracker.attention.pieces_of`).
+    tolerates a sub-pixel residue (:mod:`tracker.motion`) against a reference at least
+    ``difference_span`` s old (:mod:`tracker.reference`); touching superclasses are one
+    object (:mod:`tracker.objects`); a segment over the tracked target's predicted box
+    continues it (:func:`tracker.correspondence.overlap_partner`); a piece of the tracked
+    target may not take the head from it (:func:`tracker.attention.pieces_of`); and after
+    ``home_after`` s of static search the head goes home (:func:`tracker.fixation.homing`).
     """
 
     def __init__(self, params: Params | None = None) -> None:
@@ -109,10 +97,7 @@ class Tracker:
         """Forget everything: static search, no reference image."""
         self.state = DynamicList()
         self._frame = -1
-        self._prev: np.ndarray | None = None
-        self._prev_head: HeadState | None = None
-        self._prev_t: float | None = None
-        self._refs: deque[tuple[np.ndarray, HeadState, float]] = deque(maxlen=16)
+        self._refs = References()
         self._await_ballistic = False
         self._intervals: deque[float] = deque(maxlen=10)
         self._last_t: float | None = None
@@ -184,11 +169,7 @@ class Tracker:
         if a is None or any(pa == a for pa, _ in partner.values()):
             return
         old = prev_entries[a]
-        hom = None
-        if old.head.tilt != head.tilt or old.head.verg_dom != head.verg_dom:
-            hom = stabilising_homography(
-                old.head.tilt, old.head.verg_dom, head.tilt, head.verg_dom, self.params.f_u, w, h
-            )
+        hom = self._rotation(old.head, head, w, h)
         pred = predicted_rect(old.rect, hom, old.slip_velocity(), t - old.t)
         b = overlap_partner(pred, [tuple(map(float, r)) for r in seg.rect], list(range(len(seg))))
         if b is not None:
@@ -210,7 +191,7 @@ class Tracker:
         self._await_ballistic = True
         self._search_since = None
         tilt, vd, vn = inc
-        cmd = HeadCommand("position", tilt, vd, vn, self._counts(tilt, vd, vn))
+        cmd = HeadCommand("position", tilt, vd, vn, command_counts(tilt, vd, vn, p))
         return dataclasses.replace(
             res, motion="ballistic", command=cmd, targets=(), tracked_id=None
         )
@@ -218,28 +199,18 @@ class Tracker:
     def _step(self, dominant, nondominant, *, head, t) -> FrameResult:
         """:meth:`step` without the bookkeeping of the last commanded velocity."""
         p = self.params
-        head = head if head is not None else HeadState()
-        if p.encoder_latency > 0.0:
-            head = _extrapolate(head, p.encoder_latency, self._cmd_vel)
-        _check_images(dominant, nondominant)
-        if not math.isfinite(t) or (self._last_t is not None and t <= self._last_t):
-            raise ValueError(f"t must increase between steps; got {t} after {self._last_t}")
-        self._frame += 1
-        k = self._frame
-        if self._last_t is not None:
-            self._intervals.append(t - self._last_t)
-        self._last_t = t
+        head, k = self._advance(dominant, nondominant, head, t)
         h, w = dominant.shape
         stage = {s: 0.0 for s in STAGES}
         t0 = time.perf_counter()
-
         force_stop = self._force_stop
         self._force_stop = False
         # 1. ballistic motion under way: drop; the first frame after it is the reference only
         if head.ballistic:
             self._await_ballistic = True
             return self._bare(k, t, head, w, h, "ballistic", stage)
-        if self._await_ballistic or self._prev is None or self._prev.shape != dominant.shape:
+        ref = self._refs.current
+        if self._await_ballistic or ref is None or ref.image.shape != dominant.shape:
             motion = "ballistic" if self._await_ballistic else self._motion
             self._await_ballistic = False
             self._set_reference(dominant, head, t, restart=True)
@@ -247,25 +218,100 @@ class Tracker:
             return self._bare(k, t, head, w, h, motion, stage, cmd)
 
         # 2-3. moving pixels, foveation, classes, superclasses
-        hom = None
-        prev_head = self._prev_head
-        if prev_head is not None and (
-            prev_head.tilt != head.tilt or prev_head.verg_dom != head.verg_dom
-        ):
-            hom = stabilising_homography(
-                prev_head.tilt, prev_head.verg_dom, head.tilt, head.verg_dom, p.f_u, w, h
-            )
+        motion_img = self._moving_pixels(dominant, head, ref)
+        t1 = time.perf_counter()
+        elements, cls, seg = self._segment(motion_img)
+        t2 = time.perf_counter()
+        stage["static_search"] = (t1 - t0) * 1e3
+        stage["segmentation"] = (t2 - t1) * 1e3
+        if len(seg) == 0:
+            # Keep the older reference so that minute motion accumulates into a detectable
+            # displacement (the paper's consecutive images were 1.25 s apart).
+            self._refs.age += 1
+            if self._refs.age > p.hold_frames:
+                self._set_reference(dominant, head, t)
+            return self._no_motion(k, t, head, w, h, stage, t2, force_stop)
+        self._set_reference(dominant, head, t)
+
+        # 4. correspondence along the sequence (eqs. 4-5)
+        cents = [(float(c[0]), float(c[1])) for c in seg.centroid]
+        searches, partner, surfaces = self._correspond(dominant, seg, cents, head, t, w, h)
+        t3 = time.perf_counter()
+        stage["velocity"] = (t3 - t2) * 1e3
+
+        # 5. registration (eqs. 6-10)
+        disp = self._register(dominant, nondominant, head, cents)
+        t4 = time.perf_counter()
+        stage["registration"] = (t4 - t3) * 1e3
+
+        # 6. dynamic list, velocities and attention (eq. 11)
+        measured = _measured(seg, cents, searches, disp)
+        targets, selected, trackable = self._attention(
+            measured, partner, surfaces, k, t, head, w, h
+        )
+        t5 = time.perf_counter()
+        stage["attention"] = (t5 - t4) * 1e3
+
+        # 7. fixation (eqs. 12-14)
+        fix = self._fixate(selected, trackable, head, w, h, force_stop)
+        t6 = time.perf_counter()
+        stage["fixation"] = (t6 - t5) * 1e3
+        of_target = seg.of_class[cls.member] if len(elements) else _EMPTY_I
+        return FrameResult(
+            frame=k,
+            t=t,
+            processed=True,
+            motion=fix.motion,
+            targets=tuple(targets),
+            selected_id=selected,
+            tracked_id=self.state.tracked_id,
+            command=fix.command,
+            reorientation=fix.reorientation,
+            held=False,
+            head=head,
+            filtered_centroid=fix.filtered_centroid,
+            fixation_error=fix.fixation_error,
+            image_size=(w, h),
+            stage_ms=stage,
+            moving_xy=np.column_stack([elements.x, elements.y]),
+            moving_weight=elements.weight,
+            moving_target=of_target.astype(np.int32),
+        )
+
+    # --- the stages -----------------------------------------------------------------------
+    def _advance(self, dominant, nondominant, head, t) -> tuple[HeadState, int]:
+        """Check a step's inputs, count the frame and its interval; the head reading used
+        (carried over ``encoder_latency``) and the frame number."""
+        p = self.params
+        head = head if head is not None else HeadState()
+        if p.encoder_latency > 0.0:
+            head = extrapolate_head(head, p.encoder_latency, self._cmd_vel)
+        _check_images(dominant, nondominant)
+        if not math.isfinite(t) or (self._last_t is not None and t <= self._last_t):
+            raise ValueError(f"t must increase between steps; got {t} after {self._last_t}")
+        self._frame += 1
+        if self._last_t is not None:
+            self._intervals.append(t - self._last_t)
+        self._last_t = t
+        return head, self._frame
+
+    def _moving_pixels(self, dominant: np.ndarray, head: HeadState, ref: Reference) -> np.ndarray:
+        """Eq. 1 against the reference image, stabilised by the encoders (section 2.1) and,
+        with ``stabilisation="registered"``, refined by registration."""
+        p = self.params
+        h, w = dominant.shape
+        hom = self._rotation(ref.head, head, w, h)
         if p.stabilisation == "registered" and (hom is not None or self._head_moving(head)):
             hom = refine_homography(
                 dominant,
-                self._prev,
+                ref.image,
                 hom,
                 fovea_fraction=p.fovea_fraction,
                 max_shift=p.max_registration_shift,
             ).homography
-        motion_img = moving_pixels(
+        return moving_pixels(
             dominant,
-            self._prev,
+            ref.image,
             hom,
             opening_size=p.opening_size,
             motion_threshold=p.motion_threshold,
@@ -273,7 +319,10 @@ class Tracker:
             shift_tolerance=p.shift_tolerance,
             edge_tolerance=p.edge_tolerance,
         )
-        t1 = time.perf_counter()
+
+    def _segment(self, motion_img: np.ndarray):
+        """Foveation, classes, superclasses, objects (sections 2.2.1-2.2.3, eqs. 2-3)."""
+        p = self.params
         elements = foveate(
             motion_img,
             fovea_fraction=p.fovea_fraction,
@@ -282,32 +331,22 @@ class Tracker:
         )
         cls = classes(elements, p.l_d)
         seg = superclasses(cls, p.l_d, factor=p.superclass_factor, ratio=p.density_ratio)
-        seg = group_objects(seg, p.object_gap)
-        t2 = time.perf_counter()
-        stage["static_search"] = (t1 - t0) * 1e3
-        stage["segmentation"] = (t2 - t1) * 1e3
-        n = len(seg)
-        st = self.state
-        if n == 0:
-            # Keep the older reference so that minute motion accumulates into a detectable
-            # displacement (the paper's consecutive images were 1.25 s apart).
-            self._ref_age += 1
-            if self._ref_age > p.hold_frames:
-                self._set_reference(dominant, head, t)
-            return self._no_motion(k, t, head, w, h, stage, t2, force_stop)
-        self._set_reference(dominant, head, t)
+        return elements, cls, group_objects(seg, p.object_gap)
 
-        # 4. correspondence along the sequence (eqs. 4-5) and velocity
+    def _correspond(self, dominant, seg, cents, head, t, w, h):
+        """The present targets' search areas and their partners among the list's entries
+        (eqs. 4-5; ``overlap_continuation`` for the tracked one): ``(searches, partner,
+        surfaces)``, ``partner[b] = (a, SSD')`` and ``surfaces[(a, b)]`` the SSD/SSP surface."""
+        p = self.params
         padded = pad_for_patterns(dominant, p.search_size)
         pad = p.search_size // 2 + 1
-        cents = [(float(seg.centroid[i, 0]), float(seg.centroid[i, 1])) for i in range(n)]
         r2 = [extract_window(padded, c, p.pattern_size, pad) for c in cents]
         searches = [extract_window(padded, c, p.search_size, pad).copy() for c in cents]
-        prev_entries = st.entries
-        m = np.full((len(prev_entries), n), np.inf)
+        prev_entries = self.state.entries
+        m = np.full((len(prev_entries), len(cents)), np.inf)
         surfaces: dict[tuple[int, int], np.ndarray] = {}
         for a, e in enumerate(prev_entries):
-            for b in range(n):
+            for b in range(len(cents)):
                 surf = ssd_ssp_surface(r2[b], e.search)
                 surfaces[(a, b)] = surf
                 m[a, b] = float(surf.min())
@@ -315,14 +354,15 @@ class Tracker:
         partner: dict[int, tuple[int, float]] = {b: (a, v) for a, b, v in matches}
         if p.overlap_continuation:
             self._continue_tracked(prev_entries, partner, m, seg, head, t, w, h)
-        t3 = time.perf_counter()
-        stage["velocity"] = (t3 - t2) * 1e3
+        return searches, partner, surfaces
 
-        # 5. registration (eqs. 6-10)
+    def _register(self, dominant, nondominant, head, cents):
+        """Each present target's disparity on the non-dominant image (eqs. 6-10)."""
+        p = self.params
         if p.nondom_vergence == "digital" and head.verg_nondom != head.verg_dom:
-            nondominant = _digital_vergence(nondominant, head, p.f_u)
+            nondominant = digital_vergence(nondominant, head, p.f_u)
         pyr_d, pyr_n = pyramid(dominant), pyramid(nondominant)
-        disp = [
+        return [
             register_point(
                 pyr_d,
                 pyr_n,
@@ -335,97 +375,35 @@ class Tracker:
             )
             for c in cents
         ]
-        t4 = time.perf_counter()
-        stage["registration"] = (t4 - t3) * 1e3
 
-        # 6. dynamic list and attention (eq. 11)
+    def _attention(self, measured, partner, surfaces, k, t, head, w, h):
+        """The new dynamic list, the targets with their interest (eq. 11), and the selection
+        (section 2.5; a top-down :meth:`attend` first): ``(targets, selected, trackable)``."""
+        p = self.params
+        st = self.state
+        prev_entries = st.entries
         entries: list[Entry] = []
-        for b in range(n):
-            rect = tuple(int(v) for v in seg.rect[b])
-            d = disp[b]
+        for b, now in enumerate(measured):
             if b in partner:
-                a, v = partner[b]
+                a, ssd = partner[b]
                 old = prev_entries[a]
-                h_old = None
-                if old.head.tilt != head.tilt or old.head.verg_dom != head.verg_dom:
-                    h_old = stabilising_homography(
-                        old.head.tilt, old.head.verg_dom, head.tilt, head.verg_dom, p.f_u, w, h
-                    )
-                vel = stabilised_velocity(old.centroid, cents[b], h_old, t - old.t)
-                surf = surfaces[(a, b)]
-                iy, ix = np.unravel_index(int(np.argmin(surf)), surf.shape)
-                unc = hessian_uncertainty(ssd_hessian(surf, (int(ix), int(iy))))
-                off = match_offset(surf)
-                was = (_rnd(old.centroid[0]) + off[0], _rnd(old.centroid[1]) + off[1])
-                pvel = stabilised_velocity(
-                    was, (_rnd(cents[b][0]), _rnd(cents[b][1])), h_old, t - old.t
-                )
-                history = [*old.history[-2:], (k, cents[b])]
-                e = Entry(
-                    id=old.id,
-                    centroid=cents[b],
-                    npix=int(seg.npix[b]),
-                    density=float(seg.density[b]),
-                    rect=rect,
-                    velocity=vel,
-                    disparity=None if d is None else d[0],
-                    disparity_v=None if d is None else d[1],
-                    occurrences=old.occurrences + 1,
-                    birth_frame=old.birth_frame,
-                    birth_t=old.birth_t,
-                    frame=k,
-                    t=t,
-                    head=head,
-                    search=searches[b],
-                    history=history,
-                    last_disparity=d[0] if d is not None else old.last_disparity,
-                    ssd=v,
-                    uncertainty=unc,
-                    pattern_velocity=pvel,
-                    pattern_history=[*old.pattern_history[-2:], pvel],
-                )
+                rot = self._rotation(old.head, head, w, h)
+                entries.append(continued(old, now, ssd, surfaces[(a, b)], rot, k, t, head))
             else:
-                e = Entry(
-                    id=st.new_id(),
-                    centroid=cents[b],
-                    npix=int(seg.npix[b]),
-                    density=float(seg.density[b]),
-                    rect=rect,
-                    velocity=(0.0, 0.0),
-                    disparity=None if d is None else d[0],
-                    disparity_v=None if d is None else d[1],
-                    occurrences=1,
-                    birth_frame=k,
-                    birth_t=t,
-                    frame=k,
-                    t=t,
-                    head=head,
-                    search=searches[b],
-                    history=[(k, cents[b])],
-                    last_disparity=None if d is None else d[0],
-                )
-            entries.append(e)
-        targets = self._targets(entries, k, t, w, h)
+                entries.append(started(st.new_id(), now, k, t, head))
+        targets = targets_of(entries, k, t, w, h, p)
         for e, tg in zip(entries, targets, strict=True):
             e.interest = tg.interest
-        matched_ids = {e.id for e in entries}
-        held = None
-        if st.tracked_id is not None and st.tracked_id not in matched_ids:
-            old = st.find(st.tracked_id)
-            if old is not None and old.missed < p.hold_frames:
-                old.missed += 1
-                held = old
+        held = held_tracked(st, entries, p.hold_frames)
         st.entries = entries + ([held] if held is not None else [])
         st.held = 0
-
-        # selection (section 2.5), top-down override first
         ids = [e.id for e in st.entries]
         if self._attend is not None and self._attend not in ids:
             self._attend = None
         if self._attend is not None:
             selected, trackable = self._attend, True
         else:
-            pool = self._candidates(st.entries)
+            pool = candidates(st.entries, st.find(st.tracked_id), p)
             selected, trackable = select(
                 [e.id for e in pool],
                 [e.interest for e in pool],
@@ -434,47 +412,35 @@ class Tracker:
             )
         if st.tracked_id is not None and st.tracked_id not in ids:
             st.tracked_id = None
-        t5 = time.perf_counter()
-        stage["attention"] = (t5 - t4) * 1e3
+        return targets, selected, trackable
 
-        # 7. fixation (eqs. 12-14)
-        res = self._fixation(k, t, head, w, h, targets, selected, trackable, force_stop)
-        t6 = time.perf_counter()
-        stage["fixation"] = (t6 - t5) * 1e3
-        of_target = seg.of_class[cls.member] if len(elements) else _EMPTY_I
-        return FrameResult(
-            frame=k,
-            t=t,
-            processed=True,
-            motion=res[0],
-            targets=tuple(targets),
-            selected_id=selected,
-            tracked_id=st.tracked_id,
-            command=res[1],
-            reorientation=res[2],
-            held=False,
-            head=head,
-            filtered_centroid=res[3],
-            fixation_error=res[4],
-            image_size=(w, h),
-            stage_ms=stage,
-            moving_xy=np.column_stack([elements.x, elements.y]),
-            moving_weight=elements.weight,
-            moving_target=of_target.astype(np.int32),
+    def _fixate(self, selected, trackable, head, w, h, force_stop) -> Fixation:
+        """Section 2.6's decision (:func:`tracker.fixation.decide`), applied to the state."""
+        fix = decide(
+            self.state,
+            selected,
+            trackable,
+            head,
+            image_centre(w, h),
+            self._dt(),
+            self._motion,
+            force_stop,
+            self.params,
         )
+        self.state.tracked_id = fix.tracked_id
+        self._motion = fix.pursuit
+        self._await_ballistic = self._await_ballistic or fix.reorientation
+        return fix
+
+    def _rotation(self, old: HeadState, new: HeadState, w: int, h: int) -> np.ndarray | None:
+        """The stabilising homography from an image taken at ``old`` to one at ``new``
+        (section 2.1); None when the head did not turn."""
+        if old.tilt == new.tilt and old.verg_dom == new.verg_dom:
+            return None
+        f_u = self.params.f_u
+        return stabilising_homography(old.tilt, old.verg_dom, new.tilt, new.verg_dom, f_u, w, h)
 
     # --- helpers --------------------------------------------------------------------------
-    def _candidates(self, entries: list[Entry]) -> list[Entry]:
-        """The entries attention may select: all, less the pieces of the tracked target
-        (:func:`tracker.attention.pieces_of`) while it is present and ``fragment_rule``."""
-        p = self.params
-        tracked = self.state.find(self.state.tracked_id)
-        if not p.fragment_rule or tracked is None:
-            return entries
-        others = [e for e in entries if e.id != tracked.id]
-        piece = pieces_of(tracked.rect, [e.rect for e in others], p.fragment_gap)
-        return [tracked] + [e for e, is_piece in zip(others, piece, strict=True) if not is_piece]
-
     def _head_moving(self, head: HeadState) -> bool:
         """Whether the head may have turned since the reference image although the encoders
         say not (a lagging reading): it reports a velocity, or one was commanded."""
@@ -484,147 +450,16 @@ class Tracker:
     def _set_reference(
         self, image: np.ndarray, head: HeadState, t: float, *, restart: bool = False
     ) -> None:
-        """Push a frame on the references; the I_{t-1} of eq. 1 for the next frame is the
-        newest one at least ``difference_span`` seconds older than it will be, i.e. older
-        than ``span - dt`` now (``restart``: forget the older ones, after a ballistic motion
-        or at the start)."""
-        self._ref_age = 0
+        """Keep a frame for differencing (:mod:`tracker.reference`; ``restart``: forget the
+        older ones, after a ballistic motion or at the start)."""
         if restart:
             self._refs.clear()
-        self._refs.append((image.copy(), head, t))
-        due = t - (self.params.difference_span - self._dt())
-        chosen = self._refs[0]
-        for ref in reversed(self._refs):
-            if ref[2] <= due + 1e-9:
-                chosen = ref
-                break
-        while self._refs[0] is not chosen:
-            self._refs.popleft()
-        self._prev, self._prev_head, self._prev_t = chosen
+        self._refs.push(image, head, t, self.params.difference_span, self._dt())
 
     def _dt(self) -> float:
         if not self._intervals:
             return 1.0 / 25.0
         return float(sum(self._intervals) / len(self._intervals))
-
-    def _targets(self, entries: list[Entry], k: int, t: float, w: int, h: int) -> list[Target]:
-        p = self.params
-        speeds = [float(np.hypot(*e.velocity)) for e in entries]
-        vmax = max(speeds, default=0.0)
-        out = []
-        for e, sp in zip(entries, speeds, strict=True):
-            timer = e.timer(k, t, p.timer_unit)
-            terms = attention_terms(
-                e.npix,
-                sp,
-                e.density,
-                timer,
-                e.disparity,
-                max_speed=vmax,
-                width=w,
-                height=h,
-                params=p,
-            )
-            raw = {
-                "npix": float(e.npix),
-                "velocity": sp,
-                "density": e.density,
-                "timer": timer,
-                "disparity": e.disparity,
-            }
-            out.append(
-                Target(
-                    id=e.id,
-                    centroid=e.centroid,
-                    npix=e.npix,
-                    density=e.density,
-                    bbox=e.rect,
-                    velocity=e.velocity,
-                    disparity=e.disparity,
-                    disparity_v=e.disparity_v,
-                    occurrences=e.occurrences,
-                    timer=timer,
-                    terms=terms,
-                    raw=raw,
-                    interest=interest(terms),
-                    new=e.occurrences == 1,
-                    ssd=e.ssd,
-                    uncertainty=e.uncertainty,  # type: ignore[arg-type]
-                    pattern_velocity=e.pattern_velocity,
-                )
-            )
-        return out
-
-    def _counts(self, tilt: float, vd: float, vn: float) -> tuple[int, int, int]:
-        p = self.params
-        return (
-            to_counts(tilt, p.counts_per_deg_tilt),
-            to_counts(vd, p.counts_per_deg_verg),
-            to_counts(vn, p.counts_per_deg_verg),
-        )
-
-    def _fixation(self, k, t, head, w, h, targets, selected, trackable, force_stop):
-        """Motion in force and head command (section 2.6). Returns a tuple for the result."""
-        p = self.params
-        st = self.state
-        cx, cy = image_centre(w, h)
-        dt = self._dt()
-        if force_stop:
-            st.tracked_id = None
-        # ballistic motion to a newly selected target that reached its occurrences
-        if trackable and selected is not None and selected != st.tracked_id:
-            entry = st.find(selected)
-            assert entry is not None
-            cf = centroid_filter(entry.history, (p.filter_w0, p.filter_w1, p.filter_w2))
-            ex, ey = cf[0] - cx, cf[1] - cy
-            gamma, theta = position_increment(ex, ey, p.f_u)
-            d = entry.disparity if entry.disparity is not None else entry.last_disparity
-            gamma_nd = position_increment(ex + d, ey, p.f_u)[0] if d is not None else gamma
-            st.tracked_id = selected
-            self._await_ballistic = True
-            self._motion = "smooth_pursuit"  # what follows the ballistic motion
-            cmd = HeadCommand(
-                "position", theta, gamma, gamma_nd, self._counts(theta, gamma, gamma_nd)
-            )
-            return "ballistic", cmd, True, cf, (ex, ey)
-        entry = st.find(st.tracked_id)
-        if entry is not None and entry.missed > 0:
-            # tracked target held without a partner: the head continues its pursuit
-            return self._motion, HeadCommand("hold"), False, None, None
-        if entry is None:
-            st.tracked_id = None
-            self._motion = "static_search"
-            moving = force_stop or any(
-                v != 0.0 for v in (head.tilt_vel, head.verg_dom_vel, head.verg_nondom_vel)
-            )
-            cmd = HeadCommand("stop") if moving else HeadCommand("hold")
-            cf = None
-            sel = st.find(selected)
-            if sel is not None:
-                cf = centroid_filter(sel.history, (p.filter_w0, p.filter_w1, p.filter_w2))
-            err = None if cf is None else (cf[0] - cx, cf[1] - cy)
-            return "static_search", cmd, False, cf, err
-        cf = centroid_filter(entry.history, (p.filter_w0, p.filter_w1, p.filter_w2))
-        ex, ey = cf[0] - cx, cf[1] - cy
-        if p.saccade_slip_compensation:
-            # the target's angular velocity: its grey pattern's, head rotation removed
-            vel = entry.slip_velocity()
-            base_dom, base_tilt = vel[0] / p.f_u, vel[1] / p.f_u
-        else:
-            base_dom, base_tilt = head.verg_dom_vel, head.tilt_vel
-        if in_region(ex, ey, p.fixation_region):
-            motion = "smooth_pursuit"
-            v_tilt, v_dom = base_tilt, base_dom
-        else:
-            motion = "saccade"
-            gamma, theta = position_increment(ex, ey, p.f_u)
-            v_dom = base_dom + saccade_increment(gamma, p.q, dt)
-            v_tilt = base_tilt + saccade_increment(theta, p.q, dt)
-        d = entry.disparity if entry.disparity is not None else entry.last_disparity
-        v_nd = vergence_velocity(v_dom, ex, d, p.f_u, p.q, dt)
-        self._motion = motion
-        cmd = HeadCommand("velocity", v_tilt, v_dom, v_nd, self._counts(v_tilt, v_dom, v_nd))
-        return motion, cmd, False, cf, (ex, ey)
 
     def _no_motion(self, k, t, head, w, h, stage, t_start, force_stop) -> FrameResult:
         """No moving pixel: hold the list up to ``hold_frames`` frames, then static search."""
@@ -639,28 +474,12 @@ class Tracker:
             return self._bare(k, t, head, w, h, "static_search", stage, cmd, processed=True)
         motion = self._motion if st.tracked_id is not None else "static_search"
         stage["attention"] = (time.perf_counter() - t_start) * 1e3
-        return FrameResult(
-            frame=k,
-            t=t,
-            processed=True,
-            motion=motion,
-            targets=(),
-            selected_id=None,
-            tracked_id=st.tracked_id,
-            command=HeadCommand("hold"),
-            reorientation=False,
-            held=True,
-            head=head,
-            filtered_centroid=None,
-            fixation_error=None,
-            image_size=(w, h),
-            stage_ms=stage,
-        )
+        return self._bare(k, t, head, w, h, motion, stage, processed=True, held=True)
 
     def _bare(
-        self, k, t, head, w, h, motion, stage, cmd=None, processed: bool = False
+        self, k, t, head, w, h, motion, stage, cmd=None, processed: bool = False, held=False
     ) -> FrameResult:
-        """A result with no targets: dropped, reference or static-search frame."""
+        """A result with no targets: dropped, reference, static-search or held frame."""
         return FrameResult(
             frame=k,
             t=t,
@@ -671,7 +490,7 @@ class Tracker:
             tracked_id=self.state.tracked_id,
             command=cmd or HeadCommand("hold"),
             reorientation=False,
-            held=False,
+            held=held,
             head=head,
             filtered_centroid=None,
             fixation_error=None,
@@ -680,44 +499,19 @@ class Tracker:
         )
 
 
-def _digital_vergence(image: np.ndarray, head: HeadState, f_u: float) -> np.ndarray:
-    """The non-dominant image as a camera verged at ``verg_nondom`` would see it.
-
-    With a digital non-dominant vergence (a pan-tilt unit carrying both cameras on one pan
-    axis, the dominant vergence) the camera physically points along ``verg_dom``; the
-    vergence the tracker controls is applied as the rotation homography of the difference,
-    so that registration and the vergence loop work as with a motor (section 2.4, 2.6).
-    """
-    h, w = image.shape
-    hom = stabilising_homography(head.tilt, head.verg_dom, head.tilt, head.verg_nondom, f_u, w, h)
-    return cv2.warpPerspective(
-        image, hom, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
-    )
-
-
-def _extrapolate(
-    head: HeadState, lag: float, commanded: tuple[float, float, float] | None
-) -> HeadState:
-    """Encoder angles carried forward over a known reading lag (section 2.1 names "delays
-    between image acquisition and encoder reading" among the causes of bad stabilisation).
-
-    The velocity used is the last one commanded (the head reaches it within milliseconds,
-    while a lagging reading still reports the old one), else the reading's own.
-    """
-    vt, vd, vn = commanded or (head.tilt_vel, head.verg_dom_vel, head.verg_nondom_vel)
-    return HeadState(
-        tilt=head.tilt + vt * lag,
-        verg_dom=head.verg_dom + vd * lag,
-        verg_nondom=head.verg_nondom + vn * lag,
-        tilt_vel=head.tilt_vel,
-        verg_dom_vel=head.verg_dom_vel,
-        verg_nondom_vel=head.verg_nondom_vel,
-        ballistic=head.ballistic,
-    )
-
-
-def _rnd(v: float) -> float:
-    return float(np.floor(v + 0.5))
+def _measured(seg, cents, searches, disp) -> list[Measured]:
+    """The present targets as measured, in the order of the segmentation."""
+    return [
+        Measured(
+            cents[b],
+            int(seg.npix[b]),
+            float(seg.density[b]),
+            tuple(int(v) for v in seg.rect[b]),  # type: ignore[arg-type]
+            searches[b],
+            disp[b],
+        )
+        for b in range(len(seg))
+    ]
 
 
 def _check_images(dominant: np.ndarray, nondominant: np.ndarray) -> None:

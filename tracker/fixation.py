@@ -24,13 +24,41 @@ the dominant one does. When the present disparity is void, the last valid one is
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
-from .types import HeadState
+from .dynamic_list import DynamicList, Entry
+from .params import Params
+from .types import HeadCommand, HeadState, Motion
+
+
+@dataclass(frozen=True)
+class Fixation:
+    """What the fixation stage decided for one frame (section 2.6).
+
+    ``motion`` is the head's motion in force, ``command`` what the head is sent,
+    ``reorientation`` whether attention moved to a new target (a ballistic motion),
+    ``filtered_centroid`` eq. 14's centroid of the target fixated (or selected) and
+    ``fixation_error`` its offset from the image centre (px); both None without a target.
+    ``tracked_id`` is the target tracked from now on, ``pursuit`` the motion in force while a
+    tracked target is held without a partner (after a ballistic motion, smooth pursuit).
+    """
+
+    motion: Motion
+    command: HeadCommand
+    reorientation: bool
+    filtered_centroid: tuple[float, float] | None
+    fixation_error: tuple[float, float] | None
+    tracked_id: int | None = None
+    pursuit: Motion = "static_search"
+
 
 HOME_TOLERANCE = math.radians(0.5)
 """A head within this angle (rad) of home on every axis is home (:func:`homing`)."""
 
 __all__ = [
+    "Fixation",
+    "decide",
+    "command_counts",
     "centroid_filter",
     "position_increment",
     "to_counts",
@@ -130,3 +158,109 @@ def homing(
     if max(abs(v) for v in inc) <= tolerance:
         return None
     return inc
+
+
+def command_counts(tilt: float, vd: float, vn: float, params: Params) -> tuple[int, int, int]:
+    """The three axes' angles (or velocities) in encoder counts (eq. 12)."""
+    return (
+        to_counts(tilt, params.counts_per_deg_tilt),
+        to_counts(vd, params.counts_per_deg_verg),
+        to_counts(vn, params.counts_per_deg_verg),
+    )
+
+
+def decide(
+    state: DynamicList,
+    selected: int | None,
+    trackable: bool,
+    head: HeadState,
+    centre: tuple[float, float],
+    dt: float,
+    last_motion: Motion,
+    force_stop: bool,
+    params: Params,
+) -> Fixation:
+    """The motion in force and the head command for one frame (section 2.6).
+
+    A newly selected target that reached its occurrences gets a ballistic motion (eq. 12);
+    the tracked target, a smooth pursuit inside the region of fixation or else a saccade
+    (eq. 13), with the non-dominant camera verging on the disparity; while the tracked target
+    is held without a partner the head keeps its motion (``last_motion``); with nothing
+    tracked, static search. ``state`` is read, not changed: the caller applies
+    :attr:`Fixation.tracked_id` and :attr:`Fixation.pursuit`.
+    """
+    tracked = None if force_stop else state.tracked_id
+    if trackable and selected is not None and selected != tracked:
+        entry = state.find(selected)
+        assert entry is not None
+        return _ballistic(entry, centre, params)
+    entry = state.find(tracked)
+    if entry is not None and entry.missed > 0:
+        return Fixation(last_motion, HeadCommand("hold"), False, None, None, tracked, last_motion)
+    if entry is None:
+        return _static_search(head, state.find(selected), force_stop, centre, params)
+    return _pursue(entry, head, centre, dt, params)
+
+
+def _filtered(entry: Entry, centre: tuple[float, float], params: Params):
+    """Eq. 14's filtered centroid of ``entry`` and its error from the image centre."""
+    p = params
+    cf = centroid_filter(entry.history, (p.filter_w0, p.filter_w1, p.filter_w2))
+    return cf, (cf[0] - centre[0], cf[1] - centre[1])
+
+
+def _ballistic(entry: Entry, centre: tuple[float, float], params: Params) -> Fixation:
+    """A ballistic motion that centres a newly selected target (eq. 12)."""
+    cf, (ex, ey) = _filtered(entry, centre, params)
+    gamma, theta = position_increment(ex, ey, params.f_u)
+    d = entry.disparity if entry.disparity is not None else entry.last_disparity
+    gamma_nd = position_increment(ex + d, ey, params.f_u)[0] if d is not None else gamma
+    counts = command_counts(theta, gamma, gamma_nd, params)
+    cmd = HeadCommand("position", theta, gamma, gamma_nd, counts)
+    return Fixation("ballistic", cmd, True, cf, (ex, ey), entry.id, "smooth_pursuit")
+
+
+def _static_search(
+    head: HeadState,
+    selected: Entry | None,
+    force_stop: bool,
+    centre: tuple[float, float],
+    params: Params,
+) -> Fixation:
+    """Nothing tracked: the head stops (or stays); the selection's error is reported."""
+    moving = force_stop or any(
+        v != 0.0 for v in (head.tilt_vel, head.verg_dom_vel, head.verg_nondom_vel)
+    )
+    cmd = HeadCommand("stop") if moving else HeadCommand("hold")
+    if selected is None:
+        return Fixation("static_search", cmd, False, None, None, None, "static_search")
+    cf, err = _filtered(selected, centre, params)
+    return Fixation("static_search", cmd, False, cf, err, None, "static_search")
+
+
+def _pursue(
+    entry: Entry, head: HeadState, centre: tuple[float, float], dt: float, params: Params
+) -> Fixation:
+    """Smooth pursuit inside the region of fixation, else a saccade (eq. 13); the
+    non-dominant camera verges on the disparity (module docstring)."""
+    p = params
+    cf, (ex, ey) = _filtered(entry, centre, p)
+    if p.saccade_slip_compensation:
+        # the target's angular velocity: its grey pattern's, head rotation removed
+        vel = entry.slip_velocity()
+        base_dom, base_tilt = vel[0] / p.f_u, vel[1] / p.f_u
+    else:
+        base_dom, base_tilt = head.verg_dom_vel, head.tilt_vel
+    motion: Motion
+    if in_region(ex, ey, p.fixation_region):
+        motion = "smooth_pursuit"
+        v_tilt, v_dom = base_tilt, base_dom
+    else:
+        motion = "saccade"
+        gamma, theta = position_increment(ex, ey, p.f_u)
+        v_dom = base_dom + saccade_increment(gamma, p.q, dt)
+        v_tilt = base_tilt + saccade_increment(theta, p.q, dt)
+    d = entry.disparity if entry.disparity is not None else entry.last_disparity
+    v_nd = vergence_velocity(v_dom, ex, d, p.f_u, p.q, dt)
+    cmd = HeadCommand("velocity", v_tilt, v_dom, v_nd, command_counts(v_tilt, v_dom, v_nd, p))
+    return Fixation(motion, cmd, False, cf, (ex, ey), entry.id, motion)

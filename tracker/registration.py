@@ -27,7 +27,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .geometry import stabilising_homography
+from .types import HeadState
+
 __all__ = [
+    "digital_vergence",
     "Pyramid",
     "pyramid",
     "normalised_correlation",
@@ -296,3 +300,18 @@ def register(
         )
         for px, py in points
     ]
+
+
+def digital_vergence(image: np.ndarray, head: HeadState, f_u: float) -> np.ndarray:
+    """The non-dominant image as a camera verged at ``verg_nondom`` would see it.
+
+    With a digital non-dominant vergence (a pan-tilt unit carrying both cameras on one pan
+    axis, the dominant vergence) the camera physically points along ``verg_dom``; the
+    vergence the tracker controls is applied as the rotation homography of the difference,
+    so that registration and the vergence loop work as with a motor (section 2.4, 2.6).
+    """
+    h, w = image.shape
+    hom = stabilising_homography(head.tilt, head.verg_dom, head.tilt, head.verg_nondom, f_u, w, h)
+    return cv2.warpPerspective(
+        image, hom, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+    )

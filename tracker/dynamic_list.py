@@ -1,0 +1,220 @@
+"""The dynamic list of section 2.5: its entries, their identities, and how each present
+target continues an entry of the previous pair or starts a new one (sections 2.3, 2.5).
+
+Decisions beyond SPEC.md section 7:
+
+- ``timer`` counts acquired frames since the target was first seen (frames dropped during a
+  ballistic motion included), or, with ``timer_unit = "paper_seconds"``, seconds x 0.8.
+- When no motion at all is detected the whole list is held (``hold_frames``). When motion is
+  detected, entries without a partner in the present frame are deleted at once (the paper
+  keeps only the latest pair of images), except the tracked target's: it is held the same
+  ``hold_frames`` (its minute motion may have been removed by the opening, or another target
+  taken its pixels for a frame), keeps competing with its last interest value, and the head
+  continues its pursuit meanwhile.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .correspondence import (
+    hessian_uncertainty,
+    match_offset,
+    ssd_hessian,
+    stabilised_velocity,
+)
+from .types import HeadState
+
+__all__ = ["Entry", "DynamicList", "Measured", "continued", "started", "held_tracked"]
+
+
+@dataclass
+class Entry:
+    """One entry of the dynamic list: a target with its features from the latest pair.
+
+    ``search`` is the P x Q search area about the centroid in the image where it was last
+    seen (the R_1 windows of eq. 4), ``head`` and ``t`` that image's encoder reading and time,
+    ``history`` the last three occurrences ``(frame, centroid)`` for eq. 14.
+    """
+
+    id: int
+    centroid: tuple[float, float]
+    npix: int
+    density: float
+    rect: tuple[int, int, int, int]
+    velocity: tuple[float, float]
+    disparity: float | None
+    disparity_v: float | None
+    occurrences: int
+    birth_frame: int
+    birth_t: float
+    frame: int
+    t: float
+    head: HeadState
+    search: np.ndarray
+    history: list[tuple[int, tuple[float, float]]] = field(default_factory=list)
+    last_disparity: float | None = None
+    ssd: float | None = None
+    uncertainty: object | None = None
+    pattern_velocity: tuple[float, float] | None = None
+    pattern_history: list[tuple[float, float]] = field(default_factory=list)
+    interest: float = 0.0
+    missed: int = 0  # frames the tracked target has been held without a partner
+
+    def slip_velocity(self) -> tuple[float, float]:
+        """The target's image velocity for head control (px/s, head rotation removed).
+
+        Median of the grey-pattern velocities of the last three matches (one bad match, such
+        as a fragment taking over an identity, is thereby rejected); the centroid velocity
+        when no pattern velocity is known.
+        """
+        if not self.pattern_history:
+            return self.velocity
+        xs = sorted(v[0] for v in self.pattern_history)
+        ys = sorted(v[1] for v in self.pattern_history)
+        n = len(xs)
+        if n % 2:
+            return (xs[n // 2], ys[n // 2])
+        return ((xs[n // 2 - 1] + xs[n // 2]) / 2.0, (ys[n // 2 - 1] + ys[n // 2]) / 2.0)
+
+    def timer(self, frame: int, t: float, unit: str) -> float:
+        if unit == "paper_seconds":
+            return (t - self.birth_t) * 0.8
+        return float(frame - self.birth_frame)
+
+
+@dataclass
+class DynamicList:
+    """The tracker's state (section 2.5): entries, hold counter, tracked target, identities."""
+
+    entries: list[Entry] = field(default_factory=list)
+    next_id: int = 1
+    held: int = 0
+    tracked_id: int | None = None
+
+    def new_id(self) -> int:
+        tid = self.next_id
+        self.next_id += 1
+        return tid
+
+    def find(self, target_id: int | None) -> Entry | None:
+        if target_id is None:
+            return None
+        for e in self.entries:
+            if e.id == target_id:
+                return e
+        return None
+
+    def clear(self) -> None:
+        """Back to static search: no entries, nothing tracked (identities keep counting)."""
+        self.entries = []
+        self.held = 0
+        self.tracked_id = None
+
+
+@dataclass(frozen=True)
+class Measured:
+    """One present target as the stages measured it, before it joins the list.
+
+    ``search`` is its P x Q search area in the present image (eq. 4), ``disparity`` the
+    registration's ``(d, d_v)`` (None: void, eq. 10).
+    """
+
+    centroid: tuple[float, float]
+    npix: int
+    density: float
+    rect: tuple[int, int, int, int]
+    search: np.ndarray
+    disparity: tuple[float, float] | None
+
+
+def continued(
+    old: Entry,
+    now: Measured,
+    ssd: float,
+    surface: np.ndarray,
+    homography: np.ndarray | None,
+    k: int,
+    t: float,
+    head: HeadState,
+) -> Entry:
+    """The entry ``old`` continued by its partner ``now`` of frame ``k`` (eq. 5).
+
+    Velocities (section 2.3) are the centroid's and the grey pattern's displacement at the
+    SSD/SSP minimum of ``surface``, with the head's rotation (``homography``, from ``old``'s
+    image to the present one; None if the head did not turn) removed; the uncertainty is
+    the surface's Hessian at its minimum (eq. 16).
+    """
+    dt = t - old.t
+    vel = stabilised_velocity(old.centroid, now.centroid, homography, dt)
+    iy, ix = np.unravel_index(int(np.argmin(surface)), surface.shape)
+    unc = hessian_uncertainty(ssd_hessian(surface, (int(ix), int(iy))))
+    off = match_offset(surface)
+    was = (_rnd(old.centroid[0]) + off[0], _rnd(old.centroid[1]) + off[1])
+    pvel = stabilised_velocity(was, (_rnd(now.centroid[0]), _rnd(now.centroid[1])), homography, dt)
+    d = now.disparity
+    return Entry(
+        id=old.id,
+        centroid=now.centroid,
+        npix=now.npix,
+        density=now.density,
+        rect=now.rect,
+        velocity=vel,
+        disparity=None if d is None else d[0],
+        disparity_v=None if d is None else d[1],
+        occurrences=old.occurrences + 1,
+        birth_frame=old.birth_frame,
+        birth_t=old.birth_t,
+        frame=k,
+        t=t,
+        head=head,
+        search=now.search,
+        history=[*old.history[-2:], (k, now.centroid)],
+        last_disparity=d[0] if d is not None else old.last_disparity,
+        ssd=ssd,
+        uncertainty=unc,
+        pattern_velocity=pvel,
+        pattern_history=[*old.pattern_history[-2:], pvel],
+    )
+
+
+def started(target_id: int, now: Measured, k: int, t: float, head: HeadState) -> Entry:
+    """A new entry for a present target without a partner (its first occurrence)."""
+    d = now.disparity
+    return Entry(
+        id=target_id,
+        centroid=now.centroid,
+        npix=now.npix,
+        density=now.density,
+        rect=now.rect,
+        velocity=(0.0, 0.0),
+        disparity=None if d is None else d[0],
+        disparity_v=None if d is None else d[1],
+        occurrences=1,
+        birth_frame=k,
+        birth_t=t,
+        frame=k,
+        t=t,
+        head=head,
+        search=now.search,
+        history=[(k, now.centroid)],
+        last_disparity=None if d is None else d[0],
+    )
+
+
+def held_tracked(state: DynamicList, present: list[Entry], hold_frames: int) -> Entry | None:
+    """The tracked entry, held one more frame, if it has no partner among ``present`` and
+    has been held fewer than ``hold_frames`` frames (module docstring); else None."""
+    if state.tracked_id is None or any(e.id == state.tracked_id for e in present):
+        return None
+    old = state.find(state.tracked_id)
+    if old is None or old.missed >= hold_frames:
+        return None
+    old.missed += 1
+    return old
+
+
+def _rnd(v: float) -> float:
+    return float(np.floor(v + 0.5))

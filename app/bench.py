@@ -82,17 +82,25 @@ def _time_steps(frames: list, width: int) -> dict[str, float]:
     from tracker.motion import moving_pixels
 
     p = Params().scaled_to(width)
+    motion = {
+        "opening_size": p.opening_size,
+        "motion_threshold": p.motion_threshold,
+        "gradient_threshold": p.gradient_threshold,
+        "edge_tolerance": p.edge_tolerance,
+    }
     refine, tolerant, plain = [], [], []
     for (prev, _, ph, _), (dom, _, head, _) in zip(frames, frames[1:], strict=False):
         hom = stabilising_homography(
             ph.tilt, ph.verg_dom, head.tilt, head.verg_dom, p.f_u, dom.shape[1], dom.shape[0]
         )
         t0 = time.process_time()
-        refine_homography(dom, prev, hom, max_shift=p.max_registration_shift)
+        refine_homography(
+            dom, prev, hom, fovea_fraction=p.fovea_fraction, max_shift=p.max_registration_shift
+        )
         t1 = time.process_time()
-        moving_pixels(dom, prev, hom, shift_tolerance=p.shift_tolerance)
+        moving_pixels(dom, prev, hom, **motion, shift_tolerance=p.shift_tolerance)
         t2 = time.process_time()
-        moving_pixels(dom, prev, hom, shift_tolerance=0.0)
+        moving_pixels(dom, prev, hom, **motion, shift_tolerance=0.0)
         t3 = time.process_time()
         refine.append(t1 - t0)
         tolerant.append(t2 - t1)

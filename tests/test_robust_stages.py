@@ -10,19 +10,25 @@ of them off.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
 from tracker import Params, Tracker
 from tracker.attention import pieces_of
 from tracker.correspondence import overlap_partner, predicted_rect
-from tracker.egomotion import refine_homography
+from tracker.egomotion import refine_homography as _refine_homography
 from tracker.fixation import HOME_TOLERANCE, homing
-from tracker.motion import moving_pixels
+from tracker.motion import moving_pixels as _moving_pixels
 from tracker.objects import group_objects
 from tracker.params import PAPER
 from tracker.superclasses import Segments
 from tracker.types import HeadState
+
+# the values these cases do not set: no tolerance (eq. 1), the paper's fovea and shift cap
+moving_pixels = functools.partial(_moving_pixels, shift_tolerance=0.0, edge_tolerance=0.0)
+refine_homography = functools.partial(_refine_homography, fovea_fraction=0.5, max_shift=4.0)
 
 
 def _step_edge(shift: float, w: int = 40, h: int = 30) -> np.ndarray:
@@ -110,7 +116,15 @@ def test_edge_tolerance_subtracts_delta_times_the_smaller_gradient() -> None:
 def test_negative_tolerances_are_refused() -> None:
     img = np.zeros((20, 20), np.uint8)
     with pytest.raises(ValueError, match="shift_tolerance"):
-        moving_pixels(img, img, None, shift_tolerance=-1)
+        moving_pixels(
+            img,
+            img,
+            None,
+            opening_size=3,
+            motion_threshold=6.0,
+            gradient_threshold=40.0,
+            shift_tolerance=-1,
+        )
 
 
 # --- egomotion ---------------------------------------------------------------------------------

@@ -84,7 +84,7 @@ def test_schemathesis_finds_no_server_error_and_no_schema_violation(api_url, tmp
         "--max-examples",
         "5",
         "--max-time",
-        "30",
+        "60",  # a cap for a loaded machine (it generated 180 cases in 30 s on one)
         "--seed",
         "1",
         "--workers",

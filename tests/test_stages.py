@@ -7,35 +7,61 @@ to produce its own expectation.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 import pytest
 
-from tracker.attention import attention_terms, interest, select
+from tracker.attention import attention_terms, interest
+from tracker.attention import select as _select
 from tracker.classes import ClassSet, classes
+from tracker.correspondence import correspond as _correspond
 from tracker.correspondence import (
-    correspond,
     hessian_uncertainty,
     ssd_hessian,
     ssd_ssp,
     ssd_ssp_surface,
     stabilised_velocity,
 )
+from tracker.fixation import centroid_filter as _centroid_filter
 from tracker.fixation import (
-    centroid_filter,
     in_region,
     position_increment,
     saccade_increment,
     to_counts,
     vergence_velocity,
 )
-from tracker.fovea import MovingElements, foveate
+from tracker.fovea import MovingElements
+from tracker.fovea import foveate as _foveate
 from tracker.metric import in_window, lock_on_rate
-from tracker.motion import moving_pixels, prewitt_magnitude, stabilise
+from tracker.motion import moving_pixels as _moving_pixels
+from tracker.motion import prewitt_magnitude, stabilise
 from tracker.params import Params
-from tracker.registration import mismatch, normalised_correlation, pyramid, register
-from tracker.superclasses import merge_criterion, superclasses
+from tracker.registration import mismatch, normalised_correlation, pyramid
+from tracker.registration import register as _register
+from tracker.superclasses import merge_criterion as _merge_criterion
+from tracker.superclasses import superclasses as _superclasses
+
+# The stages take every value from the caller (one home: Params). These hand-computed cases
+# state theirs: the paper's (SPEC.md), with the motion threshold of eq. 1 at 12 grey levels.
+moving_pixels = functools.partial(
+    _moving_pixels,
+    opening_size=3,
+    motion_threshold=12.0,
+    gradient_threshold=40.0,
+    shift_tolerance=0.0,
+    edge_tolerance=0.0,
+)
+foveate = functools.partial(_foveate, fovea_fraction=0.5, block=4, fraction=0.5)
+merge_criterion = functools.partial(_merge_criterion, factor=2.5, ratio=2.0 / 3.0)
+superclasses = functools.partial(_superclasses, factor=2.5, ratio=2.0 / 3.0)
+correspond = functools.partial(_correspond, l_ac=0.15)
+register = functools.partial(
+    _register, l_disp=625.0, min_pattern_std=4.0, band_rows=13, max_candidates=12
+)
+select = functools.partial(_select, min_occurrences=3)
+centroid_filter = functools.partial(_centroid_filter, weights=(0.6, 0.3, 0.1))
 
 # --------------------------------------------------------------------------------------------
 # reference implementations written for the tests (plain numpy, replicated borders)

@@ -74,7 +74,7 @@ def select(
     ids: list[int],
     interests: list[float],
     occurrences: list[int],
-    min_occurrences: int = 3,
+    min_occurrences: int,
 ) -> tuple[int | None, bool]:
     """Pick the target to attend (section 2.5).
 

@@ -86,7 +86,7 @@ def ssd_ssp(r2: np.ndarray, search: np.ndarray) -> tuple[float, tuple[int, int]]
     return float(min_val), (int(min_loc[0]), int(min_loc[1]))
 
 
-def correspond(ssd_matrix: np.ndarray, l_ac: float = 0.15) -> list[tuple[int, int, float]]:
+def correspond(ssd_matrix: np.ndarray, l_ac: float) -> list[tuple[int, int, float]]:
     """Greedy assignment of eq. 5 over a matrix of SSD' values.
 
     Parameters

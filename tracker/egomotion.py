@@ -64,8 +64,8 @@ def refine_homography(
     previous: np.ndarray,
     homography: np.ndarray | None,
     *,
-    fovea_fraction: float = 0.5,
-    max_shift: float = 4.0,
+    fovea_fraction: float,
+    max_shift: float,
 ) -> Refinement:
     """Refine the encoders' previous-to-present homography by registering the images.
 

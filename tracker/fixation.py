@@ -71,7 +71,7 @@ __all__ = [
 
 def centroid_filter(
     history: list[tuple[int, tuple[float, float]]],
-    weights: tuple[float, float, float] = (0.6, 0.3, 0.1),
+    weights: tuple[float, float, float],
 ) -> tuple[float, float]:
     """Filtered centroid of eq. 14 from the last occurrences ``(frame, (x, y))``, oldest first.
 

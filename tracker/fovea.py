@@ -48,7 +48,7 @@ class MovingElements:
         return int(self.weight.sum())
 
 
-def fovea_bounds(width: int, height: int, fraction: float = 0.5) -> tuple[int, int, int, int]:
+def fovea_bounds(width: int, height: int, fraction: float) -> tuple[int, int, int, int]:
     """Fovea rectangle ``(x0, y0, x1, y1)``, end-exclusive, centred in the image."""
     fw = max(1, int(round(width * fraction)))
     fh = max(1, int(round(height * fraction)))
@@ -60,9 +60,9 @@ def fovea_bounds(width: int, height: int, fraction: float = 0.5) -> tuple[int, i
 def foveate(
     motion: np.ndarray,
     *,
-    fovea_fraction: float = 0.5,
-    block: int = 4,
-    fraction: float = 0.5,
+    fovea_fraction: float,
+    block: int,
+    fraction: float,
 ) -> MovingElements:
     """Foveate a binary motion image into moving elements (section 2.2.1).
 

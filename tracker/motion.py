@@ -150,11 +150,11 @@ def moving_pixels(
     previous: np.ndarray,
     homography: np.ndarray | None = None,
     *,
-    opening_size: int = 3,
-    motion_threshold: float = 12.0,
-    gradient_threshold: float = 40.0,
-    shift_tolerance: float = 0.0,
-    edge_tolerance: float = 0.0,
+    opening_size: int,
+    motion_threshold: float,
+    gradient_threshold: float,
+    shift_tolerance: float,
+    edge_tolerance: float,
 ) -> np.ndarray:
     """Binary image of the moving pixels of ``present`` (section 2.1, eq. 1).
 

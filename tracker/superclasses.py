@@ -57,8 +57,8 @@ def merge_criterion(
     dens_i: float,
     dens_j: float,
     l_d: float,
-    factor: float = 2.5,
-    ratio: float = 2.0 / 3.0,
+    factor: float,
+    ratio: float,
 ) -> bool:
     """The merge criterion C(c_i, c_j) of eq. 3.
 
@@ -115,8 +115,8 @@ def superclasses(
     cls: ClassSet,
     l_d: float,
     *,
-    factor: float = 2.5,
-    ratio: float = 2.0 / 3.0,
+    factor: float,
+    ratio: float,
 ) -> Segments:
     """Merge nearby, similarly dense classes into targets (section 2.2.3, eq. 3, Appendix A).
 

@@ -12,7 +12,13 @@ from tracker.sim import Simulator
 
 # the paper's registration (SPEC.md), which these cases measure
 register = functools.partial(
-    _register, l_disp=625.0, min_pattern_std=4.0, band_rows=13, max_candidates=12
+    _register,
+    l_disp=625.0,
+    min_pattern_std=4.0,
+    band_rows=13,
+    max_candidates=12,
+    lr_tolerance=0.0,
+    uniqueness=0.0,
 )
 
 

@@ -58,7 +58,13 @@ merge_criterion = functools.partial(_merge_criterion, factor=2.5, ratio=2.0 / 3.
 superclasses = functools.partial(_superclasses, factor=2.5, ratio=2.0 / 3.0)
 correspond = functools.partial(_correspond, l_ac=0.15)
 register = functools.partial(
-    _register, l_disp=625.0, min_pattern_std=4.0, band_rows=13, max_candidates=12
+    _register,
+    l_disp=625.0,
+    min_pattern_std=4.0,
+    band_rows=13,
+    max_candidates=12,
+    lr_tolerance=0.0,
+    uniqueness=0.0,
 )
 select = functools.partial(_select, min_occurrences=3)
 centroid_filter = functools.partial(_centroid_filter, weights=(0.6, 0.3, 0.1))

@@ -372,6 +372,8 @@ class Tracker:
                 min_pattern_std=p.min_pattern_std,
                 band_rows=p.band_rows,
                 max_candidates=p.max_candidates,
+                lr_tolerance=p.lr_tolerance,
+                uniqueness=p.uniqueness,
             )
             for c in cents
         ]

@@ -55,6 +55,7 @@ PAPER: dict[str, Any] = {
     "fragment_rule": False,
     "home_after": 0.0,
     "overlap_continuation": False,
+    "lr_tolerance": 0.0,
 }
 """The fields whose defaults go beyond the paper, at the paper's values."""
 
@@ -330,6 +331,22 @@ class Params:
     )
     max_candidates: int = _p(
         12, "registration", "", 1, 10000, "Level-2 candidates tried against eq. 10 before void"
+    )
+    lr_tolerance: float = _p(
+        1.0,
+        "registration",
+        "px",
+        0.0,
+        10.0,
+        "Left-right check: void unless registering back lands this close (0: off)",
+    )
+    uniqueness: float = _p(
+        0.0,
+        "registration",
+        "",
+        0.0,
+        2.0,
+        "Void unless the best correlation beats a candidate over 1 px away by this (0: off)",
     )
     # 7. attention
     a1: float = _p(

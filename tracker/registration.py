@@ -141,6 +141,8 @@ def register_point(
     min_pattern_std: float,
     band_rows: int,
     max_candidates: int,
+    lr_tolerance: float,
+    uniqueness: float,
     batch: int = 4,
 ) -> tuple[float, float] | None:
     """Disparity ``(d*, e*)`` of one dominant-image point, or None when void (section 2.4).
@@ -159,6 +161,15 @@ def register_point(
         Height of the level-0 search band about the point's row (paper: 13).
     max_candidates : int
         Level-2 candidates tried, best correlation first.
+    lr_tolerance : float
+        Left-right consistency (beyond the paper; 0 in ``preset paper``): the match found is
+        registered back on the dominant image, and the disparity is void unless the two
+        agree within this many pixels (0: no check). Stereo matchers reject false matches so
+        (a wrong disparity drives the non-dominant vergence to a wrong depth; a void one
+        keeps the last valid one).
+    uniqueness : float
+        Void unless the accepted candidate's level-0 correlation exceeds that of every
+        refined candidate more than 1 px away by this much (beyond the paper; 0: off).
     batch : int
         Level-2 candidates refined together; within a batch eq. 10 is tested in the order of
         the refined level-0 correlation (1: the strict level-2 order).
@@ -169,6 +180,37 @@ def register_point(
         ``d = x_nondom - x_dom`` (negative: nearer than the fixation point), ``e`` the vertical
         component; None (void) if no candidate satisfies eq. 10 or the pattern is too flat.
     """
+    kw = dict(
+        l_disp=l_disp,
+        min_pattern_std=min_pattern_std,
+        band_rows=band_rows,
+        max_candidates=max_candidates,
+        uniqueness=uniqueness,
+        batch=batch,
+    )
+    got = _register_one(dom, nondom, x, y, **kw)
+    if got is None or lr_tolerance <= 0.0:
+        return got
+    back = _register_one(nondom, dom, x + got[0], y + got[1], **kw)
+    if back is None or abs(back[0] + got[0]) > lr_tolerance:
+        return None
+    return got
+
+
+def _register_one(
+    dom: Pyramid,
+    nondom: Pyramid,
+    x: float,
+    y: float,
+    *,
+    l_disp: float,
+    min_pattern_std: float,
+    band_rows: int,
+    max_candidates: int,
+    uniqueness: float,
+    batch: int,
+) -> tuple[float, float] | None:
+    """:func:`register_point` without the left-right check."""
     (h0, w0), s1, s2 = dom.shape
     xi = int(math.floor(x + 0.5))
     yi = int(math.floor(y + 0.5))
@@ -208,9 +250,12 @@ def register_point(
                 refined.append(got)
         # within a batch, eq. 10 is tested best refined (level-0) correlation first
         refined.sort(key=lambda g: -g[0])
-        for _, d, e, sx, sy in refined:
+        for c, d, e, sx, sy in refined:
             g5 = _win(nondom.levels[0], xi + d, yi + e, 2)
             if g5.shape == (5, 5) and mismatch(f5, g5) <= l_disp:
+                rival = max((g[0] for g in refined if abs(g[1] - d) > 1), default=-1.0)
+                if c - rival < uniqueness:
+                    return None
                 return (d + sx, e + sy)
     return None
 
@@ -256,6 +301,8 @@ def register(
     min_pattern_std: float,
     band_rows: int,
     max_candidates: int,
+    lr_tolerance: float,
+    uniqueness: float,
     batch: int = 4,
     pyramids: tuple[Pyramid, Pyramid] | None = None,
 ) -> list[tuple[float, float] | None]:
@@ -267,7 +314,7 @@ def register(
         The stereo pair (dominant = left camera).
     points : sequence of (x, y)
         Points of the dominant image (target centroids).
-    l_disp, min_pattern_std, band_rows, max_candidates
+    l_disp, min_pattern_std, band_rows, max_candidates, lr_tolerance, uniqueness
         See :func:`register_point`.
     pyramids : (Pyramid, Pyramid), optional
         Pre-built pyramids of the two images.
@@ -296,6 +343,8 @@ def register(
             min_pattern_std=min_pattern_std,
             band_rows=band_rows,
             max_candidates=max_candidates,
+            lr_tolerance=lr_tolerance,
+            uniqueness=uniqueness,
             batch=batch,
         )
         for px, py in points

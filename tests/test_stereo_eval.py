@@ -1,0 +1,60 @@
+"""Registration on a real stereo pair with ground truth (Middlebury 2014 "motorcycle", as
+scikit-image ships it), and the truth readers of :mod:`app.stereo_eval`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import skimage
+
+from app.stereo_eval import evaluate, grid_points, load_case, load_truth, sgbm_scores
+from tracker import Params
+from tracker.params import PAPER
+
+DATA = Path(skimage.__file__).parent / "data"
+
+
+def _motorcycle(width: int):
+    return load_case(
+        DATA / "motorcycle_left.png",
+        DATA / "motorcycle_right.png",
+        DATA / "motorcycle_disp.npz",
+        width,
+    )
+
+
+def test_a_pfm_truth_is_read_bottom_up_with_unknowns_as_nan(tmp_path) -> None:
+    # a 3 x 2 little-endian PFM: rows are stored bottom first; inf and 0 are unknown
+    rows_bottom_first = np.array([[4.0, np.inf, 6.0], [1.0, 2.0, 0.0]], "<f4")
+    path = tmp_path / "disp.pfm"
+    path.write_bytes(b"Pf\n3 2\n-1.0\n" + rows_bottom_first.tobytes())
+    got = load_truth(path)
+    np.testing.assert_array_equal(got[0], [1.0, 2.0, np.nan])
+    np.testing.assert_array_equal(got[1], [4.0, np.nan, 6.0])
+
+
+def test_the_case_is_resized_with_its_disparities_in_the_tracker_convention() -> None:
+    full, small = _motorcycle(741), _motorcycle(160)
+    assert small.left.shape == (108, 160)  # 500 * 160 / 741 = 108
+    # d = x_right - x_left is negative for a Middlebury disparity, and scales with the width
+    ratio = np.nanmedian(small.truth) / np.nanmedian(full.truth)
+    assert np.nanmax(small.truth) < 0 and ratio == pytest.approx(160 / 741, rel=0.05)
+
+
+def test_the_left_right_check_trades_wrong_disparities_for_void_ones() -> None:
+    case = _motorcycle(160)
+    pts = grid_points(case.left, case.truth)
+    paper = evaluate(case, Params().replace(**PAPER), pts)
+    checked = evaluate(case, Params(), pts)
+    sgbm = sgbm_scores(case, pts)
+    assert paper["points"] == checked["points"] == sgbm["points"] == len(pts) >= 200
+    # measured: within 1 px 0.76 -> 0.90, gross 0.19 -> 0.06, void 0.02 -> 0.21 (SGBM 0.86,
+    # 0.10, 0.08)
+    assert paper["within_1px"] <= 0.80 and paper["gross"] >= 0.15
+    assert checked["within_1px"] >= 0.88 and checked["gross"] <= 0.08
+    assert checked["void"] <= 0.25
+    assert checked["within_1px"] > sgbm["within_1px"] and checked["gross"] < sgbm["gross"]
+    # every point void with the check was registered without it: it only removes
+    assert np.all(np.isnan(checked["disparity"]) >= np.isnan(paper["disparity"]))

@@ -10,7 +10,8 @@ Typical use::
 """
 
 from .base import AXES, AxisLimits, DigitalAxis, Head, HeadFault, SimHeadAdapter, SoftLimits
-from .config import AxisConfig, ConfigError, HeadConfig, load_config, open_head
+from .config import AxisConfig, ConfigError, HeadConfig, load_config
+from .registry import DRIVERS, open_head
 from .safety import SafeHead, max_speed_toward_limit
 
 __all__ = [
@@ -18,6 +19,7 @@ __all__ = [
     "AxisLimits",
     "AxisConfig",
     "ConfigError",
+    "DRIVERS",
     "DigitalAxis",
     "Head",
     "HeadConfig",

@@ -45,7 +45,7 @@ from typing import Any
 
 from .base import AXES, AxisLimits, SoftLimits
 
-__all__ = ["ConfigError", "AxisConfig", "HeadConfig", "load_config", "open_head"]
+__all__ = ["ConfigError", "AxisConfig", "HeadConfig", "load_config"]
 
 DYNAMIXEL_BAUDS = (
     9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000,
@@ -278,29 +278,3 @@ def load_config(path: str | Path) -> HeadConfig:
         return HeadConfig.from_dict(doc)
     except ConfigError as e:
         raise ConfigError(f"{p}: {e}") from None
-
-
-def open_head(config: HeadConfig | str | Path, *, safe: bool = True) -> Any:
-    """The driver of a configuration, connected; wrapped in a SafeHead unless ``safe=False``.
-
-    Parameters
-    ----------
-    config : HeadConfig or path
-        The configuration or its file.
-    safe : bool
-        Return ``SafeHead(driver, config.limits, watchdog_s=config.watchdog_s)``.
-    """
-    cfg = config if isinstance(config, HeadConfig) else load_config(config)
-    if cfg.protocol == "dynamixel":
-        from .dynamixel import DynamixelHead
-
-        head: Any = DynamixelHead(cfg)
-    else:
-        from .ptu import PtuHead
-
-        head = PtuHead(cfg)
-    if not safe:
-        return head
-    from .safety import SafeHead
-
-    return SafeHead(head, cfg.limits, watchdog_s=cfg.watchdog_s)

@@ -6,82 +6,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 __all__ = ["main", "run_scenario"]
 
-from .progress import Progress
-
-
-def run_scenario(
-    scenario: str,
-    *,
-    fps: float = 25.0,
-    duration: float = 120.0,
-    seed: int = 1,
-    speed_scale: float = 1.0,
-    params: Any = None,
-    progress: bool | None = None,
-    faults: dict[str, float] | None = None,
-    record: str | Path | None = None,
-    rendering: str = "real",
-) -> dict[str, Any]:
-    """Run one simulated scenario headless, as fast as possible; return the JSON report.
-
-    ``rendering``: ``"real"`` (default: photographs, area sampling, lens blur) or
-    ``"classic"`` (procedural textures, one bilinear lookup, no blur: the simulator before
-    real imagery, which forgives a stabilisation's sub-pixel error).
-    """
-    from tracker import Params
-    from tracker.runner import Runner
-    from tracker.sim import RENDERINGS, SimFaults, Simulator
-
-    if rendering not in RENDERINGS:
-        raise ValueError(f"rendering must be one of {sorted(RENDERINGS)}; got {rendering!r}")
-    look = RENDERINGS[rendering]
-    sim = Simulator(
-        scenario=scenario,
-        fps=fps,
-        seed=seed,
-        duration=duration,
-        speed_scale=speed_scale,
-        faults=SimFaults(**{"lens_blur": look["lens_blur"], **(faults or {})}),
-        supersample=look["supersample"],
-        textures=look["textures"],
-    )
-    runner = Runner(sim, params=params if params is not None else Params())
-    recorder = None
-    if record is not None:  # "" = the default path
-        from .recording import Recorder, default_path
-
-        recorder = Recorder(
-            Path(record) if record else default_path(f"sim:{scenario}"),
-            source=f"sim:{scenario}",
-            scenario=scenario,
-            seed=seed,
-            fps=fps,
-            params=runner.tracker.params,
-            extra={"duration": duration, "speed_scale": speed_scale, "faults": dict(faults or {})},
-        ).attach(runner)
-    bar = Progress(f"scenario {scenario}", progress)
-    t0 = time.perf_counter()
-    try:
-        metrics = runner.run(progress=bar)
-    finally:
-        if recorder is not None:
-            recorder.close()
-    wall = time.perf_counter() - t0
-    report = metrics.report(source=f"sim:{scenario}", fps=fps, wall_s=wall)
-    report["seed"] = seed
-    report["speed_scale"] = speed_scale
-    report["params"] = runner.tracker.params.to_dict()
-    report["faults"] = dict(faults or {})
-    report["rendering"] = rendering
-    if recorder is not None:
-        report["recording"] = str(recorder.path)
-    return report
+from .headless import run_scenario
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

@@ -38,6 +38,7 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap.records import Message
 
 from tracker import FrameResult, HeadCommand, HeadState, Params, Target
+from tracker.engine import Tracker
 from tracker.runner import Runner
 from tracker.types import Uncertainty
 
@@ -45,6 +46,7 @@ from .recording import TOPICS
 
 __all__ = [
     "RecordingError",
+    "apply_action",
     "Recording",
     "RecordedFrame",
     "Event",
@@ -188,8 +190,8 @@ class Recording:
         )
 
     # --- reading --------------------------------------------------------------------------------
-    def _items(self) -> Iterator[tuple[str, Any]]:
-        """("frame", RecordedFrame) and ("event", Event) in file order."""
+    def items(self) -> Iterator[tuple[str, Any]]:
+        """("frame", RecordedFrame) and ("event", Event) in file order (read as you go)."""
         partial: dict[int, dict[str, Any]] = {}
         if self._limit == 0:
             return
@@ -211,7 +213,7 @@ class Recording:
 
     def frames(self) -> Iterator[RecordedFrame]:
         """Every complete recorded frame, in order (read from the file as you go)."""
-        for kind, item in self._items():
+        for kind, item in self.items():
             if kind == "frame":
                 yield item
 
@@ -509,7 +511,7 @@ class ReplaySource:
         self.reset()
 
     def reset(self) -> None:
-        self._items = self.recording._items()
+        self._items = self.recording.items()
         self._next: RecordedFrame | None = None
         self._events: list[Event] = []
         self.frame_index = -1
@@ -558,17 +560,22 @@ def _apply(runner: Runner, ev: Event, *, params_fixed: bool, operator: bool) -> 
         if not params_fixed and not ev.data.get("initial"):
             runner.set_params(Params.from_dict(ev.data["params"]))
         return
-    if not operator:
-        return
+    if operator:
+        apply_action(tr, ev)
+
+
+def apply_action(tracker: Tracker, ev: Event) -> None:
+    """Redo a recorded operator action on ``tracker`` (attend, release, static search,
+    reset); other events and actions (pause, step, preset, ...) change nothing of it."""
     action = ev.data.get("action")
     if action == "attend":
-        tr.attend(ev.data.get("target_id"))
+        tracker.attend(ev.data.get("target_id"))
     elif action == "release":
-        tr.attend(None)
+        tracker.attend(None)
     elif action == "static-search":
-        tr.force_static_search()
+        tracker.force_static_search()
     elif action == "reset":
-        tr.reset()
+        tracker.reset()
 
 
 def iter_rerun(

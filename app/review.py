@@ -44,7 +44,7 @@ from tracker import FrameResult, Params, RunMetrics
 from tracker.engine import Tracker
 from tracker.runner import Observed
 
-from .replay import Event, RecordedFrame, Recording, result_from_dict
+from .replay import Event, RecordedFrame, Recording, apply_action, result_from_dict
 
 __all__ = ["MODES", "SPEED_RANGE", "ReviewIndex", "ReviewRunner", "ReviewSnapshot"]
 
@@ -75,7 +75,7 @@ class ReviewIndex:
         frames: list[RecordedFrame] = []
         due: list[list[Event]] = []
         pending: list[Event] = []
-        for kind, item in recording._items():
+        for kind, item in recording.items():
             if kind != "frame":
                 pending.append(item)
                 continue
@@ -95,18 +95,6 @@ class ReviewIndex:
 
     def __len__(self) -> int:
         return self.n_frames
-
-
-def _apply_action(tracker: Tracker, ev: Event) -> None:
-    action = ev.data.get("action")
-    if action == "attend":
-        tracker.attend(ev.data.get("target_id"))
-    elif action == "release":
-        tracker.attend(None)
-    elif action == "static-search":
-        tracker.force_static_search()
-    elif action == "reset":
-        tracker.reset()
 
 
 class ReviewRunner(Observed):
@@ -348,7 +336,7 @@ class ReviewRunner(Observed):
                     return False
                 i = len(self._rr)
                 for ev in self.index.actions_before[i]:
-                    _apply_action(self.tracker, ev)
+                    apply_action(self.tracker, ev)
                 f = self.index.frames[i]
                 t0 = time.perf_counter()
                 res = self.tracker.step(f.dominant, f.nondominant, head=f.head, t=f.t)

@@ -7,7 +7,7 @@ WebSocket (``/console``, the address the viser client derives from the page's) t
 relay. The first request carries the token in the query; the reply sets it as an
 HttpOnly, SameSite=Strict cookie, which the browser then sends with the WebSocket
 handshake and the files (the viser client drops the page's query when it connects).
-The token itself is checked by the API's guard (:class:`app.api._TokenGuard`).
+The token itself is checked by the API's guard (:class:`app.api.security.TokenGuard`).
 """
 
 from __future__ import annotations

@@ -1,0 +1,73 @@
+"""Exception handlers: every refusal in the one shape of :func:`app.api.responses.error`.
+
+A route raises :class:`~app.api.responses.ApiError`, :class:`tracker.ParamError` or
+:class:`app.session.SessionError`; FastAPI's own 404/405/422 and :mod:`app.bodies`' 413/415
+are answered in the same shape.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import Response
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
+
+from app import bodies
+from app.session import SessionError
+from tracker import ParamError
+
+from .responses import ApiError, PlainJSONResponse, error, message
+
+__all__ = ["install_error_handlers"]
+
+
+async def _api_error(_: Request, exc: ApiError) -> Response:
+    return error(exc.status, exc.field, exc.message)
+
+
+async def _http_error(request: Request, exc: StarletteHTTPException) -> Response:
+    field = {404: "path", 405: "method"}.get(exc.status_code, "request")
+    headers = dict(exc.headers or {})
+    if exc.status_code == 405:  # every method of the path, not only its first route's
+        headers["Allow"] = ", ".join(_path_methods(request.app, request.scope))
+    return error(exc.status_code, field, str(exc.detail), headers=headers)
+
+
+async def _body_error(_: Request, exc: bodies.BodyError) -> Response:
+    return error(exc.status, exc.field, exc.message)
+
+
+async def _refused_value(_: Request, exc: ParamError | SessionError) -> Response:
+    return error(422, exc.field, message(exc))
+
+
+async def _validation_error(_: Request, exc: RequestValidationError) -> Response:
+    detail = []
+    for err in exc.errors():
+        names = [str(x) for x in err.get("loc", ()) if x not in ("query", "path", "body")]
+        field = names[-1] if names else "request"
+        detail.append({"field": field, "message": f"{err.get('msg', 'invalid')}"})
+    return PlainJSONResponse({"detail": detail}, status_code=422)
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Answer every refusal of ``app`` as ``{"detail": [{"field", "message"}]}``."""
+    app.add_exception_handler(ApiError, _api_error)  # type: ignore[arg-type]
+    app.add_exception_handler(StarletteHTTPException, _http_error)  # type: ignore[arg-type]
+    app.add_exception_handler(bodies.BodyError, _body_error)  # type: ignore[arg-type]
+    app.add_exception_handler(ParamError, _refused_value)  # type: ignore[arg-type]
+    app.add_exception_handler(SessionError, _refused_value)  # type: ignore[arg-type]
+    app.add_exception_handler(RequestValidationError, _validation_error)  # type: ignore[arg-type]
+
+
+def _path_methods(app: Any, scope: dict[str, Any]) -> list[str]:
+    """The methods the routes of the request's path take (the ``Allow`` of a 405)."""
+    methods: set[str] = set()
+    for route in app.routes:
+        match, _ = route.matches(scope)
+        if match != Match.NONE:
+            methods |= getattr(route, "methods", None) or set()
+    return sorted(methods)

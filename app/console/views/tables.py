@@ -1,9 +1,9 @@
-"""Pure helpers of the console (:mod:`app.console`): tables, plot series, head geometry.
+"""Pure HTML and markdown views of the console: the dynamic list, metrics, head, review,
+recordings and comparison tables.
 
 Nothing here computes any part of the tracker: every number shown is read from a
 :class:`app.session.FrameSummary`, :meth:`app.session.Session.metrics_dict` or a
-:class:`tracker.HeadState`. The only geometry is for drawing the head in 3-D (camera poses
-from the encoder angles, the closest point of the two optical axes).
+:class:`tracker.HeadState`.
 """
 
 from __future__ import annotations
@@ -13,19 +13,12 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
-
-from tracker.geometry import camera_rotation
+from .plots import target_colour
 
 __all__ = [
-    "QUANTITIES",
     "STATUS_TEXT",
-    "nice_step",
-    "y_range",
-    "fill_empty",
-    "target_colour",
-    "plot_ids",
-    "series_values",
+    "MOTION_TEXT",
+    "api_base_js",
     "dynamic_list_html",
     "metrics_html",
     "stages_html",
@@ -33,22 +26,7 @@ __all__ = [
     "review_markdown",
     "recordings_html",
     "compare_html",
-    "camera_poses",
-    "fixation_point",
-    "BASE_TO_WORLD",
-    "OBJECT_COLOURS",
 ]
-
-QUANTITIES: tuple[tuple[str, str, str, str], ...] = (
-    # key, title, weighted meaning, raw meaning (the rows of the paper's figure 11)
-    ("interest", "a) interest value I", "I (eq. 11)", "I (eq. 11)"),
-    ("density", "b) density", "a3 dens", "dens"),
-    ("npix", "c) number of moving pixels", "a1 #pix", "#pix"),
-    ("velocity", "d) velocity magnitude", "a2 |v|", "|v| (px/s)"),
-    ("timer", "e) timer term", "1 - a4 timer", "timer"),
-    ("disparity", "f) binocular disparity", "a5 disp", "disp (px)"),
-)
-"""One plot per quantity of eq. 11, in the order of the paper's figure 11."""
 
 STATUS_TEXT = {
     "tracked": "tracked",
@@ -56,152 +34,6 @@ STATUS_TEXT = {
     "new": "new",
     "listed": "",
 }
-
-_PALETTE = (
-    "#1f77b4",
-    "#ff7f0e",
-    "#2ca02c",
-    "#d62728",
-    "#9467bd",
-    "#8c564b",
-    "#e377c2",
-    "#17becf",
-    "#bcbd22",
-    "#7f7f7f",
-)
-
-BASE_TO_WORLD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
-"""Head base frame (x right, y down, z forward) to viser's world frame (z up, y forward)."""
-
-
-def nice_step(lo: float, hi: float) -> float:
-    """About (hi - lo) / 1000, rounded to 1, 2 or 5 times a power of ten."""
-    span = float(hi) - float(lo)
-    if not math.isfinite(span) or span <= 0:
-        return 1.0
-    raw = span / 1000.0
-    exp = math.floor(math.log10(raw))
-    base = 10.0**exp
-    for m in (1.0, 2.0, 5.0, 10.0):
-        if raw <= m * base * 1.0000001:
-            return float(f"{m * base:.12g}")
-    return float(f"{10 * base:.12g}")
-
-
-OBJECT_COLOURS = ("#ff7f0e", "#9467bd", "#17becf", "#8c564b", "#e377c2", "#bcbd22")
-"""Colours of the true objects in the 3-D view (no red: red is the fixation point)."""
-
-
-def target_colour(target_id: int) -> str:
-    """A fixed colour per target id (plots and tables agree)."""
-    return _PALETTE[int(target_id) % len(_PALETTE)]
-
-
-def plot_ids(summary: Any, n_top: int = 4, n_max: int = 6) -> list[int]:
-    """Targets to plot: the tracked and selected ones first, then the best by interest.
-
-    ``summary`` is the latest :class:`app.session.FrameSummary` (or None).
-    """
-    if summary is None:
-        return []
-    ranked = [t["id"] for t in sorted(summary.targets, key=lambda t: -float(t["interest"]))]
-    ids: list[int] = []
-    for tid in (summary.tracked_id, summary.selected_id):
-        if tid is not None and tid in ranked and tid not in ids:
-            ids.append(tid)
-    top = ranked[:n_top]
-    for tid in top:
-        if tid not in ids:
-            ids.append(tid)
-    for tid in ranked:
-        if len(ids) >= max(n_max - 1, n_top + 1):
-            break
-        if tid not in ids:
-            ids.append(tid)
-    return ids[:n_max]
-
-
-def y_range(
-    arrays: Sequence[np.ndarray], current: tuple[float, float] | None
-) -> tuple[float, float]:
-    """A y range holding every finite value, kept while it still fits (fewer chart rebuilds).
-
-    uPlot cannot auto-range data holding NaN (the gaps of absent targets), so the console
-    gives each plot an explicit range.
-    """
-    vals = np.concatenate([np.asarray(a, float).ravel() for a in arrays]) if arrays else []
-    vals = np.asarray(vals, float)
-    vals = vals[np.isfinite(vals)]
-    if vals.size == 0:
-        return current if current is not None else (-1.0, 1.0)
-    lo, hi = float(vals.min()), float(vals.max())
-    span = hi - lo
-    if span <= 1e-12:
-        span = max(abs(hi) * 0.2, 1e-3)
-        lo, hi = lo - span / 2, hi + span / 2
-    lo, hi = lo - 0.08 * span, hi + 0.08 * span
-    if current is not None:
-        c0, c1 = current
-        if c0 <= lo and c1 >= hi and (c1 - c0) <= 2.5 * (hi - lo):
-            return current
-    step = nice_step(0.0, (hi - lo) * 100.0)  # about span / 10
-    return (math.floor(lo / step) * step, math.ceil(hi / step) * step)
-
-
-def fill_empty(a: np.ndarray) -> np.ndarray:
-    """An all-NaN series stops uPlot drawing the series after it: give it one finite value."""
-    if a.size and not np.isfinite(a).any():
-        a = a.copy()
-        a[-1] = 0.0
-    return a
-
-
-def _value(tg: dict[str, Any], key: str, raw: bool) -> float:
-    if key == "interest":
-        v = tg.get("interest")
-    else:
-        v = (tg.get("raw") if raw else tg.get("terms") or {}).get(key)  # type: ignore[union-attr]
-    if v is None:
-        return math.nan
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return math.nan
-
-
-def series_values(
-    summaries: Sequence[Any], ids: Sequence[int], key: str, raw: bool
-) -> tuple[np.ndarray, list[np.ndarray], np.ndarray, np.ndarray]:
-    """Time series of one quantity for the plot.
-
-    Returns ``(t, per_id, tracked, reorient)``: seconds; one array per id (NaN where the
-    target is absent); the value of whichever target was tracked at each frame (NaN when
-    none); and reorientation markers (NaN except at a reorientation, where the value is the
-    top of the data so that the markers sit on the plot's upper edge).
-    """
-    n = len(summaries)
-    t = np.array([float(s.t) for s in summaries], dtype=np.float64)
-    per = [np.full(n, np.nan) for _ in ids]
-    tracked = np.full(n, np.nan)
-    index = {tid: k for k, tid in enumerate(ids)}
-    reo = np.zeros(n, dtype=bool)
-    for i, s in enumerate(summaries):
-        reo[i] = bool(s.reorientation)
-        for tg in s.targets:
-            v = _value(tg, key, raw)
-            k = index.get(tg["id"])
-            if k is not None:
-                per[k][i] = v
-            if s.tracked_id is not None and tg["id"] == s.tracked_id:
-                tracked[i] = v
-    stack = [a for a in (*per, tracked) if a.size]
-    top = (
-        np.nanmax(np.concatenate(stack))
-        if stack and np.isfinite(np.concatenate(stack)).any()
-        else 1.0
-    )
-    marks = np.where(reo, top, np.nan)
-    return t, per, tracked, marks
 
 
 def _fmt(v: Any, digits: int = 3) -> str:
@@ -399,48 +231,6 @@ def head_markdown(result: Any, counts: dict[str, int] | None) -> str:
         f"selected: {result.selected_id}",
     ]
     return "\n".join(lines)
-
-
-def camera_poses(
-    tilt: float, verg_dom: float, verg_nondom: float, baseline: float
-) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
-    """``((C_dom, R_dom), (C_nondom, R_nondom))`` in the base frame.
-
-    The dominant camera is the left one (x = -baseline / 2); R is camera-to-base.
-    """
-    dom = (np.array([-baseline / 2.0, 0.0, 0.0]), camera_rotation(tilt, verg_dom))
-    nd = (np.array([baseline / 2.0, 0.0, 0.0]), camera_rotation(tilt, verg_nondom))
-    return dom, nd
-
-
-def fixation_point(
-    c1: np.ndarray,
-    d1: np.ndarray,
-    c2: np.ndarray,
-    d2: np.ndarray,
-    fallback: float = 3.0,
-    max_range: float = 30.0,
-) -> tuple[np.ndarray, bool]:
-    """Closest point of two optical axes (midpoint of their common perpendicular).
-
-    Returns ``(point, converging)``; when the axes are parallel or meet behind the cameras,
-    the point ``fallback`` metres ahead of the baseline's middle and False.
-    """
-    d1 = d1 / np.linalg.norm(d1)
-    d2 = d2 / np.linalg.norm(d2)
-    w0 = c1 - c2
-    a, b, c = float(d1 @ d1), float(d1 @ d2), float(d2 @ d2)
-    d, e = float(d1 @ w0), float(d2 @ w0)
-    den = a * c - b * b
-    if den > 1e-10:
-        s = (b * e - c * d) / den
-        t = (a * e - b * d) / den
-        if 0.0 < s < max_range and 0.0 < t < max_range:
-            return (c1 + s * d1 + c2 + t * d2) / 2.0, True
-    mid = (c1 + c2) / 2.0
-    ahead = d1 + d2
-    ahead = ahead / (np.linalg.norm(ahead) or 1.0)
-    return mid + fallback * ahead, False
 
 
 def review_markdown(state: dict[str, Any] | None, result: Any) -> str:

@@ -1,0 +1,174 @@
+"""Tab Attention: the paper's figure 11 live (one plot per quantity of eq. 11, weighted or
+raw, reorientations marked) and the dynamic list."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import viser
+
+from ..views import (
+    QUANTITIES,
+    dynamic_list_html,
+    fill_empty,
+    plot_ids,
+    series_values,
+    target_colour,
+    y_range,
+)
+from .base import Ui
+
+__all__ = ["AttentionPanel", "N_SLOTS", "DEFAULT_WINDOW_S"]
+
+N_SLOTS = 6
+"""Target series per attention plot (>= 4 top targets plus the selected/tracked one)."""
+DEFAULT_WINDOW_S = 10.0
+
+
+class AttentionPanel:
+    """The Attention tab's widgets and the plots' update."""
+
+    def __init__(self, ui: Ui, gui: Any) -> None:
+        self.ui = ui
+        self.forced = False
+        self.dd_mode = gui.add_dropdown(
+            "values",
+            ("weighted", "raw"),
+            initial_value="weighted",
+            hint="weighted: the terms of eq. 11; raw: the unweighted features",
+        )
+        self.dd_mode.on_update(lambda _e: self._force())
+        self.sl_window = gui.add_slider(
+            "window (s)", 2.0, 20.0, 1.0, DEFAULT_WINDOW_S, hint="Seconds of history plotted"
+        )
+        self.sl_window.on_update(lambda _e: self._force())
+        self.md_plot_note = gui.add_markdown(
+            "x: seconds before the latest frame. Thick grey: the tracked target at each "
+            "time; red dots: attentional reorientations; the currently tracked target's line "
+            "is thick (selected but not tracked: thick dashed)."
+        )
+        self.plots = [
+            self._add_plot(gui, i, title) for i, (_k, title, _w, _r) in enumerate(QUANTITIES)
+        ]
+        self._series_key: list[tuple] = [()] * len(QUANTITIES)
+        self._yranges: list[tuple[float, float] | None] = [None] * len(QUANTITIES)
+        self._scale_window: list[float] = [DEFAULT_WINDOW_S] * len(QUANTITIES)
+        self.html_list = gui.add_html(dynamic_list_html(None))
+
+    def _add_plot(self, gui: Any, i: int, title: str) -> Any:
+        x = np.array([-DEFAULT_WINDOW_S, 0.0])
+        nan = np.array([np.nan, np.nan])
+        series = _series_for([], None, None)
+        return gui.add_uplot(
+            (x, *([nan] * (len(series) - 1))),
+            series,
+            title=f"{title}",
+            scales=_scales(DEFAULT_WINDOW_S),
+            legend={"show": i == 0, "live": False},
+            height=125 if i else 150,
+            aspect=2.5,
+        )
+
+    def _force(self) -> None:
+        """Redraw the plots at the next tick (a changed mode or window)."""
+        self.forced = True
+        self.ui.wake.set()
+
+    def push(self) -> None:
+        """Every plot from the session's history, and the dynamic list."""
+        hist = self.ui.session.history()
+        latest = hist[-1] if hist else None
+        raw = self.dd_mode.value == "raw"
+        window = float(self.sl_window.value)
+        t_end = latest.t if latest is not None else 0.0
+        if latest is not None:
+            hist = [s for s in hist if s.t >= t_end - window - 1e-9]
+        # the latest frame with a non-empty list (it empties briefly, e.g. at a ballistic move)
+        ref = next((s for s in reversed(hist) if s.targets), latest)
+        ids = plot_ids(ref, 4, N_SLOTS)
+        tracked = None if ref is None else ref.tracked_id
+        selected = None if ref is None else ref.selected_id
+        for i in range(len(QUANTITIES)):
+            self._push_plot(i, hist, ids, (tracked, selected), t_end, window, raw)
+        ui = self.ui
+        self.html_list.content = dynamic_list_html(
+            latest,
+            ui.session.control_state().get("attending"),
+            api_port=ui.api_port,
+            query=ui.token_query("?"),
+        )
+
+    def _push_plot(
+        self,
+        i: int,
+        hist: list[Any],
+        ids: list[int],
+        marked: tuple[int | None, int | None],
+        t_end: float,
+        window: float,
+        raw: bool,
+    ) -> None:
+        key, title, w_name, r_name = QUANTITIES[i]
+        plot = self.plots[i]
+        if len(hist) >= 2:
+            t, per, trk, marks = series_values(hist, ids, key, raw)
+            t = t - t_end
+        else:
+            t = np.array([-window, 0.0])
+            per, trk, marks = [], np.full(2, np.nan), np.full(2, np.nan)
+        slots = [per[k] if k < len(per) else np.full(t.shape, np.nan) for k in range(N_SLOTS)]
+        yr = y_range([trk, *slots], self._yranges[i])
+        if yr != self._yranges[i] or window != self._scale_window[i]:
+            self._yranges[i] = yr
+            self._scale_window[i] = window
+            plot.scales = _scales(window, yr)
+        top = yr[1] - 0.05 * (yr[1] - yr[0])
+        marks = np.where(np.isfinite(marks), top, np.nan)
+        cols = [fill_empty(trk), *[fill_empty(a) for a in slots], marks]
+        skey = (tuple(ids), *marked)
+        if self._series_key[i] != skey:
+            self._series_key[i] = skey
+            plot.series = _series_for(ids, *marked)
+        full = f"{title} — {r_name if raw else w_name}"
+        if plot.title != full:
+            plot.title = full
+        plot.data = (t, *cols)
+
+
+def _scales(window: float, yr: tuple[float, float] = (-1.0, 1.0)) -> dict[str, Any]:
+    return {
+        "x": {"time": False, "range": (-float(window), 0.0)},
+        "y": {"auto": False, "range": (float(yr[0]), float(yr[1]))},
+    }
+
+
+def _series_for(ids: list[int], tracked: int | None, selected: int | None) -> tuple:
+    """uPlot series: time, the tracked target, :data:`N_SLOTS` targets, reorientations."""
+    series = [
+        viser.uplot.Series(label="t (s)"),
+        viser.uplot.Series(label="tracked (at each t)", stroke="rgba(0,0,0,0.22)", width=7),
+    ]
+    for k in range(N_SLOTS):
+        if k < len(ids):
+            tid = ids[k]
+            tag = " tracked" if tid == tracked else (" selected" if tid == selected else "")
+            series.append(
+                viser.uplot.Series(
+                    label=f"T{tid}{tag}",
+                    stroke=target_colour(tid),
+                    width=3.0 if tag else 1.25,
+                    dash=() if tid == tracked or not tag else (6, 3),
+                )
+            )
+        else:
+            series.append(viser.uplot.Series(label=" ", stroke="rgba(0,0,0,0)", width=1))
+    series.append(
+        viser.uplot.Series(
+            label="reorientation",
+            stroke="rgba(0,0,0,0)",
+            width=1,
+            points={"show": True, "size": 8, "fill": "#e00000", "stroke": "#e00000"},
+        )
+    )
+    return tuple(series)

@@ -1,0 +1,190 @@
+"""Tab Live: run control, source, recording, top-down attention, overlay toggles, legend."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from app.overlay import LAYERS, LEGEND
+
+from .base import NONE, Ui
+
+__all__ = ["LivePanel"]
+
+
+class LivePanel:
+    """The Live tab's widgets, each with its callback beside it."""
+
+    def __init__(self, ui: Ui, gui: Any) -> None:
+        self.ui = ui
+        session = ui.session
+        self.md_pair = gui.add_markdown(
+            "Stereo pair as in the paper: **non-dominant (right) | dominant (left)** "
+            "(floating window, top left). Click a target on the dominant image (or on the "
+            "dominant camera's image in the 3-D view) to attend to it."
+        )
+        self.md_attending = gui.add_markdown("", visible=False)
+        self.num_frame = gui.add_number("frame", 0, disabled=True, hint="Frames done (live)")
+        self.md_status = gui.add_markdown("")
+        self.btn_run = gui.add_button_group("Run", ("Pause", "Resume", "Step", "Reset"))
+        self.btn_run.on_click(self._on_run)
+        self.btn_static = gui.add_button(
+            "Force static search", hint="Empty the dynamic list and return to static search"
+        )
+        self.btn_static.on_click(lambda _e: ui.call(session.static_search))
+        self.dd_source = gui.add_dropdown(
+            "source",
+            tuple(session.sources()),
+            initial_value=session.source,
+            hint="Camera pair / scenario, or a recording (replay:<path>) to review",
+        )
+        self.dd_source.on_update(self._on_source)
+        with gui.add_folder("Recording"):
+            self._build_recording(gui)
+        with gui.add_folder("Top-down attention"):
+            self.dd_attend = gui.add_dropdown(
+                "target", (NONE,), initial_value=NONE, hint="A target of the latest frame"
+            )
+            self.btn_attend = gui.add_button_group("attend", ("Attend", "Release"))
+            self.btn_attend.on_click(self._on_attend)
+        with gui.add_folder("Overlays"):
+            self.layer_boxes = {
+                name: gui.add_checkbox(name, True, hint=LEGEND.get(name, name)) for name in LAYERS
+            }
+        with gui.add_folder("Legend"):
+            lines = ["Display: **non-dominant (right) | dominant (left)**, as in the paper.", ""]
+            lines += [f"- **{k}**: {v}" for k, v in LEGEND.items()]
+            self.md_legend = gui.add_markdown("\n".join(lines))
+        self._last_ids: tuple[int, ...] = ()
+
+    def _build_recording(self, gui: Any) -> None:
+        self.cb_record = gui.add_checkbox(
+            "Record",
+            False,
+            hint="Record every frame to MCAP in the recordings folder (the tracker restarts "
+            "from static search as the recording starts)",
+        )
+        self.cb_record.on_update(self._on_record)
+        self.md_recording = gui.add_markdown("Not recording.")
+
+    # --- callbacks (viser's thread pool) ---------------------------------------------------
+    def _on_run(self, event: Any) -> None:
+        s = self.ui.session
+        fn = {"Pause": s.pause, "Resume": s.resume, "Step": s.step, "Reset": s.reset}.get(
+            event.target.value
+        )
+        if fn is not None:
+            self.ui.call(fn, client=event)
+
+    def _on_source(self, event: Any) -> None:
+        if event.client is None:
+            return  # the echo of a server-side update
+        session = self.ui.session
+        value = self.dd_source.value
+        if value == session.source:
+            return
+        try:
+            session.set_source(value)
+        except ValueError as exc:  # SessionError is a ValueError
+            self.ui.notify(event.client, "Source refused", str(exc))
+            self.dd_source.value = session.source
+
+    def _on_record(self, event: Any) -> None:
+        if event.client is None:
+            return  # the echo of a server-side update
+        session = self.ui.session
+        want = bool(self.cb_record.value)
+        if want == session.recording_state()["recording"]:
+            return
+        fn = session.start_recording if want else session.stop_recording
+        self.ui.call(fn, client=event)
+        self.ui.mark("recording")
+
+    def _on_attend(self, event: Any) -> None:
+        session = self.ui.session
+        if event.target.value == "Release":
+            self.ui.call(session.attend, None, client=event)
+            return
+        value = self.dd_attend.value
+        if value == NONE:
+            self.ui.notify(event.client, "Attend", "Choose a target first")
+            return
+        try:
+            tid = int(str(value).split()[1])
+        except (IndexError, ValueError):
+            return
+        self.ui.call(session.attend, tid, client=event)
+
+    # --- updates (the console's update thread) -------------------------------------------
+    def layers(self) -> list[str]:
+        """The overlay layers switched on."""
+        return [k for k, box in self.layer_boxes.items() if box.value]
+
+    def sync_control(self) -> None:
+        """Source dropdown and the top-down attention note from the session."""
+        session = self.ui.session
+        st = session.control_state()
+        if self.dd_source.value != st["source"]:
+            if st["source"] not in self.dd_source.options:
+                self.dd_source.options = tuple(session.sources())
+            self.dd_source.value = st["source"]
+        att = st.get("attending")
+        if att is None:
+            self.md_attending.visible = False
+        else:
+            self.md_attending.content = (
+                f"> **Top-down attention: target {att}** (released when lost)"
+            )
+            self.md_attending.visible = True
+
+    def sync_sources(self) -> None:
+        """The source dropdown's options (recordings come and go)."""
+        session = self.ui.session
+        sources = tuple(session.sources())
+        if tuple(self.dd_source.options) != sources:
+            self.dd_source.options = sources
+            if self.dd_source.value != session.source:
+                self.dd_source.value = session.source
+
+    def sync_recording(self) -> None:
+        """The Record checkbox and its note."""
+        session = self.ui.session
+        st = session.recording_state()
+        if bool(self.cb_record.value) != st["recording"]:
+            self.cb_record.value = st["recording"]
+        self.cb_record.disabled = session.reviewing
+        if st["recording"]:
+            text = f"**Recording** to `{st['path']}` · {st['frames']} frames"
+        elif session.reviewing:
+            text = "Reviewing a recording: choose a live source to record."
+        elif st["last"]:
+            text = f"Not recording. Last: `{st['last']}`"
+        else:
+            text = "Not recording."
+        if self.md_recording.content != text:
+            self.md_recording.content = text
+
+    def push_status(self, res: Any) -> None:
+        """Run state line, the attend dropdown's targets (of ``res``), control."""
+        session = self.ui.session
+        st = session.control_state()
+        motion = "-" if res is None else res.motion.replace("_", " ")
+        txt = (
+            f"**{'paused' if st['paused'] else 'running'}** · source `{st['source']}` · "
+            f"motion: **{motion}** · tracked: {None if res is None else res.tracked_id} · "
+            f"selected: {None if res is None else res.selected_id} · "
+            f"{session.engine_rate():.1f} pairs/s"
+        )
+        if self.md_status.content != txt:
+            self.md_status.content = txt
+
+    def push_targets(self, res: Any) -> None:
+        """The attend dropdown: the targets of the latest frame."""
+        ids = tuple(sorted(t.id for t in res.targets)) if res is not None else ()
+        if ids != self._last_ids:
+            self._last_ids = ids
+            opts = tuple(f"target {i}" for i in ids) or (NONE,)
+            current = self.dd_attend.value
+            self.dd_attend.options = opts
+            if current in opts:
+                self.dd_attend.value = current
+        self.sync_control()

@@ -1,0 +1,126 @@
+"""The floating stereo pair: non-dominant (right) | dominant (left), as in the paper.
+
+The console renders the pair once per frame into :class:`app.display.DisplayImages`; the
+panel shows it as two ``<img>`` on the API's MJPEG streams of that rendering
+(``?view=console``), and a click on the dominant image posts ``/api/attend-at``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import viser
+
+from app.display import DisplayImages
+from app.overlay import draw_frame_code, render_view, to_jpeg
+
+from ..views import api_base_js
+from .base import Ui
+
+__all__ = ["PANEL_WIDTH", "PairPanel"]
+
+PANEL_WIDTH = 320
+"""Display width of each image of the pair (css px; 2x a 160x120 source)."""
+
+
+class PairPanel:
+    """The pair's floating panel, and the rendering of each frame for it."""
+
+    def __init__(self, ui: Ui, gui: Any) -> None:
+        self.ui = ui
+        self.panel = gui.add_panel()
+        with self.panel.add_tab("Stereo pair", viser.Icon.CAMERA):
+            self.html_pair = gui.add_html(self.html())
+        w, h = ui.image_size
+        ph = int(PANEL_WIDTH * h / w) + 110
+        self.panel.float(x=8, y=8, width=2 * PANEL_WIDTH + 44, height=ph)
+
+    def render(
+        self, snap: Any, layers: list[str], display: DisplayImages, frame_code: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Draw ``snap``'s pair with ``layers`` and publish it; (dominant, non-dominant) RGB."""
+        res = snap.result
+        params = self.ui.session.params
+        label = f"frame {res.frame}"
+        h, w = snap.frame.dominant.shape
+        if (w, h) != self.ui.image_size:
+            self.ui.image_size = (w, h)
+            self.html_pair.content = self.html()
+        scale = 2 if w <= PANEL_WIDTH else 1
+        views = []
+        for camera, image in (
+            ("nondominant", snap.frame.nondominant),
+            ("dominant", snap.frame.dominant),
+        ):
+            rgb = render_view(
+                image, res, params, camera=camera, layers=layers, scale=scale, label=label
+            )
+            if frame_code:
+                draw_frame_code(rgb, res.frame)
+            views.append(rgb)
+        nd, dom = views
+        display.publish(res.frame, to_jpeg(dom), to_jpeg(nd))
+        return dom, nd
+
+    def html(self) -> str:
+        """The pair panel: two <img> on the API's MJPEG streams of the console's rendering;
+        a click on the dominant one posts its source pixel to ``/api/attend-at``."""
+        if self.ui.api_port is None:
+            return "<p>No HTTP API runs with this console: the stereo pair is not shown.</p>"
+        w, h = self.ui.image_size
+        tok = self.ui.token_query()
+        api = api_base_js(self.ui.api_port)
+        height = round(PANEL_WIDTH * h / w)
+        return (
+            '<div style="display:flex;gap:8px">'
+            + _img(api, tok, height, "nondominant", "non-dominant (right camera)")
+            + _img(
+                api,
+                tok,
+                height,
+                "dominant",
+                "dominant (left camera): click a target to attend",
+                f' title="Click a target to attend to it" onclick="{_click_js(api, tok, w, h)}"',
+                cursor="crosshair",
+            )
+            + '</div><div id="otelo-click" style="font-size:12px;min-height:1.3em"></div>'
+        )
+
+
+def _click_js(api: str, tok: str, w: int, h: int) -> str:
+    """The dominant image's click handler: its source pixel to ``/api/attend-at``."""
+    return (
+        "var r=this.getBoundingClientRect();"
+        f"var x=(event.clientX-r.left)*{w}/r.width-0.5,"
+        f"y=(event.clientY-r.top)*{h}/r.height-0.5;"
+        "var m=document.getElementById('otelo-click');"
+        f"fetch({api}+'/api/attend-at?x='+x.toFixed(1)+'&y='+y.toFixed(1)+'{tok}',"
+        "{method:'POST'}).then(function(q){return q.json().then(function(j){"
+        "m.textContent=q.ok?'Attending to target '+j.target_id:"
+        "(j.detail&&j.detail[0]?j.detail[0].message:'refused');});})"
+        ".catch(function(e){m.textContent='API unreachable: '+e;});"
+    )
+
+
+def _img(
+    api: str,
+    tok: str,
+    height: int,
+    camera: str,
+    caption: str,
+    extra: str = "",
+    cursor: str = "default",
+) -> str:
+    """One camera's ``<img>`` on its stream of the console's view."""
+    # innerHTML runs no <script>: the stream's address is set by the handler of the
+    # placeholder's load error, from the page's own location
+    path = f"/api/stream/{camera}.mjpg?view=console{tok}"
+    load = f"this.onerror=null;this.src={api}+'{path}'"
+    return (
+        f'<figure style="margin:0"><img id="otelo-{camera}" crossorigin="anonymous" '
+        f'src="data:," onerror="{load}" '
+        f'width="{PANEL_WIDTH}" height="{height}" alt="{caption}" '
+        f'style="display:block;background:#000;image-rendering:pixelated;cursor:{cursor}"{extra}>'
+        f'<figcaption style="font-size:12px">{caption}</figcaption></figure>'
+    )

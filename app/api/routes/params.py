@@ -12,8 +12,7 @@ from fastapi import APIRouter, Query
 from fastapi import Path as PathParam
 from fastapi.responses import Response
 
-from app.session import _PRESET_NAME as PRESET_NAME
-from app.session import Session, SessionError
+from app.session import PRESET_NAME, Session, SessionError
 from tracker import GROUPS, Params
 
 from ..deps import JsonObject, SessionDep

@@ -1,0 +1,451 @@
+"""The :class:`Session`: one source, one tracker, one runner, shared by every interface."""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from tracker import FrameResult, ParamError, Params
+
+from ..loop import Runner
+from .errors import SessionError
+from .events import Events
+from .presets import PresetStore
+from .recordings import RecordingControls
+from .review import ReviewControls
+from .sources import REPLAY_PREFIX, SOURCES, SourceOptions, close_source, open_runner
+from .summaries import FrameSummary, Rates, summarise, target_in, target_status
+
+__all__ = ["Session"]
+
+
+class Session(ReviewControls, RecordingControls):
+    """Engine, source and controls of one live experiment.
+
+    Parameters
+    ----------
+    source : str
+        One of :data:`SOURCES`.
+    fps : float
+        Frame rate of the simulated cameras (live: frames are paced in real time).
+    seed : int
+        Simulator seed.
+    realtime : bool
+        Pace the loop at ``fps`` (live mode); False runs as fast as possible.
+    params : Params, optional
+        Initial parameters (default: the preset for ``fps``).
+    presets_dir : Path
+        Folder of named parameter presets (JSON files).
+    recordings_dir : Path
+        Default folder of recordings (listed as ``replay:`` sources).
+    history_s : float
+        Seconds of frame summaries kept for the time-series plots.
+    head : optional
+        A head driver for camera sources (``read()``/``command()``/``stop()``).
+    engine_process : bool
+        Run a simulated head's closed loop in its own process
+        (:class:`tracker.engine_process.ProcessRunner`, the default: the servers' threads
+        then do not share the engine's interpreter lock) or in a thread of this one.
+
+    Review of a recording (source ``replay:<path>``): the session drives an
+    :class:`app.review.ReviewRunner` instead of the simulator's runner; every view works on
+    the replayed frames. Timeline: :meth:`review_state`, :meth:`review_seek`,
+    :meth:`review_play`, :meth:`review_pause`, :meth:`review_step`, :meth:`review_speed`,
+    :meth:`review_loop`, :meth:`review_mode` (``as_recorded`` shows the recorded results;
+    ``rerun`` feeds the recorded pairs to a tracker with the current parameters),
+    :meth:`review_wait`, :meth:`review_recorded_params` and :meth:`review_compare`
+    (:mod:`app.session.review`). Each raises :class:`SessionError` when the source is not a
+    recording or a value is out of range. Recording and the recordings folder:
+    :meth:`start_recording`, :meth:`list_recordings`, :meth:`rename_recording`,
+    :meth:`delete_recording` (:mod:`app.session.recordings`).
+    """
+
+    runner: Runner
+
+    def __init__(
+        self,
+        source: str = "sim:B",
+        *,
+        fps: float = 25.0,
+        seed: int = 1,
+        realtime: bool = True,
+        params: Params | None = None,
+        presets_dir: Path | str = "presets",
+        recordings_dir: Path | str = "recordings",
+        history_s: float = 20.0,
+        head: Any = None,
+        engine_process: bool = True,
+    ) -> None:
+        self.engine_process = engine_process
+        self.head = head
+        self.fps = float(fps)
+        self.seed = int(seed)
+        self.realtime = realtime
+        self._presets = PresetStore(presets_dir)
+        self._initial = params if params is not None else Params.preset(Params.rate_preset(fps))
+        self._events = Events()
+        self._history: deque[FrameSummary] = deque(maxlen=max(10, int(history_s * fps)))
+        self._hist_lock = threading.Lock()
+        self._rates = Rates()
+        self.params_version = 0
+        self.recordings_dir = Path(recordings_dir)
+        self._recorder: Any = None
+        self._last_recording: str | None = None
+        self._source = ""
+        self._live_paused = False
+        self._compare_cache: tuple[tuple[str, str], dict[str, Any]] | None = None
+        self._catalog: Any = None
+        self._install(source, self._make_runner(source, self._initial))
+
+    @property
+    def presets_dir(self) -> Path:
+        """Folder of the named parameter presets."""
+        return self._presets.folder
+
+    @presets_dir.setter
+    def presets_dir(self, folder: Path | str) -> None:
+        self._presets = PresetStore(folder)
+
+    # --- source ---------------------------------------------------------------------------
+    def _make_runner(self, source: str, params: Params) -> Runner:
+        """The runner of ``source`` (nothing of the session changes); SessionError if not."""
+        opts = SourceOptions(
+            self.fps, self.seed, self.realtime, self.engine_process, self.head, self.recordings_dir
+        )
+        runner = open_runner(source, params, opts)
+        listen = getattr(runner, "add_state_listener", None)
+        if callable(listen):  # a review: its timeline changes by itself while playing
+            listen(lambda: self._emit("review", self.review_state()))
+        return runner
+
+    def _install(self, source: str, runner: Runner) -> None:
+        runner.add_listener(self._on_frame)
+        self.runner = runner
+        self._source = source
+        with self._hist_lock:
+            self._history.clear()
+        self._rates.clear()
+
+    @property
+    def source(self) -> str:
+        """The current source spec."""
+        return self._source
+
+    @property
+    def reviewing(self) -> bool:
+        """Whether the source is a recording (review mode)."""
+        return self._source.startswith(REPLAY_PREFIX)
+
+    def sources(self) -> list[str]:
+        """The live sources, then ``replay:<path>`` of every readable recording of
+        :attr:`recordings_dir` (newest first); the current source is always listed."""
+        out = list(SOURCES)
+        try:
+            recs = self.catalog.list()
+        except OSError:
+            recs = []
+        for r in recs:
+            if r.get("readable"):
+                out.append(REPLAY_PREFIX + str(self.recordings_dir / r["name"]))
+        if self._source and self._source not in out:
+            out.append(self._source)
+        return out
+
+    def set_source(self, source: str) -> None:
+        """Switch to another source (the tracker starts afresh, parameters are kept).
+
+        ``replay:<path>`` opens a recording for review (paused at its first frame, mode
+        ``as_recorded``); a path that is not found as given is looked for in
+        :attr:`recordings_dir` (``.mcap`` may be left out). A missing, unreadable or invalid
+        file raises :class:`SessionError` (field ``source``) with the reader's one-line
+        message, and nothing changes.
+        """
+        runner = self._make_runner(source, self.params)  # refuses before anything changes
+        self.stop_recording()
+        old = self.runner
+        if old is not None:
+            if not self.reviewing:
+                self._live_paused = old.paused
+            old.stop()
+            close_source(old)
+        self._install(source, runner)
+        if self.reviewing:
+            runner.start(paused=True)
+            self._review().seek(0)
+        else:
+            runner.start(paused=self._live_paused)
+        self._emit("source", {"source": source})
+        if self.reviewing:
+            self._emit("review", self.review_state())
+
+    # --- lifecycle --------------------------------------------------------------------------
+    def start(self, *, paused: bool = False) -> None:
+        """Start the loop (paused or running)."""
+        self.runner.start(paused=paused)
+
+    def stop(self) -> None:
+        """Finish any recording, stop the loop and release the source."""
+        self.stop_recording()
+        self.runner.stop()
+        close_source(self.runner)
+
+    # --- parameters ---------------------------------------------------------------------------
+    @property
+    def params(self) -> Params:
+        """The tracker's parameters now."""
+        return self.runner.tracker.params
+
+    def set_params(self, changes: dict[str, Any], *, replace: bool = False) -> Params:
+        """Apply a validated parameter change from the next frame (all or nothing).
+
+        ``replace=True`` takes ``changes`` as the whole set (missing fields: defaults).
+        Raises :class:`tracker.ParamError` naming the field and its range; nothing changes
+        then.
+        """
+        if not isinstance(changes, dict):
+            raise ParamError("params", "expected an object of parameter fields")
+        if replace:
+            new = Params.from_dict(changes)
+        else:
+            new = Params.from_dict({**self.params.to_dict(), **changes})
+        return self._apply(new)
+
+    def _apply(self, new: Params) -> Params:
+        with self.runner.locked():
+            self.runner.set_params(new)
+            if self._recorder is not None:
+                self._recorder.params_changed(new)
+        self.params_version += 1
+        self._emit("params", new.to_dict())
+        return new
+
+    def reset_params(self, group: str | None = None) -> Params:
+        """Back to the paper's values, for every field or one group of fields."""
+        paper = Params()
+        if group is None:
+            return self._apply(paper)
+        names = [f.name for f in Params.fields_info() if f.group == group]
+        if not names:
+            groups = sorted({f.group for f in Params.fields_info()})
+            raise SessionError("group", f"must be one of {groups}; got {group!r}")
+        return self.set_params({n: getattr(paper, n) for n in names})
+
+    # --- presets ------------------------------------------------------------------------------
+    def list_presets(self) -> list[str]:
+        """The saved presets' names."""
+        return self._presets.names()
+
+    def save_preset(self, name: str) -> Path:
+        """Save the current parameters as preset ``name``; its file."""
+        path = self._presets.save(name, self.params)
+        self._emit("presets", self.list_presets())
+        return path
+
+    def load_preset(self, name: str) -> Params:
+        """Make preset ``name`` the current parameters."""
+        new = self._apply(self._presets.load(name))
+        self._operator("preset", name=name)
+        return new
+
+    # --- run control --------------------------------------------------------------------------
+    def _controlled(self, action: str, **fields: Any) -> None:
+        self._operator(action, **fields)
+        self._emit("control", self.control_state())
+        self._review_echo()
+
+    def pause(self) -> None:
+        """Hold the loop at the current frame."""
+        self.runner.pause()
+        self._controlled("pause")
+
+    def resume(self) -> None:
+        """Run again."""
+        self.runner.resume()
+        self._controlled("resume")
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` frames; pauses first if running."""
+        r = self.runner
+        if not r.paused:
+            r.pause()
+        r.request_step(n)
+        self._controlled("step", n=n)
+
+    def reset(self) -> None:
+        """Back to the first frame with a fresh tracker (a review: its first frame)."""
+        if self.reviewing:
+            self.runner.reset()
+            self._emit("control", self.control_state())
+            self._emit("review", self.review_state())
+            return
+        if self._recorder is not None:  # a recording holds one run from a fresh tracker
+            self.stop_recording()
+        self.runner.reset()
+        with self._hist_lock:
+            self._history.clear()
+        self._emit("control", self.control_state())
+
+    def _no_review(self, field: str, what: str) -> None:
+        if self.reviewing:
+            raise SessionError(
+                field,
+                f"{what} is not available while reviewing a recording (the re-run applies the "
+                "recorded operator actions); switch to a live source",
+            )
+
+    def static_search(self) -> None:
+        """Empty the dynamic list and return to static search."""
+        self._no_review("action", "static search")
+        with self.runner.locked():
+            self.runner.tracker.force_static_search()
+            self._operator("static-search")
+        self._emit("control", self.control_state())
+
+    def attend(self, target_id: int | None) -> None:
+        """Top-down attention to a target of the latest frame (None releases)."""
+        self._no_review("target_id", "top-down attention")
+        if target_id is not None:
+            snap = self.latest()
+            ids = [] if snap is None else [t.id for t in snap.result.targets]
+            if target_id not in ids:
+                raise SessionError("target_id", f"no target {target_id} now; targets: {ids}")
+        with self.runner.locked():
+            self.runner.tracker.attend(target_id)
+            if target_id is None:
+                self._operator("release")
+            else:
+                self._operator("attend", target_id=target_id)
+        self._emit("control", self.control_state())
+
+    def target_at(self, x: float, y: float) -> int | None:
+        """The target of the latest frame under pixel (x, y) of the dominant image.
+
+        UI picking, not part of the paper: the target whose box (grown by 2 px) holds the
+        point or whose centroid is within 8 px, the nearest centroid first; None if none.
+        """
+        return target_in(self.latest(), x, y)
+
+    def attend_at(self, x: float, y: float) -> int:
+        """Attend to :meth:`target_at` (x, y); SessionError if no target is there."""
+        for name, v in (("x", x), ("y", y)):
+            if not isinstance(v, int | float) or not math.isfinite(v):
+                raise SessionError(name, f"must be a finite number of pixels; got {v!r}")
+        snap = self.latest()
+        if snap is not None:
+            h, w = snap.frame.dominant.shape
+            for name, v, top in (("x", x, w), ("y", y, h)):
+                if not -0.5 <= v <= top - 0.5:
+                    raise SessionError(name, f"must be in [-0.5, {top - 0.5:g}]; got {v:g}")
+        tid = target_in(snap, x, y)
+        if tid is None:
+            raise SessionError("target", f"no target at pixel ({x:.0f}, {y:.0f})")
+        self.attend(tid)
+        return tid
+
+    def control_state(self) -> dict[str, Any]:
+        """paused, frame, source, attending, recording."""
+        r = self.runner
+        return {
+            "paused": r.paused,
+            "frame": r.frames_done,
+            "source": self._source,
+            "attending": r.tracker.attending,
+            "recording": self._recorder is not None,
+        }
+
+    # --- frames -------------------------------------------------------------------------------
+    def latest(self) -> Any:
+        """The latest :class:`tracker.runner.Snapshot` (None before the first frame)."""
+        return self.runner.latest()
+
+    @property
+    def frames_done(self) -> int:
+        """Frames processed since the source opened (or was reset)."""
+        return self.runner.frames_done
+
+    def history(self) -> list[FrameSummary]:
+        """The summaries of the processed frames of the last ``history_s`` seconds."""
+        with self._hist_lock:
+            return list(self._history)
+
+    def _on_frame(self, snap: Any) -> None:
+        res = snap.result
+        self._rates.add(res)
+        if getattr(snap, "jump", False):  # review: a seek, the history is rebuilt
+            n = self._history.maxlen or 500
+            past = self._review().recent_results(snap.seq, n)
+            hist = [summarise(r) for r in past if r.processed]
+            with self._hist_lock:
+                self._history.clear()
+                self._history.extend(hist)
+        elif res.processed:
+            summary = summarise(res)
+            with self._hist_lock:
+                self._history.append(summary)
+        self._emit("frame", snap)
+
+    # --- events ---------------------------------------------------------------------------
+    def subscribe(self, fn: Callable[[str, Any], None]) -> Callable[[], None]:
+        """Call ``fn(kind, payload)`` on every event; returns the unsubscribe function.
+
+        Kinds: ``frame`` (a :class:`Snapshot`, from the engine thread: keep it short),
+        ``params`` (dict), ``control`` (dict), ``source`` (dict), ``presets`` (list),
+        ``recording`` (:meth:`recording_state`), ``recordings`` (:meth:`list_recordings`,
+        after a rename or delete) and ``review`` (:meth:`review_state`).
+        """
+        return self._events.subscribe(fn)
+
+    def _emit(self, kind: str, payload: Any) -> None:
+        self._events.emit(kind, payload)
+
+    # --- summaries for the interfaces -----------------------------------------------------
+    def engine_rate(self) -> float:
+        """Frames per second over the last ~64 frames (wall clock)."""
+        return self._rates.per_second()
+
+    def head_status(self) -> dict[str, Any] | None:
+        """The head driver's ``status()`` (ok, state, message, last_error, axes, ...), or
+        None without a driver (a simulated head); a failing ``status()`` is reported as a
+        fault, never raised."""
+        status = getattr(self.head, "status", None)
+        if not callable(status):
+            return None
+        try:
+            return dict(status())
+        except Exception as exc:  # noqa: BLE001 - the status route must answer during a fault
+            return {"ok": False, "state": "fault", "message": f"status failed: {exc}"}
+
+    def state_dict(self) -> dict[str, Any]:
+        """The latest frame: targets with terms, selection, motion, head, and the head
+        driver's status under ``head_status`` (``GET /api/state``)."""
+        snap = self.latest()
+        out: dict[str, Any] = {
+            **self.control_state(),
+            "params_version": self.params_version,
+            "head_status": self.head_status(),
+        }
+        if snap is None:
+            out.update(result=None, counts=None)
+            return out
+        res: FrameResult = snap.result
+        p = self.params
+        d = res.to_dict()
+        for tg in d["targets"]:
+            tg["status"] = target_status(res, tg["id"])
+        out["result"] = d
+        out["counts"] = res.head.counts(p.counts_per_deg_tilt, p.counts_per_deg_verg)
+        out["frame_index"] = snap.frame.index
+        if self.reviewing:
+            out["review"] = self.review_state()
+        return out
+
+    def metrics_dict(self) -> dict[str, Any]:
+        """The live per-target table, reorientations, pairs/s, ms per stage."""
+        rep = self.runner.metrics.report(source=self._source, fps=self.fps)
+        rep["pairs_per_s"] = self.engine_rate()
+        rep["stage_ms_recent"] = self._rates.stage_ms()
+        return rep

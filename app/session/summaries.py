@@ -1,0 +1,111 @@
+"""What the interfaces show of frames, read from the engine's results (nothing computed):
+the frame summaries of the attention plots, target picking, rates."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+from tracker import STAGES, FrameResult
+
+__all__ = ["FrameSummary", "Rates", "summarise", "target_in", "target_status"]
+
+
+@dataclass(frozen=True)
+class FrameSummary:
+    """What the attention plots need of one processed frame (section 2.5, figure 11)."""
+
+    frame: int
+    t: float
+    motion: str
+    selected_id: int | None
+    tracked_id: int | None
+    reorientation: bool
+    targets: tuple[dict[str, Any], ...]  # id, interest, terms, raw, occurrences, status
+
+
+def target_status(res: FrameResult, target_id: int) -> str:
+    """``tracked``, ``selected`` (selected but not tracked), ``new`` or ``listed``."""
+    if target_id == res.tracked_id:
+        return "tracked"
+    if target_id == res.selected_id:
+        return "selected"
+    tg = res.target(target_id)
+    return "new" if tg is not None and tg.new else "listed"
+
+
+def summarise(res: FrameResult) -> FrameSummary:
+    """The :class:`FrameSummary` of one result."""
+    return FrameSummary(
+        frame=res.frame,
+        t=res.t,
+        motion=res.motion,
+        selected_id=res.selected_id,
+        tracked_id=res.tracked_id,
+        reorientation=res.reorientation,
+        targets=tuple(
+            {
+                "id": tg.id,
+                "interest": tg.interest,
+                "terms": dict(tg.terms),
+                "raw": dict(tg.raw),
+                "occurrences": tg.occurrences,
+                "status": target_status(res, tg.id),
+            }
+            for tg in res.targets
+        ),
+    )
+
+
+def target_in(snap: Any, x: float, y: float) -> int | None:
+    """The target of ``snap`` under pixel (x, y) of the dominant image, or None.
+
+    UI picking, not part of the paper: the target whose box (grown by 2 px) holds the
+    point or whose centroid is within 8 px, the nearest centroid first.
+    """
+    if snap is None:
+        return None
+    hit, best = None, math.inf
+    for tg in snap.result.targets:
+        x0, y0, x1, y1 = tg.bbox
+        d = math.hypot(tg.centroid[0] - x, tg.centroid[1] - y)
+        inside = x0 - 2 <= x <= x1 + 2 and y0 - 2 <= y <= y1 + 2
+        if (inside or d < 8.0) and d < best:
+            hit, best = tg.id, d
+    return hit
+
+
+class Rates:
+    """Frames per second and ms per stage over the last frames (wall clock)."""
+
+    def __init__(self) -> None:
+        self._times: deque[float] = deque(maxlen=64)
+        self._stages: deque[dict[str, float]] = deque(maxlen=50)
+
+    def clear(self) -> None:
+        """Forget every frame (a new source)."""
+        self._times.clear()
+        self._stages.clear()
+
+    def add(self, res: FrameResult) -> None:
+        """Account one frame, now."""
+        self._times.append(time.perf_counter())
+        self._stages.append(res.stage_ms)
+
+    def per_second(self) -> float:
+        """Frames per second over the last ~64 frames."""
+        ts = self._times
+        if len(ts) < 2:
+            return 0.0
+        span = ts[-1] - ts[0]
+        return (len(ts) - 1) / span if span > 0 else 0.0
+
+    def stage_ms(self) -> dict[str, float]:
+        """Mean ms per stage over the last ~50 frames."""
+        recent = list(self._stages)
+        return {
+            s: (sum(x.get(s, 0.0) for x in recent) / len(recent)) if recent else 0.0 for s in STAGES
+        }

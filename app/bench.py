@@ -151,8 +151,8 @@ def run_recording_bench(seconds: float = 10.0) -> dict[str, Any]:
     import tempfile
     from pathlib import Path
 
+    from app.loop.thread import ThreadRunner as Runner
     from tracker import Params
-    from tracker.runner import Runner
     from tracker.sim import Simulator
 
     from .recording import Recorder

@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from app.loop.thread import ThreadRunner as Runner
 from tracker import Params
-from tracker.runner import Runner
 
 from .evaluate import ForegroundTruth, SweepScore, SweepSource, TruthScore
 from .progress import Progress

@@ -506,7 +506,7 @@ class Recorder:
             return True
 
     def attach(self, runner: Any) -> Recorder:
-        """Record every frame of ``runner`` (a :class:`tracker.runner.Runner`) from now on.
+        """Record every frame of ``runner`` (a :class:`app.loop.Runner`) from now on.
 
         A write error stops the recording (``error`` holds it, one line goes to stderr); it
         never stops the runner.

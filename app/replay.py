@@ -37,9 +37,9 @@ from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import NonSeekingReader, make_reader
 from mcap.records import Message
 
+from app.loop.thread import ThreadRunner as Runner
 from tracker import FrameResult, HeadCommand, HeadState, Params, Target
 from tracker.engine import Tracker
-from tracker.runner import Runner
 from tracker.types import Uncertainty
 
 from .recording import TOPICS
@@ -78,7 +78,7 @@ class RecordedFrame:
     """One recorded stereo pair: what the source gave and what the tracker made of it.
 
     ``index``, ``t``, ``dominant``, ``nondominant`` and ``head`` are what a source's frame has
-    (:class:`tracker.runner.Frame`); ``truth`` is always None (no ground truth is recorded).
+    (:class:`app.loop.thread.Frame`); ``truth`` is always None (no ground truth is recorded).
     ``result`` is the recorded ``FrameResult.to_dict(moving=True)``; ``seq`` the frame's
     number in the file; ``wall`` its Unix time at recording; ``process_ms`` the tracker's time.
     """

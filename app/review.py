@@ -1,6 +1,6 @@
 """Review of a recording in the live console: random access to its frames, play, re-run.
 
-A :class:`ReviewRunner` takes the place of the simulator's :class:`tracker.runner.Runner` in
+A :class:`ReviewRunner` takes the place of the simulator's :class:`app.loop.thread.ThreadRunner` in
 :class:`app.session.Session` when the source is ``replay:<path>``. It has the runner's
 interface (``tracker``, ``latest()``, ``frames_done``, ``metrics``, ``pause``/``resume``/
 ``request_step``/``reset``, ``locked()``, ``set_params``, listeners) so that the console and
@@ -40,9 +40,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from app.loop.thread import Observed
 from tracker import FrameResult, Params, RunMetrics
 from tracker.engine import Tracker
-from tracker.runner import Observed
 
 from .replay import Event, RecordedFrame, Recording, apply_action, result_from_dict
 
@@ -54,7 +54,7 @@ SPEED_RANGE = (0.25, 8.0)
 
 @dataclass(frozen=True)
 class ReviewSnapshot:
-    """One frame shown in review: like :class:`tracker.runner.Snapshot`, plus its place."""
+    """One frame shown in review: like :class:`app.loop.thread.Snapshot`, plus its place."""
 
     frame: RecordedFrame
     result: FrameResult

@@ -9,9 +9,9 @@ import time
 
 import pytest
 
+from app.loop import ThreadRunner as Runner
+from app.loop.process import EngineProcessError, ProcessRunner
 from tracker import Params
-from tracker.engine_process import EngineProcessError, ProcessRunner
-from tracker.runner import Runner
 from tracker.sim import Simulator
 
 

@@ -17,10 +17,10 @@ import pytest
 from app.cli import main
 from app.evaluate import ForegroundTruth, SweepScore, SweepSource, TruthScore
 from app.headless import RunOptions, run_source
+from app.loop import ThreadRunner as Runner
 from app.sources.virtual import VirtualHeadSource
 from tracker import FrameResult, HeadCommand, HeadState, Params
 from tracker.params import PAPER
-from tracker.runner import Runner
 from tracker.sim import Simulator
 from tracker.sim.textures import load_photo
 from tracker.types import Target

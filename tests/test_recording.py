@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
+from app.loop import ThreadRunner as Runner
 from app.recording import Recorder, default_path
 from app.replay import (
     RecordingError,
@@ -37,7 +38,6 @@ from app.report import (
     report,
 )
 from tracker import Params
-from tracker.runner import Runner
 from tracker.sim import Simulator
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -209,7 +209,7 @@ def test_recording_is_compressed(run: Run) -> None:
 _CHILD = r"""
 import sys, time
 from tracker import Params
-from tracker.runner import Runner
+from app.loop import ThreadRunner as Runner
 from tracker.sim import Simulator
 from app.recording import Recorder
 runner = Runner(Simulator("B", fps=25, duration=600, seed=1), params=Params.preset("25fps"),

@@ -2,8 +2,8 @@
 
 import time
 
+from app.loop import ThreadRunner as Runner
 from tracker import Params
-from tracker.runner import Runner
 from tracker.sim import Simulator
 
 

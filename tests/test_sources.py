@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 import pytest
 
+from app.loop import ThreadRunner as Runner
 from app.sources import (
     FORMS,
     CameraSource,
@@ -29,7 +30,6 @@ from app.sources import (
 )
 from tracker import Params
 from tracker.metric import in_window
-from tracker.runner import Runner
 from tracker.types import HeadCommand, HeadState
 
 FOURCC = cv2.VideoWriter_fourcc(*"MJPG")

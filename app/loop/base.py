@@ -1,7 +1,7 @@
 """The one interface of a closed loop, whatever runs it.
 
-Three runners drive a :class:`tracker.Tracker`: the threaded :class:`tracker.runner.Runner`
-(any source), :class:`tracker.engine_process.ProcessRunner` (a simulated head in its own
+Three runners drive a :class:`tracker.Tracker`: the threaded :class:`app.loop.thread.ThreadRunner`
+(any source), :class:`app.loop.process.ProcessRunner` (a source in its own
 process) and :class:`app.review.ReviewRunner` (a recording under review). A
 :class:`app.session.Session` holds one of them as a :class:`Runner` and reaches nothing
 else of it; a review adds the timeline of :class:`ReviewLoop`.

@@ -48,7 +48,7 @@ class Session(ReviewControls, RecordingControls):
         A head driver for camera sources (``read()``/``command()``/``stop()``).
     engine_process : bool
         Run a simulated head's closed loop in its own process
-        (:class:`tracker.engine_process.ProcessRunner`, the default: the servers' threads
+        (:class:`app.loop.process.ProcessRunner`, the default: the servers' threads
         then do not share the engine's interpreter lock) or in a thread of this one.
 
     Review of a recording (source ``replay:<path>``): the session drives an
@@ -359,7 +359,7 @@ class Session(ReviewControls, RecordingControls):
 
     # --- frames -------------------------------------------------------------------------------
     def latest(self) -> Any:
-        """The latest :class:`tracker.runner.Snapshot` (None before the first frame)."""
+        """The latest :class:`app.loop.thread.Snapshot` (None before the first frame)."""
         return self.runner.latest()
 
     @property

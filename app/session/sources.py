@@ -7,11 +7,11 @@ from pathlib import Path
 from typing import Any
 
 from tracker import Params
-from tracker.engine_process import ProcessRunner
-from tracker.runner import Runner as ThreadRunner
 from tracker.sim import SCENARIOS, Simulator
 
 from ..loop import Runner
+from ..loop.process import ProcessRunner
+from ..loop.thread import ThreadRunner
 from .errors import SessionError
 
 __all__ = ["SOURCES", "REPLAY_PREFIX", "SourceOptions", "open_runner", "replay_path"]

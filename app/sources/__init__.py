@@ -1,6 +1,6 @@
 """Image sources for the tracker: cameras, video files, image folders, a virtual head.
 
-Every source implements the runner's protocol (:class:`tracker.runner.Source`): ``grab()``
+Every source implements the runner's protocol (:class:`app.loop.thread.Source`): ``grab()``
 returns a :class:`StereoFrame` (``index``, ``t``, ``dominant``, ``nondominant`` as 2-D uint8
 at the tracker's resolution, ``head``, ``truth=None``, plus ``skew_ms``, ``stale``, ``seq``,
 ``dropped``); ``command(cmd)``; ``reset()``; ``fps``; and ``status()`` (per camera: ok/state,

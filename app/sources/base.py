@@ -1,7 +1,7 @@
 """Shared pieces of the image sources: the frame type, errors, image conversion, head drivers.
 
 Every source of :mod:`app.sources` satisfies the runner's protocol
-(:class:`tracker.runner.Source`): ``grab()`` returns a :class:`StereoFrame` (``index``, ``t``,
+(:class:`app.loop.thread.Source`): ``grab()`` returns a :class:`StereoFrame` (``index``, ``t``,
 ``dominant``, ``nondominant``, ``head``, ``truth``), ``command(cmd)`` takes the tracker's
 :class:`tracker.types.HeadCommand`, ``reset()`` starts over and ``fps`` is the nominal frame
 rate. Images are 2-D ``uint8`` at the tracker's resolution (default 160 x 120); the dominant

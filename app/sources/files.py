@@ -20,7 +20,7 @@ files of the same rate).
 
 At the end of the footage (without ``loop``), ``grab()`` returns the last pair flagged
 ``stale`` with ``t`` advanced by one frame interval, and :attr:`SequenceSource.done` is true;
-``n_frames`` (the dominant file's frame count) lets :class:`tracker.runner.Runner` stop there.
+``n_frames`` (the dominant file's frame count) lets :class:`app.loop.ThreadRunner` stop there.
 
 **Image folder convention** (``frames:DIR``), checked in this order:
 

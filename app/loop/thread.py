@@ -1,4 +1,4 @@
-"""Closed loop: a source of stereo pairs with a head, the tracker, and the run's metrics.
+"""The threaded closed loop: a source of stereo pairs with a head, the tracker, the metrics.
 
 A *source* gives stereo pairs with the encoder reading taken with them and accepts the
 tracker's head commands; the simulator is one (:class:`tracker.sim.Simulator`), real cameras
@@ -7,9 +7,10 @@ and heads will be others behind the same two methods::
     frame = source.grab()      # .index, .t, .dominant, .nondominant, .head, .truth (or None)
     source.command(cmd)        # HeadCommand of the frame just processed
 
-:class:`Runner` drives the loop, either synchronously as fast as the machine allows
-(:meth:`Runner.run`) or in a background thread (:meth:`Runner.start`) that a user interface
-can pause, step, resume and reset, reading the latest frame with :meth:`Runner.latest` without
+:class:`ThreadRunner` drives the loop, either synchronously as fast as the machine allows
+(:meth:`ThreadRunner.run`) or in a background thread (:meth:`ThreadRunner.start`) that a user
+interface can pause, step, resume and reset, reading the latest frame with
+:meth:`ThreadRunner.latest` without
 slowing the loop (the snapshot is replaced by one reference assignment per frame).
 """
 
@@ -23,12 +24,14 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from .engine import Tracker
-from .metric import RunMetrics
-from .params import Params
-from .types import FrameResult, HeadCommand, HeadState
+from tracker.engine import Tracker
+from tracker.metric import RunMetrics
+from tracker.params import Params
+from tracker.types import FrameResult, HeadCommand, HeadState
 
-__all__ = ["Source", "Frame", "Snapshot", "Runner"]
+from .pacer import Pacer
+
+__all__ = ["Source", "Frame", "Snapshot", "Observed", "ThreadRunner"]
 
 
 class Frame(Protocol):
@@ -64,7 +67,7 @@ class Snapshot:
 
 class Observed:
     """The latest snapshot and the per-frame listeners, as every runner has them
-    (:class:`Runner`, :class:`tracker.engine_process.ProcessRunner`, the console's review
+    (:class:`ThreadRunner`, :class:`app.loop.process.ProcessRunner`, the console's review
     runner). A subclass sets ``_latest`` and ``_listeners`` and calls the listeners."""
 
     _latest: Any
@@ -84,7 +87,7 @@ class Observed:
             self._listeners.remove(fn)
 
 
-class Runner(Observed):
+class ThreadRunner(Observed):
     """Connect a source/head to a tracker, frame by frame.
 
     Parameters
@@ -129,8 +132,7 @@ class Runner(Observed):
         self._listeners: list[Callable[[Snapshot], None]] = []
         self.frames_done = 0
         self.finished = False
-        self._t0_wall: float | None = None
-        self._t0_frame: float | None = None
+        self._pacer = Pacer()
 
     # --- one iteration ----------------------------------------------------------------------
     def step_once(self) -> Snapshot | None:
@@ -191,7 +193,7 @@ class Runner(Observed):
     def resume(self) -> None:
         with self._wake:
             self._paused = False
-            self._t0_wall = None
+            self._pacer.restart()
             self._wake.notify_all()
 
     def request_step(self, n: int = 1) -> None:
@@ -213,7 +215,7 @@ class Runner(Observed):
             self.frames_done = 0
             self.finished = False
             self._latest = None
-            self._t0_wall = None
+            self._pacer.restart()
 
     def locked(self) -> threading.Lock:
         """The lock held while a frame is processed: hold it to change the tracker's state
@@ -240,11 +242,6 @@ class Runner(Observed):
                 continue
             if self.realtime and not stepping:
                 fps = float(getattr(self.source, "fps", 25.0))
-                now = time.perf_counter()
-                if self._t0_wall is None:
-                    self._t0_wall, self._t0_frame = now, self.frames_done
-                due = self._t0_wall + (self.frames_done - self._t0_frame) / fps
-                if due > now:
-                    time.sleep(due - now)
-                elif now - due > 1.0:  # fell far behind: do not try to catch up
-                    self._t0_wall = None
+                wait = self._pacer.wait_s(self.frames_done, fps, time.perf_counter())
+                if wait > 0:
+                    time.sleep(wait)

@@ -286,19 +286,32 @@ def _cmd_console(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``otelo`` command line: console (default), run, bench, sources, report, replay."""
     ap = argparse.ArgumentParser(prog="otelo", description=__doc__)
     sub = ap.add_subparsers(dest="cmd")
+    _add_console(sub)
+    _add_run(sub)
+    _add_bench(sub)
+    sub.add_parser("sources", help="list the cameras that open and the source forms")
+    from .report import add_parsers
 
-    def scenario_arg(p: argparse.ArgumentParser, default: str) -> None:
-        p.add_argument(
-            "--scenario",
-            choices=["A", "B", "C", "D", "E"],
-            default=default,
-            help="simulated experiment of the paper (default %(default)s)",
-        )
+    add_parsers(sub)  # report, replay
+    return ap
 
+
+def _scenario_arg(p: argparse.ArgumentParser, default: str) -> None:
+    p.add_argument(
+        "--scenario",
+        choices=["A", "B", "C", "D", "E"],
+        default=default,
+        help="simulated experiment of the paper (default %(default)s)",
+    )
+
+
+def _add_console(sub: Any) -> None:
+    """``otelo console``: the live console in the browser."""
     c = sub.add_parser("console", help="live console in the browser (default command)")
-    scenario_arg(c, "B")
+    _scenario_arg(c, "B")
     c.add_argument(
         "--host",
         default="127.0.0.1",
@@ -325,8 +338,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="API token (or OTELO_TOKEN); required with a non-loopback --host",
     )
 
+
+def _add_run(sub: Any) -> None:
+    """``otelo run``: a scenario or any source headless, with the report."""
     r = sub.add_parser("run", help="run a scenario or any source headless and report")
-    scenario_arg(r, "B")
+    _scenario_arg(r, "B")
     r.add_argument(
         "--source",
         default=None,
@@ -388,6 +404,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="record the run to MCAP (default recordings/<UTC time>-sim_<S>.mcap)",
     )
 
+
+def _add_bench(sub: Any) -> None:
+    """``otelo bench``: the tracker's, the console's or recording's speed."""
     b = sub.add_parser("bench", help="tracker speed at 160x120 and 640x480 (paper's Table 1)")
     b.add_argument("--frames", type=int, default=600, help="pairs at 160x120")
     b.add_argument("--frames-large", type=int, default=150, help="pairs at 640x480")
@@ -404,11 +423,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="instead: the cost of recording at 25 fps and the speed of re-running one",
     )
     b.add_argument("--seconds", type=float, default=8.0, help="seconds per measurement")
-    sub.add_parser("sources", help="list the cameras that open and the source forms")
-    from .report import add_parsers
-
-    add_parsers(sub)  # report, replay
-    return ap
 
 
 def _positive(text: str) -> float:

@@ -6,82 +6,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 __all__ = ["main", "run_scenario"]
 
-from .progress import Progress
-
-
-def run_scenario(
-    scenario: str,
-    *,
-    fps: float = 25.0,
-    duration: float = 120.0,
-    seed: int = 1,
-    speed_scale: float = 1.0,
-    params: Any = None,
-    progress: bool | None = None,
-    faults: dict[str, float] | None = None,
-    record: str | Path | None = None,
-    rendering: str = "real",
-) -> dict[str, Any]:
-    """Run one simulated scenario headless, as fast as possible; return the JSON report.
-
-    ``rendering``: ``"real"`` (default: photographs, area sampling, lens blur) or
-    ``"classic"`` (procedural textures, one bilinear lookup, no blur: the simulator before
-    real imagery, which forgives a stabilisation's sub-pixel error).
-    """
-    from tracker import Params
-    from tracker.runner import Runner
-    from tracker.sim import RENDERINGS, SimFaults, Simulator
-
-    if rendering not in RENDERINGS:
-        raise ValueError(f"rendering must be one of {sorted(RENDERINGS)}; got {rendering!r}")
-    look = RENDERINGS[rendering]
-    sim = Simulator(
-        scenario=scenario,
-        fps=fps,
-        seed=seed,
-        duration=duration,
-        speed_scale=speed_scale,
-        faults=SimFaults(**{"lens_blur": look["lens_blur"], **(faults or {})}),
-        supersample=look["supersample"],
-        textures=look["textures"],
-    )
-    runner = Runner(sim, params=params if params is not None else Params())
-    recorder = None
-    if record is not None:  # "" = the default path
-        from .recording import Recorder, default_path
-
-        recorder = Recorder(
-            Path(record) if record else default_path(f"sim:{scenario}"),
-            source=f"sim:{scenario}",
-            scenario=scenario,
-            seed=seed,
-            fps=fps,
-            params=runner.tracker.params,
-            extra={"duration": duration, "speed_scale": speed_scale, "faults": dict(faults or {})},
-        ).attach(runner)
-    bar = Progress(f"scenario {scenario}", progress)
-    t0 = time.perf_counter()
-    try:
-        metrics = runner.run(progress=bar)
-    finally:
-        if recorder is not None:
-            recorder.close()
-    wall = time.perf_counter() - t0
-    report = metrics.report(source=f"sim:{scenario}", fps=fps, wall_s=wall)
-    report["seed"] = seed
-    report["speed_scale"] = speed_scale
-    report["params"] = runner.tracker.params.to_dict()
-    report["faults"] = dict(faults or {})
-    report["rendering"] = rendering
-    if recorder is not None:
-        report["recording"] = str(recorder.path)
-    return report
+from .headless import run_scenario
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -356,19 +286,32 @@ def _cmd_console(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``otelo`` command line: console (default), run, bench, sources, report, replay."""
     ap = argparse.ArgumentParser(prog="otelo", description=__doc__)
     sub = ap.add_subparsers(dest="cmd")
+    _add_console(sub)
+    _add_run(sub)
+    _add_bench(sub)
+    sub.add_parser("sources", help="list the cameras that open and the source forms")
+    from .report import add_parsers
 
-    def scenario_arg(p: argparse.ArgumentParser, default: str) -> None:
-        p.add_argument(
-            "--scenario",
-            choices=["A", "B", "C", "D", "E"],
-            default=default,
-            help="simulated experiment of the paper (default %(default)s)",
-        )
+    add_parsers(sub)  # report, replay
+    return ap
 
+
+def _scenario_arg(p: argparse.ArgumentParser, default: str) -> None:
+    p.add_argument(
+        "--scenario",
+        choices=["A", "B", "C", "D", "E"],
+        default=default,
+        help="simulated experiment of the paper (default %(default)s)",
+    )
+
+
+def _add_console(sub: Any) -> None:
+    """``otelo console``: the live console in the browser."""
     c = sub.add_parser("console", help="live console in the browser (default command)")
-    scenario_arg(c, "B")
+    _scenario_arg(c, "B")
     c.add_argument(
         "--host",
         default="127.0.0.1",
@@ -395,8 +338,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="API token (or OTELO_TOKEN); required with a non-loopback --host",
     )
 
+
+def _add_run(sub: Any) -> None:
+    """``otelo run``: a scenario or any source headless, with the report."""
     r = sub.add_parser("run", help="run a scenario or any source headless and report")
-    scenario_arg(r, "B")
+    _scenario_arg(r, "B")
     r.add_argument(
         "--source",
         default=None,
@@ -458,6 +404,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="record the run to MCAP (default recordings/<UTC time>-sim_<S>.mcap)",
     )
 
+
+def _add_bench(sub: Any) -> None:
+    """``otelo bench``: the tracker's, the console's or recording's speed."""
     b = sub.add_parser("bench", help="tracker speed at 160x120 and 640x480 (paper's Table 1)")
     b.add_argument("--frames", type=int, default=600, help="pairs at 160x120")
     b.add_argument("--frames-large", type=int, default=150, help="pairs at 640x480")
@@ -474,11 +423,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="instead: the cost of recording at 25 fps and the speed of re-running one",
     )
     b.add_argument("--seconds", type=float, default=8.0, help="seconds per measurement")
-    sub.add_parser("sources", help="list the cameras that open and the source forms")
-    from .report import add_parsers
-
-    add_parsers(sub)  # report, replay
-    return ap
 
 
 def _positive(text: str) -> float:

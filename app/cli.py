@@ -286,7 +286,8 @@ def _cmd_console(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``otelo`` command line: console (default), run, bench, sources, report, replay."""
+    """The ``otelo`` command line: console (default), run, bench, sources, report, replay,
+    eval-stereo."""
     ap = argparse.ArgumentParser(prog="otelo", description=__doc__)
     sub = ap.add_subparsers(dest="cmd")
     _add_console(sub)
@@ -294,8 +295,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bench(sub)
     sub.add_parser("sources", help="list the cameras that open and the source forms")
     from .report import add_parsers
+    from .stereo_eval import add_parser as add_eval_stereo
 
     add_parsers(sub)  # report, replay
+    add_eval_stereo(sub)
     return ap
 
 
@@ -444,6 +447,7 @@ def main(argv: list[str] | None = None) -> int:
         "report",
         "replay",
         "sources",
+        "eval-stereo",
         "-h",
         "--help",
     }:
@@ -453,7 +457,7 @@ def main(argv: list[str] | None = None) -> int:
         return _cmd_run(args)
     if args.cmd == "bench":
         return _cmd_bench(args)
-    if args.cmd in ("report", "replay"):
+    if args.cmd in ("report", "replay", "eval-stereo"):
         return args.func(args)
     if args.cmd == "sources":
         from .sources import sources_main

@@ -67,6 +67,9 @@ def _read_pfm(path: Path) -> np.ndarray:
 def load_case(left: str | Path, right: str | Path, gt: str | Path, width: int) -> StereoCase:
     """Read, convert to grey, resize to ``width`` (area), and scale the truth alike."""
     imgs = []
+    for name, path in (("LEFT", left), ("RIGHT", right), ("GT", gt)):
+        if not Path(path).is_file():
+            raise ValueError(f"{name}: no such file {path}")
     for name, path in (("LEFT", left), ("RIGHT", right)):
         im = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
         if im is None:
@@ -160,3 +163,93 @@ def sgbm_scores(case: StereoCase, points: np.ndarray, block: int = 5) -> dict[st
     truth = case.truth[ys, xs]
     err = np.where(void, 0.0, -got - truth)
     return _shares(err, void)
+
+
+# --- the picture and the command ---------------------------------------------------------------
+ERROR_COLOURS = ((1.0, (80, 200, 80)), (2.0, (0, 200, 255)), (np.inf, (60, 60, 255)))
+"""Point colours (BGR) by the absolute error's upper bound: within 1 px green, within 2 px
+amber, gross red; void points are blue crosses."""
+VOID_COLOUR = (255, 120, 0)
+
+
+def picture(case: StereoCase, points: np.ndarray, error: np.ndarray, zoom: int = 3) -> np.ndarray:
+    """The dominant image (``zoom`` x) with each point coloured by its registration error."""
+    img = cv2.cvtColor(case.left, cv2.COLOR_GRAY2BGR)
+    img = cv2.resize(img, None, fx=zoom, fy=zoom, interpolation=cv2.INTER_NEAREST)
+    for (x, y), e in zip(points, error, strict=True):
+        c = (int(x * zoom + zoom // 2), int(y * zoom + zoom // 2))
+        if np.isnan(e):
+            cv2.drawMarker(img, c, VOID_COLOUR, cv2.MARKER_TILTED_CROSS, 2 * zoom, 1)
+            continue
+        colour = next(col for bound, col in ERROR_COLOURS if abs(e) <= bound)
+        cv2.circle(img, c, max(1, zoom - 1), colour, -1)
+    return np.vstack([img, _legend(img.shape[1])])
+
+
+def _legend(width: int) -> np.ndarray:
+    """A strip naming the colours of :func:`picture`."""
+    strip = np.full((22, width, 3), 255, np.uint8)
+    x = 6
+    for text, colour in (
+        ("<= 1 px", ERROR_COLOURS[0][1]),
+        ("<= 2 px", ERROR_COLOURS[1][1]),
+        ("> 2 px", ERROR_COLOURS[2][1]),
+        ("void", VOID_COLOUR),
+    ):
+        cv2.circle(strip, (x + 4, 11), 4, colour, -1)
+        cv2.putText(strip, text, (x + 12, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
+        x += 96
+    return strip
+
+
+def add_parser(subparsers: Any) -> None:
+    """Add ``eval-stereo`` to an argparse subparsers object (``func`` is set)."""
+    e = subparsers.add_parser(
+        "eval-stereo", help="registration against a stereo pair's ground-truth disparity"
+    )
+    e.add_argument("left", help="left (dominant) image")
+    e.add_argument("right", help="right (non-dominant) image")
+    e.add_argument("gt", help="ground-truth disparity of the left image (PFM, PNG, NPZ)")
+    e.add_argument("--width", type=int, default=160, help="width the pair is resized to")
+    e.add_argument("--preset", default=None, help="parameter preset (default: Params())")
+    e.add_argument("--picture", default="stereo-eval.png", help="write the picture here")
+    e.add_argument("--json", help="write the JSON result here")
+    e.set_defaults(func=cmd_eval_stereo)
+
+
+def cmd_eval_stereo(args: Any) -> int:
+    """``otelo eval-stereo LEFT RIGHT GT``: shares of the tracker's and SGBM's registrations."""
+    import json
+    import sys
+
+    from tracker import ParamError
+
+    try:
+        params = Params.preset(args.preset) if args.preset else Params()
+        case = load_case(args.left, args.right, args.gt, args.width)
+    except (ValueError, ParamError) as exc:
+        print(f"otelo eval-stereo: {exc}", file=sys.stderr)
+        return 2
+    pts = grid_points(case.left, case.truth)
+    ours = evaluate(case, params, pts)
+    ref = sgbm_scores(case, pts)
+    result = {
+        "width": args.width,
+        "otelo": {k: ours[k] for k in ("points", "within_1px", "gross", "void")},
+        "sgbm": ref,
+    }
+    cv2.imwrite(args.picture, picture(case, pts, ours["error"]))
+    for name in ("otelo", "sgbm"):
+        r = result[name]
+        print(
+            f"{name:6s} {r['points']} points: within 1 px {_pc(r['within_1px'])} of non-void, "
+            f"gross (> 2 px) {_pc(r['gross'])}, void {_pc(r['void'])}"
+        )
+    print(f"picture: {args.picture}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=1))
+    return 0
+
+
+def _pc(v: float | None) -> str:
+    return "-" if v is None else f"{100 * v:.1f} %"

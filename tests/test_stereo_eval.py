@@ -58,3 +58,30 @@ def test_the_left_right_check_trades_wrong_disparities_for_void_ones() -> None:
     assert checked["within_1px"] > sgbm["within_1px"] and checked["gross"] < sgbm["gross"]
     # every point void with the check was registered without it: it only removes
     assert np.all(np.isnan(checked["disparity"]) >= np.isnan(paper["disparity"]))
+
+
+def test_otelo_eval_stereo_reports_both_matchers_and_draws_each_point(tmp_path, capsys) -> None:
+    import cv2
+
+    from app.cli import main
+
+    pic, out = tmp_path / "p.png", tmp_path / "r.json"
+    files = [str(DATA / f"motorcycle_{n}") for n in ("left.png", "right.png", "disp.npz")]
+    assert main(["eval-stereo", *files, "--picture", str(pic), "--json", str(out)]) == 0
+    import json
+
+    got = json.loads(out.read_text())
+    case = _motorcycle(160)
+    want = evaluate(case, Params(), grid_points(case.left, case.truth))
+    assert got["otelo"]["within_1px"] == pytest.approx(want["within_1px"])
+    assert got["otelo"]["void"] == pytest.approx(want["void"])
+    assert got["sgbm"]["points"] == want["points"]
+    assert "within 1 px" in capsys.readouterr().out
+    img = cv2.imread(str(pic))
+    assert img.shape == (108 * 3 + 22, 160 * 3, 3)  # 3x zoom and the legend strip
+    # bad input names the argument and writes nothing
+    bad = tmp_path / "q.png"
+    assert main(["eval-stereo", "nope.png", *files[1:], "--picture", str(bad)]) == 2
+    assert "LEFT: no such file" in capsys.readouterr().err and not bad.exists()
+    assert main(["eval-stereo", *files, "--width", "5000", "--picture", str(bad)]) == 2
+    assert "width must be between 16 and 741" in capsys.readouterr().err and not bad.exists()

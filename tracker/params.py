@@ -56,6 +56,7 @@ PAPER: dict[str, Any] = {
     "home_after": 0.0,
     "overlap_continuation": False,
     "lr_tolerance": 0.0,
+    "uniqueness": 0.0,
 }
 """The fields whose defaults go beyond the paper, at the paper's values."""
 
@@ -341,7 +342,7 @@ class Params:
         "Left-right check: void unless registering back lands this close (0: off)",
     )
     uniqueness: float = _p(
-        0.0,
+        0.01,
         "registration",
         "",
         0.0,

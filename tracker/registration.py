@@ -169,7 +169,9 @@ def register_point(
         keeps the last valid one).
     uniqueness : float
         Void unless the accepted candidate's level-0 correlation exceeds that of every
-        refined candidate more than 1 px away by this much (beyond the paper; 0: off).
+        refined candidate of its batch more than 1 px away by this much (beyond the paper;
+        0: off): eq. 10 may accept a candidate whose correlation a rival matches, and such
+        a peak says nothing about which one is right.
     batch : int
         Level-2 candidates refined together; within a batch eq. 10 is tested in the order of
         the refined level-0 correlation (1: the strict level-2 order).
@@ -253,11 +255,15 @@ def _register_one(
         for c, d, e, sx, sy in refined:
             g5 = _win(nondom.levels[0], xi + d, yi + e, 2)
             if g5.shape == (5, 5) and mismatch(f5, g5) <= l_disp:
-                rival = max((g[0] for g in refined if abs(g[1] - d) > 1), default=-1.0)
-                if c - rival < uniqueness:
+                if uniqueness > 0.0 and c - _rival(refined, d) < uniqueness:
                     return None
                 return (d + sx, e + sy)
     return None
+
+
+def _rival(refined: list[tuple[float, int, int, float, float]], d: int) -> float:
+    """The best level-0 correlation among refined candidates over 1 px from ``d`` (-1: none)."""
+    return max((g[0] for g in refined if abs(g[1] - d) > 1), default=-1.0)
 
 
 def _refine(dom, nondom, p0, p1, xi, yi, x1, y1, d2, e2, half_band):

@@ -207,9 +207,14 @@ def add_parser(subparsers: Any) -> None:
     e = subparsers.add_parser(
         "eval-stereo", help="registration against a stereo pair's ground-truth disparity"
     )
-    e.add_argument("left", help="left (dominant) image")
-    e.add_argument("right", help="right (non-dominant) image")
-    e.add_argument("gt", help="ground-truth disparity of the left image (PFM, PNG, NPZ)")
+    e.add_argument("left", nargs="?", help="left (dominant) image")
+    e.add_argument("right", nargs="?", help="right (non-dominant) image")
+    e.add_argument("gt", nargs="?", help="ground-truth disparity of the left image (PFM, PNG, NPZ)")
+    e.add_argument(
+        "--chessboard",
+        metavar="DIR",
+        help="instead: the pairs leftNN.jpg/rightNN.jpg of DIR, truth from the board's corners",
+    )
     e.add_argument("--width", type=int, default=160, help="width the pair is resized to")
     e.add_argument("--preset", default=None, help="parameter preset (default: Params())")
     e.add_argument("--picture", default="stereo-eval.png", help="write the picture here")
@@ -226,6 +231,10 @@ def cmd_eval_stereo(args: Any) -> int:
 
     try:
         params = Params.preset(args.preset) if args.preset else Params()
+        if args.chessboard:
+            return _chessboard_command(args, params)
+        if not (args.left and args.right and args.gt):
+            raise ValueError("LEFT, RIGHT and GT are needed (or --chessboard DIR)")
         case = load_case(args.left, args.right, args.gt, args.width)
     except (ValueError, ParamError) as exc:
         print(f"otelo eval-stereo: {exc}", file=sys.stderr)
@@ -251,5 +260,89 @@ def cmd_eval_stereo(args: Any) -> int:
     return 0
 
 
+def _chessboard_command(args: Any, params: Params) -> int:
+    import json
+
+    folder = Path(args.chessboard)
+    pairs = [
+        (lp, folder / ("right" + lp.name[len("left") :]))
+        for lp in sorted(folder.glob("left[0-9][0-9].jpg"))
+        if (folder / ("right" + lp.name[len("left") :])).is_file()
+    ]
+    if not pairs:
+        raise ValueError(f"--chessboard: no leftNN.jpg / rightNN.jpg pairs in {folder}")
+    r = chessboard_scores(pairs, params, args.width)
+    print(
+        f"otelo  {r['points']} corners of {r['pairs_used']} pairs: within 1 px "
+        f"{_pc(r['within_1px'])} of non-void, gross (> 2 px) {_pc(r['gross'])}, "
+        f"void {_pc(r['void'])}"
+    )
+    if args.json:
+        Path(args.json).write_text(json.dumps({"width": args.width, "otelo": r}, indent=1))
+    return 0
+
+
 def _pc(v: float | None) -> str:
     return "-" if v is None else f"{100 * v:.1f} %"
+
+
+# --- chessboard pairs: truth from the corners ----------------------------------------------------
+CHESSBOARD = (9, 6)
+"""Inner corners of the board in OpenCV's stereo calibration samples (left01.jpg ...)."""
+
+
+def chessboard_truth(
+    left: np.ndarray, right: np.ndarray, pattern: tuple[int, int] = CHESSBOARD
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Corners of the board in both images (sub-pixel, full resolution): ``(points, d)``
+    with ``d = x_right - x_left`` per left corner; None if either image's board is not found."""
+    found = []
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
+    for img in (left, right):
+        ok, corners = cv2.findChessboardCorners(img, pattern)
+        if not ok:
+            return None
+        found.append(cv2.cornerSubPix(img, corners, (11, 11), (-1, -1), crit).reshape(-1, 2))
+    pl, pr = found
+    return pl.astype(np.float64), (pr[:, 0] - pl[:, 0]).astype(np.float64)
+
+
+def chessboard_scores(
+    pairs: list[tuple[str | Path, str | Path]], params: Params, width: int
+) -> dict[str, Any]:
+    """The registration at each board corner of every pair, resized to ``width``; the truth
+    is the corresponding corner (the pairs are not rectified: a corner's row differs a
+    little, which the registration band allows). Pairs whose board is not found in both
+    images are skipped (``pairs_used``)."""
+    errs, voids, used = [], [], 0
+    for lp, rp in pairs:
+        left = cv2.imread(str(lp), cv2.IMREAD_GRAYSCALE)
+        right = cv2.imread(str(rp), cv2.IMREAD_GRAYSCALE)
+        if left is None or right is None:
+            raise ValueError(f"cannot read the pair {lp}, {rp}")
+        truth = chessboard_truth(left, right)
+        if truth is None:
+            continue
+        used += 1
+        s = width / left.shape[1]
+        size = (width, max(8, round(left.shape[0] * s)))
+        small = [cv2.resize(im, size, interpolation=cv2.INTER_AREA) for im in (left, right)]
+        p = params.scaled_to(width)
+        pd, pn = pyramid(small[0]), pyramid(small[1])
+        pts, d_true = truth[0] * s, truth[1] * s
+        for (x, y), dt in zip(pts, d_true, strict=True):
+            got = register_point(
+                pd,
+                pn,
+                float(x),
+                float(y),
+                l_disp=p.l_disp,
+                min_pattern_std=p.min_pattern_std,
+                band_rows=p.band_rows,
+                max_candidates=p.max_candidates,
+                lr_tolerance=p.lr_tolerance,
+                uniqueness=p.uniqueness,
+            )
+            voids.append(got is None)
+            errs.append(0.0 if got is None else got[0] - dt)
+    return {**_shares(np.array(errs), np.array(voids, bool)), "pairs_used": used}

@@ -85,3 +85,25 @@ def test_otelo_eval_stereo_reports_both_matchers_and_draws_each_point(tmp_path, 
     assert "LEFT: no such file" in capsys.readouterr().err and not bad.exists()
     assert main(["eval-stereo", *files, "--width", "5000", "--picture", str(bad)]) == 2
     assert "width must be between 16 and 741" in capsys.readouterr().err and not bad.exists()
+
+
+OPENCV_DATA = Path("/usr/share/doc/opencv-doc/examples/data")
+
+
+def test_the_chessboard_truth_pairs_each_left_corner_with_its_right_corner() -> None:
+    import cv2
+
+    from app.stereo_eval import chessboard_scores, chessboard_truth
+
+    if not (OPENCV_DATA / "left01.jpg").is_file():
+        pytest.skip("opencv-doc's chessboard pairs missing: apt-get install opencv-doc")
+    left = cv2.imread(str(OPENCV_DATA / "left01.jpg"), cv2.IMREAD_GRAYSCALE)
+    right = cv2.imread(str(OPENCV_DATA / "right01.jpg"), cv2.IMREAD_GRAYSCALE)
+    pts, d = chessboard_truth(left, right)
+    assert pts.shape == (54, 2)  # 9 x 6 inner corners
+    # one board at one depth: every corner's disparity within a few pixels of the others'
+    assert -140.0 < d.min() and d.max() < -110.0
+    pairs = [(OPENCV_DATA / f"left{k:02d}.jpg", OPENCV_DATA / f"right{k:02d}.jpg") for k in (1, 2)]
+    r = chessboard_scores(pairs, Params(), 160)
+    assert r["pairs_used"] == 2 and r["points"] == 108
+    assert 0.0 <= r["void"] <= 1.0

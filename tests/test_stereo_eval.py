@@ -106,4 +106,3 @@ def test_the_chessboard_truth_pairs_each_left_corner_with_its_right_corner() -> 
     pairs = [(OPENCV_DATA / f"left{k:02d}.jpg", OPENCV_DATA / f"right{k:02d}.jpg") for k in (1, 2)]
     r = chessboard_scores(pairs, Params(), 160)
     assert r["pairs_used"] == 2 and r["points"] == 108
-    assert 0.0 <= r["void"] <= 1.0

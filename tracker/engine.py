@@ -162,8 +162,9 @@ class Tracker:
         return res
 
     def _continue_tracked(self, prev_entries, partner, m, seg, head, t, w, h) -> None:
-        """Give the tracked target, if eq. 5 left it without a partner, the free segment over
-        its predicted box (:func:`tracker.correspondence.overlap_partner`)."""
+        """Give the tracked target, if eq. 5 left it without a partner, the segment over its
+        predicted box (:func:`tracker.correspondence.overlap_partner`), even one eq. 5 gave
+        to another entry: over the tracked target's place that entry is a piece of it."""
         tracked = self.state.tracked_id
         a = next((i for i, e in enumerate(prev_entries) if e.id == tracked), None)
         if a is None or any(pa == a for pa, _ in partner.values()):

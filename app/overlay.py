@@ -10,11 +10,13 @@ Display convention of the paper (section 4): the pair is shown non-dominant | do
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
 
-from tracker import FrameResult, Params
+from tracker import FrameResult, Params, Target
 from tracker.fovea import fovea_bounds
 from tracker.geometry import image_centre
 
@@ -85,86 +87,132 @@ def render_view(
         Text drawn in the top-left corner (e.g. the frame number).
     """
     on = set(layers)
-    h, w = image.shape
-    big = cv2.resize(image, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
-    out = cv2.cvtColor(big, cv2.COLOR_GRAY2RGB)
-    s = float(scale)
-
-    def pt(x: float, y: float) -> tuple[int, int]:
-        return int(round((x + 0.5) * s)), int(round((y + 0.5) * s))
-
-    def square(cx: float, cy: float, side: float, color, thick: int = 1) -> None:
-        half = side / 2.0
-        x0, y0 = int(round((cx - half + 0.5) * s)), int(round((cy - half + 0.5) * s))
-        x1, y1 = int(round((cx + half + 0.5) * s)) - 1, int(round((cy + half + 0.5) * s)) - 1
-        cv2.rectangle(out, (x0, y0), (x1, y1), color, thick)
-
-    cx, cy = image_centre(w, h)
+    c = _Canvas.of(image, scale)
+    cx, cy = image_centre(c.w, c.h)
     dominant = camera == "dominant"
     if result is not None and "moving" in on and dominant and result.moving_xy.shape[0]:
-        overlay = out.copy()
-        for (x, y), wt in zip(result.moving_xy, result.moving_weight, strict=True):
-            if wt == 1:
-                x0, y0 = int(x * s), int(y * s)
-                overlay[y0 : y0 + scale, x0 : x0 + scale] = _YELLOW
-            else:
-                half = (np.sqrt(wt) - 1) / 2.0
-                cv2.rectangle(overlay, pt(x - half, y - half), pt(x + half, y + half), _YELLOW, 1)
-        cv2.addWeighted(overlay, 0.6, out, 0.4, 0, dst=out)
+        _moving(c, result)
     if "fovea" in on and dominant:
-        fx0, fy0, fx1, fy1 = fovea_bounds(w, h, params.fovea_fraction)
-        _dashed_rect(out, (int(fx0 * s), int(fy0 * s)), (int(fx1 * s) - 1, int(fy1 * s) - 1))
+        fx0, fy0, fx1, fy1 = fovea_bounds(c.w, c.h, params.fovea_fraction)
+        s = c.s
+        _dashed_rect(c.out, (int(fx0 * s), int(fy0 * s)), (int(fx1 * s) - 1, int(fy1 * s) - 1))
     if "test_window" in on:
-        square(cx, cy, params.test_window, (255, 255, 255))
+        c.square(cx, cy, params.test_window, (255, 255, 255))
     if "fixation" in on and dominant:
-        square(cx, cy, params.fixation_region, (0, 0, 0), 2)
+        c.square(cx, cy, params.fixation_region, (0, 0, 0), 2)
     if result is None:
-        _label(out, label)
-        return out
+        _label(c.out, label)
+        return c.out
     if "epipolar" in on and not dominant and result.tracked is not None:
-        ty = result.tracked.centroid[1]
-        half = params.band_rows / 2.0
-        band = out.copy()
-        cv2.rectangle(
-            band,
-            (0, int((ty - half + 0.5) * s)),
-            (w * scale - 1, int((ty + half + 0.5) * s)),
-            _BLUE,
-            -1,
-        )
-        cv2.addWeighted(band, 0.25, out, 0.75, 0, dst=out)
+        _epipolar_band(c, result.tracked.centroid[1], params.band_rows)
     for tg in result.targets:
-        if tg.id == result.tracked_id:
-            color = _GREEN
-        elif tg.id == result.selected_id:
-            color = _CYAN
-        else:
-            color = _ORANGE
         if dominant:
-            x0, y0, x1, y1 = tg.bbox
-            if "targets" in on:
-                cv2.rectangle(out, pt(x0 - 0.5, y0 - 0.5), pt(x1 + 0.5, y1 + 0.5), color, 1)
-            if "centroids" in on:
-                cv2.drawMarker(out, pt(*tg.centroid), color, cv2.MARKER_CROSS, 8, 1)
-            if "velocity" in on:
-                vx, vy = tg.velocity
-                a = pt(*tg.centroid)
-                b = pt(tg.centroid[0] + 0.2 * vx, tg.centroid[1] + 0.2 * vy)
-                cv2.line(out, a, b, color, 1, cv2.LINE_AA)
-            if "tags" in on:
-                _tag(out, str(tg.id), pt(x0 - 0.5, y0 - 0.5), tg.id == result.selected_id)
+            _dominant_target(c, tg, _target_colour(result, tg.id), on, result.selected_id)
         else:
-            reg = tg.registered
-            if reg is not None and "registered" in on:
-                cv2.drawMarker(out, pt(*reg), _MAGENTA, cv2.MARKER_CROSS, 10, 2)
-                if "tags" in on:
-                    _tag(out, str(tg.id), pt(reg[0] + 3, reg[1] - 10), tg.id == result.selected_id)
-            elif reg is None and "registered" in on and tg.id == result.tracked_id:
-                cv2.drawMarker(out, pt(*tg.centroid), _RED, cv2.MARKER_TILTED_CROSS, 10, 2)
+            _registered_target(c, tg, on, result)
     if dominant and "centroids" in on and result.filtered_centroid is not None:
-        cv2.circle(out, pt(*result.filtered_centroid), 5, _GREEN, 1, cv2.LINE_AA)
-    _label(out, label)
-    return out
+        cv2.circle(c.out, c.pt(*result.filtered_centroid), 5, _GREEN, 1, cv2.LINE_AA)
+    _label(c.out, label)
+    return c.out
+
+
+@dataclass
+class _Canvas:
+    """The up-scaled RGB image being drawn on, and source-pixel to image-pixel mapping."""
+
+    out: np.ndarray
+    scale: int
+    w: int
+    h: int
+
+    @classmethod
+    def of(cls, image: np.ndarray, scale: int) -> _Canvas:
+        h, w = image.shape
+        big = cv2.resize(image, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
+        return cls(cv2.cvtColor(big, cv2.COLOR_GRAY2RGB), scale, w, h)
+
+    @property
+    def s(self) -> float:
+        return float(self.scale)
+
+    def pt(self, x: float, y: float) -> tuple[int, int]:
+        """The image pixel of source pixel (x, y)."""
+        s = self.s
+        return int(round((x + 0.5) * s)), int(round((y + 0.5) * s))
+
+    def square(self, cx: float, cy: float, side: float, color: Any, thick: int = 1) -> None:
+        """A square of ``side`` source pixels centred on (cx, cy)."""
+        s, half = self.s, side / 2.0
+        x0, y0 = int(round((cx - half + 0.5) * s)), int(round((cy - half + 0.5) * s))
+        x1, y1 = int(round((cx + half + 0.5) * s)) - 1, int(round((cy + half + 0.5) * s)) - 1
+        cv2.rectangle(self.out, (x0, y0), (x1, y1), color, thick)
+
+
+def _moving(c: _Canvas, result: FrameResult) -> None:
+    """Layer ``moving``: moving pixels of the fovea, periphery cells as squares (60 %)."""
+    overlay = c.out.copy()
+    s, scale = c.s, c.scale
+    for (x, y), wt in zip(result.moving_xy, result.moving_weight, strict=True):
+        if wt == 1:
+            x0, y0 = int(x * s), int(y * s)
+            overlay[y0 : y0 + scale, x0 : x0 + scale] = _YELLOW
+        else:
+            half = (np.sqrt(wt) - 1) / 2.0
+            cv2.rectangle(overlay, c.pt(x - half, y - half), c.pt(x + half, y + half), _YELLOW, 1)
+    cv2.addWeighted(overlay, 0.6, c.out, 0.4, 0, dst=c.out)
+
+
+def _epipolar_band(c: _Canvas, ty: float, band_rows: float) -> None:
+    """Layer ``epipolar``: the registration's search band around row ``ty`` (25 %)."""
+    s, half = c.s, band_rows / 2.0
+    band = c.out.copy()
+    cv2.rectangle(
+        band,
+        (0, int((ty - half + 0.5) * s)),
+        (c.w * c.scale - 1, int((ty + half + 0.5) * s)),
+        _BLUE,
+        -1,
+    )
+    cv2.addWeighted(band, 0.25, c.out, 0.75, 0, dst=c.out)
+
+
+def _target_colour(result: FrameResult, target_id: int) -> tuple[int, int, int]:
+    if target_id == result.tracked_id:
+        return _GREEN
+    if target_id == result.selected_id:
+        return _CYAN
+    return _ORANGE
+
+
+def _dominant_target(
+    c: _Canvas, tg: Target, color: Any, on: set[str], selected_id: int | None
+) -> None:
+    """Layers ``targets``, ``centroids``, ``velocity`` and ``tags`` of one target."""
+    x0, y0, x1, y1 = tg.bbox
+    if "targets" in on:
+        cv2.rectangle(c.out, c.pt(x0 - 0.5, y0 - 0.5), c.pt(x1 + 0.5, y1 + 0.5), color, 1)
+    if "centroids" in on:
+        cv2.drawMarker(c.out, c.pt(*tg.centroid), color, cv2.MARKER_CROSS, 8, 1)
+    if "velocity" in on:
+        vx, vy = tg.velocity
+        a = c.pt(*tg.centroid)
+        b = c.pt(tg.centroid[0] + 0.2 * vx, tg.centroid[1] + 0.2 * vy)
+        cv2.line(c.out, a, b, color, 1, cv2.LINE_AA)
+    if "tags" in on:
+        _tag(c.out, str(tg.id), c.pt(x0 - 0.5, y0 - 0.5), tg.id == selected_id)
+
+
+def _registered_target(c: _Canvas, tg: Target, on: set[str], result: FrameResult) -> None:
+    """Layers ``registered`` and ``tags`` of one target on the non-dominant image."""
+    if "registered" not in on:
+        return
+    reg = tg.registered
+    if reg is not None:
+        cv2.drawMarker(c.out, c.pt(*reg), _MAGENTA, cv2.MARKER_CROSS, 10, 2)
+        if "tags" in on:
+            _tag(c.out, str(tg.id), c.pt(reg[0] + 3, reg[1] - 10), tg.id == result.selected_id)
+    elif tg.id == result.tracked_id:
+        cv2.drawMarker(c.out, c.pt(*tg.centroid), _RED, cv2.MARKER_TILTED_CROSS, 10, 2)
 
 
 CODE_BITS = 16

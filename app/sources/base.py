@@ -41,6 +41,7 @@ __all__ = [
     "to_tracker_image",
     "split_side_by_side",
     "Pacer",
+    "CommandForwarder",
 ]
 
 Fit = Literal["crop", "stretch"]
@@ -316,3 +317,21 @@ class Pacer:
             return due
         self.wait_until(g / fps)
         return g
+
+
+class CommandForwarder:
+    """The runner's ``command()`` for a source with an optional head driver.
+
+    A command goes to ``head``; without one it is ignored and counted in
+    ``commands_ignored`` (holds are not counted). The source sets both attributes.
+    """
+
+    head: Any
+    commands_ignored: int
+
+    def command(self, cmd: HeadCommand) -> None:
+        """Forward a head command to the head driver (ignored and counted without one)."""
+        if self.head is not None:
+            self.head.command(cmd)
+        elif cmd.kind != "hold":
+            self.commands_ignored += 1

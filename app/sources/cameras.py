@@ -43,9 +43,10 @@ from typing import Any, Literal
 import cv2
 import numpy as np
 
-from tracker.types import HeadCommand, HeadState
+from tracker.types import HeadState
 
 from .base import (
+    CommandForwarder,
     Fit,
     HeadDriver,
     LockedHead,
@@ -113,7 +114,7 @@ def _quiet_open(device: int | str) -> Any:
         cv2.utils.logging.setLogLevel(level)
 
 
-class CameraSource:
+class CameraSource(CommandForwarder):
     """Live stereo pairs from cameras (see the module docstring).
 
     Parameters
@@ -255,13 +256,6 @@ class CameraSource:
                 cam.reset_counts()
 
     # --- runner protocol --------------------------------------------------------------------
-    def command(self, cmd: HeadCommand) -> None:
-        """Forward a head command to the head driver (ignored and counted without one)."""
-        if self.head is not None:
-            self.head.command(cmd)
-        elif cmd.kind != "hold":
-            self.commands_ignored += 1
-
     def grab(self) -> StereoFrame:
         """The next stereo pair: fresh when both views arrived within the timeout, else the
         last good pair again flagged ``stale`` (see the module docstring)."""

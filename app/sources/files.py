@@ -47,9 +47,10 @@ from typing import Any, Literal
 import cv2
 import numpy as np
 
-from tracker.types import HeadCommand, HeadState
+from tracker.types import HeadState
 
 from .base import (
+    CommandForwarder,
     Fit,
     HeadDriver,
     LockedHead,
@@ -271,7 +272,7 @@ def find_frame_pairs(folder: str | Path) -> tuple[list[tuple[Path, Path]], int]:
 Layout = Literal["pair", "sbs"]
 
 
-class SequenceSource:
+class SequenceSource(CommandForwarder):
     """Stereo pairs from files (see the module docstring).
 
     Parameters
@@ -370,13 +371,6 @@ class SequenceSource:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-    def command(self, cmd: HeadCommand) -> None:
-        """Forward a head command to the head driver (ignored and counted without one)."""
-        if self.head is not None:
-            self.head.command(cmd)
-        elif cmd.kind != "hold":
-            self.commands_ignored += 1
 
     # --- frames -----------------------------------------------------------------------------
     def _next_global(self) -> int:

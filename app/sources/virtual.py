@@ -160,6 +160,36 @@ class _ImageWorld:
         return self.img, index / self.fps, 0
 
 
+def _check_options(
+    width: int,
+    height: int,
+    scale: float,
+    disparity: float,
+    projection: str,
+    fps: float | None,
+    optical_offset: float,
+    distance: float,
+    lens_blur: float,
+) -> None:
+    """SourceError naming the first option of :class:`VirtualHeadSource` out of range."""
+    if width < 8 or height < 8:
+        raise SourceError(f"image size must be at least 8 x 8; got {width} x {height}")
+    if not (math.isfinite(scale) and scale > 0.0):
+        raise SourceError(f"scale must be a positive number; got {scale!r}")
+    if not math.isfinite(disparity):
+        raise SourceError("disparity must be finite")
+    if projection not in ("rotation", "crop"):
+        raise SourceError(f"projection must be 'rotation' or 'crop'; got {projection!r}")
+    if fps is not None and not (math.isfinite(fps) and fps > 0.0):
+        raise SourceError(f"fps must be positive; got {fps!r}")
+    if not (math.isfinite(optical_offset) and abs(optical_offset) <= 0.5):
+        raise SourceError(f"optical_offset must be in [-0.5, 0.5] m; got {optical_offset!r}")
+    if not (math.isfinite(distance) and 0.1 <= distance <= 1e4):
+        raise SourceError(f"distance must be in [0.1, 10000] m; got {distance!r}")
+    if not (math.isfinite(lens_blur) and 0.0 <= lens_blur <= 5.0):
+        raise SourceError(f"lens_blur must be in [0, 5] px; got {lens_blur!r}")
+
+
 class VirtualHeadSource:
     """Virtual binocular head looking at a wide video (see the module docstring).
 
@@ -216,22 +246,9 @@ class VirtualHeadSource:
         distance: float = 3.0,
         lens_blur: float = 0.5,
     ) -> None:
-        if width < 8 or height < 8:
-            raise SourceError(f"image size must be at least 8 x 8; got {width} x {height}")
-        if not (math.isfinite(scale) and scale > 0.0):
-            raise SourceError(f"scale must be a positive number; got {scale!r}")
-        if not math.isfinite(disparity):
-            raise SourceError("disparity must be finite")
-        if projection not in ("rotation", "crop"):
-            raise SourceError(f"projection must be 'rotation' or 'crop'; got {projection!r}")
-        if fps is not None and not (math.isfinite(fps) and fps > 0.0):
-            raise SourceError(f"fps must be positive; got {fps!r}")
-        if not (math.isfinite(optical_offset) and abs(optical_offset) <= 0.5):
-            raise SourceError(f"optical_offset must be in [-0.5, 0.5] m; got {optical_offset!r}")
-        if not (math.isfinite(distance) and 0.1 <= distance <= 1e4):
-            raise SourceError(f"distance must be in [0.1, 10000] m; got {distance!r}")
-        if not (math.isfinite(lens_blur) and 0.0 <= lens_blur <= 5.0):
-            raise SourceError(f"lens_blur must be in [0, 5] px; got {lens_blur!r}")
+        _check_options(
+            width, height, scale, disparity, projection, fps, optical_offset, distance, lens_blur
+        )
         self.lens_blur = float(lens_blur)
         self.optical_offset = float(optical_offset)
         self.distance = float(distance)

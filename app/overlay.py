@@ -20,7 +20,7 @@ from tracker import FrameResult, Params, Target
 from tracker.fovea import fovea_bounds
 from tracker.geometry import image_centre
 
-__all__ = ["LAYERS", "LEGEND", "render_view", "to_jpeg", "draw_frame_code", "read_frame_code"]
+__all__ = ["LAYERS", "legend", "render_view", "to_jpeg", "draw_frame_code", "read_frame_code"]
 
 LAYERS = (
     "fovea",
@@ -36,18 +36,26 @@ LAYERS = (
 )
 """Overlay layers, each toggled on its own."""
 
-LEGEND: dict[str, str] = {
-    "fovea": "grey dashed: fovea (full resolution; periphery in 4x4 cells)",
-    "fixation": "black square: 10x10 region of fixation",
-    "test_window": "white square: 30x30 test window of the lock-on metric",
-    "moving": "yellow: moving pixels (fovea) and periphery cells",
-    "targets": "boxes: targets (green tracked, cyan selected not tracked, orange others)",
-    "tags": "tags: selected white on black, others inverted (the paper's convention)",
-    "centroids": "+ raw centroid, o filtered centroid (eq. 14)",
-    "velocity": "line: image velocity over 0.2 s",
-    "epipolar": "non-dominant: blue band = epipolar search band (13 rows)",
-    "registered": "non-dominant: magenta + registered point, red x void disparity",
-}
+
+def legend(params: Params) -> dict[str, str]:
+    """What each layer draws, with the sizes ``params`` gives them (one home: Params)."""
+    p = params
+    cell = f"{p.periphery_block}x{p.periphery_block}"
+    return {
+        "fovea": f"grey dashed: fovea (full resolution; periphery in {cell} cells)",
+        "fixation": f"black square: {p.fixation_region}x{p.fixation_region} region of fixation",
+        "test_window": (
+            f"white square: {p.test_window}x{p.test_window} test window of the lock-on metric"
+        ),
+        "moving": "yellow: moving pixels (fovea) and periphery cells",
+        "targets": "boxes: targets (green tracked, cyan selected not tracked, orange others)",
+        "tags": "tags: selected white on black, others inverted (the paper's convention)",
+        "centroids": "+ raw centroid, o filtered centroid (eq. 14)",
+        "velocity": "line: image velocity over 0.2 s",
+        "epipolar": f"non-dominant: blue band = epipolar search band ({p.band_rows} rows)",
+        "registered": "non-dominant: magenta + registered point, red x void disparity",
+    }
+
 
 _GREEN = (60, 220, 60)
 _CYAN = (40, 220, 230)

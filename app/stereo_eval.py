@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from tracker import Params
-from tracker.registration import pyramid, register_point
+from tracker.registration import pyramid, register_with
 
 __all__ = ["StereoCase", "load_truth", "load_case", "grid_points", "evaluate", "sgbm_scores"]
 
@@ -84,11 +84,18 @@ def load_case(left: str | Path, right: str | Path, gt: str | Path, width: int) -
         )
     if not 16 <= width <= w0:
         raise ValueError(f"width must be between 16 and {w0}; got {width}")
-    s = width / w0
-    size = (width, max(8, round(h0 * s)))
-    small = [cv2.resize(im, size, interpolation=cv2.INTER_AREA) for im in imgs]
+    small, s = _resized(imgs, width)
+    size = (small[0].shape[1], small[0].shape[0])
     gt_small = cv2.resize(truth, size, interpolation=cv2.INTER_NEAREST) * s
     return StereoCase(small[0], small[1], -gt_small)  # tracker convention: x_R - x_L
+
+
+def _resized(images: list[np.ndarray], width: int) -> tuple[list[np.ndarray], float]:
+    """Images of one size resized (area) to ``width`` pixels wide, and the scale used."""
+    h0, w0 = images[0].shape
+    s = width / w0
+    size = (width, max(8, round(h0 * s)))
+    return [cv2.resize(im, size, interpolation=cv2.INTER_AREA) for im in images], s
 
 
 def grid_points(image: np.ndarray, truth: np.ndarray, step: int = 6, min_gradient: float = 60.0):
@@ -120,22 +127,8 @@ def evaluate(case: StereoCase, params: Params, points: np.ndarray) -> dict[str, 
     ``points``: shares, and per point ``(d, error)`` (NaN where void)."""
     p = params.scaled_to(case.left.shape[1])
     pd, pn = pyramid(case.left), pyramid(case.right)
-    d = np.full(len(points), np.nan)
-    for i, (x, y) in enumerate(points):
-        got = register_point(
-            pd,
-            pn,
-            float(x),
-            float(y),
-            l_disp=p.l_disp,
-            min_pattern_std=p.min_pattern_std,
-            band_rows=p.band_rows,
-            max_candidates=p.max_candidates,
-            lr_tolerance=p.lr_tolerance,
-            uniqueness=p.uniqueness,
-        )
-        if got is not None:
-            d[i] = got[0]
+    got = register_with(p, pd, pn, points)
+    d = np.array([np.nan if g is None else g[0] for g in got], np.float64)
     truth = case.truth[points[:, 1].astype(int), points[:, 0].astype(int)]
     void = np.isnan(d)
     err = np.where(void, 0.0, d - truth)
@@ -324,25 +317,11 @@ def chessboard_scores(
         if truth is None:
             continue
         used += 1
-        s = width / left.shape[1]
-        size = (width, max(8, round(left.shape[0] * s)))
-        small = [cv2.resize(im, size, interpolation=cv2.INTER_AREA) for im in (left, right)]
+        small, s = _resized([left, right], width)
         p = params.scaled_to(width)
         pd, pn = pyramid(small[0]), pyramid(small[1])
         pts, d_true = truth[0] * s, truth[1] * s
-        for (x, y), dt in zip(pts, d_true, strict=True):
-            got = register_point(
-                pd,
-                pn,
-                float(x),
-                float(y),
-                l_disp=p.l_disp,
-                min_pattern_std=p.min_pattern_std,
-                band_rows=p.band_rows,
-                max_candidates=p.max_candidates,
-                lr_tolerance=p.lr_tolerance,
-                uniqueness=p.uniqueness,
-            )
+        for got, dt in zip(register_with(p, pd, pn, pts), d_true, strict=True):
             voids.append(got is None)
             errs.append(0.0 if got is None else got[0] - dt)
     return {**_shares(np.array(errs), np.array(voids, bool)), "pairs_used": used}

@@ -14,6 +14,7 @@ import numpy as np
 from .types import Uncertainty
 
 __all__ = [
+    "carried",
     "overlap_partner",
     "predicted_rect",
     "pad_for_patterns",
@@ -192,6 +193,15 @@ def match_offset(surface: np.ndarray) -> tuple[float, float]:
     return (ix + sx - (w - 1) / 2.0, iy + sy - (h - 1) / 2.0)
 
 
+def carried(point: tuple[float, float], homography: np.ndarray | None) -> tuple[float, float]:
+    """A point of an older image carried into the present one by the stabilising homography
+    (the head's rotation; None: the head did not turn)."""
+    if homography is None:
+        return point
+    v = homography @ np.array([point[0], point[1], 1.0])
+    return (v[0] / v[2], v[1] / v[2])
+
+
 def stabilised_velocity(
     previous: tuple[float, float],
     present: tuple[float, float],
@@ -205,10 +215,7 @@ def stabilised_velocity(
     """
     if dt <= 0:
         raise ValueError(f"dt must be positive; got {dt}")
-    px, py = previous
-    if homography is not None:
-        v = homography @ np.array([px, py, 1.0])
-        px, py = v[0] / v[2], v[1] / v[2]
+    px, py = carried(previous, homography)
     return ((present[0] - px) / dt, (present[1] - py) / dt)
 
 
@@ -223,11 +230,7 @@ def predicted_rect(
     """
     x0, y0, x1, y1 = rect
     cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
-    if homography is not None:
-        v = homography @ np.array([cx, cy, 1.0])
-        nx, ny = v[0] / v[2], v[1] / v[2]
-    else:
-        nx, ny = cx, cy
+    nx, ny = carried((cx, cy), homography)
     dx, dy = nx - cx + velocity[0] * dt, ny - cy + velocity[1] * dt
     return (x0 + dx, y0 + dy, x1 + dx, y1 + dy)
 

@@ -49,7 +49,7 @@ from .motion import moving_pixels
 from .objects import group_objects
 from .params import Params
 from .reference import Reference, References
-from .registration import digital_vergence, pyramid, register_point
+from .registration import digital_vergence, pyramid, register_with
 from .superclasses import superclasses
 from .types import STAGES, FrameResult, HeadCommand, HeadState
 
@@ -362,22 +362,7 @@ class Tracker:
         p = self.params
         if p.nondom_vergence == "digital" and head.verg_nondom != head.verg_dom:
             nondominant = digital_vergence(nondominant, head, p.f_u)
-        pyr_d, pyr_n = pyramid(dominant), pyramid(nondominant)
-        return [
-            register_point(
-                pyr_d,
-                pyr_n,
-                c[0],
-                c[1],
-                l_disp=p.l_disp,
-                min_pattern_std=p.min_pattern_std,
-                band_rows=p.band_rows,
-                max_candidates=p.max_candidates,
-                lr_tolerance=p.lr_tolerance,
-                uniqueness=p.uniqueness,
-            )
-            for c in cents
-        ]
+        return register_with(p, pyramid(dominant), pyramid(nondominant), cents)
 
     def _attention(self, measured, partner, surfaces, k, t, head, w, h):
         """The new dynamic list, the targets with their interest (eq. 11), and the selection

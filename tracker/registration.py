@@ -28,10 +28,12 @@ import cv2
 import numpy as np
 
 from .geometry import stabilising_homography
+from .params import Params
 from .types import HeadState
 
 __all__ = [
     "digital_vergence",
+    "register_with",
     "Pyramid",
     "pyramid",
     "normalised_correlation",
@@ -370,3 +372,25 @@ def digital_vergence(image: np.ndarray, head: HeadState, f_u: float) -> np.ndarr
     return cv2.warpPerspective(
         image, hom, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
     )
+
+
+def register_with(
+    params: Params, dom: Pyramid, nondom: Pyramid, points: list[tuple[float, float]] | np.ndarray
+) -> list[tuple[float, float] | None]:
+    """:func:`register_point` at each point with ``params``' registration settings (eq. 10's
+    L_disp, the pattern floor, the band, the candidates and the checks beyond the paper)."""
+    return [
+        register_point(
+            dom,
+            nondom,
+            float(x),
+            float(y),
+            l_disp=params.l_disp,
+            min_pattern_std=params.min_pattern_std,
+            band_rows=params.band_rows,
+            max_candidates=params.max_candidates,
+            lr_tolerance=params.lr_tolerance,
+            uniqueness=params.uniqueness,
+        )
+        for x, y in points
+    ]

@@ -1,25 +1,12 @@
 """Closed loop against the simulator's ground truth (issue: engine, "What it must show")."""
 
-import functools
-
 import numpy as np
 import pytest
 
 from app.cli import run_scenario
+from tests.paper_settings import register
 from tracker import Params
-from tracker import register as _register
 from tracker.sim import Simulator
-
-# the paper's registration (SPEC.md), which these cases measure
-register = functools.partial(
-    _register,
-    l_disp=625.0,
-    min_pattern_std=4.0,
-    band_rows=13,
-    max_candidates=12,
-    lr_tolerance=0.0,
-    uniqueness=0.0,
-)
 
 
 @pytest.fixture(scope="module")

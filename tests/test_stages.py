@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pytest
 
+from tests.paper_settings import register
 from tracker.attention import attention_terms, interest
 from tracker.attention import select as _select
 from tracker.classes import ClassSet, classes
@@ -39,7 +40,6 @@ from tracker.motion import moving_pixels as _moving_pixels
 from tracker.motion import prewitt_magnitude, stabilise
 from tracker.params import Params
 from tracker.registration import mismatch, normalised_correlation, pyramid
-from tracker.registration import register as _register
 from tracker.superclasses import merge_criterion as _merge_criterion
 from tracker.superclasses import superclasses as _superclasses
 
@@ -57,15 +57,6 @@ foveate = functools.partial(_foveate, fovea_fraction=0.5, block=4, fraction=0.5)
 merge_criterion = functools.partial(_merge_criterion, factor=2.5, ratio=2.0 / 3.0)
 superclasses = functools.partial(_superclasses, factor=2.5, ratio=2.0 / 3.0)
 correspond = functools.partial(_correspond, l_ac=0.15)
-register = functools.partial(
-    _register,
-    l_disp=625.0,
-    min_pattern_std=4.0,
-    band_rows=13,
-    max_candidates=12,
-    lr_tolerance=0.0,
-    uniqueness=0.0,
-)
 select = functools.partial(_select, min_occurrences=3)
 centroid_filter = functools.partial(_centroid_filter, weights=(0.6, 0.3, 0.1))
 

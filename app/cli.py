@@ -1,5 +1,5 @@
 """Command line: ``otelo [console]``, ``otelo run``, ``otelo bench``, ``otelo report``,
-``otelo replay``."""
+``otelo replay``, ``otelo tune``."""
 
 from __future__ import annotations
 
@@ -299,6 +299,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_parsers(sub)  # report, replay
     add_eval_stereo(sub)
+    from .tune.cli import add_parser as add_tune
+
+    add_tune(sub)
     return ap
 
 
@@ -448,6 +451,7 @@ def main(argv: list[str] | None = None) -> int:
         "replay",
         "sources",
         "eval-stereo",
+        "tune",
         "-h",
         "--help",
     }:
@@ -457,7 +461,7 @@ def main(argv: list[str] | None = None) -> int:
         return _cmd_run(args)
     if args.cmd == "bench":
         return _cmd_bench(args)
-    if args.cmd in ("report", "replay", "eval-stereo"):
+    if args.cmd in ("report", "replay", "eval-stereo", "tune"):
         return args.func(args)
     if args.cmd == "sources":
         from .sources import sources_main

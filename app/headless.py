@@ -153,7 +153,12 @@ def run_scenario(
             seed=seed,
             fps=fps,
             params=runner.tracker.params,
-            extra={"duration": duration, "speed_scale": speed_scale, "faults": dict(faults or {})},
+            extra={
+                "duration": duration,
+                "speed_scale": speed_scale,
+                "faults": dict(faults or {}),
+                "rendering": rendering,
+            },
         ).attach(runner)
     bar = Progress(f"scenario {scenario}", progress)
     t0 = time.perf_counter()

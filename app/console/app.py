@@ -21,6 +21,7 @@ from .panels.pair import PairPanel
 from .panels.params import ParamsPanel
 from .panels.recordings import RecordingsPanel
 from .panels.review import ReviewPanel
+from .panels.tune import TunePanel
 from .scene import HeadScene
 
 __all__ = ["Console", "IMAGE_HZ", "PLOT_HZ", "METRICS_HZ"]
@@ -43,6 +44,7 @@ _EVENT_MARKS: dict[str, tuple[str, ...]] = {
     "recording": ("recording", "recordings"),
     "recordings": ("recordings",),
     "review": ("review",),
+    "tune": ("tune",),
 }
 """What each session event asks the update thread to bring up to date."""
 
@@ -202,6 +204,8 @@ class Console:
             self.review = ReviewPanel(ui, gui)
         with tabs.add_tab("Recordings", viser.Icon.DATABASE):
             self.recordings = RecordingsPanel(ui, gui)
+        with tabs.add_tab("Tuning", viser.Icon.ADJUSTMENTS_ALT):
+            self.tune = TunePanel(ui, gui)
         self.tabs = tabs
         self.scene = HeadScene(ui, server, self.head)
 
@@ -270,10 +274,13 @@ class Console:
         if ui.take("recordings"):
             self.recordings.sync()
             self.live.sync_sources()
+            self.tune.sync_recordings()
         if ui.take("recording"):
             self.live.sync_recording()
         if ui.take("review"):
             self.review.sync()
+        if ui.take("tune"):
+            self.tune.sync()
 
     def _push_plots(self, snap: Any) -> None:
         """Frame counter, attention plots, status, head state (at :data:`PLOT_HZ`)."""

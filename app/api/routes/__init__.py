@@ -1,6 +1,6 @@
 """The API's routers, one per resource, in the order :func:`app.api.create_api` mounts them."""
 
-from . import control, head, page, params, recordings, review, sources, state, streams
+from . import control, head, page, params, recordings, review, sources, state, streams, tune
 
 __all__ = ["ROUTERS"]
 
@@ -14,4 +14,5 @@ ROUTERS = (
     streams.router,
     recordings.router,
     head.router,
+    tune.router,
 )

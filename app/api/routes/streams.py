@@ -36,6 +36,7 @@ _EVENT_QUEUE = 256  # events buffered per SSE client (oldest dropped when full)
 _SSE_KEEPALIVE_S = 15.0  # comment line sent when idle (also detects a vanished client)
 _EVENT_KINDS = frozenset(
     {"frame", "params", "control", "source", "presets", "recording", "recordings", "review"}
+    | {"tune"}  # app.tune.service: a study's trials as they finish
 )
 
 LayersQuery = Annotated[

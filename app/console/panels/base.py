@@ -23,7 +23,7 @@ __all__ = ["NONE", "Ui"]
 NONE = "(none)"
 """The entry of an empty dropdown."""
 
-MARKS = ("params", "presets", "control", "recording", "review", "recordings")
+MARKS = ("params", "presets", "control", "recording", "review", "recordings", "tune")
 """What the update thread may have to bring up to date (all of it at the start)."""
 
 

@@ -1,0 +1,119 @@
+"""A study's figures (matplotlib, PNG): the optimisation history, the score against each tuned
+field, and a heat map of a two-field grid sweep."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+__all__ = ["write_plots"]
+
+_DPI = 110
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def write_plots(
+    trials: list[Any],
+    fields: list[str],
+    folder: str | Path,
+    *,
+    objective: str = "composite",
+    paper: dict[str, Any] | None = None,
+    grid: bool = False,
+) -> list[Path]:
+    """Write ``history.png``, ``score_vs_<field>.png`` for each field, and ``heatmap.png``
+    for a two-field grid, into ``folder``; their paths.
+
+    ``trials``: :class:`app.tune.study.TrialRecord` (failed ones are left out); ``paper``:
+    the paper's values, marked on each field's plot.
+    """
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    done = [t for t in trials if t.score is not None]
+    paths = [_history(done, out / "history.png", objective)]
+    for name in fields:
+        mark = None if paper is None else paper.get(name)
+        paths.append(_field(done, name, out / f"score_vs_{name}.png", objective, mark))
+    if grid and len(fields) == 2 and done:
+        paths.append(_heatmap(done, fields, out / "heatmap.png", objective))
+    return paths
+
+
+def _history(done: list[Any], path: Path, objective: str) -> Path:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=_DPI)
+    xs = [t.number for t in done]
+    ys = [t.score for t in done]
+    best, run = [], float("-inf")
+    for y in ys:
+        run = max(run, y)
+        best.append(run)
+    ax.plot(xs, ys, "o", color="tab:blue", ms=4, label="trial")
+    ax.step(xs, best, where="post", color="tab:red", label="best so far")
+    ax.set_xlabel("trial number")
+    ax.set_ylabel(f"score ({objective}, higher is better)")
+    ax.set_title("Optimisation history")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _field(done: list[Any], name: str, path: Path, objective: str, mark: Any) -> Path:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=_DPI)
+    pts = [(t.values[name], t.score, t.number) for t in done if name in t.values]
+    if pts:
+        sc = ax.scatter(
+            [p[0] for p in pts], [p[1] for p in pts], c=[p[2] for p in pts], cmap="viridis", s=18
+        )
+        fig.colorbar(sc, ax=ax, label="trial number")
+    if mark is not None:
+        ax.axvline(mark, color="tab:red", ls="--", lw=1, label=f"paper's {name} = {mark:.4g}")
+        ax.legend(loc="lower right")
+    ax.set_xlabel(f"{name} (tracker.params units)")
+    ax.set_ylabel(f"score ({objective})")
+    ax.set_title(f"Score against {name}")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _heatmap(done: list[Any], fields: list[str], path: Path, objective: str) -> Path:
+    import numpy as np
+
+    plt = _pyplot()
+    fx, fy = fields
+    xs = sorted({t.values[fx] for t in done})
+    ys = sorted({t.values[fy] for t in done})
+    z = np.full((len(ys), len(xs)), np.nan)
+    for t in done:
+        z[ys.index(t.values[fy]), xs.index(t.values[fx])] = t.score
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=_DPI)
+    im = ax.imshow(z, origin="lower", cmap="viridis", aspect="auto")
+    ax.set_xticks(range(len(xs)), [f"{v:.3g}" for v in xs])
+    ax.set_yticks(range(len(ys)), [f"{v:.3g}" for v in ys])
+    for i in range(len(ys)):
+        for j in range(len(xs)):
+            if not np.isnan(z[i, j]):
+                ax.text(j, i, f"{z[i, j]:.3f}", ha="center", va="center", fontsize=7, color="w")
+    fig.colorbar(im, ax=ax, label=f"score ({objective})")
+    ax.set_xlabel(fx)
+    ax.set_ylabel(fy)
+    ax.set_title(f"Grid sweep: score over {fx} and {fy}")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path

@@ -1,0 +1,55 @@
+"""One trial's work: a recording re-run under a candidate set, scored; the trial's score.
+
+:func:`evaluate` is what a Dask worker runs (plain data in and out, no clock, no shared
+state): the same recording and values give the same parts on any worker, in any order.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from tracker import Params
+
+from .objective import OpenScore, objective_value, parts_from_report
+from .recordings import TuneRecording, attend_frames, iter_open, run_closed
+
+__all__ = ["candidate", "evaluate", "combine"]
+
+
+def candidate(rec: TuneRecording, values: dict[str, Any]) -> Params:
+    """The recording's own parameter set with the tuned ``values``
+    (:class:`tracker.ParamError` if the set is invalid)."""
+    return Params.from_dict(rec.params).replace(**values)
+
+
+def evaluate(rec: dict[str, Any], values: dict[str, Any], objective: str) -> dict[str, Any]:
+    """Re-run one recording (a :meth:`TuneRecording.to_dict`) under ``values``; its parts.
+
+    Returns
+    -------
+    dict
+        ``recording`` (name), ``mode``, ``score`` (the objective's value) and every part of
+        :mod:`app.tune.objective`.
+    """
+    r = TuneRecording(**rec)
+    params = candidate(r, values)
+    if r.mode == "open":
+        score = OpenScore(r.fps, params.test_window, attend_frames(r.path) if r.attends else [])
+        for f in iter_open(r, params):
+            score.update(f.result, f.recorded)
+        parts = score.parts()
+    else:
+        parts = parts_from_report(run_closed(r, params), r.mode)
+    return {
+        "recording": r.name,
+        "mode": r.mode,
+        "score": objective_value(parts, objective),
+        **parts,
+    }
+
+
+def combine(per_recording: list[dict[str, Any]]) -> float:
+    """A trial's score: the mean of its recordings' scores."""
+    if not per_recording:
+        raise ValueError("a trial needs at least one recording")
+    return sum(p["score"] for p in per_recording) / len(per_recording)

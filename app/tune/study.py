@@ -17,8 +17,9 @@ with another one is refused, naming the field.
 recordings and values (:mod:`app.tune.trial`). The suggestions are made deterministic:
 
 - each suggestion is made by a sampler seeded from ``(seed, trial number)`` alone (a new
-  ``TPESampler``, or ``GridSampler``, per ask), so it depends on the study's history, never
-  on a sampler's state in memory (a resumed study suggests what an uninterrupted one would);
+  ``TPESampler`` per ask; a grid sweep enqueues its cells in order), so it depends on the
+  study's history, never on a sampler's state in memory (a resumed study suggests what an
+  uninterrupted one would);
 - trials are asked in batches of ``batch`` (stored with the study), the whole batch is
   evaluated (serially or on Dask, in any order), and told in trial-number order; TPE's
   ``constant_liar`` accounts for the batch's running trials. The history every ask sees is
@@ -32,7 +33,6 @@ it, and its train score is known.
 from __future__ import annotations
 
 import itertools
-import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -221,7 +221,10 @@ def open_study(cfg: StudyConfig, path: str | Path) -> Any:
         for k, v in want.items():
             study.set_user_attr(k, v)
         study.set_user_attr("config", want)
-        if cfg.grid_points is None and _in_space(cfg.space, paper_values(cfg.space)):
+        if cfg.grid_points is not None:
+            for cell in _grid_cells(cfg):
+                study.enqueue_trial(cell)
+        elif _in_space(cfg.space, paper_values(cfg.space)):
             study.enqueue_trial(paper_values(cfg.space))
         return study
     for k, v in want.items():
@@ -230,6 +233,12 @@ def open_study(cfg: StudyConfig, path: str | Path) -> Any:
                 k, f"the study in {path} was made with {stored.get(k)!r}; got {v!r} (new file?)"
             )
     return study
+
+
+def _grid_cells(cfg: StudyConfig) -> list[dict[str, Any]]:
+    """Every cell of a grid sweep, the last field varying fastest."""
+    grid = cfg.space.grid(cfg.grid_points or 2)
+    return [dict(zip(grid, vals, strict=True)) for vals in itertools.product(*grid.values())]
 
 
 def paper_values(space: SearchSpace) -> dict[str, Any]:
@@ -247,8 +256,8 @@ def _sampler(cfg: StudyConfig, number: int) -> Any:
     import optuna
 
     seed = (cfg.seed * 1_000_003 + number) % (2**32)
-    if cfg.grid_points is not None:
-        return optuna.samplers.GridSampler(cfg.space.grid(cfg.grid_points), seed=seed)
+    if cfg.grid_points is not None:  # every cell is enqueued: nothing is sampled
+        return optuna.samplers.RandomSampler(seed=seed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         return optuna.samplers.TPESampler(
@@ -379,8 +388,10 @@ def run_study(
 
 
 def _grid_done(study: Any, cfg: StudyConfig) -> bool:
-    size = math.prod(len(v) for v in cfg.space.grid(cfg.grid_points or 2).values())
-    return len(study.get_trials(deepcopy=False)) >= size
+    from optuna.trial import TrialState
+
+    asked = [t for t in study.get_trials(deepcopy=False) if t.state != TrialState.WAITING]
+    return len(asked) >= len(_grid_cells(cfg))
 
 
 def _report(on_trial: Callable[[TrialRecord], None] | None, frozen: Any) -> None:

@@ -1,0 +1,253 @@
+"""``otelo tune`` (issue 14): the search space, the objective, closed- and open-loop trials
+against the recorded runs, the same trials serially and on a Dask LocalCluster of two
+workers, a study killed by SIGKILL and resumed, a grid with its figures and preset, and the
+API's refusals."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from app.cli import main
+from app.headless import run_scenario
+from app.tune.executor import DaskExecutor, SerialExecutor
+from app.tune.objective import objective_value
+from app.tune.recordings import describe
+from app.tune.space import SearchSpace, SpaceError
+from app.tune.study import StudyConfig, finished, open_study, run_study
+from app.tune.trial import evaluate
+
+SPACE = "a1,min_occurrences=3:30"
+"""Two fields whose values change a 2 s run's scores (a1 alone hardly does)."""
+
+
+@pytest.fixture(scope="module")
+def recs(tmp_path_factory):
+    """Two 2 s recordings of scenario B (seeds 1, 2) made by ``otelo run --record``, with
+    the reports of the runs that made them."""
+    folder = tmp_path_factory.mktemp("tune")
+    out = {}
+    for seed in (1, 2):
+        path = folder / f"b{seed}.mcap"
+        report = run_scenario("B", fps=25.0, duration=2.0, seed=seed, record=path, progress=False)
+        out[seed] = (path, report)
+    return out
+
+
+def test_space_ranges_and_refusals() -> None:
+    space = SearchSpace.parse("a1,a5,min_occurrences=3:30,a2=0.1:0.5")
+    assert [(d.name, d.low, d.high, d.kind) for d in space.dims] == [
+        ("a1", 0.0, 32.0, "float"),
+        ("a5", -8.0, 2.0, "float"),
+        ("min_occurrences", 3.0, 30.0, "int"),
+        ("a2", 0.1, 0.5, "float"),
+    ]
+    assert SearchSpace.parse("a1").grid(5) == {"a1": [0.0, 8.0, 16.0, 24.0, 32.0]}
+    assert SearchSpace.parse("min_occurrences=3:5").grid(5) == {"min_occurrences": [3, 4, 5]}
+    for text, field, words in [
+        ("bogus", "bogus", "unknown parameter"),
+        ("a1=0:200", "a1", "[-100, 100]"),
+        ("a1=5:1", "a1", "LO < HI"),
+        ("a1=x", "a1", "LO:HI"),
+        ("stabilisation", "stabilisation", "cannot be tuned"),
+        ("a1,a1", "space", "twice"),
+    ]:
+        with pytest.raises(SpaceError) as err:
+            SearchSpace.parse(text)
+        assert err.value.field == field and words in str(err.value), text
+    with pytest.raises(SpaceError, match="one or two fields"):
+        SearchSpace.parse("a1,a2,a3").grid(3)
+
+
+def test_composite_is_the_documented_sum() -> None:
+    sim = {
+        "lock_on": 0.9,
+        "tracked_share": 0.8,
+        "spurious_per_min": 3.0,
+        "reorientations_per_min": 10.0,
+        "agreement": None,
+    }
+    assert objective_value(sim) == pytest.approx(0.9 + 0.25 * 0.8 - 0.02 * 3.0)
+    real = {**sim, "spurious_per_min": None, "agreement": 0.5}
+    assert objective_value(real) == pytest.approx(0.9 + 0.2 - 0.01 * 10.0 + 0.5 * 0.5)
+    assert objective_value(real, "spurious") == -10.0
+    assert objective_value(sim, "lock_on") == 0.9
+
+
+def test_closed_loop_trial_is_the_recorded_run_again(recs) -> None:
+    """Under the recording's own weights a closed-loop trial is the run that made it: the
+    same true lock-on and spurious reorientations; other weights give another run."""
+    path, report = recs[1]
+    rec = describe(path)
+    assert rec.mode == "sim" and rec.rerun["seed"] == 1 and rec.n_frames == 50
+    same = evaluate(rec.to_dict(), {"a1": rec.params["a1"]}, "composite")
+    truth = report["truth"]
+    assert same["lock_on_dominant"] == truth["lock_on_dominant"]
+    assert same["lock_on_nondominant"] == truth["lock_on_nondominant"]
+    assert same["tracked_share"] == truth["tracked_frames"] / report["processed_frames"]
+    assert same["spurious_per_min"] == pytest.approx(truth["spurious_reorientations"] * 60.0 / 2.0)
+    assert same["reorientations_per_min"] == pytest.approx(report["reorientations"] * 30.0)
+    later = evaluate(rec.to_dict(), {"min_occurrences": 30}, "composite")
+    assert later["tracked_share"] < same["tracked_share"]  # 30 occurrences: 1.2 s to start
+
+
+def test_open_loop_trial_scores_the_papers_lock_on(recs) -> None:
+    """Open loop on the recorded images under the recorded weights re-makes the recorded
+    results: the paper's P (eq. 15) over every tracked target is the recorded run's."""
+    path, report = recs[1]
+    rec = dataclasses.replace(describe(path), mode="open")
+    got = evaluate(rec.to_dict(), {"a1": rec.params["a1"]}, "composite")
+    n_t = sum(t["tracked_frames"] for t in report["targets"])
+    n_c = sum(t["in_window_dominant"] for t in report["targets"])
+    n_c2 = sum(t["in_window_nondominant"] for t in report["targets"])
+    assert n_t > 0
+    assert got["lock_on_dominant"] == pytest.approx(n_c / n_t)
+    assert got["lock_on"] == pytest.approx((n_c + n_c2) / (2 * n_t))
+    assert got["spurious_per_min"] is None and got["agreement"] is None
+    assert got["reorientations_per_min"] == pytest.approx(report["reorientations"] * 30.0)
+
+
+def _scores(trials):
+    return [(t.number, t.values, t.score) for t in trials]
+
+
+def test_same_trials_serially_and_on_two_dask_workers(recs, tmp_path) -> None:
+    """A LocalCluster of two worker processes runs the study; with the same seed its trials
+    (values and scores) are those of the serial run."""
+    cfg = StudyConfig(
+        recordings=[str(recs[1][0]), str(recs[2][0])],
+        space=SearchSpace.parse(SPACE),
+        trials=3,
+        seed=5,
+        batch=2,
+    )
+    serial = run_study(cfg, tmp_path / "serial.journal", SerialExecutor())
+    assert [t.number for t in serial] == [0, 1, 2]
+    assert serial[0].values == {"a1": 8.0, "min_occurrences": 3}  # the paper's set first
+    assert len({t.score for t in serial}) == 3, "the trials must differ to compare them"
+    ex = DaskExecutor(workers=2)
+    try:
+        assert ex.workers == 2
+        parallel = run_study(cfg, tmp_path / "dask.journal", ex)
+    finally:
+        ex.close()
+    assert _scores(parallel) == _scores(serial)
+    assert [r["recording"] for r in parallel[1].recordings] == ["b1", "b2"]
+
+
+def test_killed_study_resumes_without_losing_a_trial(recs, tmp_path) -> None:
+    study = tmp_path / "study.journal"
+    cmd = [
+        sys.executable, "-m", "app.cli", "tune", str(recs[1][0]), "--space", SPACE,
+        "--trials", "10", "--workers", "1", "--study", str(study), "--seed", "2",
+    ]  # fmt: skip
+    cfg = StudyConfig(recordings=[str(recs[1][0])], space=SearchSpace.parse(SPACE), seed=2)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        end = time.monotonic() + 120
+        done: list = []
+        while time.monotonic() < end and not done:
+            time.sleep(0.1)
+            if study.is_file() and proc.poll() is None:
+                done = finished(open_study(cfg, study))
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    before = _scores(finished(open_study(cfg, study)))
+    assert 1 <= len(before) < 10, before
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    after = _scores(finished(open_study(cfg, study)))
+    assert [n for n, _v, _s in after] == list(range(10))
+    assert after[: len(before)] == before, "a finished trial changed or was lost"
+    assert f"{10 - len(before)} trials run" in again.stdout
+
+
+def test_grid_with_plots_and_preset(recs, tmp_path, capsys) -> None:
+    plots = tmp_path / "plots"
+    code = main(
+        [
+            "tune",
+            str(recs[1][0]),
+            "--grid",
+            "min_occurrences=3:30",
+            "--grid-points",
+            "3",
+            "--workers",
+            "1",
+            "--study",
+            str(tmp_path / "g.journal"),
+            "--plots",
+            str(plots),
+            "--preset-name",
+            "grid best",
+            "--presets",
+            str(tmp_path / "presets"),
+            "--json",
+            str(tmp_path / "r.json"),
+            "--holdout",
+            str(recs[2][0]),
+        ]  # fmt: skip
+    )
+    assert code == 0
+    result = json.loads((tmp_path / "r.json").read_text())
+    values = sorted(t["values"]["min_occurrences"] for t in result["trials"])
+    assert values == [3, 16, 30]
+    best = result["best"]
+    assert best["score"] == max(t["score"] for t in result["trials"])
+    preset = json.loads((tmp_path / "presets" / "grid best.json").read_text())
+    assert preset["min_occurrences"] == best["values"]["min_occurrences"]
+    assert preset["a1"] == 8.0  # the recording's own set otherwise
+    assert set(result["best_scores"]) == {"train", "holdout"}
+    assert result["modes"] == {"b1": "sim", "b2": "sim"}
+    for name in ("history.png", "score_vs_min_occurrences.png"):
+        assert (plots / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    out = capsys.readouterr().out
+    assert "train b1: 50 frames at 25 fps, closed loop" in out
+    assert "holdout score (composite): paper" in out
+
+
+def test_cli_refuses_bad_input(recs, capsys, tmp_path) -> None:
+    rec = str(recs[1][0])
+    assert main(["tune", rec, "--space", "a1=0:500", "--study", str(tmp_path / "x")]) == 2
+    assert "a1: range must lie in [-100, 100]" in capsys.readouterr().err
+    assert main(["tune", rec, "--trials", "0", "--study", str(tmp_path / "x")]) == 2
+    assert "trials: must be in [1, 10000]" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_api_refuses_bad_studies(recs, tmp_path) -> None:
+    from fastapi.testclient import TestClient
+
+    from app.api import create_api
+    from app.session import Session
+
+    folder = tmp_path / "recordings"
+    folder.mkdir()
+    (folder / "b1.mcap").write_bytes(recs[1][0].read_bytes())
+    session = Session(
+        "sim:B", realtime=False, recordings_dir=folder, presets_dir=tmp_path, engine_process=False
+    )
+    client = TestClient(create_api(session))
+    for body, field, words in [
+        ({"recordings": ["b1"], "trials": 0}, "trials", "greater than or equal to 1"),
+        ({"recordings": []}, "recordings", "at least 1"),
+        ({"recordings": ["nope"]}, "recordings", "nope"),
+        ({"recordings": ["b1"], "space": ["zz"]}, "zz", "unknown parameter"),
+        ({"recordings": ["b1"], "objective": "fun"}, "objective", "composite"),
+    ]:
+        r = client.post("/api/tune", json=body)
+        assert r.status_code == 422, (body, r.text)
+        detail = r.json()["detail"][0]
+        assert detail["field"] == field and words in detail["message"], (body, detail)
+    assert client.get("/api/tune/7").status_code == 404
+    assert client.get("/api/tune").json() == {"studies": []}

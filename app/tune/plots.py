@@ -62,7 +62,7 @@ def _history(done: list[Any], path: Path, objective: str) -> Path:
     ax.set_ylabel(f"score ({objective}, higher is better)")
     ax.set_title("Optimisation history")
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
+    ax.legend(loc="best", framealpha=0.6)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -80,8 +80,8 @@ def _field(done: list[Any], name: str, path: Path, objective: str, mark: Any) ->
         fig.colorbar(sc, ax=ax, label="trial number")
     if mark is not None:
         ax.axvline(mark, color="tab:red", ls="--", lw=1, label=f"paper's {name} = {mark:.4g}")
-        ax.legend(loc="lower right")
-    ax.set_xlabel(f"{name} (tracker.params units)")
+        ax.legend(loc="best", framealpha=0.6)
+    ax.set_xlabel(_label(name))
     ax.set_ylabel(f"score ({objective})")
     ax.set_title(f"Score against {name}")
     ax.grid(alpha=0.3)
@@ -89,6 +89,14 @@ def _field(done: list[Any], name: str, path: Path, objective: str, mark: Any) ->
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def _label(name: str) -> str:
+    """An axis label: the field and its unit (:mod:`tracker.params`)."""
+    from tracker import Params
+
+    unit = next((f.unit for f in Params.fields_info() if f.name == name), "")
+    return f"{name} ({unit})" if unit else name
 
 
 def _heatmap(done: list[Any], fields: list[str], path: Path, objective: str) -> Path:
@@ -110,8 +118,8 @@ def _heatmap(done: list[Any], fields: list[str], path: Path, objective: str) -> 
             if not np.isnan(z[i, j]):
                 ax.text(j, i, f"{z[i, j]:.3f}", ha="center", va="center", fontsize=7, color="w")
     fig.colorbar(im, ax=ax, label=f"score ({objective})")
-    ax.set_xlabel(fx)
-    ax.set_ylabel(fy)
+    ax.set_xlabel(_label(fx))
+    ax.set_ylabel(_label(fy))
     ax.set_title(f"Grid sweep: score over {fx} and {fy}")
     fig.tight_layout()
     fig.savefig(path)

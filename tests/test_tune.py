@@ -114,6 +114,28 @@ def test_open_loop_trial_scores_the_papers_lock_on(recs) -> None:
     assert got["reorientations_per_min"] == pytest.approx(report["reorientations"] * 30.0)
 
 
+def test_agreement_with_the_operators_choice(recs) -> None:
+    """Agreement: over 2 s after an attend action, the share of the live run's tracked frames
+    in which the candidate tracks a target within half a test window of the live one. The
+    recorded set re-made open loop agrees everywhere; 30 occurrences start tracking late."""
+    from app.tune.objective import OpenScore
+    from app.tune.recordings import iter_open
+    from app.tune.trial import candidate
+
+    rec = dataclasses.replace(describe(recs[1][0]), mode="open")
+
+    def agreement(values: dict) -> float:
+        params = candidate(rec, values)
+        score = OpenScore(rec.fps, params.test_window, attend_frames=[0])
+        for f in iter_open(rec, params):
+            score.update(f.result, f.recorded)
+        return score.parts()["agreement"]
+
+    assert agreement({}) == 1.0
+    late = agreement({"min_occurrences": 30})
+    assert 0.0 <= late < 0.7, late
+
+
 def _scores(trials):
     return [(t.number, t.values, t.score) for t in trials]
 

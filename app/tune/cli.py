@@ -253,9 +253,11 @@ class _Bar:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    """Trials per minute with each worker count, on fresh studies of the same seed."""
+    """Trials per minute with each worker count, on fresh studies of the same seed (the
+    cluster's start and each worker's first imports are not timed)."""
     from .executor import make_executor
     from .study import run_study
+    from .trial import warm_up
 
     try:
         counts = [int(k) for k in args.workers_bench.split(",")]
@@ -270,6 +272,7 @@ def _bench(args: argparse.Namespace) -> int:
         for k in counts:
             executor = make_executor(k, args.scheduler)
             try:
+                executor.warm_up(warm_up)  # imports, compiled kernels: not what is measured
                 t0 = time.perf_counter()
                 trials = run_study(cfg, Path(tmp) / f"bench-{k}.journal", executor)
                 minutes = (time.perf_counter() - t0) / 60.0

@@ -27,6 +27,8 @@ class Executor(Protocol):
 
     def map(self, fn: Callable[..., Any], tasks: list[Task]) -> list[Any]: ...
 
+    def warm_up(self, fn: Callable[[], Any]) -> None: ...
+
     def close(self) -> None: ...
 
 
@@ -37,6 +39,10 @@ class SerialExecutor:
 
     def map(self, fn: Callable[..., Any], tasks: list[Task]) -> list[Any]:
         return [fn(*t) for t in tasks]
+
+    def warm_up(self, fn: Callable[[], Any]) -> None:
+        """``fn()`` here (what every worker does once before it is timed)."""
+        fn()
 
     def close(self) -> None:
         """Nothing to release."""
@@ -74,6 +80,10 @@ class DaskExecutor:
     def map(self, fn: Callable[..., Any], tasks: list[Task]) -> list[Any]:
         futures = [self.client.submit(fn, *t, pure=False) for t in tasks]
         return self.client.gather(futures)
+
+    def warm_up(self, fn: Callable[[], Any]) -> None:
+        """``fn()`` once on every worker."""
+        self.client.run(fn)
 
     def close(self) -> None:
         self.client.close()

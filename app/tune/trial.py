@@ -13,7 +13,7 @@ from tracker import Params
 from .objective import OpenScore, objective_value, parts_from_report
 from .recordings import TuneRecording, attend_frames, iter_open, run_closed
 
-__all__ = ["candidate", "evaluate", "combine"]
+__all__ = ["candidate", "evaluate", "combine", "warm_up"]
 
 
 def candidate(rec: TuneRecording, values: dict[str, Any]) -> Params:
@@ -53,3 +53,10 @@ def combine(per_recording: list[dict[str, Any]]) -> float:
     if not per_recording:
         raise ValueError("a trial needs at least one recording")
     return sum(p["score"] for p in per_recording) / len(per_recording)
+
+
+def warm_up() -> None:
+    """Load what a first trial would (modules, compiled kernels, textures): a 0.2 s run."""
+    from app.headless import run_scenario
+
+    run_scenario("B", duration=0.2, progress=False)

@@ -18,9 +18,11 @@ from tests.chromium import ARGS, CHROMIUM, wait_for
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
 
-def _control(page: Page, label: str):
-    uuid = page.locator("label", has_text=re.compile("^" + re.escape(label) + "$")).first
-    return page.locator(f'[id="{uuid.get_attribute("for")}"]')
+def _input(page: Page, label: str):
+    """The text or number input of the row labelled ``label`` (viser's label ``for`` does
+    not name a text input's id)."""
+    lab = page.locator("label", has_text=re.compile("^" + re.escape(label) + "$")).first
+    return lab.locator("xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]//input")
 
 
 @pytest.fixture(scope="module")
@@ -30,11 +32,19 @@ def setup(tmp_path_factory):
     run_scenario("B", duration=2.0, seed=1, record=folder / "b1.mcap", progress=False)
     session = Session("sim:B", realtime=True, presets_dir=tmp / "presets", recordings_dir=folder)
     handle = start_servers(session, port=0, api_port=0)
+    handle.console.dd_scene.value = "paused"  # the study needs no 3-D view: a lighter page
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         page = browser.new_page(viewport={"width": 1280, "height": 900})
+        page.set_default_timeout(90_000)  # a machine shared with other work renders slowly
         page.goto(handle.console_url)
-        page.wait_for_selector("#otelo-dominant", timeout=30_000)
+        page.wait_for_selector("#otelo-dominant", timeout=120_000)
+        session.pause()  # nor live frames: the tab and the API are what is tested
+        for btn in page.locator(".mantine-Notification-closeButton").all():
+            try:
+                btn.click(timeout=1000)
+            except Exception:  # noqa: BLE001 - notification gone already
+                pass
         yield handle, page
         browser.close()
     handle.stop()
@@ -46,9 +56,9 @@ def test_tuning_tab_runs_a_study_and_applies_the_best_set(setup) -> None:
     # a1 outside the tuning range [0, 32]: whichever trial is best, applying it changes a1
     assert api.patch("/api/params", json={"a1": 50.0}).status_code == 200
     page.get_by_role("tab", name="Tuning").click()
-    _control(page, "recordings").fill("b1")
-    _control(page, "fields").fill("a1")
-    trials = _control(page, "trials")
+    _input(page, "recordings").fill("b1")
+    _input(page, "fields").fill("a1")
+    trials = _input(page, "trials")
     trials.fill("2")
     trials.press("Tab")
     page.get_by_role("button", name="Start", exact=True).click()

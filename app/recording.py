@@ -67,9 +67,10 @@ OPERATOR_ACTIONS = (
     "step",
     "reset",
     "static-search",
+    "home",
     "preset",
 )
-"""Operator actions a recording knows; attend, release, static-search and reset change what
+"""Operator actions a recording knows; attend, release, static-search, home and reset change what
 the tracker computes and are re-applied by a replay, the others are informational."""
 
 TOPICS = {

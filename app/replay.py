@@ -133,7 +133,7 @@ def _apply(runner: Runner, ev: Event, *, params_fixed: bool, operator: bool) -> 
 
 def apply_action(tracker: Tracker, ev: Event) -> None:
     """Redo a recorded operator action on ``tracker`` (attend, release, static search,
-    reset); other events and actions (pause, step, preset, ...) change nothing of it."""
+    home, reset); other events and actions (pause, step, preset, ...) change nothing of it."""
     action = ev.data.get("action")
     if action == "attend":
         tracker.attend(ev.data.get("target_id"))
@@ -141,6 +141,8 @@ def apply_action(tracker: Tracker, ev: Event) -> None:
         tracker.attend(None)
     elif action == "static-search":
         tracker.force_static_search()
+    elif action == "home":
+        tracker.go_home()
     elif action == "reset":
         tracker.reset()
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import threading
 import time
 
@@ -816,3 +817,54 @@ def test_recording_routes(tmp_path) -> None:
         assert list(folder.iterdir()) == []
     finally:
         session.stop()
+
+
+# --- head home and limits ----------------------------------------------------------------------
+def _off_centre_deg(state: dict) -> float:
+    h = state["result"]["head"]
+    return math.degrees(max(abs(h["tilt"]), abs(h["verg_dom"]), abs(h["verg_nondom"])))
+
+
+def test_post_head_home_brings_the_simulated_head_to_the_centre(client, session) -> None:
+    for _ in range(60):  # scenario A: the head follows the target away from the centre
+        step(client, session, 5)
+        if _off_centre_deg(client.get("/api/state").json()) > 2.0:
+            break
+    assert _off_centre_deg(client.get("/api/state").json()) > 2.0
+    r = client.post("/api/head/home")
+    assert r.status_code == 200
+    step(client, session)  # this frame commands the ballistic motion home
+    st = client.get("/api/state").json()
+    assert st["result"]["motion"] == "ballistic" and st["result"]["command"]["kind"] == "position"
+    for _ in range(20):  # the move takes a few frames (300 deg/s, 3000 deg/s^2)
+        step(client, session)
+        st = client.get("/api/state").json()
+        if not st["result"]["head"]["ballistic"]:
+            break
+    assert st["result"]["motion"] != "smooth_pursuit"  # the reference frame at home
+    assert _off_centre_deg(st) <= 0.5
+
+
+def test_state_warns_of_an_axis_near_its_limit() -> None:
+    from app.session.summaries import limit_warnings
+
+    ranges = {"tilt": (-30.0, 30.0), "verg_dom": (-45.0, 45.0)}
+    assert limit_warnings({"tilt": 28.5, "verg_dom": -10.0}, ranges) == [
+        "tilt at 28.5°, 1.5° from its limit 30.0°"
+    ]
+    assert limit_warnings({"tilt": -27.0, "verg_dom": -44.0}, ranges, 2.0) == [
+        "verg_dom at -44.0°, 1.0° from its limit -45.0°"
+    ]
+    assert limit_warnings({"tilt": 0.0}, None) == []
+
+
+def test_state_lists_the_simulated_heads_ranges_and_no_warning_at_the_centre(
+    client, session
+) -> None:
+    step(client, session)
+    assert session.angle_ranges() == {
+        "tilt": (-30.0, 30.0),
+        "verg_dom": (-45.0, 45.0),
+        "verg_nondom": (-45.0, 45.0),
+    }
+    assert client.get("/api/state").json()["limit_warnings"] == []

@@ -7,6 +7,7 @@ Screenshots of every tab at 1280x800 are written to ``test-artifacts/`` (or
 
 from __future__ import annotations
 
+import math
 import re
 import time
 from pathlib import Path
@@ -332,6 +333,35 @@ def test_pause_stops_the_frame_counter_and_step_advances_one(page: Page, servers
     assert shown_frame(page, "nondominant") == (held + 1) % 65536
     page.get_by_role("button", name="Resume").click()
     assert _wait(lambda: _frame_counter(page) > before + 5, timeout=5)
+
+
+def test_docs_renders_the_openapi_31_schema_and_lists_the_routes(browser, servers) -> None:
+    pg = browser.new_page(viewport={"width": 1280, "height": 800})
+    try:
+        pg.goto(servers.api_url + "/docs")
+        pg.wait_for_selector(".opblock", timeout=30_000)
+        routes = pg.locator(".opblock").count()
+        errors = pg.locator(".errors-wrapper, .swagger-ui .error").count()
+        title = pg.locator(".info .title").first.inner_text()
+        pg.screenshot(path=str(ARTIFACTS / "docs.png"))
+    finally:
+        pg.close()
+    assert routes >= 20
+    assert errors == 0
+    assert "OAS 3.1" in title  # Swagger UI 5 read the 3.1 schema
+
+
+def _off_centre_deg(api: httpx.Client) -> float:
+    h = api.get("/api/state").json()["result"]["head"]
+    return math.degrees(max(abs(h["tilt"]), abs(h["verg_dom"]), abs(h["verg_nondom"])))
+
+
+def test_home_brings_every_axis_within_half_a_degree_of_zero(page: Page, servers) -> None:
+    api = _api(servers)
+    page.get_by_role("tab", name="Live").click()
+    assert _wait(lambda: _off_centre_deg(api) > 2.0, timeout=60), "the head never left the centre"
+    page.get_by_role("button", name="Home", exact=True).click()
+    assert _wait(lambda: _off_centre_deg(api) <= 0.5, timeout=5, every=0.02)
 
 
 def test_screenshots_of_every_tab(page: Page) -> None:

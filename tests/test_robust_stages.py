@@ -11,6 +11,7 @@ of them off.
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 import pytest
@@ -280,3 +281,56 @@ def test_the_tracker_sends_the_head_home_after_home_after_seconds_of_static_sear
     paper.step(img, img, head=HeadState(), t=0.0)
     kinds = {paper.step(img, img, head=away, t=k / 10.0).command.kind for k in range(1, 60)}
     assert "position" not in kinds
+
+
+def test_go_home_sends_the_head_to_the_centre_at_the_next_step_and_releases_attention() -> None:
+    img = _frames(1)[0]
+    tr = Tracker(Params(home_after=0.0))  # no automatic homing: only the operator's command
+    away = HeadState(tilt=0.1, verg_dom=-0.05, verg_nondom=0.03)
+    tr.step(img, img, head=away, t=0.0)
+    tr.attend(7)
+    assert tr.step(img, img, head=away, t=0.1).command.kind != "position"
+    tr.go_home()
+    res = tr.step(img, img, head=away, t=0.2)
+    assert res.motion == "ballistic" and res.command.kind == "position"
+    assert (res.command.tilt, res.command.verg_dom, res.command.verg_nondom) == pytest.approx(
+        (-0.1, 0.05, -0.03)
+    )
+    assert tr.attending is None and tr.state.entries == []
+    # once: the next steps do not command it again
+    assert tr.step(img, img, head=away, t=0.3).command.kind != "position"
+    # at home already: a stop, and static search there
+    tr.go_home()
+    res = tr.step(img, img, head=HeadState(tilt=0.004), t=0.4)
+    assert (res.motion, res.command.kind) == ("static_search", "stop")
+
+
+def test_the_head_returns_home_within_home_after_once_its_targets_are_lost() -> None:
+    """Scenario B at 25 fps, closed loop: the head follows a target away from the centre, then
+    the world's objects vanish (every target lost); the head waits in static search and is
+    home (every axis within 0.5 deg of zero) within ``home_after`` + 1 s."""
+    from app.loop import ThreadRunner
+    from tracker.sim import Simulator
+
+    p = Params.preset("25fps")
+    sim = Simulator("B", fps=25.0, seed=1, duration=60.0)
+    runner = ThreadRunner(sim, params=p, realtime=False, max_frames=None)
+
+    def off_centre_deg(snap) -> float:
+        h = snap.result.head
+        return math.degrees(max(abs(h.tilt), abs(h.verg_dom), abs(h.verg_nondom)))
+
+    snap = runner.step_once()
+    while off_centre_deg(snap) < 3.0 or snap.result.tracked_id is None:
+        snap = runner.step_once()
+        assert snap.frame.t < 30.0, "the head never left the centre"
+    sim.scene.objects = []  # every target is lost from the next frame on
+    lost_t = snap.frame.t
+    away_at_home_after = None
+    while off_centre_deg(snap) > math.degrees(HOME_TOLERANCE):
+        snap = runner.step_once()
+        if away_at_home_after is None and snap.frame.t >= lost_t + p.home_after - 0.3:
+            away_at_home_after = off_centre_deg(snap)
+        assert snap.frame.t <= lost_t + p.home_after + 1.0, "not home in time"
+    assert p.home_after == 3.0
+    assert away_at_home_after is not None and away_at_home_after >= 2.0  # it waited

@@ -42,7 +42,15 @@ from .correspondence import (
 )
 from .dynamic_list import DynamicList, Entry, Measured, continued, held_tracked, started
 from .egomotion import extrapolate_head, refine_homography
-from .fixation import HOME_TOLERANCE, Fixation, command_counts, decide, homing
+from .fixation import (
+    HOME,
+    HOME_TOLERANCE,
+    Fixation,
+    command_counts,
+    decide,
+    home_increments,
+    homing,
+)
 from .fovea import foveate
 from .geometry import image_centre, stabilising_homography
 from .motion import moving_pixels
@@ -85,7 +93,8 @@ class Tracker:
     object (:mod:`tracker.objects`); a segment over the tracked target's predicted box
     continues it (:func:`tracker.correspondence.overlap_partner`); a piece of the tracked
     target may not take the head from it (:func:`tracker.attention.pieces_of`); and after
-    ``home_after`` s of static search the head goes home (:func:`tracker.fixation.homing`).
+    ``home_after`` s of static search the head goes home (:func:`tracker.fixation.homing`),
+    as it does at once on :meth:`go_home`. Home is the centre: every axis at zero.
     """
 
     def __init__(self, params: Params | None = None) -> None:
@@ -105,8 +114,8 @@ class Tracker:
         self._attend: int | None = None
         self._force_stop = False
         self._cmd_vel: tuple[float, float, float] | None = None
-        self._home: HeadState | None = None  # where the head started (``home_after``)
         self._search_since: float | None = None
+        self._home_now = False
 
     def attend(self, target_id: int | None) -> None:
         """Top-down attention: track ``target_id`` regardless of eq. 11 (None releases)."""
@@ -126,6 +135,11 @@ class Tracker:
         self.state.clear()
         self._motion = "static_search"
         self._force_stop = True
+
+    def go_home(self) -> None:
+        """Drop the dynamic list and send the head home (the centre) at the next step; static
+        search resumes there."""
+        self._home_now = True
 
     # --- the per-frame contract ----------------------------------------------------------
     def step(
@@ -151,8 +165,6 @@ class Tracker:
         -------
         FrameResult
         """
-        if self._home is None:
-            self._home = head if head is not None else HeadState()
         res = self._go_home_if_idle(self._step(dominant, nondominant, head=head, t=t))
         cmd = res.command
         if cmd.kind == "velocity":
@@ -177,22 +189,36 @@ class Tracker:
             partner[b] = (a, float(m[a, b]))
 
     def _go_home_if_idle(self, res: FrameResult) -> FrameResult:
-        """After ``home_after`` s of static search, one ballistic motion home (:func:`homing`)."""
-        if res.motion != "static_search":
-            self._search_since = None
-            return res
-        if self._search_since is None:
-            self._search_since = res.t
-        assert self._home is not None
-        p = self.params
-        inc = homing(res.head, self._home, res.t - self._search_since, p.home_after, HOME_TOLERANCE)
-        if inc is None:
-            return res
+        """After ``home_after`` s of static search (:func:`homing`), or at once after
+        :meth:`go_home`, one ballistic motion to :data:`HOME`."""
+        asked, self._home_now = self._home_now, False
+        if asked:
+            self._attend = None
+            inc = home_increments(res.head, HOME, HOME_TOLERANCE)
+        else:
+            if res.motion != "static_search":
+                self._search_since = None
+                return res
+            if self._search_since is None:
+                self._search_since = res.t
+            waited = res.t - self._search_since
+            inc = homing(res.head, HOME, waited, self.params.home_after, HOME_TOLERANCE)
+            if inc is None:
+                return res
         self.state.clear()
-        self._await_ballistic = True
         self._search_since = None
+        if inc is None:  # asked, and home already: static search here
+            self._motion = "static_search"
+            return dataclasses.replace(
+                res,
+                motion="static_search",
+                command=HeadCommand("stop"),
+                targets=(),
+                tracked_id=None,
+            )
+        self._await_ballistic = True
         tilt, vd, vn = inc
-        cmd = HeadCommand("position", tilt, vd, vn, command_counts(tilt, vd, vn, p))
+        cmd = HeadCommand("position", tilt, vd, vn, command_counts(tilt, vd, vn, self.params))
         return dataclasses.replace(
             res, motion="ballistic", command=cmd, targets=(), tracked_id=None
         )

@@ -55,7 +55,13 @@ class Fixation:
 HOME_TOLERANCE = math.radians(0.5)
 """A head within this angle (rad) of home on every axis is home (:func:`homing`)."""
 
+HOME = HeadState()
+"""Home: the centre, every axis at zero (tilt level, both optical axes straight ahead).
+The operator's Home command (:meth:`tracker.Tracker.go_home`) and ``home_after`` go there."""
+
 __all__ = [
+    "HOME",
+    "home_increments",
     "Fixation",
     "decide",
     "command_counts",
@@ -144,12 +150,20 @@ def homing(
     Decision beyond the paper (``home_after``, 0 in ``preset paper``): in static search the
     paper's head waits where it lost its last target (section 2.6). On a real scene that can
     be a wall or the head's limit, where nothing will ever move. After ``after_s`` seconds of
-    static search (``search_s``) the head makes one ballistic motion back to where it started,
+    static search (``search_s``) the head makes one ballistic motion back home (:data:`HOME`),
     unless it is already within ``tolerance`` rad of it on every axis
     (:data:`HOME_TOLERANCE`).
     """
     if after_s <= 0.0 or search_s < after_s:
         return None
+    return home_increments(head, home, tolerance)
+
+
+def home_increments(
+    head: HeadState, home: HeadState, tolerance: float
+) -> tuple[float, float, float] | None:
+    """The position increments (tilt, dominant, non-dominant vergence; rad) from ``head`` to
+    ``home``; None if every axis is within ``tolerance`` rad of it already."""
     inc = (
         home.tilt - head.tilt,
         home.verg_dom - head.verg_dom,

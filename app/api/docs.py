@@ -7,15 +7,16 @@ token, the bearer scheme (``GET /api/health`` needs none). Request bodies read b
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 from urllib.parse import quote
 
+import fastapi_offline
 from fastapi import FastAPI, Request
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.openapi.utils import get_openapi
 from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
-from swagger_ui_bundle import swagger_ui_path
 
 from app.openapi_errors import document_errors
 from tracker import Params
@@ -23,6 +24,12 @@ from tracker import Params
 __all__ = ["DOCS_ASSETS", "install_docs", "params_schema", "model_doc", "body_doc"]
 
 DOCS_ASSETS = "/docs-assets"
+
+SWAGGER_FILES = Path(fastapi_offline.__file__).parent / "static"
+"""Swagger UI 5 (reads FastAPI's OpenAPI 3.1), shipped by the ``fastapi-offline`` package.
+
+``swagger-ui-bundle`` (PyPI) ships Swagger UI 4.15, which cannot read 3.1 schemas; only the
+files of ``fastapi-offline`` are used, not its ``FastAPIOffline`` class."""
 
 
 def params_schema() -> dict[str, Any]:
@@ -91,8 +98,8 @@ def install_docs(app: FastAPI, token: str | None) -> None:
             title="Otelo API",
             swagger_js_url=f"{DOCS_ASSETS}/swagger-ui-bundle.js",
             swagger_css_url=f"{DOCS_ASSETS}/swagger-ui.css",
-            swagger_favicon_url=f"{DOCS_ASSETS}/favicon-32x32.png",
+            swagger_favicon_url=f"{DOCS_ASSETS}/favicon.png",
         )
 
-    # Swagger UI's files come from the swagger-ui-bundle package: /docs works offline.
-    app.mount(DOCS_ASSETS, StaticFiles(directory=str(swagger_ui_path)), name="docs-assets")
+    # Swagger UI's files come from a package, not a CDN: /docs works offline.
+    app.mount(DOCS_ASSETS, StaticFiles(directory=str(SWAGGER_FILES)), name="docs-assets")

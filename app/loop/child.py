@@ -43,6 +43,7 @@ class SourceInfo:
     baseline: float
     width: int
     height: int
+    ranges_deg: dict[str, tuple[float, float]] | None = None  # the head's angle ranges
 
 
 def _light(snap: Snapshot | None) -> Snapshot | None:
@@ -52,6 +53,12 @@ def _light(snap: Snapshot | None) -> Snapshot | None:
         return snap
     light = dataclasses.replace(truth, labels_dom=None, labels_nondom=None)
     return dataclasses.replace(snap, frame=dataclasses.replace(snap.frame, truth=light))
+
+
+def _ranges_deg(src: Any) -> dict[str, tuple[float, float]] | None:
+    """A simulated or virtual head's angle ranges (:meth:`tracker.sim.HeadLimits.ranges_deg`)."""
+    limits = getattr(src, "limits", None)
+    return limits.ranges_deg() if hasattr(limits, "ranges_deg") else None
 
 
 class _Child:  # pragma: no cover - runs in the child
@@ -85,6 +92,7 @@ class _Child:  # pragma: no cover - runs in the child
             float(getattr(src, "baseline", 0.0)),
             int(getattr(src, "width", 0)),
             int(getattr(src, "height", 0)),
+            _ranges_deg(src),
         )
         self.ch.put(("hello", info, self.state()))
         while True:
@@ -180,6 +188,8 @@ class _Child:  # pragma: no cover - runs in the child
             runner.tracker.attend(args[0])
         elif name == "force_static_search":
             runner.tracker.force_static_search()
+        elif name == "go_home":
+            runner.tracker.go_home()
         elif name == "tracker_reset":
             runner.tracker.reset()
         elif name == "metrics_report":

@@ -92,6 +92,9 @@ class _TrackerMirror:
     def force_static_search(self) -> None:
         self._owner._call("force_static_search")
 
+    def go_home(self) -> None:
+        self._owner._call("go_home")
+
     def reset(self) -> None:
         self._owner._call("tracker_reset")
 

@@ -18,7 +18,7 @@ from .presets import PresetStore
 from .recordings import RecordingControls
 from .review import ReviewControls
 from .sources import REPLAY_PREFIX, SOURCES, SourceOptions, close_source, open_runner
-from .summaries import FrameSummary, Rates, summarise, target_in, target_status
+from .summaries import FrameSummary, Rates, limit_warnings, summarise, target_in, target_status
 
 __all__ = ["Session"]
 
@@ -305,6 +305,15 @@ class Session(ReviewControls, RecordingControls):
             self._operator("static-search")
         self._emit("control", self.control_state())
 
+    def home(self) -> None:
+        """Send the head home (the centre, :data:`tracker.fixation.HOME`); static search
+        resumes there."""
+        self._no_review("action", "home")
+        with self.runner.locked():
+            self.runner.tracker.go_home()
+            self._operator("home")
+        self._emit("control", self.control_state())
+
     def attend(self, target_id: int | None) -> None:
         """Top-down attention to a target of the latest frame (None releases)."""
         self._no_review("target_id", "top-down attention")
@@ -419,6 +428,30 @@ class Session(ReviewControls, RecordingControls):
         except Exception as exc:  # noqa: BLE001 - the status route must answer during a fault
             return {"ok": False, "state": "fault", "message": f"status failed: {exc}"}
 
+    def angle_ranges(self) -> dict[str, tuple[float, float]] | None:
+        """Each axis's angle range (degrees): a head driver's soft limits, else the simulated
+        or virtual head's ranges; None if the source has no head."""
+        st = self.head_status() or {}
+        limits = st.get("limits")
+        if isinstance(limits, dict):
+            return {ax: (v["min_deg"], v["max_deg"]) for ax, v in limits.items()}
+        src = getattr(self.runner, "source", None)
+        ranges = getattr(src, "ranges_deg", None)
+        if isinstance(ranges, dict):  # a process runner's SourceInfo
+            return ranges
+        lim = getattr(src, "limits", None)
+        return lim.ranges_deg() if hasattr(lim, "ranges_deg") else None
+
+    def limit_warnings(self, res: FrameResult) -> list[str]:
+        """The axes of ``res``'s head reading near an end of their range
+        (:func:`app.session.summaries.limit_warnings`)."""
+        angles = {
+            "tilt": math.degrees(res.head.tilt),
+            "verg_dom": math.degrees(res.head.verg_dom),
+            "verg_nondom": math.degrees(res.head.verg_nondom),
+        }
+        return limit_warnings(angles, self.angle_ranges())
+
     def state_dict(self) -> dict[str, Any]:
         """The latest frame: targets with terms, selection, motion, head, and the head
         driver's status under ``head_status`` (``GET /api/state``)."""
@@ -439,6 +472,7 @@ class Session(ReviewControls, RecordingControls):
         out["result"] = d
         out["counts"] = res.head.counts(p.counts_per_deg_tilt, p.counts_per_deg_verg)
         out["frame_index"] = snap.frame.index
+        out["limit_warnings"] = self.limit_warnings(res)
         if self.reviewing:
             out["review"] = self.review_state()
         return out

@@ -11,7 +11,37 @@ from typing import Any
 
 from tracker import STAGES, FrameResult
 
-__all__ = ["FrameSummary", "Rates", "summarise", "target_in", "target_status"]
+__all__ = [
+    "FrameSummary",
+    "Rates",
+    "summarise",
+    "target_in",
+    "target_status",
+    "LIMIT_MARGIN_DEG",
+    "limit_warnings",
+]
+
+LIMIT_MARGIN_DEG = 3.0
+"""An axis this close (degrees) to an end of its angle range gets a warning in the console."""
+
+
+def limit_warnings(
+    angles_deg: dict[str, float],
+    ranges_deg: dict[str, tuple[float, float]] | None,
+    margin_deg: float = LIMIT_MARGIN_DEG,
+) -> list[str]:
+    """One line per axis within ``margin_deg`` of an end of its range, e.g. ``"tilt at 28.6°,
+    1.4° from its limit 30.0°"``; empty without ranges or when every axis is clear."""
+    out: list[str] = []
+    for axis, (lo, hi) in (ranges_deg or {}).items():
+        angle = angles_deg.get(axis)
+        if angle is None:
+            continue
+        end = hi if abs(hi - angle) <= abs(angle - lo) else lo
+        gap = abs(end - angle)
+        if gap <= margin_deg:
+            out.append(f"{axis} at {angle:.1f}°, {gap:.1f}° from its limit {end:.1f}°")
+    return out
 
 
 @dataclass(frozen=True)

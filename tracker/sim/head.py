@@ -89,6 +89,12 @@ class HeadLimits:
             return math.radians(self.tilt_min_deg), math.radians(self.tilt_max_deg)
         return math.radians(self.verg_min_deg), math.radians(self.verg_max_deg)
 
+    def ranges_deg(self) -> dict[str, tuple[float, float]]:
+        """Angle range (degrees) of each axis, by the names of :data:`AXES`."""
+        tilt = (self.tilt_min_deg, self.tilt_max_deg)
+        verg = (self.verg_min_deg, self.verg_max_deg)
+        return {"tilt": tilt, "verg_dom": verg, "verg_nondom": verg}
+
 
 def _brake_speed(dist: float, accel: float, dt: float) -> float:
     """Largest speed from which the discrete integrator stops within ``dist`` (>= 0).

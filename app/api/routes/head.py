@@ -22,6 +22,14 @@ def _need_head(session: Session) -> Any:
     return head
 
 
+@router.post("/api/head/home", summary="Send the head home (the centre, every axis at 0)")
+def head_home(session: SessionDep) -> Response:
+    """At the next frame the dynamic list is dropped, top-down attention released, and the
+    head makes one ballistic motion to the centre; static search resumes there."""
+    session.home()
+    return reply(session.control_state())
+
+
 @router.get("/api/head", summary="Head driver status (limits, faults, e-stop)")
 def head_status(session: SessionDep) -> Response:
     return reply(_need_head(session).status())

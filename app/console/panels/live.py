@@ -31,6 +31,11 @@ class LivePanel:
             "Force static search", hint="Empty the dynamic list and return to static search"
         )
         self.btn_static.on_click(lambda _e: ui.call(session.static_search))
+        self.btn_home = gui.add_button(
+            "Home", hint="Send the head to the centre (every axis at 0°); static search there"
+        )
+        self.btn_home.on_click(lambda e: ui.call(session.home, client=e))
+        self.md_limits = gui.add_markdown("", visible=False)
         self.dd_source = gui.add_dropdown(
             "source",
             tuple(session.sources()),
@@ -177,6 +182,11 @@ class LivePanel:
         )
         if self.md_status.content != txt:
             self.md_status.content = txt
+        warn = session.limit_warnings(res) if res is not None else []
+        text = "  \n".join(f"⚠ **near a limit**: {w}" for w in warn)
+        if self.md_limits.content != text:
+            self.md_limits.content = text
+            self.md_limits.visible = bool(text)
 
     def push_targets(self, res: Any) -> None:
         """The attend dropdown: the targets of the latest frame."""

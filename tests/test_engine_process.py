@@ -38,8 +38,12 @@ def test_same_frames_as_the_threaded_runner(proc) -> None:
         if k == 30:  # a command between frames applies to the same frame in both
             ref.tracker.force_static_search()
             proc.tracker.force_static_search()
+        if k == 45:
+            ref.tracker.go_home()
+            proc.tracker.go_home()
         _same(ref.step_once(), proc.step_once())
     assert proc.frames_done == ref.frames_done == 60 == len(seen)
+    assert proc.source.ranges_deg == ref.source.limits.ranges_deg()
     assert proc.tracker.frame_count == ref.tracker.frame_count
     got, want = (r.metrics.report(source="sim:B", fps=25.0) for r in (proc, ref))
     got.pop("stage_ms"), want.pop("stage_ms")  # timings differ

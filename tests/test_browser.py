@@ -314,11 +314,10 @@ def test_pause_stops_the_frame_counter_and_step_advances_one(page: Page, servers
     page.get_by_role("button", name="Pause").click()
     assert _wait(lambda: servers.session.runner.paused, timeout=2)
     time.sleep(0.3)
-    before = _wait(
-        lambda: (n := _frame_counter(page)) == servers.session.frames_done and n, timeout=3
-    )
-    assert before
     held = servers.session.latest().result.frame
+    # one frame number: the Live field, the images' frame code and the engine's frame
+    before = _wait(lambda: (n := _frame_counter(page)) == held and n, timeout=3)
+    assert before
     # the images show the held frame itself (a browser shows an MJPEG part only once the
     # next part's headers come: sent late, the screen stood one frame behind)
     assert _wait(lambda: shown_frame(page, "dominant") == held % 65536, timeout=3)
@@ -329,7 +328,7 @@ def test_pause_stops_the_frame_counter_and_step_advances_one(page: Page, servers
     assert _wait(lambda: _frame_counter(page) == before + 1, timeout=3)
     assert _wait(lambda: shown_frame(page, "dominant") == (held + 1) % 65536, timeout=3)
     time.sleep(0.5)
-    assert _frame_counter(page) == before + 1 == servers.session.frames_done
+    assert _frame_counter(page) == before + 1 == servers.session.latest().result.frame
     assert shown_frame(page, "nondominant") == (held + 1) % 65536
     page.get_by_role("button", name="Resume").click()
     assert _wait(lambda: _frame_counter(page) > before + 5, timeout=5)

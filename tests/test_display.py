@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import re
 
 import cv2
 import numpy as np
@@ -69,3 +70,25 @@ def test_the_overlay_legend_gives_the_sizes_of_the_parameters() -> None:
     assert "40x40 test window" in texts["test_window"]
     assert "(9 rows)" in texts["epipolar"] and "8x8 cells" in texts["fovea"]
     assert set(texts) == set(LAYERS)  # one line per layer, none missing
+
+
+def test_the_per_target_tables_explain_why_n_t_can_exceed_the_detected_frames() -> None:
+    from app.console.views.tables import metrics_html
+    from tracker.metric import N_T_FOOTNOTE, format_table
+
+    target = {
+        "id": 3,
+        "detected_frames": 10,
+        "registered_pairs": 9,
+        "correct_registration_pairs": None,
+        "tracked_frames": 12,  # two frames held without being detected
+        "in_window_dominant": 8,
+        "in_window_nondominant": 7,
+        "lock_on_dominant": 8 / 12,
+        "lock_on_nondominant": 7 / 12,
+    }
+    report = {"targets": [target], "source": "sim:B", "frames": 12, "processed_frames": 12}
+    text = format_table(report)
+    assert re.search(r"Selected and tracked, N_t \(frames\) +12", text) and "67/58" in text
+    assert text.endswith("* " + N_T_FOOTNOTE)
+    assert "held" in N_T_FOOTNOTE and "N_t: N_t counts every frame" in metrics_html(report)

@@ -38,6 +38,7 @@ __all__ = [
     "RunMetrics",
     "format_table",
     "table_rows",
+    "N_T_FOOTNOTE",
     "TARGET_FIELDS",
 ]
 
@@ -290,6 +291,14 @@ class RunMetrics:
         return rep
 
 
+N_T_FOOTNOTE = (
+    "N_t counts every frame the target was tracked (saccade or smooth pursuit), also the "
+    "frames it was held without being detected, so N_t can exceed its detected frames; "
+    "held frames never count in N_c."
+)
+"""The footnote of every per-target table: why N_t may exceed the detected frames."""
+
+
 def table_rows(report: dict[str, Any], top: int = 5) -> tuple[list[str], list[list[str]]]:
     """Header and rows of the paper's per-target table (Tables 3-6), most tracked first.
 
@@ -340,4 +349,4 @@ def format_table(report: dict[str, Any], top: int = 5) -> str:
         return "no target detected"
     widths = [max(len(r[i]) for r in [head, *lines]) for i in range(len(head))]
     out = ["  ".join(c.ljust(widths[i]) for i, c in enumerate(r)) for r in [head, *lines]]
-    return "\n".join(out)
+    return "\n".join([*out, "", "* " + N_T_FOOTNOTE])

@@ -277,9 +277,9 @@ class Console:
 
     def _push_plots(self, snap: Any) -> None:
         """Frame counter, attention plots, status, head state (at :data:`PLOT_HZ`)."""
-        self.live.num_frame.value = int(self.session.frames_done)
-        self.attention.push()
         res = None if snap is None else snap.result
+        self.live.num_frame.value = int(res.frame) if res is not None else 0
+        self.attention.push()
         self.live.push_status(res)
         if snap is not None:
             self.head.push_head(res)

@@ -23,7 +23,9 @@ class LivePanel:
             "dominant camera's image in the 3-D view) to attend to it."
         )
         self.md_attending = gui.add_markdown("", visible=False)
-        self.num_frame = gui.add_number("frame", 0, disabled=True, hint="Frames done (live)")
+        self.num_frame = gui.add_number(
+            "frame", 0, disabled=True, hint="Engine frame of the latest result (as on the images)"
+        )
         self.md_status = gui.add_markdown("")
         self.btn_run = gui.add_button_group("Run", ("Pause", "Resume", "Step", "Reset"))
         self.btn_run.on_click(self._on_run)

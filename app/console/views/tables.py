@@ -13,6 +13,8 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+from tracker.metric import N_T_FOOTNOTE
+
 from .plots import target_colour
 
 __all__ = [
@@ -170,7 +172,8 @@ def metrics_html(rep: dict[str, Any], top: int = 8) -> str:
     return (
         "<div style='font-size:11px;margin:0 8px'><b>Per target</b> (the paper's Tables 3-6; "
         "N_t tracked frames, N_c in the test window, P = N_c / N_t)"
-        f"{table}<br><b>Run</b><table id='otelo-run' style='{_TABLE_CSS}'>{run_rows}</table></div>"
+        f"{table}<div style='color:#666'>N_t: {html.escape(N_T_FOOTNOTE)}</div>"
+        f"<br><b>Run</b><table id='otelo-run' style='{_TABLE_CSS}'>{run_rows}</table></div>"
     )
 
 
@@ -330,7 +333,8 @@ def _lock_table(rep: dict[str, Any], top: int = 5) -> str:
         for t in targets
     ] or [f"<tr><td colspan='{len(head)}'>no tracked target</td></tr>"]
     ths = "".join(f"<th {_TH}>{h}</th>" for h in head)
-    return f"<table style='{_TABLE_CSS}'><tr>{ths}</tr>{''.join(rows)}</table>"
+    note = f"<div style='color:#666'>N_t: {html.escape(N_T_FOOTNOTE)}</div>"
+    return f"<table style='{_TABLE_CSS}'><tr>{ths}</tr>{''.join(rows)}</table>{note}"
 
 
 def _reorient_table(items: Sequence[dict[str, Any]], top: int = 12) -> str:

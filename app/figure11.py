@@ -1,191 +1,198 @@
-"""The paper's Figure 11 as a PNG: the attention function of eq. 11 and its weighted terms
-per target over time (OpenCV, no matplotlib)."""
+"""The paper's Figure 11 and lock-on table from a recording, with matplotlib.
+
+:func:`attention_figure` draws the six panels of Figure 11 (section 3, experiment B): a) the
+interest value I(i) of eq. 11, then its weighted terms b) density, c) #pix, d) velocity,
+e) timer, f) disparity, per target over time. :func:`compare_figure` draws two runs side by
+side, :func:`lock_on_figure` the per-target table of eq. 15 (Tables 3-6). :func:`save`
+writes a figure as PNG, PDF or SVG.
+
+Choices beyond the paper (which plots three targets by hand):
+
+- Time runs from the recording's first frame (seconds), not the simulator's clock.
+- Every target detected in at least ``min_frames`` frames is drawn (the threshold is in the
+  legend's title), in the target-id palette of :mod:`app.palette` that the console uses.
+- A target's curve is thin; where it is the tracked target (saccade or smooth pursuit) it
+  is drawn again, thick: emphasis by width, not colour.
+- Reorientations are dashed red vertical lines across every panel.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
-import cv2
-import numpy as np
+import matplotlib
 
-from tracker import FrameResult
+matplotlib.use("Agg")  # files only: no display, no GUI toolkit
 
-__all__ = ["PANELS", "figure_size", "plot_attention"]
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
-PANELS = (
-    ("a) Interest value I(i)", None),
-    ("b) Density term", "density"),
-    ("c) Number of moving pixels term", "npix"),
-    ("d) Velocity magnitude term", "velocity"),
-    ("e) Timer term", "timer"),
-    ("f) Binocular disparity term", "disparity"),
-)
-"""The panels of Figure 11, top to bottom: title and the key of ``Target.terms`` (None:
-the interest value, eq. 11)."""
+from tracker import FrameResult  # noqa: E402
+from tracker.metric import N_T_FOOTNOTE  # noqa: E402
 
-_COLOURS = [(200, 90, 20), (30, 30, 220), (40, 160, 40), (160, 40, 160), (0, 150, 200)]  # BGR
-_REORIENT = (0, 0, 230)  # BGR
-_FONT = cv2.FONT_HERSHEY_SIMPLEX
-_FIG_W = 1200
-_PANEL_H = 150
-_TOP, _BOTTOM, _LEFT, _RIGHT, _GAP = 44, 44, 96, 20, 10
+from .palette import QUANTITIES, REORIENTATION_COLOUR, target_colour  # noqa: E402
+
+__all__ = [
+    "FORMATS",
+    "MIN_FRAMES",
+    "attention_figure",
+    "compare_figure",
+    "lock_on_figure",
+    "plotted_targets",
+    "save",
+]
+
+FORMATS = ("png", "pdf", "svg")
+"""Figure file formats of ``otelo report --plots``."""
+MIN_FRAMES = 25
+"""Default threshold: a target is drawn if detected in at least this many frames (1 s at
+25 fps)."""
+X_LABEL = "time since the recording's start (s)"
+THIN, THICK = 1.0, 3.0
+"""Line widths (pt) of a target's curve and of its tracked stretches."""
 
 
-def figure_size(width: int = _FIG_W, panel_height: int = _PANEL_H) -> tuple[int, int]:
-    """(width, height) in pixels of :func:`plot_attention`'s figure."""
-    return width, _TOP + len(PANELS) * panel_height + _BOTTOM
-
-
-def _top_targets(results: list[FrameResult], n: int) -> list[int]:
-    tracked: dict[int, int] = {}
+def plotted_targets(results: Sequence[FrameResult], min_frames: int = MIN_FRAMES) -> list[int]:
+    """Targets detected in at least ``min_frames`` frames, most tracked first."""
     seen: dict[int, int] = {}
+    tracked: dict[int, int] = {}
     for res in results:
-        if res.tracked_id is not None and res.motion in ("saccade", "smooth_pursuit"):
-            tracked[res.tracked_id] = tracked.get(res.tracked_id, 0) + 1
         for tg in res.targets:
             seen[tg.id] = seen.get(tg.id, 0) + 1
-    order = sorted(seen, key=lambda i: (-tracked.get(i, 0), -seen[i], i))
-    return order[:n]
+        if res.tracked_id is not None and res.motion in ("saccade", "smooth_pursuit"):
+            tracked[res.tracked_id] = tracked.get(res.tracked_id, 0) + 1
+    ids = [tid for tid, n in seen.items() if n >= min_frames]
+    return sorted(ids, key=lambda i: (-tracked.get(i, 0), -seen[i], i))
 
 
-@dataclass(frozen=True)
-class _TimeAxis:
-    """Seconds ``t0..t1`` drawn from column ``x0`` to ``x1``."""
-
-    t0: float
-    t1: float
-    x0: int
-    x1: int
-
-    def x(self, t: float) -> int:
-        return int(round(self.x0 + (t - self.t0) / (self.t1 - self.t0) * (self.x1 - self.x0)))
-
-
-def plot_attention(
-    results: list[FrameResult],
-    path: str | Path,
-    *,
-    targets: list[int] | None = None,
-    top: int = 3,
-    t_range: tuple[float, float] | None = None,
-    width: int = _FIG_W,
-    panel_height: int = _PANEL_H,
-    title: str = "",
-) -> Path:
-    """Draw the attention plots of the paper's Figure 11 as a PNG (OpenCV, no matplotlib).
-
-    Six stacked time series for ``targets`` (default: the ``top`` most tracked): a) the
-    interest value I(i) of eq. 11, then its weighted terms b) density, c) #pix, d) velocity,
-    e) timer, f) disparity. Reorientations are vertical red lines. A target absent from a
-    frame leaves a gap. The figure is :func:`figure_size` pixels.
-    """
-    if width < 300 or panel_height < 40:
-        raise ValueError("the figure needs width >= 300 and panel_height >= 40")
-    ids = list(targets) if targets is not None else _top_targets(results, top)
-    if t_range is not None:
-        results = [r for r in results if t_range[0] <= r.t <= t_range[1]]
-    w, h = figure_size(width, panel_height)
-    img = np.full((h, w, 3), 255, np.uint8)
-    ts = np.array([r.t for r in results], float)
-    t0, t1 = (float(ts[0]), float(ts[-1])) if ts.size else (0.0, 1.0)
-    if t1 <= t0:
-        t1 = t0 + 1.0
-    ax = _TimeAxis(t0, t1, _LEFT, w - _RIGHT)
-    _legend(img, ids, ax.x0, title or "Attention function (eq. 11) per target")
-    reorient = [r.t for r in results if r.reorientation]
-    for p, (label, key) in enumerate(PANELS):
-        y0 = _TOP + p * panel_height + _GAP
-        y1 = _TOP + (p + 1) * panel_height - _GAP
-        series = {tid: _values(results, tid, key) for tid in ids}
-        _panel(img, ax, (y0, y1), label, ts, ids, series, reorient)
-    _time_ticks(img, ax, _TOP + len(PANELS) * panel_height - _GAP, h)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(out), img):
-        raise OSError(f"cannot write {out}")
-    return out
-
-
-def _legend(img: np.ndarray, ids: list[int], x0: int, head: str) -> None:
-    """The title, then a line sample per target and the reorientation marker."""
-    cv2.putText(img, head, (x0, 18), _FONT, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
-    lx = x0
-    for k, tid in enumerate(ids):
-        col = _COLOURS[k % len(_COLOURS)]
-        cv2.line(img, (lx, 32), (lx + 24, 32), col, 2, cv2.LINE_AA)
-        cv2.putText(img, f"Target {tid}", (lx + 30, 36), _FONT, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
-        lx += 120
-    cv2.line(img, (lx, 32), (lx + 24, 32), _REORIENT, 1)
-    cv2.putText(img, "reorientation", (lx + 30, 36), _FONT, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
-
-
-def _values(results: list[FrameResult], tid: int, key: str | None) -> np.ndarray:
-    """Target ``tid``'s interest (``key`` None) or weighted term per frame; NaN if absent."""
+def _series(results: Sequence[FrameResult], tid: int, key: str) -> tuple[np.ndarray, np.ndarray]:
+    """Target ``tid``'s value of ``key`` per frame (NaN where absent), and where it is the
+    tracked target."""
     vals = np.full(len(results), np.nan)
+    on = np.zeros(len(results), bool)
     for i, res in enumerate(results):
         tg = res.target(tid)
         if tg is not None:
-            vals[i] = tg.interest if key is None else tg.terms.get(key, np.nan)
-    return vals
+            vals[i] = tg.interest if key == "interest" else tg.terms.get(key, np.nan)
+        on[i] = res.tracked_id == tid and res.motion in ("saccade", "smooth_pursuit")
+    return vals, on
 
 
-def _panel(
-    img: np.ndarray,
-    ax: _TimeAxis,
-    rows: tuple[int, int],
-    label: str,
-    ts: np.ndarray,
-    series_ids: list[int],
-    series: dict[int, np.ndarray],
-    reorient: list[float],
+def _draw_run(
+    axes: Sequence[Any], results: Sequence[FrameResult], ids: list[int], with_labels: bool
 ) -> None:
-    """One panel between image rows ``rows``: frame, zero line, reorientations, series."""
-    y0, y1 = rows
-    allv = np.concatenate([v[np.isfinite(v)] for v in series.values()] + [np.zeros(1)])
-    lo, hi = float(allv.min()), float(allv.max())
-    if hi - lo < 1e-9:
-        lo, hi = lo - 0.5, hi + 0.5
-    pad = 0.05 * (hi - lo)
-    lo, hi = lo - pad, hi + pad
-
-    def ypix(v: float) -> int:
-        return int(round(y1 - (v - lo) / (hi - lo) * (y1 - y0)))
-
-    x0, x1 = ax.x0, ax.x1
-    cv2.rectangle(img, (x0, y0), (x1, y1), (120, 120, 120), 1)
-    if lo < 0 < hi:
-        cv2.line(img, (x0, ypix(0.0)), (x1, ypix(0.0)), (215, 215, 215), 1)
-    for t in reorient:
-        cv2.line(img, (ax.x(t), y0), (ax.x(t), y1), _REORIENT, 1)
-    for k, tid in enumerate(series_ids):
-        vals = series[tid]
-        col = _COLOURS[k % len(_COLOURS)]
-        ok = np.isfinite(vals)
-        # polylines over runs of consecutive frames where the target exists
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(int), [0]])))
-        for a, b in zip(edges[::2], edges[1::2], strict=True):
-            pts = np.array([[ax.x(ts[i]), ypix(vals[i])] for i in range(a, b)], np.int32)
-            pts = pts.reshape(-1, 1, 2)
-            if b - a == 1:
-                cv2.circle(img, tuple(pts[0, 0]), 1, col, -1)
-            else:
-                cv2.polylines(img, [pts], False, col, 1, cv2.LINE_AA)
-    cv2.putText(img, label, (x0 + 6, y0 + 14), _FONT, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
-    for v in (hi - pad, lo + pad):
-        cv2.putText(img, f"{v:.3g}", (6, ypix(v) + 4), _FONT, 0.38, (60, 60, 60), 1, cv2.LINE_AA)
+    """One run's curves and reorientations on the six ``axes`` of Figure 11."""
+    t0 = results[0].t if results else 0.0
+    t = np.array([r.t - t0 for r in results], float)
+    reorient = [r.t - t0 for r in results if r.reorientation]
+    for ax, (key, title, y_label, _raw) in zip(axes, QUANTITIES, strict=True):
+        for tid in ids:
+            vals, on = _series(results, tid, key)
+            colour = target_colour(tid)
+            ax.plot(t, vals, color=colour, lw=THIN, label=f"target {tid}")
+            ax.plot(t, np.where(on, vals, np.nan), color=colour, lw=THICK)
+        for k, tr in enumerate(reorient):
+            ax.axvline(
+                tr,
+                color=REORIENTATION_COLOUR,
+                ls="--",
+                lw=0.8,
+                label="reorientation" if k == 0 else None,
+            )
+        ax.set_title(title, loc="left", fontsize=10)
+        if with_labels:
+            ax.set_ylabel(y_label)
+        ax.grid(True, alpha=0.3)
+        ax.margins(x=0)
+    axes[-1].set_xlabel(X_LABEL)
 
 
-def _time_ticks(img: np.ndarray, ax: _TimeAxis, yb: int, h: int) -> None:
-    """Ticks and labels of the time axis below the last panel, at about 12 steps."""
-    span = ax.t1 - ax.t0
-    step = next(
-        s for s in (0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 30, 60, 120, 300, 600, 1e9) if span / s <= 12
-    )
-    tick = np.ceil(ax.t0 / step) * step
-    while tick <= ax.t1 + 1e-9:
-        x = ax.x(tick)
-        cv2.line(img, (x, yb), (x, yb + 5), (60, 60, 60), 1)
-        cv2.putText(img, f"{tick:g}", (x - 10, yb + 20), _FONT, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
-        tick += step
-    cv2.putText(img, "t (s)", (ax.x1 - 40, h - 6), _FONT, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
+def _legend(fig: Figure, axes: Sequence[Any], min_frames: int) -> None:
+    """One legend for every panel (the same targets and colours throughout), beside each."""
+    for ax in axes:
+        ax.legend(
+            loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            fontsize=7,
+            title=f"detected ≥ {min_frames} frames" if ax is axes[0] else None,
+            title_fontsize=7,
+            frameon=False,
+        )
+
+
+def attention_figure(
+    results: Sequence[FrameResult],
+    *,
+    title: str = "",
+    min_frames: int = MIN_FRAMES,
+    targets: list[int] | None = None,
+) -> Figure:
+    """The six panels of Figure 11 for one run (see the module's docstring)."""
+    ids = list(targets) if targets is not None else plotted_targets(results, min_frames)
+    fig = Figure(figsize=(11.0, 13.0), layout="constrained")
+    axes = fig.subplots(len(QUANTITIES), 1, sharex=True)
+    _draw_run(axes, results, ids, with_labels=True)
+    _legend(fig, axes, min_frames)
+    fig.suptitle(title or "Attention function (eq. 11) per target", fontsize=12)
+    return fig
+
+
+def compare_figure(
+    runs: Sequence[Sequence[FrameResult]],
+    labels: Sequence[str],
+    *,
+    min_frames: int = MIN_FRAMES,
+    title: str = "",
+) -> Figure:
+    """Figure 11 of two (or more) runs side by side, one column each, shared y per panel."""
+    fig = Figure(figsize=(7.0 * len(runs), 13.0), layout="constrained")
+    grid = fig.subplots(len(QUANTITIES), len(runs), sharex=True, sharey="row", squeeze=False)
+    for col, (results, label) in enumerate(zip(runs, labels, strict=True)):
+        axes = grid[:, col]
+        _draw_run(axes, results, plotted_targets(results, min_frames), with_labels=col == 0)
+        axes[0].set_title(f"{label}\n{QUANTITIES[0][1]}", loc="left", fontsize=10)
+        _legend(fig, axes, min_frames)
+    fig.suptitle(title or "Attention function (eq. 11): two runs", fontsize=12)
+    return fig
+
+
+def lock_on_figure(report: dict[str, Any], *, top: int = 10, title: str = "") -> Figure:
+    """The per-target table (Tables 3-6 of the paper, eq. 15) of the ``top`` most tracked
+    targets, with the N_t footnote."""
+    targets = [t for t in report.get("targets") or [] if t.get("tracked_frames", 0) > 0][:top]
+    head = ["target", "detected", "N_t", "N_c dom / non-dom", "P dom / non-dom (%)"]
+
+    def pct(v: float | None) -> str:
+        return "-" if v is None else f"{100 * v:.0f}"
+
+    rows = [
+        [
+            str(t["id"]),
+            str(t["detected_frames"]),
+            str(t["tracked_frames"]),
+            f"{t['in_window_dominant']} / {t['in_window_nondominant']}",
+            f"{pct(t['lock_on_dominant'])} / {pct(t['lock_on_nondominant'])}",
+        ]
+        for t in targets
+    ] or [["-", "-", "-", "-", "no tracked target"]]
+    fig = Figure(figsize=(8.0, 0.9 + 0.3 * len(rows)), layout="constrained")
+    ax = fig.subplots()
+    ax.axis("off")
+    table = ax.table(cellText=rows, colLabels=head, loc="upper center", cellLoc="center")
+    table.auto_set_font_size(False)
+    table.set_fontsize(9)
+    ax.set_title(title or "Lock-on rate per target (eq. 15)", fontsize=11)
+    fig.text(0.01, 0.01, "N_t: " + N_T_FOOTNOTE, fontsize=7, wrap=True)
+    return fig
+
+
+def save(fig: Figure, path: str | Path, fmt: str = "png") -> Path:
+    """Write ``fig`` to ``path`` with the suffix of ``fmt`` (one of :data:`FORMATS`)."""
+    if fmt not in FORMATS:
+        raise ValueError(f"format must be one of {list(FORMATS)}; got {fmt!r}")
+    out = Path(path).with_suffix("." + fmt)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, format=fmt, dpi=100)
+    return out

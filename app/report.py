@@ -7,9 +7,13 @@ OUT`` re-runs with the recorded parameters, checks that the recorded results are
 and writes the report. The JSON report has the fields of ``otelo run --json`` (``truth`` is
 null: a recording has no ground truth) plus ``mode``, ``recording`` and ``params``.
 
-``--plots DIR`` draws the attention plots of the paper's Figure 11 (six stacked time series
-for the most tracked targets: interest value, then the density, #pix, velocity, timer and
-disparity terms of eq. 11; reorientations as vertical lines) with OpenCV.
+``--plots DIR`` draws the paper's Figure 11 (six panels: interest value, then the density,
+#pix, velocity, timer and disparity terms of eq. 11, every target detected in at least
+``--min-frames`` frames, reorientations as dashed red lines) and the lock-on table with
+matplotlib (:mod:`app.figure11`), as PNG, or PDF or SVG with ``--format pdf|svg`` (the text
+report is then markdown). ``--compare`` takes a parameter set (re-run under both) or a second
+recording (both as recorded); with ``--plots`` both runs' curves are drawn side by side.
+The markdown of a comparison lists every differing frame.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ import numpy as np
 from tracker import FrameResult, ParamError, Params, RunMetrics
 from tracker.metric import TARGET_FIELDS, table_rows
 
-from .figure11 import PANELS, figure_size, plot_attention
+from .figure11 import FORMATS, MIN_FRAMES, attention_figure, compare_figure, lock_on_figure, save
 from .progress import Progress
 from .replay import (
     Recording,
@@ -47,14 +51,12 @@ __all__ = [
     "report_of_results",
     "format_md",
     "format_csv",
-    "plot_attention",
-    "figure_size",
+    "write_figures",
     "compare",
     "format_compare_md",
     "cmd_report",
     "cmd_replay",
     "add_parsers",
-    "PANELS",
 ]
 
 
@@ -194,6 +196,7 @@ def compare(
     params_b: Params | None,
     *,
     progress: Callable[[int, int | None], None] | None = None,
+    results: dict[str, list[FrameResult]] | None = None,
 ) -> dict[str, Any]:
     """Re-run a recording under two parameter sets (None: the recorded ones) and compare.
 
@@ -202,7 +205,9 @@ def compare(
     ``selected_id``, ``tracked_id``, ``motion``), and per run (``a``, ``b``) its
     ``reorientations`` and its ``report`` (the per-target lock-on table). Target ids are each
     run's own: equal behaviour under different ids shows as a difference. Both runs are open
-    loop on the recorded images (see :func:`report`); they are read side by side.
+    loop on the recorded images (see :func:`report`); they are read side by side. Given a
+    dict ``results``, each run's results (without moving elements) are put in it under
+    ``a`` and ``b`` (for :func:`app.figure11.compare_figure`).
     """
     used = {
         "a": params_a if params_a is not None else rec.initial_params,
@@ -220,6 +225,8 @@ def compare(
     for (_fa, a), (_fb, b) in zip(runs["a"], runs["b"], strict=True):
         for name, res in (("a", a), ("b", b)):
             metrics[name].update(res, None)
+            if results is not None:
+                results.setdefault(name, []).append(_light(res))
             if res.reorientation:
                 reorient[name].append(
                     {"frame": res.frame, "t": res.t, "tracked_id": res.tracked_id}
@@ -264,8 +271,9 @@ def _timed(gen: Iterator[Any], spent: dict[str, float], key: str) -> Iterator[An
         yield item
 
 
-def format_compare_md(cmp: dict[str, Any], top: int = 5, max_rows: int = 40) -> str:
-    """Markdown of :func:`compare`: the changed parameters, both tables, the differing frames."""
+def format_compare_md(cmp: dict[str, Any], top: int = 5, max_rows: int | None = None) -> str:
+    """Markdown of :func:`compare`: the changed parameters, both tables, the differing frames
+    (all of them, or the first ``max_rows``)."""
     lines = [f"# Comparison on {cmp['recording']['path']}", ""]
     if cmp["params_changed"]:
         ch = ", ".join(f"{k} {v['a']} -> {v['b']}" for k, v in cmp["params_changed"].items())
@@ -294,13 +302,13 @@ def format_compare_md(cmp: dict[str, Any], top: int = 5, max_rows: int = 40) -> 
             "| frame | t (s) | a: sel/tracked/motion | b: sel/tracked/motion |",
             "|---|---|---|---|",
         ]
-        for d in cmp["differences"][:max_rows]:
+        for d in cmp["differences"][:max_rows]:  # [:None]: every one
             a, b = d["a"], d["b"]
             lines.append(
                 f"| {d['frame']} | {d['t']:.2f} | {a['selected_id']}/{a['tracked_id']}/"
                 f"{a['motion']} | {b['selected_id']}/{b['tracked_id']}/{b['motion']} |"
             )
-        if len(cmp["differences"]) > max_rows:
+        if max_rows is not None and len(cmp["differences"]) > max_rows:
             lines.append(f"| ... | {len(cmp['differences']) - max_rows} more | | |")
     return "\n".join(lines) + "\n"
 
@@ -333,39 +341,94 @@ def _emit(text: str, output: str | None) -> None:
         sys.stdout.write(text)
 
 
+def write_figures(
+    results: list[FrameResult],
+    rep: dict[str, Any],
+    directory: str | Path,
+    stem: str,
+    *,
+    fmt: str = "png",
+    min_frames: int = MIN_FRAMES,
+) -> list[Path]:
+    """Figure 11 and the lock-on table of one run, as ``DIR/STEM-figure11.FMT`` and
+    ``DIR/STEM-lock-on.FMT``."""
+    title = f"{stem}: attention function (eq. 11), {rep.get('mode', 'as_recorded')}"
+    fig = attention_figure(results, title=title, min_frames=min_frames)
+    table = lock_on_figure(rep, title=f"{stem}: lock-on rate per target (eq. 15)")
+    return [
+        save(fig, Path(directory) / f"{stem}-figure11", fmt),
+        save(table, Path(directory) / f"{stem}-lock-on", fmt),
+    ]
+
+
+def _formats(fmt: str, plots: str | None) -> tuple[str, str]:
+    """(text format, figure format) of ``--format``: md, json, csv, or a figure format (the
+    text is then markdown; it needs ``--plots``)."""
+    if fmt in FORMATS:
+        if not plots:
+            raise ValueError(f"--format {fmt} is a figure format: it needs --plots DIR")
+        return "md", fmt
+    if fmt not in ("md", "json", "csv"):
+        raise ValueError(f"--format must be md, json, csv, png, pdf or svg; got {fmt!r}")
+    return fmt, "png"
+
+
+def _compare_cmd(
+    ns: argparse.Namespace, rec: Recording, params: Params | None, text_fmt: str, fig_fmt: str
+) -> None:
+    """``--compare P.json`` (both runs re-run) or ``--compare REC2.mcap`` (both as recorded)."""
+    plots = getattr(ns, "plots", None)
+    min_frames = int(getattr(ns, "min_frames", MIN_FRAMES))
+    if str(ns.compare).endswith(".mcap"):
+        other = open_recording(ns.compare)
+        (rep_a, res_a), (rep_b, res_b) = report(rec, params), report(other, params)
+        cmp = {"a": rep_a, "b": rep_b}
+        labels = [rec.path.name, other.path.name]
+        text = json.dumps(cmp, indent=2) + "\n"
+        if text_fmt != "json":
+            text = format_md(rep_a, int(ns.top)) + "\n" + format_md(rep_b, int(ns.top))
+    else:
+        runs: dict[str, list[FrameResult]] = {}
+        cmp = compare(rec, params, _load_params(ns.compare), results=runs if plots else None)
+        res_a, res_b = runs.get("a", []), runs.get("b", [])
+        labels = ["a: " + ("--params" if params else "recorded set"), "b: " + str(ns.compare)]
+        text = json.dumps(cmp, indent=2) + "\n" if text_fmt == "json" else format_compare_md(cmp)
+    _emit(text, getattr(ns, "output", None))
+    if plots:
+        fig = compare_figure([res_a, res_b], labels, min_frames=min_frames)
+        out = save(fig, Path(plots) / f"{rec.path.stem}-compare", fig_fmt)
+        print(f"figure written to {out}", file=sys.stderr)
+
+
 def cmd_report(ns: argparse.Namespace) -> int:
-    """``otelo report PATH.mcap [--params P.json] [--format md|json|csv] [--plots DIR]
-    [--compare P.json] [--top N] [--output FILE]``; errors: one line, exit status 2."""
-    fmt = getattr(ns, "format", "md") or "md"
+    """``otelo report PATH.mcap [--params P.json] [--format md|json|csv|png|pdf|svg]
+    [--plots DIR] [--min-frames N] [--compare P.json|REC2.mcap] [--top N] [--output FILE]``;
+    errors: one line, exit status 2."""
     top = int(getattr(ns, "top", 5) or 5)
     output = getattr(ns, "output", None)
+    plots = getattr(ns, "plots", None)
     try:
-        if fmt not in ("md", "json", "csv"):
-            raise ValueError(f"--format must be md, json or csv; got {fmt!r}")
+        text_fmt, fig_fmt = _formats(getattr(ns, "format", "md") or "md", plots)
         params = _load_params(ns.params) if getattr(ns, "params", None) else None
-        other = _load_params(ns.compare) if getattr(ns, "compare", None) else None
         rec = _open(ns)
-        bar = Progress("report", getattr(ns, "progress", None), min_total=200)
-        if other is not None:
-            cmp = compare(rec, params, other, progress=bar)
-            text = json.dumps(cmp, indent=2) + "\n" if fmt == "json" else format_compare_md(cmp)
-            _emit(text, output)
+        if getattr(ns, "compare", None):
+            _compare_cmd(ns, rec, params, text_fmt, fig_fmt)
             return 0
+        bar = Progress("report", getattr(ns, "progress", None), min_total=200)
         rep, results = report(rec, params, progress=bar)
-        if fmt == "json":
+        if text_fmt == "json":
             text = json.dumps(rep, indent=2) + "\n"
-        elif fmt == "csv":
+        elif text_fmt == "csv":
             text = format_csv(rep)
         else:
             text = format_md(rep, top)
         _emit(text, output)
-        if getattr(ns, "plots", None):
-            png = plot_attention(
-                results,
-                Path(ns.plots) / f"{rec.path.stem}-attention.png",
-                title=f"{rec.path.name}: attention function (eq. 11), {rep['mode']}",
-            )
-            print(f"plot written to {png}", file=sys.stderr)
+        if plots:
+            min_frames = int(getattr(ns, "min_frames", MIN_FRAMES))
+            for out in write_figures(
+                results, rep, plots, rec.path.stem, fmt=fig_fmt, min_frames=min_frames
+            ):
+                print(f"figure written to {out}", file=sys.stderr)
         return 0
     except (RecordingError, ParamError, ValueError, OSError) as exc:
         return _fail("report", str(exc))
@@ -438,12 +501,24 @@ def add_parsers(subparsers: Any) -> None:
     r = subparsers.add_parser("report", help="per-target table and plots of a recording")
     r.add_argument("path", help="recording (.mcap)")
     r.add_argument("--params", help="re-run with this JSON parameter set instead of as recorded")
-    r.add_argument("--format", choices=["md", "json", "csv"], default="md")
-    r.add_argument("--plots", metavar="DIR", help="write the Figure 11 attention plots here")
+    r.add_argument(
+        "--format",
+        choices=["md", "json", "csv", *FORMATS],
+        default="md",
+        help="text report (md, json, csv) or, with --plots, the figures' format (text: md)",
+    )
+    r.add_argument("--plots", metavar="DIR", help="write Figure 11 and the lock-on table here")
+    r.add_argument(
+        "--min-frames",
+        type=int,
+        default=MIN_FRAMES,
+        help="plot every target detected in at least this many frames",
+    )
     r.add_argument(
         "--compare",
-        metavar="P.json",
-        help="re-run under the recorded (or --params) set and this one; compare them",
+        metavar="P.json|REC2.mcap",
+        help="a parameter set: re-run under the recorded (or --params) set and this one; a "
+        "recording: both as recorded. With --plots, both runs' curves side by side",
     )
     r.add_argument("--top", type=int, default=5, help="targets in the table (md)")
     r.add_argument("-o", "--output", help="write the report here instead of stdout")

@@ -363,6 +363,76 @@ def test_home_brings_every_axis_within_half_a_degree_of_zero(page: Page, servers
     assert _wait(lambda: _off_centre_deg(api) <= 0.5, timeout=5, every=0.02)
 
 
+_PLOT_PANELS_JS = """() => {
+    const charts = Object.values(window.__viserTestpoints?.uplots || {}).map(t => t.chart);
+    return charts
+      .map(c => ({
+        title: c.root?.querySelector('.u-title')?.textContent || '',
+        legend: c.root?.querySelector('.u-legend')?.offsetHeight || 0,
+        entries: Array.from(c.root?.querySelectorAll('.u-legend .u-series') || [])
+          .map(e => e.textContent.trim()).filter(t => t),
+        x: c.axes[0]?.label || '', y: c.axes[1]?.label || '',
+        strokes: c.series.slice(2, -1).map(s => s._stroke || s.stroke).map(String),
+        widths: c.series.slice(2, -1).map(s => s.width),
+      }))
+      .filter(p => /^[a-f]\\) /.test(p.title));
+}"""
+
+
+def test_every_attention_plot_has_a_legend_labelled_axes_and_the_id_palette(
+    page: Page,
+) -> None:
+    from app.palette import TARGET_PALETTE as _PALETTE
+
+    page.get_by_role("tab", name="Attention").click()
+    panels = _wait(lambda: (got := page.evaluate(_PLOT_PANELS_JS)) and len(got) == 6 and got, 20)
+    assert panels, "six plots of figure 11"
+    overlay = {"#3cdc3c", "#28dce6", "#ff9628", "#e00000"}  # tracked, selected, other, reor.
+    for p in panels:
+        assert p["legend"] > 0 and "reorientation" in p["entries"], p["title"]
+        assert p["x"] == "t − t_latest (s)" and p["y"], p["title"]
+        drawn = [c for c, w in zip(p["strokes"], p["widths"], strict=True) if w > 1]
+        assert drawn and all(c in _PALETTE and c not in overlay for c in drawn), p
+    ys = {p["title"][:2]: p["y"] for p in panels}
+    assert ys["b)"] == "a3·dens" and ys["d)"] == "a2·|v|/max|v|"
+    page.screenshot(path=str(ARTIFACTS / "tab-attention-plots.png"))
+
+
+def _pair_geometry(page: Page) -> dict:
+    return page.evaluate(
+        """() => {
+        const pair = document.getElementById('otelo-pair');
+        const d = document.getElementById('otelo-dominant').getBoundingClientRect();
+        const n = document.getElementById('otelo-nondominant').getBoundingClientRect();
+        let panel = pair.parentElement;
+        while (panel && panel.getBoundingClientRect().width <= pair.offsetWidth + 1)
+            panel = panel.parentElement;
+        return {pair: pair.getBoundingClientRect().width, dom: d.width, nd: n.width,
+                panel: pair.parentElement.getBoundingClientRect().width};
+    }"""
+    )
+
+
+def test_the_stereo_pair_scales_and_fills_the_panel_at_fit(page: Page) -> None:
+    page.get_by_role("tab", name="Live").click()
+    try:
+        _control(page, "pair size").click()
+        page.get_by_role("option", name="2x", exact=True).first.click()
+        assert _wait(lambda: _pair_geometry(page)["dom"] == 640, timeout=10)
+        _control(page, "pair size").click()
+        page.get_by_role("option", name="fit", exact=True).first.click()
+        assert _wait(lambda: _pair_geometry(page)["dom"] != 640, timeout=10)
+        time.sleep(0.5)
+        g = _pair_geometry(page)
+        # both images share the panel's width: all of it but the 8 px gap between them
+        assert g["dom"] + g["nd"] + 8 == pytest.approx(g["panel"], abs=2)
+        assert g["dom"] == pytest.approx(g["nd"], abs=1) and g["dom"] > 320
+        page.screenshot(path=str(ARTIFACTS / "pair-fit.png"))
+    finally:
+        _control(page, "pair size").click()
+        page.get_by_role("option", name="1x", exact=True).first.click()
+
+
 def test_screenshots_of_every_tab(page: Page) -> None:
     for tab in ("Live", "Attention", "Head", "Metrics", "Parameters"):
         page.get_by_role("tab", name=tab).click()

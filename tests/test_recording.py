@@ -31,10 +31,9 @@ from app.replay import (
 from app.report import (
     add_parsers,
     compare,
-    figure_size,
+    format_compare_md,
     format_csv,
     format_md,
-    plot_attention,
     report,
 )
 from tracker import Params
@@ -325,9 +324,10 @@ def test_cli_report_and_replay(run: Run, tmp_path: Path, capsys: pytest.CaptureF
     assert set(rep["targets"][0]) == TARGET_KEYS
     assert _targets(rep) == _targets(run.report)
     assert rep["mode"] == "as_recorded" and set(rep["stage_ms"]) == set(run.report["stage_ms"])
-    png = cv2.imread(str(tmp_path / "p" / "b-attention.png"))
-    assert png is not None and (png.shape[1], png.shape[0]) == figure_size()
+    png = cv2.imread(str(tmp_path / "p" / "b-figure11.png"))
+    assert png is not None and (png.shape[1], png.shape[0]) == (1100, 1300)  # 11 x 13 in
     assert (png < 128).any(axis=2).mean() > 0.01  # curves were drawn, not a blank page
+    assert cv2.imread(str(tmp_path / "p" / "b-lock-on.png")) is not None
 
     out = tmp_path / "replay.json"
     ns = _cli(["replay", str(run.path), "--json", str(out)])
@@ -368,7 +368,8 @@ def test_cli_report_and_replay(run: Run, tmp_path: Path, capsys: pytest.CaptureF
 def test_compare_two_parameter_sets(run: Run) -> None:
     rec = open_recording(run.path)
     other = rec.initial_params.replace(min_occurrences=3)
-    cmp = compare(rec, None, other)
+    runs: dict = {}
+    cmp = compare(rec, None, other, results=runs)
     assert cmp["frames"] == 500 and cmp["params_changed"] == {"min_occurrences": {"a": 12, "b": 3}}
     assert 0 < cmp["differing_frames"] == len(cmp["differences"]) <= 500
     d = cmp["differences"][0]
@@ -380,17 +381,73 @@ def test_compare_two_parameter_sets(run: Run) -> None:
     assert len(cmp["a"]["reorientations"]) == run.report["reorientations"]
     assert _targets(cmp["a"]["report"]) == _targets(run.report)
     assert len(cmp["b"]["reorientations"]) != len(cmp["a"]["reorientations"])
+    # every differing frame in the markdown, no cut list
+    section = format_compare_md(cmp).split("## Differing frames", 1)[1]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| ")]
+    assert len(rows) == 1 + cmp["differing_frames"] and "more |" not in section  # + header
+    # both runs' curves side by side: six rows of two panels, each run's reorientations
+    from app.figure11 import compare_figure
+
+    fig = compare_figure([runs["a"], runs["b"]], ["a", "b"])
+    axes = fig.get_axes()
+    assert len(axes) == 12 and len(runs["a"]) == len(runs["b"]) == 500
+    for col, name in ((0, "a"), (1, "b")):
+        top = axes[col]  # row-major: the interest panel of column col
+        dashed = [ln for ln in top.get_lines() if ln.get_linestyle() == "--"]
+        assert len(dashed) == len(cmp[name]["reorientations"])
 
 
-def test_formats_and_plot_size(run: Run, tmp_path: Path) -> None:
+def test_report_plots_as_pdf_that_pdftoppm_renders(run: Run, tmp_path: Path) -> None:
+    import shutil
+    import subprocess
+
+    ns = _cli(["report", str(run.path), "--plots", str(tmp_path), "--format", "pdf"])
+    assert ns.func(ns) == 0
+    pdf = tmp_path / "b-figure11.pdf"
+    assert pdf.read_bytes()[:5] == b"%PDF-" and (tmp_path / "b-lock-on.pdf").exists()
+    assert shutil.which("pdftoppm"), "poppler-utils is needed (apt-get install poppler-utils)"
+    subprocess.run(["pdftoppm", "-png", "-r", "30", str(pdf), str(tmp_path / "page")], check=True)
+    page = cv2.imread(str(tmp_path / "page-1.png"))
+    assert page is not None and page.shape[:2] == (390, 330)  # 13 x 11 in at 30 dpi
+    assert (page < 128).any(axis=2).mean() > 0.01
+    ns = _cli(["report", str(run.path), "--format", "svg"])
+    assert ns.func(ns) == 2  # a figure format needs --plots
+
+
+def test_formats(run: Run) -> None:
     rec = open_recording(run.path)
-    rep, results = report(rec)
+    rep, _results = report(rec)
     md, csv_text = format_md(rep), format_csv(rep)
     assert md.count("\n| ") >= 6 and "500 frames" in md
     assert csv_text.count("\n") == len(rep["targets"]) + 1
-    png = plot_attention(results, tmp_path / "f.png", width=800, panel_height=100, top=2)
-    img = cv2.imread(str(png))
-    assert (img.shape[1], img.shape[0]) == figure_size(800, 100) == (800, 44 + 600 + 44)
+
+
+def test_figure_11_has_six_labelled_panels_every_target_above_the_threshold_and_the_reorientations(
+    run: Run,
+) -> None:
+    from app.figure11 import attention_figure, plotted_targets
+
+    rec = open_recording(run.path)
+    rep, results = report(rec)
+    shown = plotted_targets(results, 25)
+    detected = {t["id"]: t["detected_frames"] for t in rep["targets"]}
+    assert shown and set(shown) == {i for i, n in detected.items() if n >= 25}
+    fig = attention_figure(results, min_frames=25)
+    axes = fig.get_axes()
+    assert len(axes) == 6
+    ylabels = [ax.get_ylabel() for ax in axes]
+    assert ylabels == ["I (eq. 11)", "a3·dens", "a1·#pix/(WH)", "a2·|v|/max|v|",
+                       "1 − a4·timer", "a5·disp/W"]  # fmt: skip
+    assert axes[-1].get_xlabel() == "time since the recording's start (s)"
+    t0 = results[0].t
+    x_max = max(float(np.nanmax(line.get_xdata())) for line in axes[0].get_lines())
+    assert x_max == pytest.approx(results[-1].t - t0)  # time from the recording's start
+    for ax in axes:  # a legend on every panel: each shown target and the reorientations
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert labels[: len(shown)] == [f"target {i}" for i in shown]
+        assert ("reorientation" in labels) == (rep["reorientations"] > 0)
+    dashed = [ln for ln in axes[0].get_lines() if ln.get_linestyle() == "--"]
+    assert len(dashed) == rep["reorientations"] > 0
 
 
 def test_default_path_is_safe() -> None:

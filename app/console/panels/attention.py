@@ -10,6 +10,7 @@ import viser
 
 from ..views import (
     QUANTITIES,
+    REORIENTATION_COLOUR,
     dynamic_list_html,
     fill_empty,
     plot_ids,
@@ -24,6 +25,10 @@ __all__ = ["AttentionPanel", "N_SLOTS", "DEFAULT_WINDOW_S"]
 N_SLOTS = 6
 """Target series per attention plot (>= 4 top targets plus the selected/tracked one)."""
 DEFAULT_WINDOW_S = 10.0
+TRACKED_WIDTH = 3.5
+"""Line width (px) of the tracked (or selected) target: emphasis by width, not colour."""
+OTHER_WIDTH = 2.0
+"""Line width (px) of the other targets: thin, still readable beside the tracked one."""
 
 
 class AttentionPanel:
@@ -44,9 +49,11 @@ class AttentionPanel:
         )
         self.sl_window.on_update(lambda _e: self._force())
         self.md_plot_note = gui.add_markdown(
-            "x: seconds before the latest frame. Thick grey: the tracked target at each "
-            "time; red dots: attentional reorientations; the currently tracked target's line "
-            "is thick (selected but not tracked: thick dashed)."
+            "x: seconds before the latest frame. Broad grey band: the tracked target at each "
+            "time; red dots: attentional reorientations. One colour per target id in every "
+            "panel (the legend of each); the currently tracked target's line is the thickest "
+            "(selected but not tracked: thick dashed). Weighted: the terms of eq. 11 (no "
+            "unit); raw: the features, with their units."
         )
         self.plots = [
             self._add_plot(gui, i, title) for i, (_k, title, _w, _r) in enumerate(QUANTITIES)
@@ -65,9 +72,11 @@ class AttentionPanel:
             series,
             title=f"{title}",
             scales=_scales(DEFAULT_WINDOW_S),
-            legend={"show": i == 0, "live": False},
-            height=125 if i else 150,
-            aspect=2.5,
+            axes=_axes(QUANTITIES[i][2]),
+            legend={"show": True, "live": False},
+            padding=(14, 10, 0, 0),  # room above the top tick label
+            height=190,
+            aspect=1.6,
         )
 
     def _force(self) -> None:
@@ -130,9 +139,10 @@ class AttentionPanel:
         if self._series_key[i] != skey:
             self._series_key[i] = skey
             plot.series = _series_for(ids, *marked)
-        full = f"{title} — {r_name if raw else w_name}"
+        full = f"{title} ({'raw' if raw else 'weighted'})"
         if plot.title != full:
             plot.title = full
+            plot.axes = _axes(r_name if raw else w_name)
         plot.data = (t, *cols)
 
 
@@ -141,6 +151,14 @@ def _scales(window: float, yr: tuple[float, float] = (-1.0, 1.0)) -> dict[str, A
         "x": {"time": False, "range": (-float(window), 0.0)},
         "y": {"auto": False, "range": (float(yr[0]), float(yr[1]))},
     }
+
+
+def _axes(y_label: str) -> tuple[Any, ...]:
+    """x: seconds before the latest frame; y: the quantity (``y_label``, with its unit)."""
+    return (
+        viser.uplot.Axis(label="t − t_latest (s)", size=34, labelSize=16),
+        viser.uplot.Axis(label=y_label, size=56, labelSize=16),
+    )
 
 
 def _series_for(ids: list[int], tracked: int | None, selected: int | None) -> tuple:
@@ -157,7 +175,7 @@ def _series_for(ids: list[int], tracked: int | None, selected: int | None) -> tu
                 viser.uplot.Series(
                     label=f"T{tid}{tag}",
                     stroke=target_colour(tid),
-                    width=3.0 if tag else 1.25,
+                    width=TRACKED_WIDTH if tag else OTHER_WIDTH,
                     dash=() if tid == tracked or not tag else (6, 3),
                 )
             )
@@ -168,7 +186,12 @@ def _series_for(ids: list[int], tracked: int | None, selected: int | None) -> tu
             label="reorientation",
             stroke="rgba(0,0,0,0)",
             width=1,
-            points={"show": True, "size": 8, "fill": "#e00000", "stroke": "#e00000"},
+            points={
+                "show": True,
+                "size": 8,
+                "fill": REORIENTATION_COLOUR,
+                "stroke": REORIENTATION_COLOUR,
+            },
         )
     )
     return tuple(series)

@@ -18,10 +18,14 @@ from app.overlay import draw_frame_code, render_view, to_jpeg
 from ..views import api_base_js
 from .base import Ui
 
-__all__ = ["PANEL_WIDTH", "PairPanel"]
+__all__ = ["PANEL_WIDTH", "PAIR_SIZES", "PairPanel"]
 
 PANEL_WIDTH = 320
-"""Display width of each image of the pair (css px; 2x a 160x120 source)."""
+"""Display width of each image of the pair at size "1x" (css px; 2x a 160x120 source)."""
+
+PAIR_SIZES: dict[str, float | None] = {"1x": 1.0, "2x": 2.0, "3x": 3.0, "fit": None}
+"""Display sizes of the pair: multiples of :data:`PANEL_WIDTH` per image, or "fit" (both
+images share the panel's width, whatever the panel is resized to)."""
 
 
 class PairPanel:
@@ -29,12 +33,34 @@ class PairPanel:
 
     def __init__(self, ui: Ui, gui: Any) -> None:
         self.ui = ui
+        self.size = "1x"
         self.panel = gui.add_panel()
         with self.panel.add_tab("Stereo pair", viser.Icon.CAMERA):
+            self.dd_size = gui.add_dropdown(
+                "pair size",
+                tuple(PAIR_SIZES),
+                initial_value=self.size,
+                hint="1x-3x: each image 320-960 px wide; fit: the pair fills the panel",
+            )
+            self.dd_size.on_update(lambda _e: self._resize(self.dd_size.value))
             self.html_pair = gui.add_html(self.html())
-        w, h = ui.image_size
-        ph = int(PANEL_WIDTH * h / w) + 110
-        self.panel.float(x=8, y=8, width=2 * PANEL_WIDTH + 44, height=ph)
+        self._place()
+
+    def _place(self) -> None:
+        """Float the panel at a size holding the pair at :attr:`size` ("fit": as it is)."""
+        k = PAIR_SIZES.get(self.size)
+        if k is None:
+            return
+        w, h = self.ui.image_size
+        width = k * PANEL_WIDTH
+        self.panel.float(x=8, y=8, width=2 * width + 44, height=int(width * h / w) + 150)
+
+    def _resize(self, size: str) -> None:
+        if size not in PAIR_SIZES or size == self.size:
+            return
+        self.size = size
+        self.html_pair.content = self.html()
+        self._place()
 
     def render(
         self, snap: Any, layers: list[str], display: DisplayImages, frame_code: bool
@@ -71,14 +97,16 @@ class PairPanel:
         w, h = self.ui.image_size
         tok = self.ui.token_query()
         api = api_base_js(self.ui.api_port)
-        height = round(PANEL_WIDTH * h / w)
+        k = PAIR_SIZES.get(self.size)
+        shown = None if k is None else k * PANEL_WIDTH
+        box = (w, h, False) if shown is None else (round(shown), round(shown * h / w), True)
         return (
-            '<div style="display:flex;gap:8px">'
-            + _img(api, tok, height, "nondominant", "non-dominant (right camera)")
+            '<div id="otelo-pair" style="display:flex;gap:8px;width:100%">'
+            + _img(api, tok, box, "nondominant", "non-dominant (right camera)")
             + _img(
                 api,
                 tok,
-                height,
+                box,
                 "dominant",
                 "dominant (left camera): click a target to attend",
                 f' title="Click a target to attend to it" onclick="{_click_js(api, tok, w, h)}"',
@@ -106,21 +134,28 @@ def _click_js(api: str, tok: str, w: int, h: int) -> str:
 def _img(
     api: str,
     tok: str,
-    height: int,
+    box: tuple[int, int, bool],
     camera: str,
     caption: str,
     extra: str = "",
     cursor: str = "default",
 ) -> str:
-    """One camera's ``<img>`` on its stream of the console's view."""
+    """One camera's ``<img>`` on its stream of the console's view, ``box`` = (width, height,
+    True) in css px, or (source width, source height, False): half the pair's width, the
+    source's aspect ("fit")."""
     # innerHTML runs no <script>: the stream's address is set by the handler of the
     # placeholder's load error, from the page's own location
     path = f"/api/stream/{camera}.mjpg?view=console{tok}"
     load = f"this.onerror=null;this.src={api}+'{path}'"
+    w, h, fixed = box
+    if fixed:
+        size, fig = f'width="{w}" height="{h}" style="', 'style="margin:0"'
+    else:
+        size = f'style="width:100%;height:auto;aspect-ratio:{w}/{h};'
+        fig = 'style="margin:0;flex:1 1 0;min-width:0"'
     return (
-        f'<figure style="margin:0"><img id="otelo-{camera}" crossorigin="anonymous" '
-        f'src="data:," onerror="{load}" '
-        f'width="{PANEL_WIDTH}" height="{height}" alt="{caption}" '
-        f'style="display:block;background:#000;image-rendering:pixelated;cursor:{cursor}"{extra}>'
+        f'<figure {fig}><img id="otelo-{camera}" crossorigin="anonymous" '
+        f'src="data:," onerror="{load}" alt="{caption}" '
+        f'{size}display:block;background:#000;image-rendering:pixelated;cursor:{cursor}"{extra}>'
         f'<figcaption style="font-size:12px">{caption}</figcaption></figure>'
     )

@@ -10,6 +10,7 @@ Nothing here computes any part of the tracker: every number shown is read from a
 from .geometry import BASE_TO_WORLD, OBJECT_COLOURS, camera_poses, fixation_point
 from .plots import (
     QUANTITIES,
+    REORIENTATION_COLOUR,
     fill_empty,
     nice_step,
     plot_ids,
@@ -32,6 +33,7 @@ from .tables import (
 
 __all__ = [
     "QUANTITIES",
+    "REORIENTATION_COLOUR",
     "STATUS_TEXT",
     "MOTION_TEXT",
     "nice_step",

@@ -12,8 +12,11 @@ from typing import Any
 
 import numpy as np
 
+from app.palette import QUANTITIES, REORIENTATION_COLOUR, target_colour
+
 __all__ = [
     "QUANTITIES",
+    "REORIENTATION_COLOUR",
     "nice_step",
     "target_colour",
     "plot_ids",
@@ -21,30 +24,6 @@ __all__ = [
     "fill_empty",
     "series_values",
 ]
-
-QUANTITIES: tuple[tuple[str, str, str, str], ...] = (
-    # key, title, weighted meaning, raw meaning (the rows of the paper's figure 11)
-    ("interest", "a) interest value I", "I (eq. 11)", "I (eq. 11)"),
-    ("density", "b) density", "a3 dens", "dens"),
-    ("npix", "c) number of moving pixels", "a1 #pix", "#pix"),
-    ("velocity", "d) velocity magnitude", "a2 |v|", "|v| (px/s)"),
-    ("timer", "e) timer term", "1 - a4 timer", "timer"),
-    ("disparity", "f) binocular disparity", "a5 disp", "disp (px)"),
-)
-"""One plot per quantity of eq. 11, in the order of the paper's figure 11."""
-
-_PALETTE = (
-    "#1f77b4",
-    "#ff7f0e",
-    "#2ca02c",
-    "#d62728",
-    "#9467bd",
-    "#8c564b",
-    "#e377c2",
-    "#17becf",
-    "#bcbd22",
-    "#7f7f7f",
-)
 
 
 def nice_step(lo: float, hi: float) -> float:
@@ -59,11 +38,6 @@ def nice_step(lo: float, hi: float) -> float:
         if raw <= m * base * 1.0000001:
             return float(f"{m * base:.12g}")
     return float(f"{10 * base:.12g}")
-
-
-def target_colour(target_id: int) -> str:
-    """A fixed colour per target id (plots and tables agree)."""
-    return _PALETTE[int(target_id) % len(_PALETTE)]
 
 
 def plot_ids(summary: Any, n_top: int = 4, n_max: int = 6) -> list[int]:

@@ -18,6 +18,7 @@ Choices beyond the paper (which plots three targets by hand):
 
 from __future__ import annotations
 
+import io
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -41,6 +42,7 @@ __all__ = [
     "compare_figure",
     "lock_on_figure",
     "plotted_targets",
+    "png_bytes",
     "save",
 ]
 
@@ -186,6 +188,13 @@ def lock_on_figure(report: dict[str, Any], *, top: int = 10, title: str = "") ->
     ax.set_title(title or "Lock-on rate per target (eq. 15)", fontsize=11)
     fig.text(0.01, 0.01, "N_t: " + N_T_FOOTNOTE, fontsize=7, wrap=True)
     return fig
+
+
+def png_bytes(fig: Figure, dpi: int = 70) -> bytes:
+    """``fig`` as PNG bytes (for a page)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
 
 
 def save(fig: Figure, path: str | Path, fmt: str = "png") -> Path:

@@ -168,6 +168,12 @@ def test_changing_a_weight_changes_the_rerun_as_compare_predicts(review, recorde
     got = review.review_compare()
     assert got["differing_frames"] == cmp["differing_frames"]
     assert got["params_changed"] == {name: {"a": base[name], "b": value}}
+    # the download lists every differing frame; both runs' results are kept for the figure
+    section = review.review_compare_md().split("## Differing frames", 1)[1]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| ")]
+    assert len(rows) == 1 + got["differing_frames"] > 31  # a header, no cut list
+    runs = review.review_compare_runs()
+    assert len(runs["a"]) == len(runs["b"]) == got["frames"]
 
 
 def test_bad_review_values_are_refused(review, recorded) -> None:
@@ -251,6 +257,10 @@ def test_review_routes(recorded, tmp_path) -> None:
         body = r.json()
         assert body["frames"] == rec.n_frames and body["differing_frames"] == 0
         assert set(body["a"]) == {"reorientations", "report"}
+        r = client.get("/api/review/compare.md")
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/markdown")
+        assert "attachment" in r.headers["content-disposition"]
+        assert f"0 of {rec.n_frames} frames differ" in r.text
         # the file under review cannot be deleted
         rec_id = rec.path.stem
         r = client.delete(f"/api/recordings/{rec_id}")

@@ -98,6 +98,7 @@ class Session(ReviewControls, RecordingControls):
         self._source = ""
         self._live_paused = False
         self._compare_cache: tuple[tuple[str, str], dict[str, Any]] | None = None
+        self._compare_runs: dict[str, Any] = {}
         self._catalog: Any = None
         self._install(source, self._make_runner(source, self._initial))
 

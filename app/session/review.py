@@ -27,6 +27,7 @@ class ReviewControls:
         runner: Runner
         _source: str
         _compare_cache: tuple[tuple[str, str], dict[str, Any]] | None
+        _compare_runs: dict[str, Any]
 
         @property
         def reviewing(self) -> bool: ...
@@ -127,6 +128,19 @@ class ReviewControls:
         hit = self._compare_cache
         if hit is not None and hit[0] == key:
             return hit[1]
-        out = compare(rec, None, params)
+        runs: dict[str, Any] = {}
+        out = compare(rec, None, params, results=runs)
         self._compare_cache = (key, out)
+        self._compare_runs = runs
         return out
+
+    def review_compare_runs(self) -> dict[str, Any]:
+        """Each run's results of the last :meth:`review_compare` (``a``, ``b``; empty
+        before one), for drawing both runs' curves."""
+        return dict(self._compare_runs)
+
+    def review_compare_md(self) -> str:
+        """The whole comparison as markdown, every differing frame listed (the download)."""
+        from ..report import format_compare_md
+
+        return format_compare_md(self.review_compare())

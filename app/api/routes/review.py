@@ -49,6 +49,21 @@ def review_compare(session: SessionDep) -> Response:
     return reply(session.review_compare())
 
 
+@router.get(
+    "/api/review/compare.md",
+    summary="The comparison as a markdown report listing every differing frame (download)",
+    response_class=Response,
+)
+def review_compare_md(session: SessionDep) -> Response:
+    """:func:`app.report.format_compare_md` of ``/api/review/compare``: both parameter sets,
+    both runs' tables and every frame where they differ."""
+    return Response(
+        session.review_compare_md(),
+        media_type="text/markdown; charset=utf-8",
+        headers={"Content-Disposition": 'attachment; filename="compare.md"'},
+    )
+
+
 def _add_action(action: str, model: type[Any]) -> None:
     """``POST /api/review/<action>`` reading an optional body of ``model``."""
 

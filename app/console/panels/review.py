@@ -3,10 +3,13 @@ with the current parameters, and the comparison of the recorded and current para
 
 from __future__ import annotations
 
+import base64
 import threading
 from typing import Any
 
-from ..views import compare_html, review_markdown
+from app.figure11 import compare_figure, png_bytes
+
+from ..views import api_base_js, compare_html, review_markdown
 from .base import Ui
 
 __all__ = ["ReviewPanel", "SPEEDS", "REVIEW_MODES", "PLAYBACK"]
@@ -121,7 +124,25 @@ class ReviewPanel:
         self.md_compare.content = (
             f"{n} of {cmp['frames']} frames differ (a: recorded parameters, b: current)."
         )
-        self.html_compare.content = compare_html(cmp)
+        runs = self.ui.session.review_compare_runs()
+        figure = compare_figure(
+            [runs.get("a", []), runs.get("b", [])], ["a: recorded parameters", "b: current"]
+        )
+        png = base64.b64encode(png_bytes(figure)).decode()
+        api = api_base_js(self.ui.api_port) if self.ui.api_port is not None else None
+        link = (
+            f"<a id='otelo-compare-download' href='#' onclick=\"this.href={api}+"
+            f"'/api/review/compare.md{self.ui.token_query('?')}'\" download='compare.md'>"
+            "Download the full report (every differing frame, markdown)</a>"
+            if api is not None
+            else ""
+        )
+        self.html_compare.content = (
+            f"<div style='margin:0 8px;font-size:11px'>{link}</div>"
+            + compare_html(cmp)
+            + f"<img id='otelo-compare-figure' style='width:100%' alt='both runs, Figure 11' "
+            f"src='data:image/png;base64,{png}'>"
+        )
 
     # --- updates (the console's update thread) -------------------------------------------
     def sync(self) -> None:

@@ -1,0 +1,106 @@
+"""How a user interface tunes each parameter: a label in words with its unit, and a tuning
+range, step and scale for a slider.
+
+The allowed range of a field (:mod:`tracker.fields`) says what the tracker accepts; a slider
+that spans it cannot tune (a1..a5 span -100..100: a 5 px drag moved a3 from 0.3 to 3.6). The
+tuning range is where a researcher moves a value in practice, about the paper's value
+(SPEC.md); a number box beside the slider still takes any allowed value. A log scale is
+used where the useful values span decades (thresholds of SSD and eq. 10, encoder scales).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["Control", "CONTROLS", "control_of"]
+
+
+@dataclass(frozen=True)
+class Control:
+    """A slider for one field: ``label`` (words and unit), range ``lo..hi``, ``step``, and
+    ``log`` (the slider moves the value's logarithm; ``lo`` > 0)."""
+
+    label: str
+    lo: float | None = None
+    hi: float | None = None
+    step: float | None = None
+    log: bool = False
+
+    def __post_init__(self) -> None:
+        if (self.lo is None) != (self.hi is None):
+            raise ValueError(f"{self.label}: give both ends of the tuning range or neither")
+        if self.lo is not None and self.hi is not None and not self.lo < self.hi:
+            raise ValueError(f"{self.label}: tuning range {self.lo}..{self.hi} is empty")
+        if self.log and not (self.lo is not None and self.lo > 0.0):
+            raise ValueError(f"{self.label}: a log scale needs a positive range")
+
+
+CONTROLS: dict[str, Control] = {
+    # cameras and encoders (eq. 12)
+    "f_u": Control("focal length f_u [px]", 50.0, 2000.0, 0.1, log=True),
+    "counts_per_deg_verg": Control(
+        "vergence encoder scale [counts/deg]", 10.0, 10000.0, 0.01, log=True
+    ),
+    "counts_per_deg_tilt": Control(
+        "tilt encoder scale [counts/deg]", 10.0, 10000.0, 0.01, log=True
+    ),
+    "encoder_latency": Control("encoder latency [s]", 0.0, 0.1, 0.001),
+    "nondom_vergence": Control("non-dominant vergence"),
+    "fixation_region": Control("fixation region side [px]", 2, 60, 1),
+    "test_window": Control("test window side [px]", 4, 120, 1),
+    # 1. motion detection (eq. 1)
+    "stabilisation": Control("stabilisation"),
+    "max_registration_shift": Control("largest registration correction [px]", 0.0, 20.0, 0.1),
+    "edge_tolerance": Control("edge tolerance [px]", 0.0, 3.0, 0.05),
+    "shift_tolerance": Control("shift tolerance [px]", 0.0, 3.0, 0.05),
+    "difference_span": Control("difference span [s]", 0.0, 0.5, 0.01),
+    "opening_size": Control("opening size R [px]", 1, 9, 1),
+    "motion_threshold": Control("motion threshold [grey levels]", 1.0, 60.0, 0.5),
+    "gradient_threshold": Control("gradient threshold [grey levels]", 0.0, 300.0, 1.0),
+    # 2. foveated image
+    "fovea_fraction": Control("fovea side [fraction of the image]", 0.1, 1.0, 0.01),
+    "periphery_block": Control("periphery cell side [px]", 1, 16, 1),
+    "periphery_fraction": Control("periphery cell moving fraction", 0.05, 1.0, 0.01),
+    # 3-4. classes and superclasses (eqs. 2-3)
+    "l_d": Control("class distance L_d [px]", 1.0, 40.0, 0.5),
+    "object_gap": Control("object gap [px]", 0.0, 20.0, 0.5),
+    "superclass_factor": Control("superclass merge distance [x L_d]", 0.5, 8.0, 0.1),
+    "density_ratio": Control("superclass density ratio", 0.0, 1.0, 0.01),
+    # 5. correspondence along the sequence (eqs. 4-5)
+    "pattern_size": Control("grey pattern side M = N [px]", 3, 15, 2),
+    "search_size": Control("search area side P = Q [px]", 5, 61, 2),
+    "l_ac": Control("SSD/SSP acceptance L_ac", 0.01, 2.0, 0.001, log=True),
+    "overlap_continuation": Control("tracked target continued by overlap"),
+    # 6. binocular registration (eqs. 6-10)
+    "l_disp": Control("registration acceptance L_disp [grey² px]", 25.0, 10000.0, 1.0, log=True),
+    "min_pattern_std": Control("smallest pattern contrast [grey levels]", 0.0, 30.0, 0.5),
+    "band_rows": Control("epipolar band height [px]", 1, 41, 2),
+    "max_candidates": Control("registration candidates", 1, 50, 1),
+    "lr_tolerance": Control("left-right check tolerance [px] (0: off)", 0.0, 4.0, 0.1),
+    "uniqueness": Control("uniqueness margin of the correlation (0: off)", 0.0, 0.2, 0.001),
+    # 7. attention (eq. 11)
+    "a1": Control("a1 #pix weight [x #pix/(W·H)]", -20.0, 20.0, 0.1),
+    "a2": Control("a2 velocity weight [x |v|/max|v|]", -2.0, 2.0, 0.01),
+    "a3": Control("a3 density weight", -2.0, 2.0, 0.01),
+    "a4": Control("a4 timer decay [1/frame]", -0.2, 0.2, 0.001),
+    "a5": Control("a5 disparity weight [x disp/W]", -5.0, 5.0, 0.05),
+    "timer_unit": Control("timer unit"),
+    "min_occurrences": Control("occurrences before a saccade [frames]", 1, 30, 1),
+    "fragment_rule": Control("fragments stay with the tracked target"),
+    "fragment_gap": Control("fragment gap [px]", 0.0, 20.0, 0.5),
+    "hold_frames": Control("list held without motion [frames]", 0, 60, 1),
+    # 8. fixation and head control (eqs. 12-14)
+    "q": Control("saccade horizon q [frames]", 0.5, 20.0, 0.1),
+    "filter_w0": Control("centroid filter weight w0 of cg(k)", 0.0, 1.0, 0.01),
+    "filter_w1": Control("centroid filter weight w1 of cg(k-1)", 0.0, 1.0, 0.01),
+    "filter_w2": Control("centroid filter weight w2 of cg(k-2)", 0.0, 1.0, 0.01),
+    "saccade_slip_compensation": Control("saccade cancels the slip velocity"),
+    "home_after": Control("home after static search [s] (0: never)", 0.0, 30.0, 0.5),
+}
+"""The control of every field of :class:`tracker.Params` (a test checks that none is
+missing and that each tuning range lies inside the allowed one)."""
+
+
+def control_of(name: str) -> Control:
+    """The control of field ``name`` (its name alone as the label if it has none)."""
+    return CONTROLS.get(name, Control(name))

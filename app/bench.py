@@ -163,8 +163,7 @@ def run_recording_bench(seconds: float = 10.0) -> dict[str, Any]:
     from tracker import Params
     from tracker.sim import Simulator
 
-    from .recording import Recorder
-    from .replay import iter_rerun, open_recording
+    from .recordings import Recorder, iter_rerun, open_recording
 
     tmp = Path(tempfile.mkdtemp(prefix="otelo-recbench-"))
     out: dict[str, Any] = {}

@@ -22,7 +22,7 @@
    cores; pairs per CPU-second say whether the console made each pair dearer.
 
 2. Latency at 25 fps with one client: the console draws each frame's number into its
-   images as a machine-readable code (:func:`app.overlay.draw_frame_code`); the page reads
+   images as a machine-readable code (:func:`app.render.draw_frame_code`); the page reads
    the displayed dominant image back (canvas) every 2 ms and at every animation frame and
    notes, with ``Date.now()``, when each number first shows; the server notes, with
    ``time.time()`` (the same clock), when the engine produced that frame.

@@ -16,7 +16,7 @@ from typing import Any, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from app.catalog import ID_PATTERN
+from app.recordings import ID_PATTERN
 
 __all__ = [
     "MAX_BODY",

@@ -73,7 +73,7 @@ class DisplayImages:
 
 
 FRAME_CODE_JS = """(id) => {
-    // The frame number app.overlay.draw_frame_code wrote into <img id=id> (null if none).
+    // The frame number app.render.draw_frame_code wrote into <img id=id> (null if none).
     const img = document.getElementById(id);
     if (!img || !img.naturalWidth) return null;
     const W = img.naturalWidth, H = img.naturalHeight, BITS = 16, CELL = 8;

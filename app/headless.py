@@ -144,7 +144,7 @@ def run_scenario(
     runner = Runner(sim, params=params if params is not None else Params())
     recorder = None
     if record is not None:  # "" = the default path
-        from .recording import Recorder, default_path
+        from .recordings import Recorder, default_path
 
         recorder = Recorder(
             Path(record) if record else default_path(f"sim:{scenario}"),
@@ -193,7 +193,7 @@ def _run_sim(spec: str, params: Params | None, opts: RunOptions, progress: bool 
 
 def _open(spec: str, opts: RunOptions) -> tuple[Any, Any]:
     """The source, fast mode, and the score that goes with it (or None)."""
-    from .replay import ReplaySource, open_recording
+    from .recordings import ReplaySource, open_recording
     from .sources import SourceError, open_source
 
     kind = spec.strip().partition(":")[0].lower()

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from app import overlay
+from app import render
 from app.api import create_api
 from app.session import SOURCES, Session
 from tracker import GROUPS, TERMS, Params
@@ -434,7 +434,7 @@ def test_mjpeg_first_part_is_a_jpeg_twice_the_source(client, session, camera) ->
     src = snap.frame.dominant if camera == "dominant" else snap.frame.nondominant
     assert img.shape == (2 * src.shape[0], 2 * src.shape[1], 3)
     # it is this frame drawn by the overlay (JPEG loss aside)
-    ref = overlay.render_view(
+    ref = render.render_view(
         src, snap.result, session.params, camera=camera, label=f"frame {snap.frame.index}"
     )
     diff = np.abs(cv2.cvtColor(img, cv2.COLOR_BGR2RGB).astype(float) - ref.astype(float))
@@ -446,14 +446,14 @@ def test_mjpeg_layers(client, session) -> None:
     snap = session.latest()
     r = client.get("/api/stream/dominant.mjpg?frames=1&layers=")
     img = cv2.cvtColor(decode(parse_parts(r.content)[0][2]), cv2.COLOR_BGR2RGB).astype(float)
-    bare = overlay.render_view(
+    bare = render.render_view(
         snap.frame.dominant,
         snap.result,
         session.params,
         layers=(),
         label=f"frame {snap.frame.index}",
     ).astype(float)
-    full = overlay.render_view(
+    full = render.render_view(
         snap.frame.dominant, snap.result, session.params, label=f"frame {snap.frame.index}"
     ).astype(float)
     assert np.abs(img - bare).mean() < np.abs(img - full).mean()
@@ -523,15 +523,15 @@ def test_console_view_streams_the_published_images(session) -> None:
 
     display = DisplayImages()
     client = TestClient(create_api(session, display=display, console_url="http://127.0.0.1:9"))
-    a = overlay.to_jpeg(np.full((240, 320, 3), 10, np.uint8))
-    b = overlay.to_jpeg(np.full((240, 320, 3), 200, np.uint8))
+    a = render.to_jpeg(np.full((240, 320, 3), 10, np.uint8))
+    b = render.to_jpeg(np.full((240, 320, 3), 200, np.uint8))
     display.publish(7, dominant=b, nondominant=a)
     r = client.get("/api/stream/nondominant.mjpg?view=console&frames=1")
     assert parse_browser_parts(r.content) == [a]
     r = client.get("/api/stream/dominant.mjpg?view=console&frames=1")
     assert parse_browser_parts(r.content) == [b]
     # two parts: the one published, then the next as it is published
-    c = overlay.to_jpeg(np.full((240, 320, 3), 90, np.uint8))
+    c = render.to_jpeg(np.full((240, 320, 3), 90, np.uint8))
     later = threading.Timer(0.2, lambda: display.publish(8, dominant=c, nondominant=a))
     later.start()
     r = client.get("/api/stream/dominant.mjpg?view=console&frames=2")
@@ -778,7 +778,7 @@ def test_recording_routes(tmp_path) -> None:
     from fastapi.testclient import TestClient
 
     from app.api import create_api
-    from app.replay import open_recording
+    from app.recordings import open_recording
     from app.session import Session
 
     folder = tmp_path / "recs"

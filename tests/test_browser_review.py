@@ -1,7 +1,7 @@
 """Review of a recording in the console, in real headless Chromium (as tests/test_browser.py):
 open a recording from the Recordings tab, scrub the timeline with the keyboard and through
 the API, and change a weight in re-run mode: the selection at a frame changes as
-app.report.compare predicts."""
+app.recordings.report.compare predicts."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import httpx
 import pytest
 from playwright.sync_api import Page, sync_playwright
 
-from app.replay import open_recording
-from app.report import compare
+from app.recordings import open_recording
+from app.recordings.report import compare
 from app.server import start_servers
 from app.session import Session
 from tests.chromium import ARGS, ARTIFACTS, CHROMIUM, shown_frame, wait_for

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from app.display import DisplayImages
-from app.overlay import draw_frame_code, read_frame_code, to_jpeg
+from app.render import draw_frame_code, read_frame_code, to_jpeg
 
 
 @pytest.mark.parametrize("number", [0, 1, 255, 256, 4660, 40961, 65535])
@@ -61,11 +61,11 @@ def test_display_wakes_waiters_once_per_publication() -> None:
 
 
 def test_the_overlay_legend_gives_the_sizes_of_the_parameters() -> None:
-    from app.overlay import LAYERS, legend
+    from app.render import OVERLAYS, legend
     from tracker import Params
 
     texts = legend(Params(fixation_region=24, test_window=40, band_rows=9, periphery_block=8))
     assert "24x24 region of fixation" in texts["fixation"]
     assert "40x40 test window" in texts["test_window"]
     assert "(9 rows)" in texts["epipolar"] and "8x8 cells" in texts["fovea"]
-    assert set(texts) == set(LAYERS)  # one line per layer, none missing
+    assert set(texts) == set(OVERLAYS.names())  # one line per layer, none missing

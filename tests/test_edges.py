@@ -12,9 +12,8 @@ from fastapi.testclient import TestClient
 
 from app.api import create_api
 from app.bodies import MAX_BODY, MAX_DEPTH
-from app.catalog import RecordingCatalog
 from app.loop import ThreadRunner as Runner
-from app.recording import Recorder
+from app.recordings import Recorder, RecordingCatalog
 from app.server import start_servers
 from app.session import Session
 from tracker import Params

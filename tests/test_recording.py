@@ -1,4 +1,4 @@
-"""Recording to MCAP, recovery of cut files, replay, reports (app.recording/replay/report)."""
+"""Recording to MCAP, recovery of cut files, replay, reports (app.recordings)."""
 
 from __future__ import annotations
 
@@ -18,17 +18,18 @@ import pytest
 from mcap.reader import make_reader
 
 from app.loop import ThreadRunner as Runner
-from app.recording import Recorder, default_path
-from app.replay import (
+from app.recordings import (
+    Recorder,
     RecordingError,
     ReplaySource,
     comparable,
+    default_path,
     open_recording,
     reproduces,
     rerun,
     result_from_dict,
 )
-from app.report import (
+from app.recordings.report import (
     add_parsers,
     compare,
     figure_size,
@@ -211,7 +212,7 @@ import sys, time
 from tracker import Params
 from app.loop import ThreadRunner as Runner
 from tracker.sim import Simulator
-from app.recording import Recorder
+from app.recordings import Recorder
 runner = Runner(Simulator("B", fps=25, duration=600, seed=1), params=Params.preset("25fps"),
                 realtime=True, max_frames=None)
 rec = Recorder(sys.argv[1], source="sim:B", scenario="B", seed=1, fps=25.0,

@@ -10,8 +10,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.api import create_api
-from app.replay import comparable, open_recording, result_from_dict
-from app.report import compare
+from app.recordings import comparable, open_recording, result_from_dict
+from app.recordings.report import compare
 from app.session import Session, SessionError
 from tracker import Params
 

@@ -4,7 +4,7 @@ import time
 
 import pytest
 
-from app.replay import open_recording, reproduces
+from app.recordings import open_recording, reproduces
 from app.session import Session, SessionError
 from tracker import ParamError
 

@@ -2,7 +2,7 @@
 
 Every route reads or changes the one session; nothing here computes any part of the tracker
 (frames, parameters and results come from the session, images are drawn by
-:mod:`app.overlay`). ``create_api(session)`` builds the app; serve it with uvicorn::
+:mod:`app.render`). ``create_api(session)`` builds the app; serve it with uvicorn::
 
     uvicorn.run(create_api(session, token="secret"), host="127.0.0.1", port=8000)
 
@@ -23,8 +23,9 @@ Review of a recording (source ``replay:<path>``, listed by ``GET /api/sources``)
 ``POST /api/review/{seek,play,pause,step,speed,loop,mode}`` with the JSON bodies
 ``{"frame": k}``, none, none, ``{"n": k}`` (optional, negative steps back),
 ``{"speed": 0.25..8}``, ``{"loop": bool}``, ``{"mode": "as_recorded"|"rerun"}``, and
-``GET /api/review/compare`` (:func:`app.report.compare` under the recorded and the current
-parameters). Bad input: 422 naming the field and its range; not reviewing: 422 ``source``.
+``GET /api/review/compare`` (:func:`app.recordings.report.compare` under the recorded and
+the current parameters). Bad input: 422 naming the field and its range; not reviewing:
+422 ``source``.
 
 Layout: :mod:`app.api.main` wires the app; one router per resource in
 :mod:`app.api.routes` (``state``, ``params``, ``control``, ``sources``, ``review``,

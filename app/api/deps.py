@@ -14,8 +14,8 @@ from typing import Annotated, Any, TypeVar
 from fastapi import Depends, Request
 
 from app import bodies
-from app.catalog import CatalogError
 from app.display import DisplayImages
+from app.recordings import CatalogError
 from app.session import Session
 
 from .responses import ApiError, message
@@ -100,7 +100,7 @@ OptionalJsonObject = Annotated[dict[str, Any], Depends(_optional_json_object)]
 
 
 def catalog_call(fn: Callable[[], T]) -> T:
-    """``fn()``, a :class:`app.catalog.CatalogError` answered with its status and field."""
+    """``fn()``, a :class:`app.recordings.CatalogError` answered with its status and field."""
     try:
         return fn()
     except CatalogError as exc:

@@ -16,7 +16,7 @@ from typing import Any
 from fastapi import Request
 from fastapi.responses import StreamingResponse
 
-from app import overlay
+from app import render
 from app.session import Session
 
 from .responses import dumps
@@ -153,7 +153,7 @@ class ImageCache:
             if hit is not None and hit[0] is snap and hit[1] == version:
                 return hit[2]
             image = snap.frame.dominant if camera == "dominant" else snap.frame.nondominant
-            rgb = overlay.render_view(
+            rgb = render.render_view(
                 image,
                 snap.result,
                 self._session.params,
@@ -162,7 +162,7 @@ class ImageCache:
                 scale=scale,
                 label=f"frame {snap.frame.index}",
             )
-            data = overlay.to_jpeg(rgb)
+            data = render.to_jpeg(rgb)
             self._last[key] = (snap, version, data)
             return data
 

@@ -72,7 +72,7 @@ class Console:
         The pair as rendered for display (JPEG), once per tick at :data:`IMAGE_HZ`.
     frame_code : bool
         Also draw the frame number as a machine-readable code in the images' bottom-right
-        corner (:func:`app.overlay.draw_frame_code`), for latency measurements.
+        corner (:func:`app.render.draw_frame_code`), for latency measurements.
     """
 
     def __init__(

@@ -2,7 +2,7 @@
 
 Three runners drive a :class:`tracker.Tracker`: the threaded :class:`app.loop.thread.ThreadRunner`
 (any source), :class:`app.loop.process.ProcessRunner` (a source in its own
-process) and :class:`app.review.ReviewRunner` (a recording under review). A
+process) and :class:`app.recordings.review.ReviewRunner` (a recording under review). A
 :class:`app.session.Session` holds one of them as a :class:`Runner` and reaches nothing
 else of it; a review adds the timeline of :class:`ReviewLoop`.
 """
@@ -83,7 +83,8 @@ class Runner(Protocol):
 
 @runtime_checkable
 class ReviewLoop(Runner, Protocol):
-    """A :class:`Runner` over a recording, with its timeline (:class:`app.review.ReviewRunner`)."""
+    """A :class:`Runner` over a recording, with its timeline
+    (:class:`app.recordings.review.ReviewRunner`)."""
 
     @property
     def recording(self) -> Any: ...

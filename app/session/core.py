@@ -52,8 +52,8 @@ class Session(ReviewControls, RecordingControls):
         then do not share the engine's interpreter lock) or in a thread of this one.
 
     Review of a recording (source ``replay:<path>``): the session drives an
-    :class:`app.review.ReviewRunner` instead of the simulator's runner; every view works on
-    the replayed frames. Timeline: :meth:`review_state`, :meth:`review_seek`,
+    :class:`app.recordings.review.ReviewRunner` instead of the simulator's runner; every view
+    works on the replayed frames. Timeline: :meth:`review_state`, :meth:`review_seek`,
     :meth:`review_play`, :meth:`review_pause`, :meth:`review_step`, :meth:`review_speed`,
     :meth:`review_loop`, :meth:`review_mode` (``as_recorded`` shows the recorded results;
     ``rerun`` feeds the recorded pairs to a tracker with the current parameters),

@@ -48,7 +48,7 @@ class RecordingControls:
         stopped), so that re-running the file with its parameters reproduces it exactly:
         a recording holds one run of the tracker from a known state.
         """
-        from ..recording import Recorder, default_path
+        from ..recordings import Recorder, default_path
 
         if self.reviewing:
             raise SessionError("recording", "the source is a recording: record a live source")
@@ -100,9 +100,9 @@ class RecordingControls:
     # --- the recordings folder ---------------------------------------------------------------
     @property
     def catalog(self) -> Any:
-        """The :class:`app.catalog.RecordingCatalog` of :attr:`recordings_dir`."""
+        """The :class:`app.recordings.catalog.RecordingCatalog` of :attr:`recordings_dir`."""
         if self._catalog is None or self._catalog.folder != self.recordings_dir:
-            from ..catalog import RecordingCatalog
+            from ..recordings import RecordingCatalog
 
             self._catalog = RecordingCatalog(self.recordings_dir)
         return self._catalog

@@ -117,9 +117,9 @@ class ReviewControls:
         return self._apply(rec.initial_params)
 
     def review_compare(self) -> dict[str, Any]:
-        """:func:`app.report.compare` of the recording under its recorded parameters (run
+        """:func:`app.recordings.report.compare` of the recording under its recorded parameters (run
         ``a``) and the current ones (run ``b``); the last answer is cached."""
-        from ..report import compare
+        from ..recordings.report import compare
 
         rec = self._review().recording
         params = self.params

@@ -66,8 +66,8 @@ def open_runner(source: str, params: Params, opts: SourceOptions) -> Runner:
 
 
 def _review_runner(spec: str, params: Params, opts: SourceOptions) -> Runner:
-    from ..replay import RecordingError, open_recording
-    from ..review import ReviewIndex, ReviewRunner
+    from ..recordings import RecordingError, open_recording
+    from ..recordings.review import ReviewIndex, ReviewRunner
 
     if not spec:
         raise SessionError("source", "replay: needs a recording path, replay:<path>")

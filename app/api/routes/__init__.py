@@ -1,12 +1,13 @@
 """The API's routers, one per resource, in the order :func:`app.api.create_api` mounts them."""
 
-from . import control, head, page, params, recordings, review, sources, state, streams
+from . import control, head, meta, page, params, recordings, review, sources, state, streams
 
 __all__ = ["ROUTERS"]
 
 ROUTERS = (
     page.router,
     state.router,
+    meta.router,
     params.router,
     control.router,
     sources.router,

@@ -10,7 +10,7 @@ from fastapi import Path as PathParam
 from fastapi.responses import FileResponse, Response
 
 from app import bodies
-from app.catalog import ID_PATTERN
+from app.recordings import ID_PATTERN
 
 from ..deps import JsonObject, SessionDep, catalog_call
 from ..docs import model_doc

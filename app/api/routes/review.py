@@ -44,7 +44,7 @@ def review_state(session: SessionDep) -> Response:
     summary="Re-run the recording under the recorded and the current parameters",
 )
 def review_compare(session: SessionDep) -> Response:
-    """app.report.compare: frames where selection, tracking or motion differ, and both
+    """app.recordings.report.compare: frames where selection, tracking or motion differ, and both
     runs' reorientations and per-target lock-on tables (a: recorded, b: current)."""
     return reply(session.review_compare())
 

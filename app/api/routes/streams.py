@@ -1,6 +1,6 @@
 """``/api/stream/{dominant,nondominant}.mjpg`` (MJPEG with overlays) and ``/api/events`` (SSE).
 
-Both end when the client goes. Images are drawn by :mod:`app.overlay` (or, with
+Both end when the client goes. Images are drawn by :mod:`app.render` (or, with
 ``?view=console``, taken from the console's own rendering, :class:`app.display.DisplayImages`).
 """
 
@@ -13,8 +13,8 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import StreamingResponse
 
-from app import overlay
 from app.display import DisplayImages
+from app.render import OVERLAYS
 from app.session import Session
 
 from ..deps import ContextDep, SessionDep
@@ -39,7 +39,7 @@ _EVENT_KINDS = frozenset(
 )
 
 LayersQuery = Annotated[
-    str | None, Query(description=f"comma-separated subset of {list(overlay.LAYERS)}")
+    str | None, Query(description=f"comma-separated subset of {list(OVERLAYS.names())}")
 ]
 FramesQuery = Annotated[int | None, Query(ge=1, description="stop after this many frames")]
 FpsQuery = Annotated[
@@ -65,12 +65,12 @@ ScaleQuery = Annotated[
 
 def _parse_layers(layers: str | None) -> tuple[str, ...]:
     if layers is None:
-        return tuple(overlay.LAYERS)
+        return OVERLAYS.names()
     names = tuple(x.strip() for x in layers.split(",") if x.strip())
-    bad = [x for x in names if x not in overlay.LAYERS]
+    bad = OVERLAYS.unknown(names)
     if bad:
         raise ApiError(
-            422, "layers", f"unknown layer(s) {bad}; must be among {list(overlay.LAYERS)}"
+            422, "layers", f"unknown layer(s) {bad}; must be among {list(OVERLAYS.names())}"
         )
     return names
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from app.overlay import LAYERS, legend
+from app.render import OVERLAYS
 
 from .base import NONE, Ui
 
@@ -46,10 +46,10 @@ class LivePanel:
             )
             self.btn_attend = gui.add_button_group("attend", ("Attend", "Release"))
             self.btn_attend.on_click(self._on_attend)
-        texts = legend(self.ui.session.params)
+        texts = OVERLAYS.legend(self.ui.session.params)
         with gui.add_folder("Overlays"):
             self.layer_boxes = {
-                name: gui.add_checkbox(name, True, hint=texts.get(name, name)) for name in LAYERS
+                name: gui.add_checkbox(name, True, hint=texts[name]) for name in OVERLAYS.names()
             }
         with gui.add_folder("Legend"):
             lines = ["Display: **non-dominant (right) | dominant (left)**, as in the paper.", ""]

@@ -13,7 +13,7 @@ import numpy as np
 import viser
 
 from app.display import DisplayImages
-from app.overlay import draw_frame_code, render_view, to_jpeg
+from app.render import draw_frame_code, render_view, to_jpeg
 
 from ..views import api_base_js
 from .base import Ui

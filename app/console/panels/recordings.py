@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from app.catalog import CatalogError
+from app.recordings import CatalogError
 from app.session import SessionError
 
 from ..views import recordings_html

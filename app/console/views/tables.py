@@ -345,7 +345,7 @@ def _reorient_table(items: Sequence[dict[str, Any]], top: int = 12) -> str:
 
 
 def compare_html(cmp: dict[str, Any], max_rows: int = 30) -> str:
-    """:func:`app.report.compare`: frames where the selection differs, then both runs'
+    """:func:`app.recordings.report.compare`: frames where the selection differs, then both runs'
     reorientations and lock-on tables side by side (a: recorded, b: current parameters)."""
     changed = cmp.get("params_changed") or {}
     ch = ", ".join(f"{html.escape(k)} {v['a']} &rarr; {v['b']}" for k, v in changed.items())

@@ -1,4 +1,4 @@
-"""Replay a recording (:mod:`app.recording`): the tracker again on the recorded pairs.
+"""Re-run a recording (:mod:`app.recordings.writer`): the tracker again on the recorded pairs.
 
 ::
 
@@ -9,7 +9,10 @@
     results = rerun(rec)                         # the tracker again on the recorded pairs
     runner = Runner(ReplaySource(rec), params=rec.initial_params)
 
-Reading a file is :mod:`app.reader` (its names are re-exported here).
+Reading a file is :mod:`app.recordings.reader` (its names are re-exported here). Recorded
+events reach the tracker through one dispatcher: :func:`scheduled` says before which frame
+each applies, :func:`apply_event` redoes it (a re-run here, a review in
+:mod:`app.recordings.review`).
 
 A finished file is read with the MCAP summary (``make_reader``). A file that was never
 finished (the recording process was killed) or was cut has no summary: it is read straight
@@ -45,7 +48,8 @@ from .reader import (
 
 __all__ = [
     "RecordingError",
-    "apply_action",
+    "apply_event",
+    "scheduled",
     "Recording",
     "RecordedFrame",
     "Event",
@@ -78,38 +82,33 @@ class ReplaySource:
         self.reset()
 
     def reset(self) -> None:
-        self._items = self.recording.items()
-        self._next: RecordedFrame | None = None
-        self._events: list[Event] = []
+        self._schedule = scheduled(self.recording.items())
+        self._next: tuple[RecordedFrame, list[Event]] | None = None
         self.frame_index = -1
 
     def _fill(self) -> None:
-        while self._next is None:
-            try:
-                kind, item = next(self._items)
-            except StopIteration:
-                return
-            if kind == "frame":
-                self._next = item
-            else:
-                self._events.append(item)
+        if self._next is None:
+            self._next = next(self._schedule, None)
 
     def next_events(self) -> list[Event]:
-        """Events recorded before the next frame (removed from the queue)."""
+        """The recorded events due before the next frame (:func:`scheduled`; each once)."""
         self._fill()
-        evs, self._events = self._events, []
-        return evs
+        if self._next is None:
+            return []
+        frame, events = self._next
+        self._next = (frame, [])
+        return events
 
     def peek(self) -> RecordedFrame | None:
         """The next frame without consuming it (None at the end)."""
         self._fill()
-        return self._next
+        return None if self._next is None else self._next[0]
 
     def grab(self) -> RecordedFrame:
         self._fill()
         if self._next is None:
             raise EOFError(f"{self.recording.path}: no frame after {self.frame_index + 1}")
-        frame, self._next = self._next, None
+        frame, self._next = self._next[0], None
         self.frame_index += 1
         return frame
 
@@ -121,19 +120,49 @@ class ReplaySource:
         return self.frame_index >= self.n_frames - 1
 
 
-def _apply(runner: Runner, ev: Event, *, params_fixed: bool, operator: bool) -> None:
-    tr = runner.tracker
+def scheduled(items: Iterable[tuple[str, Any]]) -> Iterator[tuple[RecordedFrame, list[Event]]]:
+    """Each recorded frame with the events due before it, from :meth:`Recording.items`.
+
+    An event applies before the frame whose tracker frame number it carries. One made while
+    the listener of the previous frame had not yet run carries the next frame number: it
+    waits for it; one that was missed (an earlier number) applies at once, except a reset,
+    which waits for the frame numbered as it is (the tracker restarts its count).
+    """
+    pending: list[Event] = []
+    for kind, item in items:
+        if kind != "frame":
+            pending.append(item)
+            continue
+        due_frame = int(item.result["frame"])
+        due, keep = [], []
+        for ev in pending:
+            late = ev.frame < due_frame and ev.action != "reset"
+            (due if ev.frame == due_frame or late else keep).append(ev)
+        pending = keep
+        yield item, due
+
+
+def apply_event(
+    tracker: Tracker,
+    ev: Event,
+    *,
+    set_params: Callable[[Params], None] | None = None,
+    operator: bool = True,
+) -> None:
+    """Redo a recorded event: the one dispatcher of recorded parameter changes and operator
+    actions (a re-run, a review).
+
+    A parameter change (not the initial set) goes to ``set_params`` (None: ignored, the
+    parameters are fixed). With ``operator``, the actions attend, release, static search and
+    reset are redone on ``tracker``; other actions (pause, step, preset, ...) change nothing
+    of it.
+    """
     if ev.kind == "params":
-        if not params_fixed and not ev.data.get("initial"):
-            runner.set_params(Params.from_dict(ev.data["params"]))
+        if set_params is not None and not ev.data.get("initial"):
+            set_params(Params.from_dict(ev.data["params"]))
         return
-    if operator:
-        apply_action(tr, ev)
-
-
-def apply_action(tracker: Tracker, ev: Event) -> None:
-    """Redo a recorded operator action on ``tracker`` (attend, release, static search,
-    reset); other events and actions (pause, step, preset, ...) change nothing of it."""
+    if not operator:
+        return
     action = ev.data.get("action")
     if action == "attend":
         tracker.attend(ev.data.get("target_id"))
@@ -159,22 +188,13 @@ def iter_rerun(
     """
     src = ReplaySource(rec)
     runner = Runner(src, params=params if params is not None else rec.initial_params)
-    pending: list[Event] = []
+    set_params = runner.set_params if params is None else None
     while True:
-        pending += src.next_events()
-        nxt = src.peek()
-        if nxt is None:
+        events = src.next_events()
+        if src.peek() is None:
             return
-        due_frame = int(nxt.result["frame"])
-        keep = []
-        for ev in pending:
-            # an action made while the listener of the previous frame had not yet run carries
-            # the next frame number: it waits; one that was missed applies at once (not reset)
-            if ev.frame == due_frame or (ev.frame < due_frame and ev.action != "reset"):
-                _apply(runner, ev, params_fixed=params is not None, operator=operator)
-            else:
-                keep.append(ev)
-        pending = keep
+        for ev in events:
+            apply_event(runner.tracker, ev, set_params=set_params, operator=operator)
         snap = runner.step_once()
         if snap is None:
             return

@@ -14,18 +14,18 @@ recorded result) is held in memory (a 2-minute recording at 25 fps and 160x120 i
 Two modes:
 
 ``as_recorded``
-    Each frame shows its recorded result (:func:`app.replay.result_from_dict`).
+    Each frame shows its recorded result (:func:`app.recordings.rerun.result_from_dict`).
 ``rerun``
-    The recorded images and encoder readings are fed to a tracker with the *current*
-    parameters (the session's, i.e. the sliders'), recorded operator actions (attend, release,
-    static-search, reset) re-applied as :func:`app.replay.iter_rerun` does; recorded parameter
-    changes are ignored. The head is not moved; the command the tracker would give is in the
-    result. The tracker has state, so frame *k* needs frames 0..k-1 first: every result
-    computed under the current parameters is cached (they form the prefix 0..m), a seek to
-    k <= m is immediate, a seek beyond m runs on from m as fast as possible, and a change of
-    parameters drops the cache and re-runs from the first frame up to the frame shown. The
-    work happens in the review thread, frame by frame, so a parameter change or a new seek
-    made meanwhile takes over at once (``busy`` in :meth:`state`).
+    The recorded images and encoder readings are fed to a tracker with the *current* parameters
+    (the session's, i.e. the sliders'), recorded operator actions (attend, release, static-
+    search, reset) re-applied by :func:`app.recordings.rerun.apply_event` as a re-run does;
+    recorded parameter changes are ignored. The head is not moved; the command the tracker would
+    give is in the result. The tracker has state, so frame *k* needs frames 0..k-1 first: every
+    result computed under the current parameters is cached (they form the prefix 0..m), a seek
+    to k <= m is immediate, a seek beyond m runs on from m as fast as possible, and a change of
+    parameters drops the cache and re-runs from the first frame up to the frame shown. The work
+    happens in the review thread, frame by frame, so a parameter change or a new seek made
+    meanwhile takes over at once (``busy`` in :meth:`state`).
 
 Frames are given to listeners as :class:`ReviewSnapshot` (a Snapshot with ``seq``, the
 frame's position in the file, and ``jump``: True when it does not follow the previous one
@@ -44,7 +44,7 @@ from app.loop.thread import Observed
 from tracker import FrameResult, Params, RunMetrics
 from tracker.engine import Tracker
 
-from .replay import Event, RecordedFrame, Recording, apply_action, result_from_dict
+from .rerun import Event, RecordedFrame, Recording, apply_event, result_from_dict, scheduled
 
 __all__ = ["MODES", "SPEED_RANGE", "ReviewIndex", "ReviewRunner", "ReviewSnapshot"]
 
@@ -67,28 +67,16 @@ class ReviewSnapshot:
 
 class ReviewIndex:
     """Every complete frame of a recording in memory, with the operator actions due before
-    each (the same schedule as :func:`app.replay.iter_rerun`)."""
+    each (:func:`app.recordings.rerun.scheduled`, as a re-run has them)."""
 
     def __init__(self, recording: Recording) -> None:
         self.recording = recording
         self.fps = recording.fps
         frames: list[RecordedFrame] = []
         due: list[list[Event]] = []
-        pending: list[Event] = []
-        for kind, item in recording.items():
-            if kind != "frame":
-                pending.append(item)
-                continue
-            due_frame = int(item.result["frame"])
-            now, keep = [], []
-            for ev in pending:
-                if ev.frame == due_frame or (ev.frame < due_frame and ev.action != "reset"):
-                    now.append(ev)
-                else:
-                    keep.append(ev)
-            pending = keep
-            frames.append(item)
-            due.append([ev for ev in now if ev.kind == "operator"])
+        for frame, events in scheduled(recording.items()):
+            frames.append(frame)
+            due.append([ev for ev in events if ev.kind == "operator"])
         self.frames = frames
         self.actions_before = due
         self.n_frames = len(frames)
@@ -336,7 +324,7 @@ class ReviewRunner(Observed):
                     return False
                 i = len(self._rr)
                 for ev in self.index.actions_before[i]:
-                    apply_action(self.tracker, ev)
+                    apply_event(self.tracker, ev)
                 f = self.index.frames[i]
                 t0 = time.perf_counter()
                 res = self.tracker.step(f.dominant, f.nondominant, head=f.head, t=f.t)

@@ -27,12 +27,12 @@ from typing import Any
 
 import numpy as np
 
+from app.figure11 import PANELS, figure_size, plot_attention
+from app.progress import Progress
 from tracker import FrameResult, ParamError, Params, RunMetrics
 from tracker.metric import TARGET_FIELDS, table_rows
 
-from .figure11 import PANELS, figure_size, plot_attention
-from .progress import Progress
-from .replay import (
+from .rerun import (
     Recording,
     RecordingError,
     iter_rerun,

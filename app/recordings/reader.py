@@ -1,4 +1,4 @@
-"""Read a recording (:mod:`app.recording`) back: frames, results, parameters, actions.
+"""Read a recording (:mod:`app.recordings.writer`) back: frames, results, parameters, actions.
 
 ::
 
@@ -13,7 +13,7 @@ finished (the recording process was killed) or was cut has no summary: it is rea
 through and every frame of its complete chunks is recovered; ``recovered`` and
 ``lost_note`` say so. An empty file, a file that is not MCAP, or one with no complete frame
 raises :class:`RecordingError` with a one-line message. Re-running a recording is
-:mod:`app.replay`.
+:mod:`app.recordings.rerun`.
 """
 
 from __future__ import annotations
@@ -31,10 +31,10 @@ from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import NonSeekingReader, make_reader
 from mcap.records import Message
 
+from app.results import result_from_dict
 from tracker import FrameResult, HeadState, Params
 
-from .recording import TOPICS
-from .results import result_from_dict
+from .schema import TOPICS
 
 __all__ = [
     "RecordingError",

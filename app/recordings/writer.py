@@ -2,7 +2,7 @@
 and operator actions, frame by frame, so that a run can be replayed and re-analysed.
 
 One file per session (``recordings/<UTC time>-<source>.mcap``), JSON messages with JSON
-schemas, readable by Foxglove and by :mod:`app.replay`::
+schemas, readable by Foxglove and by :mod:`app.recordings.rerun`::
 
     with Recorder(path, source="sim:B", scenario="B", seed=1, fps=25.0, params=p) as rec:
         rec.attach(runner)          # every frame of the runner is recorded
@@ -23,14 +23,14 @@ Timestamps (log and publish time) are the frame times in nanoseconds; a paramete
 operator action takes the time of the latest frame. The four messages of a frame share their
 MCAP ``sequence`` (the number of frames recorded before it). A parameter change and an
 operator action carry ``frame``: the tracker frame number before which it takes effect, so that
-:func:`app.replay.rerun` applies it exactly where the live run did.
+:func:`app.recordings.rerun.rerun` applies it exactly where the live run did.
 
 Crash safety: messages are grouped in small compressed chunks (``chunk_size`` bytes, or
 ``max_chunk_s`` seconds, whichever comes first) and every finished chunk goes to the
 operating system at once (the file is unbuffered), so a process killed by SIGKILL loses at
 most the open chunk: one frame at 160 x 120 (a frame is larger than 64 KiB), or half a
 second of smaller frames. Chunks hold whole frames (they are closed between frames). An
-unfinished file lacks the MCAP summary; :func:`app.replay.open_recording` recovers it by
+unfinished file lacks the MCAP summary; :func:`app.recordings.rerun.open_recording` recovers it by
 reading straight through.
 """
 
@@ -50,6 +50,8 @@ from mcap.writer import CompressionType, Writer
 
 from tracker import FrameResult, HeadState, Params
 
+from .schema import FORMAT_VERSION, OPERATOR_ACTIONS, SCHEMA_NAMES, SCHEMAS, TOPICS
+
 __all__ = [
     "Recorder",
     "default_path",
@@ -58,151 +60,6 @@ __all__ = [
     "TOPICS",
     "SCHEMA_NAMES",
 ]
-
-OPERATOR_ACTIONS = (
-    "attend",
-    "release",
-    "pause",
-    "resume",
-    "step",
-    "reset",
-    "static-search",
-    "preset",
-)
-"""Operator actions a recording knows; attend, release, static-search and reset change what
-the tracker computes and are re-applied by a replay, the others are informational."""
-
-TOPICS = {
-    "dominant": "/camera/dominant",
-    "nondominant": "/camera/nondominant",
-    "head": "/head",
-    "result": "/tracker/result",
-    "params": "/params",
-    "operator": "/operator",
-    "session": "/session",
-}
-
-SCHEMA_NAMES = {
-    "image": "foxglove.RawImage",  # exact name: Foxglove recognises images by it
-    "head": "otelo.HeadState/1",
-    "result": "otelo.FrameResult/1",
-    "params": "otelo.Params/1",
-    "operator": "otelo.Operator/1",
-    "session": "otelo.Session/1",
-}
-
-_TIME = {
-    "type": "object",
-    "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}},
-    "required": ["sec", "nsec"],
-}
-
-_SCHEMAS: dict[str, dict[str, Any]] = {
-    "image": {
-        "title": "foxglove.RawImage",
-        "description": "A raw image",
-        "type": "object",
-        "properties": {
-            "timestamp": {**_TIME, "description": "Timestamp of the image"},
-            "frame_id": {"type": "string", "description": "Frame of reference of the image"},
-            "width": {"type": "integer", "minimum": 0, "description": "Image width"},
-            "height": {"type": "integer", "minimum": 0, "description": "Image height"},
-            "encoding": {"type": "string", "description": "Encoding of the raw image data"},
-            "step": {"type": "integer", "minimum": 0, "description": "Bytes per row"},
-            "data": {
-                "type": "string",
-                "contentEncoding": "base64",
-                "description": "Raw image data",
-            },
-        },
-        "required": ["timestamp", "frame_id", "width", "height", "encoding", "step", "data"],
-    },
-    "head": {
-        "title": "otelo.HeadState/1",
-        "description": "Encoder reading of one frame (tracker.types.HeadState), radians, rad/s",
-        "type": "object",
-        "properties": {
-            "frame": {"type": "integer"},
-            "t": {"type": "number"},
-            "tilt": {"type": "number"},
-            "verg_dom": {"type": "number"},
-            "verg_nondom": {"type": "number"},
-            "tilt_vel": {"type": "number"},
-            "verg_dom_vel": {"type": "number"},
-            "verg_nondom_vel": {"type": "number"},
-            "ballistic": {"type": "boolean"},
-            "counts": {"type": "object"},
-            "wall": {"type": "number", "description": "Unix time of recording"},
-            "process_ms": {"type": ["number", "null"]},
-        },
-    },
-    "result": {
-        "title": "otelo.FrameResult/1",
-        "description": "tracker.types.FrameResult.to_dict(moving=True)",
-        "type": "object",
-        "properties": {
-            "frame": {"type": "integer"},
-            "t": {"type": "number"},
-            "processed": {"type": "boolean"},
-            "motion": {"type": "string"},
-            "targets": {"type": "array", "items": {"type": "object"}},
-            "selected_id": {"type": ["integer", "null"]},
-            "tracked_id": {"type": ["integer", "null"]},
-            "command": {"type": "object"},
-            "reorientation": {"type": "boolean"},
-            "held": {"type": "boolean"},
-            "head": {"type": "object"},
-            "filtered_centroid": {"type": ["array", "null"]},
-            "fixation_error": {"type": ["array", "null"]},
-            "image_size": {"type": "array"},
-            "stage_ms": {"type": "object"},
-            "moving_xy": {"type": "array"},
-            "moving_weight": {"type": "array"},
-            "moving_target": {"type": "array"},
-        },
-    },
-    "params": {
-        "title": "otelo.Params/1",
-        "description": "The full parameter set (tracker.params.Params.to_dict())",
-        "type": "object",
-        "properties": {
-            "t": {"type": "number"},
-            "frame": {"type": "integer", "description": "Takes effect before this frame"},
-            "initial": {"type": "boolean"},
-            "params": {"type": "object"},
-        },
-    },
-    "operator": {
-        "title": "otelo.Operator/1",
-        "description": "An operator action",
-        "type": "object",
-        "properties": {
-            "action": {"type": "string", "enum": list(OPERATOR_ACTIONS)},
-            "t": {"type": "number"},
-            "frame": {"type": "integer", "description": "Takes effect before this frame"},
-        },
-        "required": ["action"],
-    },
-    "session": {
-        "title": "otelo.Session/1",
-        "description": "Metadata of a recorded session",
-        "type": "object",
-        "properties": {
-            "source": {"type": "string"},
-            "scenario": {"type": ["string", "null"]},
-            "seed": {"type": ["integer", "null"]},
-            "software": {"type": "string"},
-            "version": {"type": "string"},
-            "start_time": {"type": "string", "description": "UTC, ISO 8601"},
-            "fps": {"type": "number"},
-            "image_size": {"type": ["array", "null"]},
-            "format": {"type": "integer"},
-        },
-    },
-}
-
-FORMAT_VERSION = 1
-"""Version of the file layout (topics and schemas above)."""
 
 
 def software_version() -> str:
@@ -351,7 +208,7 @@ class Recorder:
             sid = self._writer.register_schema(
                 name=SCHEMA_NAMES[kind],
                 encoding="jsonschema",
-                data=json.dumps(_SCHEMAS[kind]).encode(),
+                data=json.dumps(SCHEMAS[kind]).encode(),
             )
             self._channels[key] = self._writer.register_channel(
                 topic=topic,

@@ -17,7 +17,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from .replay import RecordingError, open_recording
+from .reader import RecordingError, open_recording
 
 __all__ = ["RecordingCatalog", "CatalogError", "ID_PATTERN"]
 

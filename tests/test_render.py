@@ -1,0 +1,107 @@
+"""The overlay registry: a new layer (its own module and one registry line) is drawn in the
+streamed frames, listed in the legend and served by ``GET /api/meta``."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from app.api import create_api
+from app.render import OVERLAYS, render_view
+from app.session import Session
+from tests.overlay_crosshair import COLOUR
+from tests.test_api import parse_parts, step
+from tracker import TERMS
+
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+
+
+@pytest.fixture
+def session(tmp_path):
+    s = Session("sim:A", realtime=False, presets_dir=tmp_path)
+    s.start(paused=True)
+    yield s
+    s.stop()
+
+
+@pytest.fixture
+def client(session):
+    return TestClient(create_api(session))
+
+
+def _green(rgb: np.ndarray) -> tuple[int, int, int, int] | None:
+    """Bounding box (x0, y0, x1, y1) of the spring-green pixels (JPEG loss allowed)."""
+    r, g, b = (rgb[..., i].astype(int) for i in range(3))
+    mask = (
+        (np.abs(r - COLOUR[0]) < 40) & (np.abs(g - COLOUR[1]) < 40) & (np.abs(b - COLOUR[2]) < 40)
+    )
+    ys, xs = np.nonzero(mask)
+    if not len(xs):
+        return None
+    return int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max())
+
+
+def _near(box: tuple[int, ...] | None, exact: tuple[int, ...]) -> bool:
+    """``box`` within one pixel of ``exact`` (the JPEG blurs colour edges)."""
+    return box is not None and max(abs(a - b) for a, b in zip(box, exact, strict=True)) <= 1
+
+
+def _streamed(client: TestClient, query: str) -> np.ndarray:
+    r = client.get(f"/api/stream/dominant.mjpg?frames=1&{query}")
+    assert r.status_code == 200, r.text
+    data = np.frombuffer(parse_parts(r.content)[0][2], np.uint8)
+    return cv2.cvtColor(cv2.imdecode(data, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+
+
+def test_a_new_layer_is_drawn_in_the_stream_with_the_sizes_of_params(
+    client, session, crosshair_layer
+) -> None:
+    step(client, session, 3)
+    assert "crosshair" in OVERLAYS.names()
+    # 160x120 at scale 2, centre (79.5, 59.5): a 10-pixel region is image pixels 150..169, 110..129
+    assert _near(_green(_streamed(client, "layers=crosshair")), (150, 110, 169, 129))
+    client.patch("/api/params", json={"fixation_region": 16})
+    assert _near(_green(_streamed(client, "layers=crosshair")), (144, 104, 175, 135))
+    assert _green(_streamed(client, "layers=targets,fovea")) is None  # not asked: not drawn
+    # every layer (the default) includes the new one, drawn over the others
+    snap = session.latest()
+    full = render_view(snap.frame.dominant, snap.result, session.params)
+    assert _green(full) == (144, 104, 175, 135)
+    assert (full[104:136, 144:176] == COLOUR).all()
+
+
+def test_the_legend_and_api_meta_list_what_the_registry_holds(
+    client, session, crosshair_layer
+) -> None:
+    r = client.get("/api/meta")
+    assert r.status_code == 200
+    body = r.json()
+    assert body["terms"] == list(TERMS) == ["npix", "velocity", "density", "timer", "disparity"]
+    names = [x["name"] for x in body["layers"]]
+    assert names == list(OVERLAYS.names())
+    assert names[:10] == [
+        "fovea", "fixation", "test_window", "moving", "targets",
+        "tags", "centroids", "velocity", "epipolar", "registered",
+    ]  # fmt: skip
+    assert names[10:] == ["crosshair"]  # the registry line puts it last
+    legend = {x["name"]: x["legend"] for x in body["layers"]}
+    assert legend == OVERLAYS.legend(session.params)
+    assert legend["crosshair"] == "spring green: the 10x10 region of fixation, filled"
+    client.patch("/api/params", json={"fixation_region": 16, "band_rows": 9})
+    legend = {x["name"]: x["legend"] for x in client.get("/api/meta").json()["layers"]}
+    assert legend["crosshair"] == "spring green: the 16x16 region of fixation, filled"
+    assert "(9 rows)" in legend["epipolar"]
+
+
+def test_without_the_registry_line_the_layer_is_unknown(client, session) -> None:
+    assert "crosshair" not in OVERLAYS.names()
+    r = client.get("/api/stream/dominant.mjpg?frames=1&layers=crosshair")
+    assert r.status_code == 422 and r.json()["detail"][0]["field"] == "layers"
+    assert "crosshair" not in [x["name"] for x in client.get("/api/meta").json()["layers"]]
+
+
+def test_a_layer_name_is_taken_once(crosshair_layer) -> None:
+    with pytest.raises(ValueError, match="'crosshair' exists already"):
+        OVERLAYS.add(crosshair_layer)

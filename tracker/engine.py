@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from collections import deque
 
 import numpy as np
@@ -45,13 +44,14 @@ from .egomotion import extrapolate_head, refine_homography
 from .fixation import HOME_TOLERANCE, Fixation, command_counts, decide, homing
 from .fovea import foveate
 from .geometry import image_centre, stabilising_homography
+from .inputs import StageClock, check_images
 from .motion import moving_pixels
 from .objects import group_objects
 from .params import Params
 from .reference import Reference, References
 from .registration import digital_vergence, pyramid, register_with
 from .superclasses import superclasses
-from .types import STAGES, FrameResult, HeadCommand, HeadState
+from .types import FrameResult, HeadCommand, HeadState
 
 __all__ = ["Tracker"]
 
@@ -202,61 +202,54 @@ class Tracker:
         p = self.params
         head, k = self._advance(dominant, nondominant, head, t)
         h, w = dominant.shape
-        stage = {s: 0.0 for s in STAGES}
-        t0 = time.perf_counter()
+        clock = StageClock()
         force_stop = self._force_stop
         self._force_stop = False
         # 1. ballistic motion under way: drop; the first frame after it is the reference only
         if head.ballistic:
             self._await_ballistic = True
-            return self._bare(k, t, head, w, h, "ballistic", stage)
+            return self._bare(k, t, head, w, h, "ballistic", clock.ms)
         ref = self._refs.current
         if self._await_ballistic or ref is None or ref.image.shape != dominant.shape:
             motion = "ballistic" if self._await_ballistic else self._motion
             self._await_ballistic = False
             self._set_reference(dominant, head, t, restart=True)
             cmd = HeadCommand("stop") if force_stop else HeadCommand("hold")
-            return self._bare(k, t, head, w, h, motion, stage, cmd)
+            return self._bare(k, t, head, w, h, motion, clock.ms, cmd)
 
         # 2-3. moving pixels, foveation, classes, superclasses
         motion_img = self._moving_pixels(dominant, head, ref)
-        t1 = time.perf_counter()
+        clock.lap("static_search")
         elements, cls, seg = self._segment(motion_img)
-        t2 = time.perf_counter()
-        stage["static_search"] = (t1 - t0) * 1e3
-        stage["segmentation"] = (t2 - t1) * 1e3
+        clock.lap("segmentation")
         if len(seg) == 0:
             # Keep the older reference so that minute motion accumulates into a detectable
             # displacement (the paper's consecutive images were 1.25 s apart).
             self._refs.age += 1
             if self._refs.age > p.hold_frames:
                 self._set_reference(dominant, head, t)
-            return self._no_motion(k, t, head, w, h, stage, t2, force_stop)
+            return self._no_motion(k, t, head, w, h, clock, force_stop)
         self._set_reference(dominant, head, t)
 
         # 4. correspondence along the sequence (eqs. 4-5)
         cents = [(float(c[0]), float(c[1])) for c in seg.centroid]
         searches, partner, surfaces = self._correspond(dominant, seg, cents, head, t, w, h)
-        t3 = time.perf_counter()
-        stage["velocity"] = (t3 - t2) * 1e3
+        clock.lap("velocity")
 
         # 5. registration (eqs. 6-10)
         disp = self._register(dominant, nondominant, head, cents)
-        t4 = time.perf_counter()
-        stage["registration"] = (t4 - t3) * 1e3
+        clock.lap("registration")
 
         # 6. dynamic list, velocities and attention (eq. 11)
         measured = _measured(seg, cents, searches, disp)
         targets, selected, trackable = self._attention(
             measured, partner, surfaces, k, t, head, w, h
         )
-        t5 = time.perf_counter()
-        stage["attention"] = (t5 - t4) * 1e3
+        clock.lap("attention")
 
         # 7. fixation (eqs. 12-14)
         fix = self._fixate(selected, trackable, head, w, h, force_stop)
-        t6 = time.perf_counter()
-        stage["fixation"] = (t6 - t5) * 1e3
+        clock.lap("fixation")
         of_target = seg.of_class[cls.member] if len(elements) else _EMPTY_I
         return FrameResult(
             frame=k,
@@ -273,7 +266,7 @@ class Tracker:
             filtered_centroid=fix.filtered_centroid,
             fixation_error=fix.fixation_error,
             image_size=(w, h),
-            stage_ms=stage,
+            stage_ms=clock.ms,
             moving_xy=np.column_stack([elements.x, elements.y]),
             moving_weight=elements.weight,
             moving_target=of_target.astype(np.int32),
@@ -287,7 +280,7 @@ class Tracker:
         head = head if head is not None else HeadState()
         if p.encoder_latency > 0.0:
             head = extrapolate_head(head, p.encoder_latency, self._cmd_vel)
-        _check_images(dominant, nondominant)
+        check_images(dominant, nondominant)
         if not math.isfinite(t) or (self._last_t is not None and t <= self._last_t):
             raise ValueError(f"t must increase between steps; got {t} after {self._last_t}")
         self._frame += 1
@@ -449,7 +442,7 @@ class Tracker:
             return 1.0 / 25.0
         return float(sum(self._intervals) / len(self._intervals))
 
-    def _no_motion(self, k, t, head, w, h, stage, t_start, force_stop) -> FrameResult:
+    def _no_motion(self, k, t, head, w, h, clock, force_stop) -> FrameResult:
         """No moving pixel: hold the list up to ``hold_frames`` frames, then static search."""
         st = self.state
         st.held += 1
@@ -459,10 +452,10 @@ class Tracker:
             self._motion = "static_search"
             moving = any(v != 0.0 for v in (head.tilt_vel, head.verg_dom_vel, head.verg_nondom_vel))
             cmd = HeadCommand("stop") if (was_tracking or moving) else HeadCommand("hold")
-            return self._bare(k, t, head, w, h, "static_search", stage, cmd, processed=True)
+            return self._bare(k, t, head, w, h, "static_search", clock.ms, cmd, processed=True)
         motion = self._motion if st.tracked_id is not None else "static_search"
-        stage["attention"] = (time.perf_counter() - t_start) * 1e3
-        return self._bare(k, t, head, w, h, motion, stage, processed=True, held=True)
+        clock.lap("attention")
+        return self._bare(k, t, head, w, h, motion, clock.ms, processed=True, held=True)
 
     def _bare(
         self, k, t, head, w, h, motion, stage, cmd=None, processed: bool = False, held=False
@@ -500,19 +493,3 @@ def _measured(seg, cents, searches, disp) -> list[Measured]:
         )
         for b in range(len(seg))
     ]
-
-
-def _check_images(dominant: np.ndarray, nondominant: np.ndarray) -> None:
-    for name, img in (("dominant", dominant), ("nondominant", nondominant)):
-        if not isinstance(img, np.ndarray) or img.ndim != 2 or img.dtype != np.uint8:
-            raise ValueError(
-                f"{name} must be a 2-D uint8 array; got "
-                f"{getattr(img, 'dtype', type(img))} {getattr(img, 'shape', '')}"
-            )
-        if img.shape[0] < 16 or img.shape[1] < 16:
-            raise ValueError(f"{name} must be at least 16 x 16; got {img.shape}")
-    if dominant.shape != nondominant.shape:
-        raise ValueError(
-            f"dominant and nondominant must have one shape; got {dominant.shape} and "
-            f"{nondominant.shape}"
-        )

@@ -191,28 +191,12 @@ def moving_pixels(
     Bispo & Waldmann, "Attentional management for multiple target tracking by a binocular
     vision head", section 2.1, eq. 1; Murray & Basu (1994) for the opening.
     """
-    if present.shape != previous.shape or present.ndim != 2:
-        raise ValueError(
-            f"present and previous must be 2-D images of one shape; got {present.shape} "
-            f"and {previous.shape}"
-        )
-    if shift_tolerance < 0 or not edge_tolerance >= 0.0:
-        raise ValueError(
-            f"shift_tolerance and edge_tolerance must be >= 0; got {shift_tolerance}, "
-            f"{edge_tolerance}"
-        )
+    _check_inputs(present, previous, shift_tolerance, edge_tolerance)
     stab, valid = stabilise(previous, homography)
     warped = stab is not previous
     tolerant = warped and shift_tolerance > 0
     if tolerant:
-        reach = math.ceil(shift_tolerance)
-        window = _square(2 * reach + 1)
-        alpha = shift_tolerance / reach
-        diff = cv2.min(
-            _outside(present, stab, window, alpha), _outside(stab, present, window, alpha)
-        )
-        # a pixel's window must lie wholly on stabilised data
-        valid = cv2.erode(valid, window, borderType=cv2.BORDER_CONSTANT, borderValue=255)
+        diff, valid = _tolerant_difference(present, stab, valid, shift_tolerance)
     else:
         diff = cv2.absdiff(present, stab)
     grad = prewitt_magnitude(present)
@@ -229,3 +213,32 @@ def moving_pixels(
     _, motion = cv2.threshold(diff, motion_threshold, 1, cv2.THRESH_BINARY)
     textured = (grad > gradient_threshold).view(np.uint8)
     return cv2.bitwise_and(motion, textured)
+
+
+def _check_inputs(
+    present: np.ndarray, previous: np.ndarray, shift_tolerance: float, edge_tolerance: float
+) -> None:
+    """ValueError for images of two shapes or a negative tolerance."""
+    if present.shape != previous.shape or present.ndim != 2:
+        raise ValueError(
+            f"present and previous must be 2-D images of one shape; got {present.shape} "
+            f"and {previous.shape}"
+        )
+    if shift_tolerance < 0 or not edge_tolerance >= 0.0:
+        raise ValueError(
+            f"shift_tolerance and edge_tolerance must be >= 0; got {shift_tolerance}, "
+            f"{edge_tolerance}"
+        )
+
+
+def _tolerant_difference(
+    present: np.ndarray, stab: np.ndarray, valid: np.ndarray, shift_tolerance: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The shift-tolerant difference (module docstring) and the pixels whose window lies
+    wholly on stabilised data."""
+    reach = math.ceil(shift_tolerance)
+    window = _square(2 * reach + 1)
+    alpha = shift_tolerance / reach
+    diff = cv2.min(_outside(present, stab, window, alpha), _outside(stab, present, window, alpha))
+    valid = cv2.erode(valid, window, borderType=cv2.BORDER_CONSTANT, borderValue=255)
+    return diff, valid

@@ -2,7 +2,8 @@
 
 Each field carries its group (the SPEC.md section it belongs to), unit, allowed range and a
 one-line description, so that a user interface can build its controls from this module alone
-and nothing else holds a copy of a default.
+and nothing else holds a copy of a default. The metadata and the checks of a value are
+:mod:`tracker.fields`.
 
 Decisions not fixed by the paper (documented here, once):
 
@@ -26,26 +27,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
-import numbers
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
+from .fields import GROUPS, FieldInfo, ParamError, check, field_info, param
 
 __all__ = ["Params", "ParamError", "FieldInfo", "GROUPS", "PRESETS"]
-
-GROUPS: dict[str, str] = {
-    "geometry": "Cameras and encoders (eq. 12)",
-    "motion": "1. Motion detection (eq. 1)",
-    "fovea": "2. Foveated image",
-    "classes": "3-4. Classes and superclasses (eqs. 2-3)",
-    "correspondence": "5. Correspondence along the sequence (eqs. 4-5)",
-    "registration": "6. Binocular registration (eqs. 6-10)",
-    "attention": "7. Attention (eq. 11)",
-    "fixation": "8. Fixation and head control (eqs. 12-14)",
-}
-
 
 PAPER: dict[str, Any] = {
     "stabilisation": "encoders",
@@ -79,60 +66,6 @@ take 0.12 s and fragments of the tracked object then win attention from it (scen
 """
 
 
-class ParamError(ValueError):
-    """A parameter value is invalid; ``field`` names it, the message gives the allowed range."""
-
-    def __init__(self, field_name: str, message: str) -> None:
-        super().__init__(f"{field_name}: {message}")
-        self.field = field_name
-
-
-@dataclass(frozen=True)
-class FieldInfo:
-    """Metadata of one parameter, for building a control."""
-
-    name: str
-    group: str
-    type: str  # "float" | "int" | "bool" | "choice"
-    default: Any
-    unit: str
-    min: float | None
-    max: float | None
-    description: str
-    choices: tuple[str, ...] = ()
-    odd: bool = False
-
-    def as_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        d["choices"] = list(self.choices)
-        return d
-
-
-def _p(
-    default: Any,
-    group: str,
-    unit: str,
-    lo: float | None,
-    hi: float | None,
-    description: str,
-    *,
-    choices: tuple[str, ...] = (),
-    odd: bool = False,
-) -> Any:
-    return field(
-        default=default,
-        metadata={
-            "group": group,
-            "unit": unit,
-            "min": lo,
-            "max": hi,
-            "description": description,
-            "choices": choices,
-            "odd": odd,
-        },
-    )
-
-
 @dataclass(frozen=True)
 class Params:
     """Every weight and threshold of the tracker, defaults from the paper (SPEC.md).
@@ -143,7 +76,7 @@ class Params:
     """
 
     # geometry
-    f_u: float = _p(
+    f_u: float = param(
         221.8,
         "geometry",
         "px",
@@ -151,13 +84,13 @@ class Params:
         20000.0,
         "Focal length in pixels of the images given to the tracker (paper: 221.8)",
     )
-    counts_per_deg_verg: float = _p(
+    counts_per_deg_verg: float = param(
         166.67, "geometry", "counts/deg", 1.0, 1e6, "Vergence encoder scale (eq. 12)"
     )
-    counts_per_deg_tilt: float = _p(
+    counts_per_deg_tilt: float = param(
         44.4, "geometry", "counts/deg", 1.0, 1e6, "Tilt encoder scale (eq. 12)"
     )
-    encoder_latency: float = _p(
+    encoder_latency: float = param(
         0.0,
         "geometry",
         "s",
@@ -165,7 +98,7 @@ class Params:
         1.0,
         "Known lag of encoder readings behind the images; angles are extrapolated by it",
     )
-    nondom_vergence: str = _p(
+    nondom_vergence: str = param(
         "motor",
         "geometry",
         "",
@@ -174,10 +107,10 @@ class Params:
         "Non-dominant vergence: a motor, or digital (its image is rotated virtually)",
         choices=("motor", "digital"),
     )
-    fixation_region: int = _p(
+    fixation_region: int = param(
         10, "geometry", "px", 2, 400, "Side of the square region of fixation about the image centre"
     )
-    test_window: int = _p(
+    test_window: int = param(
         30,
         "geometry",
         "px",
@@ -186,7 +119,7 @@ class Params:
         "Side of the square test window of the lock-on metric (eq. 15)",
     )
     # 1. motion detection
-    stabilisation: str = _p(
+    stabilisation: str = param(
         "registered",
         "motion",
         "",
@@ -195,7 +128,7 @@ class Params:
         "Stabilise by the encoders (paper) or by the encoders refined by image registration",
         choices=("encoders", "registered"),
     )
-    max_registration_shift: float = _p(
+    max_registration_shift: float = param(
         4.0,
         "motion",
         "px",
@@ -203,7 +136,7 @@ class Params:
         200.0,
         "Largest correction of the encoders' stabilisation that image registration may make",
     )
-    edge_tolerance: float = _p(
+    edge_tolerance: float = param(
         0.0,
         "motion",
         "px",
@@ -211,7 +144,7 @@ class Params:
         10.0,
         "Misregistration tolerated at edges: the difference minus this x the smaller gradient",
     )
-    shift_tolerance: float = _p(
+    shift_tolerance: float = param(
         0.5,
         "motion",
         "px",
@@ -219,7 +152,7 @@ class Params:
         3.0,
         "A pixel moves only if outside the other image's range this far about it (0: paper)",
     )
-    difference_span: float = _p(
+    difference_span: float = param(
         0.06,
         "motion",
         "s",
@@ -227,7 +160,7 @@ class Params:
         0.5,
         "I_{t-1} of the difference is the newest frame at least this old (0: the previous)",
     )
-    opening_size: int = _p(
+    opening_size: int = param(
         3,
         "motion",
         "px",
@@ -236,24 +169,24 @@ class Params:
         "Side of the square structuring element R of the opening (eq. 1)",
         odd=True,
     )
-    motion_threshold: float = _p(
+    motion_threshold: float = param(
         6.0, "motion", "grey", 1.0, 255.0, "Threshold on the opened difference image (eq. 1)"
     )
-    gradient_threshold: float = _p(
+    gradient_threshold: float = param(
         40.0, "motion", "grey", 0.0, 1100.0, "Threshold on the Prewitt gradient magnitude of I_t"
     )
     # 2. fovea
-    fovea_fraction: float = _p(
+    fovea_fraction: float = param(
         0.5, "fovea", "", 0.05, 1.0, "Fovea side as a fraction of the image side (0.5: 80x60)"
     )
-    periphery_block: int = _p(
+    periphery_block: int = param(
         4, "fovea", "px", 1, 16, "Side of a periphery cell (block averaged then thresholded)"
     )
-    periphery_fraction: float = _p(
+    periphery_fraction: float = param(
         0.5, "fovea", "", 0.01, 1.0, "Fraction of moving pixels that makes a periphery cell move"
     )
     # 3-4. classes and superclasses
-    l_d: float = _p(
+    l_d: float = param(
         8.0,
         "classes",
         "px",
@@ -261,7 +194,7 @@ class Params:
         200.0,
         "Class distance threshold L_d (eq. 2); small biases to many small classes",
     )
-    object_gap: float = _p(
+    object_gap: float = param(
         3.0,
         "classes",
         "px",
@@ -269,10 +202,10 @@ class Params:
         100.0,
         "Superclasses whose rectangles lie this close are one object (0: paper, no grouping)",
     )
-    superclass_factor: float = _p(
+    superclass_factor: float = param(
         2.5, "classes", "L_d", 0.1, 20.0, "Superclass merge distance in units of L_d (eq. 3)"
     )
-    density_ratio: float = _p(
+    density_ratio: float = param(
         2.0 / 3.0,
         "classes",
         "",
@@ -281,7 +214,7 @@ class Params:
         "Merged density must be at least this times dens(c_i) (eq. 3)",
     )
     # 5. correspondence
-    pattern_size: int = _p(
+    pattern_size: int = param(
         5,
         "correspondence",
         "px",
@@ -290,7 +223,7 @@ class Params:
         "Side M = N of the grey pattern R_2 about a centroid (eq. 4)",
         odd=True,
     )
-    search_size: int = _p(
+    search_size: int = param(
         21,
         "correspondence",
         "px",
@@ -299,10 +232,10 @@ class Params:
         "Side P = Q of the search area in I_{t-1} (eq. 4)",
         odd=True,
     )
-    l_ac: float = _p(
+    l_ac: float = param(
         0.15, "correspondence", "", 0.0, 10.0, "Acceptance threshold L_ac on SSD/SSP (eq. 5)"
     )
-    overlap_continuation: bool = _p(
+    overlap_continuation: bool = param(
         True,
         "correspondence",
         "",
@@ -311,7 +244,7 @@ class Params:
         "A segment over the tracked target's predicted box continues it when eq. 5 finds none",
     )
     # 6. registration
-    l_disp: float = _p(
+    l_disp: float = param(
         625.0,
         "registration",
         "grey",
@@ -319,7 +252,7 @@ class Params:
         65025.0,
         "Acceptance threshold L_disp of eq. 10 (25 grey levels x 25 pixels)",
     )
-    min_pattern_std: float = _p(
+    min_pattern_std: float = param(
         4.0,
         "registration",
         "grey",
@@ -327,13 +260,13 @@ class Params:
         128.0,
         "Below this standard deviation a pattern is void (section 2.4)",
     )
-    band_rows: int = _p(
+    band_rows: int = param(
         13, "registration", "px", 1, 241, "Height of the level-0 epipolar search band", odd=True
     )
-    max_candidates: int = _p(
+    max_candidates: int = param(
         12, "registration", "", 1, 10000, "Level-2 candidates tried against eq. 10 before void"
     )
-    lr_tolerance: float = _p(
+    lr_tolerance: float = param(
         1.0,
         "registration",
         "px",
@@ -341,7 +274,7 @@ class Params:
         10.0,
         "Left-right check: void unless registering back lands this close (0: off)",
     )
-    uniqueness: float = _p(
+    uniqueness: float = param(
         0.01,
         "registration",
         "",
@@ -350,7 +283,7 @@ class Params:
         "Void unless the best correlation beats a candidate over 1 px away by this (0: off)",
     )
     # 7. attention
-    a1: float = _p(
+    a1: float = param(
         8.0,
         "attention",
         "x #pix/(WH)",
@@ -358,7 +291,7 @@ class Params:
         100.0,
         "Weight of the number of moving pixels (paper: 8/(160*120))",
     )
-    a2: float = _p(
+    a2: float = param(
         1.0 / 3.0,
         "attention",
         "x |v|/max|v|",
@@ -366,11 +299,11 @@ class Params:
         100.0,
         "Weight of the velocity magnitude (paper: 1/(3 max_veloc))",
     )
-    a3: float = _p(0.3, "attention", "", -100.0, 100.0, "Weight of the density")
-    a4: float = _p(
+    a3: float = param(0.3, "attention", "", -100.0, 100.0, "Weight of the density")
+    a4: float = param(
         0.05, "attention", "1/timer", -10.0, 10.0, "Decay of the timer term (1 - a4 timer)"
     )
-    a5: float = _p(
+    a5: float = param(
         -1.0,
         "attention",
         "x disp/W",
@@ -378,7 +311,7 @@ class Params:
         100.0,
         "Weight of the disparity when valid (paper: -1/160)",
     )
-    timer_unit: str = _p(
+    timer_unit: str = param(
         "frames",
         "attention",
         "",
@@ -387,7 +320,7 @@ class Params:
         "Timer counts frames (paper) or seconds x 0.8 (the paper's rate)",
         choices=("frames", "paper_seconds"),
     )
-    min_occurrences: int = _p(
+    min_occurrences: int = param(
         3,
         "attention",
         "frames",
@@ -395,7 +328,7 @@ class Params:
         50,
         "Occurrences before a ballistic motion to a selected target",
     )
-    fragment_rule: bool = _p(
+    fragment_rule: bool = param(
         True,
         "attention",
         "",
@@ -403,7 +336,7 @@ class Params:
         None,
         "A target touching the tracked one is a piece of it: no reorientation to it (paper: off)",
     )
-    fragment_gap: float = _p(
+    fragment_gap: float = param(
         4.0,
         "attention",
         "px",
@@ -411,7 +344,7 @@ class Params:
         100.0,
         "Gap within which a target touches the tracked one (fragment rule)",
     )
-    hold_frames: int = _p(
+    hold_frames: int = param(
         8,
         "attention",
         "frames",
@@ -420,7 +353,7 @@ class Params:
         "Frames the list is held with no motion before static search",
     )
     # 8. fixation
-    q: float = _p(
+    q: float = param(
         3.0,
         "fixation",
         "frames",
@@ -428,17 +361,19 @@ class Params:
         100.0,
         "Frames ahead over which a saccade closes the error (eq. 13)",
     )
-    filter_w0: float = _p(0.6, "fixation", "", 0.0, 1.0, "Centroid filter weight of cg(k) (eq. 14)")
-    filter_w1: float = _p(
+    filter_w0: float = param(
+        0.6, "fixation", "", 0.0, 1.0, "Centroid filter weight of cg(k) (eq. 14)"
+    )
+    filter_w1: float = param(
         0.3, "fixation", "", 0.0, 1.0, "Centroid filter weight of cg(k-1) (eq. 14)"
     )
-    filter_w2: float = _p(
+    filter_w2: float = param(
         0.1, "fixation", "", 0.0, 1.0, "Centroid filter weight of cg(k-2) (eq. 14)"
     )
-    saccade_slip_compensation: bool = _p(
+    saccade_slip_compensation: bool = param(
         True, "fixation", "", None, None, "A saccade also cancels the measured slip velocity"
     )
-    home_after: float = _p(
+    home_after: float = param(
         3.0,
         "fixation",
         "s",
@@ -449,7 +384,7 @@ class Params:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, _check(f, getattr(self, f.name)))
+            object.__setattr__(self, f.name, check(f, getattr(self, f.name)))
         if self.search_size <= self.pattern_size:
             raise ParamError(
                 "search_size",
@@ -536,81 +471,4 @@ class Params:
     @classmethod
     def fields_info(cls) -> list[FieldInfo]:
         """Metadata of every field in declaration (= group) order."""
-        out = []
-        for f in dataclasses.fields(cls):
-            m = f.metadata
-            out.append(
-                FieldInfo(
-                    name=f.name,
-                    group=m["group"],
-                    type=_kind(f),
-                    default=f.default,
-                    unit=m["unit"],
-                    min=m["min"],
-                    max=m["max"],
-                    description=m["description"],
-                    choices=tuple(m["choices"]),
-                    odd=bool(m["odd"]),
-                )
-            )
-        return out
-
-
-def _kind(f: dataclasses.Field) -> str:
-    if f.metadata["choices"]:
-        return "choice"
-    return {"float": "float", "int": "int", "bool": "bool"}[
-        f.type if isinstance(f.type, str) else f.type.__name__
-    ]
-
-
-def _range_text(m: dict[str, Any]) -> str:
-    return f"[{m['min']:g}, {m['max']:g}]"
-
-
-def _short(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
-def _check(f: dataclasses.Field, value: Any) -> Any:
-    kind = _kind(f)
-    m = f.metadata
-    name = f.name
-    if kind == "choice":
-        if not isinstance(value, str) or value not in m["choices"]:
-            raise ParamError(name, f"must be one of {list(m['choices'])}; got {_short(value)}")
-        return value
-    if kind == "bool":
-        if not isinstance(value, bool):
-            raise ParamError(name, f"must be true or false; got {_short(value)}")
-        return value
-    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-        raise ParamError(
-            name,
-            f"must be a number in {_range_text(m)}; got {type(value).__name__} {_short(value)}",
-        )
-    if isinstance(value, numbers.Integral):
-        value = int(value)
-    else:
-        value = float(value)
-        if not math.isfinite(value):
-            raise ParamError(
-                name, f"must be a finite number in {_range_text(m)}; got {_short(value)}"
-            )
-    if not (m["min"] <= value <= m["max"]):
-        raise ParamError(name, f"must be in {_range_text(m)}; got {_short(value)}")
-    if kind == "int":
-        if isinstance(value, float):
-            if not value.is_integer():
-                raise ParamError(
-                    name, f"must be an integer in {_range_text(m)}; got {_short(value)}"
-                )
-            value = int(value)
-    else:
-        value = float(value)
-    if not (m["min"] <= value <= m["max"]):
-        raise ParamError(name, f"must be in {_range_text(m)}; got {_short(value)}")
-    if m["odd"] and value % 2 == 0:
-        raise ParamError(name, f"must be an odd integer in {_range_text(m)}; got {_short(value)}")
-    return value
+        return [field_info(f) for f in dataclasses.fields(cls)]

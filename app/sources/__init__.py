@@ -21,7 +21,8 @@ and :func:`sources_main` list the cameras that open.
 from .base import HeadDriver, LockedHead, SkewStats, SourceError, StereoFrame, to_tracker_image
 from .cameras import CameraSource, device_opener
 from .capture import Captured, CaptureThread
-from .files import SequenceSource, find_frame_pairs, frame_folder, side_by_side_video, video_pair
+from .files import SequenceSource, frame_folder, side_by_side_video, video_pair
+from .readers import find_frame_pairs
 from .spec import (
     FORMS,
     KINDS,

@@ -77,7 +77,8 @@ from tracker.sim.head import HeadLimits, SimHead
 from tracker.types import HeadCommand
 
 from .base import Pacer, SourceError, StereoFrame, to_grey
-from .files import IMAGE_EXTENSIONS, VideoReader
+from .readers import IMAGE_EXTENSIONS, VideoReader
+from .virtual_world import ImageWorld, apply_homography, check_options, pixel_scale, world_limits
 
 __all__ = ["VirtualHeadSource", "VirtualFrame", "world_limits"]
 
@@ -99,95 +100,6 @@ class VirtualFrame(StereoFrame):
 
     angles: tuple[float, float, float] = (0.0, 0.0, 0.0)
     world_index: int = 0
-
-
-def world_limits(
-    world_size: tuple[int, int], size: tuple[int, int], f_u: float, base: HeadLimits | None = None
-) -> HeadLimits:
-    """Head limits whose angle ranges keep a crop window inside the world.
-
-    Parameters
-    ----------
-    world_size, size : (width, height)
-        World image (at the tracker's focal length) and tracker image.
-    f_u : float
-        Focal length (px).
-    base : HeadLimits, optional
-        Speeds and acceleration to keep (defaults of :class:`HeadLimits`).
-    """
-    base = base if base is not None else HeadLimits()
-    ww, wh = world_size
-    w, h = size
-    verg = max(0.5, math.degrees(math.atan(max(0.0, (ww - w) / 2.0) / f_u)))
-    tilt = max(0.5, math.degrees(math.atan(max(0.0, (wh - h) / 2.0) / f_u)))
-    return HeadLimits(
-        tilt_min_deg=-tilt,
-        tilt_max_deg=tilt,
-        verg_min_deg=-verg,
-        verg_max_deg=verg,
-        pursuit_speed_deg=base.pursuit_speed_deg,
-        ballistic_speed_deg=base.ballistic_speed_deg,
-        accel_deg=base.accel_deg,
-    )
-
-
-def _apply(hom: np.ndarray, x: float, y: float) -> tuple[float, float]:
-    """The point ``(x, y)`` mapped by a homography."""
-    p = hom @ np.array([x, y, 1.0])
-    return float(p[0] / p[2]), float(p[1] / p[2])
-
-
-def _pixel_scale(ss: int) -> np.ndarray:
-    """Image pixel -> canvas pixel of a canvas ``ss`` times finer (pixel centres kept)."""
-    return np.array([[ss, 0.0, 0.5 * ss - 0.5], [0.0, ss, 0.5 * ss - 0.5], [0.0, 0.0, 1.0]])
-
-
-class _ImageWorld:
-    """A still world: one image, the same at every frame."""
-
-    def __init__(self, img: np.ndarray, fps: float) -> None:
-        self.img = img
-        self.fps = float(fps)
-        self.n_frames: int | None = None
-
-    def open(self) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-    def get(self, index: int) -> tuple[np.ndarray, float, int]:
-        return self.img, index / self.fps, 0
-
-
-def _check_options(
-    width: int,
-    height: int,
-    scale: float,
-    disparity: float,
-    projection: str,
-    fps: float | None,
-    optical_offset: float,
-    distance: float,
-    lens_blur: float,
-) -> None:
-    """SourceError naming the first option of :class:`VirtualHeadSource` out of range."""
-    if width < 8 or height < 8:
-        raise SourceError(f"image size must be at least 8 x 8; got {width} x {height}")
-    if not (math.isfinite(scale) and scale > 0.0):
-        raise SourceError(f"scale must be a positive number; got {scale!r}")
-    if not math.isfinite(disparity):
-        raise SourceError("disparity must be finite")
-    if projection not in ("rotation", "crop"):
-        raise SourceError(f"projection must be 'rotation' or 'crop'; got {projection!r}")
-    if fps is not None and not (math.isfinite(fps) and fps > 0.0):
-        raise SourceError(f"fps must be positive; got {fps!r}")
-    if not (math.isfinite(optical_offset) and abs(optical_offset) <= 0.5):
-        raise SourceError(f"optical_offset must be in [-0.5, 0.5] m; got {optical_offset!r}")
-    if not (math.isfinite(distance) and 0.1 <= distance <= 1e4):
-        raise SourceError(f"distance must be in [0.1, 10000] m; got {distance!r}")
-    if not (math.isfinite(lens_blur) and 0.0 <= lens_blur <= 5.0):
-        raise SourceError(f"lens_blur must be in [0, 5] px; got {lens_blur!r}")
 
 
 class VirtualHeadSource:
@@ -246,7 +158,7 @@ class VirtualHeadSource:
         distance: float = 3.0,
         lens_blur: float = 0.5,
     ) -> None:
-        _check_options(
+        check_options(
             width, height, scale, disparity, projection, fps, optical_offset, distance, lens_blur
         )
         self.lens_blur = float(lens_blur)
@@ -261,9 +173,9 @@ class VirtualHeadSource:
         self.projection: Projection = projection
         self.border = int(border)
         self.world_name = "array" if isinstance(world, np.ndarray) else str(world)
-        self._reader: VideoReader | _ImageWorld
+        self._reader: VideoReader | ImageWorld
         if isinstance(world, np.ndarray):
-            self._reader = _ImageWorld(world, fps or 25.0)
+            self._reader = ImageWorld(world, fps or 25.0)
         else:
             path = Path(world)
             if not path.is_file():
@@ -272,7 +184,7 @@ class VirtualHeadSource:
                 img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
                 if img is None:
                     raise SourceError(f"cannot read world image {path}")
-                self._reader = _ImageWorld(img, fps or 25.0)
+                self._reader = ImageWorld(img, fps or 25.0)
             else:
                 self._reader = VideoReader(path, fps)
         self.fps = float(self._reader.fps)
@@ -318,14 +230,14 @@ class VirtualHeadSource:
         """World video frames (None when looping; an image world: from ``duration``)."""
         if self.loop:
             return None
-        if isinstance(self._reader, _ImageWorld):
+        if isinstance(self._reader, ImageWorld):
             return None if self.duration is None else int(round(self.duration * self.fps))
         return self._reader.n_frames
 
     @property
     def world_is_image(self) -> bool:
         """Whether the world is a still image (not a video)."""
-        return isinstance(self._reader, _ImageWorld)
+        return isinstance(self._reader, ImageWorld)
 
     @property
     def done(self) -> bool:
@@ -370,7 +282,7 @@ class VirtualHeadSource:
             True ``(tilt, verg_dom, verg_nondom)``; default: those of the last frame.
         view : {"dominant", "nondominant"}
         """
-        return _apply(self._view_homography(angles, view), x, y)
+        return apply_homography(self._view_homography(angles, view), x, y)
 
     def _view_homography(self, angles: tuple[float, float, float] | None, view: View) -> np.ndarray:
         """World -> image homography of ``view`` at ``angles`` (default: the last frame's)."""
@@ -386,12 +298,12 @@ class VirtualHeadSource:
     ) -> tuple[float, float]:
         """World pixel seen at image pixel ``(x, y)`` of one view (inverse of
         :meth:`world_to_image`)."""
-        return _apply(np.linalg.inv(self._view_homography(angles, view)), x, y)
+        return apply_homography(np.linalg.inv(self._view_homography(angles, view)), x, y)
 
     def world_frames(self, limit: int | None = None) -> list[np.ndarray]:
         """The world's frames as the views are rendered from (grey, at the tracker's focal
         length), from the first to ``limit`` (or the end); an image world: one frame."""
-        if isinstance(self._reader, _ImageWorld):
+        if isinstance(self._reader, ImageWorld):
             return [self._world0]
         out = []
         self._reader.open()
@@ -413,7 +325,7 @@ class VirtualHeadSource:
         bilinear lookup would blur each frame by a different amount (by its fractional
         offset), which a real camera does not do."""
         ss = self.supersample
-        hom = _pixel_scale(ss) @ self.homography(tilt, verg, view) @ self._from_footage
+        hom = pixel_scale(ss) @ self.homography(tilt, verg, view) @ self._from_footage
         canvas = cv2.warpPerspective(
             footage,
             hom,

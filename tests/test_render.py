@@ -8,27 +8,16 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from app.api import create_api
 from app.render import OVERLAYS, render_view
-from app.session import Session
+from tests import test_api
 from tests.overlay_crosshair import COLOUR
 from tests.test_api import parse_parts, step
 from tracker import TERMS
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
-
-@pytest.fixture
-def session(tmp_path):
-    s = Session("sim:A", realtime=False, presets_dir=tmp_path)
-    s.start(paused=True)
-    yield s
-    s.stop()
-
-
-@pytest.fixture
-def client(session):
-    return TestClient(create_api(session))
+session = test_api.session  # the API tests' fixtures: a paused sim:A session, its client
+client = test_api.client
 
 
 def _green(rgb: np.ndarray) -> tuple[int, int, int, int] | None:

@@ -7,49 +7,9 @@ Nothing here computes any part of the tracker: every number shown is read from a
 :mod:`.tables` the HTML and markdown.
 """
 
-from .geometry import BASE_TO_WORLD, OBJECT_COLOURS, camera_poses, fixation_point
-from .plots import (
-    QUANTITIES,
-    fill_empty,
-    nice_step,
-    plot_ids,
-    series_values,
-    target_colour,
-    y_range,
-)
-from .tables import (
-    MOTION_TEXT,
-    STATUS_TEXT,
-    api_base_js,
-    compare_html,
-    dynamic_list_html,
-    head_markdown,
-    metrics_html,
-    recordings_html,
-    review_markdown,
-    stages_html,
-)
+from . import geometry, plots, tables
+from .geometry import *  # noqa: F403 - re-exported: each module's __all__ is the one list
+from .plots import *  # noqa: F403
+from .tables import *  # noqa: F403
 
-__all__ = [
-    "QUANTITIES",
-    "STATUS_TEXT",
-    "MOTION_TEXT",
-    "nice_step",
-    "y_range",
-    "fill_empty",
-    "target_colour",
-    "plot_ids",
-    "series_values",
-    "api_base_js",
-    "dynamic_list_html",
-    "metrics_html",
-    "stages_html",
-    "head_markdown",
-    "review_markdown",
-    "recordings_html",
-    "compare_html",
-    "camera_poses",
-    "fixation_point",
-    "BASE_TO_WORLD",
-    "OBJECT_COLOURS",
-]
+__all__ = [*plots.__all__, *tables.__all__, *geometry.__all__]

@@ -1,7 +1,7 @@
 """One palette for target ids and one for events, shared by the console's plots and tables
 and the report's figures (:mod:`app.figure11`), and the y-axis labels of Figure 11.
 
-The overlay (:mod:`app.overlay`) gives colours a meaning: green the tracked target, cyan the
+The overlay (:mod:`app.render`) gives colours a meaning: green the tracked target, cyan the
 selected one, orange the others, red a reorientation. Target ids therefore take colours that
 are none of those (Paul Tol's muted set, cut), and which target is tracked is shown by line
 width, not hue.

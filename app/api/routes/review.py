@@ -44,7 +44,7 @@ def review_state(session: SessionDep) -> Response:
     summary="Re-run the recording under the recorded and the current parameters",
 )
 def review_compare(session: SessionDep) -> Response:
-    """app.report.compare: frames where selection, tracking or motion differ, and both
+    """app.recordings.report.compare: frames where selection, tracking or motion differ, and both
     runs' reorientations and per-target lock-on tables (a: recorded, b: current)."""
     return reply(session.review_compare())
 
@@ -55,8 +55,8 @@ def review_compare(session: SessionDep) -> Response:
     response_class=Response,
 )
 def review_compare_md(session: SessionDep) -> Response:
-    """:func:`app.report.format_compare_md` of ``/api/review/compare``: both parameter sets,
-    both runs' tables and every frame where they differ."""
+    """:func:`app.recordings.report.format_compare_md` of ``/api/review/compare``: both
+    parameter sets, both runs' tables and every frame where they differ."""
     return Response(
         session.review_compare_md(),
         media_type="text/markdown; charset=utf-8",

@@ -31,12 +31,19 @@ from typing import Any
 
 import numpy as np
 
+from app.figure11 import (
+    FORMATS,
+    MIN_FRAMES,
+    attention_figure,
+    compare_figure,
+    lock_on_figure,
+    save,
+)
+from app.progress import Progress
 from tracker import FrameResult, ParamError, Params, RunMetrics
 from tracker.metric import TARGET_FIELDS, table_rows
 
-from .figure11 import FORMATS, MIN_FRAMES, attention_figure, compare_figure, lock_on_figure, save
-from .progress import Progress
-from .replay import (
+from .rerun import (
     Recording,
     RecordingError,
     iter_rerun,

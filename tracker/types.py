@@ -18,10 +18,15 @@ __all__ = [
     "Target",
     "Uncertainty",
     "FrameResult",
+    "AXES",
     "MOTIONS",
     "STAGES",
     "TERMS",
 ]
+
+AXES = ("tilt", "verg_dom", "verg_nondom")
+"""The head's three axes, the order of every per-axis triple (:class:`HeadState`,
+:class:`HeadCommand`, the simulator's and the hardware heads' limits)."""
 
 MOTIONS = ("static_search", "ballistic", "saccade", "smooth_pursuit")
 """The motions in force (section 2.6); one of them is part of every frame's result."""

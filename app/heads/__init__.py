@@ -9,7 +9,9 @@ Typical use::
         print(head.status())
 """
 
-from .base import AXES, AxisLimits, DigitalAxis, Head, HeadFault, SimHeadAdapter, SoftLimits
+from typing import Any
+
+from .base import AXES, AxisLimits, DigitalAxis, Head, HeadFault, SoftLimits
 from .config import AxisConfig, ConfigError, HeadConfig, load_config
 from .registry import DRIVERS, open_head
 from .safety import SafeHead, max_speed_toward_limit
@@ -31,3 +33,12 @@ __all__ = [
     "max_speed_toward_limit",
     "open_head",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    # The simulator's adapter is loaded on first use: a hardware head never imports tracker.sim.
+    if name == "SimHeadAdapter":
+        from .simulated import SimHeadAdapter
+
+        return SimHeadAdapter
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

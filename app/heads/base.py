@@ -1,13 +1,14 @@
 """What every head offers the engine: the :class:`Head` protocol, soft limits, faults.
 
-A head is the simulator's (:class:`tracker.sim.head.SimHead`, through :class:`SimHeadAdapter`)
-or a hardware driver (:class:`app.heads.dynamixel.DynamixelHead`,
-:class:`app.heads.ptu.PtuHead`). The engine never talks to a driver directly: it goes through
-:class:`app.heads.safety.SafeHead`, which clamps every command to the :class:`SoftLimits`,
-runs the watchdog and turns driver exceptions (:class:`HeadFault`) into a status.
+A head is the simulator's (:class:`tracker.sim.head.SimHead`, through
+:class:`app.heads.simulated.SimHeadAdapter`) or a hardware driver
+(:class:`app.heads.dynamixel.DynamixelHead`, :class:`app.heads.ptu.PtuHead`). The engine
+never talks to a driver directly: it goes through :class:`app.heads.safety.SafeHead`, which
+clamps every command to the :class:`SoftLimits`, runs the watchdog and turns driver
+exceptions (:class:`HeadFault`) into a status.
 
-Axes are always ``tilt, verg_dom, verg_nondom`` (:data:`AXES`), angles in radians,
-velocities in rad/s, as in :class:`tracker.types.HeadState`.
+Axes are always ``tilt, verg_dom, verg_nondom`` (:data:`tracker.types.AXES`), angles in
+radians, velocities in rad/s, as in :class:`tracker.types.HeadState`.
 """
 
 from __future__ import annotations
@@ -17,8 +18,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
-from tracker.sim.head import AXES, HeadLimits, SimHead
-from tracker.types import HeadCommand, HeadState
+from tracker.types import AXES, HeadCommand, HeadState
 
 __all__ = [
     "AXES",
@@ -26,7 +26,6 @@ __all__ = [
     "SoftLimits",
     "HeadFault",
     "Head",
-    "SimHeadAdapter",
     "DigitalAxis",
     "status_dict",
 ]
@@ -116,17 +115,6 @@ class SoftLimits:
     def axes(self) -> tuple[AxisLimits, AxisLimits, AxisLimits]:
         return (self.tilt, self.verg_dom, self.verg_nondom)
 
-    @classmethod
-    def from_sim(cls, lim: HeadLimits) -> SoftLimits:
-        """The simulator's limits (pursuit speed as the speed limit)."""
-        tilt = AxisLimits.from_degrees(
-            lim.tilt_min_deg, lim.tilt_max_deg, lim.pursuit_speed_deg, lim.accel_deg
-        )
-        verg = AxisLimits.from_degrees(
-            lim.verg_min_deg, lim.verg_max_deg, lim.pursuit_speed_deg, lim.accel_deg
-        )
-        return cls(tilt, verg, verg)
-
     def to_dict(self) -> dict[str, dict[str, float]]:
         return {name: ax.to_dict() for name, ax in zip(AXES, self.axes(), strict=True)}
 
@@ -186,48 +174,6 @@ def status_dict(
         else {a: {"hardware_error": 0, "flags": [], "digital": False} for a in AXES},
         **extra,
     }
-
-
-class SimHeadAdapter:
-    """:class:`tracker.sim.head.SimHead` as a :class:`Head` that runs in wall-clock time.
-
-    Each call first advances the simulated head by the wall time elapsed since the previous
-    one, so that a :class:`~app.heads.safety.SafeHead` (watchdog included) sees it move as
-    a real head would.
-
-    Parameters
-    ----------
-    head : SimHead, optional
-        A new ``SimHead()`` if omitted.
-    clock : callable, optional
-        Time source (s); ``time.monotonic`` by default.
-    """
-
-    def __init__(self, head: SimHead | None = None, clock: Any = time.monotonic) -> None:
-        self.head = head if head is not None else SimHead()
-        self.limits = SoftLimits.from_sim(self.head.limits)
-        self._clock = clock
-        self._t = clock()
-
-    def _advance(self) -> None:
-        now = self._clock()
-        self.head.advance(max(0.0, now - self._t))
-        self._t = now
-
-    def read(self) -> HeadState:
-        self._advance()
-        return self.head.read()
-
-    def command(self, cmd: HeadCommand) -> None:
-        self._advance()
-        self.head.command(cmd)
-
-    def stop(self) -> None:
-        self._advance()
-        self.head.stop()
-
-    def status(self) -> dict[str, Any]:
-        return status_dict("ok", "simulated head", protocol="sim")
 
 
 class DigitalAxis:

@@ -35,15 +35,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from tracker.params import Params
-from tracker.types import HeadCommand, HeadState
+from tracker.types import AXES, HeadCommand, HeadState
 
 __all__ = ["HeadLimits", "SimHead", "SUBSTEP", "AXES"]
 
 SUBSTEP = 1e-3
 """Integration substep (s)."""
-
-AXES = ("tilt", "verg_dom", "verg_nondom")
-"""Axis order of every triple in this module."""
 
 _DEFAULTS = Params()
 

@@ -521,3 +521,27 @@ def test_virtual_head_keeps_the_moving_square_in_the_test_window(tmp_path: Path)
     print(f"virtual head lock-on: {inside}/{tracked} = {lock_on:.3f}")
     assert lock_on >= 0.8
     assert travel > 30.0  # the head really followed it over the world (+-42 deg)
+
+
+def test_a_failing_head_read_gives_the_last_good_state() -> None:
+    from app.sources import SourceHead
+
+    class Flaky:
+        def __init__(self) -> None:
+            self.fail = False
+
+        def read(self) -> HeadState:
+            if self.fail:
+                raise OSError("unplugged")
+            return HeadState(tilt=0.25)
+
+        def command(self, cmd: HeadCommand) -> None: ...
+
+    drv = Flaky()
+    head = SourceHead(drv)
+    assert head.read().tilt == 0.25 and head.error == ""
+    drv.fail = True
+    assert head.read().tilt == 0.25  # the last good reading, the cameras go on
+    assert head.errors == 1 and head.error == "OSError: unplugged"
+    with pytest.raises(SourceError, match="read"):
+        SourceHead(object())  # type: ignore[arg-type]

@@ -129,6 +129,11 @@ class Head(Protocol):
     raises :class:`HeadFault` (or any exception of its serial layer) on failure; the safety
     layer catches it. Drivers may also offer ``reconnect()``, ``clear_faults()`` and
     ``close()``, used by :class:`~app.heads.safety.SafeHead` when present.
+
+    The one head type of the application: the image sources of :mod:`app.sources` take a
+    Head too (and use its ``read`` and ``command``). A driver is not thread-safe; a SafeHead
+    is (its bus thread is the only caller of the driver: the only lock around a head), so a
+    source, called from a capture thread and the tracker's, is given a SafeHead.
     """
 
     limits: SoftLimits

@@ -18,7 +18,7 @@ message, frames, drops, last frame age; pairing skew statistics), ``close()``.
 and :func:`sources_main` list the cameras that open.
 """
 
-from .base import HeadDriver, LockedHead, SkewStats, SourceError, StereoFrame, to_tracker_image
+from .base import SkewStats, SourceError, SourceHead, StereoFrame, to_tracker_image
 from .cameras import CameraSource, device_opener
 from .capture import Captured, CaptureThread
 from .files import SequenceSource, find_frame_pairs, frame_folder, side_by_side_video, video_pair
@@ -41,11 +41,10 @@ __all__ = [
     "CameraSource",
     "CaptureThread",
     "Captured",
-    "HeadDriver",
-    "LockedHead",
     "SequenceSource",
     "SkewStats",
     "SourceError",
+    "SourceHead",
     "SourceSpec",
     "StereoFrame",
     "UnhandledSource",

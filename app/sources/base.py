@@ -1,4 +1,4 @@
-"""Shared pieces of the image sources: the frame type, errors, image conversion, head drivers.
+"""Shared pieces of the image sources: the frame type, errors, image conversion, the head.
 
 Every source of :mod:`app.sources` satisfies the runner's protocol
 (:class:`app.loop.thread.Source`): ``grab()`` returns a :class:`StereoFrame` (``index``, ``t``,
@@ -19,22 +19,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Literal
 
 import cv2
 import numpy as np
 
 from tracker.types import HeadCommand, HeadState
 
+if TYPE_CHECKING:
+    from app.heads.base import Head
+
 __all__ = [
     "SourceError",
     "StereoFrame",
-    "HeadDriver",
-    "LockedHead",
+    "SourceHead",
     "SkewStats",
     "Fit",
     "to_grey",
@@ -51,60 +52,46 @@ class SourceError(ValueError):
     """A source string or a source's configuration is invalid (the message is one line)."""
 
 
-@runtime_checkable
-class HeadDriver(Protocol):
-    """A real head's driver, as attached to a camera source.
-
-    ``read()`` returns the encoders' reading now; ``command(cmd)`` sends a
-    :class:`~tracker.types.HeadCommand` (semantics as for :class:`tracker.sim.head.SimHead`).
-    """
-
-    def read(self) -> HeadState: ...
-
-    def command(self, cmd: HeadCommand) -> None: ...
-
-
-class LockedHead:
-    """Serialises a :class:`HeadDriver`'s calls from the capture thread and the tracker's.
+class SourceHead:
+    """A source's head (an :class:`app.heads.Head`): read with each frame, never raising.
 
     A camera source reads the head in the dominant camera's capture thread, right after each
     frame is grabbed (so the reading goes with the frame's capture time), while the tracker
-    calls ``command()`` from its own thread; a serial driver need not be thread-safe.
+    calls ``command()`` from its own thread. The head must therefore be safe to call from two
+    threads: a :class:`app.heads.SafeHead` (what :func:`app.heads.open_head` and ``otelo
+    --head`` give) is, since its bus thread is the only one that calls the driver; that is
+    the only lock around a head, there is none here. Only ``read()`` and ``command()`` of
+    the protocol are used.
 
     Parameters
     ----------
-    driver : HeadDriver
-        The driver (another engineer's serial head, or any object with the two methods).
+    head : Head
+        The head, usually a SafeHead (or any object with the two methods).
     """
 
-    def __init__(self, driver: HeadDriver) -> None:
-        if not (
-            callable(getattr(driver, "read", None)) and callable(getattr(driver, "command", None))
-        ):
+    def __init__(self, head: Head) -> None:
+        if not (callable(getattr(head, "read", None)) and callable(getattr(head, "command", None))):
             raise SourceError("head driver needs read() -> HeadState and command(cmd) methods")
-        self.driver = driver
-        self._lock = threading.Lock()
+        self.head = head
         self.last = HeadState()
         self.error = ""
         self.errors = 0
 
     def read(self) -> HeadState:
-        """The driver's reading, or the last good one (with :attr:`error` set) if it raises."""
-        with self._lock:
-            try:
-                state = self.driver.read()
-            except Exception as exc:  # noqa: BLE001 - a failing head must not stop the cameras
-                self.errors += 1
-                self.error = f"{type(exc).__name__}: {exc}"
-                return self.last
-            self.last = state
-            self.error = ""
-            return state
+        """The head's reading, or the last good one (with :attr:`error` set) if it raises."""
+        try:
+            state = self.head.read()
+        except Exception as exc:  # noqa: BLE001 - a failing head must not stop the cameras
+            self.errors += 1
+            self.error = f"{type(exc).__name__}: {exc}"
+            return self.last
+        self.last = state
+        self.error = ""
+        return state
 
     def command(self, cmd: HeadCommand) -> None:
-        """Forward a command to the driver (exceptions propagate to the caller)."""
-        with self._lock:
-            self.driver.command(cmd)
+        """Forward a command to the head (exceptions propagate to the caller)."""
+        self.head.command(cmd)
 
 
 @dataclass(frozen=True)

@@ -27,10 +27,10 @@ running; the failed camera's thread retries opening it with backoff and the pair
 fresh, when it is back. ``status()`` shows each camera's state.
 
 Head: without a driver, every frame carries a fixed ``HeadState()`` and ``command()`` is a
-no-op (counted in ``status()``). With a driver (``head=``, an object with ``read()`` and
-``command(cmd)``), the dominant camera's thread reads it right after each grab, so the reading
-goes with the frame's capture time, and ``command()`` forwards to it (calls serialised by
-:class:`~app.sources.base.LockedHead`).
+no-op (counted in ``status()``). With a head (``head=``, an :class:`app.heads.Head`, usually the
+:class:`~app.heads.SafeHead` of ``otelo --head``), the dominant camera's thread reads it right
+after each grab, so the reading goes with the frame's capture time, and ``command()`` forwards
+to it (:class:`~app.sources.base.SourceHead`; the SafeHead's bus thread serialises the calls).
 """
 
 from __future__ import annotations
@@ -38,20 +38,22 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable, Sequence
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import cv2
 import numpy as np
 
 from tracker.types import HeadState
 
+if TYPE_CHECKING:
+    from app.heads.base import Head
+
 from .base import (
     CommandForwarder,
     Fit,
-    HeadDriver,
-    LockedHead,
     SkewStats,
     SourceError,
+    SourceHead,
     StereoFrame,
     split_side_by_side,
     to_tracker_image,
@@ -132,8 +134,8 @@ class CameraSource(CommandForwarder):
         Nominal frame rate (``self.fps``; also the pairing wait before a rate is measured).
     fit : {"crop", "stretch"}
         How a view of another aspect ratio is fitted (:func:`~app.sources.base.to_tracker_image`).
-    head : HeadDriver, optional
-        A head driver (``read()``, ``command(cmd)``).
+    head : Head, optional
+        A head (:class:`app.heads.Head`, usually a SafeHead; ``read()``, ``command(cmd)``).
     timeout : float, optional
         Longest wait (s) for a fresh pair before a stale one is returned.
     first_timeout : float
@@ -161,7 +163,7 @@ class CameraSource(CommandForwarder):
         height: int = 120,
         fps: float = 25.0,
         fit: Fit = "crop",
-        head: HeadDriver | None = None,
+        head: Head | None = None,
         timeout: float | None = None,
         first_timeout: float = 5.0,
         max_skew: float | None = None,
@@ -186,7 +188,7 @@ class CameraSource(CommandForwarder):
         self.first_timeout = float(first_timeout)
         self.max_skew = float(max_skew) if max_skew is not None else None
         self.clock = clock
-        self.head = LockedHead(head) if head is not None else None
+        self.head = SourceHead(head) if head is not None else None
         self.cond = threading.Condition()
         devices = list(devices) if devices is not None else [f"camera {i}" for i in range(n)]
         names = ("dominant", "nondominant") if layout == "pair" else ("stereo",)

@@ -42,21 +42,23 @@ import re
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import cv2
 import numpy as np
 
 from tracker.types import HeadState
 
+if TYPE_CHECKING:
+    from app.heads.base import Head
+
 from .base import (
     CommandForwarder,
     Fit,
-    HeadDriver,
-    LockedHead,
     Pacer,
     SkewStats,
     SourceError,
+    SourceHead,
     StereoFrame,
     split_side_by_side,
     to_tracker_image,
@@ -291,8 +293,9 @@ class SequenceSource(CommandForwarder):
         Start again at the end (``n_frames`` is then None).
     fit : {"crop", "stretch"}
         How views of another aspect ratio are fitted.
-    head : HeadDriver, optional
-        A head driver: read at each ``grab()``, given every ``command()``.
+    head : Head, optional
+        A head (:class:`app.heads.Head`, usually a SafeHead): read at each ``grab()``, given
+        every ``command()``.
     unpaired : int
         Unpaired images of a folder (reported).
     """
@@ -308,7 +311,7 @@ class SequenceSource(CommandForwarder):
         realtime: bool = True,
         loop: bool = False,
         fit: Fit = "crop",
-        head: HeadDriver | None = None,
+        head: Head | None = None,
         unpaired: int = 0,
     ) -> None:
         need = {"pair": 2, "sbs": 1}.get(layout)
@@ -323,7 +326,7 @@ class SequenceSource(CommandForwarder):
         self.realtime = bool(realtime)
         self.loop = bool(loop)
         self.fit: Fit = fit
-        self.head = LockedHead(head) if head is not None else None
+        self.head = SourceHead(head) if head is not None else None
         self.unpaired = int(unpaired)
         self.fps = float(self.readers[0].fps)
         self.skew = SkewStats()

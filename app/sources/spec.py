@@ -41,14 +41,17 @@ import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 
-from .base import HeadDriver, SourceError
+from .base import SourceError
 from .cameras import CameraSource, device_opener, parse_device
 from .files import frame_folder, side_by_side_video, video_pair
 from .virtual import VirtualHeadSource
+
+if TYPE_CHECKING:
+    from app.heads.base import Head
 
 __all__ = [
     "KINDS",
@@ -280,7 +283,7 @@ def open_source(
     height: int = 120,
     fps: float = 25.0,
     realtime: bool = True,
-    head: HeadDriver | None = None,
+    head: Head | None = None,
     **overrides: Any,
 ) -> CameraSource | Any:
     """Open the source a string names (see the module docstring for the forms).
@@ -297,8 +300,8 @@ def open_source(
     realtime : bool
         Files and the virtual head: live mode (paced at their rate, newest due frame) or
         fast mode (every frame, as fast as possible). Cameras are always live.
-    head : HeadDriver, optional
-        A head driver (``read()``, ``command(cmd)``) for camera and file sources.
+    head : Head, optional
+        A head (:class:`app.heads.Head`, usually a SafeHead) for camera and file sources.
     **overrides
         Constructor keywords of the source class, overriding the string's options.
 
@@ -340,7 +343,7 @@ def _open(
     height: int,
     fps: float,
     realtime: bool,
-    head: HeadDriver | None,
+    head: Head | None,
     opts: dict[str, Any],
 ) -> Any:
     kind, args = p.kind, p.args

@@ -11,9 +11,11 @@ Typical use::
 
 from typing import Any
 
+# The built-in drivers; each module registers its class (app.heads.registry).
+from . import dynamixel, ptu  # noqa: F401
 from .base import AXES, AxisLimits, DigitalAxis, Head, HeadFault, SoftLimits
-from .config import AxisConfig, ConfigError, HeadConfig, load_config
-from .registry import DRIVERS, open_head
+from .config import AxisConfig, ConfigError, HeadConfig, ProtocolRules, load_config, open_head
+from .registry import DRIVERS, register_driver
 from .safety import SafeHead, max_speed_toward_limit
 
 __all__ = [
@@ -26,12 +28,14 @@ __all__ = [
     "Head",
     "HeadConfig",
     "HeadFault",
+    "ProtocolRules",
     "SafeHead",
     "SimHeadAdapter",
     "SoftLimits",
     "load_config",
     "max_speed_toward_limit",
     "open_head",
+    "register_driver",
 ]
 
 

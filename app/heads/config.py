@@ -1,13 +1,14 @@
-"""A hardware head described by a small JSON file, validated field by field.
+"""A hardware head described by a small JSON file: read it, check the fields every head
+shares, and hand the protocol's own fields to its driver's rules through the registry.
 
 Format (every field required unless marked optional; unknown fields are errors, so that a
 typo never silently leaves a default in force)::
 
     {
       "name": "lab-head",                  # optional, free text
-      "protocol": "dynamixel",             # "dynamixel" | "ptu"
+      "protocol": "dynamixel",             # a name in app.heads.registry: "dynamixel" | "ptu"
       "port": "/dev/ttyUSB0",              # device path (pyserial URL for "ptu")
-      "baud": 1000000,
+      "baud": 1000000,                     # one of the driver's rates
       "watchdog_s": 0.25,                  # no command for this long: the head is stopped
                                            # (PTU: also how far ahead, in time, a velocity's
                                            # position goal lies)
@@ -19,7 +20,7 @@ typo never silently leaves a default in force)::
     }
 
     AXIS = {
-      "id": 1,                   # Dynamixel ID 0-252; PTU: "tilt" or "pan"
+      "id": 1,                   # the driver's: Dynamixel ID 0-252; PTU "tilt" or "pan"
       "ticks_per_rev": 4096,     # encoder scale: exactly one of ticks_per_rev,
                                  # counts_per_deg, arcsec_per_position (PTU: optional,
                                  # read from the unit with PR/TR and checked against it)
@@ -30,9 +31,11 @@ typo never silently leaves a default in force)::
       "max_accel_deg_s2": 3000              # acceleration limit
     }
 
-For the PTU, pan is the dominant vergence and tilt is tilt; the non-dominant vergence must be
-``"digital": true`` (not a motor: the registration band is shifted instead, see
-:class:`app.heads.base.DigitalAxis`).
+What a protocol adds (its baud rates, what an axis id is, whether an encoder scale is
+required, how its axes may be laid out) is its driver's :class:`ProtocolRules`, in the
+driver's module (:class:`app.heads.dynamixel.DynamixelRules`, :class:`app.heads.ptu.PtuRules`):
+this module knows no protocol. A ``digital`` axis (only ``verg_nondom``) is not a motor: the
+registration band is shifted instead (:class:`app.heads.base.DigitalAxis`).
 """
 
 from __future__ import annotations
@@ -43,17 +46,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .base import AXES, AxisLimits, SoftLimits
+from tracker.types import AXES
 
-__all__ = ["ConfigError", "AxisConfig", "HeadConfig", "load_config"]
+from .base import AxisLimits, SoftLimits
+from .registry import driver_class, protocols
+from .safety import SafeHead
 
-DYNAMIXEL_BAUDS = (
-    9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000,
-    1152000, 2000000, 2500000, 3000000, 3500000, 4000000,
-)  # fmt: skip
-"""Rates dynamixel-sdk's PortHandler accepts."""
-
-PTU_BAUDS = (600, 1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200)
+__all__ = ["ConfigError", "AxisConfig", "HeadConfig", "ProtocolRules", "load_config", "open_head"]
 
 _ANGLE_RANGE = {"tilt": (-90.0, 90.0), "verg_dom": (-180.0, 180.0), "verg_nondom": (-180.0, 180.0)}
 _SPEED_RANGE = (0.0, 1000.0)  # deg/s, exclusive of 0
@@ -73,11 +72,35 @@ _AXIS_KEYS = {
     "max_speed_deg_s",
     "max_accel_deg_s2",
 }
+_SCALES = ("ticks_per_rev", "counts_per_deg", "arcsec_per_position")
 _TOP_KEYS = {"name", "protocol", "port", "baud", "watchdog_s", "axes"}
 
 
 class ConfigError(ValueError):
     """A head configuration field is missing or out of range; the message names it."""
+
+
+class ProtocolRules:
+    """What a protocol adds to the shared fields: each driver's module subclasses it.
+
+    A driver class carries its rules as ``RULES`` (``DynamixelHead.RULES``); the
+    configuration loader finds them through :func:`app.heads.registry.driver_class`.
+    The defaults accept any id and need no encoder scale.
+    """
+
+    bauds: tuple[int, ...] = ()
+    """The baud rates the protocol's link accepts (empty: any positive integer)."""
+
+    def axis_id(self, where: str, ident: Any) -> int | str | None:
+        """The checked ``id`` of a motor axis (``where`` names the field in errors)."""
+        return ident
+
+    def scale(self, where: str, counts_per_deg: float | None) -> float | None:
+        """The encoder scale of a motor axis (None: none given in the file)."""
+        return counts_per_deg
+
+    def check(self, axes: tuple[AxisConfig, AxisConfig, AxisConfig]) -> None:
+        """The axes taken together (layout, which may be digital); raise ConfigError."""
 
 
 @dataclass(frozen=True)
@@ -142,15 +165,22 @@ class HeadConfig:
             raise ConfigError("config: must be a JSON object")
         _no_unknown(d, _TOP_KEYS, "")
         protocol = d.get("protocol")
-        if protocol not in ("dynamixel", "ptu"):
-            raise ConfigError(f"protocol: must be 'dynamixel' or 'ptu'; got {protocol!r}")
+        names = protocols()
+        if protocol not in names:
+            choices = " or ".join(", ".join(repr(n) for n in names).rsplit(", ", 1))
+            raise ConfigError(f"protocol: must be {choices}; got {protocol!r}")
+        rules: ProtocolRules = driver_class(protocol).RULES
         port = d.get("port")
         if not isinstance(port, str) or not port.strip():
             raise ConfigError(f"port: must be a non-empty string (device path); got {port!r}")
-        bauds = DYNAMIXEL_BAUDS if protocol == "dynamixel" else PTU_BAUDS
         baud = d.get("baud")
-        if isinstance(baud, bool) or baud not in bauds:
-            raise ConfigError(f"baud: must be one of {list(bauds)} for {protocol}; got {baud!r}")
+        if rules.bauds:
+            if isinstance(baud, bool) or baud not in rules.bauds:
+                raise ConfigError(
+                    f"baud: must be one of {list(rules.bauds)} for {protocol}; got {baud!r}"
+                )
+        elif isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
+            raise ConfigError(f"baud: must be a positive integer; got {baud!r}")
         watchdog = _number(d, "watchdog_s", "watchdog_s", *_WATCHDOG_RANGE)
         name = d.get("name", "")
         if not isinstance(name, str):
@@ -159,19 +189,12 @@ class HeadConfig:
         if not isinstance(axes_d, dict):
             raise ConfigError(f"axes: must be an object with keys {list(AXES)}")
         _no_unknown(axes_d, set(AXES), "axes.")
-        axes = [_axis(protocol, a, axes_d.get(a)) for a in AXES]
+        tilt, verg_dom, verg_nondom = (_axis(rules, a, axes_d.get(a)) for a in AXES)
+        axes = (tilt, verg_dom, verg_nondom)
         ids = [ax.id for ax in axes if not ax.digital]
         if len(set(ids)) != len(ids):
             raise ConfigError(f"axes.*.id: ids must be distinct; got {ids}")
-        if protocol == "ptu":
-            if axes[0].id != "tilt" or axes[1].id != "pan":
-                raise ConfigError(
-                    "axes.tilt.id / axes.verg_dom.id: for a PTU must be 'tilt' and 'pan'"
-                )
-            if not axes[2].digital:
-                raise ConfigError(
-                    "axes.verg_nondom.digital: must be true for a PTU (two motors only)"
-                )
+        rules.check(axes)
         return cls(protocol, port, int(baud), watchdog, *axes, name=name)
 
 
@@ -193,7 +216,7 @@ def _number(
     return float(v)
 
 
-def _axis(protocol: str, name: str, d: Any) -> AxisConfig:
+def _axis(rules: ProtocolRules, name: str, d: Any) -> AxisConfig:
     w = f"axes.{name}"
     if not isinstance(d, dict):
         raise ConfigError(f"{w}: must be an object")
@@ -212,37 +235,12 @@ def _axis(protocol: str, name: str, d: Any) -> AxisConfig:
     accel = _number(d, "max_accel_deg_s2", f"{w}.max_accel_deg_s2", *_ACCEL_RANGE, open_lo=True)
     limits = AxisLimits.from_degrees(min_deg, max_deg, speed, accel)
     if digital:
-        for key in ("id", "ticks_per_rev", "counts_per_deg", "arcsec_per_position"):
+        for key in ("id", *_SCALES):
             if key in d:
                 raise ConfigError(f"{w}.{key}: a digital axis has no {key}")
         return AxisConfig(name, None, True, None, 0, 1, limits)
-    ident = d.get("id")
-    if protocol == "dynamixel":
-        if isinstance(ident, bool) or not isinstance(ident, int) or not 0 <= ident <= 252:
-            raise ConfigError(f"{w}.id: must be an integer Dynamixel ID in [0, 252]; got {ident!r}")
-    elif ident not in ("pan", "tilt"):
-        raise ConfigError(f"{w}.id: must be 'pan' or 'tilt' for a PTU; got {ident!r}")
-    scales = [k for k in ("ticks_per_rev", "counts_per_deg", "arcsec_per_position") if k in d]
-    if len(scales) > 1:
-        raise ConfigError(f"{w}.{scales[1]}: give only one encoder scale; also got {scales[0]}")
-    cpd: float | None = None
-    if not scales:
-        if protocol == "dynamixel":
-            raise ConfigError(
-                f"{w}.ticks_per_rev: an encoder scale is required (or counts_per_deg)"
-            )
-    elif scales[0] == "ticks_per_rev":
-        tpr = d["ticks_per_rev"]
-        if isinstance(tpr, bool) or not isinstance(tpr, int) or not 1 <= tpr <= 2**24:
-            raise ConfigError(f"{w}.ticks_per_rev: must be an integer in [1, {2**24}]; got {tpr!r}")
-        cpd = tpr / 360.0
-    elif scales[0] == "counts_per_deg":
-        cpd = _number(d, "counts_per_deg", f"{w}.counts_per_deg", 0.0, 1e6, open_lo=True)
-    else:
-        arcsec = _number(
-            d, "arcsec_per_position", f"{w}.arcsec_per_position", 0.0, 3600.0, open_lo=True
-        )
-        cpd = 3600.0 / arcsec
+    ident = rules.axis_id(f"{w}.id", d.get("id"))
+    cpd = rules.scale(w, _scale(d, w))
     zero = d.get("zero_offset", 0)
     if (
         isinstance(zero, bool)
@@ -256,6 +254,26 @@ def _axis(protocol: str, name: str, d: Any) -> AxisConfig:
     if isinstance(direction, bool) or direction not in (1, -1):
         raise ConfigError(f"{w}.direction: must be 1 or -1; got {direction!r}")
     return AxisConfig(name, ident, False, cpd, int(zero), int(direction), limits)
+
+
+def _scale(d: dict[str, Any], w: str) -> float | None:
+    """Counts per degree of the one encoder scale given (None: none)."""
+    scales = [k for k in _SCALES if k in d]
+    if len(scales) > 1:
+        raise ConfigError(f"{w}.{scales[1]}: give only one encoder scale; also got {scales[0]}")
+    if not scales:
+        return None
+    if scales[0] == "ticks_per_rev":
+        tpr = d["ticks_per_rev"]
+        if isinstance(tpr, bool) or not isinstance(tpr, int) or not 1 <= tpr <= 2**24:
+            raise ConfigError(f"{w}.ticks_per_rev: must be an integer in [1, {2**24}]; got {tpr!r}")
+        return tpr / 360.0
+    if scales[0] == "counts_per_deg":
+        return _number(d, "counts_per_deg", f"{w}.counts_per_deg", 0.0, 1e6, open_lo=True)
+    arcsec = _number(
+        d, "arcsec_per_position", f"{w}.arcsec_per_position", 0.0, 3600.0, open_lo=True
+    )
+    return 3600.0 / arcsec
 
 
 def load_config(path: str | Path) -> HeadConfig:
@@ -278,3 +296,25 @@ def load_config(path: str | Path) -> HeadConfig:
         return HeadConfig.from_dict(doc)
     except ConfigError as e:
         raise ConfigError(f"{p}: {e}") from None
+
+
+def open_head(config: HeadConfig | str | Path, *, safe: bool = True) -> Any:
+    """The driver of a configuration, connected; wrapped in a SafeHead unless ``safe=False``.
+
+    Parameters
+    ----------
+    config : HeadConfig or path
+        The configuration or its file.
+    safe : bool
+        Return ``SafeHead(driver, config.limits, watchdog_s=config.watchdog_s)``.
+
+    Returns
+    -------
+    SafeHead or driver
+        The connected head.
+    """
+    cfg = config if isinstance(config, HeadConfig) else load_config(config)
+    head = driver_class(cfg.protocol)(cfg)
+    if not safe:
+        return head
+    return SafeHead(head, cfg.limits, watchdog_s=cfg.watchdog_s)

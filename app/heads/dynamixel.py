@@ -49,9 +49,10 @@ import dynamixel_sdk as sdk
 from tracker.types import HeadCommand, HeadState
 
 from .base import AXES, DigitalAxis, HeadFault, status_dict
-from .config import AxisConfig, HeadConfig
+from .config import AxisConfig, ConfigError, HeadConfig, ProtocolRules
+from .registry import register_driver
 
-__all__ = ["DynamixelHead", "HW_ERROR_BITS"]
+__all__ = ["DynamixelHead", "DynamixelRules", "HW_ERROR_BITS"]
 
 ADDR_DRIVE_MODE = 10
 DRIVE_MODE_TIME_BASED = 0x04  # bit 2: Profile Velocity read as a time (ms), not a speed
@@ -99,6 +100,35 @@ HW_ERROR_BITS = {
 """Hardware Error Status bits of the X series."""
 
 
+BAUDS = (
+    9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000,
+    1152000, 2000000, 2500000, 3000000, 3500000, 4000000,
+)  # fmt: skip
+"""Rates dynamixel-sdk's PortHandler accepts."""
+MAX_ID = 252
+
+
+class DynamixelRules(ProtocolRules):
+    """A Dynamixel head's configuration: the SDK's baud rates, integer servo ids, an encoder
+    scale on every motor axis; three motors or two and a digital non-dominant vergence."""
+
+    bauds = BAUDS
+
+    def axis_id(self, where: str, ident: Any) -> int:
+        if isinstance(ident, bool) or not isinstance(ident, int) or not 0 <= ident <= MAX_ID:
+            raise ConfigError(
+                f"{where}: must be an integer Dynamixel ID in [0, {MAX_ID}]; got {ident!r}"
+            )
+        return ident
+
+    def scale(self, where: str, counts_per_deg: float | None) -> float:
+        if counts_per_deg is None:
+            raise ConfigError(
+                f"{where}.ticks_per_rev: an encoder scale is required (or counts_per_deg)"
+            )
+        return counts_per_deg
+
+
 def _signed32(v: int) -> int:
     v &= 0xFFFFFFFF
     return v - (1 << 32) if v & 0x80000000 else v
@@ -128,6 +158,8 @@ class DynamixelHead:
     -----
     Not thread-safe: :class:`~app.heads.safety.SafeHead` serialises the calls.
     """
+
+    RULES = DynamixelRules()
 
     def __init__(self, config: HeadConfig, *, connect: bool = True) -> None:
         if config.protocol != "dynamixel":
@@ -582,3 +614,6 @@ class DynamixelHead:
             bus_watchdog_rearms=self.watchdog_rearms,
             goal_horizon_s=self.horizon_s,
         )
+
+
+register_driver("dynamixel", DynamixelHead)

@@ -44,13 +44,35 @@ import serial
 from tracker.types import HeadCommand, HeadState
 
 from .base import AXES, DigitalAxis, HeadFault, status_dict
-from .config import AxisConfig, HeadConfig
+from .config import AxisConfig, ConfigError, HeadConfig, ProtocolRules
+from .registry import register_driver
 
-__all__ = ["PtuHead"]
+__all__ = ["PtuHead", "PtuRules"]
 
+BAUDS = (600, 1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200)
+"""Rates of the unit's serial port."""
 _SCALE_TOLERANCE = 0.005
 STATE_MAX_AGE_S = 0.03
 """A velocity goal is computed from a reading at most this old (else a fresh one)."""
+
+
+class PtuRules(ProtocolRules):
+    """A PTU's configuration: its baud rates; axis ids ``"tilt"`` and ``"pan"`` (pan is the
+    dominant vergence); the non-dominant vergence digital (two motors only). The encoder
+    scale is optional: read from the unit (``PR``/``TR``) and checked against the file's."""
+
+    bauds = BAUDS
+
+    def axis_id(self, where: str, ident: Any) -> str:
+        if ident not in ("pan", "tilt"):
+            raise ConfigError(f"{where}: must be 'pan' or 'tilt' for a PTU; got {ident!r}")
+        return ident
+
+    def check(self, axes: tuple[AxisConfig, AxisConfig, AxisConfig]) -> None:
+        if axes[0].id != "tilt" or axes[1].id != "pan":
+            raise ConfigError("axes.tilt.id / axes.verg_dom.id: for a PTU must be 'tilt' and 'pan'")
+        if not axes[2].digital:
+            raise ConfigError("axes.verg_nondom.digital: must be true for a PTU (two motors only)")
 
 
 class PtuHead:
@@ -65,6 +87,8 @@ class PtuHead:
     reply_timeout_s : float
         Longest wait for one reply.
     """
+
+    RULES = PtuRules()
 
     def __init__(
         self, config: HeadConfig, *, connect: bool = True, reply_timeout_s: float = 0.1
@@ -391,3 +415,6 @@ class PtuHead:
             mode=self.mode,
             goal_horizon_s=self.horizon_s,
         )
+
+
+register_driver("ptu", PtuHead)

@@ -75,6 +75,15 @@ def test_a_driver_rule_and_an_unknown_protocol_name_the_field(fake_driver, tmp_p
         load_config(path)
 
 
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+    return ".".join(parts)
+
+
+MODULES = {_module_name(p): p for p in HEADS.rglob("*.py")}
+
+
 def _imports(path: Path) -> set[str]:
     """Modules of app.heads a module imports, anywhere in it (TYPE_CHECKING blocks and
     function bodies included)."""
@@ -87,21 +96,15 @@ def _imports(path: Path) -> set[str]:
                 mod = f"{base}.{node.module}" if node.module else base
             else:
                 mod = node.module or ""
-            names = [f"{mod}.{a.name}" for a in node.names]
-            out |= {mod, *names}
+            # `from pkg import name`: the module pkg.name if there is one, else pkg itself
+            out |= {f"{mod}.{a.name}" if f"{mod}.{a.name}" in MODULES else mod for a in node.names}
         elif isinstance(node, ast.Import):
             out |= {a.name for a in node.names}
     return {m for m in out if m.startswith("app.heads")}
 
 
-def _module_name(path: Path) -> str:
-    rel = path.relative_to(ROOT).with_suffix("")
-    parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
-    return ".".join(parts)
-
-
 def test_no_import_circle_in_app_heads():
-    files = {_module_name(p): p for p in HEADS.rglob("*.py")}
+    files = MODULES
     graph = {m: {i for i in _imports(p) if i in files and i != m} for m, p in files.items()}
     # A package's __init__ imports its modules; a module importing its own package is a circle.
     seen: dict[str, int] = {}

@@ -83,6 +83,22 @@ class AxisLimits:
         """The angle brought into ``[min, max]``."""
         return min(max(angle, self.min), self.max)
 
+    def velocity_goal(
+        self, x: float, u: float, v: float, horizon: float, min_lead: float = 0.0
+    ) -> tuple[float, float]:
+        """Goal angle and speed of a velocity ``v`` for an axis at ``x`` moving at ``u``, as
+        the hardware drivers send it: where ``v`` (within ``max_speed``) leads in ``horizon``
+        seconds (at least ``min_lead``), at least the braking distance of ``u`` when going
+        on the same way; ``v = 0``: the braking point. Not yet clamped to the limits."""
+        v = min(max(v, -self.max_speed), self.max_speed)  # also tames 1e308
+        braking = u * u / (2.0 * self.max_accel)
+        if v == 0.0:
+            return x + math.copysign(braking, u), abs(u)
+        reach = max(abs(v) * horizon, min_lead)
+        if u * v > 0.0:
+            reach = max(reach, braking)
+        return x + math.copysign(reach, v), abs(v)
+
     @classmethod
     def from_degrees(
         cls, min_deg: float, max_deg: float, speed_deg_s: float, accel_deg_s2: float

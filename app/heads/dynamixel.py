@@ -48,29 +48,15 @@ import dynamixel_sdk as sdk
 
 from tracker.types import HeadCommand, HeadState
 
+from . import dynamixel_protocol as dxl
 from .base import AXES, DigitalAxis, HeadFault, status_dict
-from .config import AxisConfig, ConfigError, HeadConfig, ProtocolRules
+from .config import AxisConfig, HeadConfig
+from .dynamixel_protocol import HW_ERROR_BITS, DynamixelRules, hw_flags
+from .link import SerialLink
 from .registry import register_driver
 
 __all__ = ["DynamixelHead", "DynamixelRules", "HW_ERROR_BITS"]
 
-ADDR_DRIVE_MODE = 10
-DRIVE_MODE_TIME_BASED = 0x04  # bit 2: Profile Velocity read as a time (ms), not a speed
-ADDR_OPERATING_MODE = 11
-ADDR_VELOCITY_LIMIT = 44
-ADDR_TORQUE_ENABLE = 64
-ADDR_HW_ERROR = 70
-ADDR_BUS_WATCHDOG = 98
-ADDR_GOAL_VELOCITY = 104
-ADDR_PROFILE_ACCEL = 108
-ADDR_PROFILE_VELOCITY = 112
-ADDR_GOAL_POSITION = 116
-ADDR_MOVING = 122
-ADDR_PRESENT_VELOCITY = 128
-ADDR_PRESENT_POSITION = 132
-READ_START, READ_LEN = ADDR_BUS_WATCHDOG, ADDR_PRESENT_POSITION + 4 - ADDR_BUS_WATCHDOG
-
-MODE_VELOCITY, MODE_EXT_POSITION = 1, 4
 BUS_WATCHDOG_S = 0.1
 """Bus Watchdog period: 5 x 20 ms, four keepalive periods (jitter of a loaded machine)."""
 KEEPALIVE_S = BUS_WATCHDOG_S / 4.0
@@ -85,66 +71,9 @@ SERIAL_POLL_S = 0.002
 """Read timeout of the SDK's serial port: the longest sleep of one poll for a reply."""
 STATE_MAX_AGE_S = 0.03
 """A velocity goal is computed from a sync read at most this old (else a fresh one)."""
-RPM_PER_LSB = 0.229
-ACCEL_RPM2_PER_LSB = 214.577
-MOTOR_TICKS_PER_REV = 4096
-EXT_POSITION_RANGE = 1_048_575  # +-256 turns
-
-HW_ERROR_BITS = {
-    0: "input voltage",
-    2: "overheating",
-    3: "motor encoder",
-    4: "electrical shock",
-    5: "overload",
-}
-"""Hardware Error Status bits of the X series."""
 
 
-BAUDS = (
-    9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000,
-    1152000, 2000000, 2500000, 3000000, 3500000, 4000000,
-)  # fmt: skip
-"""Rates dynamixel-sdk's PortHandler accepts."""
-MAX_ID = 252
-
-
-class DynamixelRules(ProtocolRules):
-    """A Dynamixel head's configuration: the SDK's baud rates, integer servo ids, an encoder
-    scale on every motor axis; three motors or two and a digital non-dominant vergence."""
-
-    bauds = BAUDS
-
-    def axis_id(self, where: str, ident: Any) -> int:
-        if isinstance(ident, bool) or not isinstance(ident, int) or not 0 <= ident <= MAX_ID:
-            raise ConfigError(
-                f"{where}: must be an integer Dynamixel ID in [0, {MAX_ID}]; got {ident!r}"
-            )
-        return ident
-
-    def scale(self, where: str, counts_per_deg: float | None) -> float:
-        if counts_per_deg is None:
-            raise ConfigError(
-                f"{where}.ticks_per_rev: an encoder scale is required (or counts_per_deg)"
-            )
-        return counts_per_deg
-
-
-def _signed32(v: int) -> int:
-    v &= 0xFFFFFFFF
-    return v - (1 << 32) if v & 0x80000000 else v
-
-
-def _u32(v: int) -> list[int]:
-    v &= 0xFFFFFFFF
-    return [v & 0xFF, (v >> 8) & 0xFF, (v >> 16) & 0xFF, (v >> 24) & 0xFF]
-
-
-def hw_flags(value: int) -> list[str]:
-    """Names of the set bits of a Hardware Error Status."""
-    return [name for bit, name in HW_ERROR_BITS.items() if value & (1 << bit)]
-
-
-class DynamixelHead:
+class DynamixelHead(SerialLink):
     """A three-axis head of Dynamixel X servos (module docstring for the mapping).
 
     Parameters
@@ -160,6 +89,7 @@ class DynamixelHead:
     """
 
     RULES = DynamixelRules()
+    _speed_limit_lsb = staticmethod(dxl.speed_limit_lsb)  # Profile Velocity of max_speed
 
     def __init__(self, config: HeadConfig, *, connect: bool = True) -> None:
         if config.protocol != "dynamixel":
@@ -193,40 +123,6 @@ class DynamixelHead:
         self.connected = False
         if connect:
             self.connect()
-
-    # --- units ------------------------------------------------------------------------------
-    @staticmethod
-    def _gear(ax: AxisConfig) -> float:
-        """Motor turns per output turn."""
-        assert ax.counts_per_deg is not None
-        return ax.counts_per_deg * 360.0 / MOTOR_TICKS_PER_REV
-
-    @staticmethod
-    def _cpd(ax: AxisConfig) -> float:
-        """Encoder counts per degree of the axis."""
-        assert ax.counts_per_deg is not None
-        return ax.counts_per_deg
-
-    def _vel_lsb(self, ax: AxisConfig, rad_s: float) -> float:
-        rpm = math.degrees(rad_s) / 6.0 * self._gear(ax)
-        return ax.direction * rpm / RPM_PER_LSB
-
-    def _vel_rad(self, ax: AxisConfig, lsb: int) -> float:
-        return math.radians(ax.direction * lsb * RPM_PER_LSB * 6.0 / self._gear(ax))
-
-    def _speed_limit_lsb(self, ax: AxisConfig) -> int:
-        return max(1, math.floor(abs(self._vel_lsb(ax, ax.limits.max_speed))))
-
-    def _accel_lsb(self, ax: AxisConfig) -> int:
-        rpm2 = math.degrees(ax.limits.max_accel) * 10.0 * self._gear(ax)  # deg/s^2 -> rev/min^2
-        return max(1, math.floor(rpm2 / ACCEL_RPM2_PER_LSB))
-
-    def _goal_ticks(self, ax: AxisConfig, angle: float) -> int:
-        """Ticks of an angle brought inside the soft limits (never outside, after rounding)."""
-        lo, hi = sorted((ax.to_counts(ax.limits.min), ax.to_counts(ax.limits.max)))
-        t = round(ax.to_counts(ax.limits.clamp(angle)))
-        t = min(max(t, math.ceil(lo - 1e-9)), math.floor(hi + 1e-9))
-        return min(max(t, -EXT_POSITION_RANGE), EXT_POSITION_RANGE)
 
     # --- link -------------------------------------------------------------------------------
     def _check(self, what: str, result: int, error: int = 0, axis: str | None = None) -> None:
@@ -277,21 +173,9 @@ class DynamixelHead:
         # bus does not starve the engine's threads of the CPU and the GIL.
         self.port.ser.timeout = SERIAL_POLL_S
 
-    def connect(self, attempts: int = 3) -> None:
-        """Open the port, ping every servo, arm the bus watchdog, velocity mode at rest.
-
-        A failed initialisation is tried again from the start, ``attempts`` times in all.
-        """
-        for k in range(attempts):
-            try:
-                self._connect()
-                return
-            except HeadFault as e:
-                if not e.retryable or k == attempts - 1:
-                    raise
-                time.sleep(0.01 * (k + 1))
-
     def _connect(self) -> None:
+        """Open the port, ping every servo, arm the bus watchdog, extended position mode at
+        rest (:meth:`connect` retries it)."""
         self._open_port()
         for dxl_id, ax in self._ids():
             _, result, error = self._io(f"ping id {dxl_id}", self.ph.ping, self.port, dxl_id)
@@ -303,33 +187,25 @@ class DynamixelHead:
             self._read_hw_error(dxl_id, ax)
             if self.hw_error[ax.name]:
                 raise HeadFault(self._hw_message(), retryable=False, axis=ax.name)
-            self._write(dxl_id, ax, ADDR_BUS_WATCHDOG, 1, 0)  # clears a tripped one too
-        self.sync_write_goal = sdk.GroupSyncWrite(self.port, self.ph, ADDR_PROFILE_VELOCITY, 8)
-        self.sync_write_watchdog = sdk.GroupSyncWrite(self.port, self.ph, ADDR_BUS_WATCHDOG, 1)
-        self.sync_read = sdk.GroupSyncRead(self.port, self.ph, READ_START, READ_LEN)
+            self._write(dxl_id, ax, dxl.ADDR_BUS_WATCHDOG, 1, 0)  # clears a tripped one too
+        self.sync_write_goal = sdk.GroupSyncWrite(self.port, self.ph, dxl.ADDR_PROFILE_VELOCITY, 8)
+        self.sync_write_watchdog = sdk.GroupSyncWrite(self.port, self.ph, dxl.ADDR_BUS_WATCHDOG, 1)
+        self.sync_read = sdk.GroupSyncRead(self.port, self.ph, dxl.READ_START, dxl.READ_LEN)
         for dxl_id, _ in self._ids():
             self.sync_read.addParam(dxl_id)
         self.mode = None
         self._init_servos()
         for dxl_id, ax in self._ids():
-            self._write(dxl_id, ax, ADDR_BUS_WATCHDOG, 1, self.bus_watchdog_lsb)
+            self._write(dxl_id, ax, dxl.ADDR_BUS_WATCHDOG, 1, self.bus_watchdog_lsb)
         for d in self.digital.values():
             d.reset()
         self._maybe_tripped = False
         self.connected = True
 
-    def reconnect(self) -> None:
-        self.connect()
-
-    def close(self) -> None:
-        """Close the port (no stop: :class:`SafeHead` stops before closing)."""
-        if self.port is not None:
-            try:
-                self.port.closePort()
-            except Exception:  # noqa: BLE001 - already gone
-                pass
-        self.port = None
-        self.connected = False
+    def _close_port(self) -> None:
+        port, self.port = self.port, None
+        if port is not None:
+            port.closePort()
 
     def clear_faults(self) -> None:
         """Reboot every servo (clears Hardware Error Status once its cause is gone), reinit."""
@@ -353,7 +229,7 @@ class DynamixelHead:
             self.ph.read1ByteTxRx,
             self.port,
             dxl_id,
-            ADDR_HW_ERROR,
+            dxl.ADDR_HW_ERROR,
         )
         if result == sdk.COMM_SUCCESS:
             self.hw_error[ax.name] = int(value)
@@ -381,20 +257,20 @@ class DynamixelHead:
         profiles, and a goal where each servo stands, then torque on.
 
         The goal is the present position brought inside the soft limits (an axis may stand a
-        tick beyond one): every goal goes through :meth:`_goal_ticks`.
+        tick beyond one): every goal goes through :func:`~app.heads.dynamixel_protocol.goal_ticks`.
         """
         present = self._read_raw()[0]
         for dxl_id, ax in self._ids():
-            self._write(dxl_id, ax, ADDR_TORQUE_ENABLE, 1, 0)
+            self._write(dxl_id, ax, dxl.ADDR_TORQUE_ENABLE, 1, 0)
             self._velocity_based_profile(dxl_id, ax)
-            self._write(dxl_id, ax, ADDR_OPERATING_MODE, 1, MODE_EXT_POSITION)
-            self._write(dxl_id, ax, ADDR_VELOCITY_LIMIT, 4, self._speed_limit_lsb(ax))
-            goal = self._goal_ticks(ax, ax.to_angle(present[dxl_id]))
-            self._write(dxl_id, ax, ADDR_GOAL_POSITION, 4, goal)
-            self._write(dxl_id, ax, ADDR_PROFILE_ACCEL, 4, self._accel_lsb(ax))
-            self._write(dxl_id, ax, ADDR_PROFILE_VELOCITY, 4, self._speed_limit_lsb(ax))
-            self._write(dxl_id, ax, ADDR_TORQUE_ENABLE, 1, 1)
-        self.mode = MODE_EXT_POSITION
+            self._write(dxl_id, ax, dxl.ADDR_OPERATING_MODE, 1, dxl.MODE_EXT_POSITION)
+            self._write(dxl_id, ax, dxl.ADDR_VELOCITY_LIMIT, 4, dxl.speed_limit_lsb(ax))
+            goal = dxl.goal_ticks(ax, ax.to_angle(present[dxl_id]))
+            self._write(dxl_id, ax, dxl.ADDR_GOAL_POSITION, 4, goal)
+            self._write(dxl_id, ax, dxl.ADDR_PROFILE_ACCEL, 4, dxl.accel_lsb(ax))
+            self._write(dxl_id, ax, dxl.ADDR_PROFILE_VELOCITY, 4, dxl.speed_limit_lsb(ax))
+            self._write(dxl_id, ax, dxl.ADDR_TORQUE_ENABLE, 1, 1)
+        self.mode = dxl.MODE_EXT_POSITION
         self._pos_goals = {}
         self._ballistic = False
 
@@ -407,11 +283,13 @@ class DynamixelHead:
             self.ph.read1ByteTxRx,
             self.port,
             dxl_id,
-            ADDR_DRIVE_MODE,
+            dxl.ADDR_DRIVE_MODE,
         )
         self._check(f"read drive mode of id {dxl_id} ({ax.name})", result, error, ax.name)
-        if int(value) & DRIVE_MODE_TIME_BASED:
-            self._write(dxl_id, ax, ADDR_DRIVE_MODE, 1, int(value) & ~DRIVE_MODE_TIME_BASED & 0xFF)
+        if int(value) & dxl.DRIVE_MODE_TIME_BASED:
+            self._write(
+                dxl_id, ax, dxl.ADDR_DRIVE_MODE, 1, int(value) & ~dxl.DRIVE_MODE_TIME_BASED & 0xFF
+            )
 
     # --- reading ----------------------------------------------------------------------------
     def _read_raw(self) -> tuple[dict[int, int], dict[int, int], dict[int, int]]:
@@ -424,17 +302,19 @@ class DynamixelHead:
         pos, vel, moving = {}, {}, {}
         tripped = False
         for dxl_id, ax in self._ids():
-            data, result, error = self._io("sync read", self.ph.readRx, self.port, dxl_id, READ_LEN)
+            data, result, error = self._io(
+                "sync read", self.ph.readRx, self.port, dxl_id, dxl.READ_LEN
+            )
             self._check(f"sync read of id {dxl_id} ({ax.name})", result, error, ax.name)
-            if len(data) < READ_LEN:
+            if len(data) < dxl.READ_LEN:
                 raise HeadFault(f"sync read of id {dxl_id}: short reply", axis=ax.name)
             b = bytes(data)
             tripped |= b[0] == 0xFF  # -1: the Bus Watchdog tripped
-            moving[dxl_id] = b[ADDR_MOVING - READ_START]
-            v = int.from_bytes(b[ADDR_PRESENT_VELOCITY - READ_START :][:4], "little")
-            p = int.from_bytes(b[ADDR_PRESENT_POSITION - READ_START :][:4], "little")
-            vel[dxl_id], pos[dxl_id] = _signed32(v), _signed32(p)
-        self._last_pos = {i: self._goal_ticks(ax, ax.to_angle(pos[i])) for i, ax in self._ids()}
+            moving[dxl_id] = b[dxl.ADDR_MOVING - dxl.READ_START]
+            v = int.from_bytes(b[dxl.ADDR_PRESENT_VELOCITY - dxl.READ_START :][:4], "little")
+            p = int.from_bytes(b[dxl.ADDR_PRESENT_POSITION - dxl.READ_START :][:4], "little")
+            vel[dxl_id], pos[dxl_id] = dxl._signed32(v), dxl._signed32(p)
+        self._last_pos = {i: dxl.goal_ticks(ax, ax.to_angle(pos[i])) for i, ax in self._ids()}
         self._raw, self._raw_t = (pos, vel), time.monotonic()
         self._maybe_tripped |= tripped
         return pos, vel, moving
@@ -447,7 +327,7 @@ class DynamixelHead:
         for i, ax in self.motors:
             dxl_id = int(ax.id)  # type: ignore[arg-type]
             ang[i] = ax.to_angle(pos[dxl_id])
-            rate[i] = self._vel_rad(ax, vel[dxl_id])
+            rate[i] = dxl.vel_rad(ax, vel[dxl_id])
         for i, d in self.digital.items():
             ang[i], rate[i] = d.read()
         ballistic = self._ballistic and (
@@ -498,8 +378,8 @@ class DynamixelHead:
             goals = {}
             for i, ax in self.motors:
                 dxl_id = int(ax.id)  # type: ignore[arg-type]
-                goal = self._goal_ticks(ax, ax.to_angle(pos[dxl_id]) + values[i])
-                goals[dxl_id] = (self._speed_limit_lsb(ax), goal)
+                goal = dxl.goal_ticks(ax, ax.to_angle(pos[dxl_id]) + values[i])
+                goals[dxl_id] = (dxl.speed_limit_lsb(ax), goal)
             self._sync_goals(goals)
             self._ballistic = True
             for i, d in self.digital.items():
@@ -526,7 +406,7 @@ class DynamixelHead:
         age = time.monotonic() - self._raw_t
         angle, rate = {}, {}
         for dxl_id, ax in self._ids():
-            rate[dxl_id] = self._vel_rad(ax, vel[dxl_id])
+            rate[dxl_id] = dxl.vel_rad(ax, vel[dxl_id])
             angle[dxl_id] = ax.to_angle(pos[dxl_id]) + rate[dxl_id] * age
         return angle, rate
 
@@ -535,24 +415,17 @@ class DynamixelHead:
         moving at ``u``: the goal ``v`` leads to within the horizon, at least the braking
         distance of ``u`` when going on the same way, and never past a soft limit."""
         lim = ax.limits
-        v = min(max(v, -lim.max_speed), lim.max_speed)  # also tames 1e308
-        braking = u * u / (2.0 * lim.max_accel)
-        if v == 0.0:
-            target, speed = x + math.copysign(braking, u), abs(u)
-        else:
-            reach = max(abs(v) * self.horizon_s, math.radians(MIN_LEAD_TICKS / self._cpd(ax)))
-            if u * v > 0.0:
-                reach = max(reach, braking)
-            target, speed = x + math.copysign(reach, v), abs(v)
-        pv = round(abs(self._vel_lsb(ax, min(speed, lim.max_speed))))
-        return min(max(pv, 1), self._speed_limit_lsb(ax)), self._goal_ticks(ax, target)
+        lead = math.radians(MIN_LEAD_TICKS / dxl.counts_per_deg(ax))
+        target, speed = lim.velocity_goal(x, u, v, self.horizon_s, lead)
+        pv = round(abs(dxl.vel_lsb(ax, min(speed, lim.max_speed))))
+        return min(max(pv, 1), dxl.speed_limit_lsb(ax)), dxl.goal_ticks(ax, target)
 
     def _sync_goals(self, goals: dict[int, tuple[int, int]]) -> None:
         """One GroupSyncWrite of Profile Velocity + Goal Position per servo."""
         group = self.sync_write_goal
         group.clearParam()
         for dxl_id, (pv, goal) in goals.items():
-            group.addParam(dxl_id, _u32(pv) + _u32(goal))
+            group.addParam(dxl_id, dxl._u32(pv) + dxl._u32(goal))
         result = self._io("sync write goal", group.txPacket)
         if result != sdk.COMM_SUCCESS:
             raise HeadFault(f"sync write goal: {self.ph.getTxRxResult(result)}")
@@ -570,7 +443,7 @@ class DynamixelHead:
         self._rearm_if_idle()
         for d in self.digital.values():
             d.stop()
-        speeds = {dxl_id: self._speed_limit_lsb(ax) for dxl_id, ax in self._ids()}
+        speeds = {dxl_id: dxl.speed_limit_lsb(ax) for dxl_id, ax in self._ids()}
         try:
             pos, vel, _ = self._read_raw()
         except HeadFault:
@@ -580,9 +453,9 @@ class DynamixelHead:
         goals = {}
         for _, ax in self.motors:
             dxl_id = int(ax.id)  # type: ignore[arg-type]
-            v = self._vel_rad(ax, vel[dxl_id])
+            v = dxl.vel_rad(ax, vel[dxl_id])
             brake = v * abs(v) / (2.0 * ax.limits.max_accel)
-            goals[dxl_id] = (speeds[dxl_id], self._goal_ticks(ax, ax.to_angle(pos[dxl_id]) + brake))
+            goals[dxl_id] = (speeds[dxl_id], dxl.goal_ticks(ax, ax.to_angle(pos[dxl_id]) + brake))
         self._sync_goals(goals)
 
     # --- status -----------------------------------------------------------------------------
@@ -607,7 +480,7 @@ class DynamixelHead:
             axes=axes,
             protocol="dynamixel",
             port=self.config.port,
-            mode={MODE_VELOCITY: "velocity", MODE_EXT_POSITION: "extended_position"}.get(
+            mode={dxl.MODE_VELOCITY: "velocity", dxl.MODE_EXT_POSITION: "extended_position"}.get(
                 self.mode or 0, "unknown"
             ),
             bus_watchdog_ms=self.bus_watchdog_lsb * 20,

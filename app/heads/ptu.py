@@ -45,6 +45,7 @@ from tracker.types import HeadCommand, HeadState
 
 from .base import AXES, DigitalAxis, HeadFault, status_dict
 from .config import AxisConfig, ConfigError, HeadConfig, ProtocolRules
+from .link import SerialLink
 from .registry import register_driver
 
 __all__ = ["PtuHead", "PtuRules"]
@@ -75,7 +76,7 @@ class PtuRules(ProtocolRules):
             raise ConfigError("axes.verg_nondom.digital: must be true for a PTU (two motors only)")
 
 
-class PtuHead:
+class PtuHead(SerialLink):
     """A FLIR/DP pan-tilt unit as a :class:`~app.heads.base.Head` (see the module docstring).
 
     Parameters
@@ -125,18 +126,8 @@ class PtuHead:
             self.connect()
 
     # --- link -------------------------------------------------------------------------------
-    def connect(self, attempts: int = 3) -> None:
-        """Open the port and initialise the unit (module docstring), up to ``attempts`` times."""
-        for k in range(attempts):
-            try:
-                self._connect()
-                return
-            except HeadFault as e:
-                if not e.retryable or k == attempts - 1:
-                    raise
-                time.sleep(0.01 * (k + 1))
-
     def _connect(self) -> None:
+        """Open the port and initialise the unit (module docstring; :meth:`connect` retries)."""
         self.close()
         try:
             self.ser = serial.serial_for_url(
@@ -173,17 +164,10 @@ class PtuHead:
             d.reset()
         self.connected = True
 
-    def reconnect(self) -> None:
-        self.connect()
-
-    def close(self) -> None:
-        if self.ser is not None:
-            try:
-                self.ser.close()
-            except Exception:  # noqa: BLE001 - already gone
-                pass
-        self.ser = None
-        self.connected = False
+    def _close_port(self) -> None:
+        ser, self.ser = self.ser, None
+        if ser is not None:
+            ser.close()
 
     def _drain(self, quiet_s: float = 0.01, limit_s: float | None = None) -> None:
         """Read until the line has been quiet ``quiet_s``, then drop what came."""
@@ -365,15 +349,7 @@ class PtuHead:
         moving at ``w``: where ``v`` leads within the horizon, at least the braking distance
         of ``w`` when going on the same way, never past a soft or unit limit."""
         lim = ax.limits
-        v = min(max(v, -lim.max_speed), lim.max_speed)  # also tames 1e308
-        braking = w * w / (2.0 * lim.max_accel)
-        if v == 0.0:
-            target, speed = x + math.copysign(braking, w), abs(w)
-        else:
-            reach = abs(v) * self.horizon_s
-            if w * v > 0.0:
-                reach = max(reach, braking)
-            target, speed = x + math.copysign(reach, v), abs(v)
+        target, speed = lim.velocity_goal(x, w, v, self.horizon_s)
         units = abs(self._speed_units(ax, u, min(speed, lim.max_speed)))
         return units, self._goal_units(ax, u, target)
 

@@ -62,6 +62,24 @@ def test_a_new_driver_opens_from_its_config_file_behind_the_safety_layer(fake_dr
     assert head.head.sent[-1].kind == "stop"  # stopped on close
 
 
+def test_otelo_head_flag_opens_the_new_driver(fake_driver, tmp_path, monkeypatch):
+    import app.server
+    from app.cli import main
+
+    opened = {}
+    monkeypatch.setattr(app.server, "serve", lambda **kw: opened.update(kw) or 0)
+    path = _fake_config(tmp_path)
+    assert main(["--head", str(path), "--source", "video:l.avi,r.avi"]) == 0
+    head = opened["head"]
+    try:
+        assert isinstance(head, SafeHead) and isinstance(head.head, fake_driver)
+        head.command(HeadCommand("position", 0.0, math.radians(-80.0), 0.0))
+        assert head.flush()
+        assert head.read().verg_dom == pytest.approx(math.radians(-30.0))  # the soft limit
+    finally:
+        head.close()
+
+
 def test_a_driver_rule_and_an_unknown_protocol_name_the_field(fake_driver, tmp_path):
     path = _fake_config(tmp_path)
     doc = json.loads(path.read_text())

@@ -27,6 +27,7 @@ __all__ = [
     "HeadFault",
     "Head",
     "DigitalAxis",
+    "command_values",
     "status_dict",
 ]
 
@@ -195,6 +196,20 @@ def status_dict(
         else {a: {"hardware_error": 0, "flags": [], "digital": False} for a in AXES},
         **extra,
     }
+
+
+def command_values(cmd: HeadCommand) -> tuple[float, float, float]:
+    """``(tilt, verg_dom, verg_nondom)`` of a position or velocity command, for a driver.
+
+    Raises
+    ------
+    HeadFault
+        Not retryable, if a value is not finite.
+    """
+    values = (cmd.tilt, cmd.verg_dom, cmd.verg_nondom)
+    if not all(math.isfinite(v) for v in values):
+        raise HeadFault(f"non-finite command {cmd!r}", retryable=False)
+    return values
 
 
 class DigitalAxis:

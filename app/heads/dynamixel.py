@@ -49,7 +49,7 @@ import dynamixel_sdk as sdk
 from tracker.types import HeadCommand, HeadState
 
 from . import dynamixel_protocol as dxl
-from .base import AXES, DigitalAxis, HeadFault, status_dict
+from .base import AXES, DigitalAxis, HeadFault, command_values, status_dict
 from .config import AxisConfig, HeadConfig
 from .dynamixel_protocol import HW_ERROR_BITS, DynamixelRules, hw_flags
 from .link import SerialLink
@@ -362,7 +362,6 @@ class DynamixelHead(SerialLink):
             On a serial fault, a bad reply, a hardware error, or a non-finite value
             (not retryable).
         """
-        values = (cmd.tilt, cmd.verg_dom, cmd.verg_nondom)
         if cmd.kind == "hold":
             return
         if self.port is None:
@@ -371,8 +370,7 @@ class DynamixelHead(SerialLink):
         if cmd.kind == "stop":
             self.stop()
             return
-        if not all(math.isfinite(v) for v in values):
-            raise HeadFault(f"non-finite command {cmd!r}", retryable=False)
+        values = command_values(cmd)
         if cmd.kind == "position":
             pos, _, _ = self._read_raw()
             goals = {}

@@ -43,7 +43,7 @@ import serial
 
 from tracker.types import HeadCommand, HeadState
 
-from .base import AXES, DigitalAxis, HeadFault, status_dict
+from .base import AXES, DigitalAxis, HeadFault, command_values, status_dict
 from .config import AxisConfig, ConfigError, HeadConfig, ProtocolRules
 from .link import SerialLink
 from .registry import register_driver
@@ -301,14 +301,12 @@ class PtuHead(SerialLink):
         return HeadState(*ang, *rate, ballistic=ballistic)
 
     def command(self, cmd: HeadCommand) -> None:
-        values = (cmd.tilt, cmd.verg_dom, cmd.verg_nondom)
         if cmd.kind == "hold":
             return
         if cmd.kind == "stop":
             self.stop()
             return
-        if not all(math.isfinite(v) for v in values):
-            raise HeadFault(f"non-finite command {cmd!r}", retryable=False)
+        values = command_values(cmd)
         if cmd.kind == "position":
             pos = self._present()
             for i, ax, u in self.motors:

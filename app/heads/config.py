@@ -33,9 +33,10 @@ typo never silently leaves a default in force)::
 
 What a protocol adds (its baud rates, what an axis id is, whether an encoder scale is
 required, how its axes may be laid out) is its driver's :class:`ProtocolRules`, in the
-driver's module (:class:`app.heads.dynamixel.DynamixelRules`, :class:`app.heads.ptu.PtuRules`):
-this module knows no protocol. A ``digital`` axis (only ``verg_nondom``) is not a motor: the
-registration band is shifted instead (:class:`app.heads.base.DigitalAxis`).
+driver's modules (:class:`app.heads.dynamixel_protocol.DynamixelRules`,
+:class:`app.heads.ptu.PtuRules`): this module knows no protocol. A ``digital`` axis (only
+``verg_nondom``) is not a motor: the registration band is shifted instead
+(:class:`app.heads.base.DigitalAxis`).
 """
 
 from __future__ import annotations

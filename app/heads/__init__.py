@@ -9,9 +9,13 @@ Typical use::
         print(head.status())
 """
 
-from .base import AXES, AxisLimits, DigitalAxis, Head, HeadFault, SimHeadAdapter, SoftLimits
-from .config import AxisConfig, ConfigError, HeadConfig, load_config
-from .registry import DRIVERS, open_head
+from typing import Any
+
+# The built-in drivers; each module registers its class (app.heads.registry).
+from . import dynamixel, ptu  # noqa: F401
+from .base import AXES, AxisLimits, DigitalAxis, Head, HeadFault, SoftLimits
+from .config import AxisConfig, ConfigError, HeadConfig, ProtocolRules, load_config, open_head
+from .registry import DRIVERS, register_driver
 from .safety import SafeHead, max_speed_toward_limit
 
 __all__ = [
@@ -24,10 +28,21 @@ __all__ = [
     "Head",
     "HeadConfig",
     "HeadFault",
+    "ProtocolRules",
     "SafeHead",
     "SimHeadAdapter",
     "SoftLimits",
     "load_config",
     "max_speed_toward_limit",
     "open_head",
+    "register_driver",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    # The simulator's adapter is loaded on first use: a hardware head never imports tracker.sim.
+    if name == "SimHeadAdapter":
+        from .simulated import SimHeadAdapter
+
+        return SimHeadAdapter
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -43,17 +43,40 @@ import serial
 
 from tracker.types import HeadCommand, HeadState
 
-from .base import AXES, DigitalAxis, HeadFault, status_dict
-from .config import AxisConfig, HeadConfig
+from .base import AXES, DigitalAxis, HeadFault, command_values, status_dict
+from .config import AxisConfig, ConfigError, HeadConfig, ProtocolRules
+from .link import SerialLink
+from .registry import register_driver
 
-__all__ = ["PtuHead"]
+__all__ = ["PtuHead", "PtuRules"]
 
+BAUDS = (600, 1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200)
+"""Rates of the unit's serial port."""
 _SCALE_TOLERANCE = 0.005
 STATE_MAX_AGE_S = 0.03
 """A velocity goal is computed from a reading at most this old (else a fresh one)."""
 
 
-class PtuHead:
+class PtuRules(ProtocolRules):
+    """A PTU's configuration: its baud rates; axis ids ``"tilt"`` and ``"pan"`` (pan is the
+    dominant vergence); the non-dominant vergence digital (two motors only). The encoder
+    scale is optional: read from the unit (``PR``/``TR``) and checked against the file's."""
+
+    bauds = BAUDS
+
+    def axis_id(self, where: str, ident: Any) -> str:
+        if ident not in ("pan", "tilt"):
+            raise ConfigError(f"{where}: must be 'pan' or 'tilt' for a PTU; got {ident!r}")
+        return ident
+
+    def check(self, axes: tuple[AxisConfig, AxisConfig, AxisConfig]) -> None:
+        if axes[0].id != "tilt" or axes[1].id != "pan":
+            raise ConfigError("axes.tilt.id / axes.verg_dom.id: for a PTU must be 'tilt' and 'pan'")
+        if not axes[2].digital:
+            raise ConfigError("axes.verg_nondom.digital: must be true for a PTU (two motors only)")
+
+
+class PtuHead(SerialLink):
     """A FLIR/DP pan-tilt unit as a :class:`~app.heads.base.Head` (see the module docstring).
 
     Parameters
@@ -65,6 +88,8 @@ class PtuHead:
     reply_timeout_s : float
         Longest wait for one reply.
     """
+
+    RULES = PtuRules()
 
     def __init__(
         self, config: HeadConfig, *, connect: bool = True, reply_timeout_s: float = 0.1
@@ -101,18 +126,8 @@ class PtuHead:
             self.connect()
 
     # --- link -------------------------------------------------------------------------------
-    def connect(self, attempts: int = 3) -> None:
-        """Open the port and initialise the unit (module docstring), up to ``attempts`` times."""
-        for k in range(attempts):
-            try:
-                self._connect()
-                return
-            except HeadFault as e:
-                if not e.retryable or k == attempts - 1:
-                    raise
-                time.sleep(0.01 * (k + 1))
-
     def _connect(self) -> None:
+        """Open the port and initialise the unit (module docstring; :meth:`connect` retries)."""
         self.close()
         try:
             self.ser = serial.serial_for_url(
@@ -149,17 +164,10 @@ class PtuHead:
             d.reset()
         self.connected = True
 
-    def reconnect(self) -> None:
-        self.connect()
-
-    def close(self) -> None:
-        if self.ser is not None:
-            try:
-                self.ser.close()
-            except Exception:  # noqa: BLE001 - already gone
-                pass
-        self.ser = None
-        self.connected = False
+    def _close_port(self) -> None:
+        ser, self.ser = self.ser, None
+        if ser is not None:
+            ser.close()
 
     def _drain(self, quiet_s: float = 0.01, limit_s: float | None = None) -> None:
         """Read until the line has been quiet ``quiet_s``, then drop what came."""
@@ -293,14 +301,12 @@ class PtuHead:
         return HeadState(*ang, *rate, ballistic=ballistic)
 
     def command(self, cmd: HeadCommand) -> None:
-        values = (cmd.tilt, cmd.verg_dom, cmd.verg_nondom)
         if cmd.kind == "hold":
             return
         if cmd.kind == "stop":
             self.stop()
             return
-        if not all(math.isfinite(v) for v in values):
-            raise HeadFault(f"non-finite command {cmd!r}", retryable=False)
+        values = command_values(cmd)
         if cmd.kind == "position":
             pos = self._present()
             for i, ax, u in self.motors:
@@ -341,15 +347,7 @@ class PtuHead:
         moving at ``w``: where ``v`` leads within the horizon, at least the braking distance
         of ``w`` when going on the same way, never past a soft or unit limit."""
         lim = ax.limits
-        v = min(max(v, -lim.max_speed), lim.max_speed)  # also tames 1e308
-        braking = w * w / (2.0 * lim.max_accel)
-        if v == 0.0:
-            target, speed = x + math.copysign(braking, w), abs(w)
-        else:
-            reach = abs(v) * self.horizon_s
-            if w * v > 0.0:
-                reach = max(reach, braking)
-            target, speed = x + math.copysign(reach, v), abs(v)
+        target, speed = lim.velocity_goal(x, w, v, self.horizon_s)
         units = abs(self._speed_units(ax, u, min(speed, lim.max_speed)))
         return units, self._goal_units(ax, u, target)
 
@@ -391,3 +389,6 @@ class PtuHead:
             mode=self.mode,
             goal_horizon_s=self.horizon_s,
         )
+
+
+register_driver("ptu", PtuHead)

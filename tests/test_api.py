@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import threading
 import time
 
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from app import overlay
+from app import render
 from app.api import create_api
 from app.session import SOURCES, Session
 from tracker import GROUPS, TERMS, Params
@@ -434,7 +435,7 @@ def test_mjpeg_first_part_is_a_jpeg_twice_the_source(client, session, camera) ->
     src = snap.frame.dominant if camera == "dominant" else snap.frame.nondominant
     assert img.shape == (2 * src.shape[0], 2 * src.shape[1], 3)
     # it is this frame drawn by the overlay (JPEG loss aside)
-    ref = overlay.render_view(
+    ref = render.render_view(
         src, snap.result, session.params, camera=camera, label=f"frame {snap.frame.index}"
     )
     diff = np.abs(cv2.cvtColor(img, cv2.COLOR_BGR2RGB).astype(float) - ref.astype(float))
@@ -446,14 +447,14 @@ def test_mjpeg_layers(client, session) -> None:
     snap = session.latest()
     r = client.get("/api/stream/dominant.mjpg?frames=1&layers=")
     img = cv2.cvtColor(decode(parse_parts(r.content)[0][2]), cv2.COLOR_BGR2RGB).astype(float)
-    bare = overlay.render_view(
+    bare = render.render_view(
         snap.frame.dominant,
         snap.result,
         session.params,
         layers=(),
         label=f"frame {snap.frame.index}",
     ).astype(float)
-    full = overlay.render_view(
+    full = render.render_view(
         snap.frame.dominant, snap.result, session.params, label=f"frame {snap.frame.index}"
     ).astype(float)
     assert np.abs(img - bare).mean() < np.abs(img - full).mean()
@@ -523,15 +524,15 @@ def test_console_view_streams_the_published_images(session) -> None:
 
     display = DisplayImages()
     client = TestClient(create_api(session, display=display, console_url="http://127.0.0.1:9"))
-    a = overlay.to_jpeg(np.full((240, 320, 3), 10, np.uint8))
-    b = overlay.to_jpeg(np.full((240, 320, 3), 200, np.uint8))
+    a = render.to_jpeg(np.full((240, 320, 3), 10, np.uint8))
+    b = render.to_jpeg(np.full((240, 320, 3), 200, np.uint8))
     display.publish(7, dominant=b, nondominant=a)
     r = client.get("/api/stream/nondominant.mjpg?view=console&frames=1")
     assert parse_browser_parts(r.content) == [a]
     r = client.get("/api/stream/dominant.mjpg?view=console&frames=1")
     assert parse_browser_parts(r.content) == [b]
     # two parts: the one published, then the next as it is published
-    c = overlay.to_jpeg(np.full((240, 320, 3), 90, np.uint8))
+    c = render.to_jpeg(np.full((240, 320, 3), 90, np.uint8))
     later = threading.Timer(0.2, lambda: display.publish(8, dominant=c, nondominant=a))
     later.start()
     r = client.get("/api/stream/dominant.mjpg?view=console&frames=2")
@@ -778,7 +779,7 @@ def test_recording_routes(tmp_path) -> None:
     from fastapi.testclient import TestClient
 
     from app.api import create_api
-    from app.replay import open_recording
+    from app.recordings import open_recording
     from app.session import Session
 
     folder = tmp_path / "recs"
@@ -816,3 +817,54 @@ def test_recording_routes(tmp_path) -> None:
         assert list(folder.iterdir()) == []
     finally:
         session.stop()
+
+
+# --- head home and limits ----------------------------------------------------------------------
+def _off_centre_deg(state: dict) -> float:
+    h = state["result"]["head"]
+    return math.degrees(max(abs(h["tilt"]), abs(h["verg_dom"]), abs(h["verg_nondom"])))
+
+
+def test_post_head_home_brings_the_simulated_head_to_the_centre(client, session) -> None:
+    for _ in range(60):  # scenario A: the head follows the target away from the centre
+        step(client, session, 5)
+        if _off_centre_deg(client.get("/api/state").json()) > 2.0:
+            break
+    assert _off_centre_deg(client.get("/api/state").json()) > 2.0
+    r = client.post("/api/head/home")
+    assert r.status_code == 200
+    step(client, session)  # this frame commands the ballistic motion home
+    st = client.get("/api/state").json()
+    assert st["result"]["motion"] == "ballistic" and st["result"]["command"]["kind"] == "position"
+    for _ in range(20):  # the move takes a few frames (300 deg/s, 3000 deg/s^2)
+        step(client, session)
+        st = client.get("/api/state").json()
+        if not st["result"]["head"]["ballistic"]:
+            break
+    assert st["result"]["motion"] != "smooth_pursuit"  # the reference frame at home
+    assert _off_centre_deg(st) <= 0.5
+
+
+def test_state_warns_of_an_axis_near_its_limit() -> None:
+    from app.session.summaries import limit_warnings
+
+    ranges = {"tilt": (-30.0, 30.0), "verg_dom": (-45.0, 45.0)}
+    assert limit_warnings({"tilt": 28.5, "verg_dom": -10.0}, ranges) == [
+        "tilt at 28.5°, 1.5° from its limit 30.0°"
+    ]
+    assert limit_warnings({"tilt": -27.0, "verg_dom": -44.0}, ranges, 2.0) == [
+        "verg_dom at -44.0°, 1.0° from its limit -45.0°"
+    ]
+    assert limit_warnings({"tilt": 0.0}, None) == []
+
+
+def test_state_lists_the_simulated_heads_ranges_and_no_warning_at_the_centre(
+    client, session
+) -> None:
+    step(client, session)
+    assert session.angle_ranges() == {
+        "tilt": (-30.0, 30.0),
+        "verg_dom": (-45.0, 45.0),
+        "verg_nondom": (-45.0, 45.0),
+    }
+    assert client.get("/api/state").json()["limit_warnings"] == []

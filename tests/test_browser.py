@@ -7,6 +7,7 @@ Screenshots of every tab at 1280x800 are written to ``test-artifacts/`` (or
 
 from __future__ import annotations
 
+import math
 import re
 import time
 from pathlib import Path
@@ -313,11 +314,10 @@ def test_pause_stops_the_frame_counter_and_step_advances_one(page: Page, servers
     page.get_by_role("button", name="Pause").click()
     assert _wait(lambda: servers.session.runner.paused, timeout=2)
     time.sleep(0.3)
-    before = _wait(
-        lambda: (n := _frame_counter(page)) == servers.session.frames_done and n, timeout=3
-    )
-    assert before
     held = servers.session.latest().result.frame
+    # one frame number: the Live field, the images' frame code and the engine's frame
+    before = _wait(lambda: (n := _frame_counter(page)) == held and n, timeout=3)
+    assert before
     # the images show the held frame itself (a browser shows an MJPEG part only once the
     # next part's headers come: sent late, the screen stood one frame behind)
     assert _wait(lambda: shown_frame(page, "dominant") == held % 65536, timeout=3)
@@ -328,10 +328,109 @@ def test_pause_stops_the_frame_counter_and_step_advances_one(page: Page, servers
     assert _wait(lambda: _frame_counter(page) == before + 1, timeout=3)
     assert _wait(lambda: shown_frame(page, "dominant") == (held + 1) % 65536, timeout=3)
     time.sleep(0.5)
-    assert _frame_counter(page) == before + 1 == servers.session.frames_done
+    assert _frame_counter(page) == before + 1 == servers.session.latest().result.frame
     assert shown_frame(page, "nondominant") == (held + 1) % 65536
     page.get_by_role("button", name="Resume").click()
     assert _wait(lambda: _frame_counter(page) > before + 5, timeout=5)
+
+
+def test_docs_renders_the_openapi_31_schema_and_lists_the_routes(browser, servers) -> None:
+    pg = browser.new_page(viewport={"width": 1280, "height": 800})
+    try:
+        pg.goto(servers.api_url + "/docs")
+        pg.wait_for_selector(".opblock", timeout=30_000)
+        routes = pg.locator(".opblock").count()
+        errors = pg.locator(".errors-wrapper, .swagger-ui .error").count()
+        title = pg.locator(".info .title").first.inner_text()
+        pg.screenshot(path=str(ARTIFACTS / "docs.png"))
+    finally:
+        pg.close()
+    assert routes >= 20
+    assert errors == 0
+    assert "OAS 3.1" in title  # Swagger UI 5 read the 3.1 schema
+
+
+def _off_centre_deg(api: httpx.Client) -> float:
+    h = api.get("/api/state").json()["result"]["head"]
+    return math.degrees(max(abs(h["tilt"]), abs(h["verg_dom"]), abs(h["verg_nondom"])))
+
+
+def test_home_brings_every_axis_within_half_a_degree_of_zero(page: Page, servers) -> None:
+    api = _api(servers)
+    page.get_by_role("tab", name="Live").click()
+    assert _wait(lambda: _off_centre_deg(api) > 2.0, timeout=60), "the head never left the centre"
+    page.get_by_role("button", name="Home", exact=True).click()
+    assert _wait(lambda: _off_centre_deg(api) <= 0.5, timeout=5, every=0.02)
+
+
+_PLOT_PANELS_JS = """() => {
+    const charts = Object.values(window.__viserTestpoints?.uplots || {}).map(t => t.chart);
+    return charts
+      .map(c => ({
+        title: c.root?.querySelector('.u-title')?.textContent || '',
+        legend: c.root?.querySelector('.u-legend')?.offsetHeight || 0,
+        entries: Array.from(c.root?.querySelectorAll('.u-legend .u-series') || [])
+          .map(e => e.textContent.trim()).filter(t => t),
+        x: c.axes[0]?.label || '', y: c.axes[1]?.label || '',
+        strokes: c.series.slice(2, -1).map(s => s._stroke || s.stroke).map(String),
+        widths: c.series.slice(2, -1).map(s => s.width),
+      }))
+      .filter(p => /^[a-f]\\) /.test(p.title));
+}"""
+
+
+def test_every_attention_plot_has_a_legend_labelled_axes_and_the_id_palette(
+    page: Page,
+) -> None:
+    from app.palette import TARGET_PALETTE as _PALETTE
+
+    page.get_by_role("tab", name="Attention").click()
+    panels = _wait(lambda: (got := page.evaluate(_PLOT_PANELS_JS)) and len(got) == 6 and got, 20)
+    assert panels, "six plots of figure 11"
+    overlay = {"#3cdc3c", "#28dce6", "#ff9628", "#e00000"}  # tracked, selected, other, reor.
+    for p in panels:
+        assert p["legend"] > 0 and "reorientation" in p["entries"], p["title"]
+        assert p["x"] == "t − t_latest (s)" and p["y"], p["title"]
+        drawn = [c for c, w in zip(p["strokes"], p["widths"], strict=True) if w > 1]
+        assert drawn and all(c in _PALETTE and c not in overlay for c in drawn), p
+    ys = {p["title"][:2]: p["y"] for p in panels}
+    assert ys["b)"] == "a3·dens" and ys["d)"] == "a2·|v|/max|v|"
+    page.screenshot(path=str(ARTIFACTS / "tab-attention-plots.png"))
+
+
+def _pair_geometry(page: Page) -> dict:
+    return page.evaluate(
+        """() => {
+        const pair = document.getElementById('otelo-pair');
+        const d = document.getElementById('otelo-dominant').getBoundingClientRect();
+        const n = document.getElementById('otelo-nondominant').getBoundingClientRect();
+        let panel = pair.parentElement;
+        while (panel && panel.getBoundingClientRect().width <= pair.offsetWidth + 1)
+            panel = panel.parentElement;
+        return {pair: pair.getBoundingClientRect().width, dom: d.width, nd: n.width,
+                panel: pair.parentElement.getBoundingClientRect().width};
+    }"""
+    )
+
+
+def test_the_stereo_pair_scales_and_fills_the_panel_at_fit(page: Page) -> None:
+    page.get_by_role("tab", name="Live").click()
+    try:
+        _control(page, "pair size").click()
+        page.get_by_role("option", name="2x", exact=True).first.click()
+        assert _wait(lambda: _pair_geometry(page)["dom"] == 640, timeout=10)
+        _control(page, "pair size").click()
+        page.get_by_role("option", name="fit", exact=True).first.click()
+        assert _wait(lambda: _pair_geometry(page)["dom"] != 640, timeout=10)
+        time.sleep(0.5)
+        g = _pair_geometry(page)
+        # both images share the panel's width: all of it but the 8 px gap between them
+        assert g["dom"] + g["nd"] + 8 == pytest.approx(g["panel"], abs=2)
+        assert g["dom"] == pytest.approx(g["nd"], abs=1) and g["dom"] > 320
+        page.screenshot(path=str(ARTIFACTS / "pair-fit.png"))
+    finally:
+        _control(page, "pair size").click()
+        page.get_by_role("option", name="1x", exact=True).first.click()
 
 
 def test_screenshots_of_every_tab(page: Page) -> None:

@@ -74,7 +74,7 @@ class Console:
         The pair as rendered for display (JPEG), once per tick at :data:`IMAGE_HZ`.
     frame_code : bool
         Also draw the frame number as a machine-readable code in the images' bottom-right
-        corner (:func:`app.overlay.draw_frame_code`), for latency measurements.
+        corner (:func:`app.render.draw_frame_code`), for latency measurements.
     """
 
     def __init__(
@@ -284,9 +284,9 @@ class Console:
 
     def _push_plots(self, snap: Any) -> None:
         """Frame counter, attention plots, status, head state (at :data:`PLOT_HZ`)."""
-        self.live.num_frame.value = int(self.session.frames_done)
-        self.attention.push()
         res = None if snap is None else snap.result
+        self.live.num_frame.value = int(res.frame) if res is not None else 0
+        self.attention.push()
         self.live.push_status(res)
         if snap is not None:
             self.head.push_head(res)

@@ -1,13 +1,14 @@
 """What every head offers the engine: the :class:`Head` protocol, soft limits, faults.
 
-A head is the simulator's (:class:`tracker.sim.head.SimHead`, through :class:`SimHeadAdapter`)
-or a hardware driver (:class:`app.heads.dynamixel.DynamixelHead`,
-:class:`app.heads.ptu.PtuHead`). The engine never talks to a driver directly: it goes through
-:class:`app.heads.safety.SafeHead`, which clamps every command to the :class:`SoftLimits`,
-runs the watchdog and turns driver exceptions (:class:`HeadFault`) into a status.
+A head is the simulator's (:class:`tracker.sim.head.SimHead`, through
+:class:`app.heads.simulated.SimHeadAdapter`) or a hardware driver
+(:class:`app.heads.dynamixel.DynamixelHead`, :class:`app.heads.ptu.PtuHead`). The engine
+never talks to a driver directly: it goes through :class:`app.heads.safety.SafeHead`, which
+clamps every command to the :class:`SoftLimits`, runs the watchdog and turns driver
+exceptions (:class:`HeadFault`) into a status.
 
-Axes are always ``tilt, verg_dom, verg_nondom`` (:data:`AXES`), angles in radians,
-velocities in rad/s, as in :class:`tracker.types.HeadState`.
+Axes are always ``tilt, verg_dom, verg_nondom`` (:data:`tracker.types.AXES`), angles in
+radians, velocities in rad/s, as in :class:`tracker.types.HeadState`.
 """
 
 from __future__ import annotations
@@ -17,8 +18,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
-from tracker.sim.head import AXES, HeadLimits, SimHead
-from tracker.types import HeadCommand, HeadState
+from tracker.types import AXES, HeadCommand, HeadState
 
 __all__ = [
     "AXES",
@@ -26,8 +26,8 @@ __all__ = [
     "SoftLimits",
     "HeadFault",
     "Head",
-    "SimHeadAdapter",
     "DigitalAxis",
+    "command_values",
     "status_dict",
 ]
 
@@ -84,6 +84,22 @@ class AxisLimits:
         """The angle brought into ``[min, max]``."""
         return min(max(angle, self.min), self.max)
 
+    def velocity_goal(
+        self, x: float, u: float, v: float, horizon: float, min_lead: float = 0.0
+    ) -> tuple[float, float]:
+        """Goal angle and speed of a velocity ``v`` for an axis at ``x`` moving at ``u``, as
+        the hardware drivers send it: where ``v`` (within ``max_speed``) leads in ``horizon``
+        seconds (at least ``min_lead``), at least the braking distance of ``u`` when going
+        on the same way; ``v = 0``: the braking point. Not yet clamped to the limits."""
+        v = min(max(v, -self.max_speed), self.max_speed)  # also tames 1e308
+        braking = u * u / (2.0 * self.max_accel)
+        if v == 0.0:
+            return x + math.copysign(braking, u), abs(u)
+        reach = max(abs(v) * horizon, min_lead)
+        if u * v > 0.0:
+            reach = max(reach, braking)
+        return x + math.copysign(reach, v), abs(v)
+
     @classmethod
     def from_degrees(
         cls, min_deg: float, max_deg: float, speed_deg_s: float, accel_deg_s2: float
@@ -116,17 +132,6 @@ class SoftLimits:
     def axes(self) -> tuple[AxisLimits, AxisLimits, AxisLimits]:
         return (self.tilt, self.verg_dom, self.verg_nondom)
 
-    @classmethod
-    def from_sim(cls, lim: HeadLimits) -> SoftLimits:
-        """The simulator's limits (pursuit speed as the speed limit)."""
-        tilt = AxisLimits.from_degrees(
-            lim.tilt_min_deg, lim.tilt_max_deg, lim.pursuit_speed_deg, lim.accel_deg
-        )
-        verg = AxisLimits.from_degrees(
-            lim.verg_min_deg, lim.verg_max_deg, lim.pursuit_speed_deg, lim.accel_deg
-        )
-        return cls(tilt, verg, verg)
-
     def to_dict(self) -> dict[str, dict[str, float]]:
         return {name: ax.to_dict() for name, ax in zip(AXES, self.axes(), strict=True)}
 
@@ -141,6 +146,11 @@ class Head(Protocol):
     raises :class:`HeadFault` (or any exception of its serial layer) on failure; the safety
     layer catches it. Drivers may also offer ``reconnect()``, ``clear_faults()`` and
     ``close()``, used by :class:`~app.heads.safety.SafeHead` when present.
+
+    The one head type of the application: the image sources of :mod:`app.sources` take a
+    Head too (and use its ``read`` and ``command``). A driver is not thread-safe; a SafeHead
+    is (its bus thread is the only caller of the driver: the only lock around a head), so a
+    source, called from a capture thread and the tracker's, is given a SafeHead.
     """
 
     limits: SoftLimits
@@ -188,46 +198,18 @@ def status_dict(
     }
 
 
-class SimHeadAdapter:
-    """:class:`tracker.sim.head.SimHead` as a :class:`Head` that runs in wall-clock time.
+def command_values(cmd: HeadCommand) -> tuple[float, float, float]:
+    """``(tilt, verg_dom, verg_nondom)`` of a position or velocity command, for a driver.
 
-    Each call first advances the simulated head by the wall time elapsed since the previous
-    one, so that a :class:`~app.heads.safety.SafeHead` (watchdog included) sees it move as
-    a real head would.
-
-    Parameters
-    ----------
-    head : SimHead, optional
-        A new ``SimHead()`` if omitted.
-    clock : callable, optional
-        Time source (s); ``time.monotonic`` by default.
+    Raises
+    ------
+    HeadFault
+        Not retryable, if a value is not finite.
     """
-
-    def __init__(self, head: SimHead | None = None, clock: Any = time.monotonic) -> None:
-        self.head = head if head is not None else SimHead()
-        self.limits = SoftLimits.from_sim(self.head.limits)
-        self._clock = clock
-        self._t = clock()
-
-    def _advance(self) -> None:
-        now = self._clock()
-        self.head.advance(max(0.0, now - self._t))
-        self._t = now
-
-    def read(self) -> HeadState:
-        self._advance()
-        return self.head.read()
-
-    def command(self, cmd: HeadCommand) -> None:
-        self._advance()
-        self.head.command(cmd)
-
-    def stop(self) -> None:
-        self._advance()
-        self.head.stop()
-
-    def status(self) -> dict[str, Any]:
-        return status_dict("ok", "simulated head", protocol="sim")
+    values = (cmd.tilt, cmd.verg_dom, cmd.verg_nondom)
+    if not all(math.isfinite(v) for v in values):
+        raise HeadFault(f"non-finite command {cmd!r}", retryable=False)
+    return values
 
 
 class DigitalAxis:

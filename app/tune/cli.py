@@ -102,8 +102,7 @@ def _grid_cells(space: Any, points: int) -> Any:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     """Run ``otelo tune``; 0, or 2 with a one-line message for bad input."""
-    from app.replay import RecordingError
-
+    from .recordings import RecordingError
     from .space import SpaceError
     from .study import StudyError
 

@@ -1,6 +1,6 @@
 """What a study needs of a recording, and the two ways of re-running one under new parameters.
 
-This is the tuner's only door to the recordings (:mod:`app.replay`, :mod:`app.headless`).
+This is the tuner's only door to the recordings (:mod:`app.recordings`, :mod:`app.headless`).
 
 **Closed loop** where the source can be made again from what the recording holds: other
 weights would have moved the head elsewhere, so the run must be redone with the head obeying
@@ -16,7 +16,7 @@ the candidate's commands.
 
 **Open loop** otherwise (real cameras; a session's recording that started mid-run; a
 ``replay:``): the recorded images and encoder readings are fed to a tracker with the
-candidate parameters (:func:`app.replay.iter_rerun`, the review's re-run mode); the head is
+candidate parameters (:func:`app.recordings.iter_rerun`, the review's re-run mode); the head is
 not moved, the command it would give is what is scored. Recorded operator actions are *not*
 re-applied (that would force the operator's choices on the candidate): they are what the
 candidate's choices are compared with.
@@ -29,10 +29,12 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from app.recordings import RecordingError
 from tracker import FrameResult, Params
 
 __all__ = [
     "MODES",
+    "RecordingError",
     "OpenFrame",
     "TuneRecording",
     "attend_frames",
@@ -89,10 +91,10 @@ def describe(path: str | Path) -> TuneRecording:
 
     Raises
     ------
-    app.replay.RecordingError
+    RecordingError
         The file is no readable recording (the message says why).
     """
-    from app.replay import open_recording
+    from app.recordings import open_recording
 
     rec = open_recording(path)
     meta = rec.metadata
@@ -147,7 +149,7 @@ class OpenFrame:
 
 def iter_open(rec: TuneRecording, params: Params) -> Iterator[OpenFrame]:
     """The recorded frames re-run under ``params`` (operator actions not re-applied)."""
-    from app.replay import iter_rerun, open_recording
+    from app.recordings import iter_rerun, open_recording
 
     recording = open_recording(rec.path)
     for frame, res in iter_rerun(recording, params, operator=False):
@@ -156,7 +158,7 @@ def iter_open(rec: TuneRecording, params: Params) -> Iterator[OpenFrame]:
 
 def attend_frames(path: str) -> list[int]:
     """Tracker frame numbers of the recorded attend actions (for the agreement)."""
-    from app.replay import open_recording
+    from app.recordings import open_recording
 
     rec = open_recording(path)
     return [ev.frame for ev in rec.operator_actions if ev.action == "attend"]

@@ -35,15 +35,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from tracker.params import Params
-from tracker.types import HeadCommand, HeadState
+from tracker.types import AXES, HeadCommand, HeadState
 
 __all__ = ["HeadLimits", "SimHead", "SUBSTEP", "AXES"]
 
 SUBSTEP = 1e-3
 """Integration substep (s)."""
-
-AXES = ("tilt", "verg_dom", "verg_nondom")
-"""Axis order of every triple in this module."""
 
 _DEFAULTS = Params()
 
@@ -88,6 +85,12 @@ class HeadLimits:
         if axis == 0:
             return math.radians(self.tilt_min_deg), math.radians(self.tilt_max_deg)
         return math.radians(self.verg_min_deg), math.radians(self.verg_max_deg)
+
+    def ranges_deg(self) -> dict[str, tuple[float, float]]:
+        """Angle range (degrees) of each axis, by the names of :data:`AXES`."""
+        tilt = (self.tilt_min_deg, self.tilt_max_deg)
+        verg = (self.verg_min_deg, self.verg_max_deg)
+        return {"tilt": tilt, "verg_dom": verg, "verg_nondom": verg}
 
 
 def _brake_speed(dist: float, accel: float, dt: float) -> float:

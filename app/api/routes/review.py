@@ -44,9 +44,24 @@ def review_state(session: SessionDep) -> Response:
     summary="Re-run the recording under the recorded and the current parameters",
 )
 def review_compare(session: SessionDep) -> Response:
-    """app.report.compare: frames where selection, tracking or motion differ, and both
+    """app.recordings.report.compare: frames where selection, tracking or motion differ, and both
     runs' reorientations and per-target lock-on tables (a: recorded, b: current)."""
     return reply(session.review_compare())
+
+
+@router.get(
+    "/api/review/compare.md",
+    summary="The comparison as a markdown report listing every differing frame (download)",
+    response_class=Response,
+)
+def review_compare_md(session: SessionDep) -> Response:
+    """:func:`app.recordings.report.format_compare_md` of ``/api/review/compare``: both
+    parameter sets, both runs' tables and every frame where they differ."""
+    return Response(
+        session.review_compare_md(),
+        media_type="text/markdown; charset=utf-8",
+        headers={"Content-Disposition": 'attachment; filename="compare.md"'},
+    )
 
 
 def _add_action(action: str, model: type[Any]) -> None:

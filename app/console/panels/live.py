@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from app.overlay import LAYERS, legend
+from app.render import OVERLAYS
 
 from .base import NONE, Ui
 
@@ -23,7 +23,9 @@ class LivePanel:
             "dominant camera's image in the 3-D view) to attend to it."
         )
         self.md_attending = gui.add_markdown("", visible=False)
-        self.num_frame = gui.add_number("frame", 0, disabled=True, hint="Frames done (live)")
+        self.num_frame = gui.add_number(
+            "frame", 0, disabled=True, hint="Engine frame of the latest result (as on the images)"
+        )
         self.md_status = gui.add_markdown("")
         self.btn_run = gui.add_button_group("Run", ("Pause", "Resume", "Step", "Reset"))
         self.btn_run.on_click(self._on_run)
@@ -31,6 +33,11 @@ class LivePanel:
             "Force static search", hint="Empty the dynamic list and return to static search"
         )
         self.btn_static.on_click(lambda _e: ui.call(session.static_search))
+        self.btn_home = gui.add_button(
+            "Home", hint="Send the head to the centre (every axis at 0°); static search there"
+        )
+        self.btn_home.on_click(lambda e: ui.call(session.home, client=e))
+        self.md_limits = gui.add_markdown("", visible=False)
         self.dd_source = gui.add_dropdown(
             "source",
             tuple(session.sources()),
@@ -46,10 +53,10 @@ class LivePanel:
             )
             self.btn_attend = gui.add_button_group("attend", ("Attend", "Release"))
             self.btn_attend.on_click(self._on_attend)
-        texts = legend(self.ui.session.params)
+        texts = OVERLAYS.legend(self.ui.session.params)
         with gui.add_folder("Overlays"):
             self.layer_boxes = {
-                name: gui.add_checkbox(name, True, hint=texts.get(name, name)) for name in LAYERS
+                name: gui.add_checkbox(name, True, hint=texts[name]) for name in OVERLAYS.names()
             }
         with gui.add_folder("Legend"):
             lines = ["Display: **non-dominant (right) | dominant (left)**, as in the paper.", ""]
@@ -177,6 +184,11 @@ class LivePanel:
         )
         if self.md_status.content != txt:
             self.md_status.content = txt
+        warn = session.limit_warnings(res) if res is not None else []
+        text = "  \n".join(f"⚠ **near a limit**: {w}" for w in warn)
+        if self.md_limits.content != text:
+            self.md_limits.content = text
+            self.md_limits.visible = bool(text)
 
     def push_targets(self, res: Any) -> None:
         """The attend dropdown: the targets of the latest frame."""

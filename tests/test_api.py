@@ -269,17 +269,28 @@ def test_reset_params(client, session) -> None:
     assert r.json()["detail"][0]["field"] == "group"
     assert "attention" in r.json()["detail"][0]["message"]
     r = client.post("/api/params/reset")
-    assert r.status_code == 200 and r.json()["params"] == Params().to_dict()
-    assert session.params == Params()
+    assert r.status_code == 200 and r.json()["params"] == Params.preset("paper").to_dict()
+    assert session.params == Params.preset("paper") and session.params.stabilisation == "encoders"
+    # back to the start-up set: at 25 fps the preset 25fps (min_occurrences 12, not 3)
+    r = client.post("/api/params/reset?to=start-up")
+    assert r.status_code == 200 and session.params == Params.preset("25fps")
+    assert session.params.min_occurrences == 12
+    r = client.post("/api/params/reset?to=factory")
+    assert r.status_code == 422 and r.json()["detail"][0]["field"] == "to"
+    assert session.params == Params.preset("25fps")  # refused: nothing changed
 
 
 def test_presets(client, session, tmp_path) -> None:
-    assert client.get("/api/presets").json() == {"presets": []}
+    assert client.get("/api/presets").json() == {"presets": [], "builtin": ["paper", "25fps"]}
+    r = client.post("/api/presets/paper/load")  # a built-in preset, not saved
+    assert r.status_code == 200 and session.params == Params.preset("paper")
+    r = client.post("/api/presets/25fps")  # a built-in name cannot be saved over
+    assert r.status_code == 422 and r.json()["detail"][0]["field"] == "name"
     client.patch("/api/params", json={"a3": 0.42})
     r = client.post("/api/presets/lab 1")
     assert r.status_code == 200 and r.json()["presets"] == ["lab 1"]
     assert json.loads((tmp_path / "lab 1.json").read_text())["a3"] == 0.42
-    assert client.get("/api/presets").json() == {"presets": ["lab 1"]}
+    assert client.get("/api/presets").json()["presets"] == ["lab 1"]
     client.patch("/api/params", json={"a3": 0.1})
     r = client.post("/api/presets/lab 1/load")
     assert r.status_code == 200 and r.json()["params"]["a3"] == 0.42

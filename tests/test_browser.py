@@ -117,18 +117,18 @@ def test_a3_slider_changes_params_and_the_density_plot(page: Page, servers) -> N
     assert _wait(lambda: len(_density_plot_values(page)) > 0, timeout=10)
     assert max(_density_plot_values(page)) <= 0.3 + 1e-9  # a3 = 0.3 and dens <= 1
     page.get_by_role("tab", name="Parameters").click()
-    slider = _control(page, "a3").locator('[role="slider"]')
+    slider = _control(page, "a3 density weight").locator('[role="slider"]')
     slider.focus()
     t0 = time.monotonic()
-    page.keyboard.press("End")  # a3 to its maximum, 100
+    page.keyboard.press("End")  # a3 to the top of its tuning range, 2
     got = _wait(
-        lambda: api.get("/api/params").json()["params"]["a3"] == 100.0, timeout=1.0, every=0.02
+        lambda: api.get("/api/params").json()["params"]["a3"] == 2.0, timeout=1.0, every=0.02
     )
     assert got, "GET /api/params must show the slider's value within 1 s"
     assert time.monotonic() - t0 <= 1.0 + 0.1
     page.get_by_role("tab", name="Attention").click()
-    # the weighted density term follows: a3 dens exceeds 0.3 once a3 = 100
-    assert _wait(lambda: max(_density_plot_values(page), default=0) > 1.0, timeout=5)
+    # the weighted density term follows: a3 dens exceeds 0.3 once a3 = 2 (dens > 0.15)
+    assert _wait(lambda: max(_density_plot_values(page), default=0) > 0.3 + 1e-6, timeout=5)
     page.screenshot(path=str(ARTIFACTS / "console-attention.png"))
 
 
@@ -138,9 +138,38 @@ def test_put_params_moves_the_slider(page: Page, servers) -> None:
     body["a3"] = 0.5
     assert api.put("/api/params", json=body).status_code == 200
     page.get_by_role("tab", name="Parameters").click()
-    slider = _control(page, "a3").locator('[role="slider"]')
+    slider = _control(page, "a3 density weight").locator('[role="slider"]')
     assert _wait(lambda: float(slider.get_attribute("aria-valuenow")) == 0.5, timeout=3)
     page.screenshot(path=str(ARTIFACTS / "console-parameters.png"))
+
+
+def test_a_20_px_drag_tunes_a3_finely_and_the_box_takes_any_allowed_value(
+    page: Page, servers
+) -> None:
+    from tracker.controls import CONTROLS
+
+    api = _api(servers)
+    page.get_by_role("tab", name="Parameters").click()
+    tune = CONTROLS["a3"]
+    slider = _control(page, "a3 density weight").locator('[role="slider"]')
+    before = api.get("/api/params").json()["params"]["a3"]
+    box = slider.bounding_box()
+    assert box is not None
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 10, y)
+    page.mouse.move(x + 20, y)
+    page.mouse.up()
+    moved = _wait(lambda: (a := api.get("/api/params").json()["params"]["a3"]) != before and a)
+    assert moved, "the drag changed a3"
+    assert 0 < moved - before <= 0.1 * (tune.hi - tune.lo)  # 0.4 of the range -2..2
+    exact = _control(page, "a3 (exact)")
+    exact.fill("37.5")  # outside the tuning range, inside the allowed -100..100
+    exact.press("Enter")
+    assert _wait(lambda: api.get("/api/params").json()["params"]["a3"] == 37.5, timeout=3)
+    assert _wait(lambda: float(slider.get_attribute("aria-valuenow")) == tune.hi, timeout=3)
+    api.patch("/api/params", json={"a3": before})
 
 
 def test_choosing_a_target_makes_it_the_tracked_one(page: Page, servers) -> None:

@@ -132,7 +132,7 @@ def test_rerun_weight_change_follows_compare(setup) -> None:
     session = handle.session
     assert session.reviewing
     base = rec.initial_params.to_dict()
-    cmp = compare(rec, None, Params.from_dict({**base, "a3": 100.0}))  # a3 slider at its End
+    cmp = compare(rec, None, Params.from_dict({**base, "a3": 100.0}))  # typed in the a3 box
     diffs = [
         d
         for d in cmp["differences"]
@@ -155,9 +155,9 @@ def test_rerun_weight_change_follows_compare(setup) -> None:
     cmd = page.locator("p", has_text="command the tracker would give")
     assert _wait(lambda: _shows_frame(page, k, n) and want_a in cmd.first.inner_text(), 10)
     page.get_by_role("tab", name="Parameters").click()
-    a3 = _control(page, "a3").locator('[role="slider"]')
-    a3.focus()
-    page.keyboard.press("End")
+    box = _control(page, "a3 (exact)")  # any allowed value, beyond the slider's tuning range
+    box.fill("100")
+    box.press("Enter")
     assert _wait(lambda: session.params.a3 == 100.0, 3)
     assert session.review_wait(20)
     assert session.latest().result.selected_id == d["b"]["selected_id"]

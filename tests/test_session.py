@@ -6,7 +6,7 @@ import pytest
 
 from app.recordings import open_recording, reproduces
 from app.session import Session, SessionError
-from tracker import ParamError
+from tracker import ParamError, Params
 
 
 def _wait(cond, timeout: float = 10.0) -> bool:
@@ -61,7 +61,7 @@ def test_presets_round_trip_and_names_are_confined(tmp_path) -> None:
     s.set_params({"a3": 0.45, "q": 5.0})
     s.save_preset("fast pursuit")
     s.reset_params()
-    assert s.params.a3 == 0.3
+    assert s.params.a3 == 0.3 and s.params == Params.preset("paper")
     s.load_preset("fast pursuit")
     assert s.params.a3 == 0.45 and s.params.q == 5.0
     assert s.list_presets() == ["fast pursuit"]

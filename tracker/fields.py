@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from .controls import control_of
+
 __all__ = ["GROUPS", "ParamError", "FieldInfo", "param", "check", "field_info"]
 
 GROUPS: dict[str, str] = {
@@ -40,7 +42,10 @@ class ParamError(ValueError):
 
 @dataclass(frozen=True)
 class FieldInfo:
-    """Metadata of one parameter, for building a control."""
+    """Metadata of one parameter, for building a control: its allowed range (``min``,
+    ``max``: what the tracker accepts) and, from :mod:`tracker.controls`, a ``label`` in words
+    with the unit and the slider's tuning range ``tune_min..tune_max``, ``step`` and ``log``
+    scale."""
 
     name: str
     group: str
@@ -52,6 +57,11 @@ class FieldInfo:
     description: str
     choices: tuple[str, ...] = ()
     odd: bool = False
+    label: str = ""
+    tune_min: float | None = None
+    tune_max: float | None = None
+    step: float | None = None
+    log: bool = False
 
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -87,6 +97,7 @@ def param(
 def field_info(f: dataclasses.Field) -> FieldInfo:
     """The metadata of one :func:`param` field."""
     m = f.metadata
+    ctl = control_of(f.name)
     return FieldInfo(
         name=f.name,
         group=m["group"],
@@ -98,6 +109,11 @@ def field_info(f: dataclasses.Field) -> FieldInfo:
         description=m["description"],
         choices=tuple(m["choices"]),
         odd=bool(m["odd"]),
+        label=ctl.label,
+        tune_min=ctl.lo,
+        tune_max=ctl.hi,
+        step=ctl.step,
+        log=ctl.log,
     )
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from tracker import FrameResult, ParamError, Params
+from tracker.params import PRESETS
 
 from ..loop import Runner
 from .errors import SessionError
@@ -224,9 +225,14 @@ class Session(ReviewControls, RecordingControls):
         self._emit("params", new.to_dict())
         return new
 
-    def reset_params(self, group: str | None = None) -> Params:
-        """Back to the paper's values, for every field or one group of fields."""
-        paper = Params()
+    def reset_params(self, group: str | None = None, to: str = "paper") -> Params:
+        """Back to the paper's values (``to="paper"``: :data:`tracker.params.PAPER`, the
+        preset ``paper``) or to the set the session started with (``to="start-up"``), for
+        every field or one group of fields."""
+        targets = {"paper": Params.preset("paper"), "start-up": self._initial}
+        if to not in targets:
+            raise SessionError("to", f"must be one of {list(targets)}; got {to!r}")
+        paper = targets[to]
         if group is None:
             return self._apply(paper)
         names = [f.name for f in Params.fields_info() if f.group == group]
@@ -240,15 +246,24 @@ class Session(ReviewControls, RecordingControls):
         """The saved presets' names."""
         return self._presets.names()
 
+    @staticmethod
+    def builtin_presets() -> list[str]:
+        """The built-in presets' names (:data:`tracker.params.PRESETS`: ``paper``, ``25fps``)."""
+        return list(PRESETS)
+
     def save_preset(self, name: str) -> Path:
-        """Save the current parameters as preset ``name``; its file."""
+        """Save the current parameters as preset ``name``; its file. A built-in preset's name
+        is refused (it would hide the built-in set)."""
+        if name in PRESETS:
+            raise SessionError("name", f"{name!r} is a built-in preset; choose another name")
         path = self._presets.save(name, self.params)
         self._emit("presets", self.list_presets())
         return path
 
     def load_preset(self, name: str) -> Params:
-        """Make preset ``name`` the current parameters."""
-        new = self._apply(self._presets.load(name))
+        """Make preset ``name`` (saved, or built-in) the current parameters."""
+        saved = name not in PRESETS or name in self._presets.names()
+        new = self._apply(self._presets.load(name) if saved else Params.preset(name))
         self._operator("preset", name=name)
         return new
 

@@ -70,20 +70,27 @@ def patch_params(session: SessionDep, body: JsonObject) -> Response:
     return _params_reply(session, session.set_params(body))
 
 
-@router.post("/api/params/reset", summary="Back to the paper's values")
+@router.post("/api/params/reset", summary="Back to the paper's values (or the start-up set)")
 def reset_params(
     session: SessionDep,
     group: Annotated[
         str | None,
         Query(description=f"one of {list(GROUPS)}", json_schema_extra={"enum": list(GROUPS)}),
     ] = None,
+    to: Annotated[
+        str,
+        Query(
+            description="paper (the preset paper) or start-up (the set the console started with)",
+            json_schema_extra={"enum": ["paper", "start-up"]},
+        ),
+    ] = "paper",
 ) -> Response:
-    return _params_reply(session, session.reset_params(group))
+    return _params_reply(session, session.reset_params(group, to))
 
 
-@router.get("/api/presets", summary="Names of the saved presets")
+@router.get("/api/presets", summary="Names of the saved and of the built-in presets")
 def list_presets(session: SessionDep) -> Response:
-    return reply({"presets": session.list_presets()})
+    return reply({"presets": session.list_presets(), "builtin": session.builtin_presets()})
 
 
 @router.post("/api/presets/{name}", summary="Save the current parameters")

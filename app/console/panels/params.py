@@ -1,8 +1,11 @@
 """Tab Parameters: a control for every field of :class:`tracker.Params` (grouped as SPEC.md),
-reset to the paper's values, presets.
+reset to the paper's values or to the start-up set, presets (built-in and saved).
 
-The controls come from ``Params.fields_info()`` (range, unit, description, paper value): a
-new field gets its control without a line here.
+The controls come from ``Params.fields_info()`` (label, allowed and tuning ranges, unit,
+description, paper value; :mod:`tracker.controls`): a new field gets its control without a
+line here. A number field has a slider over its tuning range (over the value's log10 where
+the field is on a log scale) and a number box, ``<name> (exact)``, taking any allowed value
+with its full precision.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from dataclasses import dataclass
 from typing import Any
 
 from app.session import SessionError
@@ -32,8 +36,16 @@ class ParamsPanel:
         self._error_text = ""
         self._last_refusal: dict[str, float] = {}
         self.md_param_error = gui.add_markdown("", visible=False)
-        self.btn_reset_all = gui.add_button("Reset all to paper", hint="session.reset_params()")
+        self.btn_reset_all = gui.add_button(
+            "Reset all to paper", hint="Every field to the paper's value (the preset paper)"
+        )
         self.btn_reset_all.on_click(lambda e: ui.call(session.reset_params, client=e))
+        self.btn_reset_start = gui.add_button(
+            "Reset all to start-up set", hint="Every field to the set the console started with"
+        )
+        self.btn_reset_start.on_click(
+            lambda e: ui.call(session.reset_params, None, "start-up", client=e)
+        )
         with gui.add_folder("Presets"):
             self._build_presets(gui)
         params = session.params
@@ -52,8 +64,8 @@ class ParamsPanel:
         self.txt_preset = gui.add_text("preset name", "my preset")
         self.btn_save = gui.add_button("Save preset")
         self.btn_save.on_click(self._on_save_preset)
-        names = self.ui.session.list_presets() or [NONE]
-        self.dd_preset = gui.add_dropdown("preset", tuple(names), initial_value=names[0])
+        names = self._preset_options()
+        self.dd_preset = gui.add_dropdown("preset", names, initial_value=names[0])
         self.btn_load = gui.add_button("Load preset")
         self.btn_load.on_click(self._on_load_preset)
 
@@ -64,58 +76,54 @@ class ParamsPanel:
             self.ui.notify(event.client, "Preset saved", f"{name} -> {out}", color="green")
             self.ui.mark("presets")
 
+    def _preset_options(self) -> tuple[str, ...]:
+        """The dropdown's options: the built-in presets, then the saved ones."""
+        session = self.ui.session
+        return tuple(f"{n}{BUILTIN}" for n in session.builtin_presets()) + tuple(
+            session.list_presets()
+        )
+
     def _on_load_preset(self, event: Any) -> None:
-        name = self.dd_preset.value
+        name = self.dd_preset.value.removesuffix(BUILTIN)
         if name == NONE:
             return
         self.ui.call(self.ui.session.load_preset, name, client=event)
 
-    def _control(self, gui: Any, f: Any, params: Params) -> Any:
-        """The control of field ``f`` (checkbox, dropdown or slider) and its callback."""
+    def _control(self, gui: Any, f: Any, params: Params) -> Field:
+        """The controls of field ``f`` (checkbox, dropdown, or slider and number box) and
+        their callbacks."""
         value = getattr(params, f.name)
-        label = f"{f.name} [{f.unit}]" if f.unit else f.name
-        hint = f.description
+        label = f.label or f.name
+        hint = f"{f.name}: {f.description}"
         if f.type in ("float", "int"):
-            hint += f". Range [{f.min:g}, {f.max:g}] {f.unit}".rstrip()
+            hint += f". Allowed [{f.min:g}, {f.max:g}] {f.unit}".rstrip()
         hint += f"; paper: {f.default!r}"
         if f.type == "bool":
             h = gui.add_checkbox(label, bool(value), hint=hint)
+            ctl = Field(f, h)
         elif f.type == "choice":
             h = gui.add_dropdown(label, tuple(f.choices), initial_value=value, hint=hint)
-        elif f.type == "int":
-            step = 2 if f.odd else 1
-            h = gui.add_slider(label, int(f.min), int(f.max), step, int(value), hint=hint)
+            ctl = Field(f, h)
         else:
-            step = nice_step(f.min, f.max)
-            h = gui.add_slider(
-                label, float(f.min), float(f.max), float(step), float(value), hint=hint
-            )
-            try:
-                h.precision = min(6, max(int(h.precision), _decimals(step) + 2))
-            except Exception:  # noqa: BLE001 - display precision only
-                pass
-        h.on_update(lambda e, name=f.name, kind=f.type: self._on_param(name, kind, e))
-        return h
+            ctl = Field(f, _slider(gui, f, label, value, hint), _box(gui, f, value, hint))
+        for h in ctl.handles():
+            h.on_update(lambda e, c=ctl, src=h: self._on_param(c, src, e))
+        return ctl
 
-    def _on_param(self, name: str, kind: str, event: Any) -> None:
-        handle = self._handles.get(name)
-        if handle is None:
-            return
+    def _on_param(self, ctl: Field, src: Any, event: Any) -> None:
         session = self.ui.session
+        name = ctl.info.name
         with self._lock:
-            value = handle.value
+            value = ctl.value_of(src)
             if _same(value, getattr(session.params, name)):
                 return  # the echo of a server-side update, or no change
-            if kind == "int":
-                value = int(round(float(value)))
-            elif kind == "float":
-                value = float(f"{float(value):.10g}")
             try:
                 session.set_params({name: value})
             except (ParamError, SessionError, ValueError) as exc:
                 self._refused(name, exc, event)
-                handle.value = getattr(session.params, name)
+                ctl.show(getattr(session.params, name))
                 return
+            ctl.show(value, but=src)
             self._set_error("")
 
     def _refused(self, name: str, exc: Exception, event: Any) -> None:
@@ -135,21 +143,97 @@ class ParamsPanel:
         """Every control to the session's parameters."""
         params = self.ui.session.params
         with self._lock:
-            for name, h in self._handles.items():
-                v = getattr(params, name)
-                if not _same(h.value, v):
-                    h.value = v
+            for name, ctl in self._handles.items():
+                ctl.show(getattr(params, name))
         if self._error_text:
             self._set_error("")
 
     def sync_presets(self) -> None:
         """The preset dropdown's names."""
-        names = tuple(self.ui.session.list_presets()) or (NONE,)
+        names = self._preset_options()
         if tuple(self.dd_preset.options) != names:
             current = self.dd_preset.value
             self.dd_preset.options = names
             if current in names:
                 self.dd_preset.value = current
+
+
+BUILTIN = " (built-in)"
+"""Suffix of a built-in preset's name in the preset dropdown."""
+
+
+@dataclass
+class Field:
+    """The controls of one field: its main handle (slider, checkbox or dropdown) and, for a
+    number, the exact-value box; the slider of a log-scale field holds log10 of the value."""
+
+    info: Any
+    main: Any
+    box: Any = None
+
+    def handles(self) -> tuple[Any, ...]:
+        return (self.main,) if self.box is None else (self.main, self.box)
+
+    def value_of(self, handle: Any) -> Any:
+        """The field's value as ``handle`` gives it (the slider's log undone, ints rounded)."""
+        f, v = self.info, handle.value
+        if f.type == "int":
+            return int(round(float(v)))
+        if f.type == "float":
+            if handle is self.main and f.log:
+                v = 10.0 ** float(v)
+            return float(f"{float(v):.10g}")
+        return v
+
+    def show(self, value: Any, but: Any = None) -> None:
+        """Every handle (except ``but``) to ``value``; a slider clamped to its range."""
+        for h in self.handles():
+            if h is but:
+                continue
+            shown = _slider_value(self.info, value) if h is self.main and self.box else value
+            if not _same(h.value, shown):
+                h.value = shown
+
+
+def _slider_value(f: Any, value: float) -> float:
+    """Where ``value`` sits on field ``f``'s slider (log10 on a log scale), clamped to the
+    tuning range."""
+    lo, hi = (f.tune_min, f.tune_max) if f.tune_min is not None else (f.min, f.max)
+    v = min(max(float(value), lo), hi)
+    return math.log10(v) if f.log else (int(v) if f.type == "int" else v)
+
+
+def _slider(gui: Any, f: Any, label: str, value: Any, hint: str) -> Any:
+    """A slider over ``f``'s tuning range (log10 of it on a log scale)."""
+    lo, hi = (f.tune_min, f.tune_max) if f.tune_min is not None else (f.min, f.max)
+    if f.type == "int":
+        step = 2 if f.odd else max(1, int(f.step or 1))
+        return gui.add_slider(label, int(lo), int(hi), step, _slider_value(f, value), hint=hint)
+    if f.log:
+        lo, hi = math.log10(lo), math.log10(hi)
+        step = nice_step(lo, hi)
+        label = f"{label} (log10)"
+    else:
+        step = float(f.step) if f.step else nice_step(lo, hi)
+    h = gui.add_slider(label, float(lo), float(hi), float(step), _slider_value(f, value), hint=hint)
+    try:
+        h.precision = min(6, max(int(h.precision), _decimals(step) + 1))
+    except Exception:  # noqa: BLE001 - display precision only
+        pass
+    return h
+
+
+def _box(gui: Any, f: Any, value: Any, hint: str) -> Any:
+    """The exact-value box of a number field: any allowed value, full precision."""
+    step = 1 if f.type == "int" else 1e-7
+    return gui.add_number(
+        f"{f.name} (exact)",
+        value,
+        min=f.min,
+        max=f.max,
+        step=step,
+        hint="Any allowed value. " + hint,
+    )
 
 
 def _same(a: Any, b: Any) -> bool:

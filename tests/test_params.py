@@ -279,3 +279,26 @@ def test_replace_validated_and_all_or_nothing():
         p.replace(l_ac=math.nan)
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.f_u = 1.0  # type: ignore[misc]
+
+
+def test_every_field_has_a_label_and_a_tuning_range_inside_its_allowed_range() -> None:
+    from tracker.controls import CONTROLS
+    from tracker.params import PRESETS
+
+    infos = {f.name: f for f in Params.fields_info()}
+    assert set(CONTROLS) == set(infos)  # no field without a control, none stale
+    for name, f in infos.items():
+        assert f.label and f.label != name, name  # words, not the field's name
+        if f.type not in ("float", "int"):
+            assert f.tune_min is None, name
+            continue
+        assert f.min <= f.tune_min < f.tune_max <= f.max, name
+        span = f.tune_max - f.tune_min
+        assert f.step is not None and 0 < f.step <= (span / 2 if f.type == "int" else span / 10)
+        assert not f.log or f.tune_min > 0, name
+        for preset in PRESETS:  # every built-in set sits inside the slider's range
+            assert f.tune_min <= getattr(Params.preset(preset), name) <= f.tune_max, (name, preset)
+    # the weights are tunable: a3's slider spans 4, not its allowed 200
+    a3 = infos["a3"]
+    assert (a3.tune_min, a3.tune_max, a3.label) == (-2.0, 2.0, "a3 density weight")
+    assert infos["l_ac"].log and infos["motion_threshold"].label == "motion threshold [grey levels]"

@@ -49,7 +49,7 @@ CONTROLS: dict[str, Control] = {
     "fixation_region": Control("fixation region side [px]", 2, 60, 1),
     "test_window": Control("test window side [px]", 4, 120, 1),
     # 1. motion detection (eq. 1)
-    "stabilisation": Control("stabilisation"),
+    "stabilisation": Control("stabilisation of eq. 1"),
     "max_registration_shift": Control("largest registration correction [px]", 0.0, 20.0, 0.1),
     "edge_tolerance": Control("edge tolerance [px]", 0.0, 3.0, 0.05),
     "shift_tolerance": Control("shift tolerance [px]", 0.0, 3.0, 0.05),
@@ -84,7 +84,7 @@ CONTROLS: dict[str, Control] = {
     "a3": Control("a3 density weight", -2.0, 2.0, 0.01),
     "a4": Control("a4 timer decay [1/frame]", -0.2, 0.2, 0.001),
     "a5": Control("a5 disparity weight [x disp/W]", -5.0, 5.0, 0.05),
-    "timer_unit": Control("timer unit"),
+    "timer_unit": Control("timer counts"),
     "min_occurrences": Control("occurrences before a saccade [frames]", 1, 30, 1),
     "fragment_rule": Control("fragments stay with the tracked target"),
     "fragment_gap": Control("fragment gap [px]", 0.0, 20.0, 0.5),

@@ -107,6 +107,22 @@ class HeadCommand:
             },
         }
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> HeadCommand:
+        """The inverse of :meth:`to_dict`."""
+        counts = d.get("counts", {})
+        return cls(
+            kind=d["kind"],
+            tilt=d["tilt"],
+            verg_dom=d["verg_dom"],
+            verg_nondom=d["verg_nondom"],
+            counts=(
+                counts.get("tilt", 0),
+                counts.get("verg_dom", 0),
+                counts.get("verg_nondom", 0),
+            ),
+        )
+
 
 @dataclass(frozen=True, slots=True)
 class Uncertainty:
@@ -123,6 +139,11 @@ class Uncertainty:
 
     def to_dict(self) -> dict[str, Any]:
         return {"lam1": self.lam1, "lam2": self.lam2, "u": list(self.u), "v": list(self.v)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Uncertainty:
+        """The inverse of :meth:`to_dict`."""
+        return cls(d["lam1"], d["lam2"], tuple(d["u"]), tuple(d["v"]))
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,6 +208,30 @@ class Target:
             if self.pattern_velocity is None
             else list(self.pattern_velocity),
         }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Target:
+        """The inverse of :meth:`to_dict`."""
+        u = d.get("uncertainty")
+        return cls(
+            id=d["id"],
+            centroid=tuple(d["centroid"]),
+            npix=d["npix"],
+            density=d["density"],
+            bbox=tuple(d["bbox"]),
+            velocity=tuple(d["velocity"]),
+            disparity=d["disparity"],
+            disparity_v=d["disparity_v"],
+            occurrences=d["occurrences"],
+            timer=d["timer"],
+            terms=dict(d["terms"]),
+            raw=dict(d["raw"]),
+            interest=d["interest"],
+            new=d["new"],
+            ssd=d.get("ssd"),
+            uncertainty=None if u is None else Uncertainty.from_dict(u),
+            pattern_velocity=_tuple(d.get("pattern_velocity")),
+        )
 
 
 @dataclass(frozen=True)
@@ -263,3 +308,33 @@ class FrameResult:
             d["moving_weight"] = self.moving_weight.tolist()
             d["moving_target"] = self.moving_target.tolist()
         return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> FrameResult:
+        """The inverse of ``to_dict(moving=True)`` (a recorded result, every field as it was
+        recorded; without the moving elements they are empty)."""
+        xy = np.asarray(d.get("moving_xy", []), dtype=float).reshape(-1, 2)
+        return cls(
+            frame=d["frame"],
+            t=d["t"],
+            processed=d["processed"],
+            motion=d["motion"],
+            targets=tuple(Target.from_dict(t) for t in d["targets"]),
+            selected_id=d["selected_id"],
+            tracked_id=d["tracked_id"],
+            command=HeadCommand.from_dict(d["command"]),
+            reorientation=d["reorientation"],
+            held=d["held"],
+            head=HeadState(**d["head"]),
+            filtered_centroid=_tuple(d["filtered_centroid"]),
+            fixation_error=_tuple(d["fixation_error"]),
+            image_size=tuple(d["image_size"]),
+            stage_ms=dict(d.get("stage_ms", {})),
+            moving_xy=xy,
+            moving_weight=np.asarray(d.get("moving_weight", []), dtype=np.int32),
+            moving_target=np.asarray(d.get("moving_target", []), dtype=np.int32),
+        )
+
+
+def _tuple(v: Any) -> tuple | None:
+    return None if v is None else tuple(v)

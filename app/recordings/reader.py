@@ -31,10 +31,12 @@ from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import NonSeekingReader, make_reader
 from mcap.records import Message
 
-from app.results import result_from_dict
 from tracker import FrameResult, HeadState, Params
 
 from .schema import TOPICS
+
+result_from_dict = FrameResult.from_dict
+"""A recorded result dict back to a :class:`tracker.FrameResult` (its ``from_dict``)."""
 
 __all__ = [
     "RecordingError",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -37,6 +38,7 @@ from app.recordings.report import (
     format_md,
     report,
 )
+from tests.chromium import ARTIFACTS
 from tracker import Params
 from tracker.sim import Simulator
 
@@ -329,6 +331,9 @@ def test_cli_report_and_replay(run: Run, tmp_path: Path, capsys: pytest.CaptureF
     assert png is not None and (png.shape[1], png.shape[0]) == (1100, 1300)  # 11 x 13 in
     assert (png < 128).any(axis=2).mean() > 0.01  # curves were drawn, not a blank page
     assert cv2.imread(str(tmp_path / "p" / "b-lock-on.png")) is not None
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)  # kept to be looked at
+    for name in ("b-figure11.png", "b-lock-on.png"):
+        shutil.copy(tmp_path / "p" / name, ARTIFACTS / f"report-{name}")
 
     out = tmp_path / "replay.json"
     ns = _cli(["replay", str(run.path), "--json", str(out)])
@@ -399,9 +404,6 @@ def test_compare_two_parameter_sets(run: Run) -> None:
 
 
 def test_report_plots_as_pdf_that_pdftoppm_renders(run: Run, tmp_path: Path) -> None:
-    import shutil
-    import subprocess
-
     ns = _cli(["report", str(run.path), "--plots", str(tmp_path), "--format", "pdf"])
     assert ns.func(ns) == 0
     pdf = tmp_path / "b-figure11.pdf"

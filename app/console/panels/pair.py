@@ -18,10 +18,13 @@ from app.render import draw_frame_code, render_view, to_jpeg
 from ..views import api_base_js
 from .base import Ui
 
-__all__ = ["PANEL_WIDTH", "PAIR_SIZES", "PairPanel"]
+__all__ = ["PANEL_WIDTH", "PAIR_SIZES", "FIT_PANEL_WIDTH", "PairPanel"]
 
 PANEL_WIDTH = 320
 """Display width of each image of the pair at size "1x" (css px; 2x a 160x120 source)."""
+
+FIT_PANEL_WIDTH = 760
+"""Width (css px) of the pair's panel when "fit" is chosen; the user may resize it."""
 
 PAIR_SIZES: dict[str, float | None] = {"1x": 1.0, "2x": 2.0, "3x": 3.0, "fit": None}
 """Display sizes of the pair: multiples of :data:`PANEL_WIDTH` per image, or "fit" (both
@@ -47,11 +50,15 @@ class PairPanel:
         self._place()
 
     def _place(self) -> None:
-        """Float the panel at a size holding the pair at :attr:`size` ("fit": as it is)."""
+        """Float the panel at a size holding the pair at :attr:`size`; "fit" starts at
+        :data:`FIT_PANEL_WIDTH` (the canvas beside the controls at 1280 px), and the pair
+        then follows the panel as it is resized."""
         k = PAIR_SIZES.get(self.size)
-        if k is None:
-            return
         w, h = self.ui.image_size
+        if k is None:
+            width = (FIT_PANEL_WIDTH - 52) / 2
+            self.panel.float(x=8, y=8, width=FIT_PANEL_WIDTH, height=int(width * h / w) + 150)
+            return
         width = k * PANEL_WIDTH
         self.panel.float(x=8, y=8, width=2 * width + 44, height=int(width * h / w) + 150)
 

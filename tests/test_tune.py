@@ -263,7 +263,7 @@ def test_api_refuses_bad_studies(recs, tmp_path) -> None:
     for body, field, words in [
         ({"recordings": ["b1"], "trials": 0}, "trials", "greater than or equal to 1"),
         ({"recordings": []}, "recordings", "at least 1"),
-        ({"recordings": ["nope"]}, "recordings", "nope"),
+        ({"recordings": ["-x"]}, "recordings.0", "pattern"),
         ({"recordings": ["b1"], "space": ["zz"]}, "zz", "unknown parameter"),
         ({"recordings": ["b1"], "objective": "fun"}, "objective", "composite"),
     ]:
@@ -271,5 +271,7 @@ def test_api_refuses_bad_studies(recs, tmp_path) -> None:
         assert r.status_code == 422, (body, r.text)
         detail = r.json()["detail"][0]
         assert detail["field"] == field and words in detail["message"], (body, detail)
+    r = client.post("/api/tune", json={"recordings": ["nope"]})
+    assert r.status_code == 404 and r.json()["detail"][0]["field"] == "recordings"
     assert client.get("/api/tune/7").status_code == 404
     assert client.get("/api/tune").json() == {"studies": []}

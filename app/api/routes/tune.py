@@ -12,12 +12,13 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from app import bodies
+from app.recordings import ID_PATTERN, CatalogError
 from app.tune.objective import OBJECTIVES
 from app.tune.service import tuner_of
 
 from ..deps import JsonObject, OptionalJsonObject, SessionDep
 from ..docs import model_doc
-from ..responses import ApiError, PlainJSONResponse, reply
+from ..responses import ApiError, PlainJSONResponse, message, reply
 
 router = APIRouter(tags=["tune"], default_response_class=PlainJSONResponse)
 
@@ -31,7 +32,7 @@ class _Body(BaseModel):
 class TuneBody(_Body):
     """``POST /api/tune``."""
 
-    recordings: list[str] = Field(
+    recordings: list[Annotated[str, Field(max_length=128, pattern=ID_PATTERN.pattern)]] = Field(
         min_length=1, max_length=32, description="ids of recordings in the recordings folder"
     )
     space: list[str] = Field(
@@ -69,6 +70,11 @@ class PresetBody(TrialBody):
 )
 def tune_start(session: SessionDep, body: JsonObject) -> Response:
     req = bodies.validate(TuneBody, body)
+    for rec_id in req.recordings:  # an unknown id: 404, naming the field
+        try:
+            session.catalog.path(rec_id)
+        except CatalogError as exc:
+            raise ApiError(exc.status, "recordings", message(exc)) from None
     if req.objective not in OBJECTIVES:
         raise ApiError(
             422, "objective", f"must be one of {list(OBJECTIVES)}; got {req.objective!r}"

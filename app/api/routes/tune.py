@@ -9,7 +9,7 @@ from typing import Annotated
 from fastapi import APIRouter
 from fastapi import Path as PathParam
 from fastapi.responses import Response
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 from app import bodies
 from app.recordings import ID_PATTERN, CatalogError
@@ -23,6 +23,14 @@ from ..responses import ApiError, PlainJSONResponse, message, reply
 router = APIRouter(tags=["tune"], default_response_class=PlainJSONResponse)
 
 JobId = Annotated[int, PathParam(description="a study's id (from POST /api/tune)", ge=1)]
+
+
+def _whole(value: object) -> object:
+    """A JSON integer written ``54.0`` is the integer 54 (JSON Schema's ``integer``)."""
+    return int(value) if isinstance(value, float) and value.is_integer() else value
+
+
+Whole = Annotated[int, BeforeValidator(_whole)]
 
 
 class _Body(BaseModel):
@@ -41,20 +49,20 @@ class TuneBody(_Body):
         max_length=16,
         description="fields to tune, FIELD or FIELD=LO:HI (app.tune.space)",
     )
-    trials: int = Field(default=10, ge=1, le=500, description="trials to run")
+    trials: Whole = Field(default=10, ge=1, le=500, description="trials to run")
     objective: str = Field(
         default="composite",
         description="what to maximise",
         json_schema_extra={"enum": list(OBJECTIVES)},
     )
-    seed: int = Field(default=0, ge=0, le=2**31 - 1, description="the study's seed")
-    workers: int = Field(default=1, ge=1, le=64, description="worker processes (1: a thread)")
+    seed: Whole = Field(default=0, ge=0, le=2**31 - 1, description="the study's seed")
+    workers: Whole = Field(default=1, ge=1, le=64, description="worker processes (1: a thread)")
 
 
 class TrialBody(_Body):
     """``POST /api/tune/{id}/apply``: which trial's set (default the best)."""
 
-    trial: int | None = Field(default=None, ge=0, description="trial number; null: the best")
+    trial: Whole | None = Field(default=None, ge=0, description="trial number; null: the best")
 
 
 class PresetBody(TrialBody):
@@ -66,6 +74,8 @@ class PresetBody(TrialBody):
 @router.post(
     "/api/tune",
     summary="Start a study in the background",
+    status_code=202,
+    responses={404: {"description": "a recording id names no recording of the folder"}},
     openapi_extra=model_doc(TuneBody, 'e.g. {"recordings": ["run1"], "space": ["a1"]}'),
 )
 def tune_start(session: SessionDep, body: JsonObject) -> Response:

@@ -38,6 +38,8 @@ STATEFUL_422 = {
     "POST /api/recordings/{rec_id}/rename": "the new id must be free",
     "GET /api/review": "only while reviewing a recording",
     "GET /api/review/compare": "only while reviewing a recording",
+    "GET /api/review/compare.md": "only while reviewing a recording",
+    "POST /api/head/home": "not while reviewing a recording",
     **{
         f"POST /api/review/{a}": "only while reviewing; ranges depend on the recording"
         for a in ("seek", "play", "pause", "step", "speed", "loop", "mode")

@@ -294,7 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run(sub)
     _add_bench(sub)
     sub.add_parser("sources", help="list the cameras that open and the source forms")
-    from .recordings.report import add_parsers
+    from .recordings.report_cli import add_parsers
     from .stereo_eval import add_parser as add_eval_stereo
 
     add_parsers(sub)  # report, replay

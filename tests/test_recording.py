@@ -31,13 +31,13 @@ from app.recordings import (
     result_from_dict,
 )
 from app.recordings.report import (
-    add_parsers,
     compare,
     format_compare_md,
     format_csv,
     format_md,
     report,
 )
+from app.recordings.report_cli import add_parsers
 from tests.chromium import ARTIFACTS
 from tracker import Params
 from tracker.sim import Simulator

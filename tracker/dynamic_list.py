@@ -27,7 +27,15 @@ from .correspondence import (
 )
 from .types import HeadState
 
-__all__ = ["Entry", "DynamicList", "Measured", "continued", "started", "held_tracked"]
+__all__ = [
+    "Entry",
+    "DynamicList",
+    "Measured",
+    "continued",
+    "started",
+    "held_tracked",
+    "measured_targets",
+]
 
 
 @dataclass
@@ -218,3 +226,19 @@ def held_tracked(state: DynamicList, present: list[Entry], hold_frames: int) -> 
 
 def _rnd(v: float) -> float:
     return float(np.floor(v + 0.5))
+
+
+def measured_targets(seg, cents, searches, disp) -> list[Measured]:  # noqa: ANN001
+    """The present targets as measured (segments ``seg``, their centroids, search areas and
+    disparities), in the order of the segmentation."""
+    return [
+        Measured(
+            cents[b],
+            int(seg.npix[b]),
+            float(seg.density[b]),
+            tuple(int(v) for v in seg.rect[b]),  # type: ignore[arg-type]
+            searches[b],
+            disp[b],
+        )
+        for b in range(len(seg))
+    ]

@@ -23,7 +23,6 @@ images; the output is a pure function of the inputs (only ``stage_ms`` measures 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections import deque
 
@@ -39,15 +38,15 @@ from .correspondence import (
     predicted_rect,
     ssd_ssp_surface,
 )
-from .dynamic_list import DynamicList, Entry, Measured, continued, held_tracked, started
+from .dynamic_list import DynamicList, Entry, continued, held_tracked, measured_targets, started
 from .egomotion import extrapolate_head, refine_homography
 from .fixation import (
     HOME,
     HOME_TOLERANCE,
     Fixation,
-    command_counts,
     decide,
     home_increments,
+    homed,
     homing,
 )
 from .fovea import foveate
@@ -207,21 +206,9 @@ class Tracker:
                 return res
         self.state.clear()
         self._search_since = None
-        if inc is None:  # asked, and home already: static search here
-            self._motion = "static_search"
-            return dataclasses.replace(
-                res,
-                motion="static_search",
-                command=HeadCommand("stop"),
-                targets=(),
-                tracked_id=None,
-            )
-        self._await_ballistic = True
-        tilt, vd, vn = inc
-        cmd = HeadCommand("position", tilt, vd, vn, command_counts(tilt, vd, vn, self.params))
-        return dataclasses.replace(
-            res, motion="ballistic", command=cmd, targets=(), tracked_id=None
-        )
+        self._motion = "static_search"
+        self._await_ballistic = self._await_ballistic or inc is not None
+        return homed(res, inc, self.params)
 
     def _step(self, dominant, nondominant, *, head, t) -> FrameResult:
         """:meth:`step` without the bookkeeping of the last commanded velocity."""
@@ -267,7 +254,7 @@ class Tracker:
         clock.lap("registration")
 
         # 6. dynamic list, velocities and attention (eq. 11)
-        measured = _measured(seg, cents, searches, disp)
+        measured = measured_targets(seg, cents, searches, disp)
         targets, selected, trackable = self._attention(
             measured, partner, surfaces, k, t, head, w, h
         )
@@ -504,18 +491,3 @@ class Tracker:
             image_size=(w, h),
             stage_ms=stage,
         )
-
-
-def _measured(seg, cents, searches, disp) -> list[Measured]:
-    """The present targets as measured, in the order of the segmentation."""
-    return [
-        Measured(
-            cents[b],
-            int(seg.npix[b]),
-            float(seg.density[b]),
-            tuple(int(v) for v in seg.rect[b]),  # type: ignore[arg-type]
-            searches[b],
-            disp[b],
-        )
-        for b in range(len(seg))
-    ]

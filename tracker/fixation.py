@@ -23,12 +23,13 @@ the dominant one does. When the present disparity is void, the last valid one is
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 from .dynamic_list import DynamicList, Entry
 from .params import Params
-from .types import HeadCommand, HeadState, Motion
+from .types import FrameResult, HeadCommand, HeadState, Motion
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,7 @@ The operator's Home command (:meth:`tracker.Tracker.go_home`) and ``home_after``
 __all__ = [
     "HOME",
     "home_increments",
+    "homed",
     "Fixation",
     "decide",
     "command_counts",
@@ -172,6 +174,17 @@ def home_increments(
     if max(abs(v) for v in inc) <= tolerance:
         return None
     return inc
+
+
+def homed(res: FrameResult, inc: tuple[float, float, float] | None, params: Params) -> FrameResult:
+    """``res`` as the frame that sends the head home: no targets, nothing tracked, one
+    ballistic position move by the increments ``inc`` (:func:`home_increments`), or, with
+    ``inc`` None (home already), a stop and static search there."""
+    if inc is None:
+        cmd, motion = HeadCommand("stop"), "static_search"
+    else:
+        cmd, motion = HeadCommand("position", *inc, command_counts(*inc, params)), "ballistic"
+    return dataclasses.replace(res, motion=motion, command=cmd, targets=(), tracked_id=None)
 
 
 def command_counts(tilt: float, vd: float, vn: float, params: Params) -> tuple[int, int, int]:

@@ -19,7 +19,16 @@ from .presets import PresetStore
 from .recordings import RecordingControls
 from .review import ReviewControls
 from .sources import REPLAY_PREFIX, SOURCES, SourceOptions, close_source, open_runner
-from .summaries import FrameSummary, Rates, limit_warnings, summarise, target_in, target_status
+from .summaries import (
+    FrameSummary,
+    Rates,
+    angle_ranges,
+    angles_deg,
+    limit_warnings,
+    summarise,
+    target_in,
+    target_status,
+)
 
 __all__ = ["Session"]
 
@@ -445,28 +454,13 @@ class Session(ReviewControls, RecordingControls):
             return {"ok": False, "state": "fault", "message": f"status failed: {exc}"}
 
     def angle_ranges(self) -> dict[str, tuple[float, float]] | None:
-        """Each axis's angle range (degrees): a head driver's soft limits, else the simulated
-        or virtual head's ranges; None if the source has no head."""
-        st = self.head_status() or {}
-        limits = st.get("limits")
-        if isinstance(limits, dict):
-            return {ax: (v["min_deg"], v["max_deg"]) for ax, v in limits.items()}
-        src = getattr(self.runner, "source", None)
-        ranges = getattr(src, "ranges_deg", None)
-        if isinstance(ranges, dict):  # a process runner's SourceInfo
-            return ranges
-        lim = getattr(src, "limits", None)
-        return lim.ranges_deg() if hasattr(lim, "ranges_deg") else None
+        """Each axis's angle range in degrees (:func:`app.session.summaries.angle_ranges`)."""
+        return angle_ranges(self.head_status(), getattr(self.runner, "source", None))
 
     def limit_warnings(self, res: FrameResult) -> list[str]:
         """The axes of ``res``'s head reading near an end of their range
         (:func:`app.session.summaries.limit_warnings`)."""
-        angles = {
-            "tilt": math.degrees(res.head.tilt),
-            "verg_dom": math.degrees(res.head.verg_dom),
-            "verg_nondom": math.degrees(res.head.verg_nondom),
-        }
-        return limit_warnings(angles, self.angle_ranges())
+        return limit_warnings(angles_deg(res.head), self.angle_ranges())
 
     def state_dict(self) -> dict[str, Any]:
         """The latest frame: targets with terms, selection, motion, head, and the head

@@ -18,11 +18,33 @@ __all__ = [
     "target_in",
     "target_status",
     "LIMIT_MARGIN_DEG",
+    "angles_deg",
+    "angle_ranges",
     "limit_warnings",
 ]
 
 LIMIT_MARGIN_DEG = 3.0
 """An axis this close (degrees) to an end of its angle range gets a warning in the console."""
+
+
+def angle_ranges(
+    head_status: dict[str, Any] | None, source: Any
+) -> dict[str, tuple[float, float]] | None:
+    """Each axis's angle range (degrees): a head driver's soft limits (its ``status()``),
+    else the simulated or virtual head's ranges; None if the source has no head."""
+    limits = (head_status or {}).get("limits")
+    if isinstance(limits, dict):
+        return {ax: (v["min_deg"], v["max_deg"]) for ax, v in limits.items()}
+    ranges = getattr(source, "ranges_deg", None)
+    if isinstance(ranges, dict):  # a process runner's SourceInfo
+        return ranges
+    lim = getattr(source, "limits", None)
+    return lim.ranges_deg() if hasattr(lim, "ranges_deg") else None
+
+
+def angles_deg(head: Any) -> dict[str, float]:
+    """A head reading's three angles in degrees, by the names of :data:`tracker.types.AXES`."""
+    return {ax: math.degrees(getattr(head, ax)) for ax in ("tilt", "verg_dom", "verg_nondom")}
 
 
 def limit_warnings(

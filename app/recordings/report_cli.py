@@ -1,0 +1,256 @@
+"""``otelo report`` and ``otelo replay``: the command line of :mod:`app.recordings.report`.
+
+``otelo report PATH.mcap [--params P.json] [--format md|json|csv|png|pdf|svg] [--plots DIR]
+[--min-frames N] [--compare P.json|REC2.mcap] [--top N] [--output FILE]``; ``otelo replay
+PATH.mcap [--json OUT] [--params P.json]``. Errors: one line on stderr, exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from app.figure11 import (
+    FORMATS,
+    MIN_FRAMES,
+    attention_figure,
+    compare_figure,
+    lock_on_figure,
+    save,
+)
+from app.progress import Progress
+from tracker import FrameResult, ParamError, Params, RunMetrics
+
+from .report import (
+    compare,
+    format_compare_md,
+    format_csv,
+    format_md,
+    md_table,
+    recording_info,
+    report,
+)
+from .rerun import Recording, RecordingError, iter_rerun, open_recording, same_result
+
+__all__ = ["write_figures", "cmd_report", "cmd_replay", "add_parsers"]
+
+
+# --- command line --------------------------------------------------------------------------------
+def _load_params(path: str) -> Params:
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise ParamError("params", f"cannot read {path}: {exc.strerror or exc}") from None
+    return Params.from_json(text)
+
+
+def _fail(cmd: str, msg: str) -> int:
+    print(f"otelo {cmd}: {' '.join(str(msg).split())}", file=sys.stderr)
+    return 2
+
+
+def _open(ns: argparse.Namespace) -> Recording:
+    rec = open_recording(ns.path)
+    if rec.recovered:
+        print(f"warning: {rec.summary()}", file=sys.stderr)
+    return rec
+
+
+def _emit(text: str, output: str | None) -> None:
+    if output:
+        Path(output).write_text(text)
+    else:
+        sys.stdout.write(text)
+
+
+def write_figures(
+    results: list[FrameResult],
+    rep: dict[str, Any],
+    directory: str | Path,
+    stem: str,
+    *,
+    fmt: str = "png",
+    min_frames: int = MIN_FRAMES,
+) -> list[Path]:
+    """Figure 11 and the lock-on table of one run, as ``DIR/STEM-figure11.FMT`` and
+    ``DIR/STEM-lock-on.FMT``."""
+    title = f"{stem}: attention function (eq. 11), {rep.get('mode', 'as_recorded')}"
+    fig = attention_figure(results, title=title, min_frames=min_frames)
+    table = lock_on_figure(rep, title=f"{stem}: lock-on rate per target (eq. 15)")
+    return [
+        save(fig, Path(directory) / f"{stem}-figure11", fmt),
+        save(table, Path(directory) / f"{stem}-lock-on", fmt),
+    ]
+
+
+def _formats(fmt: str, plots: str | None) -> tuple[str, str]:
+    """(text format, figure format) of ``--format``: md, json, csv, or a figure format (the
+    text is then markdown; it needs ``--plots``)."""
+    if fmt in FORMATS:
+        if not plots:
+            raise ValueError(f"--format {fmt} is a figure format: it needs --plots DIR")
+        return "md", fmt
+    if fmt not in ("md", "json", "csv"):
+        raise ValueError(f"--format must be md, json, csv, png, pdf or svg; got {fmt!r}")
+    return fmt, "png"
+
+
+def _compare_cmd(
+    ns: argparse.Namespace, rec: Recording, params: Params | None, text_fmt: str, fig_fmt: str
+) -> None:
+    """``--compare P.json`` (both runs re-run) or ``--compare REC2.mcap`` (both as recorded)."""
+    plots = getattr(ns, "plots", None)
+    min_frames = int(getattr(ns, "min_frames", MIN_FRAMES))
+    if str(ns.compare).endswith(".mcap"):
+        other = open_recording(ns.compare)
+        (rep_a, res_a), (rep_b, res_b) = report(rec, params), report(other, params)
+        cmp = {"a": rep_a, "b": rep_b}
+        labels = [rec.path.name, other.path.name]
+        text = json.dumps(cmp, indent=2) + "\n"
+        if text_fmt != "json":
+            text = format_md(rep_a, int(ns.top)) + "\n" + format_md(rep_b, int(ns.top))
+    else:
+        runs: dict[str, list[FrameResult]] = {}
+        cmp = compare(rec, params, _load_params(ns.compare), results=runs if plots else None)
+        res_a, res_b = runs.get("a", []), runs.get("b", [])
+        labels = ["a: " + ("--params" if params else "recorded set"), "b: " + str(ns.compare)]
+        text = json.dumps(cmp, indent=2) + "\n" if text_fmt == "json" else format_compare_md(cmp)
+    _emit(text, getattr(ns, "output", None))
+    if plots:
+        fig = compare_figure([res_a, res_b], labels, min_frames=min_frames)
+        out = save(fig, Path(plots) / f"{rec.path.stem}-compare", fig_fmt)
+        print(f"figure written to {out}", file=sys.stderr)
+
+
+def cmd_report(ns: argparse.Namespace) -> int:
+    """``otelo report PATH.mcap [--params P.json] [--format md|json|csv|png|pdf|svg]
+    [--plots DIR] [--min-frames N] [--compare P.json|REC2.mcap] [--top N] [--output FILE]``;
+    errors: one line, exit status 2."""
+    top = int(getattr(ns, "top", 5) or 5)
+    output = getattr(ns, "output", None)
+    plots = getattr(ns, "plots", None)
+    try:
+        text_fmt, fig_fmt = _formats(getattr(ns, "format", "md") or "md", plots)
+        params = _load_params(ns.params) if getattr(ns, "params", None) else None
+        rec = _open(ns)
+        if getattr(ns, "compare", None):
+            _compare_cmd(ns, rec, params, text_fmt, fig_fmt)
+            return 0
+        bar = Progress("report", getattr(ns, "progress", None), min_total=200)
+        rep, results = report(rec, params, progress=bar)
+        if text_fmt == "json":
+            text = json.dumps(rep, indent=2) + "\n"
+        elif text_fmt == "csv":
+            text = format_csv(rep)
+        else:
+            text = format_md(rep, top)
+        _emit(text, output)
+        if plots:
+            min_frames = int(getattr(ns, "min_frames", MIN_FRAMES))
+            for out in write_figures(
+                results, rep, plots, rec.path.stem, fmt=fig_fmt, min_frames=min_frames
+            ):
+                print(f"figure written to {out}", file=sys.stderr)
+        return 0
+    except (RecordingError, ParamError, ValueError, OSError) as exc:
+        return _fail("report", str(exc))
+
+
+def cmd_replay(ns: argparse.Namespace) -> int:
+    """``otelo replay PATH.mcap --json OUT [--params P.json]``: re-run, check, write the report.
+
+    With the recorded parameters the re-run is checked against the recorded results (the
+    report's ``reproduced``); a difference is reported on stderr but is not an error.
+    """
+    try:
+        params = _load_params(ns.params) if getattr(ns, "params", None) else None
+        rec = _open(ns)
+        bar = Progress("replay", getattr(ns, "progress", None), min_total=200)
+        used = params if params is not None else rec.initial_params
+        metrics = RunMetrics(test_window=used.test_window)
+        n_same, first = 0, None
+        t0 = time.perf_counter()
+        for f, res in iter_rerun(rec, params, progress=bar):
+            metrics.update(res, None)
+            if params is None and first is None:
+                if same_result(f.result, res):
+                    n_same += 1
+                else:
+                    first = int(f.result["frame"])
+        rep = metrics.report(source=rec.source, fps=rec.fps, wall_s=time.perf_counter() - t0)
+        rep["truth"] = None
+        rep["mode"] = "rerun"
+        rep["recording"] = recording_info(rec)
+        rep["params"] = used.to_dict()
+        if params is None:
+            rep["reproduced"] = {
+                "frames": n_same,
+                "identical": first is None,
+                "first_difference": first,
+            }
+            if first is not None:
+                print(
+                    f"otelo replay: the re-run differs from the recording from frame {first} "
+                    f"(did the recording start with a fresh tracker?)",
+                    file=sys.stderr,
+                )
+        else:
+            rep["reproduced"] = None
+        out = getattr(ns, "json", None)
+        if out:
+            Path(out).write_text(json.dumps(rep, indent=2) + "\n")
+        same = ""
+        if rep["reproduced"] is not None:
+            same = (
+                ", recorded results reproduced"
+                if rep["reproduced"]["identical"]
+                else (", recorded results NOT reproduced")
+            )
+        print(
+            f"replay of {rec.path}: {rep['frames']} frames, {rep['duration_s']:.1f} s, "
+            f"{rep['pairs_per_s']:.0f} pairs/s, {rep['reorientations']} reorientations{same}"
+        )
+        print("\n".join(md_table(rep, 5)))
+        if out:
+            print(f"report written to {out}")
+        return 0
+    except (RecordingError, ParamError, ValueError, OSError) as exc:
+        return _fail("replay", str(exc))
+
+
+def add_parsers(subparsers: Any) -> None:
+    """Add ``report`` and ``replay`` to an argparse subparsers object (``func`` is set)."""
+    r = subparsers.add_parser("report", help="per-target table and plots of a recording")
+    r.add_argument("path", help="recording (.mcap)")
+    r.add_argument("--params", help="re-run with this JSON parameter set instead of as recorded")
+    r.add_argument(
+        "--format",
+        choices=["md", "json", "csv", *FORMATS],
+        default="md",
+        help="text report (md, json, csv) or, with --plots, the figures' format (text: md)",
+    )
+    r.add_argument("--plots", metavar="DIR", help="write Figure 11 and the lock-on table here")
+    r.add_argument(
+        "--min-frames",
+        type=int,
+        default=MIN_FRAMES,
+        help="plot every target detected in at least this many frames",
+    )
+    r.add_argument(
+        "--compare",
+        metavar="P.json|REC2.mcap",
+        help="a parameter set: re-run under the recorded (or --params) set and this one; a "
+        "recording: both as recorded. With --plots, both runs' curves side by side",
+    )
+    r.add_argument("--top", type=int, default=5, help="targets in the table (md)")
+    r.add_argument("-o", "--output", help="write the report here instead of stdout")
+    r.set_defaults(func=cmd_report)
+    p = subparsers.add_parser("replay", help="re-run the tracker on a recording and report")
+    p.add_argument("path", help="recording (.mcap)")
+    p.add_argument("--json", metavar="OUT", help="write the JSON report here")
+    p.add_argument("--params", help="JSON parameter set (default: the recorded ones)")
+    p.set_defaults(func=cmd_replay)

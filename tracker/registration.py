@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -133,6 +134,18 @@ def _parabola(cm: float, c0: float, cp: float) -> float:
     return min(0.5, max(-0.5, 0.5 * (cm - cp) / den))
 
 
+@dataclass(frozen=True)
+class _Search:
+    """The settings of one registration search (see :func:`register_point`)."""
+
+    l_disp: float
+    min_pattern_std: float
+    band_rows: int
+    max_candidates: int
+    uniqueness: float
+    batch: int
+
+
 def register_point(
     dom: Pyramid,
     nondom: Pyramid,
@@ -184,35 +197,18 @@ def register_point(
         ``d = x_nondom - x_dom`` (negative: nearer than the fixation point), ``e`` the vertical
         component; None (void) if no candidate satisfies eq. 10 or the pattern is too flat.
     """
-    kw = dict(
-        l_disp=l_disp,
-        min_pattern_std=min_pattern_std,
-        band_rows=band_rows,
-        max_candidates=max_candidates,
-        uniqueness=uniqueness,
-        batch=batch,
-    )
-    got = _register_one(dom, nondom, x, y, **kw)
+    kw = _Search(l_disp, min_pattern_std, band_rows, max_candidates, uniqueness, batch)
+    got = _register_one(dom, nondom, x, y, kw)
     if got is None or lr_tolerance <= 0.0:
         return got
-    back = _register_one(nondom, dom, x + got[0], y + got[1], **kw)
+    back = _register_one(nondom, dom, x + got[0], y + got[1], kw)
     if back is None or abs(back[0] + got[0]) > lr_tolerance:
         return None
     return got
 
 
 def _register_one(
-    dom: Pyramid,
-    nondom: Pyramid,
-    x: float,
-    y: float,
-    *,
-    l_disp: float,
-    min_pattern_std: float,
-    band_rows: int,
-    max_candidates: int,
-    uniqueness: float,
-    batch: int,
+    dom: Pyramid, nondom: Pyramid, x: float, y: float, s: _Search
 ) -> tuple[float, float] | None:
     """:func:`register_point` without the left-right check."""
     (h0, w0), s1, s2 = dom.shape
@@ -221,7 +217,7 @@ def _register_one(
     if not (0 <= xi < w0 and 0 <= yi < h0):
         return None
     p0 = _win(dom.levels[0], xi, yi, 3)
-    if float(cv2.meanStdDev(p0)[1][0, 0]) < min_pattern_std:
+    if float(cv2.meanStdDev(p0)[1][0, 0]) < s.min_pattern_std:
         return None
     f5 = _win(dom.levels[0], xi, yi, 2)
     # level 2: 3x3 pattern against a band 3 cells tall, all columns
@@ -242,13 +238,13 @@ def _register_one(
     x1 = min(xi // 4, s1[1] - 1)
     y1 = min(yi // 4, s1[0] - 1)
     p1 = _win(dom.levels[1], x1, y1, 2)
-    tried = order[:max_candidates]
-    for b0 in range(0, len(tried), batch):
+    tried = order[: s.max_candidates]
+    for b0 in range(0, len(tried), s.batch):
         refined = []
-        for idx in tried[b0 : b0 + batch]:
+        for idx in tried[b0 : b0 + s.batch]:
             r, c = divmod(int(idx), cols)
             got = _refine(
-                dom, nondom, p0, p1, xi, yi, x1, y1, c + bx2 - x2, r + by2 - y2, band_rows // 2
+                dom, nondom, p0, p1, xi, yi, x1, y1, c + bx2 - x2, r + by2 - y2, s.band_rows // 2
             )
             if got is not None:
                 refined.append(got)
@@ -256,8 +252,8 @@ def _register_one(
         refined.sort(key=lambda g: -g[0])
         for c, d, e, sx, sy in refined:
             g5 = _win(nondom.levels[0], xi + d, yi + e, 2)
-            if g5.shape == (5, 5) and mismatch(f5, g5) <= l_disp:
-                if uniqueness > 0.0 and c - _rival(refined, d) < uniqueness:
+            if g5.shape == (5, 5) and mismatch(f5, g5) <= s.l_disp:
+                if s.uniqueness > 0.0 and c - _rival(refined, d) < s.uniqueness:
                     return None
                 return (d + sx, e + sy)
     return None
@@ -305,14 +301,8 @@ def register(
     nondominant: np.ndarray,
     points: list[tuple[float, float]] | np.ndarray,
     *,
-    l_disp: float,
-    min_pattern_std: float,
-    band_rows: int,
-    max_candidates: int,
-    lr_tolerance: float,
-    uniqueness: float,
-    batch: int = 4,
     pyramids: tuple[Pyramid, Pyramid] | None = None,
+    **settings: Any,
 ) -> list[tuple[float, float] | None]:
     """Register dominant-image points on the non-dominant image (section 2.4, eqs. 6-10).
 
@@ -322,10 +312,12 @@ def register(
         The stereo pair (dominant = left camera).
     points : sequence of (x, y)
         Points of the dominant image (target centroids).
-    l_disp, min_pattern_std, band_rows, max_candidates, lr_tolerance, uniqueness
-        See :func:`register_point`.
     pyramids : (Pyramid, Pyramid), optional
         Pre-built pyramids of the two images.
+    **settings
+        The keywords of :func:`register_point` (``l_disp``, ``min_pattern_std``,
+        ``band_rows``, ``max_candidates``, ``lr_tolerance``, ``uniqueness``, ``batch``),
+        every one but ``batch`` required.
 
     Returns
     -------
@@ -341,22 +333,7 @@ def register(
             f"both images must have one shape; got {dominant.shape} and {nondominant.shape}"
         )
     pd, pn = pyramids if pyramids is not None else (pyramid(dominant), pyramid(nondominant))
-    return [
-        register_point(
-            pd,
-            pn,
-            float(px),
-            float(py),
-            l_disp=l_disp,
-            min_pattern_std=min_pattern_std,
-            band_rows=band_rows,
-            max_candidates=max_candidates,
-            lr_tolerance=lr_tolerance,
-            uniqueness=uniqueness,
-            batch=batch,
-        )
-        for px, py in points
-    ]
+    return [register_point(pd, pn, float(px), float(py), **settings) for px, py in points]
 
 
 def digital_vergence(image: np.ndarray, head: HeadState, f_u: float) -> np.ndarray:

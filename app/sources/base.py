@@ -307,7 +307,8 @@ class Pacer:
 
 
 class CommandForwarder:
-    """The runner's ``command()`` for a source with an optional head driver.
+    """The runner's ``command()`` for a source with an optional head driver, and the
+    context manager that closes the source.
 
     A command goes to ``head``; without one it is ignored and counted in
     ``commands_ignored`` (holds are not counted). The source sets both attributes.
@@ -322,3 +323,12 @@ class CommandForwarder:
             self.head.command(cmd)
         elif cmd.kind != "hold":
             self.commands_ignored += 1
+
+    def close(self) -> None:
+        """Release the source's devices or files (each source its own)."""
+
+    def __enter__(self) -> Any:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -236,12 +236,6 @@ class CameraSource(CommandForwarder):
         for cam in self.cameras:
             cam.stop()
 
-    def __enter__(self) -> CameraSource:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
     def _reset_counters(self) -> None:
         self.index = -1
         self.stale_pairs = 0

@@ -157,12 +157,6 @@ class SequenceSource(CommandForwarder):
         for r in self.readers:
             r.close()
 
-    def __enter__(self) -> SequenceSource:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
     # --- frames -----------------------------------------------------------------------------
     def _next_global(self) -> int:
         g = self._g + 1

@@ -84,6 +84,8 @@ __all__ = ["VirtualHeadSource", "VirtualFrame", "world_limits"]
 
 Projection = Literal["rotation", "crop"]
 View = Literal["dominant", "nondominant"]
+Angles = tuple[float, float, float]
+"""True (tilt, verg_dom, verg_nondom) of the virtual head, radians."""
 
 
 @dataclass(frozen=True)
@@ -265,11 +267,7 @@ class VirtualHeadSource:
         return np.array([[1.0, 0.0, tx], [0.0, 1.0, ty], [0.0, 0.0, 1.0]]) @ shift
 
     def world_to_image(
-        self,
-        x: float,
-        y: float,
-        angles: tuple[float, float, float] | None = None,
-        view: View = "dominant",
+        self, x: float, y: float, angles: Angles | None = None, view: View = "dominant"
     ) -> tuple[float, float]:
         """Image position (px) of world pixel ``(x, y)`` in one view.
 
@@ -290,11 +288,7 @@ class VirtualHeadSource:
         return self.homography(tilt, vd if view == "dominant" else vn, view)
 
     def image_to_world(
-        self,
-        x: float,
-        y: float,
-        angles: tuple[float, float, float] | None = None,
-        view: View = "dominant",
+        self, x: float, y: float, angles: Angles | None = None, view: View = "dominant"
     ) -> tuple[float, float]:
         """World pixel seen at image pixel ``(x, y)`` of one view (inverse of
         :meth:`world_to_image`)."""

@@ -9,6 +9,8 @@ width, not hue.
 
 from __future__ import annotations
 
+from tracker.attention import FIGURE_11
+
 __all__ = ["TARGET_PALETTE", "REORIENTATION_COLOUR", "QUANTITIES", "target_colour"]
 
 TARGET_PALETTE = (
@@ -27,17 +29,9 @@ nor the red of reorientations."""
 REORIENTATION_COLOUR = "#e00000"
 """Reorientation marks (the overlay's red: an event colour, never a target's)."""
 
-QUANTITIES: tuple[tuple[str, str, str, str], ...] = (
-    # key, title, y axis weighted (a term of eq. 11, no unit), y axis raw (the feature, unit)
-    ("interest", "a) interest value I", "I (eq. 11)", "I (eq. 11)"),
-    ("density", "b) density", "a3·dens", "dens (moving/box px)"),
-    ("npix", "c) number of moving pixels", "a1·#pix/(WH)", "#pix (px)"),
-    ("velocity", "d) velocity magnitude", "a2·|v|/max|v|", "|v| (px/s)"),
-    ("timer", "e) timer term", "1 − a4·timer", "timer (frames)"),
-    ("disparity", "f) binocular disparity", "a5·disp/W", "disp (px)"),
-)
-"""One plot per quantity of eq. 11, in the order of the paper's Figure 11; the weighted
-terms are :func:`tracker.attention.attention_terms`, the raw features its inputs."""
+QUANTITIES = FIGURE_11
+"""One plot per quantity of eq. 11, in the order of the paper's Figure 11
+(:data:`tracker.attention.FIGURE_11`)."""
 
 
 def target_colour(target_id: int) -> str:

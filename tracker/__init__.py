@@ -9,7 +9,7 @@ Public API::
 Each stage of the paper is a public function of its own module (see README).
 """
 
-from .attention import attention_terms, interest, select
+from .attention import TERMS, attention_terms, interest, select
 from .classes import ClassSet, classes
 from .correspondence import (
     correspond,
@@ -35,7 +35,7 @@ from .motion import moving_pixels, prewitt_magnitude, stabilise
 from .params import GROUPS, FieldInfo, ParamError, Params
 from .registration import mismatch, normalised_correlation, pyramid, register
 from .superclasses import Segments, merge_criterion, superclasses
-from .types import MOTIONS, STAGES, TERMS, FrameResult, HeadCommand, HeadState, Target
+from .types import MOTIONS, STAGES, FrameResult, HeadCommand, HeadState, Target
 
 __all__ = [
     "Params",

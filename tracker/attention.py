@@ -10,9 +10,11 @@ import numpy as np
 
 from .dynamic_list import DynamicList, Entry
 from .params import Params
-from .types import TERMS, Target
+from .types import Target
 
 __all__ = [
+    "TERMS",
+    "FIGURE_11",
     "pieces_of",
     "attention_terms",
     "interest",
@@ -22,6 +24,22 @@ __all__ = [
     "Entry",
     "DynamicList",
 ]
+
+TERMS = ("npix", "velocity", "density", "timer", "disparity")
+"""Names of the five terms of eq. 11, in the paper's order (:func:`attention_terms`)."""
+
+FIGURE_11: tuple[tuple[str, str, str, str], ...] = (
+    # key, panel title, y axis weighted (a term of eq. 11, no unit), y axis raw (the feature)
+    ("interest", "a) interest value I", "I (eq. 11)", "I (eq. 11)"),
+    ("density", "b) density", "a3·dens", "dens (moving/box px)"),
+    ("npix", "c) number of moving pixels", "a1·#pix/(WH)", "#pix (px)"),
+    ("velocity", "d) velocity magnitude", "a2·|v|/max|v|", "|v| (px/s)"),
+    ("timer", "e) timer term", "1 − a4·timer", "timer (frames)"),
+    ("disparity", "f) binocular disparity", "a5·disp/W", "disp (px)"),
+)
+"""The panels of the paper's Figure 11: I(i), then each term of :data:`TERMS` weighted (the
+values of :func:`attention_terms`) or raw (its inputs). The console's plots and the report's
+figure draw these rows; a new term adds its row here."""
 
 
 def attention_terms(

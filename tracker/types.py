@@ -21,7 +21,6 @@ __all__ = [
     "AXES",
     "MOTIONS",
     "STAGES",
-    "TERMS",
 ]
 
 AXES = ("tilt", "verg_dom", "verg_nondom")
@@ -33,9 +32,6 @@ MOTIONS = ("static_search", "ballistic", "saccade", "smooth_pursuit")
 
 STAGES = ("static_search", "segmentation", "velocity", "registration", "attention", "fixation")
 """Stages timed per frame, the rows of the paper's Table 1."""
-
-TERMS = ("npix", "velocity", "density", "timer", "disparity")
-"""Names of the five terms of eq. 11, in the paper's order."""
 
 Motion = Literal["static_search", "ballistic", "saccade", "smooth_pursuit"]
 CommandKind = Literal["hold", "position", "velocity", "stop"]
@@ -151,8 +147,9 @@ class Target:
     """One target of the current frame with its attentional features (sections 2.2-2.5).
 
     Coordinates are full-resolution pixels of the dominant image, ``(x, y)``.
-    ``terms`` holds each weighted term of eq. 11 by name (see :data:`TERMS`), ``raw`` the
-    unweighted features; ``interest`` is their sum I(i).
+    ``terms`` holds each weighted term of eq. 11 by name (see
+    :data:`tracker.attention.TERMS`), ``raw`` the unweighted features; ``interest`` is their
+    sum I(i).
     """
 
     id: int

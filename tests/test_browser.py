@@ -163,7 +163,7 @@ def test_a_20_px_drag_tunes_a3_finely_and_the_box_takes_any_allowed_value(
     page.mouse.up()
     moved = _wait(lambda: (a := api.get("/api/params").json()["params"]["a3"]) != before and a)
     assert moved, "the drag changed a3"
-    assert 0 < moved - before <= 0.1 * (tune.hi - tune.lo)  # 0.4 of the range -2..2
+    assert 0 < moved - before <= 0.1 * (tune.hi - tune.lo)  # 0.2 of the range 0..2
     exact = _control(page, "a3 (exact)")
     exact.fill("37.5")  # outside the tuning range, inside the allowed -100..100
     exact.press("Enter")

@@ -298,7 +298,8 @@ def test_every_field_has_a_label_and_a_tuning_range_inside_its_allowed_range() -
         assert not f.log or f.tune_min > 0, name
         for preset in PRESETS:  # every built-in set sits inside the slider's range
             assert f.tune_min <= getattr(Params.preset(preset), name) <= f.tune_max, (name, preset)
-    # the weights are tunable: a3's slider spans 4, not its allowed 200
+    # the weights are tunable: a3's slider spans 2, not its allowed 200
     a3 = infos["a3"]
-    assert (a3.tune_min, a3.tune_max, a3.label) == (-2.0, 2.0, "a3 density weight")
+    assert (a3.tune_min, a3.tune_max, a3.label) == (0.0, 2.0, "a3 density weight")
+    assert (infos["a1"].tune_min, infos["a1"].tune_max) == (0.0, 32.0)  # otelo tune's too
     assert infos["l_ac"].log and infos["motion_threshold"].label == "motion threshold [grey levels]"

@@ -3,7 +3,8 @@ range, and the values of a grid sweep.
 
 The weights of eq. 11 may take any value in [-100, 100] (:mod:`tracker.params`); searched over
 that, almost every trial would be absurd. So each attention weight has a *tuning range* about
-the paper's value (:data:`TUNE_RANGES`), in the units :mod:`tracker.params` stores them in
+the paper's value (each field's tuning range, :mod:`tracker.controls`: the range of its
+slider in the console too), in the units :mod:`tracker.params` stores them in
 (normalised: at 160 x 120 the paper's a1 = 8 / (160 * 120) is stored as 8):
 
 ======  ==========  ==============================================
@@ -16,7 +17,7 @@ a4      [0, 0.5]    paper 0.05: the timer's decay, up to ten times
 a5      [-8, 2]     paper -1: nearer wins; a small positive value too
 ======  ==========  ==============================================
 
-Any other numeric field is tuned over its own allowed range unless ``FIELD=LO:HI`` narrows it
+Any other numeric field is tuned over its tuning range likewise unless ``FIELD=LO:HI`` narrows it
 (``--space a1,a2=0:1,min_occurrences``). Integer fields stay integers.
 """
 
@@ -27,16 +28,7 @@ from typing import Any
 
 from tracker import ParamError, Params
 
-__all__ = ["TUNE_RANGES", "Dimension", "SearchSpace", "SpaceError"]
-
-TUNE_RANGES: dict[str, tuple[float, float]] = {
-    "a1": (0.0, 32.0),
-    "a2": (0.0, 2.0),
-    "a3": (0.0, 2.0),
-    "a4": (0.0, 0.5),
-    "a5": (-8.0, 2.0),
-}
-"""Default tuning range of each weight of eq. 11 (module docstring)."""
+__all__ = ["Dimension", "SearchSpace", "SpaceError"]
 
 
 class SpaceError(ValueError):
@@ -129,7 +121,9 @@ def _dimension(item: str) -> Dimension:
         raise SpaceError(name or "space", "unknown parameter (see GET /api/params for the fields)")
     if info.type not in ("float", "int") or info.odd:
         raise SpaceError(name, f"cannot be tuned: a {'odd ' if info.odd else ''}{info.type} field")
-    low, high = TUNE_RANGES.get(name, (info.min, info.max))
+    low, high = (
+        (info.tune_min, info.tune_max) if info.tune_min is not None else (info.min, info.max)
+    )
     if rng:
         low, high = _range(name, rng)
     if not (info.min <= low < high <= info.max):

@@ -115,7 +115,8 @@ class ParamsPanel:
         name = ctl.info.name
         with self._lock:
             value = ctl.value_of(src)
-            if _same(value, getattr(session.params, name)):
+            current = getattr(session.params, name)
+            if _same(value, current) or ctl.echoes(src, current):
                 return  # the echo of a server-side update, or no change
             try:
                 session.set_params({name: value})
@@ -184,6 +185,13 @@ class Field:
                 v = 10.0 ** float(v)
             return float(f"{float(v):.10g}")
         return v
+
+    def echoes(self, handle: Any, value: Any) -> bool:
+        """True if ``handle`` is the slider and shows ``value`` already (clamped to its
+        tuning range): its update event is the echo of showing a value outside the range."""
+        if handle is not self.main or self.box is None:
+            return False
+        return _same(handle.value, _slider_value(self.info, value))
 
     def show(self, value: Any, but: Any = None) -> None:
         """Every handle (except ``but``) to ``value``; a slider clamped to its range."""

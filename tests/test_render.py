@@ -94,3 +94,58 @@ def test_without_the_registry_line_the_layer_is_unknown(client, session) -> None
 def test_a_layer_name_is_taken_once(crosshair_layer) -> None:
     with pytest.raises(ValueError, match="'crosshair' exists already"):
         OVERLAYS.add(crosshair_layer)
+
+
+def _one_target(bbox, velocity):
+    from tracker import FrameResult, HeadCommand, HeadState, Target
+
+    x0, y0, x1, y1 = bbox
+    tg = Target(
+        id=7,
+        centroid=((x0 + x1) / 2, (y0 + y1) / 2),
+        npix=20,
+        density=0.5,
+        bbox=bbox,
+        velocity=velocity,
+        disparity=None,
+        disparity_v=None,
+        occurrences=5,
+        timer=5.0,
+        terms={k: 0.0 for k in TERMS},
+        raw={k: 0.0 for k in TERMS},
+        interest=0.0,
+        new=False,
+    )
+    return FrameResult(
+        frame=1, t=0.04, processed=True, motion="static_search", targets=(tg,),
+        selected_id=None, tracked_id=None, command=HeadCommand("hold"), reorientation=False,
+        held=False, head=HeadState(), filtered_centroid=None, fixation_error=None,
+        image_size=(160, 120), stage_ms={},
+    )  # fmt: skip
+
+
+def test_a_tag_under_the_frame_label_is_drawn_over_it() -> None:
+    from tracker import Params
+
+    img = np.full((120, 160), 128, np.uint8)
+    res = _one_target((6, 6, 20, 20), (0.0, 0.0))  # its tag sits where the label is
+    kw = dict(camera="dominant", layers=("tags",), scale=2)
+    bare = render_view(img, res, Params(), **kw)
+    labelled = render_view(img, res, Params(), label="frame 123456", **kw)
+    tag = np.any(bare != 128, axis=2)  # the tag's pixels
+    assert tag.sum() > 50
+    assert np.array_equal(labelled[tag], bare[tag])  # every pixel of the tag shows
+
+
+def test_the_velocity_arrow_shows_the_displacement_over_one_second() -> None:
+    from app.render.layers.targets import VELOCITY_SPAN_S
+    from tracker import Params
+
+    img = np.zeros((120, 160), np.uint8)
+    res = _one_target((70, 50, 90, 70), (15.0, 0.0))  # 15 px/s to the right
+    out = render_view(img, res, Params(), camera="dominant", layers=("velocity",), scale=2)
+    cols = np.nonzero(np.any(out > 0, axis=(0, 2)))[0]
+    # from the centroid (80 px) to 80 + 15 px x 1 s, at scale 2
+    assert VELOCITY_SPAN_S == 1.0
+    assert cols.min() == pytest.approx(2 * 80.5, abs=3)  # pixel centres: (x + 0.5) x scale
+    assert cols.max() == pytest.approx(2 * 95.5, abs=3)

@@ -68,6 +68,7 @@ def render_view(
     names = registry.names() if layers is None else tuple(layers)
     view = View(Canvas.of(image, scale), result, params, camera, frozenset(names))
     drawing = registry.drawing(names, camera)
+    _label(view.canvas.out, label)  # first: a target's tag is drawn over it, never under
     for layer in drawing:
         if layer.under is not None:
             layer.under(view)
@@ -79,7 +80,6 @@ def render_view(
         for layer in drawing:
             if layer.over is not None:
                 layer.over(view)
-    _label(view.canvas.out, label)
     return view.canvas.out
 
 

@@ -28,12 +28,17 @@ def _filtered(v: View) -> None:
         cv2.circle(c.out, c.pt(*v.result.filtered_centroid), 5, GREEN, 1, cv2.LINE_AA)
 
 
+VELOCITY_SPAN_S = 1.0
+"""The velocity arrow shows the displacement over this time (0.2 s gave arrows of 1-3 px)."""
+
+
 def _velocity(v: View, tg: Target) -> None:
     c, colour = v.canvas, target_colour(v.result, tg.id)  # type: ignore[arg-type]
     vx, vy = tg.velocity
     a = c.pt(*tg.centroid)
-    b = c.pt(tg.centroid[0] + 0.2 * vx, tg.centroid[1] + 0.2 * vy)
-    cv2.line(c.out, a, b, colour, 1, cv2.LINE_AA)
+    b = c.pt(tg.centroid[0] + VELOCITY_SPAN_S * vx, tg.centroid[1] + VELOCITY_SPAN_S * vy)
+    if a != b:
+        cv2.arrowedLine(c.out, a, b, colour, 2, cv2.LINE_AA, tipLength=0.25)
 
 
 def _tag(v: View, tg: Target) -> None:
@@ -61,4 +66,9 @@ CENTROIDS = Layer(
     target=_centroid,
     over=_filtered,
 )
-VELOCITY = Layer("velocity", lambda p: "line: image velocity over 0.2 s", z=7, target=_velocity)
+VELOCITY = Layer(
+    "velocity",
+    lambda p: f"arrow: image velocity, the displacement over {VELOCITY_SPAN_S:g} s",
+    z=7,
+    target=_velocity,
+)

@@ -129,7 +129,9 @@ def decode(jpeg: bytes) -> np.ndarray:
 # --- fixtures --------------------------------------------------------------------------------
 @pytest.fixture
 def session(tmp_path):
-    s = Session("sim:A", realtime=False, presets_dir=tmp_path)
+    # the closed loop in a thread: a child process per test cost 1.5-2 s of setup each (the
+    # engine process is tested in test_engine_process.py and by the browser tests)
+    s = Session("sim:A", realtime=False, presets_dir=tmp_path, engine_process=False)
     s.start(paused=True)
     yield s
     s.stop()

@@ -264,7 +264,7 @@ def _bench(args: argparse.Namespace) -> int:
         return _fail(f"--workers-bench must be worker counts like 1,2; got {args.workers_bench}")
     if any(k < 1 for k in counts):
         return _fail(f"--workers-bench: every count must be >= 1; got {counts}")
-    batch = args.batch or max(counts)
+    batch = args.batch or 2 * max(counts)  # more tasks than workers: none waits at a batch end
     cfg = _config(args, batch)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

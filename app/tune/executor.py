@@ -12,6 +12,7 @@ those must be on a file system every worker shares.
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Callable
 from typing import Any, Protocol
 
@@ -19,13 +20,22 @@ __all__ = ["Executor", "SerialExecutor", "DaskExecutor", "make_executor"]
 
 Task = tuple[Any, ...]
 
+_UNKNOWN_COST = 1.0
+"""Cost of a task whose key has not run yet (seconds: any positive value keeps the order)."""
+
 
 class Executor(Protocol):
-    """Runs ``fn(*task)`` for every task; the results in the order of the tasks."""
+    """Runs ``fn(*task)`` for every task; the results in the order of the tasks.
+
+    ``keys`` (optional, one per task) names what a task's cost depends on (a recording):
+    an executor may start the costliest first.
+    """
 
     workers: int
 
-    def map(self, fn: Callable[..., Any], tasks: list[Task]) -> list[Any]: ...
+    def map(
+        self, fn: Callable[..., Any], tasks: list[Task], keys: list[str] | None = None
+    ) -> list[Any]: ...
 
     def warm_up(self, fn: Callable[[], Any]) -> None: ...
 
@@ -37,7 +47,9 @@ class SerialExecutor:
 
     workers = 1
 
-    def map(self, fn: Callable[..., Any], tasks: list[Task]) -> list[Any]:
+    def map(
+        self, fn: Callable[..., Any], tasks: list[Task], keys: list[str] | None = None
+    ) -> list[Any]:
         return [fn(*t) for t in tasks]
 
     def warm_up(self, fn: Callable[[], Any]) -> None:
@@ -63,6 +75,7 @@ class DaskExecutor:
         from dask.distributed import Client, LocalCluster
 
         self._cluster = None
+        self._cost: dict[str, float] = {}
         if scheduler:
             self.client = Client(scheduler)
         else:
@@ -77,9 +90,24 @@ class DaskExecutor:
             self.client = Client(self._cluster)
         self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
 
-    def map(self, fn: Callable[..., Any], tasks: list[Task]) -> list[Any]:
-        futures = [self.client.submit(fn, *t, pure=False) for t in tasks]
-        return self.client.gather(futures)
+    def map(
+        self, fn: Callable[..., Any], tasks: list[Task], keys: list[str] | None = None
+    ) -> list[Any]:
+        """The tasks on the cluster, the costliest first (longest processing time first:
+        each key's last measured seconds; a worker takes the next task when it is free), so
+        that a batch does not end with one worker running two long tasks while the other
+        waits. Only the order depends on the clock, never a result."""
+        keys = keys if keys is not None else [str(i) for i in range(len(tasks))]
+        order = sorted(range(len(tasks)), key=lambda i: -self._cost.get(keys[i], _UNKNOWN_COST))
+        futures: dict[int, Any] = {}
+        for rank, i in enumerate(order):
+            futures[i] = self.client.submit(
+                _timed, fn, *tasks[i], pure=False, priority=len(order) - rank
+            )
+        timed = self.client.gather([futures[i] for i in range(len(tasks))])
+        for key, (_, seconds) in zip(keys, timed, strict=True):
+            self._cost[key] = seconds
+        return [result for result, _ in timed]
 
     def warm_up(self, fn: Callable[[], Any]) -> None:
         """``fn()`` once on every worker."""
@@ -89,6 +117,12 @@ class DaskExecutor:
         self.client.close()
         if self._cluster is not None:
             self._cluster.close()
+
+
+def _timed(fn: Callable[..., Any], *args: Any) -> tuple[Any, float]:
+    """``fn(*args)`` and the seconds it took (for the order of later tasks only)."""
+    t0 = time.perf_counter()
+    return fn(*args), time.perf_counter() - t0
 
 
 def make_executor(workers: int | None, scheduler: str | None) -> Executor:

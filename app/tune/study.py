@@ -300,7 +300,7 @@ def score_set(
 ) -> dict[str, Any]:
     """``{score, recordings: [parts...]}`` of one set on ``recs`` (None score if invalid)."""
     tasks = [(r.to_dict(), values, objective) for r in recs]
-    parts = executor.map(evaluate, tasks)
+    parts = executor.map(evaluate, tasks, [r.path for r in recs])
     return {"score": combine(parts), "recordings": parts}
 
 
@@ -308,7 +308,7 @@ def _evaluate_batch(
     trials: list[Any], recs: list[TuneRecording], cfg: StudyConfig, executor: Executor
 ) -> list[tuple[list[dict[str, Any]] | None, str | None]]:
     """Every trial of a batch on every recording, as one set of tasks (workers stay busy)."""
-    tasks, owners, errors = [], [], {}
+    tasks, owners, keys, errors = [], [], [], {}
     for i, trial in enumerate(trials):
         try:
             for r in recs:
@@ -319,7 +319,8 @@ def _evaluate_batch(
         for r in recs:
             tasks.append((r.to_dict(), dict(trial.params), cfg.objective))
             owners.append(i)
-    results = executor.map(evaluate, tasks)
+            keys.append(r.path)
+    results = executor.map(evaluate, tasks, keys)
     out: list[tuple[list[dict[str, Any]] | None, str | None]] = []
     for i in range(len(trials)):
         if i in errors:

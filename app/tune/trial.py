@@ -2,18 +2,27 @@
 
 :func:`evaluate` is what a Dask worker runs (plain data in and out, no clock, no shared
 state): the same recording and values give the same parts on any worker, in any order.
+
+A trial runs on one core: OpenCV's thread pool is set to one thread while it runs
+(:func:`one_thread`). With its default pool (a thread per core) one worker already spread
+over both cores of this machine for a 6 % gain (1.4 cores busy), and two workers fought
+for them: 2 workers gave 1.10x the trials per minute of one. A worker is a core.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
+
+import cv2
 
 from tracker import Params
 
 from .objective import OpenScore, objective_value, parts_from_report
 from .recordings import TuneRecording, attend_frames, iter_open, run_closed
 
-__all__ = ["candidate", "evaluate", "combine", "warm_up"]
+__all__ = ["candidate", "evaluate", "combine", "warm_up", "one_thread"]
 
 
 def candidate(rec: TuneRecording, values: dict[str, Any]) -> Params:
@@ -22,7 +31,25 @@ def candidate(rec: TuneRecording, values: dict[str, Any]) -> Params:
     return Params.from_dict(rec.params).replace(**values)
 
 
+@contextmanager
+def one_thread() -> Iterator[None]:
+    """OpenCV on one thread inside the block, its previous pool size after (module
+    docstring)."""
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(before)
+
+
 def evaluate(rec: dict[str, Any], values: dict[str, Any], objective: str) -> dict[str, Any]:
+    """Re-run one recording on one core (:func:`one_thread`); see :func:`_evaluate`."""
+    with one_thread():
+        return _evaluate(rec, values, objective)
+
+
+def _evaluate(rec: dict[str, Any], values: dict[str, Any], objective: str) -> dict[str, Any]:
     """Re-run one recording (a :meth:`TuneRecording.to_dict`) under ``values``; its parts.
 
     Returns
@@ -59,4 +86,5 @@ def warm_up() -> None:
     """Load what a first trial would (modules, compiled kernels, textures): a 0.2 s run."""
     from app.headless import run_scenario
 
-    run_scenario("B", duration=0.2, progress=False)
+    with one_thread():
+        run_scenario("B", duration=0.2, progress=False)

@@ -63,8 +63,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(
             f"truth: tracked {tr['tracked_frames']} frames, lock-on dominant "
             f"{pct(tr['lock_on_dominant'])}, non-dominant {pct(tr['lock_on_nondominant'])}, "
-            f"id switches {tr['id_switches']}, spurious reorientations "
+            f"identity switches {tr['identity_switches']}, spurious reorientations "
             f"{tr['spurious_reorientations']}"
+        )
+        per = ", ".join(f"{o}: {n}" for o, n in tr["ids_per_object"].items())
+        rate = tr["ids_per_object_per_min"]
+        print(
+            f"truth: ids per object {per or '-'} ({'-' if rate is None else f'{rate:.1f}'} a "
+            f"minute), ids on no object {tr['false_ids']}"
         )
     print("ms per frame: " + ", ".join(f"{k} {v:.3f}" for k, v in report["stage_ms"].items()))
     if args.json:

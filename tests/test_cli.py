@@ -35,7 +35,10 @@ TRUTH_KEYS = {
     "tracked_frames",
     "lock_on_dominant",
     "lock_on_nondominant",
-    "id_switches",
+    "identity_switches",
+    "ids_per_object",
+    "ids_per_object_per_min",
+    "false_ids",
     "spurious_reorientations",
 }
 STAGES = {"static_search", "segmentation", "velocity", "registration", "attention", "fixation"}

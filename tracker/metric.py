@@ -13,7 +13,12 @@ Decisions beyond SPEC.md section 9:
 - Truth (simulator): a target belongs to the object whose parts produced most of its moving
   pixels (read from the simulator's label image); the true projection tested is the centroid
   of that object's visible silhouette in each image (:func:`object_projection`).
-  ``id_switches`` counts frames where the tracked id stays but its object changes;
+  ``identity_switches`` counts the times a tracked id moves to another object: the object
+  of its present frame is not the one it was last tracked on (frames of no object do not
+  count); ``ids_per_object`` gives, per true object, the ids whose detections it owned
+  most often (an id belongs to one object), and ``ids_per_object_per_min`` their mean per
+  minute of the run over the objects seen; ``false_ids`` the ids that never lay on an
+  object;
   ``spurious_reorientations`` counts reorientations to a target of no object or of the same
   object as the previously tracked target; ``false_target_frames`` is the share of processed
   frames with a target none of whose moving pixels lies on an object (scenario E: any target).
@@ -22,6 +27,7 @@ Decisions beyond SPEC.md section 9:
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -143,11 +149,13 @@ class RunMetrics:
     truth_tracked: int = 0
     truth_in_dom: int = 0
     truth_in_nondom: int = 0
-    id_switches: int = 0
+    identity_switches: int = 0
     spurious: int = 0
     truth_processed: int = 0
     false_target_frames: int = 0
-    _last_tracked: tuple[int | None, str | None] = (None, None)
+    id_objects: dict[int, Counter[str]] = field(default_factory=dict)
+    objects_seen: set[str] = field(default_factory=set)
+    _tracked_on: dict[int, str] = field(default_factory=dict)
     _prev_object: str | None = None
     _last_part: int | None = None
 
@@ -169,6 +177,7 @@ class RunMetrics:
             self.truth_processed += 1
             if any(owners.get(tg.id) is None for tg in res.targets):
                 self.false_target_frames += 1
+            self._count_objects(res, owners, truth)
         for tg in res.targets:
             st = self.targets.get(tg.id)
             if st is None:
@@ -215,11 +224,44 @@ class RunMetrics:
                     self._truth_window(truth, part, w, h)
         if truth is not None and res.tracked_id is not None and tracked is not None:
             obj = self._object_of(owners.get(tracked.id), truth)
-            last_id, last_obj = self._last_tracked
-            if last_id == tracked.id and last_obj is not None and obj != last_obj:
-                self.id_switches += 1
-            self._last_tracked = (tracked.id, obj)
+            self._track_identity(tracked.id, obj)
             self._prev_object = obj
+
+    def _count_objects(self, res: FrameResult, owners: dict[int, int | None], truth) -> None:  # noqa: ANN001
+        """Which object each present target lay on (for ``ids_per_object``)."""
+        self.objects_seen.update(str(p.object) for p in truth.parts.values())
+        for tg in res.targets:
+            seen = self.id_objects.setdefault(tg.id, Counter())
+            obj = self._object_of(owners.get(tg.id), truth)
+            if obj is not None:
+                seen[obj] += 1
+
+    def _track_identity(self, target_id: int, obj: str | None) -> None:
+        """An identity switch: the tracked id lies on another object than it was last
+        tracked on (a frame on no object neither switches nor resets)."""
+        if obj is None:
+            return
+        last = self._tracked_on.get(target_id)
+        if last is not None and last != obj:
+            self.identity_switches += 1
+        self._tracked_on[target_id] = obj
+
+    def identities(self, minutes: float) -> dict[str, Any]:
+        """``ids_per_object``, their mean per minute over the objects seen, ``false_ids``."""
+        per: dict[str, int] = {o: 0 for o in sorted(self.objects_seen)}
+        false_ids = 0
+        for seen in self.id_objects.values():
+            if not seen:
+                false_ids += 1
+                continue
+            obj = max(sorted(seen), key=lambda o: seen[o])
+            per[obj] = per.get(obj, 0) + 1
+        mean = sum(per.values()) / len(per) if per else None
+        return {
+            "ids_per_object": per,
+            "ids_per_object_per_min": (mean / minutes) if mean is not None and minutes else None,
+            "false_ids": false_ids,
+        }
 
     def _truth_window(self, truth: TruthLike, part: int, w: int, h: int) -> None:
         dom, nondom = object_projection(truth, part)
@@ -280,7 +322,8 @@ class RunMetrics:
                 "tracked_frames": self.truth_tracked,
                 "lock_on_dominant": lock_on_rate(self.truth_in_dom, self.truth_tracked),
                 "lock_on_nondominant": lock_on_rate(self.truth_in_nondom, self.truth_tracked),
-                "id_switches": self.id_switches,
+                "identity_switches": self.identity_switches,
+                **self.identities(duration / 60.0),
                 "spurious_reorientations": self.spurious,
                 "false_target_frames": (
                     self.false_target_frames / self.truth_processed

@@ -14,8 +14,10 @@ Every part is reported, whatever the objective (``parts`` of :func:`score_record
     Simulator only: reorientations to no object or to the object already tracked, per minute.
 ``reorientations_per_min``
     Every attentional reorientation, per minute.
-``id_switches_per_min``
-    Simulator only: frames where the tracked id stays but its true object changes, per minute.
+``identity_switches_per_min``
+    Simulator only: times a tracked id moved to another true object, per minute.
+``ids_per_object_per_min``
+    Simulator only: distinct target ids per true object, per minute (target identity).
 ``agreement``
     Open loop where the operator attended to targets: over the ``AGREEMENT_S`` seconds after
     each recorded attend action, the share of frames in which the candidate tracks a target
@@ -91,7 +93,8 @@ def parts_from_report(report: dict[str, Any], mode: str) -> dict[str, Any]:
             "tracked_share": truth.get("tracked_frames", 0) / processed,
             "spurious_per_min": _per_min(truth.get("spurious_reorientations", 0), frames, fps),
             "reorientations_per_min": reorient,
-            "id_switches_per_min": _per_min(truth.get("id_switches", 0), frames, fps),
+            "identity_switches_per_min": _per_min(truth.get("identity_switches", 0), frames, fps),
+            "ids_per_object_per_min": truth.get("ids_per_object_per_min"),
             "false_target_frames": truth.get("false_target_frames"),
             "agreement": None,
         }
@@ -102,7 +105,8 @@ def parts_from_report(report: dict[str, Any], mode: str) -> dict[str, Any]:
         "tracked_share": truth.get("tracked_frames", 0) / processed,
         "spurious_per_min": None,
         "reorientations_per_min": reorient,
-        "id_switches_per_min": None,
+        "identity_switches_per_min": None,
+        "ids_per_object_per_min": None,
         "false_target_frames": truth.get("false_target_frames"),
         "agreement": None,
     }
@@ -156,7 +160,8 @@ class OpenScore:
             "tracked_share": n_t / max(m.processed, 1),
             "spurious_per_min": None,
             "reorientations_per_min": _per_min(m.reorientations, m.frames, self.fps),
-            "id_switches_per_min": None,
+            "identity_switches_per_min": None,
+            "ids_per_object_per_min": None,
             "false_target_frames": None,
             "agreement": (self.agree_frames / self.agree_total) if self.windows else None,
         }

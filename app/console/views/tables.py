@@ -115,6 +115,10 @@ def _pct(v: Any) -> str:
     return "-" if v is None else f"{100.0 * float(v):.0f}"
 
 
+def _num(v: Any) -> str:
+    return "-" if v is None else f"{float(v):.1f}"
+
+
 def metrics_html(rep: dict[str, Any], top: int = 8) -> str:
     """The per-target table of the paper (Tables 3-6) and the run's figures, as HTML."""
     targets = list(rep.get("targets") or [])
@@ -161,7 +165,8 @@ def metrics_html(rep: dict[str, Any], top: int = 8) -> str:
                 "truth: lock-on dom/non (%)",
                 f"{_pct(truth.get('lock_on_dominant'))}/{_pct(truth.get('lock_on_nondominant'))}",
             ),
-            ("truth: id switches", truth.get("id_switches")),
+            ("truth: identity switches", truth.get("identity_switches")),
+            ("truth: ids per object a minute", _num(truth.get("ids_per_object_per_min"))),
             ("truth: spurious reorientations", truth.get("spurious_reorientations")),
         ]
     run_rows = "".join(

@@ -283,7 +283,10 @@ def test_reset_params(client, session) -> None:
 
 
 def test_presets(client, session, tmp_path) -> None:
-    assert client.get("/api/presets").json() == {"presets": [], "builtin": ["paper", "25fps"]}
+    assert client.get("/api/presets").json() == {
+        "presets": [],
+        "builtin": ["paper", "25fps", "identity"],
+    }
     r = client.post("/api/presets/paper/load")  # a built-in preset, not saved
     assert r.status_code == 200 and session.params == Params.preset("paper")
     r = client.post("/api/presets/25fps")  # a built-in name cannot be saved over
@@ -345,6 +348,7 @@ def test_static_search(client, session) -> None:
         "frame",
         "source",
         "attending",
+        "attend",
         "recording",
     }
     step(client, session, 1)
@@ -400,6 +404,34 @@ def test_attend_at_a_pixel(client, session) -> None:
         assert r.json()["detail"][0]["field"] == field, (query, r.json())
         assert text in r.json()["detail"][0]["message"], (query, r.json())
         assert client.get("/api/state").json()["attending"] is None
+
+
+def test_attend_at_the_frame_the_browser_shows(client, session) -> None:
+    """A click names the frame it was made on: its target is picked there, not in the latest
+    frame, where the object has moved (issue: target identity, item 3)."""
+    step(client, session, 20)
+    shown = client.get("/api/state").json()
+    frame, tg = shown["result"]["frame"], shown["result"]["targets"][0]
+    step(client, session, 15)
+    x, y = tg["centroid"]
+    latest = client.get("/api/state").json()["result"]
+    assert latest["frame"] == frame + 15
+    r = client.post(f"/api/attend-at?x={x:.1f}&y={y:.1f}&frame={frame}")
+    assert r.status_code == 200, r.text
+    assert r.json()["target_id"] == tg["id"]
+    att = client.get("/api/state").json()["attend"]
+    assert att["id"] == tg["id"] and att["note"] in (
+        f"tracking target {tg['id']}",
+        f"target {tg['id']} lost {att['lost_s'] or 0:.1f} s ago",
+    )
+    client.delete("/api/attend")
+    assert client.get("/api/state").json()["attend"] is None
+    r = client.post(f"/api/attend-at?x={x:.1f}&y={y:.1f}&frame={frame + 1000}")
+    assert r.status_code == 422 and r.json()["detail"][0]["field"] == "frame"
+    assert (
+        f"[{frame - 20 + 1}" in r.json()["detail"][0]["message"]
+        or "last frames" in (r.json()["detail"][0]["message"])
+    )
 
 
 def test_sources(client, session) -> None:

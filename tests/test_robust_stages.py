@@ -228,6 +228,10 @@ def test_preset_paper_switches_every_extension_off() -> None:
     assert paper.object_gap == 0.0 and paper.difference_span == 0.0
     assert paper.fragment_rule is False
     assert paper.overlap_continuation is False and paper.home_after == 0.0
+    # the identity rules are off by default as in the paper (preset identity has them)
+    assert paper.memory_s == 0.0 and paper.overlap_association is False
+    assert paper.absorb_fragments is False and paper.size_gate == 0.0
+    assert paper.return_inhibition == 0.0
     defaults = Params()
     assert all(getattr(defaults, k) != v for k, v in PAPER.items())
 

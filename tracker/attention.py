@@ -19,6 +19,7 @@ __all__ = [
     "attention_terms",
     "interest",
     "select",
+    "return_inhibition",
     "targets_of",
     "candidates",
     "Entry",
@@ -84,8 +85,20 @@ def attention_terms(
 
 
 def interest(terms: dict[str, float]) -> float:
-    """I(i) of eq. 11: the sum of the weighted terms."""
-    return float(sum(terms[k] for k in TERMS))
+    """I(i) of eq. 11: the sum of the weighted terms (and of ``inhibition``, when
+    :func:`return_inhibition` is on)."""
+    return float(sum(terms.values()))
+
+
+def return_inhibition(tracked_t: float | None, t: float, weight: float, decay: float) -> float:
+    """Inhibition of return, beyond the paper (``return_inhibition``, off in ``preset
+    paper``): the classic active-vision rule that a place just attended is not attended again
+    at once (Posner and Cohen; Itti and Koch's saliency model). A target that was the
+    tracked one ``t - tracked_t`` seconds ago loses ``weight exp(-(t - tracked_t) / decay)``
+    of interest; 0 for a target never tracked, or with ``weight = 0``."""
+    if weight <= 0.0 or tracked_t is None:
+        return 0.0
+    return weight * float(np.exp(-max(t - tracked_t, 0.0) / decay))
 
 
 def select(
@@ -140,20 +153,44 @@ def pieces_of(
 
 
 def targets_of(
-    entries: list[Entry], k: int, t: float, w: int, h: int, params: Params
+    entries: list[Entry],
+    k: int,
+    t: float,
+    w: int,
+    h: int,
+    params: Params,
+    tracked_id: int | None = None,
 ) -> list[Target]:
     """The present targets with their eq. 11 terms and interest, one per entry.
 
     ``max_veloc`` (the velocity term's normaliser) is the largest speed among ``entries``;
-    ``k`` and ``t`` are the present frame and time (the timer term).
+    ``k`` and ``t`` are the present frame and time (the timer term); every target but the
+    tracked one (``tracked_id``) gets :func:`return_inhibition` as the term ``inhibition``
+    when it is on.
     """
     speeds = [float(np.hypot(*e.velocity)) for e in entries]
     vmax = max(speeds, default=0.0)
-    return [_target(e, sp, vmax, k, t, w, h, params) for e, sp in zip(entries, speeds, strict=True)]
+    out = []
+    for e, sp in zip(entries, speeds, strict=True):
+        held_back = 0.0
+        if e.id != tracked_id:
+            held_back = return_inhibition(
+                e.tracked_t, t, params.return_inhibition, params.return_decay
+            )
+        out.append(_target(e, sp, vmax, k, t, w, h, params, held_back))
+    return out
 
 
 def _target(
-    e: Entry, speed: float, vmax: float, k: int, t: float, w: int, h: int, params: Params
+    e: Entry,
+    speed: float,
+    vmax: float,
+    k: int,
+    t: float,
+    w: int,
+    h: int,
+    params: Params,
+    held_back: float = 0.0,
 ) -> Target:
     timer = e.timer(k, t, params.timer_unit)
     terms = attention_terms(
@@ -167,6 +204,8 @@ def _target(
         height=h,
         params=params,
     )
+    if params.return_inhibition > 0.0:
+        terms["inhibition"] = -held_back
     raw = {
         "npix": float(e.npix),
         "velocity": speed,

@@ -71,6 +71,14 @@ CONTROLS: dict[str, Control] = {
     "search_size": Control("search area side P = Q [px]", 5, 61, 2),
     "l_ac": Control("SSD/SSP acceptance L_ac", 0.01, 2.0, 0.001, log=True),
     "overlap_continuation": Control("tracked target continued by overlap"),
+    "overlap_association": Control("every target continued by overlap"),
+    "size_gate": Control("size gate of a continuation [ratio of #pix] (0: off)", 0.0, 10.0, 0.1),
+    "absorb_fragments": Control("fragments of a target get no id"),
+    "memory_s": Control("memory of lost targets [s] (0: none)", 0.0, 30.0, 0.1),
+    "reid_radius": Control("re-identification radius [px]", 0.0, 60.0, 0.5),
+    "reid_match": Control("re-identification SSD/SSP limit", 0.01, 2.0, 0.001, log=True),
+    "reid_size_ratio": Control("re-identification size ratio", 1.0, 10.0, 0.1),
+    "reid_disparity": Control("re-identification disparity difference [px]", 0.0, 20.0, 0.5),
     # 6. binocular registration (eqs. 6-10)
     "l_disp": Control("registration acceptance L_disp [grey² px]", 25.0, 10000.0, 1.0, log=True),
     "min_pattern_std": Control("smallest pattern contrast [grey levels]", 0.0, 30.0, 0.5),
@@ -88,6 +96,8 @@ CONTROLS: dict[str, Control] = {
     "min_occurrences": Control("occurrences before a saccade [frames]", 1, 30, 1),
     "fragment_rule": Control("fragments stay with the tracked target"),
     "fragment_gap": Control("fragment gap [px]", 0.0, 20.0, 0.5),
+    "return_inhibition": Control("inhibition of return [interest] (0: off)", 0.0, 4.0, 0.01),
+    "return_decay": Control("inhibition of return decay [s]", 0.1, 30.0, 0.1),
     "hold_frames": Control("list held without motion [frames]", 0, 60, 1),
     # 8. fixation and head control (eqs. 12-14)
     "q": Control("saccade horizon q [frames]", 0.5, 20.0, 0.1),

@@ -30,6 +30,8 @@ from .types import HeadState
 __all__ = [
     "Entry",
     "DynamicList",
+    "MAX_LOST",
+    "remember",
     "Measured",
     "continued",
     "started",
@@ -70,6 +72,7 @@ class Entry:
     pattern_history: list[tuple[float, float]] = field(default_factory=list)
     interest: float = 0.0
     missed: int = 0  # frames the tracked target has been held without a partner
+    tracked_t: float | None = None  # last time it was the tracked target (inhibition of return)
 
     def slip_velocity(self) -> tuple[float, float]:
         """The target's image velocity for head control (px/s, head rotation removed).
@@ -93,11 +96,26 @@ class Entry:
         return float(frame - self.birth_frame)
 
 
+MAX_LOST = 32
+"""Most lost entries kept (the most recently seen); bounds the cost of re-identification
+(:mod:`tracker.identity`)."""
+
+
+def remember(lost: list[Entry], gone: list[Entry]) -> list[Entry]:
+    """The lost entries with ``gone`` (entries without a partner in the present pair) added;
+    a re-added id replaces its older copy; the :data:`MAX_LOST` most recently seen kept."""
+    ids = {e.id for e in gone}
+    kept = [e for e in lost if e.id not in ids] + list(gone)
+    kept.sort(key=lambda e: -e.t)
+    return kept[:MAX_LOST]
+
+
 @dataclass
 class DynamicList:
     """The tracker's state (section 2.5): entries, hold counter, tracked target, identities."""
 
     entries: list[Entry] = field(default_factory=list)
+    lost: list[Entry] = field(default_factory=list)  # :mod:`tracker.identity`
     next_id: int = 1
     held: int = 0
     tracked_id: int | None = None
@@ -116,7 +134,9 @@ class DynamicList:
         return None
 
     def clear(self) -> None:
-        """Back to static search: no entries, nothing tracked (identities keep counting)."""
+        """Back to static search: no entries, nothing tracked (identities keep counting; the
+        entries join the lost ones, :mod:`tracker.identity`)."""
+        self.lost = remember(self.lost, self.entries)
         self.entries = []
         self.held = 0
         self.tracked_id = None
@@ -185,6 +205,7 @@ def continued(
         uncertainty=unc,
         pattern_velocity=pvel,
         pattern_history=[*old.pattern_history[-2:], pvel],
+        tracked_t=old.tracked_t,
     )
 
 

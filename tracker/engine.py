@@ -23,6 +23,7 @@ images; the output is a pure function of the inputs (only ``stage_ms`` measures 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 
@@ -30,14 +31,15 @@ import numpy as np
 
 from .attention import candidates, select, targets_of
 from .classes import classes
-from .correspondence import correspond as greedy_correspond
 from .correspondence import (
+    carried,
     extract_window,
     overlap_partner,
     pad_for_patterns,
     predicted_rect,
     ssd_ssp_surface,
 )
+from .correspondence import correspond as greedy_correspond
 from .dynamic_list import DynamicList, Entry, continued, held_tracked, measured_targets, started
 from .egomotion import extrapolate_head, refine_homography
 from .fixation import (
@@ -51,6 +53,15 @@ from .fixation import (
 )
 from .fovea import foveate
 from .geometry import image_centre, stabilising_homography
+from .identity import (
+    forget,
+    fragments_of,
+    overlap_pairs,
+    reidentify,
+    remember,
+    returned,
+    target_index,
+)
 from .inputs import StageClock, check_images
 from .motion import moving_pixels
 from .objects import group_objects
@@ -111,6 +122,7 @@ class Tracker:
         self._last_t: float | None = None
         self._motion = "static_search"
         self._attend: int | None = None
+        self._released: int | None = None
         self._force_stop = False
         self._cmd_vel: tuple[float, float, float] | None = None
         self._search_since: float | None = None
@@ -165,6 +177,7 @@ class Tracker:
         FrameResult
         """
         res = self._go_home_if_idle(self._step(dominant, nondominant, head=head, t=t))
+        res = self._with_attend_state(res)
         cmd = res.command
         if cmd.kind == "velocity":
             self._cmd_vel = (cmd.tilt, cmd.verg_dom, cmd.verg_nondom)
@@ -183,8 +196,27 @@ class Tracker:
         old = prev_entries[a]
         hom = self._rotation(old.head, head, w, h)
         pred = predicted_rect(old.rect, hom, old.slip_velocity(), t - old.t)
-        b = overlap_partner(pred, [tuple(map(float, r)) for r in seg.rect], list(range(len(seg))))
+        fits = [b for b in range(len(seg)) if self._same_size(old.npix, int(seg.npix[b]))]
+        b = overlap_partner(pred, [tuple(map(float, r)) for r in seg.rect], fits)
         if b is not None:
+            partner[b] = (a, float(m[a, b]))
+
+    def _associate_by_overlap(self, prev_entries, partner, m, seg, head, t, w, h) -> None:
+        """Continue every entry that eq. 5 left without a partner by the free segment over
+        its predicted box (:func:`tracker.identity.overlap_pairs`)."""
+        taken = {a for a, _ in partner.values()}
+        predicted = {}
+        for a, old in enumerate(prev_entries):
+            if a not in taken:
+                hom = self._rotation(old.head, head, w, h)
+                predicted[a] = predicted_rect(old.rect, hom, old.slip_velocity(), t - old.t)
+        rects = [tuple(map(float, r)) for r in seg.rect]
+        free = [b for b in range(len(seg)) if b not in partner]
+
+        def fits(a: int, b: int) -> bool:
+            return self._same_size(prev_entries[a].npix, int(seg.npix[b]))
+
+        for a, b in overlap_pairs(predicted, rects, free, fits):
             partner[b] = (a, float(m[a, b]))
 
     def _go_home_if_idle(self, res: FrameResult) -> FrameResult:
@@ -246,7 +278,9 @@ class Tracker:
 
         # 4. correspondence along the sequence (eqs. 4-5)
         cents = [(float(c[0]), float(c[1])) for c in seg.centroid]
-        searches, partner, surfaces = self._correspond(dominant, seg, cents, head, t, w, h)
+        searches, partner, surfaces, patterns = self._correspond(
+            dominant, seg, cents, head, t, w, h
+        )
         clock.lap("velocity")
 
         # 5. registration (eqs. 6-10)
@@ -255,15 +289,18 @@ class Tracker:
 
         # 6. dynamic list, velocities and attention (eq. 11)
         measured = measured_targets(seg, cents, searches, disp)
+        parent = fragments_of(seg.rect, partner, p.fragment_gap) if p.absorb_fragments else {}
         targets, selected, trackable = self._attention(
-            measured, partner, surfaces, k, t, head, w, h
+            measured, partner, surfaces, patterns, parent, k, t, head, w, h
         )
         clock.lap("attention")
 
         # 7. fixation (eqs. 12-14)
         fix = self._fixate(selected, trackable, head, w, h, force_stop)
         clock.lap("fixation")
-        of_target = seg.of_class[cls.member] if len(elements) else _EMPTY_I
+        of_segment = seg.of_class[cls.member] if len(elements) else _EMPTY_I
+        index = target_index(len(seg), parent)
+        of_target = np.where(of_segment >= 0, index[np.maximum(of_segment, 0)], -1)
         return FrameResult(
             frame=k,
             t=t,
@@ -342,8 +379,9 @@ class Tracker:
 
     def _correspond(self, dominant, seg, cents, head, t, w, h):
         """The present targets' search areas and their partners among the list's entries
-        (eqs. 4-5; ``overlap_continuation`` for the tracked one): ``(searches, partner,
-        surfaces)``, ``partner[b] = (a, SSD')`` and ``surfaces[(a, b)]`` the SSD/SSP surface."""
+        (eqs. 4-5; ``overlap_continuation`` for the tracked one, ``overlap_association`` for
+        every one): ``(searches, partner, surfaces, patterns)``, ``partner[b] = (a, SSD')``,
+        ``surfaces[(a, b)]`` the SSD/SSP surface and ``patterns[b]`` the R_2 pattern."""
         p = self.params
         padded = pad_for_patterns(dominant, p.search_size)
         pad = p.search_size // 2 + 1
@@ -351,17 +389,24 @@ class Tracker:
         searches = [extract_window(padded, c, p.search_size, pad).copy() for c in cents]
         prev_entries = self.state.entries
         m = np.full((len(prev_entries), len(cents)), np.inf)
-        surfaces: dict[tuple[int, int], np.ndarray] = {}
+        surfaces: dict[tuple[int, int], np.ndarray] = {}  # (entry, segment) -> SSD/SSP
         for a, e in enumerate(prev_entries):
             for b in range(len(cents)):
                 surf = ssd_ssp_surface(r2[b], e.search)
                 surfaces[(a, b)] = surf
                 m[a, b] = float(surf.min())
-        matches = greedy_correspond(m, p.l_ac)
+        gated = m.copy()
+        for a, e in enumerate(prev_entries):
+            for b in range(len(cents)):
+                if not self._same_size(e.npix, int(seg.npix[b])):
+                    gated[a, b] = np.inf
+        matches = greedy_correspond(gated, p.l_ac)
         partner: dict[int, tuple[int, float]] = {b: (a, v) for a, b, v in matches}
         if p.overlap_continuation:
             self._continue_tracked(prev_entries, partner, m, seg, head, t, w, h)
-        return searches, partner, surfaces
+        if p.overlap_association:
+            self._associate_by_overlap(prev_entries, partner, m, seg, head, t, w, h)
+        return searches, partner, surfaces, r2
 
     def _register(self, dominant, nondominant, head, cents):
         """Each present target's disparity on the non-dominant image (eqs. 6-10)."""
@@ -370,32 +415,38 @@ class Tracker:
             nondominant = digital_vergence(nondominant, head, p.f_u)
         return register_with(p, pyramid(dominant), pyramid(nondominant), cents)
 
-    def _attention(self, measured, partner, surfaces, k, t, head, w, h):
+    def _attention(self, measured, partner, surfaces, patterns, parent, k, t, head, w, h):
         """The new dynamic list, the targets with their interest (eq. 11), and the selection
-        (section 2.5; a top-down :meth:`attend` first): ``(targets, selected, trackable)``."""
+        (section 2.5; a top-down :meth:`attend` first): ``(targets, selected, trackable)``.
+        A fragment (``parent[b]``, :func:`tracker.identity.fragments_of`) is no target."""
         p = self.params
         st = self.state
         prev_entries = st.entries
+        st.lost = forget(st.lost, t, p.memory_s)
         entries: list[Entry] = []
         for b, now in enumerate(measured):
+            if b in parent:
+                continue
             if b in partner:
                 a, ssd = partner[b]
                 old = prev_entries[a]
                 rot = self._rotation(old.head, head, w, h)
                 entries.append(continued(old, now, ssd, surfaces[(a, b)], rot, k, t, head))
             else:
-                entries.append(started(st.new_id(), now, k, t, head))
-        targets = targets_of(entries, k, t, w, h, p)
+                entries.append(self._new_or_returned(now, patterns[b], k, t, head, w, h))
+        targets = targets_of(entries, k, t, w, h, p, st.tracked_id)
         for e, tg in zip(entries, targets, strict=True):
             e.interest = tg.interest
         held = held_tracked(st, entries, p.hold_frames)
         st.entries = entries + ([held] if held is not None else [])
         st.held = 0
         ids = [e.id for e in st.entries]
-        if self._attend is not None and self._attend not in ids:
-            self._attend = None
-        if self._attend is not None:
-            selected, trackable = self._attend, True
+        taken = {a for a, _ in partner.values()}
+        gone = [e for a, e in enumerate(prev_entries) if a not in taken and e.id not in ids]
+        st.lost = forget(remember(st.lost, gone), t, p.memory_s)
+        attending = self._attend_pending(ids)
+        if attending is not None:
+            selected, trackable = (attending, True) if attending in ids else (None, False)
         else:
             pool = candidates(st.entries, st.find(st.tracked_id), p)
             selected, trackable = select(
@@ -407,6 +458,58 @@ class Tracker:
         if st.tracked_id is not None and st.tracked_id not in ids:
             st.tracked_id = None
         return targets, selected, trackable
+
+    def _new_or_returned(self, now, pattern, k, t, head, w, h) -> Entry:
+        """A present target without a partner: a lost entry come back
+        (:func:`tracker.identity.reidentify`), or a new one with a new id."""
+        p = self.params
+        st = self.state
+        if st.lost:
+
+            def predict(e: Entry) -> tuple[float, float]:
+                px, py = carried(e.centroid, self._rotation(e.head, head, w, h))
+                vx, vy = e.slip_velocity()
+                return (px + vx * (t - e.t), py + vy * (t - e.t))
+
+            i = reidentify(
+                st.lost,
+                now,
+                pattern,
+                predict,
+                radius=p.reid_radius,
+                match=p.reid_match,
+                size_ratio=p.reid_size_ratio,
+                disparity=p.reid_disparity,
+                t=t,
+            )
+            if i is not None:
+                return returned(st.lost.pop(i), started(0, now, k, t, head))
+        return started(st.new_id(), now, k, t, head)
+
+    def _attend_pending(self, ids: list[int]) -> int | None:
+        """The top-down request still standing: its target is present, or lost for less than
+        ``memory_s`` (it may be re-identified); else released."""
+        lost = {e.id for e in self.state.lost}
+        if self._attend is not None and self._attend not in ids and self._attend not in lost:
+            self._released, self._attend = self._attend, None
+        return self._attend
+
+    def _with_attend_state(self, res: FrameResult) -> FrameResult:
+        """``res`` with the top-down request's state: its id, how long its target has not
+        been seen, and a release for a target lost longer than ``memory_s``."""
+        st = self.state
+        st.lost = forget(st.lost, res.t, self.params.memory_s)
+        self._attend_pending([e.id for e in st.entries])
+        released, self._released = self._released, None
+        lost_s = None
+        if self._attend is not None and res.target(self._attend) is None:
+            seen = st.find(self._attend) or next(e for e in st.lost if e.id == self._attend)
+            lost_s = res.t - seen.t
+        if self._attend is None and released is None:
+            return res
+        return dataclasses.replace(
+            res, attended_id=self._attend, attended_lost_s=lost_s, released_id=released
+        )
 
     def _fixate(self, selected, trackable, head, w, h, force_stop) -> Fixation:
         """Section 2.6's decision (:func:`tracker.fixation.decide`), applied to the state."""
@@ -422,6 +525,9 @@ class Tracker:
             self.params,
         )
         self.state.tracked_id = fix.tracked_id
+        tracked = self.state.find(fix.tracked_id)
+        if tracked is not None:
+            tracked.tracked_t = tracked.t
         self._motion = fix.pursuit
         self._await_ballistic = self._await_ballistic or fix.reorientation
         return fix
@@ -435,6 +541,14 @@ class Tracker:
         return stabilising_homography(old.tilt, old.verg_dom, new.tilt, new.verg_dom, f_u, w, h)
 
     # --- helpers --------------------------------------------------------------------------
+    def _same_size(self, before: int, now: int) -> bool:
+        """Whether a segment of ``now`` moving pixels may continue an entry of ``before``
+        (``size_gate``, beyond the paper: when two objects cross, their pieces took each
+        other's ids frame after frame, a target of 450 px continued by one of 120 px)."""
+        gate = self.params.size_gate
+        lo, hi = min(before, now), max(before, now)
+        return gate <= 0.0 or (lo > 0 and hi <= gate * lo)
+
     def _head_moving(self, head: HeadState) -> bool:
         """Whether the head may have turned since the reference image although the encoders
         say not (a lagging reading): it reports a velocity, or one was commanded."""

@@ -50,6 +50,12 @@ PAPER: dict[str, Any] = {
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": dict(PAPER),
     "25fps": {"min_occurrences": 12},
+    "identity": {
+        "min_occurrences": 12,
+        "overlap_association": True,
+        "absorb_fragments": True,
+        "memory_s": 4.0,
+    },
 }
 """Named parameter sets, as changes from the defaults.
 
@@ -63,6 +69,10 @@ behaviour on real images: see :mod:`tracker.egomotion`, :mod:`tracker.motion` an
 take 0.12 s and fragments of the tracked object then win attention from it (scenario B,
 60 s, seed 1: 10 spurious reorientations with 3 occurrences, 1 with 12). Twelve frames
 (0.48 s) restore the rule's purpose without delaying acquisition noticeably.
+``identity``: ``25fps`` with the identity rules of :mod:`tracker.identity` (association by
+overlap, fragments, a 4 s memory of lost targets): one object keeps its id where it is lost
+and found again, and a top-down attend request holds while its target is lost; off by
+default until they cost scenario B nothing (see that module for what they measured).
 """
 
 
@@ -243,6 +253,73 @@ class Params:
         None,
         "A segment over the tracked target's predicted box continues it when eq. 5 finds none",
     )
+    overlap_association: bool = param(
+        False,
+        "correspondence",
+        "",
+        None,
+        None,
+        "Every entry eq. 5 leaves without a partner is continued by the segment over its "
+        "predicted box (tracker.identity)",
+    )
+    size_gate: float = param(
+        0.0,
+        "correspondence",
+        "",
+        0.0,
+        100.0,
+        "Largest ratio of #pix between a target and the segment continuing it (0: off, the paper)",
+    )
+    absorb_fragments: bool = param(
+        False,
+        "correspondence",
+        "",
+        None,
+        None,
+        "A new segment touching a continued target is a fragment of it: no id of its own "
+        "(tracker.identity)",
+    )
+    memory_s: float = param(
+        0.0,
+        "correspondence",
+        "s",
+        0.0,
+        600.0,
+        "A target without a partner is remembered as lost this long, to be re-identified "
+        "(0: deleted at once, the paper)",
+    )
+    reid_radius: float = param(
+        12.0,
+        "correspondence",
+        "px",
+        0.0,
+        1000.0,
+        "Re-identification: largest distance of a lost target's predicted place",
+    )
+    reid_match: float = param(
+        0.3,
+        "correspondence",
+        "",
+        0.0,
+        10.0,
+        "Re-identification: largest SSD/SSP of its grey pattern (eq. 4)",
+    )
+    reid_size_ratio: float = param(
+        3.0,
+        "correspondence",
+        "",
+        1.0,
+        100.0,
+        "Re-identification: largest ratio of the two #pix",
+    )
+    reid_disparity: float = param(
+        4.0,
+        "correspondence",
+        "px",
+        0.0,
+        1000.0,
+        "Re-identification: largest disparity difference, when both are known",
+    )
     # 6. registration
     l_disp: float = param(
         625.0,
@@ -343,6 +420,22 @@ class Params:
         0.0,
         100.0,
         "Gap within which a target touches the tracked one (fragment rule)",
+    )
+    return_inhibition: float = param(
+        0.0,
+        "attention",
+        "",
+        0.0,
+        100.0,
+        "Inhibition of return: interest a just-tracked target loses (0: off, the paper)",
+    )
+    return_decay: float = param(
+        2.0,
+        "attention",
+        "s",
+        0.01,
+        600.0,
+        "Inhibition of return: its decay time",
     )
     hold_frames: int = param(
         8,
@@ -461,6 +554,8 @@ class Params:
             l_d=self.l_d * s,
             object_gap=self.object_gap * s,
             fragment_gap=self.fragment_gap * s,
+            reid_radius=self.reid_radius * s,
+            reid_disparity=self.reid_disparity * s,
             max_registration_shift=self.max_registration_shift * s,
             fixation_region=max(2, int(round(self.fixation_region * s))),
             test_window=max(2, int(round(self.test_window * s))),

@@ -241,6 +241,10 @@ class FrameResult:
     and ``moving_target`` (index into ``targets``, -1 for none) let a viewer draw the moving
     pixels and a simulator find which object produced a target. ``stage_ms`` is the only
     field that depends on the machine (timings); everything else is a pure function of inputs.
+    ``attended_id`` is the top-down request standing after this frame (:meth:`Tracker.attend
+    <tracker.Tracker.attend>`), ``attended_lost_s`` how long its target has not been seen
+    (None while it is present), ``released_id`` a request released at this frame because its
+    target was lost longer than ``memory_s``.
     """
 
     frame: int
@@ -261,6 +265,9 @@ class FrameResult:
     moving_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     moving_weight: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32), repr=False)
     moving_target: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32), repr=False)
+    attended_id: int | None = None
+    attended_lost_s: float | None = None
+    released_id: int | None = None
 
     def target(self, target_id: int | None) -> Target | None:
         """The target with this id in this frame, or None."""
@@ -299,6 +306,9 @@ class FrameResult:
             "fixation_error": None if self.fixation_error is None else list(self.fixation_error),
             "image_size": list(self.image_size),
             "stage_ms": dict(self.stage_ms),
+            "attended_id": self.attended_id,
+            "attended_lost_s": self.attended_lost_s,
+            "released_id": self.released_id,
         }
         if moving:
             d["moving_xy"] = self.moving_xy.tolist()
@@ -330,6 +340,9 @@ class FrameResult:
             moving_xy=xy,
             moving_weight=np.asarray(d.get("moving_weight", []), dtype=np.int32),
             moving_target=np.asarray(d.get("moving_target", []), dtype=np.int32),
+            attended_id=d.get("attended_id"),
+            attended_lost_s=d.get("attended_lost_s"),
+            released_id=d.get("released_id"),
         )
 
 

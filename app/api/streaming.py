@@ -178,6 +178,8 @@ def frame_event(snap: Any) -> dict[str, Any]:
         "motion": res.motion,
         "selected_id": res.selected_id,
         "tracked_id": res.tracked_id,
+        "attended_id": res.attended_id,
+        "attended_lost_s": res.attended_lost_s,
         "n_targets": len(res.targets),
         "reorientation": res.reorientation,
         "wall": snap.wall,

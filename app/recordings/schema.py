@@ -111,6 +111,9 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "moving_xy": {"type": "array"},
             "moving_weight": {"type": "array"},
             "moving_target": {"type": "array"},
+            "attended_id": {"type": ["integer", "null"]},
+            "attended_lost_s": {"type": ["number", "null"]},
+            "released_id": {"type": ["integer", "null"]},
         },
     },
     "params": {

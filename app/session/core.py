@@ -24,6 +24,7 @@ from .summaries import (
     Rates,
     angle_ranges,
     angles_deg,
+    attend_state,
     limit_warnings,
     summarise,
     target_in,
@@ -31,6 +32,11 @@ from .summaries import (
 )
 
 __all__ = ["Session"]
+
+
+RECENT_FRAMES = 256
+"""Frames whose targets a click or an attend request may name (the browser shows a frame a
+little older than the engine's latest)."""
 
 
 class Session(ReviewControls, RecordingControls):
@@ -101,6 +107,8 @@ class Session(ReviewControls, RecordingControls):
         self._history: deque[FrameSummary] = deque(maxlen=max(10, int(history_s * fps)))
         self._hist_lock = threading.Lock()
         self._rates = Rates()
+        self._recent: deque[FrameResult] = deque(maxlen=RECENT_FRAMES)
+        self._release: tuple[int, float] | None = None  # (id, t) of the last release by loss
         self.params_version = 0
         self.recordings_dir = Path(recordings_dir)
         self._recorder: Any = None
@@ -140,6 +148,8 @@ class Session(ReviewControls, RecordingControls):
         with self._hist_lock:
             self._history.clear()
         self._rates.clear()
+        self._recent.clear()
+        self._release = None
 
     @property
     def source(self) -> str:
@@ -340,13 +350,17 @@ class Session(ReviewControls, RecordingControls):
         self._emit("control", self.control_state())
 
     def attend(self, target_id: int | None) -> None:
-        """Top-down attention to a target of the latest frame (None releases)."""
+        """Top-down attention to a target of one of the last :data:`RECENT_FRAMES` frames
+        (None releases); the tracker holds it through re-identification until it is released
+        or its target is lost longer than ``memory_s``."""
         self._no_review("target_id", "top-down attention")
         if target_id is not None:
-            snap = self.latest()
-            ids = [] if snap is None else [t.id for t in snap.result.targets]
+            ids = sorted({t.id for r in list(self._recent) for t in r.targets})
             if target_id not in ids:
-                raise SessionError("target_id", f"no target {target_id} now; targets: {ids}")
+                raise SessionError(
+                    "target_id", f"no target {target_id} in the last frames; targets: {ids}"
+                )
+        self._release = None
         with self.runner.locked():
             self.runner.tracker.attend(target_id)
             if target_id is None:
@@ -361,33 +375,54 @@ class Session(ReviewControls, RecordingControls):
         UI picking, not part of the paper: the target whose box (grown by 2 px) holds the
         point or whose centroid is within 8 px, the nearest centroid first; None if none.
         """
-        return target_in(self.latest(), x, y)
+        snap = self.latest()
+        return target_in(None if snap is None else snap.result, x, y)
 
-    def attend_at(self, x: float, y: float) -> int:
-        """Attend to :meth:`target_at` (x, y); SessionError if no target is there."""
+    def attend_at(self, x: float, y: float, frame: int | None = None) -> int:
+        """Attend to the target under (x, y) of tracker frame ``frame`` (the one the browser
+        shows; default the latest), :func:`target_in`; SessionError if none is there."""
         for name, v in (("x", x), ("y", y)):
             if not isinstance(v, int | float) or not math.isfinite(v):
                 raise SessionError(name, f"must be a finite number of pixels; got {v!r}")
-        snap = self.latest()
-        if snap is not None:
-            h, w = snap.frame.dominant.shape
+        res = self.result_of(frame)
+        if res is not None:
+            w, h = res.image_size
             for name, v, top in (("x", x, w), ("y", y, h)):
                 if not -0.5 <= v <= top - 0.5:
                     raise SessionError(name, f"must be in [-0.5, {top - 0.5:g}]; got {v:g}")
-        tid = target_in(snap, x, y)
+        tid = target_in(res, x, y)
         if tid is None:
             raise SessionError("target", f"no target at pixel ({x:.0f}, {y:.0f})")
         self.attend(tid)
         return tid
 
+    def holds(self, frame: int) -> bool:
+        """Whether the result of tracker frame ``frame`` is among the last kept."""
+        return any(r.frame == frame for r in list(self._recent))
+
+    def result_of(self, frame: int | None) -> FrameResult | None:
+        """The result of tracker frame ``frame`` among the last :data:`RECENT_FRAMES` (None:
+        the latest; SessionError if that frame is not kept)."""
+        recent = list(self._recent)
+        if frame is None:
+            return recent[-1] if recent else None
+        for res in reversed(recent):
+            if res.frame == frame:
+                return res
+        span = f"[{recent[0].frame}, {recent[-1].frame}]" if recent else "none yet"
+        raise SessionError("frame", f"must be one of the last frames {span}; got {frame}")
+
     def control_state(self) -> dict[str, Any]:
-        """paused, frame, source, attending, recording."""
+        """paused, frame, source, attending (with ``attend``: its state in words and
+        figures), recording."""
         r = self.runner
+        latest = self._recent[-1] if self._recent else None
         return {
             "paused": r.paused,
             "frame": r.frames_done,
             "source": self._source,
             "attending": r.tracker.attending,
+            "attend": attend_state(latest, r.tracker.attending, self._release),
             "recording": self._recorder is not None,
         }
 
@@ -409,6 +444,9 @@ class Session(ReviewControls, RecordingControls):
     def _on_frame(self, snap: Any) -> None:
         res = snap.result
         self._rates.add(res)
+        self._recent.append(res)
+        if res.released_id is not None:
+            self._release = (res.released_id, res.t)
         if getattr(snap, "jump", False):  # review: a seek, the history is rebuilt
             n = self._history.maxlen or 500
             past = self._review().recent_results(snap.seq, n)

@@ -17,6 +17,7 @@ __all__ = [
     "summarise",
     "target_in",
     "target_status",
+    "attend_state",
     "LIMIT_MARGIN_DEG",
     "angles_deg",
     "angle_ranges",
@@ -112,22 +113,45 @@ def summarise(res: FrameResult) -> FrameSummary:
     )
 
 
-def target_in(snap: Any, x: float, y: float) -> int | None:
-    """The target of ``snap`` under pixel (x, y) of the dominant image, or None.
+def target_in(res: FrameResult | None, x: float, y: float) -> int | None:
+    """The target of ``res`` under pixel (x, y) of the dominant image, or None.
 
     UI picking, not part of the paper: the target whose box (grown by 2 px) holds the
     point or whose centroid is within 8 px, the nearest centroid first.
     """
-    if snap is None:
+    if res is None:
         return None
     hit, best = None, math.inf
-    for tg in snap.result.targets:
+    for tg in res.targets:
         x0, y0, x1, y1 = tg.bbox
         d = math.hypot(tg.centroid[0] - x, tg.centroid[1] - y)
         inside = x0 - 2 <= x <= x1 + 2 and y0 - 2 <= y <= y1 + 2
         if (inside or d < 8.0) and d < best:
             hit, best = tg.id, d
     return hit
+
+
+def attend_state(
+    res: FrameResult | None, attending: int | None, release: tuple[int, float] | None
+) -> dict[str, Any] | None:
+    """The top-down request as the console says it: ``{id, lost_s, note}`` while one stands
+    ("tracking target 12", "target 12 lost 3.0 s ago"; ``attending`` is the tracker's
+    request, ``res`` the latest result, which says how long its target has been lost);
+    after a release by loss ``{id: None, released_id, note}`` ("target 12 lost longer than
+    the memory: released 2.0 s ago"); None otherwise."""
+    if attending is not None:
+        lost = res.attended_lost_s if res is not None and res.attended_id == attending else None
+        note = (
+            f"target {attending} lost {lost:.1f} s ago"
+            if lost is not None
+            else f"tracking target {attending}"
+        )
+        return {"id": attending, "lost_s": lost, "note": note}
+    if release is not None and res is not None:
+        tid, t = release
+        note = f"target {tid} lost longer than the memory: released {res.t - t:.1f} s ago"
+        return {"id": None, "released_id": tid, "lost_s": None, "note": note}
+    return None
 
 
 class Rates:

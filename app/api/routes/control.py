@@ -10,7 +10,7 @@ from fastapi.responses import Response
 
 from app.session import Session
 
-from ..deps import SessionDep
+from ..deps import ContextDep, SessionDep
 from ..responses import ApiError, PlainJSONResponse, reply
 
 router = APIRouter(tags=["control"], default_response_class=PlainJSONResponse)
@@ -47,13 +47,25 @@ def attend(session: SessionDep, target_id: int) -> Response:
 
 @router.post("/api/attend-at", summary="Attend to the target at a pixel of the dominant image")
 def attend_at(
-    session: SessionDep,
+    ctx: ContextDep,
     x: Annotated[float, Query(description="column, source pixels (0 = left)")],
     y: Annotated[float, Query(description="row, source pixels (0 = top)")],
+    frame: Annotated[
+        int | None,
+        Query(
+            ge=0,
+            description="tracker frame the click was made on (default: the frame the "
+            "console's view shows, else the latest)",
+        ),
+    ] = None,
 ) -> Response:
-    """The target whose box holds (x, y), or whose centroid is within 8 px; 422 if
-    none (the click of the console's dominant image)."""
-    tid = session.attend_at(x, y)
+    """The target whose box holds (x, y), or whose centroid is within 8 px, in the frame
+    the browser shows; 422 if none (the click of the console's dominant image)."""
+    session = ctx.session
+    if frame is None and ctx.display is not None:
+        shown = ctx.display.latest()
+        frame = shown.frame if shown is not None and session.holds(shown.frame) else None
+    tid = session.attend_at(x, y, frame)
     return reply({**session.control_state(), "target_id": tid})
 
 

@@ -135,13 +135,14 @@ class LivePanel:
             if st["source"] not in self.dd_source.options:
                 self.dd_source.options = tuple(session.sources())
             self.dd_source.value = st["source"]
-        att = st.get("attending")
+        att = st.get("attend")
         if att is None:
             self.md_attending.visible = False
         else:
-            self.md_attending.content = (
-                f"> **Top-down attention: target {att}** (released when lost)"
-            )
+            held = "held until Release" if att["id"] is not None else "Release to clear"
+            text = f"> **Top-down attention: {att['note']}** ({held})"
+            if self.md_attending.content != text:
+                self.md_attending.content = text
             self.md_attending.visible = True
 
     def sync_sources(self) -> None:

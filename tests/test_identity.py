@@ -1,0 +1,142 @@
+"""Target identity (issue: target identity): a target hidden for 2 s keeps its id where its
+motion predicts it; another object there gets a new one; fragments and the paper's rule."""
+
+import numpy as np
+import pytest
+
+from tracker import Params, Tracker
+from tracker.types import HeadState
+
+W, H, FPS = 160, 120, 25.0
+SIDE = 16
+SPEED = 20.0  # px/s to the right
+HIDDEN = (1.6, 3.6)  # s: hidden for 2 s (behind an occluder of the background's texture)
+
+
+def _texture(seed: int, shape: tuple[int, int], lo: int, hi: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    coarse = rng.integers(lo, hi, size=(shape[0] // 2 + 1, shape[1] // 2 + 1))
+    return np.kron(coarse, np.ones((2, 2)))[: shape[0], : shape[1]].astype(np.uint8)
+
+
+BACKGROUND = np.full((H, W), 110, np.uint8) + (_texture(1, (H, W), 0, 12)).astype(np.uint8)
+SQUARE_A = _texture(2, (SIDE, SIDE), 0, 255)
+SQUARE_B = 255 - _texture(3, (SIDE, SIDE), 0, 255)[::-1]
+
+
+def _frame(t: float, square: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """The scene at ``t``: the square at x = 30 + SPEED t, hidden during HIDDEN; after it,
+    ``after`` appears on the same path (the same object, or another one)."""
+    img = BACKGROUND.copy()
+    if HIDDEN[0] <= t < HIDDEN[1]:
+        return img
+    x0 = int(round(30 + SPEED * t))
+    y0 = 52
+    img[y0 : y0 + SIDE, x0 : x0 + SIDE] = square if t < HIDDEN[0] else after
+    return img
+
+
+def _ids(params: Params, after: np.ndarray) -> tuple[set[int], set[int]]:
+    """Ids seen before the target was hidden and after it came back."""
+    tr = Tracker(params)
+    before, back = set(), set()
+    for k in range(int(5.0 * FPS)):
+        t = k / FPS
+        img = _frame(t, SQUARE_A, after)
+        res = tr.step(img, img, head=HeadState(), t=t)
+        ids = {tg.id for tg in res.targets}
+        (before if t < HIDDEN[0] else back).update(ids)
+    return before, back
+
+
+@pytest.fixture(scope="module")
+def params() -> Params:
+    # the head stays still (no command reaches it here): attention only picks and numbers
+    return Params.preset("identity")
+
+
+def test_a_target_hidden_for_two_seconds_keeps_its_id(params: Params) -> None:
+    before, back = _ids(params, SQUARE_A)
+    assert len(before) == 1
+    assert back == before
+
+
+def test_another_object_where_it_was_predicted_gets_a_new_id(params: Params) -> None:
+    before, back = _ids(params, SQUARE_B)
+    assert len(before) == 1
+    assert back and not (back & before)
+
+
+def test_the_paper_forgets_a_target_without_partner(params: Params) -> None:
+    paper = Params.preset("25fps")  # the default identity rule, the paper's
+    before, back = _ids(paper, SQUARE_A)
+    assert len(before) >= 1
+    assert back and not (back & before)
+
+
+def _attend_run(params: Params) -> list:
+    """Attend to the square at 1.0 s; every result from then on."""
+    tr = Tracker(params)
+    out = []
+    for k in range(int(5.0 * FPS)):
+        t = k / FPS
+        img = _frame(t, SQUARE_A, SQUARE_A)
+        res = tr.step(img, img, head=HeadState(), t=t)
+        if k == int(1.0 * FPS):
+            tr.attend(res.targets[0].id)
+        elif k > int(1.0 * FPS):
+            out.append(res)
+    return out
+
+
+def test_an_attend_request_holds_while_its_target_is_lost(params: Params) -> None:
+    results = _attend_run(params)
+    tid = results[0].attended_id
+    assert tid is not None
+    assert all(r.attended_id == tid for r in results)
+    hidden = [r for r in results if HIDDEN[0] + 0.5 <= r.t < HIDDEN[1]]
+    # lost since the last frame it was seen (just before HIDDEN[0]): about t - 1.6 s
+    assert hidden[-1].attended_lost_s == pytest.approx(hidden[-1].t - HIDDEN[0], abs=0.1)
+    back = [r for r in results if r.t >= HIDDEN[1] and r.targets]
+    assert back[0].t == pytest.approx(HIDDEN[1])  # re-identified on the first frame back
+    assert all(r.attended_lost_s is None and r.selected_id == tid for r in back)
+
+
+def test_an_attend_request_is_released_when_lost_longer_than_the_memory(params: Params) -> None:
+    results = _attend_run(params.replace(memory_s=1.0))
+    tid = results[0].attended_id
+    released = [r for r in results if r.released_id is not None]
+    assert [r.released_id for r in released] == [tid]
+    # released 1 s after the target was last seen
+    assert released[0].t == pytest.approx(HIDDEN[0] + 1.0, abs=0.1)
+    assert all(r.attended_id is None for r in results if r.t >= released[0].t)
+
+
+def test_inhibition_of_return_hand_computed() -> None:
+    from tracker.attention import return_inhibition
+
+    # 0.5 exp(-(3.0 - 1.0) / 2.0) = 0.5 / e
+    assert return_inhibition(1.0, 3.0, 0.5, 2.0) == pytest.approx(0.18393972)
+    assert return_inhibition(None, 3.0, 0.5, 2.0) == 0.0
+    assert return_inhibition(1.0, 3.0, 0.0, 2.0) == 0.0
+
+
+def test_inhibition_of_return_lowers_a_just_tracked_target_only() -> None:
+    from tracker.attention import targets_of
+    from tracker.dynamic_list import Measured, started
+
+    def entry(tid: int, tracked_t: float | None):
+        m = Measured((80.0, 60.0), 100, 0.5, (70, 50, 90, 70), np.zeros((21, 21)), None)
+        e = started(tid, m, 10, 1.0, HeadState())
+        e.tracked_t = tracked_t
+        return e
+
+    on = Params(return_inhibition=0.5, return_decay=2.0)
+    a, b, c = entry(1, 0.0), entry(2, None), entry(3, 0.5)
+    plain = targets_of([a, b, c], 10, 2.0, W, H, Params())
+    held = targets_of([a, b, c], 10, 2.0, W, H, on, tracked_id=3)
+    assert held[0].interest == pytest.approx(plain[0].interest - 0.5 * np.exp(-1.0))
+    assert held[0].terms["inhibition"] == pytest.approx(-0.5 * np.exp(-1.0))
+    assert held[1].interest == pytest.approx(plain[1].interest)  # never tracked
+    assert held[2].interest == pytest.approx(plain[2].interest)  # the tracked one
+    assert "inhibition" not in plain[0].terms

@@ -1,0 +1,227 @@
+"""Target identity beyond the paper: association by overlap and a memory of lost targets.
+
+The paper keeps only the latest pair of images (section 2.5): a target that eq. 5 does not
+match in the present pair is deleted, and when it is seen again it is a new target with a
+new identity (its experiment B gave 23 ids to two objects). On the simulator at 25 frames/s
+this gave two objects 57 ids in a minute (scenario B) and one walker 176 (scenario C). Two
+rules keep one object one id, as multi-object trackers do (SORT's association by overlap and
+``max_age``, ByteTrack's lost buffer, norfair's re-identification by appearance):
+
+**Association by overlap** (``overlap_association``). An entry of the previous pair that eq. 5
+left without a partner is continued by the present segment that overlaps its predicted box
+most (its rectangle carried by the head's rotation and its own velocity,
+:func:`tracker.correspondence.predicted_rect`), each segment and each entry once, the largest
+overlaps first. ``overlap_continuation`` did this for the tracked target only.
+
+**Memory** (``memory_s``). An entry without a partner is not deleted but kept as *lost* for
+``memory_s`` seconds (at most :data:`MAX_LOST` of them, the most recently seen kept), with what
+identifies it: its grey pattern (the P x Q search area of eq. 4), its size (#pix), its
+disparity and its place, predicted in the present image from the head's rotation since it was
+last seen (a direction in the head frame does not change when the head turns) and its own
+velocity. A present target that neither eq. 5 nor overlap continues takes back the id of the
+lost entry that (:func:`reidentify`):
+
+- is predicted within ``reid_radius`` px (plus a quarter of its predicted travel, since a
+  velocity is not known exactly) of the target's centroid,
+- matches its pattern: SSD/SSP of eq. 4 at most ``reid_match``,
+- has a size within a factor ``reid_size_ratio`` of it,
+- and, when both disparities are known, one within ``reid_disparity`` px,
+
+the best pattern match of those first. The entry comes back with its id, its first frame and
+time (the timer term of eq. 11 goes on counting: a target seen before is not new) and its
+occurrences (the occurrence rule of section 2.5 does not make the head wait for it again).
+
+**Fragments** (``absorb_fragments``): a new segment touching a continued target is a piece
+of it, no target of its own (:func:`fragments_of`).
+
+Measured (``otelo run --scenario B --fps 25 --duration 60 --seed 1``, preset ``25fps``
+without and with these rules, ``preset identity``): ids per object a minute 22.5 -> 20.0,
+identity switches 28 -> 43, truth lock-on 93.1/91.3 % -> 90.4/88.5 %, spurious
+reorientations 1 -> 2. The rules keep an object's id where it is lost and found again, but
+most new ids are born where two objects cross and their segments merge and split, and a
+newborn id then wins attention through the timer term (every one of B's 13 reorientations
+went to an id 11-12 frames old). So they are off by default and in ``preset paper``
+(``memory_s = 0``: a target without a partner is deleted), and on in ``preset identity``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+
+import numpy as np
+
+from .correspondence import Rect, ssd_ssp_surface
+from .dynamic_list import MAX_LOST, Entry, Measured, remember
+
+__all__ = [
+    "MAX_LOST",
+    "forget",
+    "remember",
+    "reidentify",
+    "overlap_pairs",
+    "returned",
+    "fragments_of",
+    "target_index",
+]
+
+Predict = Callable[[Entry], tuple[float, float]]
+"""Where an entry's centroid lies in the present image (rotation and own velocity)."""
+
+
+def forget(lost: list[Entry], t: float, memory_s: float) -> list[Entry]:
+    """The lost entries seen less than ``memory_s`` seconds before ``t``."""
+    return [e for e in lost if t - e.t < memory_s]
+
+
+def overlap_pairs(
+    predicted: dict[int, Rect],
+    rects: list[Rect],
+    free: list[int],
+    allowed: Callable[[int, int], bool] | None = None,
+) -> list[tuple[int, int]]:
+    """Pairs ``(entry, segment)`` by overlap of predicted boxes and segment rectangles.
+
+    Parameters
+    ----------
+    predicted : dict
+        Entry index -> its predicted rectangle in the present image.
+    rects : list
+        Every present segment's rectangle ``(x0, y0, x1, y1)``, inclusive.
+    free : list of int
+        Segments not yet continued.
+    allowed : callable, optional
+        ``allowed(a, b)``: whether entry ``a`` may be continued by segment ``b`` at all.
+
+    Returns
+    -------
+    list of (a, b)
+        Greedy by intersection area, largest first; every entry and segment at most once;
+        pairs without overlap are not made.
+    """
+    scored = []
+    for a, (px0, py0, px1, py1) in predicted.items():
+        for b in free:
+            if allowed is not None and not allowed(a, b):
+                continue
+            x0, y0, x1, y1 = rects[b]
+            iw = min(px1, x1) - max(px0, x0) + 1.0
+            ih = min(py1, y1) - max(py0, y0) + 1.0
+            if iw > 0 and ih > 0:
+                scored.append((-(iw * ih), a, b))
+    scored.sort()
+    used_a: set[int] = set()
+    used_b: set[int] = set()
+    out = []
+    for _, a, b in scored:
+        if a in used_a or b in used_b:
+            continue
+        used_a.add(a)
+        used_b.add(b)
+        out.append((a, b))
+    return out
+
+
+def reidentify(
+    lost: list[Entry],
+    now: Measured,
+    pattern: np.ndarray,
+    predict: Predict,
+    *,
+    radius: float,
+    match: float,
+    size_ratio: float,
+    disparity: float,
+    t: float,
+) -> int | None:
+    """Index in ``lost`` of the entry that the present target ``now`` is (module
+    docstring), or None.
+
+    ``pattern`` is the target's R_2 pattern about its centroid (eq. 4), ``predict(e)`` the
+    lost entry's centroid predicted in the present image, ``t`` the present time.
+    """
+    best, best_ssd = None, math.inf
+    for i, e in enumerate(lost):
+        px, py = predict(e)
+        travel = math.hypot(*e.slip_velocity()) * max(t - e.t, 0.0)
+        if math.hypot(now.centroid[0] - px, now.centroid[1] - py) > radius + 0.25 * travel:
+            continue
+        if not _similar_size(e.npix, now.npix, size_ratio):
+            continue
+        d_now = now.disparity[0] if now.disparity is not None else None
+        d_then = e.disparity if e.disparity is not None else e.last_disparity
+        if d_now is not None and d_then is not None and abs(d_now - d_then) > disparity:
+            continue
+        ssd = float(ssd_ssp_surface(pattern, e.search).min())
+        if ssd <= match and ssd < best_ssd:
+            best, best_ssd = i, ssd
+    return best
+
+
+def _similar_size(a: int, b: int, ratio: float) -> bool:
+    lo, hi = min(a, b), max(a, b)
+    return lo > 0 and hi <= ratio * lo
+
+
+def returned(old: Entry, fresh: Entry) -> Entry:
+    """A re-identified entry: ``fresh`` (a new entry of the present pair, :func:`started`)
+    with ``old``'s id, first frame and time, occurrences (one more) and velocities."""
+    return replace(
+        fresh,
+        id=old.id,
+        birth_frame=old.birth_frame,
+        birth_t=old.birth_t,
+        occurrences=old.occurrences + 1,
+        velocity=old.slip_velocity(),
+        pattern_history=list(old.pattern_history),
+        tracked_t=old.tracked_t,
+        last_disparity=fresh.last_disparity
+        if fresh.last_disparity is not None
+        else old.last_disparity,
+    )
+
+
+def fragments_of(
+    rects: np.ndarray, partner: dict[int, tuple[int, float]], gap: float
+) -> dict[int, int]:
+    """Fragments: segments without a partner touching a continued one (``absorb_fragments``).
+
+    A segment that continues no entry and whose rectangle, grown by ``gap`` px, touches the
+    rectangle of a segment that continues one is a piece of that target (a limb the
+    superclasses did not merge, a part split off under occlusion): it gets no id of its own
+    and its moving pixels are the target's. Returns ``{fragment: its target's segment}``
+    (the largest touching one).
+    """
+    out: dict[int, int] = {}
+    for b in range(len(rects)):
+        if b in partner:
+            continue
+        x0, y0, x1, y1 = (float(v) for v in rects[b])
+        best, best_area = None, -1.0
+        for c in partner:
+            cx0, cy0, cx1, cy1 = (float(v) for v in rects[c])
+            touch = (
+                cx0 - gap <= x1 + gap
+                and x0 - gap <= cx1 + gap
+                and cy0 - gap <= y1 + gap
+                and y0 - gap <= cy1 + gap
+            )
+            area = (cx1 - cx0 + 1.0) * (cy1 - cy0 + 1.0)
+            if touch and area > best_area:
+                best, best_area = c, area
+        if best is not None:
+            out[b] = best
+    return out
+
+
+def target_index(n: int, parent: dict[int, int]) -> np.ndarray:
+    """Index in the frame's target list of each of ``n`` segments: the kept segments in
+    order, a fragment at its target's index (:func:`fragments_of`)."""
+    index = np.full(n, -1, np.int32)
+    kept = [b for b in range(n) if b not in parent]
+    for i, b in enumerate(kept):
+        index[b] = i
+    for b, c in parent.items():
+        index[b] = index[c]
+    return index

@@ -191,7 +191,7 @@ def test_choosing_a_target_makes_it_the_tracked_one(page: Page, servers) -> None
             # choice reached the server after the button's, on a loaded machine: try again)
             if not _wait(lambda t=tid: api.get("/api/state").json()["attending"] == t, 5):
                 continue
-            banner = page.get_by_text(f"Top-down attention: target {tid}")
+            banner = page.get_by_text(f"Top-down attention: tracking target {tid}")
             assert _wait(lambda b=banner: b.count() >= 1, 5), "the override must show"
             api.post("/api/control/resume")
             tracked = _wait(
@@ -281,7 +281,9 @@ def test_clicking_a_target_on_the_dominant_image_attends_to_it(page: Page, serve
                 continue  # the target left the view before the head reached it: try again
             # the override shows clearly while it holds
             banner = _wait(
-                lambda t=tg["id"]: page.get_by_text(f"Top-down attention: target {t}").count(),
+                lambda t=tg["id"]: page.get_by_text(
+                    f"Top-down attention: tracking target {t}"
+                ).count(),
                 timeout=3,
             )
             if banner:

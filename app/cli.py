@@ -11,6 +11,8 @@ from typing import Any
 
 __all__ = ["main", "run_scenario"]
 
+from tracker.params import PRESETS
+
 from .headless import run_scenario
 
 
@@ -388,7 +390,7 @@ def _add_run(sub: Any) -> None:
     r.add_argument("--params", help="JSON file of tracker parameters (overrides --preset)")
     r.add_argument(
         "--preset",
-        choices=["auto", "paper", "25fps"],
+        choices=["auto", *PRESETS],
         default="auto",
         help="parameter preset; auto: paper below 5 fps, 25fps from 5 fps (tracker.params)",
     )

@@ -34,14 +34,25 @@ occurrences (the occurrence rule of section 2.5 does not make the head wait for 
 **Fragments** (``absorb_fragments``): a new segment touching a continued target is a piece
 of it, no target of its own (:func:`fragments_of`).
 
-Measured (``otelo run --scenario B --fps 25 --duration 60 --seed 1``, preset ``25fps``
-without and with these rules, ``preset identity``): ids per object a minute 22.5 -> 20.0,
-identity switches 28 -> 43, truth lock-on 93.1/91.3 % -> 90.4/88.5 %, spurious
-reorientations 1 -> 2. The rules keep an object's id where it is lost and found again, but
-most new ids are born where two objects cross and their segments merge and split, and a
-newborn id then wins attention through the timer term (every one of B's 13 reorientations
-went to an id 11-12 frames old). So they are off by default and in ``preset paper``
-(``memory_s = 0``: a target without a partner is deleted), and on in ``preset identity``.
+Measured (``otelo run --scenario X --fps 25 --duration 60 --seed 1``, ``--preset 25fps``,
+the paper's identity rule, against ``--preset identity``: these rules and ``fragment_gap``
+10 px instead of 4), ids per true object a minute, identity switches, truth lock-on
+dominant / non-dominant, spurious reorientations:
+
+======== ================================= =================================
+scenario ``25fps``                           ``identity``
+======== ================================= =================================
+B        22.5, 28, 93.1 / 91.3 %, 1          10.5, 28, 93.3 / 88.5 %, 0
+C        42.0, 0, 91.1 / 90.4 %, 0           9.0, 0, 90.9 / 90.0 %, 0
+D        48.5, 15, 85.8 / 84.8 %, 1          12.0, 2, 83.5 / 83.8 %, 1
+======== ================================= =================================
+
+The rules fall short of the 3 ids a minute that a researcher's per-target table needs: most
+new ids are born where two objects cross, their segments merge and split and a piece of one
+continues the other's id (B's 28 switches), and pieces of a walker farther than 10 px from
+the tracked segment. With the fragment gap at 4 px the rules alone gave B 20.0 ids a minute
+and 2 spurious reorientations. They are off by default and in ``preset paper``
+(``memory_s = 0``: a target without a partner is deleted).
 """
 
 from __future__ import annotations

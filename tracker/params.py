@@ -55,6 +55,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "overlap_association": True,
         "absorb_fragments": True,
         "memory_s": 4.0,
+        "fragment_gap": 10.0,
     },
 }
 """Named parameter sets, as changes from the defaults.
@@ -70,9 +71,10 @@ take 0.12 s and fragments of the tracked object then win attention from it (scen
 60 s, seed 1: 10 spurious reorientations with 3 occurrences, 1 with 12). Twelve frames
 (0.48 s) restore the rule's purpose without delaying acquisition noticeably.
 ``identity``: ``25fps`` with the identity rules of :mod:`tracker.identity` (association by
-overlap, fragments, a 4 s memory of lost targets): one object keeps its id where it is lost
-and found again, and a top-down attend request holds while its target is lost; off by
-default until they cost scenario B nothing (see that module for what they measured).
+overlap, fragments within 10 px, a 4 s memory of lost targets): one object keeps its id
+where it is lost and found again, and a top-down attend request holds while its target is
+lost; not the default yet (scenario D loses 2 points of lock-on with it; see that module for
+what it measured).
 """
 
 

@@ -30,11 +30,12 @@ def wait_until(cond, timeout: float = 10.0, what: str = "condition") -> None:
 
 
 def step(client: TestClient, session: Session, n: int = 1) -> None:
-    """Advance exactly ``n`` frames through the API and wait for them."""
+    """Advance exactly ``n`` frames through the API and wait for them (up to 30 s: the first
+    frame of a fresh install loads the simulator's photographs and compiles imports)."""
     before = session.frames_done
     r = client.post(f"/api/control/step?n={n}")
     assert r.status_code == 200
-    wait_until(lambda: session.frames_done >= before + n, what=f"{n} frames")
+    wait_until(lambda: session.frames_done >= before + n, timeout=30.0, what=f"{n} frames")
 
 
 BOUNDARY = b"--frame"

@@ -391,7 +391,8 @@ def test_home_brings_every_axis_within_half_a_degree_of_zero(page: Page, servers
     page.get_by_role("tab", name="Live").click()
     assert _wait(lambda: _off_centre_deg(api) > 2.0, timeout=60), "the head never left the centre"
     page.get_by_role("button", name="Home", exact=True).click()
-    assert _wait(lambda: _off_centre_deg(api) <= 0.5, timeout=5, every=0.02)
+    # the bound is for a loaded machine: the head is home well within a second when idle
+    assert _wait(lambda: _off_centre_deg(api) <= 0.5, timeout=15, every=0.02)
 
 
 _PLOT_PANELS_JS = """() => {

@@ -395,11 +395,13 @@ class Tracker:
                 surf = ssd_ssp_surface(r2[b], e.search)
                 surfaces[(a, b)] = surf
                 m[a, b] = float(surf.min())
-        gated = m.copy()
-        for a, e in enumerate(prev_entries):
-            for b in range(len(cents)):
-                if not self._same_size(e.npix, int(seg.npix[b])):
-                    gated[a, b] = np.inf
+        gated = m
+        if p.size_gate > 0.0:
+            gated = m.copy()
+            for a, e in enumerate(prev_entries):
+                for b in range(len(cents)):
+                    if not self._same_size(e.npix, int(seg.npix[b])):
+                        gated[a, b] = np.inf
         matches = greedy_correspond(gated, p.l_ac)
         partner: dict[int, tuple[int, float]] = {b: (a, v) for a, b, v in matches}
         if p.overlap_continuation:

@@ -63,6 +63,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .attention import pieces_of
 from .correspondence import Rect, ssd_ssp_surface
 from .dynamic_list import MAX_LOST, Entry, Measured, remember
 
@@ -208,16 +209,12 @@ def fragments_of(
     for b in range(len(rects)):
         if b in partner:
             continue
-        x0, y0, x1, y1 = (float(v) for v in rects[b])
+        continuing = list(partner)
+        others = [tuple(int(v) for v in rects[c]) for c in continuing]
+        touching = pieces_of(tuple(int(v) for v in rects[b]), others, gap)
         best, best_area = None, -1.0
-        for c in partner:
+        for c, touch in zip(continuing, touching, strict=True):
             cx0, cy0, cx1, cy1 = (float(v) for v in rects[c])
-            touch = (
-                cx0 - gap <= x1 + gap
-                and x0 - gap <= cx1 + gap
-                and cy0 - gap <= y1 + gap
-                and y0 - gap <= cy1 + gap
-            )
             area = (cx1 - cx0 + 1.0) * (cy1 - cy0 + 1.0)
             if touch and area > best_area:
                 best, best_area = c, area

@@ -48,8 +48,9 @@ def browser():
 def page(servers, browser) -> Page:
     pg = browser.new_page(viewport={"width": 1280, "height": 800})
     pg.goto(servers.console_url)
-    pg.wait_for_selector("#otelo-dominant", timeout=30_000)
-    assert wait_for(lambda: shown_frame(pg, "dominant") is not None, timeout=30)
+    for cam in ("dominant", "nondominant"):  # both images, decoded (a cold start is slow)
+        pg.wait_for_selector(f"#otelo-{cam}", timeout=60_000)
+        assert wait_for(lambda c=cam: shown_frame(pg, c) is not None, timeout=60), cam
     for btn in pg.locator(".mantine-Notification-closeButton").all():
         try:
             btn.click(timeout=1000)

@@ -88,7 +88,7 @@ def wait_until(pred, timeout: float = 2.0, period: float = 0.005) -> bool:
 def commanded(emu: DynamixelBusEmulator, ident: int) -> int:
     """The signed speed (Profile Velocity LSB) a servo is told to move at: towards its Goal
     Position, 0 once it is there (the driver turns velocities into position goals)."""
-    emu.settle()
+    assert emu.settle(timeout=10.0), "the emulated bus did not serve its bytes in 10 s"
     with emu._lock:
         s = emu.servos[ident]
         e = s.get(116) - s.x

@@ -113,6 +113,7 @@ class ReviewRunner(Observed):
         self._target = 0
         self._shown = -1
         self._shown_key: tuple[str, int] | None = None
+        self._delivered: tuple[int, tuple[str, int]] | None = None  # listeners done with it
         self._playing = False
         self._speed = 1.0
         self._loop = False
@@ -292,7 +293,9 @@ class ReviewRunner(Observed):
         return (self._mode, self._gen if self._mode == "rerun" else 0)
 
     def _up_to_date(self) -> bool:
-        return self._shown == self._target and self._shown_key == self._key()
+        key = self._key()
+        shown = self._shown == self._target and self._shown_key == key
+        return shown and self._delivered == (self._shown, key)
 
     # --- results --------------------------------------------------------------------------------
     def recorded_result(self, seq: int) -> FrameResult:
@@ -424,5 +427,8 @@ class ReviewRunner(Observed):
                     fn(snap)
                 except Exception:  # noqa: BLE001
                     pass
+            with self._cond:  # wait_shown returns once the listeners (history, display) saw it
+                self._delivered = (seq, key)
+                self._cond.notify_all()
             if not self._playing or snap.jump:
                 self._notify_state()

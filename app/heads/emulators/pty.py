@@ -166,12 +166,21 @@ class PtyDevice:
         """Which byte a dropped-byte fault removes."""
         return len(data) // 2
 
-    def settle(self, timeout: float = 0.5) -> None:
-        """Wait until every byte written to the device so far has been served."""
+    def settle(self, timeout: float = 0.5) -> bool:
+        """Wait until every byte written to the device so far has been served.
+
+        Returns
+        -------
+        bool
+            False if the device thread had not gone round twice within ``timeout`` seconds.
+        """
         start = self._loops
         end = time.monotonic() + timeout
-        while self._loops < start + 2 and time.monotonic() < end:
+        while self._loops < start + 2:
+            if time.monotonic() >= end:
+                return False
             time.sleep(0.0002)
+        return True
 
     def _run(self) -> None:
         while not self._stop:

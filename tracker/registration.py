@@ -220,6 +220,7 @@ def _register_one(
     if float(cv2.meanStdDev(p0)[1][0, 0]) < s.min_pattern_std:
         return None
     f5 = _win(dom.levels[0], xi, yi, 2)
+    f5 = f5 - f5.mean()
     # level 2: 3x3 pattern against a band 3 cells tall, all columns
     x2 = min(xi // 8, s2[1] - 1)
     y2 = min(yi // 8, s2[0] - 1)
@@ -237,22 +238,27 @@ def _register_one(
         order = np.argsort(-corr2.ravel(), kind="stable")
     x1 = min(xi // 4, s1[1] - 1)
     y1 = min(yi // 4, s1[0] - 1)
+    half_band = s.band_rows // 2
+    # every candidate's level-1 window lies in this surface, computed once (a window's
+    # correlations do not depend on the region they are computed in)
     p1 = _win(dom.levels[1], x1, y1, 2)
+    surf1 = _search(nondom.levels[1], s1, p1, 2, 0, s1[1] - 1, y1 - 4, y1 + 4)
+    if surf1 is None:
+        return None
+    level0 = (nondom.levels[0], (h0, w0), p0)
     tried = order[: s.max_candidates]
     for b0 in range(0, len(tried), s.batch):
         refined = []
         for idx in tried[b0 : b0 + s.batch]:
             r, c = divmod(int(idx), cols)
-            got = _refine(
-                dom, nondom, p0, p1, xi, yi, x1, y1, c + bx2 - x2, r + by2 - y2, s.band_rows // 2
-            )
+            got = _refine(surf1, level0, xi, yi, x1, y1, c + bx2 - x2, r + by2 - y2, half_band)
             if got is not None:
                 refined.append(got)
         # within a batch, eq. 10 is tested best refined (level-0) correlation first
         refined.sort(key=lambda g: -g[0])
         for c, d, e, sx, sy in refined:
             g5 = _win(nondom.levels[0], xi + d, yi + e, 2)
-            if g5.shape == (5, 5) and mismatch(f5, g5) <= s.l_disp:
+            if g5.shape == (5, 5) and float(np.abs(f5 - (g5 - g5.mean())).sum()) <= s.l_disp:
                 if s.uniqueness > 0.0 and c - _rival(refined, d) < s.uniqueness:
                     return None
                 return (d + sx, e + sy)
@@ -264,36 +270,50 @@ def _rival(refined: list[tuple[float, int, int, float, float]], d: int) -> float
     return max((g[0] for g in refined if abs(g[1] - d) > 1), default=-1.0)
 
 
-def _refine(dom, nondom, p0, p1, xi, yi, x1, y1, d2, e2, half_band):
+def _peak_in(
+    surf: tuple[np.ndarray, int, int], x0: int, x1: int, y0: int, y1: int
+) -> tuple[np.ndarray, int, int, int, int] | None:
+    """The part of a correlation surface over positions [x0, x1] x [y0, y1] (clipped) and
+    the row and column of its first maximum (row-major, as ``cv2.minMaxLoc``)."""
+    corr, ox, oy = surf
+    ch, cw = corr.shape
+    c0, c1 = max(x0 - ox, 0), min(x1 - ox, cw - 1)
+    r0, r1 = max(y0 - oy, 0), min(y1 - oy, ch - 1)
+    if c0 > c1 or r0 > r1:
+        return None
+    part = corr[r0 : r1 + 1, c0 : c1 + 1]
+    r, c = divmod(int(part.argmax()), part.shape[1])
+    return part, c0 + ox, r0 + oy, c, r
+
+
+def _refine(surf1, level0, xi, yi, x1, y1, d2, e2, half_band):
     """Coarse-to-fine refinement of one level-2 candidate: (corr0, d, e, sub_x, sub_y)."""
-    s1 = dom.shape[1]
-    h0, w0 = dom.shape[0]
     # level 1: +/- 2 cells about the up-scaled guess
     g1x, g1y = x1 + 2 * d2, y1 + 2 * e2
-    res1 = _search(nondom.levels[1], s1, p1, 2, g1x - 2, g1x + 2, g1y - 2, g1y + 2)
-    if res1 is None:
+    got1 = _peak_in(surf1, g1x - 2, g1x + 2, g1y - 2, g1y + 2)
+    if got1 is None:
         return None
-    corr1, ox1, oy1 = res1
-    _, _, _, loc1 = cv2.minMaxLoc(corr1)
-    d1 = loc1[0] + ox1 - x1
-    e1 = loc1[1] + oy1 - y1
+    _, ox1, oy1, c1, r1 = got1
+    d1 = c1 + ox1 - x1
+    e1 = r1 + oy1 - y1
     # level 0: +/- 4 px about the up-scaled guess, inside the band
     g0x, g0y = xi + 4 * d1, yi + 4 * e1
     ylo = max(g0y - 4, yi - half_band)
     yhi = min(g0y + 4, yi + half_band)
-    res0 = _search(nondom.levels[0], (h0, w0), p0, 3, g0x - 4, g0x + 4, ylo, yhi)
+    image0, shape0, p0 = level0
+    res0 = _search(image0, shape0, p0, 3, g0x - 4, g0x + 4, ylo, yhi)
     if res0 is None:
         return None
     corr0, ox0, oy0 = res0
-    _, peak, _, loc0 = cv2.minMaxLoc(corr0)
-    cx, cy = loc0
+    _, _, _, (cx, cy) = cv2.minMaxLoc(corr0)
     ch, cw = corr0.shape
+    peak = float(corr0[cy, cx])
     sx = sy = 0.0
     if 0 < cx < cw - 1:
-        sx = _parabola(corr0[cy, cx - 1], corr0[cy, cx], corr0[cy, cx + 1])
+        sx = _parabola(corr0[cy, cx - 1], peak, corr0[cy, cx + 1])
     if 0 < cy < ch - 1:
-        sy = _parabola(corr0[cy - 1, cx], corr0[cy, cx], corr0[cy + 1, cx])
-    return float(peak), cx + ox0 - xi, cy + oy0 - yi, float(sx), float(sy)
+        sy = _parabola(corr0[cy - 1, cx], peak, corr0[cy + 1, cx])
+    return peak, cx + ox0 - xi, cy + oy0 - yi, float(sx), float(sy)
 
 
 def register(

@@ -92,7 +92,6 @@ def stabilise(previous: np.ndarray, homography: np.ndarray | None) -> tuple[np.n
         borderMode=cv2.BORDER_CONSTANT,
         borderValue=0,
     )
-    # A pixel is valid only if its whole bilinear footprint has a source.
     cover = cv2.warpPerspective(
         _full(h, w),
         homography,
@@ -101,6 +100,7 @@ def stabilise(previous: np.ndarray, homography: np.ndarray | None) -> tuple[np.n
         borderMode=cv2.BORDER_CONSTANT,
         borderValue=0,
     )
+    # A pixel is valid only if its whole bilinear footprint has a source.
     _, valid = cv2.threshold(cover, 254, 255, cv2.THRESH_BINARY)
     return stab, valid
 
@@ -139,9 +139,8 @@ def prewitt_magnitude(image: np.ndarray) -> np.ndarray:
 
     Borders are replicated. A vertical step of height h gives magnitude 3 h.
     """
-    img = image.astype(np.float32)
-    gx = cv2.filter2D(img, cv2.CV_32F, _PREWITT_X, borderType=cv2.BORDER_REPLICATE)
-    gy = cv2.filter2D(img, cv2.CV_32F, _PREWITT_Y, borderType=cv2.BORDER_REPLICATE)
+    gx = cv2.filter2D(image, cv2.CV_32F, _PREWITT_X, borderType=cv2.BORDER_REPLICATE)
+    gy = cv2.filter2D(image, cv2.CV_32F, _PREWITT_Y, borderType=cv2.BORDER_REPLICATE)
     return cv2.magnitude(gx, gy)
 
 

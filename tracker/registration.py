@@ -220,7 +220,7 @@ def _register_one(
     if float(cv2.meanStdDev(p0)[1][0, 0]) < s.min_pattern_std:
         return None
     f5 = _win(dom.levels[0], xi, yi, 2)
-    f5 = f5 - f5.mean()
+    f5 = f5 - np.float32(cv2.mean(f5)[0])
     # level 2: 3x3 pattern against a band 3 cells tall, all columns
     x2 = min(xi // 8, s2[1] - 1)
     y2 = min(yi // 8, s2[0] - 1)
@@ -258,7 +258,9 @@ def _register_one(
         refined.sort(key=lambda g: -g[0])
         for c, d, e, sx, sy in refined:
             g5 = _win(nondom.levels[0], xi + d, yi + e, 2)
-            if g5.shape == (5, 5) and float(np.abs(f5 - (g5 - g5.mean())).sum()) <= s.l_disp:
+            if g5.shape != (5, 5):
+                continue
+            if float(np.abs(f5 - (g5 - np.float32(cv2.mean(g5)[0]))).sum()) <= s.l_disp:
                 if s.uniqueness > 0.0 and c - _rival(refined, d) < s.uniqueness:
                     return None
                 return (d + sx, e + sy)
@@ -282,7 +284,7 @@ def _peak_in(
     if c0 > c1 or r0 > r1:
         return None
     part = corr[r0 : r1 + 1, c0 : c1 + 1]
-    r, c = divmod(int(part.argmax()), part.shape[1])
+    _, _, _, (c, r) = cv2.minMaxLoc(part)
     return part, c0 + ox, r0 + oy, c, r
 
 

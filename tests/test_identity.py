@@ -140,3 +140,39 @@ def test_inhibition_of_return_lowers_a_just_tracked_target_only() -> None:
     assert held[1].interest == pytest.approx(plain[1].interest)  # never tracked
     assert held[2].interest == pytest.approx(plain[2].interest)  # the tracked one
     assert "inhibition" not in plain[0].terms
+
+
+def _listing(params: Params, flash: bool) -> tuple[list[tuple[int, int]], int]:
+    """(id, occurrences) of each frame's first listed target, and the frames whose moving
+    pixels belong to no listed target while some move. With ``flash``, another square shows
+    for 3 frames (t = 2.0 to 2.12 s) at the bottom of the image."""
+    tr = Tracker(params)
+    firsts, unlisted = [], 0
+    for k in range(int(3.0 * FPS)):
+        t = k / FPS
+        img = _frame(min(t, HIDDEN[0] - 0.5 / FPS), SQUARE_A, SQUARE_A)  # never hidden
+        if flash and 2.0 <= t < 2.0 + 3 / FPS:
+            img[90:106, 120:136] = SQUARE_B
+        res = tr.step(img, img, head=HeadState(), t=t)
+        if res.targets:
+            firsts.append((res.targets[0].id, res.targets[0].occurrences))
+        if len(res.moving_target) and (res.moving_target < 0).all():
+            unlisted += 1
+    return firsts, unlisted
+
+
+def test_a_new_target_is_listed_from_its_confirming_occurrence(params: Params) -> None:
+    assert params.confirm_occurrences == 12
+    firsts, unlisted = _listing(params, flash=True)
+    # listed with the first id there is, at its 12th occurrence; its 11 earlier frames
+    # had moving pixels on no listed target
+    assert firsts[0] == (1, 12)
+    assert unlisted >= 11
+    # the square flashed for 3 frames is never listed and takes no id
+    assert {i for i, _ in firsts} == {1}
+
+
+def test_without_confirmation_a_target_is_listed_at_once(params: Params) -> None:
+    firsts, unlisted = _listing(params.replace(confirm_occurrences=1), flash=True)
+    assert firsts[0] == (1, 1) and unlisted == 0
+    assert len({i for i, _ in firsts}) >= 2  # the flash gets an id of its own

@@ -74,6 +74,7 @@ CONTROLS: dict[str, Control] = {
     "overlap_association": Control("every target continued by overlap"),
     "size_gate": Control("size gate of a continuation [ratio of #pix] (0: off)", 0.0, 10.0, 0.1),
     "absorb_fragments": Control("fragments of a target get no id"),
+    "confirm_occurrences": Control("occurrences before a new target is listed", 1, 25, 1),
     "memory_s": Control("memory of lost targets [s] (0: none)", 0.0, 30.0, 0.1),
     "reid_radius": Control("re-identification radius [px]", 0.0, 60.0, 0.5),
     "reid_match": Control("re-identification SSD/SSP limit", 0.01, 2.0, 0.001, log=True),

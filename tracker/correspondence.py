@@ -186,7 +186,7 @@ def match_offset(surface: np.ndarray) -> tuple[float, float]:
         den = m - 2.0 * c + p
         if not (den > 0 and math.isfinite(den)):
             return 0.0
-        return float(np.clip(0.5 * (m - p) / den, -0.5, 0.5))
+        return min(0.5, max(-0.5, float(0.5 * (m - p) / den)))
 
     sx = vertex(s[iy, ix - 1], s[iy, ix], s[iy, ix + 1]) if 0 < ix < w - 1 else 0.0
     sy = vertex(s[iy - 1, ix], s[iy, ix], s[iy + 1, ix]) if 0 < iy < h - 1 else 0.0

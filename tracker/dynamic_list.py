@@ -119,10 +119,18 @@ class DynamicList:
     next_id: int = 1
     held: int = 0
     tracked_id: int | None = None
+    next_provisional: int = -1
 
     def new_id(self) -> int:
         tid = self.next_id
         self.next_id += 1
+        return tid
+
+    def new_provisional_id(self) -> int:
+        """A negative id for an entry not yet confirmed (``confirm_occurrences``): it is in
+        the list, never in a frame's targets, and never selected."""
+        tid = self.next_provisional
+        self.next_provisional -= 1
         return tid
 
     def find(self, target_id: int | None) -> Entry | None:

@@ -98,8 +98,7 @@ def refine_homography(
     for _ in range(levels):
         p_img, s_img = cv2.pyrDown(p_img), cv2.pyrDown(s_img)
     # the previous image stabilised at the working level: D H D^-1, D = diag(1/s, 1/s, 1)
-    down = np.diag([1.0 / scale, 1.0 / scale, 1.0])
-    hom_level = down @ base @ np.diag([scale, scale, 1.0])
+    hom_level = base * _level_factors(scale)
     lh, lw = p_img.shape
     stab = cv2.warpPerspective(
         s_img.astype(np.float32),
@@ -109,8 +108,8 @@ def refine_homography(
         borderMode=cv2.BORDER_CONSTANT,
         borderValue=-1.0,
     )
-    weight = _periphery(lh, lw, fovea_fraction) * (stab >= 0.0)
-    d = _lucas_kanade(p_img.astype(np.float32), stab, weight.astype(np.float32))
+    weight = _periphery(lh, lw, fovea_fraction) * (stab >= 0.0)  # float32
+    d = _lucas_kanade(p_img.astype(np.float32), stab, weight)
     if d is None:
         return Refinement(base, (0.0, 0.0), False)
     shift = (float(d[0] * scale), float(d[1] * scale))
@@ -128,6 +127,14 @@ def _levels(width: int) -> int:
         width = (width + 1) // 2
         n += 1
     return n
+
+
+@functools.lru_cache(maxsize=8)
+def _level_factors(scale: float) -> np.ndarray:
+    """``D H D^-1 = H * F`` elementwise, ``D = diag(1/s, 1/s, 1)``: the factors ``F``."""
+    f = np.array([[1.0, 1.0, 1.0 / scale], [1.0, 1.0, 1.0 / scale], [scale, scale, 1.0]])
+    f.flags.writeable = False
+    return f
 
 
 @functools.lru_cache(maxsize=8)

@@ -56,6 +56,7 @@ from .geometry import image_centre, stabilising_homography
 from .identity import (
     forget,
     fragments_of,
+    listed_index,
     overlap_pairs,
     reidentify,
     remember,
@@ -299,14 +300,14 @@ class Tracker:
         fix = self._fixate(selected, trackable, head, w, h, force_stop)
         clock.lap("fixation")
         of_segment = seg.of_class[cls.member] if len(elements) else _EMPTY_I
-        index = target_index(len(seg), parent)
+        index = listed_index(target_index(len(seg), parent), targets)
         of_target = np.where(of_segment >= 0, index[np.maximum(of_segment, 0)], -1)
         return FrameResult(
             frame=k,
             t=t,
             processed=True,
             motion=fix.motion,
-            targets=tuple(targets),
+            targets=tuple(tg for tg in targets if tg.id > 0),
             selected_id=selected,
             tracked_id=self.state.tracked_id,
             command=fix.command,
@@ -436,6 +437,9 @@ class Tracker:
                 entries.append(continued(old, now, ssd, surfaces[(a, b)], rot, k, t, head))
             else:
                 entries.append(self._new_or_returned(now, patterns[b], k, t, head, w, h))
+        for e in entries:  # confirmed: a provisional entry gets its id (confirm_occurrences)
+            if e.id < 0 and e.occurrences >= p.confirm_occurrences:
+                e.id = st.new_id()
         targets = targets_of(entries, k, t, w, h, p, st.tracked_id)
         for e, tg in zip(entries, targets, strict=True):
             e.interest = tg.interest
@@ -444,13 +448,15 @@ class Tracker:
         st.held = 0
         ids = [e.id for e in st.entries]
         taken = {a for a, _ in partner.values()}
-        gone = [e for a, e in enumerate(prev_entries) if a not in taken and e.id not in ids]
+        gone = [
+            e for a, e in enumerate(prev_entries) if a not in taken and e.id not in ids and e.id > 0
+        ]
         st.lost = forget(remember(st.lost, gone), t, p.memory_s)
         attending = self._attend_pending(ids)
         if attending is not None:
             selected, trackable = (attending, True) if attending in ids else (None, False)
         else:
-            pool = candidates(st.entries, st.find(st.tracked_id), p)
+            pool = [e for e in candidates(st.entries, st.find(st.tracked_id), p) if e.id > 0]
             selected, trackable = select(
                 [e.id for e in pool],
                 [e.interest for e in pool],
@@ -486,7 +492,8 @@ class Tracker:
             )
             if i is not None:
                 return returned(st.lost.pop(i), started(0, now, k, t, head))
-        return started(st.new_id(), now, k, t, head)
+        tid = st.new_id() if p.confirm_occurrences <= 1 else st.new_provisional_id()
+        return started(tid, now, k, t, head)
 
     def _attend_pending(self, ids: list[int]) -> int | None:
         """The top-down request still standing: its target is present, or lost for less than

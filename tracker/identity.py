@@ -34,31 +34,38 @@ occurrences (the occurrence rule of section 2.5 does not make the head wait for 
 **Fragments** (``absorb_fragments``): a new segment touching a continued target is a piece
 of it, no target of its own (:func:`fragments_of`).
 
+**Confirmation** (``confirm_occurrences``). A new entry has a provisional (negative) id and
+is not in a frame's targets until its ``confirm_occurrences``-th occurrence; then it gets the
+next id. SORT lists a track only after ``min_hits`` so. At 25 frames/s most new entries live
+a few frames: a flicker at the image border after a saccade, a piece of a walker. Set to the
+occurrence rule's ``min_occurrences`` (12 in the preset) nothing the head does changes: a
+provisional entry is in the list (its pixels weigh in eq. 11's normalisers) but is never
+selected, and it is not remembered as lost.
+
 Measured (``otelo run --scenario X --fps 25 --duration 60 --seed 1``, ``--preset 25fps``,
-the paper's identity rule, against ``--preset identity``: these rules and ``fragment_gap``
-10 px instead of 4), ids per true object a minute, identity switches, truth lock-on
-dominant / non-dominant, spurious reorientations:
+the paper's identity rule, against ``--preset identity``: these rules, ``fragment_gap``
+10 px instead of 4 and ``confirm_occurrences`` 12), ids per true object a minute, identity
+switches, truth lock-on dominant / non-dominant, spurious reorientations:
 
 ======== ================================= =================================
 scenario ``25fps``                           ``identity``
 ======== ================================= =================================
-B        22.5, 28, 93.1 / 91.3 %, 1          10.5, 28, 93.3 / 88.5 %, 0
-C        42.0, 0, 91.1 / 90.4 %, 0           9.0, 0, 90.9 / 90.0 %, 0
-D        48.5, 15, 85.8 / 84.8 %, 1          12.0, 2, 83.5 / 83.8 %, 1
+B        22.5, 28, 93.1 / 91.3 %, 1          6.0, 28, 93.3 / 88.5 %, 0
+C        42.0, 0, 91.1 / 90.4 %, 0           1.0, 0, 90.9 / 90.0 %, 0
+D        48.5, 15, 85.8 / 84.8 %, 1          2.0, 2, 83.5 / 83.8 %, 1
 ======== ================================= =================================
 
-The rules fall short of the 3 ids a minute that a researcher's per-target table needs: most
-new ids are born where two objects cross, their segments merge and split and a piece of one
-continues the other's id (B's 28 switches), and pieces of a walker farther than 10 px from
-the tracked segment. With the fragment gap at 4 px the rules alone gave B 20.0 ids a minute
-and 2 spurious reorientations. They are off by default and in ``preset paper``
-(``memory_s = 0``: a target without a partner is deleted).
+B falls short of the 3 ids a minute that a researcher's per-target table needs: its new ids
+are born where the two objects cross, their segments merge and split and a piece of one
+continues the other's id (B's 28 switches). With the fragment gap at 4 px and no
+confirmation the rules gave B 20.0 ids a minute and 2 spurious reorientations. They are off
+by default and in ``preset paper`` (``memory_s = 0``: a target without a partner is deleted).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -66,6 +73,7 @@ import numpy as np
 from .attention import pieces_of
 from .correspondence import Rect, ssd_ssp_surface
 from .dynamic_list import MAX_LOST, Entry, Measured, remember
+from .types import Target
 
 __all__ = [
     "MAX_LOST",
@@ -76,6 +84,7 @@ __all__ = [
     "returned",
     "fragments_of",
     "target_index",
+    "listed_index",
 ]
 
 Predict = Callable[[Entry], tuple[float, float]]
@@ -221,6 +230,16 @@ def fragments_of(
         if best is not None:
             out[b] = best
     return out
+
+
+def listed_index(index: np.ndarray, targets: Sequence[Target]) -> np.ndarray:
+    """``index`` (segment -> position in ``targets``, -1: none) as positions among the
+    frame's listed targets, those with an id: a provisional entry (negative id) is not
+    listed before its ``confirm_occurrences``-th occurrence, and its segments get -1."""
+    ids = np.array([tg.id for tg in targets], np.int64)
+    listed = ids > 0
+    remap = np.append(np.where(listed, np.cumsum(listed) - 1, -1), -1).astype(np.int32)
+    return remap[index]  # -1 picks the appended -1
 
 
 def target_index(n: int, parent: dict[int, int]) -> np.ndarray:

@@ -55,6 +55,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "overlap_association": True,
         "absorb_fragments": True,
         "memory_s": 4.0,
+        "confirm_occurrences": 12,
         "fragment_gap": 10.0,
     },
 }
@@ -280,6 +281,15 @@ class Params:
         None,
         "A new segment touching a continued target is a fragment of it: no id of its own "
         "(tracker.identity)",
+    )
+    confirm_occurrences: int = param(
+        1,
+        "correspondence",
+        "frames",
+        1,
+        50,
+        "A new target is listed, with an id, from this occurrence on (1: from its first, the "
+        "paper; tracker.identity)",
     )
     memory_s: float = param(
         0.0,

@@ -176,3 +176,43 @@ def test_without_confirmation_a_target_is_listed_at_once(params: Params) -> None
     firsts, unlisted = _listing(params.replace(confirm_occurrences=1), flash=True)
     assert firsts[0] == (1, 1) and unlisted == 0
     assert len({i for i, _ in firsts}) >= 2  # the flash gets an id of its own
+
+
+def _entry_at(x: float, y: float, t: float):
+    from tracker.dynamic_list import Entry
+
+    return Entry(
+        id=1, centroid=(x, y), npix=100, density=1.0, rect=(40, 40, 20, 20),
+        velocity=(0.0, 0.0), disparity=None, disparity_v=None, occurrences=5,
+        birth_frame=1, birth_t=0.0, frame=5, t=t, head=HeadState(),
+        search=np.zeros((21, 21), np.uint8),
+    )  # fmt: skip
+
+
+def test_speed_gate_is_the_grey_patterns_speed() -> None:
+    from tracker.identity import too_fast
+
+    # SSD/SSP surface with its minimum 2 px right of the centre of a 7 x 7 surface: the
+    # present pattern lay at (52, 50) then; now it is at (62, 50), 0.04 s later: 250 px/s
+    surface = np.ones((7, 7), np.float32)
+    surface[3, 5] = 0.0
+    old = _entry_at(50.0, 50.0, t=1.0)
+    assert not too_fast(old, (62.0, 50.0), surface, None, 1.04, 260.0)
+    assert too_fast(old, (62.0, 50.0), surface, None, 1.04, 240.0)
+    # a head rotation that carried the old image 10 px right explains the move: 0 px/s
+    shift = np.array([[1.0, 0.0, 10.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    assert not too_fast(old, (62.0, 50.0), surface, shift, 1.04, 1.0)
+
+
+@pytest.mark.parametrize("scenario", ["C", "D"])
+def test_one_object_keeps_few_ids_in_a_minute_of_closed_loop(scenario: str) -> None:
+    """Scenarios C and D, 60 s at 25 fps, seed 1, preset identity, scored by the truth."""
+    from app.headless import run_scenario
+
+    truth = run_scenario(
+        scenario, fps=25, duration=60, seed=1, params=Params.preset("identity"), progress=False
+    )["truth"]
+    assert truth["identity_switches"] == 0
+    assert truth["ids_per_object_per_min"] <= 3.0, truth["ids_per_object"]
+    assert truth["false_ids"] <= 1
+    assert truth["lock_on_dominant"] >= 0.80 and truth["lock_on_nondominant"] >= 0.80

@@ -73,6 +73,7 @@ CONTROLS: dict[str, Control] = {
     "overlap_continuation": Control("tracked target continued by overlap"),
     "overlap_association": Control("every target continued by overlap"),
     "size_gate": Control("size gate of a continuation [ratio of #pix] (0: off)", 0.0, 10.0, 0.1),
+    "speed_gate": Control("speed gate of eq. 5 [px/s] (0: off)", 0.0, 3000.0, 10.0),
     "absorb_fragments": Control("fragments of a target get no id"),
     "confirm_occurrences": Control("occurrences before a new target is listed", 1, 25, 1),
     "memory_s": Control("memory of lost targets [s] (0: none)", 0.0, 30.0, 0.1),

@@ -187,9 +187,7 @@ def continued(
     vel = stabilised_velocity(old.centroid, now.centroid, homography, dt)
     iy, ix = np.unravel_index(int(np.argmin(surface)), surface.shape)
     unc = hessian_uncertainty(ssd_hessian(surface, (int(ix), int(iy))))
-    off = match_offset(surface)
-    was = (_rnd(old.centroid[0]) + off[0], _rnd(old.centroid[1]) + off[1])
-    pvel = stabilised_velocity(was, (_rnd(now.centroid[0]), _rnd(now.centroid[1])), homography, dt)
+    pvel = pattern_velocity(old, now.centroid, surface, homography, t)
     d = now.disparity
     return Entry(
         id=old.id,
@@ -215,6 +213,22 @@ def continued(
         pattern_history=[*old.pattern_history[-2:], pvel],
         tracked_t=old.tracked_t,
     )
+
+
+def pattern_velocity(
+    old: Entry,
+    centroid: tuple[float, float],
+    surface: np.ndarray,
+    homography: np.ndarray | None,
+    t: float,
+) -> tuple[float, float]:
+    """Velocity (px/s, head rotation removed) of the grey pattern about ``centroid`` at
+    ``t``, found at the SSD/SSP minimum of ``surface`` in ``old``'s search area (section 2.3):
+    where it lay then (about ``old``'s centroid) and where it is now."""
+    off = match_offset(surface)
+    was = (_rnd(old.centroid[0]) + off[0], _rnd(old.centroid[1]) + off[1])
+    now = (_rnd(centroid[0]), _rnd(centroid[1]))
+    return stabilised_velocity(was, now, homography, t - old.t)
 
 
 def started(target_id: int, now: Measured, k: int, t: float, head: HeadState) -> Entry:

@@ -62,6 +62,7 @@ from .identity import (
     remember,
     returned,
     target_index,
+    too_fast,
 )
 from .inputs import StageClock, check_images
 from .motion import moving_pixels
@@ -403,6 +404,8 @@ class Tracker:
                 for b in range(len(cents)):
                     if not self._same_size(e.npix, int(seg.npix[b])):
                         gated[a, b] = np.inf
+        if p.speed_gate > 0.0:
+            gated = self._speed_gated(gated, prev_entries, cents, surfaces, head, t, w, h)
         matches = greedy_correspond(gated, p.l_ac)
         partner: dict[int, tuple[int, float]] = {b: (a, v) for a, b, v in matches}
         if p.overlap_continuation:
@@ -410,6 +413,18 @@ class Tracker:
         if p.overlap_association:
             self._associate_by_overlap(prev_entries, partner, m, seg, head, t, w, h)
         return searches, partner, surfaces, r2
+
+    def _speed_gated(self, m, prev_entries, cents, surfaces, head, t, w, h) -> np.ndarray:
+        """``m`` with +inf where the present pattern would have moved faster than
+        ``speed_gate`` since the entry was seen (:func:`tracker.identity.speed_gate`)."""
+        gated = m.copy()
+        for a, e in enumerate(prev_entries):
+            rot = self._rotation(e.head, head, w, h)
+            for b, c in enumerate(cents):
+                if not too_fast(e, c, surfaces[(a, b)], rot, t, self.params.speed_gate):
+                    continue
+                gated[a, b] = np.inf
+        return gated
 
     def _register(self, dominant, nondominant, head, cents):
         """Each present target's disparity on the non-dominant image (eqs. 6-10)."""

@@ -34,6 +34,16 @@ occurrences (the occurrence rule of section 2.5 does not make the head wait for 
 **Fragments** (``absorb_fragments``): a new segment touching a continued target is a piece
 of it, no target of its own (:func:`fragments_of`).
 
+**Speed gate** (``speed_gate``, px/s at 160 px wide, scaled with the width). Eq. 5 compares
+the present pattern R_2 with *every* entry's search area, wherever the target lies now: on a
+smooth texture a small segment far away can match an entry's area well enough, and the
+entry jumps to it (in scenario B the tracked id went 58 px to a 16-pixel piece of the other
+object in one frame). Such a pairing is refused when the grey pattern would have moved
+faster than the gate since the entry was seen (:func:`too_fast`: where the SSD/SSP minimum
+puts the pattern then, carried by the head's rotation, against where it is now; the
+pattern's speed of section 2.3). Continued pairs on the simulator move at 25-80 px/s (median)
+and 57-344 px/s (95th percentile) by scenario; the preset's 600 px/s is about 24 px a frame.
+
 **Confirmation** (``confirm_occurrences``). A new entry has a provisional (negative) id and
 is not in a frame's targets until its ``confirm_occurrences``-th occurrence; then it gets the
 next id. SORT lists a track only after ``min_hits`` so. At 25 frames/s most new entries live
@@ -44,20 +54,24 @@ selected, and it is not remembered as lost.
 
 Measured (``otelo run --scenario X --fps 25 --duration 60 --seed 1``, ``--preset 25fps``,
 the paper's identity rule, against ``--preset identity``: these rules, ``fragment_gap``
-10 px instead of 4 and ``confirm_occurrences`` 12), ids per true object a minute, identity
-switches, truth lock-on dominant / non-dominant, spurious reorientations:
+10 px instead of 4, ``confirm_occurrences`` 12 and ``speed_gate`` 600), ids per true object
+a minute, identity switches, truth lock-on dominant / non-dominant, spurious reorientations:
 
 ======== ================================= =================================
 scenario ``25fps``                           ``identity``
 ======== ================================= =================================
-B        22.5, 28, 93.1 / 91.3 %, 1          6.0, 28, 93.3 / 88.5 %, 0
-C        42.0, 0, 91.1 / 90.4 %, 0           1.0, 0, 90.9 / 90.0 %, 0
-D        48.5, 15, 85.8 / 84.8 %, 1          2.0, 2, 83.5 / 83.8 %, 1
+A        14.0, 0, 97.6 / 97.3 %, 0           2.0, 0, 97.9 / 97.9 %, 0
+B        22.5, 28, 93.1 / 91.3 %, 1          4.5, 7, 96.5 / 95.8 %, 1
+C        42.0, 0, 91.1 / 90.4 %, 0           1.0, 0, 91.4 / 90.4 %, 0
+D        48.5, 15, 85.8 / 84.8 %, 1          1.0, 0, 85.2 / 85.0 %, 0
 ======== ================================= =================================
 
-B falls short of the 3 ids a minute that a researcher's per-target table needs: its new ids
-are born where the two objects cross, their segments merge and split and a piece of one
-continues the other's id (B's 28 switches). With the fragment gap at 4 px and no
+Without the speed gate B had 6.0 ids a minute and 28 switches and D 2.0 and 2. With seeds 2
+and 3 the gate takes D from 2.5 and 1.5 ids a minute (14 and 2 switches) to 1.0 and 1.0 (0
+and 0), and B's switches from 10 and 15 to 16 and 10 (4-5 ids a minute either way). B falls
+short of the 3 ids a minute that a researcher's per-target table needs: its new ids are
+born where the two objects cross, their segments merge and split and a piece of one
+continues the other's id. With the fragment gap at 4 px and no
 confirmation the rules gave B 20.0 ids a minute and 2 spurious reorientations. They are off
 by default and in ``preset paper`` (``memory_s = 0``: a target without a partner is deleted).
 """
@@ -72,7 +86,7 @@ import numpy as np
 
 from .attention import pieces_of
 from .correspondence import Rect, ssd_ssp_surface
-from .dynamic_list import MAX_LOST, Entry, Measured, remember
+from .dynamic_list import MAX_LOST, Entry, Measured, pattern_velocity, remember
 from .types import Target
 
 __all__ = [
@@ -85,6 +99,7 @@ __all__ = [
     "fragments_of",
     "target_index",
     "listed_index",
+    "too_fast",
 ]
 
 Predict = Callable[[Entry], tuple[float, float]]
@@ -230,6 +245,20 @@ def fragments_of(
         if best is not None:
             out[b] = best
     return out
+
+
+def too_fast(
+    old: Entry,
+    centroid: tuple[float, float],
+    surface: np.ndarray,
+    homography: np.ndarray | None,
+    t: float,
+    speed_gate: float,
+) -> bool:
+    """Whether pairing ``old`` with the present target at ``centroid`` (eq. 5) would give
+    its grey pattern a speed over ``speed_gate`` px/s (:func:`pattern_velocity`)."""
+    vx, vy = pattern_velocity(old, centroid, surface, homography, t)
+    return math.hypot(vx, vy) > speed_gate
 
 
 def listed_index(index: np.ndarray, targets: Sequence[Target]) -> np.ndarray:

@@ -56,6 +56,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "absorb_fragments": True,
         "memory_s": 4.0,
         "confirm_occurrences": 12,
+        "speed_gate": 600.0,
         "fragment_gap": 10.0,
     },
 }
@@ -272,6 +273,15 @@ class Params:
         0.0,
         100.0,
         "Largest ratio of #pix between a target and the segment continuing it (0: off, the paper)",
+    )
+    speed_gate: float = param(
+        0.0,
+        "correspondence",
+        "px/s",
+        0.0,
+        100000.0,
+        "Largest speed of a target's grey pattern for eq. 5 to pair it with an entry (0: off, "
+        "the paper; tracker.identity)",
     )
     absorb_fragments: bool = param(
         False,
@@ -551,8 +561,8 @@ class Params:
     def scaled_to(self, width: int) -> Params:
         """Paper's geometry rescaled to images ``width`` pixels wide (160 is the paper's).
 
-        Scales the focal length, L_d, the object and fragment gaps, the largest registration
-        shift, the region of fixation, the test window, the search area
+        Scales the focal length, L_d, the object and fragment gaps, the speed gate, the
+        largest registration shift, the region of fixation, the test window, the search area
         and the registration band; pattern sizes stay as the paper gives them.
         """
         s = width / 160.0
@@ -567,6 +577,7 @@ class Params:
             object_gap=self.object_gap * s,
             fragment_gap=self.fragment_gap * s,
             reid_radius=self.reid_radius * s,
+            speed_gate=self.speed_gate * s,
             reid_disparity=self.reid_disparity * s,
             max_registration_shift=self.max_registration_shift * s,
             fixation_region=max(2, int(round(self.fixation_region * s))),

@@ -24,6 +24,7 @@ images; the output is a pure function of the inputs (only ``stage_ms`` measures 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections import deque
 
@@ -74,6 +75,18 @@ from .superclasses import superclasses
 from .types import FrameResult, HeadCommand, HeadState
 
 __all__ = ["Tracker"]
+
+
+@functools.lru_cache(maxsize=64)
+def _homography(
+    tilt0: float, verg0: float, tilt1: float, verg1: float, f_u: float, w: int, h: int
+) -> np.ndarray:
+    """:func:`tracker.geometry.stabilising_homography`, read-only and remembered: a frame asks
+    it for the same pair of readings once per entry."""
+    hom = stabilising_homography(tilt0, verg0, tilt1, verg1, f_u, w, h)
+    hom.flags.writeable = False
+    return hom
+
 
 _EMPTY_XY = np.zeros((0, 2))
 _EMPTY_I = np.zeros(0, np.int32)
@@ -561,8 +574,7 @@ class Tracker:
         (section 2.1); None when the head did not turn."""
         if old.tilt == new.tilt and old.verg_dom == new.verg_dom:
             return None
-        f_u = self.params.f_u
-        return stabilising_homography(old.tilt, old.verg_dom, new.tilt, new.verg_dom, f_u, w, h)
+        return _homography(old.tilt, old.verg_dom, new.tilt, new.verg_dom, self.params.f_u, w, h)
 
     # --- helpers --------------------------------------------------------------------------
     def _same_size(self, before: int, now: int) -> bool:

@@ -267,6 +267,8 @@ def listed_index(index: np.ndarray, targets: Sequence[Target]) -> np.ndarray:
     listed before its ``confirm_occurrences``-th occurrence, and its segments get -1."""
     ids = np.array([tg.id for tg in targets], np.int64)
     listed = ids > 0
+    if listed.all():
+        return index
     remap = np.append(np.where(listed, np.cumsum(listed) - 1, -1), -1).astype(np.int32)
     return remap[index]  # -1 picks the appended -1
 

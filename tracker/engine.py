@@ -59,6 +59,7 @@ from .identity import (
     fragments_of,
     listed_index,
     overlap_pairs,
+    pursued_when_lost,
     reidentify,
     remember,
     returned,
@@ -503,9 +504,16 @@ class Tracker:
         if st.lost:
 
             def predict(e: Entry) -> tuple[float, float]:
-                px, py = carried(e.centroid, self._rotation(e.head, head, w, h))
+                dt = t - e.t
+                seen_from = e.head
+                if pursued_when_lost(e):  # the object went on as the head did: then the
+                    seen_from = HeadState(  # object sits where it was, seen from there
+                        tilt=e.head.tilt + e.head.tilt_vel * dt,
+                        verg_dom=e.head.verg_dom + e.head.verg_dom_vel * dt,
+                    )
+                px, py = carried(e.centroid, self._rotation(seen_from, head, w, h))
                 vx, vy = e.slip_velocity()
-                return (px + vx * (t - e.t), py + vy * (t - e.t))
+                return (px + vx * dt, py + vy * dt)
 
             i = reidentify(
                 st.lost,

@@ -27,7 +27,12 @@ lost entry that (:func:`reidentify`):
 - has a size within a factor ``reid_size_ratio`` of it,
 - and, when both disparities are known, one within ``reid_disparity`` px,
 
-the best pattern match of those first. The entry comes back with its id, its first frame and
+the best pattern match of those first. An entry lost while it was the tracked target
+(:func:`pursued_when_lost`) is predicted where the head's velocity then would have carried
+it (the head pursued it: a well pursued target fades from the stabilised difference and is
+lost while it still moves), and its size is not compared (its last one is a remnant).
+
+The entry comes back with its id, its first frame and
 time (the timer term of eq. 11 goes on counting: a target seen before is not new) and its
 occurrences (the occurrence rule of section 2.5 does not make the head wait for it again).
 
@@ -100,6 +105,7 @@ __all__ = [
     "target_index",
     "listed_index",
     "too_fast",
+    "pursued_when_lost",
 ]
 
 Predict = Callable[[Entry], tuple[float, float]]
@@ -183,7 +189,7 @@ def reidentify(
         travel = math.hypot(*e.slip_velocity()) * max(t - e.t, 0.0)
         if math.hypot(now.centroid[0] - px, now.centroid[1] - py) > radius + 0.25 * travel:
             continue
-        if not _similar_size(e.npix, now.npix, size_ratio):
+        if not pursued_when_lost(e) and not _similar_size(e.npix, now.npix, size_ratio):
             continue
         d_now = now.disparity[0] if now.disparity is not None else None
         d_then = e.disparity if e.disparity is not None else e.last_disparity
@@ -193,6 +199,14 @@ def reidentify(
         if ssd <= match and ssd < best_ssd:
             best, best_ssd = i, ssd
     return best
+
+
+def pursued_when_lost(e: Entry) -> bool:
+    """Whether ``e`` was the tracked target when last seen: the head pursued it, so its
+    world motion is the head's velocity then (plus its slip), and its last size is what a
+    well pursued target leaves in the stabilised difference, a remnant (eq. 1 sees only its
+    slip), which says nothing of its size."""
+    return e.tracked_t is not None and e.tracked_t >= e.t
 
 
 def _similar_size(a: int, b: int, ratio: float) -> bool:

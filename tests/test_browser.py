@@ -59,6 +59,18 @@ def page(servers, browser) -> Page:
     return pg
 
 
+def _steady(read, times: int = 3, every: float = 0.2, timeout: float = 5.0):
+    """The value ``read()`` gives ``times`` reads in a row, ``every`` s apart (None if it
+    keeps changing for ``timeout`` s)."""
+    seen: list = []
+
+    def same() -> bool:
+        seen.append(read())
+        return len(seen) >= times and all(v == seen[-1] for v in seen[-times:])
+
+    return seen[-1] if _wait(same, timeout=timeout, every=every) else None
+
+
 def _api(servers) -> httpx.Client:
     return httpx.Client(base_url=servers.api_url, timeout=5.0)
 
@@ -165,6 +177,10 @@ def test_a_20_px_drag_tunes_a3_finely_and_the_box_takes_any_allowed_value(
     moved = _wait(lambda: (a := api.get("/api/params").json()["params"]["a3"]) != before and a)
     assert moved, "the drag changed a3"
     assert 0 < moved - before <= 0.1 * (tune.hi - tune.lo)  # 0.2 of the range 0..2
+    # the slider's last drag update may trail the first one (viser throttles a drag): let
+    # it land before typing, or it would overwrite the typed value
+    settled = _steady(lambda: api.get("/api/params").json()["params"]["a3"])
+    assert settled is not None and 0 < settled - before <= 0.1 * (tune.hi - tune.lo)
     exact = _control(page, "a3 (exact)")
     exact.fill("37.5")  # outside the tuning range, inside the allowed -100..100
     exact.press("Enter")

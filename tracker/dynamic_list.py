@@ -110,6 +110,12 @@ def remember(lost: list[Entry], gone: list[Entry]) -> list[Entry]:
     return kept[:MAX_LOST]
 
 
+def listed(target_id: int) -> bool:
+    """Whether an id is a listed target's, not a provisional entry's (negative,
+    :meth:`DynamicList.new_provisional_id`)."""
+    return target_id > 0
+
+
 @dataclass
 class DynamicList:
     """The tracker's state (section 2.5): entries, hold counter, tracked target, identities."""

@@ -41,7 +41,15 @@ from .correspondence import (
     ssd_ssp_surface,
 )
 from .correspondence import correspond as greedy_correspond
-from .dynamic_list import DynamicList, Entry, continued, held_tracked, measured_targets, started
+from .dynamic_list import (
+    DynamicList,
+    Entry,
+    continued,
+    held_tracked,
+    listed,
+    measured_targets,
+    started,
+)
 from .egomotion import extrapolate_head, refine_homography
 from .fixation import (
     HOME,
@@ -322,7 +330,7 @@ class Tracker:
             t=t,
             processed=True,
             motion=fix.motion,
-            targets=tuple(tg for tg in targets if tg.id > 0),
+            targets=tuple(tg for tg in targets if listed(tg.id)),
             selected_id=selected,
             tracked_id=self.state.tracked_id,
             command=fix.command,
@@ -430,14 +438,13 @@ class Tracker:
 
     def _speed_gated(self, m, prev_entries, cents, surfaces, head, t, w, h) -> np.ndarray:
         """``m`` with +inf where the present pattern would have moved faster than
-        ``speed_gate`` since the entry was seen (:func:`tracker.identity.speed_gate`)."""
+        ``speed_gate`` since the entry was seen (:func:`tracker.identity.too_fast`)."""
         gated = m.copy()
         for a, e in enumerate(prev_entries):
             rot = self._rotation(e.head, head, w, h)
             for b, c in enumerate(cents):
-                if not too_fast(e, c, surfaces[(a, b)], rot, t, self.params.speed_gate):
-                    continue
-                gated[a, b] = np.inf
+                if too_fast(e, c, surfaces[(a, b)], rot, t, self.params.speed_gate):
+                    gated[a, b] = np.inf
         return gated
 
     def _register(self, dominant, nondominant, head, cents):
@@ -467,7 +474,7 @@ class Tracker:
             else:
                 entries.append(self._new_or_returned(now, patterns[b], k, t, head, w, h))
         for e in entries:  # confirmed: a provisional entry gets its id (confirm_occurrences)
-            if e.id < 0 and e.occurrences >= p.confirm_occurrences:
+            if not listed(e.id) and e.occurrences >= p.confirm_occurrences:
                 e.id = st.new_id()
         targets = targets_of(entries, k, t, w, h, p, st.tracked_id)
         for e, tg in zip(entries, targets, strict=True):
@@ -478,14 +485,16 @@ class Tracker:
         ids = [e.id for e in st.entries]
         taken = {a for a, _ in partner.values()}
         gone = [
-            e for a, e in enumerate(prev_entries) if a not in taken and e.id not in ids and e.id > 0
+            e
+            for a, e in enumerate(prev_entries)
+            if a not in taken and e.id not in ids and listed(e.id)
         ]
         st.lost = forget(remember(st.lost, gone), t, p.memory_s)
         attending = self._attend_pending(ids)
         if attending is not None:
             selected, trackable = (attending, True) if attending in ids else (None, False)
         else:
-            pool = [e for e in candidates(st.entries, st.find(st.tracked_id), p) if e.id > 0]
+            pool = [e for e in candidates(st.entries, st.find(st.tracked_id), p) if listed(e.id)]
             selected, trackable = select(
                 [e.id for e in pool],
                 [e.interest for e in pool],

@@ -91,7 +91,7 @@ import numpy as np
 
 from .attention import pieces_of
 from .correspondence import Rect, ssd_ssp_surface
-from .dynamic_list import MAX_LOST, Entry, Measured, pattern_velocity, remember
+from .dynamic_list import MAX_LOST, Entry, Measured, listed, pattern_velocity, remember
 from .types import Target
 
 __all__ = [
@@ -279,11 +279,10 @@ def listed_index(index: np.ndarray, targets: Sequence[Target]) -> np.ndarray:
     """``index`` (segment -> position in ``targets``, -1: none) as positions among the
     frame's listed targets, those with an id: a provisional entry (negative id) is not
     listed before its ``confirm_occurrences``-th occurrence, and its segments get -1."""
-    ids = np.array([tg.id for tg in targets], np.int64)
-    listed = ids > 0
-    if listed.all():
+    shown = np.array([listed(tg.id) for tg in targets], bool)
+    if shown.all():
         return index
-    remap = np.append(np.where(listed, np.cumsum(listed) - 1, -1), -1).astype(np.int32)
+    remap = np.append(np.where(shown, np.cumsum(shown) - 1, -1), -1).astype(np.int32)
     return remap[index]  # -1 picks the appended -1
 
 

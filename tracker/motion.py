@@ -92,6 +92,7 @@ def stabilise(previous: np.ndarray, homography: np.ndarray | None) -> tuple[np.n
         borderMode=cv2.BORDER_CONSTANT,
         borderValue=0,
     )
+    # A pixel is valid only if its whole bilinear footprint has a source.
     cover = cv2.warpPerspective(
         _full(h, w),
         homography,
@@ -100,7 +101,6 @@ def stabilise(previous: np.ndarray, homography: np.ndarray | None) -> tuple[np.n
         borderMode=cv2.BORDER_CONSTANT,
         borderValue=0,
     )
-    # A pixel is valid only if its whole bilinear footprint has a source.
     _, valid = cv2.threshold(cover, 254, 255, cv2.THRESH_BINARY)
     return stab, valid
 

@@ -100,7 +100,7 @@ def mismatch(f: np.ndarray, g: np.ndarray) -> float:
     """Left side of eq. 10: sum of |mean-removed f - mean-removed g| over 5 x 5 patterns."""
     f = np.asarray(f, np.float64)
     g = np.asarray(g, np.float64)
-    return float(np.abs((f - f.mean()) - (g - g.mean())).sum())
+    return float(np.abs(f - g - (cv2.mean(f)[0] - cv2.mean(g)[0])).sum())
 
 
 def _win(level: np.ndarray, x: int, y: int, half: int) -> np.ndarray:
@@ -220,7 +220,6 @@ def _register_one(
     if float(cv2.meanStdDev(p0)[1][0, 0]) < s.min_pattern_std:
         return None
     f5 = _win(dom.levels[0], xi, yi, 2)
-    f5 = f5 - np.float32(cv2.mean(f5)[0])
     # level 2: 3x3 pattern against a band 3 cells tall, all columns
     x2 = min(xi // 8, s2[1] - 1)
     y2 = min(yi // 8, s2[0] - 1)
@@ -258,9 +257,7 @@ def _register_one(
         refined.sort(key=lambda g: -g[0])
         for c, d, e, sx, sy in refined:
             g5 = _win(nondom.levels[0], xi + d, yi + e, 2)
-            if g5.shape != (5, 5):
-                continue
-            if float(np.abs(f5 - (g5 - np.float32(cv2.mean(g5)[0]))).sum()) <= s.l_disp:
+            if g5.shape == (5, 5) and mismatch(f5, g5) <= s.l_disp:
                 if s.uniqueness > 0.0 and c - _rival(refined, d) < s.uniqueness:
                     return None
                 return (d + sx, e + sy)
@@ -274,30 +271,27 @@ def _rival(refined: list[tuple[float, int, int, float, float]], d: int) -> float
 
 def _peak_in(
     surf: tuple[np.ndarray, int, int], x0: int, x1: int, y0: int, y1: int
-) -> tuple[np.ndarray, int, int, int, int] | None:
-    """The part of a correlation surface over positions [x0, x1] x [y0, y1] (clipped) and
-    the row and column of its first maximum (row-major, as ``cv2.minMaxLoc``)."""
+) -> tuple[int, int] | None:
+    """Position ``(x, y)`` of the first maximum (row-major, as ``cv2.minMaxLoc``) of a
+    correlation surface over positions [x0, x1] x [y0, y1] (clipped); None if empty."""
     corr, ox, oy = surf
     ch, cw = corr.shape
     c0, c1 = max(x0 - ox, 0), min(x1 - ox, cw - 1)
     r0, r1 = max(y0 - oy, 0), min(y1 - oy, ch - 1)
     if c0 > c1 or r0 > r1:
         return None
-    part = corr[r0 : r1 + 1, c0 : c1 + 1]
-    _, _, _, (c, r) = cv2.minMaxLoc(part)
-    return part, c0 + ox, r0 + oy, c, r
+    _, _, _, (c, r) = cv2.minMaxLoc(corr[r0 : r1 + 1, c0 : c1 + 1])
+    return c0 + ox + c, r0 + oy + r
 
 
 def _refine(surf1, level0, xi, yi, x1, y1, d2, e2, half_band):
     """Coarse-to-fine refinement of one level-2 candidate: (corr0, d, e, sub_x, sub_y)."""
     # level 1: +/- 2 cells about the up-scaled guess
     g1x, g1y = x1 + 2 * d2, y1 + 2 * e2
-    got1 = _peak_in(surf1, g1x - 2, g1x + 2, g1y - 2, g1y + 2)
-    if got1 is None:
+    peak1 = _peak_in(surf1, g1x - 2, g1x + 2, g1y - 2, g1y + 2)
+    if peak1 is None:
         return None
-    _, ox1, oy1, c1, r1 = got1
-    d1 = c1 + ox1 - x1
-    e1 = r1 + oy1 - y1
+    d1, e1 = peak1[0] - x1, peak1[1] - y1
     # level 0: +/- 4 px about the up-scaled guess, inside the band
     g0x, g0y = xi + 4 * d1, yi + 4 * e1
     ylo = max(g0y - 4, yi - half_band)

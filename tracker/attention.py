@@ -106,12 +106,25 @@ def select(
     interests: list[float],
     occurrences: list[int],
     min_occurrences: int,
+    *,
+    tracked: int | None = None,
+    margin: float = 0.0,
 ) -> tuple[int | None, bool]:
     """Pick the target to attend (section 2.5).
 
     The target of largest interest among those that occurred at least ``min_occurrences``
     times is selected and may be tracked. If none has, the requirement is relaxed one by one
     down to 1: the best of those is selected but not tracked. Ties go to the first target.
+
+    Beyond the paper (``switch_margin``, 0 in ``preset paper``): the ``tracked`` target, when
+    among ``ids``, stays selected unless another may be tracked and its interest exceeds the
+    tracked one's by more than ``margin``. The paper's argmax changes the tracked target on
+    any difference: on real footage the interests of walkers differ by a few hundredths
+    from frame to frame (the velocity term, normalised by the fastest target, and the
+    density fluctuate), and with identities that persist (:mod:`tracker.identity`) the head
+    jumped between two walkers frame after frame (``vtest.avi`` frames 0-399: 22 a
+    minute). The margin is hysteresis against that noise; eq. 11's timer term still moves
+    attention on, a margin's worth later.
 
     Returns
     -------
@@ -124,7 +137,11 @@ def select(
             if occ >= need and val > best_i:
                 best, best_i = tid, val
         if best is not None:
-            return best, need == min_occurrences
+            trackable = need == min_occurrences
+            if trackable and margin > 0.0 and tracked in ids and best != tracked:
+                if best_i <= interests[ids.index(tracked)] + margin:
+                    return tracked, True
+            return best, trackable
     return None, False
 
 

@@ -96,6 +96,7 @@ CONTROLS: dict[str, Control] = {
     "a5": Control("a5 disparity weight [x disp/W]", -8.0, 2.0, 0.05),
     "timer_unit": Control("timer counts"),
     "min_occurrences": Control("occurrences before a saccade [frames]", 1, 30, 1),
+    "switch_margin": Control("interest margin to take the head [interest]", 0.0, 3.0, 0.01),
     "fragment_rule": Control("fragments stay with the tracked target"),
     "fragment_gap": Control("fragment gap [px]", 0.0, 20.0, 0.5),
     "return_inhibition": Control("inhibition of return [interest] (0: off)", 0.0, 4.0, 0.01),
@@ -108,6 +109,8 @@ CONTROLS: dict[str, Control] = {
     "filter_w2": Control("centroid filter weight w2 of cg(k-2)", 0.0, 1.0, 0.01),
     "saccade_slip_compensation": Control("saccade cancels the slip velocity"),
     "home_after": Control("home after static search [s] (0: never)", 0.0, 30.0, 0.5),
+    "learn_reach": Control("learn the head's angle limits"),
+    "reach_horizon": Control("reach horizon of a new target [s]", 0.0, 10.0, 0.1),
 }
 """The control of every field of :class:`tracker.Params` (a test checks that none is
 missing and that each tuning range lies inside the allowed one)."""

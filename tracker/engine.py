@@ -78,6 +78,7 @@ from .inputs import StageClock, check_images
 from .motion import moving_pixels
 from .objects import group_objects
 from .params import Params
+from .reach import Reach, observe, out_of_reach
 from .reference import Reference, References
 from .registration import digital_vergence, pyramid, register_with
 from .superclasses import superclasses
@@ -151,10 +152,17 @@ class Tracker:
         self._cmd_vel: tuple[float, float, float] | None = None
         self._search_since: float | None = None
         self._home_now = False
+        self._reach = Reach()
+        self._last_head: HeadState | None = None
 
     def attend(self, target_id: int | None) -> None:
         """Top-down attention: track ``target_id`` regardless of eq. 11 (None releases)."""
         self._attend = target_id
+
+    @property
+    def reach(self) -> Reach:
+        """The head's angle limits learnt so far (:mod:`tracker.reach`)."""
+        return self._reach
 
     @property
     def frame_count(self) -> int:
@@ -274,6 +282,7 @@ class Tracker:
         clock = StageClock()
         force_stop = self._force_stop
         self._force_stop = False
+        self._learn_reach(head)
         # 1. ballistic motion under way: drop; the first frame after it is the reference only
         if head.ballistic:
             self._await_ballistic = True
@@ -490,16 +499,27 @@ class Tracker:
             if a not in taken and e.id not in ids and listed(e.id)
         ]
         st.lost = forget(remember(st.lost, gone), t, p.memory_s)
+        far = self._beyond_reach(st.entries, head, w, h)
+        if st.tracked_id in far:
+            st.tracked_id = None  # released: the head cannot bring it to the centre
+        soon = self._beyond_reach(st.entries, head, w, h, p.reach_horizon)
+        far |= soon - {st.tracked_id}  # the tracked one is kept until it is out of reach
         attending = self._attend_pending(ids)
         if attending is not None:
             selected, trackable = (attending, True) if attending in ids else (None, False)
         else:
-            pool = [e for e in candidates(st.entries, st.find(st.tracked_id), p) if listed(e.id)]
+            pool = [
+                e
+                for e in candidates(st.entries, st.find(st.tracked_id), p)
+                if listed(e.id) and e.id not in far
+            ]
             selected, trackable = select(
                 [e.id for e in pool],
                 [e.interest for e in pool],
                 [e.occurrences for e in pool],
                 p.min_occurrences,
+                tracked=st.tracked_id,
+                margin=p.switch_margin,
             )
         if st.tracked_id is not None and st.tracked_id not in ids:
             st.tracked_id = None
@@ -616,6 +636,37 @@ class Tracker:
         if restart:
             self._refs.clear()
         self._refs.push(image, head, t, self.params.difference_span, self._dt())
+
+    def _learn_reach(self, head: HeadState) -> None:
+        """Learn the head's angle limits from the last interval (:mod:`tracker.reach`)."""
+        before, self._last_head = self._last_head, head
+        if not self.params.learn_reach or before is None or head.ballistic or not self._intervals:
+            return
+        self._reach = observe(self._reach, before, head, self._cmd_vel, self._intervals[-1])
+
+    def _beyond_reach(
+        self, entries: list[Entry], head: HeadState, w: int, h: int, horizon: float = 0.0
+    ) -> set[int]:
+        """Ids of the entries the head cannot centre, now or ``horizon`` s on
+        (:func:`tracker.reach.out_of_reach`)."""
+        p = self.params
+        if not p.learn_reach or (self._reach.lower, self._reach.upper) == ((None,) * 2,) * 2:
+            return set()
+        cx, cy = image_centre(w, h)
+        slack = p.test_window / 2.0
+        return {
+            e.id
+            for e in entries
+            if out_of_reach(
+                self._reach,
+                head,
+                (e.centroid[0] - cx, e.centroid[1] - cy),
+                p.f_u,
+                slack,
+                e.slip_velocity(),
+                horizon,
+            )
+        }
 
     def _dt(self) -> float:
         if not self._intervals:

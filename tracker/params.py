@@ -20,7 +20,10 @@ Decisions not fixed by the paper (documented here, once):
   ``stabilisation = "registered"`` (:mod:`tracker.egomotion`), ``shift_tolerance = 1``
   (:mod:`tracker.motion`; ``edge_tolerance`` is there too, off), ``difference_span = 0.06``
   (the engine: the reference of the difference is at least that old), ``object_gap = 3``
-  (:mod:`tracker.objects`), ``fragment_rule`` (:func:`tracker.attention.pieces_of`).
+  (:mod:`tracker.objects`), ``fragment_rule`` (:func:`tracker.attention.pieces_of`),
+  ``speed_gate`` (eq. 5's pairs: :mod:`tracker.identity`),
+  ``switch_margin`` (:func:`tracker.attention.select`), ``learn_reach``
+  (:mod:`tracker.reach`).
 """
 
 from __future__ import annotations
@@ -42,6 +45,9 @@ PAPER: dict[str, Any] = {
     "fragment_rule": False,
     "home_after": 0.0,
     "overlap_continuation": False,
+    "learn_reach": False,
+    "speed_gate": 0.0,
+    "switch_margin": 0.0,
     "lr_tolerance": 0.0,
     "uniqueness": 0.0,
 }
@@ -49,14 +55,14 @@ PAPER: dict[str, Any] = {
 
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": dict(PAPER),
-    "25fps": {"min_occurrences": 12},
+    "25fps": {"min_occurrences": 12, "timer_unit": "paper_seconds"},
     "identity": {
         "min_occurrences": 12,
+        "timer_unit": "paper_seconds",
         "overlap_association": True,
         "absorb_fragments": True,
         "memory_s": 4.0,
         "confirm_occurrences": 12,
-        "speed_gate": 600.0,
         "fragment_gap": 10.0,
     },
 }
@@ -71,7 +77,10 @@ behaviour on real images: see :mod:`tracker.egomotion`, :mod:`tracker.motion` an
 (section 2.5); at the paper's 0.8 frames/s three occurrences took 3.75 s, at 25 frames/s they
 take 0.12 s and fragments of the tracked object then win attention from it (scenario B,
 60 s, seed 1: 10 spurious reorientations with 3 occurrences, 1 with 12). Twelve frames
-(0.48 s) restore the rule's purpose without delaying acquisition noticeably.
+(0.48 s) restore the rule's purpose without delaying acquisition noticeably. For the same
+reason the timer of eq. 11 counts the paper's seconds (``timer_unit = "paper_seconds"``): at
+a4 = 0.05 per frame a tracked target lost 1.25 of interest a second at 25 frames/s (0.04 in
+the paper), and the head left every walker of ``vtest.avi`` for a new one after 2-4 s.
 ``identity``: ``25fps`` with the identity rules of :mod:`tracker.identity` (association by
 overlap, fragments within 10 px, a 4 s memory of lost targets): one object keeps its id
 where it is lost and found again, and a top-down attend request holds while its target is
@@ -275,7 +284,7 @@ class Params:
         "Largest ratio of #pix between a target and the segment continuing it (0: off, the paper)",
     )
     speed_gate: float = param(
-        0.0,
+        150.0,
         "correspondence",
         "px/s",
         0.0,
@@ -427,6 +436,14 @@ class Params:
         50,
         "Occurrences before a ballistic motion to a selected target",
     )
+    switch_margin: float = param(
+        0.5,
+        "attention",
+        "",
+        0.0,
+        100.0,
+        "Interest by which another target must exceed the tracked one to take the head",
+    )
     fragment_rule: bool = param(
         True,
         "attention",
@@ -495,6 +512,22 @@ class Params:
         0.0,
         600.0,
         "Static search this long with nothing tracked sends the head home (0: never)",
+    )
+    learn_reach: bool = param(
+        True,
+        "fixation",
+        "",
+        None,
+        None,
+        "Learn the head's angle limits; no target beyond them is selected or kept (paper: off)",
+    )
+    reach_horizon: float = param(
+        2.0,
+        "fixation",
+        "s",
+        0.0,
+        60.0,
+        "With learn_reach: no target its velocity carries out of reach this soon is selected",
     )
 
     def __post_init__(self) -> None:

@@ -190,6 +190,7 @@ def _entry_at(x: float, y: float, t: float):
 
 
 def test_speed_gate_is_the_grey_patterns_speed() -> None:
+    from tracker.dynamic_list import pattern_velocity
     from tracker.identity import too_fast
 
     # SSD/SSP surface with its minimum 2 px right of the centre of a 7 x 7 surface: the
@@ -197,11 +198,13 @@ def test_speed_gate_is_the_grey_patterns_speed() -> None:
     surface = np.ones((7, 7), np.float32)
     surface[3, 5] = 0.0
     old = _entry_at(50.0, 50.0, t=1.0)
-    assert not too_fast(old, (62.0, 50.0), surface, None, 1.04, 260.0)
-    assert too_fast(old, (62.0, 50.0), surface, None, 1.04, 240.0)
+    v = pattern_velocity(old, (62.0, 50.0), surface, None, 1.04)
+    assert v == pytest.approx((250.0, 0.0))
+    assert not too_fast(v, 260.0)
+    assert too_fast(v, 240.0)
     # a head rotation that carried the old image 10 px right explains the move: 0 px/s
     shift = np.array([[1.0, 0.0, 10.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-    assert not too_fast(old, (62.0, 50.0), surface, shift, 1.04, 1.0)
+    assert not too_fast(pattern_velocity(old, (62.0, 50.0), surface, shift, 1.04), 1.0)
 
 
 @pytest.mark.parametrize("scenario", ["C", "D"])

@@ -178,11 +178,12 @@ def match_offset(surface: np.ndarray) -> tuple[float, float]:
     target's centroid: a displacement of the grey pattern itself, free of the centroid's
     fluctuations. A parabola through the minimum and its two neighbours refines each axis.
     """
-    s = np.asarray(surface, np.float64)
+    s = np.asarray(surface, np.float32)
     h, w = s.shape
-    iy, ix = np.unravel_index(int(np.argmin(s)), s.shape)
+    ix, iy = cv2.minMaxLoc(s)[2]  # the first minimum in row-major order, as argmin
 
     def vertex(m: float, c: float, p: float) -> float:
+        m, c, p = float(m), float(c), float(p)
         den = m - 2.0 * c + p
         if not (den > 0 and math.isfinite(den)):
             return 0.0

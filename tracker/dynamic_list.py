@@ -181,19 +181,22 @@ def continued(
     k: int,
     t: float,
     head: HeadState,
+    pvel: tuple[float, float] | None = None,
 ) -> Entry:
     """The entry ``old`` continued by its partner ``now`` of frame ``k`` (eq. 5).
 
     Velocities (section 2.3) are the centroid's and the grey pattern's displacement at the
     SSD/SSP minimum of ``surface``, with the head's rotation (``homography``, from ``old``'s
     image to the present one; None if the head did not turn) removed; the uncertainty is
-    the surface's Hessian at its minimum (eq. 16).
+    the surface's Hessian at its minimum (eq. 16). ``pvel``: the pattern's velocity when
+    already known (:func:`pattern_velocity` of the same pair).
     """
     dt = t - old.t
     vel = stabilised_velocity(old.centroid, now.centroid, homography, dt)
     iy, ix = np.unravel_index(int(np.argmin(surface)), surface.shape)
     unc = hessian_uncertainty(ssd_hessian(surface, (int(ix), int(iy))))
-    pvel = pattern_velocity(old, now.centroid, surface, homography, t)
+    if pvel is None:
+        pvel = pattern_velocity(old, now.centroid, surface, homography, t)
     d = now.disparity
     return Entry(
         id=old.id,

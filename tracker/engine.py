@@ -48,6 +48,7 @@ from .dynamic_list import (
     held_tracked,
     listed,
     measured_targets,
+    pattern_velocity,
     started,
 )
 from .egomotion import extrapolate_head, refine_homography
@@ -154,6 +155,8 @@ class Tracker:
         self._home_now = False
         self._reach = Reach()
         self._last_head: HeadState | None = None
+        # (entry, segment) -> grey-pattern velocity of the pairs the speed gate tested
+        self._pattern_v: dict[tuple[int, int], tuple[float, float]] = {}
 
     def attend(self, target_id: int | None) -> None:
         """Top-down attention: track ``target_id`` regardless of eq. 11 (None releases)."""
@@ -421,6 +424,7 @@ class Tracker:
         r2 = [extract_window(padded, c, p.pattern_size, pad) for c in cents]
         searches = [extract_window(padded, c, p.search_size, pad).copy() for c in cents]
         prev_entries = self.state.entries
+        self._pattern_v = {}
         m = np.full((len(prev_entries), len(cents)), np.inf)
         surfaces: dict[tuple[int, int], np.ndarray] = {}  # (entry, segment) -> SSD/SSP
         for a, e in enumerate(prev_entries):
@@ -447,13 +451,18 @@ class Tracker:
 
     def _speed_gated(self, m, prev_entries, cents, surfaces, head, t, w, h) -> np.ndarray:
         """``m`` with +inf where the present pattern would have moved faster than
-        ``speed_gate`` since the entry was seen (:func:`tracker.identity.too_fast`)."""
+        ``speed_gate`` since the entry was seen (:func:`tracker.identity.too_fast`). Only the
+        pairs eq. 5 could accept (``SSD' <= L_ac``) are tested: no other is ever paired. The
+        velocities are kept for :func:`tracker.dynamic_list.continued` (``_pattern_v``)."""
         gated = m.copy()
-        for a, e in enumerate(prev_entries):
+        p = self.params
+        for a, b in zip(*np.nonzero(m <= p.l_ac), strict=True):
+            e = prev_entries[a]
             rot = self._rotation(e.head, head, w, h)
-            for b, c in enumerate(cents):
-                if too_fast(e, c, surfaces[(a, b)], rot, t, self.params.speed_gate):
-                    gated[a, b] = np.inf
+            v = pattern_velocity(e, cents[b], surfaces[(a, b)], rot, t)
+            self._pattern_v[(int(a), int(b))] = v
+            if too_fast(v, p.speed_gate):
+                gated[a, b] = np.inf
         return gated
 
     def _register(self, dominant, nondominant, head, cents):
@@ -479,7 +488,8 @@ class Tracker:
                 a, ssd = partner[b]
                 old = prev_entries[a]
                 rot = self._rotation(old.head, head, w, h)
-                entries.append(continued(old, now, ssd, surfaces[(a, b)], rot, k, t, head))
+                pv = self._pattern_v.get((a, b))
+                entries.append(continued(old, now, ssd, surfaces[(a, b)], rot, k, t, head, pv))
             else:
                 entries.append(self._new_or_returned(now, patterns[b], k, t, head, w, h))
         for e in entries:  # confirmed: a provisional entry gets its id (confirm_occurrences)

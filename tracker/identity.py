@@ -91,7 +91,7 @@ import numpy as np
 
 from .attention import pieces_of
 from .correspondence import Rect, ssd_ssp_surface
-from .dynamic_list import MAX_LOST, Entry, Measured, listed, pattern_velocity, remember
+from .dynamic_list import MAX_LOST, Entry, Measured, listed, remember
 from .types import Target
 
 __all__ = [
@@ -261,18 +261,10 @@ def fragments_of(
     return out
 
 
-def too_fast(
-    old: Entry,
-    centroid: tuple[float, float],
-    surface: np.ndarray,
-    homography: np.ndarray | None,
-    t: float,
-    speed_gate: float,
-) -> bool:
-    """Whether pairing ``old`` with the present target at ``centroid`` (eq. 5) would give
-    its grey pattern a speed over ``speed_gate`` px/s (:func:`pattern_velocity`)."""
-    vx, vy = pattern_velocity(old, centroid, surface, homography, t)
-    return math.hypot(vx, vy) > speed_gate
+def too_fast(velocity: tuple[float, float], speed_gate: float) -> bool:
+    """Whether pairing an entry with a present target (eq. 5) gives its grey pattern a
+    ``velocity`` (px/s, :func:`tracker.dynamic_list.pattern_velocity`) over ``speed_gate``."""
+    return math.hypot(*velocity) > speed_gate
 
 
 def listed_index(index: np.ndarray, targets: Sequence[Target]) -> np.ndarray:

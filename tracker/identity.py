@@ -47,7 +47,11 @@ object in one frame). Such a pairing is refused when the grey pattern would have
 faster than the gate since the entry was seen (:func:`too_fast`: where the SSD/SSP minimum
 puts the pattern then, carried by the head's rotation, against where it is now; the
 pattern's speed of section 2.3). Continued pairs on the simulator move at 25-80 px/s (median)
-and 57-344 px/s (95th percentile) by scenario; the preset's 600 px/s is about 24 px a frame.
+and 57-344 px/s (95th percentile) by scenario. The gate is on by default at 150 px/s (6 px a
+frame at 25 frames/s, 15 at 10; off in ``preset paper``): over ``vtest.avi`` the tracked id
+of a walker went to 1-16 pixel segments anywhere in its search area, and the head followed
+(centroid on a person 54 % of the tracked frames without the gate, 83 % with it and the
+reach of :mod:`tracker.reach`).
 
 **Confirmation** (``confirm_occurrences``). A new entry has a provisional (negative) id and
 is not in a frame's targets until its ``confirm_occurrences``-th occurrence; then it gets the
@@ -59,18 +63,21 @@ selected, and it is not remembered as lost.
 
 Measured (``otelo run --scenario X --fps 25 --duration 60 --seed 1``, ``--preset 25fps``,
 the paper's identity rule, against ``--preset identity``: these rules, ``fragment_gap``
-10 px instead of 4, ``confirm_occurrences`` 12 and ``speed_gate`` 600), ids per true object
-a minute, identity switches, truth lock-on dominant / non-dominant, spurious reorientations:
+10 px instead of 4 and ``confirm_occurrences`` 12; both with the default speed gate), ids
+per true object a minute, identity switches, truth lock-on dominant / non-dominant, spurious
+reorientations:
 
 ======== ================================= =================================
 scenario ``25fps``                           ``identity``
 ======== ================================= =================================
-A        14.0, 0, 97.6 / 97.3 %, 0           2.0, 0, 97.9 / 97.9 %, 0
-B        22.5, 28, 93.1 / 91.3 %, 1          4.5, 7, 96.5 / 95.8 %, 1
-C        42.0, 0, 91.1 / 90.4 %, 0           1.0, 0, 91.4 / 90.4 %, 0
-D        48.5, 15, 85.8 / 84.8 %, 1          1.0, 0, 85.2 / 85.0 %, 0
+A        30.0, 0, 97.1 / 96.9 %, 1           2.0, 0, 97.0 / 96.8 %, 1
+B        35.0, 8, 97.2 / 94.0 %, 0           4.5, 8, 97.3 / 96.6 %, 0
+C        33.0, 0, 91.4 / 90.4 %, 0           1.0, 0, 91.4 / 90.4 %, 0
+D        42.5, 1, 87.9 / 87.0 %, 0           1.0, 0, 85.2 / 85.0 %, 0
 ======== ================================= =================================
 
+Before the reach rule, the switch margin and the rate presets' timer per second the table read A
+14.0 / 2.0 ids a minute, B 22.5 (28 switches) / 4.5 (7), C 42.0 / 1.0, D 48.5 (15) / 1.0.
 Without the speed gate B had 6.0 ids a minute and 28 switches and D 2.0 and 2. With seeds 2
 and 3 the gate takes D from 2.5 and 1.5 ids a minute (14 and 2 switches) to 1.0 and 1.0 (0
 and 0), and B's switches from 10 and 15 to 16 and 10 (4-5 ids a minute either way). B falls

@@ -50,6 +50,9 @@ CONTROLS: dict[str, Control] = {
     "test_window": Control("test window side [px]", 4, 120, 1),
     # 1. motion detection (eq. 1)
     "stabilisation": Control("stabilisation of eq. 1"),
+    "registration_exclusion": Control(
+        "registration leaves out the last movers [px]", 0.0, 20.0, 0.5
+    ),
     "max_registration_shift": Control("largest registration correction [px]", 0.0, 20.0, 0.1),
     "edge_tolerance": Control("edge tolerance [px]", 0.0, 3.0, 0.05),
     "shift_tolerance": Control("shift tolerance [px]", 0.0, 3.0, 0.05),

@@ -13,7 +13,14 @@ width above 320), iterated to convergence, with
 
 - the fovea (the central ``fovea_fraction`` of each side) left out: that is where the tracked
   target is, and it moves; the periphery is mostly background;
-- Huber weights on the residuals (robust to the other moving objects);
+- the pixels that moved in the last frame, grown by ``registration_exclusion`` (6 px at
+  160 px wide), left out: Huber weights alone did not make it robust to the walkers of a
+  crowd (``vtest.avi``, frames 0-399, the head moving: 6.1 % of the moving pixels lay off
+  every person, 2.0 % with exact encoders alone, 3.1 % with the exclusion; centroid on a
+  person 83 % against 93 %). A redescending (Tukey) weight instead did as well there but
+  let a 20 ms encoder delay through on fast sweeps (building.jpg at 20 deg/s: 6 % false
+  frames against 0 %);
+- Huber weights on the residuals (robust to the rest of the moving objects);
 - the result kept only if it is below ``max_shift`` pixels and the system is well
   conditioned (an untextured periphery cannot be registered): otherwise ``H`` is used as is.
 
@@ -66,6 +73,7 @@ def refine_homography(
     *,
     fovea_fraction: float,
     max_shift: float,
+    exclude: np.ndarray | None = None,
 ) -> Refinement:
     """Refine the encoders' previous-to-present homography by registering the images.
 
@@ -80,6 +88,9 @@ def refine_homography(
         image side (the fovea of section 2.2.1).
     max_shift : float
         Largest correction accepted (pixels).
+    exclude : (H, W) uint8 array, optional
+        Non-zero where the registration must not look: the pixels that moved in the last
+        frame, grown (the engine's ``registration_exclusion``).
 
     Returns
     -------
@@ -109,6 +120,9 @@ def refine_homography(
         borderValue=-1.0,
     )
     weight = _periphery(lh, lw, fovea_fraction) * (stab >= 0.0)  # float32
+    if exclude is not None:
+        small = cv2.resize(exclude, (lw, lh), interpolation=cv2.INTER_AREA)
+        weight = weight * (small == 0)
     d = _lucas_kanade(p_img.astype(np.float32), stab, weight)
     if d is None:
         return Refinement(base, (0.0, 0.0), False)

@@ -28,6 +28,7 @@ import functools
 import math
 from collections import deque
 
+import cv2
 import numpy as np
 
 from .attention import candidates, select, targets_of
@@ -99,6 +100,14 @@ def _homography(
     return hom
 
 
+@functools.lru_cache(maxsize=4)
+def _square(side: int) -> np.ndarray:
+    """A ``side x side`` structuring element of ones (read-only)."""
+    k = np.ones((side, side), np.uint8)
+    k.flags.writeable = False
+    return k
+
+
 _EMPTY_XY = np.zeros((0, 2))
 _EMPTY_I = np.zeros(0, np.int32)
 
@@ -153,6 +162,7 @@ class Tracker:
         self._cmd_vel: tuple[float, float, float] | None = None
         self._search_since: float | None = None
         self._home_now = False
+        self._last_motion: np.ndarray | None = None
         self._reach = Reach()
         self._last_head: HeadState | None = None
         # (entry, segment) -> grey-pattern velocity of the pairs the speed gate tested
@@ -294,6 +304,7 @@ class Tracker:
         if self._await_ballistic or ref is None or ref.image.shape != dominant.shape:
             motion = "ballistic" if self._await_ballistic else self._motion
             self._await_ballistic = False
+            self._last_motion = None  # the view moved: the last moving pixels are elsewhere
             self._set_reference(dominant, head, t, restart=True)
             cmd = HeadCommand("stop") if force_stop else HeadCommand("hold")
             return self._bare(k, t, head, w, h, motion, clock.ms, cmd)
@@ -388,8 +399,9 @@ class Tracker:
                 hom,
                 fovea_fraction=p.fovea_fraction,
                 max_shift=p.max_registration_shift,
+                exclude=self._movers(dominant.shape),
             ).homography
-        return moving_pixels(
+        self._last_motion = moving_pixels(
             dominant,
             ref.image,
             hom,
@@ -399,6 +411,15 @@ class Tracker:
             shift_tolerance=p.shift_tolerance,
             edge_tolerance=p.edge_tolerance,
         )
+        return self._last_motion
+
+    def _movers(self, shape: tuple[int, ...]) -> np.ndarray | None:
+        """The last frame's moving pixels grown by ``registration_exclusion`` px, left out of
+        the registration (:func:`tracker.egomotion.refine_homography`); None: nothing."""
+        last, g = self._last_motion, int(round(self.params.registration_exclusion))
+        if g <= 0 or last is None or last.shape != shape:
+            return None
+        return cv2.dilate(last, _square(2 * g + 1))
 
     def _segment(self, motion_img: np.ndarray):
         """Foveation, classes, superclasses, objects (sections 2.2.1-2.2.3, eqs. 2-3)."""

@@ -151,6 +151,14 @@ class Params:
         "Stabilise by the encoders (paper) or by the encoders refined by image registration",
         choices=("encoders", "registered"),
     )
+    registration_exclusion: float = param(
+        6.0,
+        "motion",
+        "px",
+        0.0,
+        100.0,
+        "Pixels this near the last frame's moving pixels are left out of the registration",
+    )
     max_registration_shift: float = param(
         4.0,
         "motion",
@@ -437,7 +445,7 @@ class Params:
         "Occurrences before a ballistic motion to a selected target",
     )
     switch_margin: float = param(
-        0.5,
+        1.0,
         "attention",
         "",
         0.0,
@@ -522,7 +530,7 @@ class Params:
         "Learn the head's angle limits; no target beyond them is selected or kept (paper: off)",
     )
     reach_horizon: float = param(
-        2.0,
+        4.0,
         "fixation",
         "s",
         0.0,
@@ -595,8 +603,9 @@ class Params:
         """Paper's geometry rescaled to images ``width`` pixels wide (160 is the paper's).
 
         Scales the focal length, L_d, the object and fragment gaps, the speed gate, the
-        largest registration shift, the region of fixation, the test window, the search area
-        and the registration band; pattern sizes stay as the paper gives them.
+        largest registration shift and its exclusion, the region of fixation, the test
+        window, the search area and the registration band; pattern sizes stay as the paper
+        gives them.
         """
         s = width / 160.0
 
@@ -613,6 +622,7 @@ class Params:
             speed_gate=self.speed_gate * s,
             reid_disparity=self.reid_disparity * s,
             max_registration_shift=self.max_registration_shift * s,
+            registration_exclusion=self.registration_exclusion * s,
             fixation_region=max(2, int(round(self.fixation_region * s))),
             test_window=max(2, int(round(self.test_window * s))),
             search_size=odd(self.search_size * s),

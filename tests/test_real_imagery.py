@@ -224,16 +224,17 @@ def test_vtest_robust_defaults_track_people_in_view_with_fewer_false_targets(
 ) -> None:
     robust = vtest_reports["robust"]["truth"]
     paper = vtest_reports["paper"]["truth"]
-    # measured: false-target frames 0.31 against 0.47, centroid on a person 0.83 against
-    # 0.42, image centre on one 0.77 against 0.18, 4.5 reorientations a minute against 7.5,
-    # a target tracked in 0.76 of the frames with people in view against 0.70
+    # measured: false-target frames 0.21 against 0.47, centroid on a person 0.93 against
+    # 0.42, image centre on one 0.85 against 0.18, 4.5 reorientations a minute against 7.5,
+    # a target tracked in 0.76 of the frames with people in view against 0.70 (issue 9's
+    # goals: 0.90, 0.80, <= 4 a minute, 0.70)
     assert paper["false_target_frames"] >= 0.4
     assert robust["false_target_frames"] <= 0.75 * paper["false_target_frames"]
-    assert robust["centroid_on_object"] >= 0.8
+    assert robust["centroid_on_object"] >= 0.9
     assert robust["centroid_on_object"] >= paper["centroid_on_object"] + 0.3
-    assert robust["fixation_on_object"] >= 0.7
+    assert robust["fixation_on_object"] >= 0.8
     assert robust["fixation_on_object"] >= paper["fixation_on_object"] + 0.4
-    assert robust["reorientations_per_min"] <= 6.0
+    assert robust["reorientations_per_min"] <= 5.0
     assert robust["tracked_share_in_view"] >= 0.7
     # the head goes home from an empty view (home_after): people are in most views
     assert robust["frames_with_objects_in_view"] >= 0.9 * robust["processed_frames"]

@@ -139,7 +139,12 @@ class Tracker:
     continues it (:func:`tracker.correspondence.overlap_partner`); a piece of the tracked
     target may not take the head from it (:func:`tracker.attention.pieces_of`); and after
     ``home_after`` s of static search the head goes home (:func:`tracker.fixation.homing`),
-    as it does at once on :meth:`go_home`. Home is the centre: every axis at zero.
+    as it does at once on :meth:`go_home`. Home is the centre: every axis at zero. Also: the
+    registration leaves out the last frame's moving pixels (``registration_exclusion``); eq.
+    5 pairs no pattern that moved faster than ``speed_gate`` (:mod:`tracker.identity`); the
+    head's angle limits are learnt and no target beyond them is selected or kept
+    (:mod:`tracker.reach`); another target takes the head only by ``switch_margin``
+    (:func:`tracker.attention.select`).
     """
 
     def __init__(self, params: Params | None = None) -> None:
@@ -681,7 +686,7 @@ class Tracker:
         """Ids of the entries the head cannot centre, now or ``horizon`` s on
         (:func:`tracker.reach.out_of_reach`)."""
         p = self.params
-        if not p.learn_reach or (self._reach.lower, self._reach.upper) == ((None,) * 2,) * 2:
+        if not p.learn_reach or not self._reach.known:
             return set()
         cx, cy = image_centre(w, h)
         slack = p.test_window / 2.0

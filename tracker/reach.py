@@ -52,6 +52,11 @@ class Reach:
     upper: tuple[float | None, float | None] = (None, None)
     stuck: tuple[tuple[int, int], tuple[int, int]] = ((0, 0), (0, 0))
 
+    @property
+    def known(self) -> bool:
+        """Whether any limit has been learnt."""
+        return any(v is not None for v in (*self.lower, *self.upper))
+
 
 def observe(
     reach: Reach,

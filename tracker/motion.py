@@ -137,10 +137,13 @@ def _full(h: int, w: int) -> np.ndarray:
 def prewitt_magnitude(image: np.ndarray) -> np.ndarray:
     """Prewitt gradient magnitude ``sqrt(gx^2 + gy^2)`` as float32 (section 2.1).
 
-    Borders are replicated. A vertical step of height h gives magnitude 3 h.
+    Borders are replicated. A vertical step of height h gives magnitude 3 h. The image is
+    converted to float32 once: OpenCV filters float32 to float32 faster than uint8 to float32,
+    and with integer grey levels both give the same exact sums.
     """
-    gx = cv2.filter2D(image, cv2.CV_32F, _PREWITT_X, borderType=cv2.BORDER_REPLICATE)
-    gy = cv2.filter2D(image, cv2.CV_32F, _PREWITT_Y, borderType=cv2.BORDER_REPLICATE)
+    grey = image.astype(np.float32)
+    gx = cv2.filter2D(grey, -1, _PREWITT_X, borderType=cv2.BORDER_REPLICATE)
+    gy = cv2.filter2D(grey, -1, _PREWITT_Y, borderType=cv2.BORDER_REPLICATE)
     return cv2.magnitude(gx, gy)
 
 

@@ -149,10 +149,11 @@ def _periphery(h: int, w: int, fovea_fraction: float) -> np.ndarray:
     return m
 
 
-def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> np.ndarray | None:
+def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> tuple[float, float] | None:
     """Translation d with ``s(x) ~ p(x + d)``, Gauss-Newton with Huber weights.
 
-    Returns None when the weighted normal matrix is ill conditioned (no texture).
+    ``weight`` is 1 where a pixel counts and 0 elsewhere (float32). Returns None when the
+    weighted normal matrix is ill conditioned (no texture).
     """
     h, w = p.shape
     gx = cv2.Scharr(p, cv2.CV_32F, 1, 0, scale=1.0 / 32.0).ravel()
@@ -160,13 +161,13 @@ def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> np.ndarra
     gxx, gxy, gyy = gx * gx, gx * gy, gy * gy
     weight = weight.ravel()
     pf = p.ravel()
-    n = float(weight.sum())
+    n = float(cv2.countNonZero(weight))  # the sum of a 0/1 mask
     if n < 16.0:
         return None
-    d = np.zeros(2)
+    dx = dy = 0.0
     for _ in range(_ITERATIONS):
-        if d.any():
-            move = np.float32([[1.0, 0.0, d[0]], [0.0, 1.0, d[1]]])
+        if dx or dy:
+            move = np.float32([[1.0, 0.0, dx], [0.0, 1.0, dy]])
             moved = cv2.warpAffine(
                 s, move, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
             ).ravel()
@@ -182,11 +183,11 @@ def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> np.ndarra
             return None
         wrr = wr * r
         bx, by = float(wrr @ gx), float(wrr @ gy)
-        step = np.array([(ayy * bx - axy * by) / det, (axx * by - axy * bx) / det])
-        d = d + step
-        if np.abs(step).max() < 0.01:
+        sx, sy = (ayy * bx - axy * by) / det, (axx * by - axy * bx) / det
+        dx, dy = dx + sx, dy + sy
+        if max(abs(sx), abs(sy)) < 0.01:
             break
-    return d
+    return dx, dy
 
 
 def extrapolate_head(

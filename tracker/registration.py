@@ -245,12 +245,13 @@ def _register_one(
     if surf1 is None:
         return None
     level0 = (nondom.levels[0], (h0, w0), p0)
+    at0: dict[tuple[int, int], tuple[float, int, int, float, float] | None] = {}
     tried = order[: s.max_candidates]
     for b0 in range(0, len(tried), s.batch):
         refined = []
         for idx in tried[b0 : b0 + s.batch]:
             r, c = divmod(int(idx), cols)
-            got = _refine(surf1, level0, xi, yi, x1, y1, c + bx2 - x2, r + by2 - y2, half_band)
+            got = _refine(surf1, level0, xi, yi, x1, y1, c + bx2 - x2, r + by2 - y2, half_band, at0)
             if got is not None:
                 refined.append(got)
         # within a batch, eq. 10 is tested best refined (level-0) correlation first
@@ -284,16 +285,26 @@ def _peak_in(
     return c0 + ox + c, r0 + oy + r
 
 
-def _refine(surf1, level0, xi, yi, x1, y1, d2, e2, half_band):
-    """Coarse-to-fine refinement of one level-2 candidate: (corr0, d, e, sub_x, sub_y)."""
+def _refine(surf1, level0, xi, yi, x1, y1, d2, e2, half_band, at0):
+    """Coarse-to-fine refinement of one level-2 candidate: (corr0, d, e, sub_x, sub_y).
+
+    ``at0`` keeps the level-0 result of each level-1 peak: candidates that reach one level-1
+    peak have one level-0 search (about one in eight on the bench frames).
+    """
     # level 1: +/- 2 cells about the up-scaled guess
     g1x, g1y = x1 + 2 * d2, y1 + 2 * e2
     peak1 = _peak_in(surf1, g1x - 2, g1x + 2, g1y - 2, g1y + 2)
     if peak1 is None:
         return None
-    d1, e1 = peak1[0] - x1, peak1[1] - y1
-    # level 0: +/- 4 px about the up-scaled guess, inside the band
-    g0x, g0y = xi + 4 * d1, yi + 4 * e1
+    if peak1 not in at0:
+        d1, e1 = peak1[0] - x1, peak1[1] - y1
+        at0[peak1] = _refine0(level0, xi, yi, xi + 4 * d1, yi + 4 * e1, half_band)
+    return at0[peak1]
+
+
+def _refine0(level0, xi, yi, g0x, g0y, half_band):
+    """Level 0 of :func:`_refine`: +/- 4 px about the up-scaled guess ``(g0x, g0y)``, inside
+    the band, and the sub-pixel peak: (corr0, d, e, sub_x, sub_y), or None."""
     ylo = max(g0y - 4, yi - half_band)
     yhi = min(g0y + 4, yi + half_band)
     image0, shape0, p0 = level0

@@ -10,6 +10,7 @@ platform's vertical axis. Positive vergence turns the optical axis towards +x of
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -68,11 +69,28 @@ def stabilising_homography(
     where ``R1``, ``R2`` are the camera rotations at the two frames, measured by the encoders.
     With the head still it is the identity.
     """
+    k, k_inv = _pinhole(f_u, width, height)
+    r = _kept_rotation(tilt, verg).T @ _kept_rotation(prev_tilt, prev_verg)
+    return k @ r @ k_inv
+
+
+@functools.lru_cache(maxsize=4)
+def _pinhole(f_u: float, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """K and its inverse (read-only), remembered: every homography of a run uses one."""
     cx, cy = image_centre(width, height)
     k = np.array([[f_u, 0.0, cx], [0.0, f_u, cy], [0.0, 0.0, 1.0]])
     k_inv = np.array([[1.0 / f_u, 0.0, -cx / f_u], [0.0, 1.0 / f_u, -cy / f_u], [0.0, 0.0, 1.0]])
-    r = camera_rotation(tilt, verg).T @ camera_rotation(prev_tilt, prev_verg)
-    return k @ r @ k_inv
+    k.flags.writeable = k_inv.flags.writeable = False
+    return k, k_inv
+
+
+@functools.lru_cache(maxsize=16)
+def _kept_rotation(tilt: float, verg: float) -> np.ndarray:
+    """:func:`camera_rotation`, read-only and remembered: a tracker's frame reading is the
+    present one of several homographies, then the previous one of the next frame's."""
+    r = camera_rotation(tilt, verg)
+    r.flags.writeable = False
+    return r
 
 
 def angles_of_error(e_x: float, e_y: float, f_u: float) -> tuple[float, float]:

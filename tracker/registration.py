@@ -234,7 +234,7 @@ def _register_one(
         key = np.abs(cand_c + bx2 - x2) * 4 + np.abs(cand_r + by2 - y2)
         order = np.argsort(key.ravel(), kind="stable")
     else:
-        order = np.argsort(-corr2.ravel(), kind="stable")
+        order = np.argsort(-corr2, axis=None, kind="stable")
     x1 = min(xi // 4, s1[1] - 1)
     y1 = min(yi // 4, s1[0] - 1)
     half_band = s.band_rows // 2
@@ -246,11 +246,11 @@ def _register_one(
         return None
     level0 = (nondom.levels[0], (h0, w0), p0)
     at0: dict[tuple[int, int], tuple[float, int, int, float, float] | None] = {}
-    tried = order[: s.max_candidates]
+    tried = order[: s.max_candidates].tolist()
     for b0 in range(0, len(tried), s.batch):
         refined = []
         for idx in tried[b0 : b0 + s.batch]:
-            r, c = divmod(int(idx), cols)
+            r, c = divmod(idx, cols)
             got = _refine(surf1, level0, xi, yi, x1, y1, c + bx2 - x2, r + by2 - y2, half_band, at0)
             if got is not None:
                 refined.append(got)

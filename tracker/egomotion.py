@@ -174,7 +174,8 @@ def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> tuple[flo
         else:
             moved = s.ravel()
         r = moved - pf
-        wr = weight * np.minimum(1.0, _HUBER / np.maximum(np.abs(r), 1e-6))
+        # weight * min(1, HUBER / |r|), exactly: HUBER / HUBER is 1
+        wr = weight * (_HUBER / np.maximum(np.abs(r), _HUBER))
         axx, axy, ayy = float(wr @ gxx), float(wr @ gxy), float(wr @ gyy)
         det = axx * ayy - axy * axy
         # smallest eigenvalue of [[axx, axy], [axy, ayy]]

@@ -135,15 +135,18 @@ def ssd_hessian(surface: np.ndarray, loc: tuple[int, int]) -> np.ndarray:
     difference divided by 4. At the border of the surface the stencil is moved inwards by
     one sample (a minimum on the border is itself a sign of a poor match).
     """
-    s = np.asarray(surface, np.float64)
+    s = np.asarray(surface)
     h, w = s.shape
     if h < 3 or w < 3:
         raise ValueError(f"surface must be at least 3 x 3; got {s.shape}")
     x = min(max(loc[0], 1), w - 2)
     y = min(max(loc[1], 1), h - 2)
-    fxx = s[y, x + 1] - 2.0 * s[y, x] + s[y, x - 1]
-    fyy = s[y + 1, x] - 2.0 * s[y, x] + s[y - 1, x]
-    fxy = (s[y + 1, x + 1] - s[y + 1, x - 1] - s[y - 1, x + 1] + s[y - 1, x - 1]) / 4.0
+    # the 3 x 3 stencil as Python floats (float64 arithmetic, one conversion)
+    stencil = s[y - 1 : y + 2, x - 1 : x + 2].astype(np.float64).tolist()
+    (up_l, up, up_r), (left, mid, right), (lo_l, lo, lo_r) = stencil
+    fxx = right - 2.0 * mid + left
+    fyy = lo - 2.0 * mid + up
+    fxy = (lo_r - lo_l - up_r + up_l) / 4.0
     return np.array([[fxx, fxy], [fxy, fyy]])
 
 

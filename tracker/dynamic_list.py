@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from .correspondence import (
@@ -193,8 +194,8 @@ def continued(
     """
     dt = t - old.t
     vel = stabilised_velocity(old.centroid, now.centroid, homography, dt)
-    iy, ix = np.unravel_index(int(np.argmin(surface)), surface.shape)
-    unc = hessian_uncertainty(ssd_hessian(surface, (int(ix), int(iy))))
+    ix, iy = cv2.minMaxLoc(surface)[2]  # the first minimum in row-major order, as argmin
+    unc = hessian_uncertainty(ssd_hessian(surface, (ix, iy)))
     if pvel is None:
         pvel = pattern_velocity(old, now.centroid, surface, homography, t)
     d = now.disparity

@@ -59,10 +59,27 @@ def group_objects(seg: Segments, gap: float) -> Segments:
                     break
             if merged:
                 break
+    if len(members) == n:
+        return _each_alone(seg)
     label = np.empty(n, np.int64)
     for mem in members:
         label[mem] = min(mem)
     return _aggregate(seg, label)
+
+
+def _each_alone(seg: Segments) -> Segments:
+    """:func:`_aggregate` when every target is its own group (the usual case), without the
+    grouping: each sum is ``0.0 +`` its one term, as ``np.bincount`` accumulates it."""
+    w = seg.npix.astype(np.float64)
+    cx = (0.0 + w * seg.centroid[:, 0]) / w
+    cy = (0.0 + w * seg.centroid[:, 1]) / w
+    return Segments(
+        centroid=np.column_stack([cx, cy]),
+        npix=w.astype(np.int64),
+        density=(0.0 + w * seg.density) / w,
+        rect=seg.rect.astype(np.int64),
+        of_class=np.arange(len(seg))[seg.of_class],
+    )
 
 
 def _union(rects: np.ndarray) -> np.ndarray:

@@ -244,14 +244,15 @@ def _register_one(
     surf1 = _search(nondom.levels[1], s1, p1, 2, 0, s1[1] - 1, y1 - 4, y1 + 4)
     if surf1 is None:
         return None
-    level0 = (nondom.levels[0], (h0, w0), p0)
+    # the level-0 image, its last column, the band's rows (clipped) and the pattern
+    level0 = (nondom.levels[0], w0 - 1, max(yi - half_band, 0), min(yi + half_band, h0 - 1), p0)
     at0: dict[tuple[int, int], tuple[float, int, int, float, float] | None] = {}
     tried = order[: s.max_candidates].tolist()
     for b0 in range(0, len(tried), s.batch):
         refined = []
         for idx in tried[b0 : b0 + s.batch]:
             r, c = divmod(idx, cols)
-            got = _refine(surf1, level0, xi, yi, x1, y1, c + bx2 - x2, r + by2 - y2, half_band, at0)
+            got = _refine(surf1, level0, xi, yi, x1, y1, c + bx2 - x2, r + by2 - y2, at0)
             if got is not None:
                 refined.append(got)
         # within a batch, eq. 10 is tested best refined (level-0) correlation first
@@ -285,7 +286,7 @@ def _peak_in(
     return c0 + ox + c, r0 + oy + r
 
 
-def _refine(surf1, level0, xi, yi, x1, y1, d2, e2, half_band, at0):
+def _refine(surf1, level0, xi, yi, x1, y1, d2, e2, at0):
     """Coarse-to-fine refinement of one level-2 candidate: (corr0, d, e, sub_x, sub_y).
 
     ``at0`` keeps the level-0 result of each level-1 peak: candidates that reach one level-1
@@ -298,29 +299,28 @@ def _refine(surf1, level0, xi, yi, x1, y1, d2, e2, half_band, at0):
         return None
     if peak1 not in at0:
         d1, e1 = peak1[0] - x1, peak1[1] - y1
-        at0[peak1] = _refine0(level0, xi, yi, xi + 4 * d1, yi + 4 * e1, half_band)
+        at0[peak1] = _refine0(level0, xi, yi, xi + 4 * d1, yi + 4 * e1)
     return at0[peak1]
 
 
-def _refine0(level0, xi, yi, g0x, g0y, half_band):
+def _refine0(level0, xi, yi, g0x, g0y):
     """Level 0 of :func:`_refine`: +/- 4 px about the up-scaled guess ``(g0x, g0y)``, inside
     the band, and the sub-pixel peak: (corr0, d, e, sub_x, sub_y), or None."""
-    ylo = max(g0y - 4, yi - half_band)
-    yhi = min(g0y + 4, yi + half_band)
-    image0, shape0, p0 = level0
-    res0 = _search(image0, shape0, p0, 3, g0x - 4, g0x + 4, ylo, yhi)
-    if res0 is None:
+    image0, last, band0, band1, p0 = level0
+    x0, x1 = max(g0x - 4, 0), min(g0x + 4, last)
+    y0, y1 = max(g0y - 4, band0), min(g0y + 4, band1)
+    if x0 > x1 or y0 > y1:
         return None
-    corr0, ox0, oy0 = res0
-    _, _, _, (cx, cy) = cv2.minMaxLoc(corr0)
+    region = image0[y0 + _PAD - 3 : y1 + _PAD + 4, x0 + _PAD - 3 : x1 + _PAD + 4]
+    corr0 = cv2.matchTemplate(region, p0, cv2.TM_CCOEFF_NORMED)
+    _, peak, _, (cx, cy) = cv2.minMaxLoc(corr0)
     ch, cw = corr0.shape
-    peak = float(corr0[cy, cx])
     sx = sy = 0.0
     if 0 < cx < cw - 1:
         sx = _parabola(corr0[cy, cx - 1], peak, corr0[cy, cx + 1])
     if 0 < cy < ch - 1:
         sy = _parabola(corr0[cy - 1, cx], peak, corr0[cy + 1, cx])
-    return peak, cx + ox0 - xi, cy + oy0 - yi, float(sx), float(sy)
+    return peak, cx + x0 - xi, cy + y0 - yi, float(sx), float(sy)
 
 
 def register(

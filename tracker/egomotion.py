@@ -32,7 +32,7 @@ import numpy as np
 
 from .types import HeadState
 
-__all__ = ["Refinement", "refine_homography", "extrapolate_head"]
+__all__ = ["Refinement", "refine_homography", "working_image", "extrapolate_head"]
 
 _WORK_WIDTH = 80  # the image is reduced to about max(this, width / 4) pixels wide
 _ITERATIONS = 4  # Gauss-Newton steps per level at most
@@ -52,11 +52,15 @@ class Refinement:
         Residual translation measured after ``H`` (pixels of the full image).
     accepted : bool
         Whether ``shift`` was applied.
+    reduced : (h, w) float32 array
+        The present image at the working level (:func:`working_image`), to be handed back
+        as ``previous_reduced`` when this image is the previous one.
     """
 
     homography: np.ndarray
     shift: tuple[float, float]
     accepted: bool
+    reduced: np.ndarray
 
 
 def refine_homography(
@@ -66,6 +70,7 @@ def refine_homography(
     *,
     fovea_fraction: float,
     max_shift: float,
+    previous_reduced: np.ndarray | None = None,
 ) -> Refinement:
     """Refine the encoders' previous-to-present homography by registering the images.
 
@@ -80,6 +85,9 @@ def refine_homography(
         image side (the fovea of section 2.2.1).
     max_shift : float
         Largest correction accepted (pixels).
+    previous_reduced : (h, w) float32 array, optional
+        ``working_image(previous)``, when known (``Refinement.reduced`` of the step that had
+        ``previous`` as its present image).
 
     Returns
     -------
@@ -91,17 +99,15 @@ def refine_homography(
     for the pyramidal scheme.
     """
     base = np.eye(3) if homography is None else np.asarray(homography, np.float64)
-    h, w = present.shape
-    levels = _levels(w)
-    scale = float(2**levels)
-    p_img, s_img = present, previous
-    for _ in range(levels):
-        p_img, s_img = cv2.pyrDown(p_img), cv2.pyrDown(s_img)
+    scale = float(2 ** _levels(present.shape[1]))
+    p_img = working_image(present)
+    p_img.flags.writeable = False  # kept as the next steps' previous_reduced
+    s_img = working_image(previous) if previous_reduced is None else previous_reduced
     # the previous image stabilised at the working level: D H D^-1, D = diag(1/s, 1/s, 1)
     hom_level = base * _level_factors(scale)
     lh, lw = p_img.shape
     stab = cv2.warpPerspective(
-        s_img.astype(np.float32),
+        s_img,
         hom_level,
         (lw, lh),
         flags=cv2.INTER_LINEAR,
@@ -109,14 +115,22 @@ def refine_homography(
         borderValue=-1.0,
     )
     weight = _periphery(lh, lw, fovea_fraction) * (stab >= 0.0)  # float32
-    d = _lucas_kanade(p_img.astype(np.float32), stab, weight)
+    d = _lucas_kanade(p_img, stab, weight)
     if d is None:
-        return Refinement(base, (0.0, 0.0), False)
+        return Refinement(base, (0.0, 0.0), False, p_img)
     shift = (float(d[0] * scale), float(d[1] * scale))
     if max(abs(shift[0]), abs(shift[1])) > max_shift:
-        return Refinement(base, shift, False)
+        return Refinement(base, shift, False, p_img)
     move = np.array([[1.0, 0.0, shift[0]], [0.0, 1.0, shift[1]], [0.0, 0.0, 1.0]])
-    return Refinement(move @ base, shift, True)
+    return Refinement(move @ base, shift, True, p_img)
+
+
+def working_image(image: np.ndarray) -> np.ndarray:
+    """A uint8 image reduced by ``cv2.pyrDown`` to the working level of the registration
+    (:func:`_levels`), as float32."""
+    for _ in range(_levels(image.shape[1])):
+        image = cv2.pyrDown(image)
+    return image.astype(np.float32)
 
 
 def _levels(width: int) -> int:

@@ -299,7 +299,7 @@ class Tracker:
             return self._bare(k, t, head, w, h, motion, clock.ms, cmd)
 
         # 2-3. moving pixels, foveation, classes, superclasses
-        motion_img = self._moving_pixels(dominant, head, ref)
+        motion_img, reduced = self._moving_pixels(dominant, head, ref)
         clock.lap("static_search")
         elements, cls, seg = self._segment(motion_img)
         clock.lap("segmentation")
@@ -308,9 +308,9 @@ class Tracker:
             # displacement (the paper's consecutive images were 1.25 s apart).
             self._refs.age += 1
             if self._refs.age > p.hold_frames:
-                self._set_reference(dominant, head, t)
+                self._set_reference(dominant, head, t, reduced)
             return self._no_motion(k, t, head, w, h, clock, force_stop)
-        self._set_reference(dominant, head, t)
+        self._set_reference(dominant, head, t, reduced)
 
         # 4. correspondence along the sequence (eqs. 4-5)
         cents = [(float(c[0]), float(c[1])) for c in seg.centroid]
@@ -375,21 +375,27 @@ class Tracker:
         self._last_t = t
         return head, self._frame
 
-    def _moving_pixels(self, dominant: np.ndarray, head: HeadState, ref: Reference) -> np.ndarray:
+    def _moving_pixels(
+        self, dominant: np.ndarray, head: HeadState, ref: Reference
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """Eq. 1 against the reference image, stabilised by the encoders (section 2.1) and,
-        with ``stabilisation="registered"``, refined by registration."""
+        with ``stabilisation="registered"``, refined by registration; and the dominant image
+        at the registration's working level when it was computed (else None)."""
         p = self.params
         h, w = dominant.shape
         hom = self._rotation(ref.head, head, w, h)
+        reduced = None
         if p.stabilisation == "registered" and (hom is not None or self._head_moving(head)):
-            hom = refine_homography(
+            refined = refine_homography(
                 dominant,
                 ref.image,
                 hom,
                 fovea_fraction=p.fovea_fraction,
                 max_shift=p.max_registration_shift,
-            ).homography
-        return moving_pixels(
+                previous_reduced=ref.reduced,
+            )
+            hom, reduced = refined.homography, refined.reduced
+        moving = moving_pixels(
             dominant,
             ref.image,
             hom,
@@ -399,6 +405,7 @@ class Tracker:
             shift_tolerance=p.shift_tolerance,
             edge_tolerance=p.edge_tolerance,
         )
+        return moving, reduced
 
     def _segment(self, motion_img: np.ndarray):
         """Foveation, classes, superclasses, objects (sections 2.2.1-2.2.3, eqs. 2-3)."""
@@ -639,13 +646,20 @@ class Tracker:
         return any(v != 0.0 for v in velocities)
 
     def _set_reference(
-        self, image: np.ndarray, head: HeadState, t: float, *, restart: bool = False
+        self,
+        image: np.ndarray,
+        head: HeadState,
+        t: float,
+        reduced: np.ndarray | None = None,
+        *,
+        restart: bool = False,
     ) -> None:
-        """Keep a frame for differencing (:mod:`tracker.reference`; ``restart``: forget the
-        older ones, after a ballistic motion or at the start)."""
+        """Keep a frame for differencing (:mod:`tracker.reference`; ``reduced``: its image
+        at the registration's working level, if computed; ``restart``: forget the older
+        ones, after a ballistic motion or at the start)."""
         if restart:
             self._refs.clear()
-        self._refs.push(image, head, t, self.params.difference_span, self._dt())
+        self._refs.push(image, head, t, self.params.difference_span, self._dt(), reduced)
 
     def _learn_reach(self, head: HeadState) -> None:
         """Learn the head's angle limits from the last interval (:mod:`tracker.reach`)."""

@@ -25,11 +25,14 @@ __all__ = ["Reference", "References"]
 
 @dataclass(frozen=True)
 class Reference:
-    """A kept frame: the dominant image, its encoder reading and its time."""
+    """A kept frame: the dominant image, its encoder reading and its time, and the image at
+    the working level of :func:`tracker.egomotion.refine_homography` when that was computed
+    (``reduced``, else None)."""
 
     image: np.ndarray
     head: HeadState
     t: float
+    reduced: np.ndarray | None = None
 
 
 class References:
@@ -54,12 +57,21 @@ class References:
         self._kept.clear()
         self.age = 0
 
-    def push(self, image: np.ndarray, head: HeadState, t: float, span: float, dt: float) -> None:
-        """Keep a frame; the reference becomes the newest kept frame at least ``span``
-        seconds older than the next frame will be (older than ``span - dt`` now, ``dt``
-        the mean frame interval), and older ones are forgotten."""
+    def push(
+        self,
+        image: np.ndarray,
+        head: HeadState,
+        t: float,
+        span: float,
+        dt: float,
+        reduced: np.ndarray | None = None,
+    ) -> None:
+        """Keep a frame (and its working-level image ``reduced``, see :class:`Reference`);
+        the reference becomes the newest kept frame at least ``span`` seconds older than the
+        next frame will be (older than ``span - dt`` now, ``dt`` the mean frame interval),
+        and older ones are forgotten."""
         self.age = 0
-        self._kept.append(Reference(image.copy(), head, t))
+        self._kept.append(Reference(image.copy(), head, t, reduced))
         due = t - (span - dt)
         chosen = self._kept[0]
         for ref in reversed(self._kept):

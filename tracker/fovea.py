@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from numba import njit
 
@@ -88,30 +89,34 @@ def foveate(
     fx0, fy0, fx1, fy1 = fovea_bounds(w, h, fovea_fraction)
     binary = motion if motion.dtype == np.uint8 else (motion != 0).astype(np.uint8)
     need = fraction * block * block
-    x, y, weight, rect = _foveate(
-        np.ascontiguousarray(binary), fx0, fy0, fx1, fy1, max(block, 1), float(need)
-    )
+    points = cv2.findNonZero(np.ascontiguousarray(binary))  # (x, y), raster order; or None
+    points = _NO_POINTS if points is None else points.reshape(-1, 2)
+    x, y, weight, rect = _foveate(points, h, w, fx0, fy0, fx1, fy1, max(block, 1), float(need))
     return MovingElements(x=x, y=y, weight=weight, rect=rect)
 
 
+_NO_POINTS = np.zeros((0, 2), np.int32)
+
+
 @njit(cache=True, nogil=True)
-def _foveate(binary, fx0, fy0, fx1, fy1, block, need):  # pragma: no cover - compiled
-    h, w = binary.shape
+def _foveate(points, h, w, fx0, fy0, fx1, fy1, block, need):  # pragma: no cover - compiled
+    """The elements of the moving pixels ``points`` ((x, y) rows, in raster order) of an
+    h x w image: the fovea's pixels as they are, the periphery's counted per cell."""
     pad_l = fx0 % block
     pad_t = fy0 % block
     nbx = (w + pad_l + block - 1) // block
     nby = (h + pad_t + block - 1) // block
     sums = np.zeros((nby, nbx), np.int64)
+    fovea = np.empty((points.shape[0], 2), np.int64)  # the fovea's points, in raster order
     n_f = 0
-    for yy in range(h):
-        in_y = fy0 <= yy < fy1
-        by = (yy + pad_t) // block
-        for xx in range(w):
-            if binary[yy, xx] != 0:
-                if in_y and fx0 <= xx < fx1:
-                    n_f += 1
-                else:
-                    sums[by, (xx + pad_l) // block] += 1
+    for i in range(points.shape[0]):
+        xx, yy = points[i, 0], points[i, 1]
+        if fy0 <= yy < fy1 and fx0 <= xx < fx1:
+            fovea[n_f, 0] = xx
+            fovea[n_f, 1] = yy
+            n_f += 1
+        else:
+            sums[(yy + pad_t) // block, (xx + pad_l) // block] += 1
     n_c = 0
     for by in range(nby):
         for bx in range(nbx):
@@ -124,26 +129,24 @@ def _foveate(binary, fx0, fy0, fx1, fy1, block, need):  # pragma: no cover - com
     rect = np.empty((n, 4), np.int32)
     half = (block - 1) / 2.0
     k = 0
+    j = 0  # the next fovea point
     # raster order of each element's top-left pixel; a cell's top row is by*block - pad_t
     for row in range(-pad_t, h):
         cell_row = (row + pad_t) % block == 0
         by = (row + pad_t) // block
         bx = 0
-        xx = fx0
-        fov_row = 0 <= row and fy0 <= row < fy1
         while True:
             # next cell of this row
             while cell_row and bx < nbx and sums[by, bx] < need:
                 bx += 1
             has_cell = cell_row and bx < nbx
             # next fovea pixel of this row
-            while fov_row and xx < fx1 and binary[row, xx] == 0:
-                xx += 1
-            has_pix = fov_row and xx < fx1
+            has_pix = j < n_f and fovea[j, 1] == row
             if not has_cell and not has_pix:
                 break
             cx0 = bx * block - pad_l
-            if has_pix and (not has_cell or xx <= cx0):
+            if has_pix and (not has_cell or fovea[j, 0] <= cx0):
+                xx = fovea[j, 0]
                 x[k] = xx
                 y[k] = row
                 weight[k] = 1
@@ -151,7 +154,7 @@ def _foveate(binary, fx0, fy0, fx1, fy1, block, need):  # pragma: no cover - com
                 rect[k, 1] = row
                 rect[k, 2] = xx
                 rect[k, 3] = row
-                xx += 1
+                j += 1
             else:
                 x[k] = cx0 + half
                 y[k] = row + half

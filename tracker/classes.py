@@ -114,10 +114,14 @@ def _scan(ex, ey, ew, erect, l_d):  # pragma: no cover - compiled
             member[i] = best
             dirty = True
     cent = np.empty((nc, 2))
+    area = np.empty(nc, np.int64)
+    density = np.empty(nc)
     for k in range(nc):
         cent[k, 0] = sx[k] / npix[k]
         cent[k, 1] = sy[k] / npix[k]
-    return cent, npix[:nc].copy(), rect[:nc].copy(), member
+        area[k] = (rect[k, 2] - rect[k, 0] + 1) * (rect[k, 3] - rect[k, 1] + 1)
+        density[k] = npix[k] / area[k]
+    return cent, npix[:nc].copy(), rect[:nc].copy(), area, density, member
 
 
 def classes(elements: MovingElements, l_d: float) -> ClassSet:
@@ -158,14 +162,11 @@ def classes(elements: MovingElements, l_d: float) -> ClassSet:
             density=np.zeros(0),
             member=np.zeros(0, np.int64),
         )
-    cent, npix, rect, member = _scan(
+    cent, npix, rect, area, density, member = _scan(
         elements.x,
         elements.y,
         elements.weight.astype(np.int64),
         elements.rect.astype(np.int64),
         float(l_d),
     )
-    area = (rect[:, 2] - rect[:, 0] + 1) * (rect[:, 3] - rect[:, 1] + 1)
-    return ClassSet(
-        centroid=cent, npix=npix, rect=rect, area=area, density=npix / area, member=member
-    )
+    return ClassSet(centroid=cent, npix=npix, rect=rect, area=area, density=density, member=member)

@@ -27,6 +27,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from numba import njit
 
 from .geometry import stabilising_homography
 from .params import Params
@@ -127,11 +128,45 @@ def _search(
     return cv2.matchTemplate(region, pattern, cv2.TM_CCOEFF_NORMED), x0, y0
 
 
-def _parabola(cm: float, c0: float, cp: float) -> float:
-    den = cm - 2.0 * c0 + cp
-    if den >= 0 or not math.isfinite(den):
+@njit(cache=True, nogil=True)
+def _first_max(corr, r0, r1, c0, c1):  # pragma: no cover - compiled
+    """``(column, row)`` of the first maximum of ``corr`` over rows r0..r1 and columns
+    c0..c1 in row-major order, as ``cv2.minMaxLoc`` finds it (a NaN never wins)."""
+    best = -np.inf
+    bc, br = c0, r0
+    for r in range(r0, r1 + 1):
+        for c in range(c0, c1 + 1):
+            if corr[r, c] > best:
+                best = corr[r, c]
+                bc, br = c, r
+    return bc, br
+
+
+@njit(cache=True, nogil=True)
+def _parabola(cm, c0, cp):  # pragma: no cover - compiled
+    """Vertex offset of the parabola through three float32 correlations about the peak
+    ``c0``, clipped to +/- 0.5 (0 unless it opens downwards), in float32 arithmetic."""
+    den = cm - np.float32(2.0) * c0 + cp
+    if den >= 0 or not np.isfinite(den):
         return 0.0
-    return min(0.5, max(-0.5, 0.5 * (cm - cp) / den))
+    q = np.float32(0.5) * (cm - cp) / den
+    m = q if q > -0.5 else -0.5
+    return m if m < 0.5 else 0.5
+
+
+@njit(cache=True, nogil=True)
+def _subpixel_peak(corr):  # pragma: no cover - compiled
+    """The first maximum of a float32 correlation surface and the parabola's sub-pixel
+    offsets about it (0 on the surface's border): ``(peak, column, row, sub_x, sub_y)``."""
+    h, w = corr.shape
+    cx, cy = _first_max(corr, 0, h - 1, 0, w - 1)
+    c0 = corr[cy, cx]
+    sx = sy = 0.0
+    if 0 < cx < w - 1:
+        sx = _parabola(corr[cy, cx - 1], c0, corr[cy, cx + 1])
+    if 0 < cy < h - 1:
+        sy = _parabola(corr[cy - 1, cx], c0, corr[cy + 1, cx])
+    return float(c0), cx, cy, sx, sy
 
 
 @dataclass(frozen=True)
@@ -282,8 +317,8 @@ def _peak_in(
     r0, r1 = max(y0 - oy, 0), min(y1 - oy, ch - 1)
     if c0 > c1 or r0 > r1:
         return None
-    _, _, _, (c, r) = cv2.minMaxLoc(corr[r0 : r1 + 1, c0 : c1 + 1])
-    return c0 + ox + c, r0 + oy + r
+    c, r = _first_max(corr, r0, r1, c0, c1)
+    return c + ox, r + oy
 
 
 def _refine(surf1, level0, xi, yi, x1, y1, d2, e2, at0):
@@ -313,14 +348,8 @@ def _refine0(level0, xi, yi, g0x, g0y):
         return None
     region = image0[y0 + _PAD - 3 : y1 + _PAD + 4, x0 + _PAD - 3 : x1 + _PAD + 4]
     corr0 = cv2.matchTemplate(region, p0, cv2.TM_CCOEFF_NORMED)
-    _, peak, _, (cx, cy) = cv2.minMaxLoc(corr0)
-    ch, cw = corr0.shape
-    sx = sy = 0.0
-    if 0 < cx < cw - 1:
-        sx = _parabola(corr0[cy, cx - 1], peak, corr0[cy, cx + 1])
-    if 0 < cy < ch - 1:
-        sy = _parabola(corr0[cy - 1, cx], peak, corr0[cy + 1, cx])
-    return peak, cx + x0 - xi, cy + y0 - yi, float(sx), float(sy)
+    peak, cx, cy, sx, sy = _subpixel_peak(corr0)
+    return peak, cx + x0 - xi, cy + y0 - yi, sx, sy
 
 
 def register(

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from numba import njit
 
 from .types import HeadState
 
@@ -172,7 +173,7 @@ def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> tuple[flo
     h, w = p.shape
     gx = cv2.Scharr(p, cv2.CV_32F, 1, 0, scale=1.0 / 32.0).ravel()
     gy = cv2.Scharr(p, cv2.CV_32F, 0, 1, scale=1.0 / 32.0).ravel()
-    gxx, gxy, gyy = gx * gx, gx * gy, gy * gy
+    gxx, gxy, gyy = _products(gx, gy)
     weight = weight.ravel()
     pf = p.ravel()
     n = float(cv2.countNonZero(weight))  # the sum of a 0/1 mask
@@ -187,22 +188,49 @@ def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> tuple[flo
             ).ravel()
         else:
             moved = s.ravel()
-        r = moved - pf
-        # weight * min(1, HUBER / |r|), exactly: HUBER / HUBER is 1
-        wr = weight * (_HUBER / np.maximum(np.abs(r), _HUBER))
+        wr, wrr = _huber_weighted(moved, pf, weight)
         axx, axy, ayy = float(wr @ gxx), float(wr @ gxy), float(wr @ gyy)
         det = axx * ayy - axy * axy
         # smallest eigenvalue of [[axx, axy], [axy, ayy]]
         low = 0.5 * (axx + ayy) - ((0.25 * (axx - ayy) ** 2) + axy * axy) ** 0.5
         if low < _MIN_EIGEN * n or det <= 0.0:
             return None
-        wrr = wr * r
         bx, by = float(wrr @ gx), float(wrr @ gy)
         sx, sy = (ayy * bx - axy * by) / det, (axx * by - axy * bx) / det
         dx, dy = dx + sx, dy + sy
         if max(abs(sx), abs(sy)) < 0.01:
             break
     return dx, dy
+
+
+@njit(cache=True, nogil=True)
+def _products(gx, gy):  # pragma: no cover - compiled
+    """``gx * gx, gx * gy, gy * gy`` (float32), in one pass."""
+    gxx = np.empty_like(gx)
+    gxy = np.empty_like(gx)
+    gyy = np.empty_like(gx)
+    for i in range(gx.shape[0]):
+        gxx[i] = gx[i] * gx[i]
+        gxy[i] = gx[i] * gy[i]
+        gyy[i] = gy[i] * gy[i]
+    return gxx, gxy, gyy
+
+
+@njit(cache=True, nogil=True)
+def _huber_weighted(moved, pf, weight):  # pragma: no cover - compiled
+    """For the residuals ``r = moved - pf`` (float32): the Huber weights ``wr = weight *
+    min(1, HUBER / |r|)``, computed as ``weight * (HUBER / max(|r|, HUBER))`` (exactly the
+    same: HUBER / HUBER is 1; a NaN stays NaN as in ``np.maximum``), and ``wr * r``."""
+    huber = np.float32(_HUBER)
+    wr = np.empty_like(moved)
+    wrr = np.empty_like(moved)
+    for i in range(moved.shape[0]):
+        r = moved[i] - pf[i]
+        a = abs(r)
+        q = weight[i] * (huber / (a if not a < huber else huber))
+        wr[i] = q
+        wrr[i] = q * r
+    return wr, wrr
 
 
 def extrapolate_head(

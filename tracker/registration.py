@@ -281,13 +281,22 @@ def _register_one(
         return None
     # the level-0 image, its last column, the band's rows (clipped) and the pattern
     level0 = (nondom.levels[0], w0 - 1, max(yi - half_band, 0), min(yi + half_band, h0 - 1), p0)
+    tried = order[: s.max_candidates]
+    corr1, ox1, oy1 = surf1
+    peak1, found = _level1_peaks(corr1, ox1, oy1, x1, y1, tried, cols, bx2 - x2, by2 - y2)
+    peak1, found = peak1.tolist(), found.tolist()
+    # the level-0 result of each level-1 peak: candidates that reach one level-1 peak have
+    # one level-0 search (about one in eight on the bench frames)
     at0: dict[tuple[int, int], tuple[float, int, int, float, float] | None] = {}
-    tried = order[: s.max_candidates].tolist()
     for b0 in range(0, len(tried), s.batch):
         refined = []
-        for idx in tried[b0 : b0 + s.batch]:
-            r, c = divmod(idx, cols)
-            got = _refine(surf1, level0, xi, yi, x1, y1, c + bx2 - x2, r + by2 - y2, at0)
+        for k in range(b0, min(b0 + s.batch, len(tried))):
+            if not found[k]:
+                continue
+            px, py = peak1[k]
+            if (px, py) not in at0:
+                at0[px, py] = _refine0(level0, xi, yi, xi + 4 * (px - x1), yi + 4 * (py - y1))
+            got = at0[px, py]
             if got is not None:
                 refined.append(got)
         # within a batch, eq. 10 is tested best refined (level-0) correlation first
@@ -306,41 +315,37 @@ def _rival(refined: list[tuple[float, int, int, float, float]], d: int) -> float
     return max((g[0] for g in refined if abs(g[1] - d) > 1), default=-1.0)
 
 
-def _peak_in(
-    surf: tuple[np.ndarray, int, int], x0: int, x1: int, y0: int, y1: int
-) -> tuple[int, int] | None:
-    """Position ``(x, y)`` of the first maximum (row-major, as ``cv2.minMaxLoc``) of a
-    correlation surface over positions [x0, x1] x [y0, y1] (clipped); None if empty."""
-    corr, ox, oy = surf
-    ch, cw = corr.shape
-    c0, c1 = max(x0 - ox, 0), min(x1 - ox, cw - 1)
-    r0, r1 = max(y0 - oy, 0), min(y1 - oy, ch - 1)
-    if c0 > c1 or r0 > r1:
-        return None
-    c, r = _first_max(corr, r0, r1, c0, c1)
-    return c + ox, r + oy
+@njit(cache=True, nogil=True)
+def _level1_peaks(corr, ox, oy, x1, y1, tried, cols, dx2, dy2):  # pragma: no cover - compiled
+    """Level 1 of the coarse-to-fine refinement of each tried level-2 candidate.
 
-
-def _refine(surf1, level0, xi, yi, x1, y1, d2, e2, at0):
-    """Coarse-to-fine refinement of one level-2 candidate: (corr0, d, e, sub_x, sub_y).
-
-    ``at0`` keeps the level-0 result of each level-1 peak: candidates that reach one level-1
-    peak have one level-0 search (about one in eight on the bench frames).
+    Candidate ``idx`` (row-major in a level-2 surface of ``cols`` columns) has the level-2
+    disparity ``(idx % cols + dx2, idx // cols + dy2)``; its level-1 peak is the first
+    maximum (row-major, as ``cv2.minMaxLoc``) of the level-1 surface ``corr`` (whose
+    element [0, 0] is position ``(ox, oy)``) over +/- 2 cells about the up-scaled guess,
+    clipped to the surface. Returns the peaks' positions ``(x, y)`` and whether each
+    window was non-empty.
     """
-    # level 1: +/- 2 cells about the up-scaled guess
-    g1x, g1y = x1 + 2 * d2, y1 + 2 * e2
-    peak1 = _peak_in(surf1, g1x - 2, g1x + 2, g1y - 2, g1y + 2)
-    if peak1 is None:
-        return None
-    if peak1 not in at0:
-        d1, e1 = peak1[0] - x1, peak1[1] - y1
-        at0[peak1] = _refine0(level0, xi, yi, xi + 4 * d1, yi + 4 * e1)
-    return at0[peak1]
+    ch, cw = corr.shape
+    peaks = np.zeros((tried.shape[0], 2), np.int64)
+    found = np.zeros(tried.shape[0], np.bool_)
+    for k in range(tried.shape[0]):
+        g1x = x1 + 2 * (tried[k] % cols + dx2)
+        g1y = y1 + 2 * (tried[k] // cols + dy2)
+        c0, c1 = max(g1x - 2 - ox, 0), min(g1x + 2 - ox, cw - 1)
+        r0, r1 = max(g1y - 2 - oy, 0), min(g1y + 2 - oy, ch - 1)
+        if c0 <= c1 and r0 <= r1:
+            c, r = _first_max(corr, r0, r1, c0, c1)
+            peaks[k, 0] = c + ox
+            peaks[k, 1] = r + oy
+            found[k] = True
+    return peaks, found
 
 
 def _refine0(level0, xi, yi, g0x, g0y):
-    """Level 0 of :func:`_refine`: +/- 4 px about the up-scaled guess ``(g0x, g0y)``, inside
-    the band, and the sub-pixel peak: (corr0, d, e, sub_x, sub_y), or None."""
+    """Level 0 of the coarse-to-fine refinement: +/- 4 px about the up-scaled guess
+    ``(g0x, g0y)``, inside the band, and the sub-pixel peak: (corr0, d, e, sub_x, sub_y), or
+    None."""
     image0, last, band0, band1, p0 = level0
     x0, x1 = max(g0x - 4, 0), min(g0x + 4, last)
     y0, y1 = max(g0y - 4, band0), min(g0y + 4, band1)

@@ -36,10 +36,11 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from numba import njit
 
 from .types import HeadState
 
-__all__ = ["Refinement", "refine_homography", "extrapolate_head"]
+__all__ = ["Refinement", "refine_homography", "working_image", "extrapolate_head"]
 
 _WORK_WIDTH = 80  # the image is reduced to about max(this, width / 4) pixels wide
 _ITERATIONS = 4  # Gauss-Newton steps per level at most
@@ -59,11 +60,15 @@ class Refinement:
         Residual translation measured after ``H`` (pixels of the full image).
     accepted : bool
         Whether ``shift`` was applied.
+    reduced : (h, w) float32 array
+        The present image at the working level (:func:`working_image`), to be handed back
+        as ``previous_reduced`` when this image is the previous one.
     """
 
     homography: np.ndarray
     shift: tuple[float, float]
     accepted: bool
+    reduced: np.ndarray
 
 
 def refine_homography(
@@ -74,6 +79,7 @@ def refine_homography(
     fovea_fraction: float,
     max_shift: float,
     exclude: np.ndarray | None = None,
+    previous_reduced: np.ndarray | None = None,
 ) -> Refinement:
     """Refine the encoders' previous-to-present homography by registering the images.
 
@@ -91,6 +97,9 @@ def refine_homography(
     exclude : (H, W) uint8 array, optional
         Non-zero where the registration must not look: the pixels that moved in the last
         frame, grown (the engine's ``registration_exclusion``).
+    previous_reduced : (h, w) float32 array, optional
+        ``working_image(previous)``, when known (``Refinement.reduced`` of the step that had
+        ``previous`` as its present image).
 
     Returns
     -------
@@ -102,17 +111,15 @@ def refine_homography(
     for the pyramidal scheme.
     """
     base = np.eye(3) if homography is None else np.asarray(homography, np.float64)
-    h, w = present.shape
-    levels = _levels(w)
-    scale = float(2**levels)
-    p_img, s_img = present, previous
-    for _ in range(levels):
-        p_img, s_img = cv2.pyrDown(p_img), cv2.pyrDown(s_img)
+    scale = float(2 ** _levels(present.shape[1]))
+    p_img = working_image(present)
+    p_img.flags.writeable = False  # kept as the next steps' previous_reduced
+    s_img = working_image(previous) if previous_reduced is None else previous_reduced
     # the previous image stabilised at the working level: D H D^-1, D = diag(1/s, 1/s, 1)
     hom_level = base * _level_factors(scale)
     lh, lw = p_img.shape
     stab = cv2.warpPerspective(
-        s_img.astype(np.float32),
+        s_img,
         hom_level,
         (lw, lh),
         flags=cv2.INTER_LINEAR,
@@ -123,14 +130,22 @@ def refine_homography(
     if exclude is not None:
         small = cv2.resize(exclude, (lw, lh), interpolation=cv2.INTER_AREA)
         weight = weight * (small == 0)
-    d = _lucas_kanade(p_img.astype(np.float32), stab, weight)
+    d = _lucas_kanade(p_img, stab, weight)
     if d is None:
-        return Refinement(base, (0.0, 0.0), False)
+        return Refinement(base, (0.0, 0.0), False, p_img)
     shift = (float(d[0] * scale), float(d[1] * scale))
     if max(abs(shift[0]), abs(shift[1])) > max_shift:
-        return Refinement(base, shift, False)
+        return Refinement(base, shift, False, p_img)
     move = np.array([[1.0, 0.0, shift[0]], [0.0, 1.0, shift[1]], [0.0, 0.0, 1.0]])
-    return Refinement(move @ base, shift, True)
+    return Refinement(move @ base, shift, True, p_img)
+
+
+def working_image(image: np.ndarray) -> np.ndarray:
+    """A uint8 image reduced by ``cv2.pyrDown`` to the working level of the registration
+    (:func:`_levels`), as float32."""
+    for _ in range(_levels(image.shape[1])):
+        image = cv2.pyrDown(image)
+    return image.astype(np.float32)
 
 
 def _levels(width: int) -> int:
@@ -163,44 +178,73 @@ def _periphery(h: int, w: int, fovea_fraction: float) -> np.ndarray:
     return m
 
 
-def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> np.ndarray | None:
+def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> tuple[float, float] | None:
     """Translation d with ``s(x) ~ p(x + d)``, Gauss-Newton with Huber weights.
 
-    Returns None when the weighted normal matrix is ill conditioned (no texture).
+    ``weight`` is 1 where a pixel counts and 0 elsewhere (float32). Returns None when the
+    weighted normal matrix is ill conditioned (no texture).
     """
     h, w = p.shape
     gx = cv2.Scharr(p, cv2.CV_32F, 1, 0, scale=1.0 / 32.0).ravel()
     gy = cv2.Scharr(p, cv2.CV_32F, 0, 1, scale=1.0 / 32.0).ravel()
-    gxx, gxy, gyy = gx * gx, gx * gy, gy * gy
+    gxx, gxy, gyy = _products(gx, gy)
     weight = weight.ravel()
     pf = p.ravel()
-    n = float(weight.sum())
+    n = float(cv2.countNonZero(weight))  # the sum of a 0/1 mask
     if n < 16.0:
         return None
-    d = np.zeros(2)
+    dx = dy = 0.0
     for _ in range(_ITERATIONS):
-        if d.any():
-            move = np.float32([[1.0, 0.0, d[0]], [0.0, 1.0, d[1]]])
+        if dx or dy:
+            move = np.float32([[1.0, 0.0, dx], [0.0, 1.0, dy]])
             moved = cv2.warpAffine(
                 s, move, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
             ).ravel()
         else:
             moved = s.ravel()
-        r = moved - pf
-        wr = weight * np.minimum(1.0, _HUBER / np.maximum(np.abs(r), 1e-6))
+        wr, wrr = _huber_weighted(moved, pf, weight)
         axx, axy, ayy = float(wr @ gxx), float(wr @ gxy), float(wr @ gyy)
         det = axx * ayy - axy * axy
         # smallest eigenvalue of [[axx, axy], [axy, ayy]]
         low = 0.5 * (axx + ayy) - ((0.25 * (axx - ayy) ** 2) + axy * axy) ** 0.5
         if low < _MIN_EIGEN * n or det <= 0.0:
             return None
-        wrr = wr * r
         bx, by = float(wrr @ gx), float(wrr @ gy)
-        step = np.array([(ayy * bx - axy * by) / det, (axx * by - axy * bx) / det])
-        d = d + step
-        if np.abs(step).max() < 0.01:
+        sx, sy = (ayy * bx - axy * by) / det, (axx * by - axy * bx) / det
+        dx, dy = dx + sx, dy + sy
+        if max(abs(sx), abs(sy)) < 0.01:
             break
-    return d
+    return dx, dy
+
+
+@njit(cache=True, nogil=True)
+def _products(gx, gy):  # pragma: no cover - compiled
+    """``gx * gx, gx * gy, gy * gy`` (float32), in one pass."""
+    gxx = np.empty_like(gx)
+    gxy = np.empty_like(gx)
+    gyy = np.empty_like(gx)
+    for i in range(gx.shape[0]):
+        gxx[i] = gx[i] * gx[i]
+        gxy[i] = gx[i] * gy[i]
+        gyy[i] = gy[i] * gy[i]
+    return gxx, gxy, gyy
+
+
+@njit(cache=True, nogil=True)
+def _huber_weighted(moved, pf, weight):  # pragma: no cover - compiled
+    """For the residuals ``r = moved - pf`` (float32): the Huber weights ``wr = weight *
+    min(1, HUBER / |r|)``, computed as ``weight * (HUBER / max(|r|, HUBER))`` (exactly the
+    same: HUBER / HUBER is 1; a NaN stays NaN as in ``np.maximum``), and ``wr * r``."""
+    huber = np.float32(_HUBER)
+    wr = np.empty_like(moved)
+    wrr = np.empty_like(moved)
+    for i in range(moved.shape[0]):
+        r = moved[i] - pf[i]
+        a = abs(r)
+        q = weight[i] * (huber / (a if not a < huber else huber))
+        wr[i] = q
+        wrr[i] = q * r
+    return wr, wrr
 
 
 def extrapolate_head(

@@ -27,6 +27,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from numba import njit
 
 from .geometry import stabilising_homography
 from .params import Params
@@ -127,11 +128,45 @@ def _search(
     return cv2.matchTemplate(region, pattern, cv2.TM_CCOEFF_NORMED), x0, y0
 
 
-def _parabola(cm: float, c0: float, cp: float) -> float:
-    den = cm - 2.0 * c0 + cp
-    if den >= 0 or not math.isfinite(den):
+@njit(cache=True, nogil=True)
+def _first_max(corr, r0, r1, c0, c1):  # pragma: no cover - compiled
+    """``(column, row)`` of the first maximum of ``corr`` over rows r0..r1 and columns
+    c0..c1 in row-major order, as ``cv2.minMaxLoc`` finds it (a NaN never wins)."""
+    best = -np.inf
+    bc, br = c0, r0
+    for r in range(r0, r1 + 1):
+        for c in range(c0, c1 + 1):
+            if corr[r, c] > best:
+                best = corr[r, c]
+                bc, br = c, r
+    return bc, br
+
+
+@njit(cache=True, nogil=True)
+def _parabola(cm, c0, cp):  # pragma: no cover - compiled
+    """Vertex offset of the parabola through three float32 correlations about the peak
+    ``c0``, clipped to +/- 0.5 (0 unless it opens downwards), in float32 arithmetic."""
+    den = cm - np.float32(2.0) * c0 + cp
+    if den >= 0 or not np.isfinite(den):
         return 0.0
-    return min(0.5, max(-0.5, 0.5 * (cm - cp) / den))
+    q = np.float32(0.5) * (cm - cp) / den
+    m = q if q > -0.5 else -0.5
+    return m if m < 0.5 else 0.5
+
+
+@njit(cache=True, nogil=True)
+def _subpixel_peak(corr):  # pragma: no cover - compiled
+    """The first maximum of a float32 correlation surface and the parabola's sub-pixel
+    offsets about it (0 on the surface's border): ``(peak, column, row, sub_x, sub_y)``."""
+    h, w = corr.shape
+    cx, cy = _first_max(corr, 0, h - 1, 0, w - 1)
+    c0 = corr[cy, cx]
+    sx = sy = 0.0
+    if 0 < cx < w - 1:
+        sx = _parabola(corr[cy, cx - 1], c0, corr[cy, cx + 1])
+    if 0 < cy < h - 1:
+        sy = _parabola(corr[cy - 1, cx], c0, corr[cy + 1, cx])
+    return float(c0), cx, cy, sx, sy
 
 
 @dataclass(frozen=True)
@@ -234,7 +269,7 @@ def _register_one(
         key = np.abs(cand_c + bx2 - x2) * 4 + np.abs(cand_r + by2 - y2)
         order = np.argsort(key.ravel(), kind="stable")
     else:
-        order = np.argsort(-corr2.ravel(), kind="stable")
+        order = np.argsort(-corr2, axis=None, kind="stable")
     x1 = min(xi // 4, s1[1] - 1)
     y1 = min(yi // 4, s1[0] - 1)
     half_band = s.band_rows // 2
@@ -244,13 +279,24 @@ def _register_one(
     surf1 = _search(nondom.levels[1], s1, p1, 2, 0, s1[1] - 1, y1 - 4, y1 + 4)
     if surf1 is None:
         return None
-    level0 = (nondom.levels[0], (h0, w0), p0)
+    # the level-0 image, its last column, the band's rows (clipped) and the pattern
+    level0 = (nondom.levels[0], w0 - 1, max(yi - half_band, 0), min(yi + half_band, h0 - 1), p0)
     tried = order[: s.max_candidates]
+    corr1, ox1, oy1 = surf1
+    peak1, found = _level1_peaks(corr1, ox1, oy1, x1, y1, tried, cols, bx2 - x2, by2 - y2)
+    peak1, found = peak1.tolist(), found.tolist()
+    # the level-0 result of each level-1 peak: candidates that reach one level-1 peak have
+    # one level-0 search (about one in eight on the bench frames)
+    at0: dict[tuple[int, int], tuple[float, int, int, float, float] | None] = {}
     for b0 in range(0, len(tried), s.batch):
         refined = []
-        for idx in tried[b0 : b0 + s.batch]:
-            r, c = divmod(int(idx), cols)
-            got = _refine(surf1, level0, xi, yi, x1, y1, c + bx2 - x2, r + by2 - y2, half_band)
+        for k in range(b0, min(b0 + s.batch, len(tried))):
+            if not found[k]:
+                continue
+            px, py = peak1[k]
+            if (px, py) not in at0:
+                at0[px, py] = _refine0(level0, xi, yi, xi + 4 * (px - x1), yi + 4 * (py - y1))
+            got = at0[px, py]
             if got is not None:
                 refined.append(got)
         # within a batch, eq. 10 is tested best refined (level-0) correlation first
@@ -269,47 +315,46 @@ def _rival(refined: list[tuple[float, int, int, float, float]], d: int) -> float
     return max((g[0] for g in refined if abs(g[1] - d) > 1), default=-1.0)
 
 
-def _peak_in(
-    surf: tuple[np.ndarray, int, int], x0: int, x1: int, y0: int, y1: int
-) -> tuple[int, int] | None:
-    """Position ``(x, y)`` of the first maximum (row-major, as ``cv2.minMaxLoc``) of a
-    correlation surface over positions [x0, x1] x [y0, y1] (clipped); None if empty."""
-    corr, ox, oy = surf
+@njit(cache=True, nogil=True)
+def _level1_peaks(corr, ox, oy, x1, y1, tried, cols, dx2, dy2):  # pragma: no cover - compiled
+    """Level 1 of the coarse-to-fine refinement of each tried level-2 candidate.
+
+    Candidate ``idx`` (row-major in a level-2 surface of ``cols`` columns) has the level-2
+    disparity ``(idx % cols + dx2, idx // cols + dy2)``; its level-1 peak is the first
+    maximum (row-major, as ``cv2.minMaxLoc``) of the level-1 surface ``corr`` (whose
+    element [0, 0] is position ``(ox, oy)``) over +/- 2 cells about the up-scaled guess,
+    clipped to the surface. Returns the peaks' positions ``(x, y)`` and whether each
+    window was non-empty.
+    """
     ch, cw = corr.shape
-    c0, c1 = max(x0 - ox, 0), min(x1 - ox, cw - 1)
-    r0, r1 = max(y0 - oy, 0), min(y1 - oy, ch - 1)
-    if c0 > c1 or r0 > r1:
-        return None
-    _, _, _, (c, r) = cv2.minMaxLoc(corr[r0 : r1 + 1, c0 : c1 + 1])
-    return c0 + ox + c, r0 + oy + r
+    peaks = np.zeros((tried.shape[0], 2), np.int64)
+    found = np.zeros(tried.shape[0], np.bool_)
+    for k in range(tried.shape[0]):
+        g1x = x1 + 2 * (tried[k] % cols + dx2)
+        g1y = y1 + 2 * (tried[k] // cols + dy2)
+        c0, c1 = max(g1x - 2 - ox, 0), min(g1x + 2 - ox, cw - 1)
+        r0, r1 = max(g1y - 2 - oy, 0), min(g1y + 2 - oy, ch - 1)
+        if c0 <= c1 and r0 <= r1:
+            c, r = _first_max(corr, r0, r1, c0, c1)
+            peaks[k, 0] = c + ox
+            peaks[k, 1] = r + oy
+            found[k] = True
+    return peaks, found
 
 
-def _refine(surf1, level0, xi, yi, x1, y1, d2, e2, half_band):
-    """Coarse-to-fine refinement of one level-2 candidate: (corr0, d, e, sub_x, sub_y)."""
-    # level 1: +/- 2 cells about the up-scaled guess
-    g1x, g1y = x1 + 2 * d2, y1 + 2 * e2
-    peak1 = _peak_in(surf1, g1x - 2, g1x + 2, g1y - 2, g1y + 2)
-    if peak1 is None:
+def _refine0(level0, xi, yi, g0x, g0y):
+    """Level 0 of the coarse-to-fine refinement: +/- 4 px about the up-scaled guess
+    ``(g0x, g0y)``, inside the band, and the sub-pixel peak: (corr0, d, e, sub_x, sub_y), or
+    None."""
+    image0, last, band0, band1, p0 = level0
+    x0, x1 = max(g0x - 4, 0), min(g0x + 4, last)
+    y0, y1 = max(g0y - 4, band0), min(g0y + 4, band1)
+    if x0 > x1 or y0 > y1:
         return None
-    d1, e1 = peak1[0] - x1, peak1[1] - y1
-    # level 0: +/- 4 px about the up-scaled guess, inside the band
-    g0x, g0y = xi + 4 * d1, yi + 4 * e1
-    ylo = max(g0y - 4, yi - half_band)
-    yhi = min(g0y + 4, yi + half_band)
-    image0, shape0, p0 = level0
-    res0 = _search(image0, shape0, p0, 3, g0x - 4, g0x + 4, ylo, yhi)
-    if res0 is None:
-        return None
-    corr0, ox0, oy0 = res0
-    _, _, _, (cx, cy) = cv2.minMaxLoc(corr0)
-    ch, cw = corr0.shape
-    peak = float(corr0[cy, cx])
-    sx = sy = 0.0
-    if 0 < cx < cw - 1:
-        sx = _parabola(corr0[cy, cx - 1], peak, corr0[cy, cx + 1])
-    if 0 < cy < ch - 1:
-        sy = _parabola(corr0[cy - 1, cx], peak, corr0[cy + 1, cx])
-    return peak, cx + ox0 - xi, cy + oy0 - yi, float(sx), float(sy)
+    region = image0[y0 + _PAD - 3 : y1 + _PAD + 4, x0 + _PAD - 3 : x1 + _PAD + 4]
+    corr0 = cv2.matchTemplate(region, p0, cv2.TM_CCOEFF_NORMED)
+    peak, cx, cy, sx, sy = _subpixel_peak(corr0)
+    return peak, cx + x0 - xi, cy + y0 - yi, sx, sy
 
 
 def register(

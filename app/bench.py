@@ -13,6 +13,7 @@ import time
 from typing import Any
 
 import cv2
+import numpy as np
 
 __all__ = ["render_frames", "run_bench"]
 
@@ -73,7 +74,9 @@ def _time_steps(frames: list, width: int) -> dict[str, float]:
     ``registration_refine``: :func:`tracker.egomotion.refine_homography`;
     ``tolerant_difference``: :func:`tracker.motion.moving_pixels` with the default
     ``shift_tolerance`` minus the same call with eq. 1's plain difference (both warped by the
-    encoders' homography); ``group_objects``: not timed apart (it runs on a handful of
+    encoders' homography); ``registration_exclusion``: growing the last pair's moving pixels
+    by ``registration_exclusion`` and leaving them out of the refinement, against the
+    refinement without; ``group_objects``: not timed apart (it runs on a handful of
     rectangles; its time is in ``segmentation``).
     """
     from tracker import Params
@@ -88,7 +91,10 @@ def _time_steps(frames: list, width: int) -> dict[str, float]:
         "gradient_threshold": p.gradient_threshold,
         "edge_tolerance": p.edge_tolerance,
     }
-    refine, tolerant, plain = [], [], []
+    g = int(round(p.registration_exclusion))
+    grow = np.ones((2 * g + 1, 2 * g + 1), np.uint8)
+    refine, tolerant, plain, excluded = [], [], [], []
+    last = None
     for (prev, _, ph, _), (dom, _, head, _) in zip(frames, frames[1:], strict=False):
         hom = stabilising_homography(
             ph.tilt, ph.verg_dom, head.tilt, head.verg_dom, p.f_u, dom.shape[1], dom.shape[0]
@@ -98,10 +104,21 @@ def _time_steps(frames: list, width: int) -> dict[str, float]:
             dom, prev, hom, fovea_fraction=p.fovea_fraction, max_shift=p.max_registration_shift
         )
         t1 = time.process_time()
-        moving_pixels(dom, prev, hom, **motion, shift_tolerance=p.shift_tolerance)
+        moving = moving_pixels(dom, prev, hom, **motion, shift_tolerance=p.shift_tolerance)
         t2 = time.process_time()
         moving_pixels(dom, prev, hom, **motion, shift_tolerance=0.0)
         t3 = time.process_time()
+        if last is not None:
+            refine_homography(
+                dom,
+                prev,
+                hom,
+                fovea_fraction=p.fovea_fraction,
+                max_shift=p.max_registration_shift,
+                exclude=cv2.dilate(last, grow),
+            )
+            excluded.append(time.process_time() - t3 - (t1 - t0))
+        last = moving
         refine.append(t1 - t0)
         tolerant.append(t2 - t1)
         plain.append(t3 - t2)
@@ -109,6 +126,7 @@ def _time_steps(frames: list, width: int) -> dict[str, float]:
         "registration_refine": statistics.mean(refine) * 1e3,
         "tolerant_difference": (statistics.mean(tolerant) - statistics.mean(plain)) * 1e3,
         "plain_difference": statistics.mean(plain) * 1e3,
+        "registration_exclusion": statistics.mean(excluded) * 1e3 if excluded else 0.0,
     }
 
 

@@ -24,7 +24,7 @@ Parameters ``learn_reach`` (off in ``preset paper``) and ``reach_horizon``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from .types import HeadState
 
@@ -40,6 +40,7 @@ MOVED_SHARE = 0.25
 """An axis that turned less than this share of the commanded angle did not obey."""
 
 _AXES = ("tilt", "verg_dom")
+_NOT_STUCK = ((0, 0), (0, 0))
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,9 @@ def observe(
         With a limit learnt on an axis that stayed stuck ``STUCK_FRAMES`` intervals, and
         every limit widened to the angles read.
     """
+    idle = commanded is None or max(abs(commanded[0]), abs(commanded[1])) < MIN_SPEED
+    if idle and reach.stuck == _NOT_STUCK and not reach.known:
+        return reach  # no evidence, nothing learnt: nothing to widen or to count
     lower, upper, stuck = list(reach.lower), list(reach.upper), [list(s) for s in reach.stuck]
     for axis, name in enumerate(_AXES):
         angle = getattr(now, name)
@@ -94,11 +98,10 @@ def observe(
                 upper[axis] = angle if upper[axis] is None else max(upper[axis], angle)
             else:
                 lower[axis] = angle if lower[axis] is None else min(lower[axis], angle)
-    return replace(
-        reach,
-        lower=(lower[0], lower[1]),
-        upper=(upper[0], upper[1]),
-        stuck=((stuck[0][0], stuck[0][1]), (stuck[1][0], stuck[1][1])),
+    return Reach(
+        (lower[0], lower[1]),
+        (upper[0], upper[1]),
+        ((stuck[0][0], stuck[0][1]), (stuck[1][0], stuck[1][1])),
     )
 
 

@@ -70,13 +70,14 @@ reorientations:
 ======== ================================= =================================
 scenario ``25fps``                           ``identity``
 ======== ================================= =================================
-A        30.0, 0, 97.1 / 96.9 %, 1           2.0, 0, 97.0 / 96.8 %, 1
-B        35.0, 8, 97.2 / 94.0 %, 0           4.5, 8, 97.3 / 96.6 %, 0
-C        33.0, 0, 91.4 / 90.4 %, 0           1.0, 0, 91.4 / 90.4 %, 0
-D        42.5, 1, 87.9 / 87.0 %, 0           1.0, 0, 85.2 / 85.0 %, 0
+A        24.0, 0, 97.7 / 97.3 %, 0           1.0, 0, 97.8 / 97.4 %, 0
+B        31.0, 6, 96.8 / 95.8 %, 1           5.5, 5, 96.9 / 95.8 %, 1
+C        37.0, 0, 91.4 / 90.8 %, 0           1.0, 0, 91.4 / 90.8 %, 0
+D        47.5, 1, 87.5 / 86.9 %, 0           1.0, 0, 87.3 / 86.4 %, 0
 ======== ================================= =================================
 
-Before the reach rule, the switch margin and the rate presets' timer per second the table read A
+Before the reach rule, the switch margin, the rate presets' timer per second and the
+registration's exclusion of the last movers the table read A
 14.0 / 2.0 ids a minute, B 22.5 (28 switches) / 4.5 (7), C 42.0 / 1.0, D 48.5 (15) / 1.0.
 Without the speed gate B had 6.0 ids a minute and 28 switches and D 2.0 and 2. With seeds 2
 and 3 the gate takes D from 2.5 and 1.5 ids a minute (14 and 2 switches) to 1.0 and 1.0 (0

@@ -84,8 +84,9 @@ the paper), and the head left every walker of ``vtest.avi`` for a new one after 
 ``identity``: ``25fps`` with the identity rules of :mod:`tracker.identity` (association by
 overlap, fragments within 10 px, a 4 s memory of lost targets): one object keeps its id
 where it is lost and found again, and a top-down attend request holds while its target is
-lost; not the default yet (scenario D loses 2 points of lock-on with it; see that module for
-what it measured).
+lost; not the default yet (over ``vtest.avi`` it reorients 6.0 times a minute against the
+defaults' 4.5, and scenario B still gets 5.5 ids a minute; see that module for what it
+measured).
 """
 
 

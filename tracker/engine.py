@@ -77,7 +77,7 @@ from .identity import (
     too_fast,
 )
 from .inputs import StageClock, check_images
-from .motion import moving_pixels
+from .motion import moving_pixels, square_kernel
 from .objects import group_objects
 from .params import Params
 from .reach import Reach, observe, out_of_reach
@@ -98,14 +98,6 @@ def _homography(
     hom = stabilising_homography(tilt0, verg0, tilt1, verg1, f_u, w, h)
     hom.flags.writeable = False
     return hom
-
-
-@functools.lru_cache(maxsize=4)
-def _square(side: int) -> np.ndarray:
-    """A ``side x side`` structuring element of ones (read-only)."""
-    k = np.ones((side, side), np.uint8)
-    k.flags.writeable = False
-    return k
 
 
 _EMPTY_XY = np.zeros((0, 2))
@@ -170,8 +162,6 @@ class Tracker:
         self._last_motion: np.ndarray | None = None
         self._reach = Reach()
         self._last_head: HeadState | None = None
-        # (entry, segment) -> grey-pattern velocity of the pairs the speed gate tested
-        self._pattern_v: dict[tuple[int, int], tuple[float, float]] = {}
 
     def attend(self, target_id: int | None) -> None:
         """Top-down attention: track ``target_id`` regardless of eq. 11 (None releases)."""
@@ -330,7 +320,7 @@ class Tracker:
 
         # 4. correspondence along the sequence (eqs. 4-5)
         cents = [(float(c[0]), float(c[1])) for c in seg.centroid]
-        searches, partner, surfaces, patterns = self._correspond(
+        searches, partner, surfaces, patterns, velocities = self._correspond(
             dominant, seg, cents, head, t, w, h
         )
         clock.lap("velocity")
@@ -343,7 +333,7 @@ class Tracker:
         measured = measured_targets(seg, cents, searches, disp)
         parent = fragments_of(seg.rect, partner, p.fragment_gap) if p.absorb_fragments else {}
         targets, selected, trackable = self._attention(
-            measured, partner, surfaces, patterns, parent, k, t, head, w, h
+            measured, partner, surfaces, patterns, velocities, parent, k, t, head, w, h
         )
         clock.lap("attention")
 
@@ -431,7 +421,7 @@ class Tracker:
         last, g = self._last_motion, int(round(self.params.registration_exclusion))
         if g <= 0 or last is None or last.shape != shape:
             return None
-        return cv2.dilate(last, _square(2 * g + 1))
+        return cv2.dilate(last, square_kernel(2 * g + 1))
 
     def _segment(self, motion_img: np.ndarray):
         """Foveation, classes, superclasses, objects (sections 2.2.1-2.2.3, eqs. 2-3)."""
@@ -449,15 +439,16 @@ class Tracker:
     def _correspond(self, dominant, seg, cents, head, t, w, h):
         """The present targets' search areas and their partners among the list's entries
         (eqs. 4-5; ``overlap_continuation`` for the tracked one, ``overlap_association`` for
-        every one): ``(searches, partner, surfaces, patterns)``, ``partner[b] = (a, SSD')``,
-        ``surfaces[(a, b)]`` the SSD/SSP surface and ``patterns[b]`` the R_2 pattern."""
+        every one): ``(searches, partner, surfaces, patterns, velocities)``, ``partner[b] =
+        (a, SSD')``, ``surfaces[(a, b)]`` the SSD/SSP surface, ``patterns[b]`` the R_2
+        pattern and ``velocities[(a, b)]`` the grey pattern's velocity of a pair the speed
+        gate tested."""
         p = self.params
         padded = pad_for_patterns(dominant, p.search_size)
         pad = p.search_size // 2 + 1
         r2 = [extract_window(padded, c, p.pattern_size, pad) for c in cents]
         searches = [extract_window(padded, c, p.search_size, pad).copy() for c in cents]
         prev_entries = self.state.entries
-        self._pattern_v = {}
         m = np.full((len(prev_entries), len(cents)), np.inf)
         surfaces: dict[tuple[int, int], np.ndarray] = {}  # (entry, segment) -> SSD/SSP
         for a, e in enumerate(prev_entries):
@@ -472,31 +463,36 @@ class Tracker:
                 for b in range(len(cents)):
                     if not self._same_size(e.npix, int(seg.npix[b])):
                         gated[a, b] = np.inf
+        velocities: dict[tuple[int, int], tuple[float, float]] = {}
         if p.speed_gate > 0.0:
-            gated = self._speed_gated(gated, prev_entries, cents, surfaces, head, t, w, h)
+            gated, velocities = self._speed_gated(
+                gated, prev_entries, cents, surfaces, head, t, w, h
+            )
         matches = greedy_correspond(gated, p.l_ac)
         partner: dict[int, tuple[int, float]] = {b: (a, v) for a, b, v in matches}
         if p.overlap_continuation:
             self._continue_tracked(prev_entries, partner, m, seg, head, t, w, h)
         if p.overlap_association:
             self._associate_by_overlap(prev_entries, partner, m, seg, head, t, w, h)
-        return searches, partner, surfaces, r2
+        return searches, partner, surfaces, r2, velocities
 
-    def _speed_gated(self, m, prev_entries, cents, surfaces, head, t, w, h) -> np.ndarray:
-        """``m`` with +inf where the present pattern would have moved faster than
-        ``speed_gate`` since the entry was seen (:func:`tracker.identity.too_fast`). Only the
-        pairs eq. 5 could accept (``SSD' <= L_ac``) are tested: no other is ever paired. The
-        velocities are kept for :func:`tracker.dynamic_list.continued` (``_pattern_v``)."""
+    def _speed_gated(self, m, prev_entries, cents, surfaces, head, t, w, h):
+        """``(gated, velocities)``: ``m`` with +inf where the present pattern would have
+        moved faster than ``speed_gate`` since the entry was seen
+        (:func:`tracker.identity.too_fast`), and the pattern velocity of each pair tested,
+        for :func:`tracker.dynamic_list.continued`. Only the pairs eq. 5 could accept
+        (``SSD' <= L_ac``) are tested: no other is ever paired."""
         gated = m.copy()
+        velocities: dict[tuple[int, int], tuple[float, float]] = {}
         p = self.params
         for a, b in zip(*np.nonzero(m <= p.l_ac), strict=True):
             e = prev_entries[a]
             rot = self._rotation(e.head, head, w, h)
             v = pattern_velocity(e, cents[b], surfaces[(a, b)], rot, t)
-            self._pattern_v[(int(a), int(b))] = v
+            velocities[(int(a), int(b))] = v
             if too_fast(v, p.speed_gate):
                 gated[a, b] = np.inf
-        return gated
+        return gated, velocities
 
     def _register(self, dominant, nondominant, head, cents):
         """Each present target's disparity on the non-dominant image (eqs. 6-10)."""
@@ -505,7 +501,9 @@ class Tracker:
             nondominant = digital_vergence(nondominant, head, p.f_u)
         return register_with(p, pyramid(dominant), pyramid(nondominant), cents)
 
-    def _attention(self, measured, partner, surfaces, patterns, parent, k, t, head, w, h):
+    def _attention(
+        self, measured, partner, surfaces, patterns, velocities, parent, k, t, head, w, h
+    ):
         """The new dynamic list, the targets with their interest (eq. 11), and the selection
         (section 2.5; a top-down :meth:`attend` first): ``(targets, selected, trackable)``.
         A fragment (``parent[b]``, :func:`tracker.identity.fragments_of`) is no target."""
@@ -521,7 +519,7 @@ class Tracker:
                 a, ssd = partner[b]
                 old = prev_entries[a]
                 rot = self._rotation(old.head, head, w, h)
-                pv = self._pattern_v.get((a, b))
+                pv = velocities.get((a, b))
                 entries.append(continued(old, now, ssd, surfaces[(a, b)], rot, k, t, head, pv))
             else:
                 entries.append(self._new_or_returned(now, patterns[b], k, t, head, w, h))
@@ -542,10 +540,9 @@ class Tracker:
             if a not in taken and e.id not in ids and listed(e.id)
         ]
         st.lost = forget(remember(st.lost, gone), t, p.memory_s)
-        far = self._beyond_reach(st.entries, head, w, h)
+        far, soon = self._beyond_reach(st.entries, head, w, h)
         if st.tracked_id in far:
             st.tracked_id = None  # released: the head cannot bring it to the centre
-        soon = self._beyond_reach(st.entries, head, w, h, p.reach_horizon)
         far |= soon - {st.tracked_id}  # the tracked one is kept until it is out of reach
         attending = self._attend_pending(ids)
         if attending is not None:
@@ -695,28 +692,26 @@ class Tracker:
         self._reach = observe(self._reach, before, head, self._cmd_vel, self._intervals[-1])
 
     def _beyond_reach(
-        self, entries: list[Entry], head: HeadState, w: int, h: int, horizon: float = 0.0
-    ) -> set[int]:
-        """Ids of the entries the head cannot centre, now or ``horizon`` s on
-        (:func:`tracker.reach.out_of_reach`)."""
+        self, entries: list[Entry], head: HeadState, w: int, h: int
+    ) -> tuple[set[int], set[int]]:
+        """Ids of the entries the head cannot centre now, and of the others it could not
+        ``reach_horizon`` s on at their velocity (:func:`tracker.reach.out_of_reach`)."""
         p = self.params
+        now: set[int] = set()
+        soon: set[int] = set()
         if not p.learn_reach or not self._reach.known:
-            return set()
+            return now, soon
         cx, cy = image_centre(w, h)
         slack = p.test_window / 2.0
-        return {
-            e.id
-            for e in entries
-            if out_of_reach(
-                self._reach,
-                head,
-                (e.centroid[0] - cx, e.centroid[1] - cy),
-                p.f_u,
-                slack,
-                e.slip_velocity(),
-                horizon,
-            )
-        }
+        for e in entries:
+            err = (e.centroid[0] - cx, e.centroid[1] - cy)
+            if out_of_reach(self._reach, head, err, p.f_u, slack):
+                now.add(e.id)
+            elif out_of_reach(
+                self._reach, head, err, p.f_u, slack, e.slip_velocity(), p.reach_horizon
+            ):
+                soon.add(e.id)
+        return now, soon
 
     def _dt(self) -> float:
         if not self._intervals:

@@ -56,7 +56,7 @@ import math
 import cv2
 import numpy as np
 
-__all__ = ["stabilise", "prewitt_magnitude", "moving_pixels"]
+__all__ = ["stabilise", "prewitt_magnitude", "moving_pixels", "square_kernel"]
 
 _PREWITT_X = np.array([[-1, 0, 1], [-1, 0, 1], [-1, 0, 1]], dtype=np.float32)
 _PREWITT_Y = _PREWITT_X.T.copy()
@@ -123,8 +123,11 @@ def _outside(
 
 
 @functools.lru_cache(maxsize=8)
-def _square(side: int) -> np.ndarray:
-    return np.ones((side, side), np.uint8)
+def square_kernel(side: int) -> np.ndarray:
+    """A ``side x side`` structuring element of ones (uint8, read-only, remembered)."""
+    k = np.ones((side, side), np.uint8)
+    k.flags.writeable = False
+    return k
 
 
 @functools.lru_cache(maxsize=8)
@@ -239,7 +242,7 @@ def _tolerant_difference(
     """The shift-tolerant difference (module docstring) and the pixels whose window lies
     wholly on stabilised data."""
     reach = math.ceil(shift_tolerance)
-    window = _square(2 * reach + 1)
+    window = square_kernel(2 * reach + 1)
     alpha = shift_tolerance / reach
     diff = cv2.min(_outside(present, stab, window, alpha), _outside(stab, present, window, alpha))
     valid = cv2.erode(valid, window, borderType=cv2.BORDER_CONSTANT, borderValue=255)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -711,6 +712,28 @@ def test_normalised_correlation_hand_computed():
     f = np.array([[1.0, 2.0], [3.0, 4.0]])
     g = np.array([[2.0, 4.0], [5.0, 9.0]])
     assert normalised_correlation(f, g) == pytest.approx(11.0 / math.sqrt(130.0))
+
+
+def test_correlation_surface_is_eqs_6_9_at_every_position():
+    """The compiled surface of the registration search is eq. 6-9's correlation of the
+    pattern with each window (and agrees with OpenCV's TM_CCOEFF_NORMED, which it replaced
+    for speed), with OpenCV's conventions for a flat pattern (1) and a flat window (0)."""
+    from tracker.registration import _ccoeff_normed
+
+    rng = np.random.default_rng(23)
+    region = rng.integers(0, 256, (11, 14)).astype(np.float32)
+    region[:6, :6] = 40.0  # flat windows
+    pattern = rng.integers(0, 256, (5, 5)).astype(np.float32)
+    surface = _ccoeff_normed(region, pattern)
+    assert surface.shape == (7, 10)
+    for r in range(7):
+        for c in range(10):
+            window = region[r : r + 5, c : c + 5]
+            assert surface[r, c] == pytest.approx(normalised_correlation(pattern, window), abs=1e-6)
+    assert surface[0, 0] == 0.0  # flat window
+    opencv = cv2.matchTemplate(region, pattern, cv2.TM_CCOEFF_NORMED)
+    assert float(np.abs(opencv - surface).max()) < 1e-5
+    assert (_ccoeff_normed(region, np.full((3, 3), 7.0, np.float32)) == 1.0).all()
 
 
 def test_mismatch_eq10_hand_computed():

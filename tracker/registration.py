@@ -16,7 +16,7 @@ Decisions not fixed by the paper (SPEC.md section 6 settles the rest):
   the refined level-0 correlation. On 8 x 8 block means the level-2 order puts the true
   candidate first only about three times in four, and eq. 10 (25 grey levels per pixel)
   accepts many wrong ones, so the strict order (``batch = 1``) registers wrongly far more
-  often (measured on the simulator: see tests/test_registration_sim.py).
+  often (measured on the simulator).
 """
 
 from __future__ import annotations
@@ -101,31 +101,60 @@ def mismatch(f: np.ndarray, g: np.ndarray) -> float:
     """Left side of eq. 10: sum of |mean-removed f - mean-removed g| over 5 x 5 patterns."""
     f = np.asarray(f, np.float64)
     g = np.asarray(g, np.float64)
-    return float(np.abs(f - g - (cv2.mean(f)[0] - cv2.mean(g)[0])).sum())
+    if f.shape != g.shape or f.ndim != 2:
+        raise ValueError(f"f and g must be 2-D patterns of one shape; got {f.shape}, {g.shape}")
+    return float(_mismatch_nb(f, g))
 
 
-def _win(level: np.ndarray, x: int, y: int, half: int) -> np.ndarray:
-    return level[y + _PAD - half : y + _PAD + half + 1, x + _PAD - half : x + _PAD + half + 1]
+@njit(cache=True, nogil=True)
+def _ccoeff_normed(region, pattern):  # pragma: no cover - compiled
+    """Normalised correlation (eqs. 6-9) of ``pattern`` at every position of ``region``.
 
-
-def _search(
-    level: np.ndarray,
-    shape: tuple[int, int],
-    pattern: np.ndarray,
-    half: int,
-    x0: int,
-    x1: int,
-    y0: int,
-    y1: int,
-) -> tuple[np.ndarray, int, int] | None:
-    """Correlation of ``pattern`` centred at every (x, y) in [x0, x1] x [y0, y1] (clipped)."""
-    h, w = shape
-    x0, x1 = max(x0, 0), min(x1, w - 1)
-    y0, y1 = max(y0, 0), min(y1, h - 1)
-    if x0 > x1 or y0 > y1:
-        return None
-    region = level[y0 + _PAD - half : y1 + _PAD + half + 1, x0 + _PAD - half : x1 + _PAD + half + 1]
-    return cv2.matchTemplate(region, pattern, cv2.TM_CCOEFF_NORMED), x0, y0
+    ``cv2.matchTemplate(region, pattern, cv2.TM_CCOEFF_NORMED)`` computed directly in
+    float64 (float32 out): 1 everywhere for a flat pattern, as OpenCV gives, and 0 where
+    the window is flat. OpenCV's call costs about 12 us on these 3 x 3 to 7 x 7 patterns,
+    mostly set-up; this loop takes 1-4 us. The values agree with OpenCV's to about 1e-6
+    (OpenCV's float32 cross-correlation loses the last digits; these do not).
+    """
+    ph, pw = pattern.shape
+    oh = region.shape[0] - ph + 1
+    ow = region.shape[1] - pw + 1
+    out = np.empty((oh, ow), np.float32)
+    n = ph * pw
+    tmean = 0.0
+    for i in range(ph):
+        for j in range(pw):
+            tmean += pattern[i, j]
+    tmean /= n
+    centred = np.empty((ph, pw))
+    tvar = 0.0
+    for i in range(ph):
+        for j in range(pw):
+            d = pattern[i, j] - tmean
+            centred[i, j] = d
+            tvar += d * d
+    if tvar / n < 2.220446049250313e-16:
+        out[:, :] = 1.0
+        return out
+    tnorm = math.sqrt(tvar)
+    for r in range(oh):
+        for c in range(ow):
+            s = 0.0
+            for i in range(ph):
+                for j in range(pw):
+                    s += region[r + i, c + j]
+            wmean = s / n
+            num = 0.0
+            wvar = 0.0
+            for i in range(ph):
+                for j in range(pw):
+                    v = region[r + i, c + j]
+                    num += centred[i, j] * v
+                    d = v - wmean
+                    wvar += d * d
+            den = math.sqrt(wvar) * tnorm
+            out[r, c] = num / den if den > 0.0 else 0.0
+    return out
 
 
 @njit(cache=True, nogil=True)
@@ -245,74 +274,176 @@ def register_point(
 def _register_one(
     dom: Pyramid, nondom: Pyramid, x: float, y: float, s: _Search
 ) -> tuple[float, float] | None:
-    """:func:`register_point` without the left-right check."""
-    (h0, w0), s1, s2 = dom.shape
+    """:func:`register_point` without the left-right check (compiled: :func:`_register_nb`)."""
+    ok, d, e = _register_nb(
+        dom.levels[0],
+        dom.levels[1],
+        dom.levels[2],
+        nondom.levels[0],
+        nondom.levels[1],
+        nondom.levels[2],
+        dom.shape[0][0],
+        dom.shape[0][1],
+        dom.shape[1][0],
+        dom.shape[1][1],
+        dom.shape[2][0],
+        dom.shape[2][1],
+        x,
+        y,
+        s.l_disp,
+        s.min_pattern_std,
+        s.band_rows,
+        s.max_candidates,
+        s.uniqueness,
+        s.batch,
+    )
+    return (d, e) if ok else None
+
+
+@njit(cache=True, nogil=True)
+def _std(p):  # pragma: no cover - compiled
+    """Population standard deviation of a pattern (as ``cv2.meanStdDev``), float64."""
+    n = p.size
+    m = 0.0
+    for v in p.flat:
+        m += v
+    m /= n
+    q = 0.0
+    for v in p.flat:
+        q += (v - m) * (v - m)
+    return math.sqrt(q / n)
+
+
+@njit(cache=True, nogil=True)
+def _mismatch_nb(f, g):  # pragma: no cover - compiled
+    """:func:`mismatch` of two equal-size float32 patterns, in float64."""
+    n = f.size
+    mf = 0.0
+    mg = 0.0
+    for i in range(f.shape[0]):
+        for j in range(f.shape[1]):
+            mf += f[i, j]
+            mg += g[i, j]
+    shift = (mf - mg) / n
+    total = 0.0
+    for i in range(f.shape[0]):
+        for j in range(f.shape[1]):
+            total += abs(np.float64(f[i, j]) - np.float64(g[i, j]) - shift)
+    return total
+
+
+@njit(cache=True, nogil=True)
+def _register_nb(
+    d0,
+    d1,
+    d2,
+    n0,
+    n1,
+    n2,
+    h0,
+    w0,
+    h1,
+    w1,
+    h2,
+    w2,
+    x,
+    y,
+    l_disp,
+    min_std,
+    band_rows,
+    max_candidates,
+    uniqueness,
+    batch,
+):  # pragma: no cover - compiled
+    """Coarse-to-fine registration of one point (section 2.4; module docstring).
+
+    ``d*``/``n*`` are the padded levels of the dominant and non-dominant pyramids,
+    ``(h*, w*)`` their unpadded shapes. Returns ``(found, d, e)``.
+    """
+    pad = _PAD
     xi = int(math.floor(x + 0.5))
     yi = int(math.floor(y + 0.5))
     if not (0 <= xi < w0 and 0 <= yi < h0):
-        return None
-    p0 = _win(dom.levels[0], xi, yi, 3)
-    if float(cv2.meanStdDev(p0)[1][0, 0]) < s.min_pattern_std:
-        return None
-    f5 = _win(dom.levels[0], xi, yi, 2)
+        return False, 0.0, 0.0
+    p0 = d0[yi + pad - 3 : yi + pad + 4, xi + pad - 3 : xi + pad + 4]
+    if _std(p0) < min_std:
+        return False, 0.0, 0.0
+    f5 = d0[yi + pad - 2 : yi + pad + 3, xi + pad - 2 : xi + pad + 3]
     # level 2: 3x3 pattern against a band 3 cells tall, all columns
-    x2 = min(xi // 8, s2[1] - 1)
-    y2 = min(yi // 8, s2[0] - 1)
-    p2 = _win(dom.levels[2], x2, y2, 1)
-    res = _search(nondom.levels[2], s2, p2, 1, 0, s2[1] - 1, y2 - 1, y2 + 1)
-    if res is None:
-        return None
-    corr2, bx2, by2 = res
+    x2 = min(xi // 8, w2 - 1)
+    y2 = min(yi // 8, h2 - 1)
+    p2 = d2[y2 + pad - 1 : y2 + pad + 2, x2 + pad - 1 : x2 + pad + 2]
+    by2, r1 = max(y2 - 1, 0), min(y2 + 1, h2 - 1)
+    corr2 = _ccoeff_normed(n2[by2 + pad - 1 : r1 + pad + 2, pad - 1 : w2 + pad + 1], p2)
     rows, cols = corr2.shape
-    if float(cv2.meanStdDev(p2)[1][0, 0]) < 1e-3:
-        cand_r, cand_c = np.mgrid[0:rows, 0:cols]
-        key = np.abs(cand_c + bx2 - x2) * 4 + np.abs(cand_r + by2 - y2)
-        order = np.argsort(key.ravel(), kind="stable")
+    if _std(p2) < 1e-3:
+        key = np.empty(rows * cols, np.int64)
+        for r in range(rows):
+            for c in range(cols):
+                key[r * cols + c] = abs(c - x2) * 4 + abs(r + by2 - y2)
+        order = np.argsort(key, kind="mergesort")
     else:
-        order = np.argsort(-corr2, axis=None, kind="stable")
-    x1 = min(xi // 4, s1[1] - 1)
-    y1 = min(yi // 4, s1[0] - 1)
-    half_band = s.band_rows // 2
+        order = np.argsort(-corr2.ravel(), kind="mergesort")
+    x1 = min(xi // 4, w1 - 1)
+    y1 = min(yi // 4, h1 - 1)
+    half_band = band_rows // 2
     # every candidate's level-1 window lies in this surface, computed once (a window's
     # correlations do not depend on the region they are computed in)
-    p1 = _win(dom.levels[1], x1, y1, 2)
-    surf1 = _search(nondom.levels[1], s1, p1, 2, 0, s1[1] - 1, y1 - 4, y1 + 4)
-    if surf1 is None:
-        return None
-    # the level-0 image, its last column, the band's rows (clipped) and the pattern
-    level0 = (nondom.levels[0], w0 - 1, max(yi - half_band, 0), min(yi + half_band, h0 - 1), p0)
-    tried = order[: s.max_candidates]
-    corr1, ox1, oy1 = surf1
-    peak1, found = _level1_peaks(corr1, ox1, oy1, x1, y1, tried, cols, bx2 - x2, by2 - y2)
-    peak1, found = peak1.tolist(), found.tolist()
+    p1 = d1[y1 + pad - 2 : y1 + pad + 3, x1 + pad - 2 : x1 + pad + 3]
+    oy1, q1 = max(y1 - 4, 0), min(y1 + 4, h1 - 1)
+    corr1 = _ccoeff_normed(n1[oy1 + pad - 2 : q1 + pad + 3, pad - 2 : w1 + pad + 2], p1)
+    band0, band1 = max(yi - half_band, 0), min(yi + half_band, h0 - 1)
+    tried = order[:max_candidates]
+    peak1, found = _level1_peaks(corr1, 0, oy1, x1, y1, tried, cols, -x2, by2 - y2)
     # the level-0 result of each level-1 peak: candidates that reach one level-1 peak have
     # one level-0 search (about one in eight on the bench frames)
-    at0: dict[tuple[int, int], tuple[float, int, int, float, float] | None] = {}
-    for b0 in range(0, len(tried), s.batch):
-        refined = []
-        for k in range(b0, min(b0 + s.batch, len(tried))):
+    at0 = np.full((h1, w1), -1, np.int64)
+    res_c = np.empty(tried.shape[0])
+    res_d = np.empty(tried.shape[0], np.int64)
+    res_e = np.empty(tried.shape[0], np.int64)
+    res_sx = np.empty(tried.shape[0])
+    res_sy = np.empty(tried.shape[0])
+    res_ok = np.zeros(tried.shape[0], np.bool_)
+    n_res = 0
+    batch_of = np.empty(batch, np.int64)
+    for b0 in range(0, tried.shape[0], batch):
+        m = 0
+        for k in range(b0, min(b0 + batch, tried.shape[0])):
             if not found[k]:
                 continue
-            px, py = peak1[k]
-            if (px, py) not in at0:
-                at0[px, py] = _refine0(level0, xi, yi, xi + 4 * (px - x1), yi + 4 * (py - y1))
-            got = at0[px, py]
-            if got is not None:
-                refined.append(got)
-        # within a batch, eq. 10 is tested best refined (level-0) correlation first
-        refined.sort(key=lambda g: -g[0])
-        for c, d, e, sx, sy in refined:
-            g5 = _win(nondom.levels[0], xi + d, yi + e, 2)
-            if g5.shape == (5, 5) and mismatch(f5, g5) <= s.l_disp:
-                if s.uniqueness > 0.0 and c - _rival(refined, d) < s.uniqueness:
-                    return None
-                return (d + sx, e + sy)
-    return None
-
-
-def _rival(refined: list[tuple[float, int, int, float, float]], d: int) -> float:
-    """The best level-0 correlation among refined candidates over 1 px from ``d`` (-1: none)."""
-    return max((g[0] for g in refined if abs(g[1] - d) > 1), default=-1.0)
+            px, py = peak1[k, 0], peak1[k, 1]
+            if at0[py, px] < 0:
+                at0[py, px] = n_res
+                ok, c, dd, ee, sx, sy = _refine0(
+                    n0, p0, xi, yi, xi + 4 * (px - x1), yi + 4 * (py - y1), w0 - 1, band0, band1
+                )
+                res_ok[n_res], res_c[n_res], res_d[n_res], res_e[n_res] = ok, c, dd, ee
+                res_sx[n_res], res_sy[n_res] = sx, sy
+                n_res += 1
+            j = at0[py, px]
+            if res_ok[j]:
+                # within a batch, eq. 10 is tested best refined (level-0) correlation first
+                # (a stable insertion: equal correlations keep the candidates' order)
+                i = m
+                while i > 0 and res_c[batch_of[i - 1]] < res_c[j]:
+                    batch_of[i] = batch_of[i - 1]
+                    i -= 1
+                batch_of[i] = j
+                m += 1
+        for i in range(m):
+            j = batch_of[i]
+            dd, ee = res_d[j], res_e[j]
+            g5 = n0[yi + ee + pad - 2 : yi + ee + pad + 3, xi + dd + pad - 2 : xi + dd + pad + 3]
+            if _mismatch_nb(f5, g5) <= l_disp:
+                if uniqueness > 0.0:
+                    rival = -1.0
+                    for q in range(m):
+                        if abs(res_d[batch_of[q]] - dd) > 1:
+                            rival = max(rival, res_c[batch_of[q]])
+                    if res_c[j] - rival < uniqueness:
+                        return False, 0.0, 0.0
+                return True, dd + res_sx[j], ee + res_sy[j]
+    return False, 0.0, 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -342,19 +473,18 @@ def _level1_peaks(corr, ox, oy, x1, y1, tried, cols, dx2, dy2):  # pragma: no co
     return peaks, found
 
 
-def _refine0(level0, xi, yi, g0x, g0y):
+@njit(cache=True, nogil=True)
+def _refine0(image0, p0, xi, yi, g0x, g0y, last, band0, band1):  # pragma: no cover - compiled
     """Level 0 of the coarse-to-fine refinement: +/- 4 px about the up-scaled guess
-    ``(g0x, g0y)``, inside the band, and the sub-pixel peak: (corr0, d, e, sub_x, sub_y), or
-    None."""
-    image0, last, band0, band1, p0 = level0
+    ``(g0x, g0y)``, inside the band, and the sub-pixel peak: ``(found, corr0, d, e, sub_x,
+    sub_y)``."""
     x0, x1 = max(g0x - 4, 0), min(g0x + 4, last)
     y0, y1 = max(g0y - 4, band0), min(g0y + 4, band1)
     if x0 > x1 or y0 > y1:
-        return None
+        return False, 0.0, 0, 0, 0.0, 0.0
     region = image0[y0 + _PAD - 3 : y1 + _PAD + 4, x0 + _PAD - 3 : x1 + _PAD + 4]
-    corr0 = cv2.matchTemplate(region, p0, cv2.TM_CCOEFF_NORMED)
-    peak, cx, cy, sx, sy = _subpixel_peak(corr0)
-    return peak, cx + x0 - xi, cy + y0 - yi, sx, sy
+    peak, cx, cy, sx, sy = _subpixel_peak(_ccoeff_normed(region, p0))
+    return True, peak, cx + x0 - xi, cy + y0 - yi, sx, sy
 
 
 def register(

@@ -140,20 +140,19 @@ def _ccoeff_normed(region, pattern):  # pragma: no cover - compiled
     for r in range(oh):
         for c in range(ow):
             s = 0.0
-            for i in range(ph):
-                for j in range(pw):
-                    s += region[r + i, c + j]
-            wmean = s / n
+            s2 = 0.0
             num = 0.0
-            wvar = 0.0
             for i in range(ph):
                 for j in range(pw):
-                    v = region[r + i, c + j]
+                    v = np.float64(region[r + i, c + j])
+                    s += v
+                    s2 += v * v
                     num += centred[i, j] * v
-                    d = v - wmean
-                    wvar += d * d
+            # one pass: the window's sum of squared deviations is s2 - s^2 / n; below
+            # 1e-9 of s2 it is rounding, and the window is flat
+            wvar = s2 - s * s / n
             den = math.sqrt(wvar) * tnorm
-            out[r, c] = num / den if den > 0.0 else 0.0
+            out[r, c] = num / den if wvar > 1e-9 * s2 else 0.0
     return out
 
 

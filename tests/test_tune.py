@@ -17,7 +17,7 @@ import pytest
 
 from app.cli import main
 from app.headless import run_scenario
-from app.tune.executor import DaskExecutor, SerialExecutor
+from app.tune.executor import DaskExecutor, ProcessExecutor, SerialExecutor
 from app.tune.objective import objective_value
 from app.tune.recordings import describe
 from app.tune.space import SearchSpace, SpaceError
@@ -140,9 +140,10 @@ def _scores(trials):
     return [(t.number, t.values, t.score) for t in trials]
 
 
-def test_same_trials_serially_and_on_two_dask_workers(recs, tmp_path) -> None:
-    """A LocalCluster of two worker processes runs the study; with the same seed its trials
-    (values and scores) are those of the serial run."""
+@pytest.mark.parametrize("kind", ["processes", "dask"])
+def test_same_trials_serially_and_on_two_workers(recs, tmp_path, kind) -> None:
+    """Two local worker processes, and a Dask LocalCluster of two, run the study; with the
+    same seed its trials (values and scores) are those of the serial run."""
     cfg = StudyConfig(
         recordings=[str(recs[1][0]), str(recs[2][0])],
         space=SearchSpace.parse(SPACE),
@@ -154,14 +155,33 @@ def test_same_trials_serially_and_on_two_dask_workers(recs, tmp_path) -> None:
     assert [t.number for t in serial] == [0, 1, 2]
     assert serial[0].values == {"a1": 8.0, "min_occurrences": 3}  # the paper's set first
     assert len({t.score for t in serial}) == 3, "the trials must differ to compare them"
-    ex = DaskExecutor(workers=2)
+    ex = ProcessExecutor(2) if kind == "processes" else DaskExecutor(workers=2)
     try:
         assert ex.workers == 2
-        parallel = run_study(cfg, tmp_path / "dask.journal", ex)
+        if kind == "processes":
+            ex.warm_up(_where)
+        parallel = run_study(cfg, tmp_path / f"{kind}.journal", ex)
+        if kind == "processes":  # both processes were started and warmed up before a trial
+            pids = ex.map(_pid_after_warm_up, [(), (), (), ()])
+            assert 0 not in pids and len(set(pids)) == 2, pids
     finally:
         ex.close()
     assert _scores(parallel) == _scores(serial)
     assert [r["recording"] for r in parallel[1].recordings] == ["b1", "b2"]
+
+
+_WARMED: list[int] = []
+
+
+def _where() -> None:
+    """A warm-up that leaves a mark in the process that ran it."""
+    _WARMED.append(os.getpid())
+
+
+def _pid_after_warm_up() -> int:
+    """This process's id, if it was warmed up (else 0)."""
+    time.sleep(0.3)  # long enough that both processes take a task
+    return os.getpid() if _WARMED == [os.getpid()] else 0
 
 
 def test_killed_study_resumes_without_losing_a_trial(recs, tmp_path) -> None:

@@ -42,7 +42,12 @@ def add_parser(sub: Any) -> None:
     t.add_argument("--holdout", nargs="*", default=[], metavar="REC.mcap")
     t.add_argument("--study", default=None, help="study file (journal; .db: SQLite)")
     t.add_argument("--workers", type=int, default=None, help="local Dask workers (default cores)")
-    t.add_argument("--scheduler", default=None, help="a running Dask scheduler, tcp://HOST:8786")
+    t.add_argument(
+        "--scheduler",
+        default=None,
+        help="a running Dask scheduler, tcp://HOST:8786, or local: a Dask LocalCluster of "
+        "--workers processes (default: plain local processes)",
+    )
     t.add_argument("--batch", type=int, default=None, help="trials asked at once (default workers)")
     t.add_argument("--seed", type=int, default=0, help="the study's seed")
     t.add_argument(

@@ -232,11 +232,13 @@ def test_an_attended_object_is_held_through_its_losses_in_closed_loop() -> None:
 
     sim = Simulator(scenario="B", fps=25, seed=2, duration=40.0)  # its paths depend on it
     tr = Tracker(Params.preset("identity"))
+    metrics = RunMetrics(test_window=tr.params.test_window)
     attended, obj, losses, on, off = None, None, 0, 0, 0
     for _ in range(int(32.0 * 25)):
         f = sim.grab()
         res = tr.step(f.dominant, f.nondominant, head=f.head, t=f.t)
         sim.command(res.command)
+        metrics.update(res, f.truth)
         assert res.released_id is None
         losses += res.attended_lost_s is not None and res.attended_lost_s > 0.3
         if not res.processed or f.truth is None or not res.targets:
@@ -253,3 +255,9 @@ def test_an_attended_object_is_held_through_its_losses_in_closed_loop() -> None:
     assert tr.attending == attended
     assert losses > 0  # it was lost for over 0.3 s (8 frames) at least once
     assert on >= 600 and off <= 0.05 * (on + off), (on, off)
+    # the run's own figures of the request (what the console shows) say the same
+    att = metrics.attention()
+    assert att["id"] == attended and att["object"] == str(obj) and not att["released"]
+    assert att["held_s"] == pytest.approx(32.0 - 2.04, abs=0.1)
+    assert att["lost_frames"] >= 8
+    assert abs(att["on_frames"] - on) <= 0.05 * on and att["on_object"] >= 0.95, (att, on)

@@ -23,6 +23,11 @@ Decisions beyond SPEC.md section 9:
   object as the previously tracked target; ``false_target_frames`` is the share of processed
   frames with a target none of whose moving pixels lies on an object (scenario E: any target).
 - A registration is correct when ``|d - d_true| <= 1`` px at the target's centroid.
+- ``attention`` follows the latest top-down request (:meth:`tracker.Tracker.attend`): its
+  object is the one its target lay on when first seen after the request; ``held_s`` runs
+  from the request's first frame to its last; each processed frame of the request is
+  ``lost`` (its target not seen), else ``on`` or ``off`` as the tracked target lies on that
+  object or not; ``released`` whether the tracker let it go (its target lost too long).
 """
 
 from __future__ import annotations
@@ -158,6 +163,7 @@ class RunMetrics:
     _tracked_on: dict[int, str] = field(default_factory=dict)
     _prev_object: str | None = None
     _last_part: int | None = None
+    request: dict[str, Any] | None = None
 
     def update(self, res: FrameResult, truth: TruthLike | None = None) -> None:
         """Add one frame."""
@@ -168,6 +174,7 @@ class RunMetrics:
         for k, v in res.stage_ms.items():
             self.stage_total[k] = self.stage_total.get(k, 0.0) + v
         if not res.processed:
+            self._note_release(res)
             return
         self.processed += 1
         w, h = res.image_size
@@ -178,6 +185,7 @@ class RunMetrics:
             if any(owners.get(tg.id) is None for tg in res.targets):
                 self.false_target_frames += 1
             self._count_objects(res, owners, truth)
+            self._follow_request(res, owners, truth)
         for tg in res.targets:
             st = self.targets.get(tg.id)
             if st is None:
@@ -226,6 +234,54 @@ class RunMetrics:
             obj = self._object_of(owners.get(tracked.id), truth)
             self._track_identity(tracked.id, obj)
             self._prev_object = obj
+
+    def _follow_request(self, res: FrameResult, owners: dict[int, int | None], truth) -> None:  # noqa: ANN001
+        """Add a frame to the latest top-down request (module docstring)."""
+        self._note_release(res)
+        req = self.request
+        if res.attended_id is None:
+            return
+        if req is None or req["id"] != res.attended_id or req["released"]:
+            req = self.request = {
+                "id": res.attended_id,
+                "object": None,
+                "first_t": res.t,
+                "last_t": res.t,
+                "on": 0,
+                "off": 0,
+                "lost": 0,
+                "released": False,
+            }
+        req["last_t"] = res.t
+        if req["object"] is None:
+            req["object"] = self._object_of(owners.get(res.attended_id), truth)
+        if res.attended_lost_s is not None:
+            req["lost"] += 1
+        elif req["object"] is not None and res.tracked is not None:
+            hit = self._object_of(owners.get(res.tracked.id), truth) == req["object"]
+            req["on" if hit else "off"] += 1
+
+    def _note_release(self, res: FrameResult) -> None:
+        req = self.request
+        if req is not None and res.released_id is not None and req["id"] == res.released_id:
+            req["released"] = True
+
+    def attention(self) -> dict[str, Any] | None:
+        """The latest top-down request's figures (module docstring), None if none came."""
+        req = self.request
+        if req is None:
+            return None
+        seen = req["on"] + req["off"]
+        return {
+            "id": req["id"],
+            "object": req["object"],
+            "held_s": float(req["last_t"] - req["first_t"]),
+            "on_object": req["on"] / seen if seen else None,
+            "on_frames": req["on"],
+            "off_frames": req["off"],
+            "lost_frames": req["lost"],
+            "released": req["released"],
+        }
 
     def _count_objects(self, res: FrameResult, owners: dict[int, int | None], truth) -> None:  # noqa: ANN001
         """Which object each present target lay on (for ``ids_per_object``)."""
@@ -325,6 +381,7 @@ class RunMetrics:
                 "identity_switches": self.identity_switches,
                 **self.identities(duration / 60.0),
                 "spurious_reorientations": self.spurious,
+                "attention": self.attention(),
                 "false_target_frames": (
                     self.false_target_frames / self.truth_processed
                     if self.truth_processed

@@ -169,6 +169,16 @@ def metrics_html(rep: dict[str, Any], top: int = 8) -> str:
             ("truth: ids per object a minute", _num(truth.get("ids_per_object_per_min"))),
             ("truth: spurious reorientations", truth.get("spurious_reorientations")),
         ]
+        att = truth.get("attention")
+        if att:
+            state = "released" if att["released"] else "holding"
+            run.append(
+                (
+                    f"truth: attention to {att['id']} ({att['object'] or '?'})",
+                    f"{state} {att['held_s']:.1f} s, on it {_pct(att['on_object'])} %, "
+                    f"unseen {att['lost_frames']} frames",
+                )
+            )
     run_rows = "".join(
         f"<tr><td style='padding:1px 3px'>{html.escape(str(k))}</td><td {_TD}>"
         f"{html.escape(str(v))}</td></tr>"

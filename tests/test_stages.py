@@ -954,6 +954,56 @@ def test_vergence_velocity():
     assert vergence_velocity(0.0, 0.0, 22.18, f, q, dt) == pytest.approx(math.atan(0.1) / 1.5)
 
 
+def test_a_stale_disparity_is_less_the_vergence_turned_since() -> None:
+    f, q, dt = 221.8, 3.0, 0.04
+    # d = 22.18 px at the centre: atan(0.1) to turn; 0.06 rad turned already: 0.04 left
+    left = math.atan(0.1) - 0.06
+    got = vergence_velocity(0.0, 0.0, 22.18, f, q, dt, turned=0.06)
+    assert got == pytest.approx(left / (q * dt))
+
+
+def _stale_pursuit(mode: str, frames: int = 50) -> list[float]:
+    """The relative vergence (rad) of a head pursuing a target whose disparity was -20 px at
+    relative vergence 0 and is void from then on, frame after frame."""
+    from dataclasses import replace
+
+    from tracker import Params
+    from tracker.dynamic_list import Entry
+    from tracker.fixation import _pursue
+    from tracker.types import HeadState
+
+    p = Params(stale_disparity=mode)
+    entry = Entry(
+        id=1, centroid=(79.5, 59.5), npix=100, density=1.0, rect=(70, 50, 89, 69),
+        velocity=(0.0, 0.0), disparity=None, disparity_v=None, occurrences=20,
+        birth_frame=1, birth_t=0.0, frame=20, t=1.0, head=HeadState(),
+        search=np.zeros((21, 21), np.uint8), history=[(20, (79.5, 59.5))],
+        last_disparity=-20.0, last_disparity_vergence=0.0,
+    )  # fmt: skip
+    head, out = HeadState(), []
+    for _ in range(frames):
+        cmd = _pursue(entry, head, (79.5, 59.5), dt=0.04, params=p).command
+        head = replace(head, verg_nondom=head.verg_nondom + cmd.verg_nondom * 0.04)
+        out.append(head.verg_nondom - head.verg_dom)
+    return out
+
+
+def test_a_void_disparity_makes_one_correction_not_a_runaway() -> None:
+    """Compensated: the -20 px correction (atan(-20 / f_u) = -0.0899 rad) is made once: each
+    frame turns 1/q of what is left (q = 3: (2/3)^k of it is left after k frames), and the
+    camera then moves with the dominant one. The paper's rule re-applies the whole correction
+    every frame: after 2 s (50 frames at 25 fps) it has turned 16.7 times as far."""
+    from tracker import Params
+
+    inc = math.atan(-20.0 / Params().f_u)
+    compensated = _stale_pursuit("compensated")
+    for k in (0, 2, 9):
+        assert compensated[k] == pytest.approx(inc * (1.0 - (2.0 / 3.0) ** (k + 1)), rel=1e-9)
+    assert compensated[-1] == pytest.approx(inc, abs=1e-9)
+    paper = _stale_pursuit("paper")
+    assert paper[-1] == pytest.approx(50 * inc / 3.0, rel=1e-6)
+
+
 # --------------------------------------------------------------------------------------------
 # 9. metric (eq. 15)
 # --------------------------------------------------------------------------------------------

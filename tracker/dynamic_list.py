@@ -67,6 +67,7 @@ class Entry:
     search: np.ndarray
     history: list[tuple[int, tuple[float, float]]] = field(default_factory=list)
     last_disparity: float | None = None
+    last_disparity_vergence: float | None = None  # verg_nondom - verg_dom (rad) then
     ssd: float | None = None
     uncertainty: object | None = None
     pattern_velocity: tuple[float, float] | None = None
@@ -217,6 +218,9 @@ def continued(
         search=now.search,
         history=[*old.history[-2:], (k, now.centroid)],
         last_disparity=d[0] if d is not None else old.last_disparity,
+        last_disparity_vergence=relative_vergence(head)
+        if d is not None
+        else old.last_disparity_vergence,
         ssd=ssd,
         uncertainty=unc,
         pattern_velocity=pvel,
@@ -262,7 +266,13 @@ def started(target_id: int, now: Measured, k: int, t: float, head: HeadState) ->
         search=now.search,
         history=[(k, now.centroid)],
         last_disparity=None if d is None else d[0],
+        last_disparity_vergence=None if d is None else relative_vergence(head),
     )
+
+
+def relative_vergence(head: HeadState) -> float:
+    """The non-dominant camera's vergence relative to the dominant one's (rad)."""
+    return head.verg_nondom - head.verg_dom
 
 
 def held_tracked(state: DynamicList, present: list[Entry], hold_frames: int) -> Entry | None:

@@ -18,7 +18,15 @@ the present velocity.
 
 The non-dominant camera does not pursue: every frame its velocity is the dominant camera's
 new velocity plus the eq. 13 increment of the disparity error, so that it fixates the point
-the dominant one does. When the present disparity is void, the last valid one is used.
+the dominant one does. When the present disparity is void, the last valid one is used: the
+paper takes it as is, "in spite of changing vergence angles" (section 2.6,
+``stale_disparity = "paper"``). At 25 frames/s that re-applies one measured correction every
+frame, and the camera turns on until a valid disparity comes, or to its limit (measured:
+scenario B, a 58 px mismatch followed by 1.5 s of void disparities took the non-dominant
+vergence from 15 to -45 degrees). By default (``"compensated"``) the increment of the last
+valid disparity is reduced by the relative vergence (non-dominant less dominant) turned since
+it was measured: the correction is made once (each frame 1/q of what is left), and the camera
+then moves with the dominant one.
 """
 
 from __future__ import annotations
@@ -27,7 +35,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from .dynamic_list import DynamicList, Entry
+from .dynamic_list import DynamicList, Entry, relative_vergence
 from .params import Params
 from .types import FrameResult, HeadCommand, HeadState, Motion
 
@@ -130,17 +138,28 @@ def vergence_velocity(
     f_u: float,
     q: float,
     dt: float,
+    turned: float = 0.0,
 ) -> float:
     """New non-dominant vergence velocity (rad/s) from the tracked target's disparity.
 
     The target lies at ``e_x + d`` on the non-dominant image; the correction is the eq. 13
-    increment of the angle between where it lies and where the dominant camera sees it.
-    With no disparity known, the camera moves with the dominant one.
+    increment of the angle between where it lies and where the dominant camera sees it,
+    less ``turned``, the relative vergence turned since a stale disparity was measured
+    (module docstring). With no disparity known, the camera moves with the dominant one.
     """
     if disparity is None:
         return dom_velocity
-    inc = math.atan((e_x + disparity) / f_u) - math.atan(e_x / f_u)
+    inc = math.atan((e_x + disparity) / f_u) - math.atan(e_x / f_u) - turned
     return dom_velocity + saccade_increment(inc, q, dt)
+
+
+def stale_turn(entry: Entry, head: HeadState, params: Params) -> float:
+    """The relative vergence (rad) turned since ``entry``'s last valid disparity, when its
+    present one is void and ``stale_disparity`` is compensated; else 0 (module docstring)."""
+    then = entry.last_disparity_vergence
+    if entry.disparity is not None or params.stale_disparity != "compensated" or then is None:
+        return 0.0
+    return relative_vergence(head) - then
 
 
 def homing(
@@ -220,7 +239,7 @@ def decide(
     if trackable and selected is not None and selected != tracked:
         entry = state.find(selected)
         assert entry is not None
-        return _ballistic(entry, centre, params)
+        return _ballistic(entry, head, centre, params)
     entry = state.find(tracked)
     if entry is not None and entry.missed > 0:
         return Fixation(last_motion, HeadCommand("hold"), False, None, None, tracked, last_motion)
@@ -236,12 +255,16 @@ def _filtered(entry: Entry, centre: tuple[float, float], params: Params):
     return cf, (cf[0] - centre[0], cf[1] - centre[1])
 
 
-def _ballistic(entry: Entry, centre: tuple[float, float], params: Params) -> Fixation:
+def _ballistic(
+    entry: Entry, head: HeadState, centre: tuple[float, float], params: Params
+) -> Fixation:
     """A ballistic motion that centres a newly selected target (eq. 12)."""
     cf, (ex, ey) = _filtered(entry, centre, params)
     gamma, theta = position_increment(ex, ey, params.f_u)
     d = entry.disparity if entry.disparity is not None else entry.last_disparity
-    gamma_nd = position_increment(ex + d, ey, params.f_u)[0] if d is not None else gamma
+    gamma_nd = gamma
+    if d is not None:
+        gamma_nd = position_increment(ex + d, ey, params.f_u)[0] - stale_turn(entry, head, params)
     counts = command_counts(theta, gamma, gamma_nd, params)
     cmd = HeadCommand("position", theta, gamma, gamma_nd, counts)
     return Fixation("ballistic", cmd, True, cf, (ex, ey), entry.id, "smooth_pursuit")
@@ -288,6 +311,6 @@ def _pursue(
         v_dom = base_dom + saccade_increment(gamma, p.q, dt)
         v_tilt = base_tilt + saccade_increment(theta, p.q, dt)
     d = entry.disparity if entry.disparity is not None else entry.last_disparity
-    v_nd = vergence_velocity(v_dom, ex, d, p.f_u, p.q, dt)
+    v_nd = vergence_velocity(v_dom, ex, d, p.f_u, p.q, dt, stale_turn(entry, head, p))
     cmd = HeadCommand("velocity", v_tilt, v_dom, v_nd, command_counts(v_tilt, v_dom, v_nd, p))
     return Fixation(motion, cmd, False, cf, (ex, ey), entry.id, motion)

@@ -237,6 +237,9 @@ def returned(old: Entry, fresh: Entry) -> Entry:
         last_disparity=fresh.last_disparity
         if fresh.last_disparity is not None
         else old.last_disparity,
+        last_disparity_vergence=fresh.last_disparity_vergence
+        if fresh.last_disparity is not None
+        else old.last_disparity_vergence,
     )
 
 

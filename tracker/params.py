@@ -23,7 +23,7 @@ Decisions not fixed by the paper (documented here, once):
   (:mod:`tracker.objects`), ``fragment_rule`` (:func:`tracker.attention.pieces_of`),
   ``speed_gate`` (eq. 5's pairs: :mod:`tracker.identity`),
   ``switch_margin`` (:func:`tracker.attention.select`), ``learn_reach``
-  (:mod:`tracker.reach`).
+  (:mod:`tracker.reach`), ``stale_disparity = "compensated"`` (:mod:`tracker.fixation`).
 """
 
 from __future__ import annotations
@@ -50,6 +50,7 @@ PAPER: dict[str, Any] = {
     "switch_margin": 0.0,
     "lr_tolerance": 0.0,
     "uniqueness": 0.0,
+    "stale_disparity": "paper",
 }
 """The fields whose defaults go beyond the paper, at the paper's values."""
 
@@ -513,6 +514,16 @@ class Params:
     )
     saccade_slip_compensation: bool = param(
         True, "fixation", "", None, None, "A saccade also cancels the measured slip velocity"
+    )
+    stale_disparity: str = param(
+        "compensated",
+        "fixation",
+        "",
+        None,
+        None,
+        "A void disparity: the last valid one as is (paper), or less the relative vergence "
+        "turned since it was measured (compensated)",
+        choices=("paper", "compensated"),
     )
     home_after: float = param(
         3.0,

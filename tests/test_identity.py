@@ -261,3 +261,26 @@ def test_an_attended_object_is_held_through_its_losses_in_closed_loop() -> None:
     assert att["held_s"] == pytest.approx(32.0 - 2.04, abs=0.1)
     assert att["lost_frames"] >= 8
     assert abs(att["on_frames"] - on) <= 0.05 * on and att["on_object"] >= 0.95, (att, on)
+
+
+def test_the_merge_guard_keeps_the_tracked_id_off_a_merge_with_a_larger_target() -> None:
+    """Scenario B at 13.68 s (seed 1): the tracked target (114 px at (80, 55)) and a larger
+    one (420 px at (43, 38)) merge into one segment whose centroid, (51, 41), lies nearer the
+    larger one's prediction: that segment is not the tracked target's. Against a smaller
+    entry (a piece of it) or with the segment's centroid nearer its own prediction, it is."""
+    from dataclasses import replace
+
+    tr = Tracker(Params.preset("identity"))
+    tracked = replace(_entry_at(80.0, 55.0, t=1.0), npix=114)
+    other = replace(_entry_at(43.0, 38.0, t=1.0), id=2, npix=420)
+    merged_rect = (30, 28, 88, 62)
+
+    def merged(entries, point) -> bool:
+        return tr._merged(0, entries, merged_rect, point, HeadState(), 1.04, 160, 120)
+
+    assert merged([tracked, other], (51.0, 41.0))
+    assert not merged([tracked, replace(other, npix=60)], (51.0, 41.0))  # a piece of it
+    assert not merged([tracked, other], (72.0, 50.0))  # lies mostly on the tracked one
+    assert not merged([tracked, replace(other, id=-3)], (51.0, 41.0))  # not listed
+    outside = replace(other, centroid=(20.0, 38.0))  # predicted outside the segment
+    assert not merged([tracked, outside], (51.0, 41.0))

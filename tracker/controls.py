@@ -74,6 +74,7 @@ CONTROLS: dict[str, Control] = {
     "search_size": Control("search area side P = Q [px]", 5, 61, 2),
     "l_ac": Control("SSD/SSP acceptance L_ac", 0.01, 2.0, 0.001, log=True),
     "overlap_continuation": Control("tracked target continued by overlap"),
+    "merge_guard": Control("tracked target not continued by a merge"),
     "overlap_association": Control("every target continued by overlap"),
     "size_gate": Control("size gate of a continuation [ratio of #pix] (0: off)", 0.0, 10.0, 0.1),
     "speed_gate": Control("speed gate of eq. 5 [px/s] (0: off)", 0.0, 3000.0, 10.0),

@@ -225,10 +225,12 @@ class Tracker:
             self._cmd_vel = (0.0, 0.0, 0.0)
         return res
 
-    def _continue_tracked(self, prev_entries, partner, m, seg, head, t, w, h) -> None:
+    def _continue_tracked(self, prev_entries, partner, m, seg, cents, head, t, w, h) -> None:
         """Give the tracked target, if eq. 5 left it without a partner, the segment over its
         predicted box (:func:`tracker.correspondence.overlap_partner`), even one eq. 5 gave
-        to another entry: over the tracked target's place that entry is a piece of it."""
+        to another entry: over the tracked target's place that entry is a piece of it; with
+        ``merge_guard``, not a segment it merged into with another target
+        (:meth:`_merged`, :mod:`tracker.identity`)."""
         tracked = self.state.tracked_id
         a = next((i for i, e in enumerate(prev_entries) if e.id == tracked), None)
         if a is None or any(pa == a for pa, _ in partner.values()):
@@ -238,8 +240,29 @@ class Tracker:
         pred = predicted_rect(old.rect, hom, old.slip_velocity(), t - old.t)
         fits = [b for b in range(len(seg)) if self._same_size(old.npix, int(seg.npix[b]))]
         b = overlap_partner(pred, [tuple(map(float, r)) for r in seg.rect], fits)
-        if b is not None:
-            partner[b] = (a, float(m[a, b]))
+        if b is None:
+            return
+        if self.params.merge_guard and self._merged(
+            a, prev_entries, seg.rect[b], cents[b], head, t, w, h
+        ):
+            return  # the segment is the tracked target merged with another one
+        partner[b] = (a, float(m[a, b]))
+
+    def _merged(self, a, prev_entries, rect, point, head, t, w, h) -> bool:
+        """Whether another listed entry, at least as large as entry ``a``, has its predicted
+        centroid in ``rect`` (a segment's) and nearer the segment's centroid ``point`` than
+        ``a``'s: the segment is two targets merged and lies mostly on that other one (a
+        smaller entry there is taken for a piece of ``a``)."""
+        gaps = {}
+        for i, e in enumerate(prev_entries):
+            if i != a and (not listed(e.id) or e.npix < prev_entries[a].npix):
+                continue
+            px, py = carried(e.centroid, self._rotation(e.head, head, w, h))
+            vx, vy = e.slip_velocity()
+            qx, qy = px + vx * (t - e.t), py + vy * (t - e.t)
+            if i == a or (rect[0] <= qx <= rect[2] and rect[1] <= qy <= rect[3]):
+                gaps[i] = math.hypot(point[0] - qx, point[1] - qy)
+        return any(g < gaps[a] for i, g in gaps.items() if i != a)
 
     def _associate_by_overlap(self, prev_entries, partner, m, seg, head, t, w, h) -> None:
         """Continue every entry that eq. 5 left without a partner by the free segment over
@@ -471,7 +494,7 @@ class Tracker:
         matches = greedy_correspond(gated, p.l_ac)
         partner: dict[int, tuple[int, float]] = {b: (a, v) for a, b, v in matches}
         if p.overlap_continuation:
-            self._continue_tracked(prev_entries, partner, m, seg, head, t, w, h)
+            self._continue_tracked(prev_entries, partner, m, seg, cents, head, t, w, h)
         if p.overlap_association:
             self._associate_by_overlap(prev_entries, partner, m, seg, head, t, w, h)
         return searches, partner, surfaces, r2, velocities

@@ -13,6 +13,18 @@ most (its rectangle carried by the head's rotation and its own velocity,
 :func:`tracker.correspondence.predicted_rect`), each segment and each entry once, the largest
 overlaps first. ``overlap_continuation`` did this for the tracked target only.
 
+**Merge guard** (``merge_guard``, in the ``identity`` preset). When two targets meet, their
+segments merge, and ``overlap_continuation`` gave the merged segment to the tracked target
+(it lies over its predicted box), even when eq. 5 had paired it with the other: in scenario B
+the tracked id then moved onto the other object and the head with it. With the guard the
+tracked target does not take a segment that holds the predicted centroid of another listed
+entry at least as large as it, nearer the segment's centroid than its own (a smaller entry
+there is taken for a piece of it, as before); it is held, and lost if the merge lasts.
+Scenario B, 60 s, seed 1, ``identity``: identity switches 5 -> 4, ids a minute 5.5 -> 5.0,
+spurious reorientations 1 -> 0, lock-on 96.9/96.7 -> 97.5/96.6 %; A, C, D unchanged. In
+``25fps`` it cost A 0.5 points of lock-on and a spurious reorientation, and D 0.8 points:
+it is not a default.
+
 **Memory** (``memory_s``). An entry without a partner is not deleted but kept as *lost* for
 ``memory_s`` seconds (at most :data:`MAX_LOST` of them, the most recently seen kept), with what
 identifies it: its grey pattern (the P x Q search area of eq. 4), its size (#pix), its

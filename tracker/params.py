@@ -61,6 +61,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "min_occurrences": 12,
         "timer_unit": "paper_seconds",
         "overlap_association": True,
+        "merge_guard": True,
         "absorb_fragments": True,
         "memory_s": 4.0,
         "confirm_occurrences": 12,
@@ -83,10 +84,11 @@ reason the timer of eq. 11 counts the paper's seconds (``timer_unit = "paper_sec
 a4 = 0.05 per frame a tracked target lost 1.25 of interest a second at 25 frames/s (0.04 in
 the paper), and the head left every walker of ``vtest.avi`` for a new one after 2-4 s.
 ``identity``: ``25fps`` with the identity rules of :mod:`tracker.identity` (association by
-overlap, fragments within 10 px, a 4 s memory of lost targets): one object keeps its id
+overlap, the merge guard, fragments within 10 px, a 4 s memory of lost targets): one object
+keeps its id
 where it is lost and found again, and a top-down attend request holds while its target is
 lost; not the default yet (over ``vtest.avi`` it reorients 6.0 times a minute against the
-defaults' 4.5, and scenario B still gets 5.5 ids a minute; see that module for what it
+defaults' 4.5, and scenario B still gets 5.0 ids a minute; see that module for what it
 measured).
 """
 
@@ -275,6 +277,15 @@ class Params:
         None,
         None,
         "A segment over the tracked target's predicted box continues it when eq. 5 finds none",
+    )
+    merge_guard: bool = param(
+        False,
+        "correspondence",
+        "",
+        None,
+        None,
+        "The tracked target does not take, by overlap, a segment it merged into with another "
+        "target as large (tracker.identity)",
     )
     overlap_association: bool = param(
         False,

@@ -32,3 +32,12 @@ def shown_frame(page, camera: str = "dominant") -> int | None:
     from app.display import FRAME_CODE_JS
 
     return page.evaluate(FRAME_CODE_JS, f"otelo-{camera}")
+
+
+def close_notifications(page) -> None:  # noqa: ANN001
+    """Close the console's notifications (they cover the images in screenshots)."""
+    for btn in page.locator(".mantine-Notification-closeButton").all():
+        try:
+            btn.click(timeout=1000)
+        except Exception:  # noqa: BLE001 - notification gone already
+            pass

@@ -18,7 +18,7 @@ from playwright.sync_api import Page, sync_playwright
 
 from app.server import start_servers
 from app.session import Session
-from tests.chromium import ARGS, ARTIFACTS, CHROMIUM, shown_frame, wait_for
+from tests.chromium import ARGS, ARTIFACTS, CHROMIUM, close_notifications, shown_frame, wait_for
 
 _wait = wait_for
 
@@ -51,11 +51,7 @@ def page(servers, browser) -> Page:
     for cam in ("dominant", "nondominant"):  # both images, decoded (a cold start is slow)
         pg.wait_for_selector(f"#otelo-{cam}", timeout=60_000)
         assert wait_for(lambda c=cam: shown_frame(pg, c) is not None, timeout=60), cam
-    for btn in pg.locator(".mantine-Notification-closeButton").all():
-        try:
-            btn.click(timeout=1000)
-        except Exception:  # noqa: BLE001 - notification gone already
-            pass
+    close_notifications(pg)
     return pg
 
 

@@ -20,7 +20,7 @@ from playwright.sync_api import sync_playwright
 
 from app.server import start_servers
 from app.session import Session
-from tests.chromium import ARGS, ARTIFACTS, CHROMIUM, shown_frame, wait_for
+from tests.chromium import ARGS, ARTIFACTS, CHROMIUM, close_notifications, shown_frame, wait_for
 
 ATTEND_AT_S = 2.04
 HOLD_S = 30.0
@@ -40,14 +40,6 @@ def console(tmp_path_factory):
     handle.console.frame_code = True  # the frame number, machine-readable, in the images
     yield handle
     handle.stop()
-
-
-def _close_notifications(page) -> None:  # noqa: ANN001
-    for btn in page.locator(".mantine-Notification-closeButton").all():
-        try:
-            btn.click(timeout=1000)
-        except Exception:  # noqa: BLE001 - notification gone already
-            pass
 
 
 def _result(api: httpx.Client) -> dict:
@@ -76,7 +68,7 @@ def test_a_clicked_target_keeps_the_attention_for_30_s(console) -> None:
             page.goto(console.console_url)
             page.wait_for_selector("#otelo-dominant", timeout=60_000)
             assert wait_for(lambda: shown_frame(page, "dominant") is not None, timeout=60)
-            _close_notifications(page)
+            close_notifications(page)
             api.post("/api/control/pause")
             res = _step_to(api, ATTEND_AT_S)
             frame = res["frame"]
@@ -94,7 +86,7 @@ def test_a_clicked_target_keeps_the_attention_for_30_s(console) -> None:
             api.post("/api/control/resume")
             done = wait_for(lambda: _result(api).get("t", 0.0) >= clicked_t + HOLD_S, 120, 0.5)
             assert done, "the scenario did not run 30 s in 2 minutes"
-            _close_notifications(page)
+            close_notifications(page)
             page.screenshot(path=str(ARTIFACTS / "console-attend-30s.png"))
             # the console's run table says how the request went, in words
             page.get_by_role("tab", name="Metrics").click()

@@ -13,7 +13,7 @@ from playwright.sync_api import Page, sync_playwright
 from app.headless import run_scenario
 from app.server import start_servers
 from app.session import Session
-from tests.chromium import ARGS, CHROMIUM, wait_for
+from tests.chromium import ARGS, CHROMIUM, close_notifications, wait_for
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -40,11 +40,7 @@ def setup(tmp_path_factory):
         page.goto(handle.console_url)
         page.wait_for_selector("#otelo-dominant", timeout=120_000)
         session.pause()  # nor live frames: the tab and the API are what is tested
-        for btn in page.locator(".mantine-Notification-closeButton").all():
-            try:
-                btn.click(timeout=1000)
-            except Exception:  # noqa: BLE001 - notification gone already
-                pass
+        close_notifications(page)
         yield handle, page
         browser.close()
     handle.stop()

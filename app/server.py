@@ -69,6 +69,9 @@ class ServerHandle:
         return f"http://{browser_host(self.host)}:{self.api_port}"
 
     def stop(self) -> None:
+        from app.tune.service import close_tuner
+
+        close_tuner(self.session)  # a running study's trials are killed, not waited for
         self.api_server.should_exit = True
         self.api_thread.join(5.0)
         try:

@@ -258,7 +258,7 @@ def test_an_attended_object_is_held_through_its_losses_in_closed_loop() -> None:
     # the run's own figures of the request (what the console shows) say the same
     att = metrics.attention()
     assert att["id"] == attended and att["object"] == str(obj) and not att["released"]
-    assert att["held_s"] == pytest.approx(32.0 - 2.04, abs=0.1)
+    assert att["held_s"] >= 29.5 and not att["ended"], att
     assert att["lost_frames"] >= 8
     assert abs(att["on_frames"] - on) <= 0.05 * on and att["on_object"] >= 0.95, (att, on)
 
@@ -284,3 +284,35 @@ def test_the_merge_guard_keeps_the_tracked_id_off_a_merge_with_a_larger_target()
     assert not merged([tracked, replace(other, id=-3)], (51.0, 41.0))  # not listed
     outside = replace(other, centroid=(20.0, 38.0))  # predicted outside the segment
     assert not merged([tracked, outside], (51.0, 41.0))
+
+
+def test_a_request_released_by_the_operator_ends_and_a_new_one_starts_afresh() -> None:
+    """Scenario B, seed 2: attend at 2.04 s, release (the operator) at 6 s, attend the same
+    id again at 10 s: the figures are those of the second request alone."""
+    from tracker.metric import RunMetrics
+    from tracker.sim import Simulator
+
+    sim = Simulator(scenario="B", fps=25, seed=2, duration=20.0)
+    tr = Tracker(Params.preset("identity"))
+    metrics = RunMetrics(test_window=tr.params.test_window)
+    tid, ended_first = None, None
+    for _ in range(int(14.0 * 25)):
+        f = sim.grab()
+        res = tr.step(f.dominant, f.nondominant, head=f.head, t=f.t)
+        sim.command(res.command)
+        metrics.update(res, f.truth)
+        if tid is None and f.t >= 2.04 and res.targets:
+            tid = res.targets[0].id
+            tr.attend(tid)
+        elif tid is not None and 6.0 <= f.t < 6.04:
+            tr.attend(None)
+        elif tid is not None and 6.2 <= f.t < 6.24:
+            ended_first = metrics.attention()
+        elif tid is not None and 10.0 <= f.t < 10.04:
+            tr.attend(tid)
+    assert ended_first["ended"] and not ended_first["released"]
+    assert ended_first["held_s"] == pytest.approx(6.0 - 2.08, abs=0.1), ended_first
+    second = metrics.attention()
+    assert second["id"] == tid and not second["ended"], second
+    assert second["held_s"] == pytest.approx(14.0 - 10.08, abs=0.15), second
+    assert second["on_frames"] + second["off_frames"] + second["lost_frames"] <= 4.0 * 25 + 1

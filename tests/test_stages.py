@@ -716,8 +716,9 @@ def test_normalised_correlation_hand_computed():
 
 def test_correlation_surface_is_eqs_6_9_at_every_position():
     """The compiled surface of the registration search is eq. 6-9's correlation of the
-    pattern with each window (and agrees with OpenCV's TM_CCOEFF_NORMED, which it replaced
-    for speed), with OpenCV's conventions for a flat pattern (1) and a flat window (0)."""
+    pattern with each window, with OpenCV's conventions for a flat pattern (1) and a flat
+    window (0); on high-contrast noise it agrees with OpenCV's TM_CCOEFF_NORMED (which it
+    replaced for speed) to 1e-5 (OpenCV's float32 sums err more on low-contrast windows)."""
     from tracker.registration import _ccoeff_normed
 
     rng = np.random.default_rng(23)

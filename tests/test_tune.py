@@ -170,6 +170,41 @@ def test_same_trials_serially_and_on_two_workers(recs, tmp_path, kind) -> None:
     assert [r["recording"] for r in parallel[1].recordings] == ["b1", "b2"]
 
 
+def test_process_executor_cancel_kills_running_trials_and_a_failed_start_does_not_hang() -> None:
+    import threading
+    from concurrent.futures.process import BrokenProcessPool
+
+    ex = ProcessExecutor(2)
+    got: list = []
+
+    def run() -> None:
+        try:
+            ex.map(time.sleep, [(30.0,), (30.0,), (30.0,)])
+        except BaseException as exc:  # noqa: BLE001 - what map raised is the result
+            got.append(exc)
+
+    worker = threading.Thread(target=run)
+    worker.start()
+    time.sleep(3.0)  # both processes started and sleeping
+    t0 = time.monotonic()
+    ex.cancel()
+    worker.join(20.0)
+    assert not worker.is_alive() and time.monotonic() - t0 < 15.0
+    assert got and isinstance(got[0], BrokenProcessPool), got
+    ex.close()  # nothing left: returns at once
+    # a warm-up that fails in the workers: warm_up raises, and close() does not wait forever
+    bad = ProcessExecutor(2)
+    t0 = time.monotonic()
+    with pytest.raises(BrokenProcessPool):
+        bad.warm_up(_fail)
+    bad.close()
+    assert time.monotonic() - t0 < 30.0
+
+
+def _fail() -> None:
+    raise RuntimeError("warm-up failed")
+
+
 _WARMED: list[int] = []
 
 

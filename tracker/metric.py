@@ -25,9 +25,13 @@ Decisions beyond SPEC.md section 9:
 - A registration is correct when ``|d - d_true| <= 1`` px at the target's centroid.
 - ``attention`` follows the latest top-down request (:meth:`tracker.Tracker.attend`): its
   object is the one its target lay on when first seen after the request; ``held_s`` runs
-  from the request's first frame to its last; each processed frame of the request is
-  ``lost`` (its target not seen), else ``on`` or ``off`` as the tracked target lies on that
-  object or not; ``released`` whether the tracker let it go (its target lost too long).
+  from the request's first processed frame with truth (the frame after the click) to its
+  last; a processed frame of the request is ``lost`` when its target is not seen, else
+  ``on`` or ``off`` as the tracked target lies on that object or not (a frame with nothing
+  tracked, or before the object is known, counts in none); ``released`` whether the tracker
+  let it go (its target lost too long), ``ended`` whether it no longer stands (released by
+  the tracker or the operator, or replaced); a request for the same id after it ended is a
+  new one.
 """
 
 from __future__ import annotations
@@ -173,8 +177,8 @@ class RunMetrics:
         self.last_t = res.t
         for k, v in res.stage_ms.items():
             self.stage_total[k] = self.stage_total.get(k, 0.0) + v
+        self._end_request(res)
         if not res.processed:
-            self._note_release(res)
             return
         self.processed += 1
         w, h = res.image_size
@@ -237,11 +241,10 @@ class RunMetrics:
 
     def _follow_request(self, res: FrameResult, owners: dict[int, int | None], truth) -> None:  # noqa: ANN001
         """Add a frame to the latest top-down request (module docstring)."""
-        self._note_release(res)
         req = self.request
         if res.attended_id is None:
             return
-        if req is None or req["id"] != res.attended_id or req["released"]:
+        if req is None or req["id"] != res.attended_id or req["ended"]:
             req = self.request = {
                 "id": res.attended_id,
                 "object": None,
@@ -251,6 +254,7 @@ class RunMetrics:
                 "off": 0,
                 "lost": 0,
                 "released": False,
+                "ended": False,
             }
         req["last_t"] = res.t
         if req["object"] is None:
@@ -261,10 +265,16 @@ class RunMetrics:
             hit = self._object_of(owners.get(res.tracked.id), truth) == req["object"]
             req["on" if hit else "off"] += 1
 
-    def _note_release(self, res: FrameResult) -> None:
+    def _end_request(self, res: FrameResult) -> None:
+        """The latest request ends when the tracker releases it (``released``) or it no
+        longer stands (the operator released it, or asked for another target)."""
         req = self.request
-        if req is not None and res.released_id is not None and req["id"] == res.released_id:
-            req["released"] = True
+        if req is None or req["ended"]:
+            return
+        if res.released_id == req["id"]:
+            req["released"] = req["ended"] = True
+        elif res.attended_id != req["id"]:
+            req["ended"] = True
 
     def attention(self) -> dict[str, Any] | None:
         """The latest top-down request's figures (module docstring), None if none came."""
@@ -281,6 +291,7 @@ class RunMetrics:
             "off_frames": req["off"],
             "lost_frames": req["lost"],
             "released": req["released"],
+            "ended": req["ended"],
         }
 
     def _count_objects(self, res: FrameResult, owners: dict[int, int | None], truth) -> None:  # noqa: ANN001

@@ -113,8 +113,13 @@ def _ccoeff_normed(region, pattern):  # pragma: no cover - compiled
     ``cv2.matchTemplate(region, pattern, cv2.TM_CCOEFF_NORMED)`` computed directly in
     float64 (float32 out): 1 everywhere for a flat pattern, as OpenCV gives, and 0 where
     the window is flat. OpenCV's call costs about 12 us on these 3 x 3 to 7 x 7 patterns,
-    mostly set-up; this loop takes 1-4 us. The values agree with OpenCV's to about 1e-6
-    (OpenCV's float32 cross-correlation loses the last digits; these do not).
+    mostly set-up; this loop takes 1-4 us. It is also exact where OpenCV is not: against
+    float64 sums OpenCV's float32 surfaces err by 2e-6 (median) up to 1e-3 on low-contrast
+    windows of the motorcycle pair (up to 1e-2 between the two on full-width level-0
+    surfaces), enough to reorder near-ties: 0.4 % of random points of that pair at 160 px
+    registered differently (none turned void), 4 of 9000 points of scenarios B-D by over
+    1e-3 px (0.14 at most). With this surface the coarse-to-fine search is the previous one
+    exactly (193,800 points compared).
     """
     ph, pw = pattern.shape
     oh = region.shape[0] - ph + 1

@@ -5,7 +5,7 @@ Tuning tab and ``/api/tune``.
 - :mod:`app.tune.recordings`: how a recording is re-run (closed or open loop);
 - :mod:`app.tune.objective`: the parts a trial scores, the objectives;
 - :mod:`app.tune.trial`: one recording under one set (what a worker runs);
-- :mod:`app.tune.executor`: serial or Dask;
+- :mod:`app.tune.executor`: serial, local processes or Dask;
 - :mod:`app.tune.study`: Optuna's ask/tell, the study file, determinism;
 - :mod:`app.tune.plots`: the figures;
 - :mod:`app.tune.cli`: ``otelo tune``;

@@ -1,4 +1,4 @@
-"""``otelo tune``: tune the attention function on recordings (Optuna, on Dask).
+"""``otelo tune``: tune the attention function on recordings (Optuna; local processes or Dask).
 
 ::
 
@@ -25,7 +25,9 @@ __all__ = ["add_parser"]
 
 def add_parser(sub: Any) -> None:
     """``otelo tune`` on the command line's subparsers."""
-    t = sub.add_parser("tune", help="tune the attention function on recordings (Optuna, Dask)")
+    t = sub.add_parser(
+        "tune", help="tune the attention function on recordings (Optuna, processes or Dask)"
+    )
     t.add_argument("recordings", nargs="+", metavar="REC.mcap", help="train recordings")
     t.add_argument(
         "--space",
@@ -41,7 +43,7 @@ def add_parser(sub: Any) -> None:
     )
     t.add_argument("--holdout", nargs="*", default=[], metavar="REC.mcap")
     t.add_argument("--study", default=None, help="study file (journal; .db: SQLite)")
-    t.add_argument("--workers", type=int, default=None, help="local Dask workers (default cores)")
+    t.add_argument("--workers", type=int, default=None, help="worker processes (default cores)")
     t.add_argument(
         "--scheduler",
         default=None,

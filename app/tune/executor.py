@@ -54,6 +54,8 @@ class Executor(Protocol):
 
     def close(self) -> None: ...
 
+    def cancel(self) -> None: ...
+
 
 class SerialExecutor:
     """Every task in this process, one after the other."""
@@ -71,6 +73,9 @@ class SerialExecutor:
 
     def close(self) -> None:
         """Nothing to release."""
+
+    def cancel(self) -> None:
+        """Nothing runs elsewhere: a study stops after its current task."""
 
 
 class ProcessExecutor:
@@ -92,13 +97,18 @@ class ProcessExecutor:
         if self._pool is None:
             ctx = multiprocessing.get_context("spawn")
             barrier = ctx.Barrier(self.workers)
-            self._pool = ProcessPoolExecutor(
+            pool = ProcessPoolExecutor(
                 self.workers, mp_context=ctx, initializer=_ready, initargs=(fn, barrier)
             )
-            # one task per process: none is idle before all have started (and passed the
-            # barrier), so every process is spawned
-            for f in [self._pool.submit(_nothing) for _ in range(self.workers)]:
-                f.result()
+            try:
+                # one task per process: none is idle before all have started (and passed
+                # the barrier), so every process is spawned
+                for f in [pool.submit(_nothing) for _ in range(self.workers)]:
+                    f.result()
+            except BaseException:
+                _terminate(pool)
+                raise
+            self._pool = pool
         return self._pool
 
     def map(
@@ -124,12 +134,32 @@ class ProcessExecutor:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
+    def cancel(self) -> None:
+        """Stop now: queued tasks are dropped and running ones killed (a waiting
+        :meth:`map` raises)."""
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            _terminate(pool)
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Drop a pool's queued tasks and kill its processes."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        p.terminate()
+
+
+_START_TIMEOUT_S = 300.0
+"""How long a worker waits at the start barrier for the others (their imports and
+warm-up) before giving up: a process that never starts must not hang the rest."""
+
 
 def _ready(fn: Callable[[], Any] | None, barrier: Any) -> None:
     """A worker process's start: ``fn()``, then wait for every other one."""
     if fn is not None:
         fn()
-    barrier.wait()
+    barrier.wait(_START_TIMEOUT_S)
 
 
 def _nothing() -> None:
@@ -195,6 +225,10 @@ class DaskExecutor:
     def warm_up(self, fn: Callable[[], Any]) -> None:
         """``fn()`` once on every worker."""
         self.client.run(fn)
+
+    def cancel(self) -> None:
+        """Cancel every task of the cluster this client submitted."""
+        self.client.cancel(list(self.client.futures.values()), force=True)
 
     def close(self) -> None:
         self.client.close()

@@ -1,7 +1,7 @@
 """Studies in the background of a live session, for the console's Tuning tab and ``/api/tune``.
 
 One :class:`Tuner` per session (:func:`tuner_of`). :meth:`Tuner.start` runs a study in a
-thread (serially, or on a Dask ``LocalCluster`` of ``workers`` processes, so that the live
+thread (serially, or on ``workers`` local processes, so that the live
 tracker keeps its core), in a study file under ``<recordings folder>/studies/``; every
 finished trial is kept on the :class:`TuneJob` and emitted as a ``tune`` event of the
 session (``/api/events``), with the job's state. :meth:`Tuner.apply` makes a trial's set the
@@ -24,7 +24,7 @@ from .executor import Executor, make_executor
 from .space import SearchSpace, SpaceError
 from .study import StudyConfig, StudyError, TrialRecord, best_of, run_study
 
-__all__ = ["TuneJob", "Tuner", "tuner_of"]
+__all__ = ["TuneJob", "Tuner", "tuner_of", "close_tuner"]
 
 _TUNERS: weakref.WeakKeyDictionary[Session, Tuner] = weakref.WeakKeyDictionary()
 _LOCK = threading.Lock()
@@ -76,6 +76,7 @@ class Tuner:
         self.jobs: dict[int, TuneJob] = {}
         self._ids = itertools.count(1)
         self._lock = threading.Lock()
+        self._running: dict[int, Executor] = {}
 
     def _emit(self, job: TuneJob) -> None:
         # the session's event bus: /api/events and the console both listen to it
@@ -139,6 +140,7 @@ class Tuner:
         executor: Executor | None = None
         try:
             executor = make_executor(workers, None)
+            self._running[job.id] = executor
 
             def on_trial(rec: TrialRecord) -> None:
                 job.trials.append(rec)
@@ -149,8 +151,12 @@ class Tuner:
             )
             job.state = "stopped" if job.stop.is_set() else "done"
         except Exception as exc:  # noqa: BLE001 - the job reports it, the console stays up
-            job.state, job.error = "failed", str(exc)
+            if job.stop.is_set():  # cancelled (close)
+                job.state = "stopped"
+            else:
+                job.state, job.error = "failed", str(exc)
         finally:
+            self._running.pop(job.id, None)
             if executor is not None:
                 executor.close()
         self._emit(job)
@@ -167,6 +173,13 @@ class Tuner:
         job = self.job(job_id)
         job.stop.set()
         return job
+
+    def close(self) -> None:
+        """Stop every running study now, its running trials killed (the session ends: its
+        process must not wait for a batch). Finished trials stay in the study file."""
+        for job_id, executor in list(self._running.items()):
+            self.jobs[job_id].stop.set()
+            executor.cancel()
 
     def trial_values(self, job_id: int, trial: int | None) -> dict[str, Any]:
         """The values of trial ``trial`` of a job (None: its best)."""
@@ -193,3 +206,11 @@ class Tuner:
         path = PresetStore(self.session.presets_dir).save(name, params)
         self.session._emit("presets", self.session.list_presets())  # noqa: SLF001
         return str(path)
+
+
+def close_tuner(session: Session) -> None:
+    """:meth:`Tuner.close` of the session's tuner, if it has one."""
+    with _LOCK:
+        tuner = _TUNERS.get(session)
+    if tuner is not None:
+        tuner.close()

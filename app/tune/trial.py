@@ -1,7 +1,8 @@
 """One trial's work: a recording re-run under a candidate set, scored; the trial's score.
 
-:func:`evaluate` is what a Dask worker runs (plain data in and out, no clock, no shared
-state): the same recording and values give the same parts on any worker, in any order.
+:func:`evaluate` is what a worker process (local or Dask) runs (plain data in and out, no
+clock, no shared state): the same recording and values give the same parts on any worker, in
+any order.
 
 A trial runs on one core: OpenCV's thread pool is set to one thread while it runs
 (:func:`one_thread`). With its default pool (a thread per core) one worker already spread

@@ -171,7 +171,7 @@ def metrics_html(rep: dict[str, Any], top: int = 8) -> str:
         ]
         att = truth.get("attention")
         if att:
-            state = "released" if att["released"] else "holding"
+            state = "lost, released" if att["released"] else "ended" if att["ended"] else "holding"
             run.append(
                 (
                     f"truth: attention to {att['id']} ({att['object'] or '?'})",

@@ -40,6 +40,7 @@ TRUTH_KEYS = {
     "ids_per_object_per_min",
     "false_ids",
     "spurious_reorientations",
+    "attention",
 }
 STAGES = {"static_search", "segmentation", "velocity", "registration", "attention", "fixation"}
 
@@ -53,6 +54,7 @@ def test_run_writes_the_report(tmp_path, capsys) -> None:
     assert rep["duration_s"] == 199 / 25
     assert set(rep["stage_ms"]) == STAGES
     assert TRUTH_KEYS == set(rep["truth"])
+    assert rep["truth"]["attention"] is None  # no top-down request in a headless run
     assert rep["targets"] and TARGET_KEYS == set(rep["targets"][0])
     best = rep["targets"][0]
     assert best["tracked_frames"] > 100

@@ -330,3 +330,15 @@ def test_api_refuses_bad_studies(recs, tmp_path) -> None:
     assert r.status_code == 404 and r.json()["detail"][0]["field"] == "recordings"
     assert client.get("/api/tune/7").status_code == 404
     assert client.get("/api/tune").json() == {"studies": []}
+
+
+def test_a_new_console_study_never_overwrites_an_earlier_sessions_file(tmp_path) -> None:
+    """Study ids restart with each console session; their files must not (a restart used to
+    delete ``study-1.journal`` and its finished trials)."""
+    from app.tune.service import _new_study_file
+
+    (tmp_path / "study-1.journal").write_text("earlier session")
+    (tmp_path / "study-1-2.journal").write_text("and the one after")
+    assert _new_study_file(tmp_path, 1) == tmp_path / "study-1-3.journal"
+    assert _new_study_file(tmp_path, 2) == tmp_path / "study-2.journal"
+    assert (tmp_path / "study-1.journal").read_text() == "earlier session"

@@ -120,9 +120,8 @@ class Tuner:
         with self._lock:
             job_id = next(self._ids)
         folder = Path(self.session.recordings_dir) / "studies"
-        job = TuneJob(job_id, cfg, str(folder / f"study-{job_id}.journal"), list(recordings))
         folder.mkdir(parents=True, exist_ok=True)
-        Path(job.study_path).unlink(missing_ok=True)
+        job = TuneJob(job_id, cfg, str(_new_study_file(folder, job_id)), list(recordings))
         self.jobs[job_id] = job
         threading.Thread(
             target=self._run, args=(job, workers), name=f"otelo-tune-{job_id}", daemon=True
@@ -175,8 +174,9 @@ class Tuner:
         return job
 
     def close(self) -> None:
-        """Stop every running study now, its running trials killed (the session ends: its
-        process must not wait for a batch). Finished trials stay in the study file."""
+        """Stop every running study now (the session ends): on local processes its running
+        trials are killed; a serial study (one worker) stops after the trial it is running.
+        Finished trials stay in the study file."""
         for job_id, executor in list(self._running.items()):
             self.jobs[job_id].stop.set()
             executor.cancel()
@@ -214,3 +214,14 @@ def close_tuner(session: Session) -> None:
         tuner = _TUNERS.get(session)
     if tuner is not None:
         tuner.close()
+
+
+def _new_study_file(folder: Path, job_id: int) -> Path:
+    """A study file of ``folder`` that does not exist yet: ``study-<id>.journal``, or with
+    ``-2``, ``-3``... (a study of an earlier session keeps its file)."""
+    path = folder / f"study-{job_id}.journal"
+    k = 2
+    while path.exists():
+        path = folder / f"study-{job_id}-{k}.journal"
+        k += 1
+    return path

@@ -32,7 +32,9 @@ class TunePanel:
         self.job_id: int | None = None
         gui.add_markdown(
             "Re-runs recordings under candidate weights (Optuna TPE) and scores them: closed "
-            "loop on simulated recordings, open loop on real ones (`otelo tune`)."
+            "loop on recordings of `otelo run --record` (the simulator again, scored by its "
+            "truth), open loop on the others, this console's included (the recorded images; "
+            "weights that do not change what is tracked score the same). See `otelo tune`."
         )
         self.dd_add = gui.add_dropdown("recording", (NONE,), initial_value=NONE)
         self.btn_add = gui.add_button("Add recording")

@@ -417,7 +417,11 @@ _PLOT_PANELS_JS = """() => {
         entries: Array.from(c.root?.querySelectorAll('.u-legend .u-series') || [])
           .map(e => e.textContent.trim()).filter(t => t),
         x: c.axes[0]?.label || '', y: c.axes[1]?.label || '',
-        strokes: c.series.slice(2, -1).map(s => s._stroke || s.stroke).map(String),
+        // a series not drawn yet has no _stroke, and uPlot keeps its colour as a function
+        strokes: c.series.slice(2, -1)
+          .map((s, i) => s._stroke
+            || (typeof s.stroke === 'function' ? s.stroke(c, i + 2) : s.stroke))
+          .map(String),
         widths: c.series.slice(2, -1).map(s => s.width),
       }))
       .filter(p => /^[a-f]\\) /.test(p.title));

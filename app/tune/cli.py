@@ -41,7 +41,13 @@ def add_parser(sub: Any) -> None:
         default="composite",
         help="what to maximise (app.tune.objective; default %(default)s)",
     )
-    t.add_argument("--holdout", nargs="*", default=[], metavar="REC.mcap")
+    t.add_argument(
+        "--holdout",
+        nargs="*",
+        default=[],
+        metavar="REC.mcap",
+        help="recordings the best set and the paper's are scored on at the end, never tuned on",
+    )
     t.add_argument("--study", default=None, help="study file (journal; .db: SQLite)")
     t.add_argument("--workers", type=int, default=None, help="worker processes (default cores)")
     t.add_argument(

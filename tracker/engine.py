@@ -257,12 +257,17 @@ class Tracker:
         for i, e in enumerate(prev_entries):
             if i != a and (not listed(e.id) or e.npix < prev_entries[a].npix):
                 continue
-            px, py = carried(e.centroid, self._rotation(e.head, head, w, h))
-            vx, vy = e.slip_velocity()
-            qx, qy = px + vx * (t - e.t), py + vy * (t - e.t)
+            qx, qy = self._predicted_centroid(e, e.head, head, t, w, h)
             if i == a or (rect[0] <= qx <= rect[2] and rect[1] <= qy <= rect[3]):
                 gaps[i] = math.hypot(point[0] - qx, point[1] - qy)
         return any(g < gaps[a] for i, g in gaps.items() if i != a)
+
+    def _predicted_centroid(self, e: Entry, seen_from, head, t, w, h) -> tuple[float, float]:
+        """``e``'s centroid in the present image: carried by the head's rotation from
+        ``seen_from`` to ``head``, then moved by its own (slip) velocity since it was seen."""
+        px, py = carried(e.centroid, self._rotation(seen_from, head, w, h))
+        vx, vy = e.slip_velocity()
+        return (px + vx * (t - e.t), py + vy * (t - e.t))
 
     def _associate_by_overlap(self, prev_entries, partner, m, seg, head, t, w, h) -> None:
         """Continue every entry that eq. 5 left without a partner by the free segment over
@@ -603,9 +608,7 @@ class Tracker:
                         tilt=e.head.tilt + e.head.tilt_vel * dt,
                         verg_dom=e.head.verg_dom + e.head.verg_dom_vel * dt,
                     )
-                px, py = carried(e.centroid, self._rotation(seen_from, head, w, h))
-                vx, vy = e.slip_velocity()
-                return (px + vx * dt, py + vy * dt)
+                return self._predicted_centroid(e, seen_from, head, t, w, h)
 
             i = reidentify(
                 st.lost,

@@ -140,6 +140,21 @@ TARGET_FIELDS = tuple(TargetStats(id=0).to_dict())
 
 
 @dataclass
+class Request:
+    """The frames of one top-down request so far (:meth:`RunMetrics.attention`)."""
+
+    id: int
+    first_t: float
+    last_t: float
+    object: str | None = None
+    on: int = 0
+    off: int = 0
+    lost: int = 0
+    released: bool = False
+    ended: bool = False
+
+
+@dataclass
 class RunMetrics:
     """Accumulates a run's figures frame by frame (the rows of Tables 1-6).
 
@@ -167,7 +182,7 @@ class RunMetrics:
     _tracked_on: dict[int, str] = field(default_factory=dict)
     _prev_object: str | None = None
     _last_part: int | None = None
-    request: dict[str, Any] | None = None
+    request: Request | None = None
 
     def update(self, res: FrameResult, truth: TruthLike | None = None) -> None:
         """Add one frame."""
@@ -240,58 +255,51 @@ class RunMetrics:
             self._prev_object = obj
 
     def _follow_request(self, res: FrameResult, owners: dict[int, int | None], truth) -> None:  # noqa: ANN001
-        """Add a frame to the latest top-down request (module docstring)."""
-        req = self.request
+        """Add a frame to the latest top-down request (module docstring); a new request
+        once the last one ended (:meth:`_end_request` ran on this frame already)."""
         if res.attended_id is None:
             return
-        if req is None or req["id"] != res.attended_id or req["ended"]:
-            req = self.request = {
-                "id": res.attended_id,
-                "object": None,
-                "first_t": res.t,
-                "last_t": res.t,
-                "on": 0,
-                "off": 0,
-                "lost": 0,
-                "released": False,
-                "ended": False,
-            }
-        req["last_t"] = res.t
-        if req["object"] is None:
-            req["object"] = self._object_of(owners.get(res.attended_id), truth)
+        req = self.request
+        if req is None or req.ended:
+            req = self.request = Request(res.attended_id, res.t, res.t)
+        req.last_t = res.t
+        if req.object is None:
+            req.object = self._object_of(owners.get(res.attended_id), truth)
         if res.attended_lost_s is not None:
-            req["lost"] += 1
-        elif req["object"] is not None and res.tracked is not None:
-            hit = self._object_of(owners.get(res.tracked.id), truth) == req["object"]
-            req["on" if hit else "off"] += 1
+            req.lost += 1
+        elif req.object is not None and res.tracked is not None:
+            if self._object_of(owners.get(res.tracked.id), truth) == req.object:
+                req.on += 1
+            else:
+                req.off += 1
 
     def _end_request(self, res: FrameResult) -> None:
         """The latest request ends when the tracker releases it (``released``) or it no
         longer stands (the operator released it, or asked for another target)."""
         req = self.request
-        if req is None or req["ended"]:
+        if req is None or req.ended:
             return
-        if res.released_id == req["id"]:
-            req["released"] = req["ended"] = True
-        elif res.attended_id != req["id"]:
-            req["ended"] = True
+        if res.released_id == req.id:
+            req.released = req.ended = True
+        elif res.attended_id != req.id:
+            req.ended = True
 
     def attention(self) -> dict[str, Any] | None:
         """The latest top-down request's figures (module docstring), None if none came."""
         req = self.request
         if req is None:
             return None
-        seen = req["on"] + req["off"]
+        seen = req.on + req.off
         return {
-            "id": req["id"],
-            "object": req["object"],
-            "held_s": float(req["last_t"] - req["first_t"]),
-            "on_object": req["on"] / seen if seen else None,
-            "on_frames": req["on"],
-            "off_frames": req["off"],
-            "lost_frames": req["lost"],
-            "released": req["released"],
-            "ended": req["ended"],
+            "id": req.id,
+            "object": req.object,
+            "held_s": float(req.last_t - req.first_t),
+            "on_object": req.on / seen if seen else None,
+            "on_frames": req.on,
+            "off_frames": req.off,
+            "lost_frames": req.lost,
+            "released": req.released,
+            "ended": req.ended,
         }
 
     def _count_objects(self, res: FrameResult, owners: dict[int, int | None], truth) -> None:  # noqa: ANN001

@@ -5,9 +5,10 @@ engine is paused and stepped to 2.04 s of the scenario (the closed-loop test of
 ``tests/test_identity.py`` attends there too), the first target of that held frame is
 clicked on the displayed image, the engine resumes, and after 30 s of the scenario the
 console's own truth figures (``/api/metrics``, ``truth.attention``) say on which object the
-head spent the request. (With seeds 1 and 3 the request is released near 10 s, when its
-target fades from the difference for longer than the list holds it: the hold is as long as
-the losses are short; ``preset identity``'s memory carries them to 13.6-13.7 s.)
+head spent the request. A well pursued target fades from the difference and is lost; the
+attended one is remembered (``attend_memory_s``) and re-identified where the head's pursuit
+carried it. (Run without the browser, the same request holds 30 s with seeds 1-8; with seed 8
+the tracked id moves to the other object when it passes over the attended one.)
 """
 
 from __future__ import annotations

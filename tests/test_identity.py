@@ -103,13 +103,31 @@ def test_an_attend_request_holds_while_its_target_is_lost(params: Params) -> Non
 
 
 def test_an_attend_request_is_released_when_lost_longer_than_the_memory(params: Params) -> None:
-    results = _attend_run(params.replace(memory_s=1.0))
+    results = _attend_run(params.replace(memory_s=1.0, attend_memory_s=1.0))
     tid = results[0].attended_id
     released = [r for r in results if r.released_id is not None]
     assert [r.released_id for r in released] == [tid]
     # released 1 s after the target was last seen
     assert released[0].t == pytest.approx(HIDDEN[0] + 1.0, abs=0.1)
     assert all(r.attended_id is None for r in results if r.t >= released[0].t)
+
+
+def test_the_defaults_remember_an_attended_target_alone() -> None:
+    """The defaults keep no lost target (``memory_s = 0``) but the attended one, for
+    ``attend_memory_s``: the request holds through the 2-s loss and its target comes back
+    with its id on the first frame; with ``attend_memory_s = 0`` it ends with the loss."""
+    defaults = Params.preset("25fps")
+    assert defaults.memory_s == 0.0 and defaults.attend_memory_s == 4.0
+    results = _attend_run(defaults)
+    tid = results[0].attended_id
+    assert tid is not None and all(r.attended_id == tid for r in results)
+    back = [r for r in results if r.t >= HIDDEN[1] and r.targets]
+    assert back[0].t == pytest.approx(HIDDEN[1]) and back[0].selected_id == tid
+    assert [tg.id for tg in back[0].targets] == [tid]
+    forgotten = _attend_run(defaults.replace(attend_memory_s=0.0))
+    released = [r for r in forgotten if r.released_id is not None]
+    assert [r.released_id for r in released] == [tid]
+    assert released[0].t < HIDDEN[0] + 0.5  # within the hold of a lost tracked target
 
 
 def test_inhibition_of_return_hand_computed() -> None:
@@ -225,8 +243,9 @@ def test_an_attended_object_is_held_through_its_losses_in_closed_loop() -> None:
     """Scenario B at 25 fps, seed 2, preset identity: attend to the target at 2.04 s. A well
     pursued target fades from the stabilised difference and is lost; it is re-identified
     where the head's velocity carried it, so the request holds on that object for 30 s.
-    (With seed 1 it is released at 13.6 s, after a loss of over 4 s, ``memory_s``, and with
-    seed 3 at 13.7 s: the hold is as long as the losses are short.)"""
+    (Seeds 1-8: seed 1 is released at 27.8 s, after a loss of over 4 s, ``memory_s``;
+    before the head's rate was the median of three readings and ``reid_speed``, seed 1 was
+    released at 13.6 s and seeds 3-5 at 13.7, 13.5 and 7.0 s.)"""
     from tracker.metric import RunMetrics
     from tracker.sim import Simulator
 

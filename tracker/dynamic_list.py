@@ -75,6 +75,18 @@ class Entry:
     interest: float = 0.0
     missed: int = 0  # frames the tracked target has been held without a partner
     tracked_t: float | None = None  # last time it was the tracked target (inhibition of return)
+    head_rates: list[tuple[float, float]] = field(default_factory=list)  # (tilt, verg_dom) rad/s
+
+    def head_rate(self) -> tuple[float, float]:
+        """The head's ``(tilt, verg_dom)`` velocity (rad/s) over the target's last sightings.
+
+        Median of the last three encoder readings, as :meth:`slip_velocity` takes the median
+        of the pattern velocities: a target is often last seen as a catch-up saccade starts,
+        and that one reading is the saccade's speed, not the pursuit's (the speed the object
+        moves at when the head pursued it, :func:`tracker.identity.pursued_when_lost`).
+        """
+        rates = self.head_rates or [(self.head.tilt_vel, self.head.verg_dom_vel)]
+        return (_median([r[0] for r in rates]), _median([r[1] for r in rates]))
 
     def slip_velocity(self) -> tuple[float, float]:
         """The target's image velocity for head control (px/s, head rotation removed).
@@ -226,6 +238,7 @@ def continued(
         pattern_velocity=pvel,
         pattern_history=[*old.pattern_history[-2:], pvel],
         tracked_t=old.tracked_t,
+        head_rates=[*old.head_rates[-2:], (head.tilt_vel, head.verg_dom_vel)],
     )
 
 
@@ -267,6 +280,7 @@ def started(target_id: int, now: Measured, k: int, t: float, head: HeadState) ->
         history=[(k, now.centroid)],
         last_disparity=None if d is None else d[0],
         last_disparity_vergence=None if d is None else relative_vergence(head),
+        head_rates=[(head.tilt_vel, head.verg_dom_vel)],
     )
 
 
@@ -285,6 +299,12 @@ def held_tracked(state: DynamicList, present: list[Entry], hold_frames: int) -> 
         return None
     old.missed += 1
     return old
+
+
+def _median(values: list[float]) -> float:
+    v = sorted(values)
+    n = len(v)
+    return v[n // 2] if n % 2 else (v[n // 2 - 1] + v[n // 2]) / 2.0
 
 
 def _rnd(v: float) -> float:

@@ -262,6 +262,20 @@ class Tracker:
                 gaps[i] = math.hypot(point[0] - qx, point[1] - qy)
         return any(g < gaps[a] for i, g in gaps.items() if i != a)
 
+    def _expected_centroid(self, e: Entry, head, t, w, h) -> tuple[float, float]:
+        """Where ``e`` lies in the present image: :meth:`_predicted_centroid`, except for a
+        target the head pursued when it was last seen (:func:`pursued_when_lost`): the object
+        went on as the head did, at the head's rate then (:meth:`Entry.head_rate`), and sits
+        where it was seen from there."""
+        seen_from = e.head
+        if pursued_when_lost(e):
+            dt = t - e.t
+            rate = e.head_rate()
+            seen_from = HeadState(
+                tilt=e.head.tilt + rate[0] * dt, verg_dom=e.head.verg_dom + rate[1] * dt
+            )
+        return self._predicted_centroid(e, seen_from, head, t, w, h)
+
     def _predicted_centroid(self, e: Entry, seen_from, head, t, w, h) -> tuple[float, float]:
         """``e``'s centroid in the present image: carried by the head's rotation from
         ``seen_from`` to ``head``, then moved by its own (slip) velocity since it was seen."""
@@ -538,7 +552,7 @@ class Tracker:
         p = self.params
         st = self.state
         prev_entries = st.entries
-        st.lost = forget(st.lost, t, p.memory_s)
+        st.lost = self._forget(st.lost, t)
         entries: list[Entry] = []
         for b, now in enumerate(measured):
             if b in parent:
@@ -567,7 +581,7 @@ class Tracker:
             for a, e in enumerate(prev_entries)
             if a not in taken and e.id not in ids and listed(e.id)
         ]
-        st.lost = forget(remember(st.lost, gone), t, p.memory_s)
+        st.lost = self._forget(remember(st.lost, gone), t)
         far, soon = self._beyond_reach(st.entries, head, w, h)
         if st.tracked_id in far:
             st.tracked_id = None  # released: the head cannot bring it to the centre
@@ -599,32 +613,29 @@ class Tracker:
         p = self.params
         st = self.state
         if st.lost:
-
-            def predict(e: Entry) -> tuple[float, float]:
-                dt = t - e.t
-                seen_from = e.head
-                if pursued_when_lost(e):  # the object went on as the head did: then the
-                    seen_from = HeadState(  # object sits where it was, seen from there
-                        tilt=e.head.tilt + e.head.tilt_vel * dt,
-                        verg_dom=e.head.verg_dom + e.head.verg_dom_vel * dt,
-                    )
-                return self._predicted_centroid(e, seen_from, head, t, w, h)
-
             i = reidentify(
                 st.lost,
                 now,
                 pattern,
-                predict,
+                lambda e: self._expected_centroid(e, head, t, w, h),
                 radius=p.reid_radius,
                 match=p.reid_match,
                 size_ratio=p.reid_size_ratio,
                 disparity=p.reid_disparity,
                 t=t,
+                seen=lambda e: carried(e.centroid, self._rotation(e.head, head, w, h)),
+                speed=p.reid_speed,
             )
             if i is not None:
                 return returned(st.lost.pop(i), started(0, now, k, t, head))
         tid = st.new_id() if p.confirm_occurrences <= 1 else st.new_provisional_id()
         return started(tid, now, k, t, head)
+
+    def _forget(self, lost: list[Entry], t: float) -> list[Entry]:
+        """The lost entries still remembered at ``t`` (``memory_s``; the attended one
+        ``attend_memory_s`` at least, :func:`tracker.identity.forget`)."""
+        p = self.params
+        return forget(lost, t, p.memory_s, keep=self._attend, keep_s=p.attend_memory_s)
 
     def _attend_pending(self, ids: list[int]) -> int | None:
         """The top-down request still standing: its target is present, or lost for less than
@@ -638,7 +649,7 @@ class Tracker:
         """``res`` with the top-down request's state: its id, how long its target has not
         been seen, and a release for a target lost longer than ``memory_s``."""
         st = self.state
-        st.lost = forget(st.lost, res.t, self.params.memory_s)
+        st.lost = self._forget(st.lost, res.t)
         self._attend_pending([e.id for e in st.entries])
         released, self._released = self._released, None
         lost_s = None

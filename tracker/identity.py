@@ -42,11 +42,25 @@ lost entry that (:func:`reidentify`):
 the best pattern match of those first. An entry lost while it was the tracked target
 (:func:`pursued_when_lost`) is predicted where the head's velocity then would have carried
 it (the head pursued it: a well pursued target fades from the stabilised difference and is
-lost while it still moves), and its size is not compared (its last one is a remnant).
+lost while it still moves), and its size is not compared (its last one is a remnant). That
+rate is the median of the head's last three readings while the target was seen
+(:meth:`tracker.dynamic_list.Entry.head_rate`): a pursued target is often lost in a catch-up
+saccade, and the saccade's rate carried such a prediction 50 px off in half a second
+(scenario B, seed 3). So such an entry may also lie up to ``reid_speed`` px/s (75: half the speed
+gate's bound; the simulator's continued pairs move at 25-80 px/s, median) from where it was
+last seen, carried by the rotation alone. Before these two
+rules an attend request on scenario B (``identity``, attended at 2.04 s) was released at 13.7,
+13.5 and 7.0 s with seeds 3-5, while its object was in view under a new id.
 
 The entry comes back with its id, its first frame and
 time (the timer term of eq. 11 goes on counting: a target seen before is not new) and its
 occurrences (the occurrence rule of section 2.5 does not make the head wait for it again).
+
+**Attend memory** (``attend_memory_s``, 4 s; 0 in ``preset paper``). An operator's attend
+request lasts while its target is listed or lost (:meth:`tracker.Tracker.attend`), so with
+``memory_s = 0`` (the defaults) it ended with the target's first loss: on scenario B (25
+frames/s, attended at 2.04 s) within 1.4-22 s with seeds 1-5. The attended target alone is
+remembered at least ``attend_memory_s``, whatever ``memory_s``, and re-identified as above.
 
 **Fragments** (``absorb_fragments``): a new segment touching a continued target is a piece
 of it, no target of its own (:func:`fragments_of`).
@@ -132,9 +146,17 @@ Predict = Callable[[Entry], tuple[float, float]]
 """Where an entry's centroid lies in the present image (rotation and own velocity)."""
 
 
-def forget(lost: list[Entry], t: float, memory_s: float) -> list[Entry]:
-    """The lost entries seen less than ``memory_s`` seconds before ``t``."""
-    return [e for e in lost if t - e.t < memory_s]
+def forget(
+    lost: list[Entry],
+    t: float,
+    memory_s: float,
+    keep: int | None = None,
+    keep_s: float = 0.0,
+) -> list[Entry]:
+    """The lost entries seen less than ``memory_s`` seconds before ``t``; the one with id
+    ``keep`` (an attended target) less than ``max(memory_s, keep_s)``."""
+    longest = max(memory_s, keep_s)
+    return [e for e in lost if t - e.t < (longest if e.id == keep else memory_s)]
 
 
 def overlap_pairs(
@@ -196,18 +218,21 @@ def reidentify(
     size_ratio: float,
     disparity: float,
     t: float,
+    seen: Predict | None = None,
+    speed: float = 0.0,
 ) -> int | None:
     """Index in ``lost`` of the entry that the present target ``now`` is (module
     docstring), or None.
 
     ``pattern`` is the target's R_2 pattern about its centroid (eq. 4), ``predict(e)`` the
-    lost entry's centroid predicted in the present image, ``t`` the present time.
+    lost entry's centroid predicted in the present image, ``t`` the present time;
+    ``seen(e)`` where it was last seen, carried by the head's rotation only, and ``speed``
+    (px/s) how fast a target lost while pursued may have moved from there (module
+    docstring).
     """
     best, best_ssd = None, math.inf
     for i, e in enumerate(lost):
-        px, py = predict(e)
-        travel = math.hypot(*e.slip_velocity()) * max(t - e.t, 0.0)
-        if math.hypot(now.centroid[0] - px, now.centroid[1] - py) > radius + 0.25 * travel:
+        if not _near(e, now.centroid, predict, seen, radius, speed, t):
             continue
         if not pursued_when_lost(e) and not _similar_size(e.npix, now.npix, size_ratio):
             continue
@@ -219,6 +244,27 @@ def reidentify(
         if ssd <= match and ssd < best_ssd:
             best, best_ssd = i, ssd
     return best
+
+
+def _near(
+    e: Entry,
+    c: tuple[float, float],
+    predict: Predict,
+    seen: Predict | None,
+    radius: float,
+    speed: float,
+    t: float,
+) -> bool:
+    """Whether ``c`` lies where the lost entry ``e`` may be now (:func:`reidentify`)."""
+    dt = max(t - e.t, 0.0)
+    px, py = predict(e)
+    travel = math.hypot(*e.slip_velocity()) * dt
+    if math.hypot(c[0] - px, c[1] - py) <= radius + 0.25 * travel:
+        return True
+    if seen is None or speed <= 0.0 or not pursued_when_lost(e):
+        return False
+    sx, sy = seen(e)
+    return math.hypot(c[0] - sx, c[1] - sy) <= radius + speed * dt
 
 
 def pursued_when_lost(e: Entry) -> bool:

@@ -51,6 +51,7 @@ PAPER: dict[str, Any] = {
     "lr_tolerance": 0.0,
     "uniqueness": 0.0,
     "stale_disparity": "paper",
+    "attend_memory_s": 0.0,
 }
 """The fields whose defaults go beyond the paper, at the paper's values."""
 
@@ -340,6 +341,15 @@ class Params:
         "A target without a partner is remembered as lost this long, to be re-identified "
         "(0: deleted at once, the paper)",
     )
+    attend_memory_s: float = param(
+        4.0,
+        "correspondence",
+        "s",
+        0.0,
+        600.0,
+        "An attended target (a top-down request) is remembered as lost at least this long, "
+        "to be re-identified, whatever memory_s (0: memory_s alone; tracker.identity)",
+    )
     reid_radius: float = param(
         12.0,
         "correspondence",
@@ -347,6 +357,15 @@ class Params:
         0.0,
         1000.0,
         "Re-identification: largest distance of a lost target's predicted place",
+    )
+    reid_speed: float = param(
+        75.0,
+        "correspondence",
+        "px/s",
+        0.0,
+        100000.0,
+        "Re-identification of a target lost while pursued: it may also lie this fast from "
+        "where it was last seen (0: only where the head's rate predicts it; tracker.identity)",
     )
     reid_match: float = param(
         0.3,
@@ -643,6 +662,7 @@ class Params:
             fragment_gap=self.fragment_gap * s,
             reid_radius=self.reid_radius * s,
             speed_gate=self.speed_gate * s,
+            reid_speed=self.reid_speed * s,
             reid_disparity=self.reid_disparity * s,
             max_registration_shift=self.max_registration_shift * s,
             registration_exclusion=self.registration_exclusion * s,

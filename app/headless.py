@@ -23,6 +23,7 @@ from typing import Any
 from app.loop.thread import ThreadRunner as Runner
 from tracker import Params
 
+from .environment import package_versions
 from .evaluate import ForegroundTruth, SweepScore, SweepSource, TruthScore
 from .progress import Progress
 
@@ -99,6 +100,7 @@ def run_source(
     report = metrics.report(source=spec, fps=float(source.fps), wall_s=wall)
     report["params"] = params.to_dict()
     report["faults"] = dict(opts.faults)
+    report["versions"] = package_versions()
     if score is not None:
         kind_name = "sweep" if isinstance(score, SweepScore) else "foreground"
         report["truth"] = {"kind": kind_name, **score.report()}
@@ -174,6 +176,7 @@ def run_scenario(
     report["params"] = runner.tracker.params.to_dict()
     report["faults"] = dict(faults or {})
     report["rendering"] = rendering
+    report["versions"] = package_versions()
     if recorder is not None:
         report["recording"] = str(recorder.path)
     return report

@@ -18,6 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from app.environment import package_versions
 from tracker import Params
 from tracker.registration import pyramid, register_with
 
@@ -239,6 +240,7 @@ def cmd_eval_stereo(args: Any) -> int:
         "width": args.width,
         "otelo": {k: ours[k] for k in ("points", "within_1px", "gross", "void")},
         "sgbm": ref,
+        "versions": package_versions(),
     }
     cv2.imwrite(args.picture, picture(case, pts, ours["error"]))
     for name in ("otelo", "sgbm"):
@@ -271,7 +273,8 @@ def _chessboard_command(args: Any, params: Params) -> int:
         f"void {_pc(r['void'])}"
     )
     if args.json:
-        Path(args.json).write_text(json.dumps({"width": args.width, "otelo": r}, indent=1))
+        result = {"width": args.width, "otelo": r, "versions": package_versions()}
+        Path(args.json).write_text(json.dumps(result, indent=1))
     return 0
 
 

@@ -4,6 +4,8 @@ import json
 import subprocess
 import sys
 
+import cv2
+import numpy as np
 import pytest
 
 from app.cli import main
@@ -55,6 +57,9 @@ def test_run_writes_the_report(tmp_path, capsys) -> None:
     assert set(rep["stage_ms"]) == STAGES
     assert TRUTH_KEYS == set(rep["truth"])
     assert rep["truth"]["attention"] is None  # no top-down request in a headless run
+    # what the figures were measured with (they move with OpenCV's version: app.environment)
+    assert rep["versions"]["numpy"] == np.__version__
+    assert rep["versions"]["opencv-python-headless"].startswith(cv2.__version__)
     assert rep["targets"] and TARGET_KEYS == set(rep["targets"][0])
     best = rep["targets"][0]
     assert best["tracked_frames"] > 100

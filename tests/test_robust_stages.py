@@ -187,6 +187,35 @@ def test_group_objects_merges_touching_rectangles_with_pixel_weighted_means() ->
     assert group_objects(seg, 0.0) is seg
 
 
+def test_an_objects_centroid_is_its_mean_on_a_member_else_its_largest_members() -> None:
+    """Two people side by side (12 and 20 px, rectangles 2 px apart): the #pix-weighted mean
+    x = (12 * 4 + 20 * 13) / 32 = 9.625 lies in neither rectangle (x 0-7 and 10-16), so
+    ``member`` takes the larger one's centroid; a head over a torso (mean in the torso's
+    rectangle) keeps the mean."""
+    apart = Segments(
+        centroid=np.array([[4.0, 10.0], [13.0, 12.0]]),
+        npix=np.array([12, 20]),
+        density=np.array([0.5, 0.5]),
+        rect=np.array([[0, 0, 7, 20], [10, 0, 16, 24]]),
+        of_class=np.array([0, 1]),
+    )
+    assert group_objects(apart, 2.0).centroid[0].tolist() == [9.625, (12 * 10 + 20 * 12) / 32]
+    assert group_objects(apart, 2.0, centroid="member").centroid[0].tolist() == [13.0, 12.0]
+    assert group_objects(apart, 2.0, centroid="largest").centroid[0].tolist() == [13.0, 12.0]
+    person = Segments(
+        centroid=np.array([[10.0, 3.0], [10.0, 14.0]]),  # head 8 px, torso 40 px
+        npix=np.array([8, 40]),
+        density=np.array([0.5, 0.5]),
+        rect=np.array([[8, 0, 12, 5], [5, 7, 15, 22]]),
+        of_class=np.array([0, 1]),
+    )
+    mean_y = (8 * 3 + 40 * 14) / 48  # 12.17, inside the torso's rectangle (y 7-22)
+    assert group_objects(person, 2.0, centroid="member").centroid[0].tolist() == [10.0, mean_y]
+    assert group_objects(person, 2.0, centroid="largest").centroid[0].tolist() == [10.0, 14.0]
+    assert Params().object_centroid == "member"
+    assert Params.preset("paper").object_centroid == "mean"
+
+
 def test_group_objects_is_transitive() -> None:
     # a-b touch and b-c touch, a-c do not: one object of three
     rect = np.array([[0, 0, 4, 4], [6, 0, 10, 4], [12, 0, 16, 4]])

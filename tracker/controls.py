@@ -67,6 +67,7 @@ CONTROLS: dict[str, Control] = {
     # 3-4. classes and superclasses (eqs. 2-3)
     "l_d": Control("class distance L_d [px]", 1.0, 40.0, 0.5),
     "object_gap": Control("object gap [px]", 0.0, 20.0, 0.5),
+    "object_centroid": Control("an object's centroid"),
     "superclass_factor": Control("superclass merge distance [x L_d]", 0.5, 8.0, 0.1),
     "density_ratio": Control("superclass density ratio", 0.0, 1.0, 0.01),
     # 5. correspondence along the sequence (eqs. 4-5)

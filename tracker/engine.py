@@ -476,7 +476,7 @@ class Tracker:
         )
         cls = classes(elements, p.l_d)
         seg = superclasses(cls, p.l_d, factor=p.superclass_factor, ratio=p.density_ratio)
-        return elements, cls, group_objects(seg, p.object_gap)
+        return elements, cls, group_objects(seg, p.object_gap, centroid=p.object_centroid)
 
     def _correspond(self, dominant, seg, cents, head, t, w, h):
         """The present targets' search areas and their partners among the list's entries

@@ -5,8 +5,22 @@ pieces (head, torso, each leg), each with its own identity, centroid and interes
 attention hops between them and loses the person when a piece vanishes (measured on OpenCV's
 ``vtest.avi``, see the README). Grouping the superclasses whose rectangles, each grown by
 ``gap`` pixels, overlap (transitively) gives one target per object: the pieces' #pix summed,
-density and centroid #pix-weighted (the same aggregation as Appendix A). ``gap = 0`` keeps the
-paper's superclasses unchanged (``preset paper``).
+density #pix-weighted (the same aggregation as Appendix A). ``gap = 0`` keeps the paper's
+superclasses unchanged (``preset paper``).
+
+**The object's centroid** (``object_centroid``). The #pix-weighted mean of the pieces
+(``"mean"``, Appendix A's aggregation) can lie between them: on ``vtest.avi`` two people side
+by side, or a person and the sign post beside it, made one object whose mean fell in the gap,
+and most of the frames whose tracked centroid missed a person were such. By default
+(``"member"``) the mean stands if it lies in one of the pieces' rectangles (a person's head,
+torso and legs: the mean is on the torso), else the object's centroid is its largest piece's.
+Over ``vtest.avi`` frames 0-399 (``otelo run --source "virtual:.../vtest.avi?scale=2" --frames
+400``, OpenCV 5.1): centroid on a person 89.7 -> 92.2 % of the tracked frames (image centre on
+one 85.4 -> 84.6 %, 4.5 reorientations a minute either way); scenarios A-D (25 frames/s, 60 s,
+seed 1) unchanged. Always the largest piece's (``"largest"``) gave 94.0 %, 88.9 % and 3.0
+reorientations a minute there, but took scenario D's lock-on from 89.0 to 84.7 % (a walker's
+largest piece changes from frame to frame, and the head follows it) and gave B a second
+spurious reorientation.
 """
 
 from __future__ import annotations
@@ -18,7 +32,7 @@ from .superclasses import Segments
 __all__ = ["group_objects"]
 
 
-def group_objects(seg: Segments, gap: float) -> Segments:
+def group_objects(seg: Segments, gap: float, *, centroid: str = "mean") -> Segments:
     """Merge the targets whose rectangles, grown by ``gap`` pixels, overlap.
 
     Parameters
@@ -27,13 +41,17 @@ def group_objects(seg: Segments, gap: float) -> Segments:
         Targets of one frame (:func:`tracker.superclasses.superclasses`).
     gap : float
         Largest gap (pixels) between two rectangles of one object; 0 or less returns ``seg``.
+    centroid : {"mean", "member", "largest"}
+        An object's centroid: its members' #pix-weighted mean; that mean if it lies in a
+        member's rectangle, else the largest member's centroid; or always the largest
+        member's (the first of equal ones; module docstring).
 
     Returns
     -------
     Segments
         One target per object, numbered by their first member; ``rect`` the union,
-        ``npix`` the sum, ``density`` and ``centroid`` #pix-weighted means, ``of_class``
-        mapped through.
+        ``npix`` the sum, ``density`` the #pix-weighted mean, ``centroid`` as asked,
+        ``of_class`` mapped through.
 
     Notes
     -----
@@ -64,7 +82,33 @@ def group_objects(seg: Segments, gap: float) -> Segments:
     label = np.empty(n, np.int64)
     for mem in members:
         label[mem] = min(mem)
-    return _aggregate(seg, label)
+    objects = _aggregate(seg, label)
+    if centroid != "mean":
+        objects = _largest_centroids(seg, label, objects, always=centroid == "largest")
+    return objects
+
+
+def _largest_centroids(
+    seg: Segments, label: np.ndarray, objects: Segments, *, always: bool
+) -> Segments:
+    """``objects`` with each centroid its largest member's, where the mean lies in no
+    member's rectangle or ``always`` (``label``: each member's group, numbered by its first
+    member, as :func:`_aggregate` numbers them)."""
+    cent = objects.centroid.copy()
+    for k, first in enumerate(sorted(set(label.tolist()))):
+        mem = np.flatnonzero(label == first)
+        x, y = cent[k]
+        r = seg.rect[mem]
+        on_a_member = ((r[:, 0] <= x) & (x <= r[:, 2]) & (r[:, 1] <= y) & (y <= r[:, 3])).any()
+        if always or not on_a_member:
+            cent[k] = seg.centroid[mem[np.argmax(seg.npix[mem])]]
+    return Segments(
+        centroid=cent,
+        npix=objects.npix,
+        density=objects.density,
+        rect=objects.rect,
+        of_class=objects.of_class,
+    )
 
 
 def _each_alone(seg: Segments) -> Segments:

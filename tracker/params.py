@@ -52,6 +52,7 @@ PAPER: dict[str, Any] = {
     "uniqueness": 0.0,
     "stale_disparity": "paper",
     "attend_memory_s": 0.0,
+    "object_centroid": "mean",
 }
 """The fields whose defaults go beyond the paper, at the paper's values."""
 
@@ -237,6 +238,17 @@ class Params:
         0.0,
         100.0,
         "Superclasses whose rectangles lie this close are one object (0: paper, no grouping)",
+    )
+    object_centroid: str = param(
+        "member",
+        "classes",
+        "",
+        None,
+        None,
+        "An object's centroid: its superclasses' #pix-weighted mean (mean); that mean if it "
+        "lies in one of their rectangles, else the largest one's centroid (member); always the "
+        "largest one's (largest; tracker.objects)",
+        choices=("mean", "member", "largest"),
     )
     superclass_factor: float = param(
         2.5, "classes", "L_d", 0.1, 20.0, "Superclass merge distance in units of L_d (eq. 3)"

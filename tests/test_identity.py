@@ -207,6 +207,39 @@ def _entry_at(x: float, y: float, t: float):
     )  # fmt: skip
 
 
+def test_reidentification_by_depth_hand_computed() -> None:
+    """A lost entry measured at d = -3.0 px when the relative vergence was 0.010 rad; now it
+    is 0.012 rad: carried, d = -3.0 - 200 * 0.002 = -3.4 px. A new target at -3.2 px (0.2
+    off) is it with a 1-px tolerance while a continued target lies at -1.0, not at -4.6 (1.2
+    off); not when a continued target lies at -3.5 or none is seen (the depth does not set
+    it apart), nor when a second lost entry agrees too."""
+    from dataclasses import replace
+
+    from tracker.dynamic_list import Measured
+    from tracker.identity import reidentify_by_depth
+
+    tex = _texture(5, (21, 21), 0, 255)
+    lost = replace(_entry_at(20.0, 60.0, t=1.0), search=tex, disparity=-3.0)
+    lost.last_disparity, lost.last_disparity_vergence = -3.0, 0.010
+    pattern = tex[8:13, 8:13].astype(np.float32)  # its own 5 x 5 pattern: SSD/SSP 0
+
+    def target(d: float) -> Measured:
+        return Measured((140.0, 30.0), 100, 1.0, (130, 20, 150, 40), tex, (d, 0.0))
+
+    def find(d: float, entries=(lost,), present=(-1.0,)) -> int | None:
+        kw = dict(vergence=0.012, f_u=200.0, tolerance=1.0, match=0.3, size_ratio=3.0)
+        return reidentify_by_depth(list(entries), target(d), pattern, present=present, **kw)
+
+    assert find(-3.2) == 0
+    assert find(-4.6) is None
+    assert find(-3.2, present=[-3.5]) is None
+    assert find(-3.2, present=[]) is None  # nothing else seen: depth tells nothing
+    twin = replace(lost, id=2)
+    twin.last_disparity, twin.last_disparity_vergence = -3.0, 0.010
+    assert find(-3.2, entries=(lost, twin)) is None
+    assert Params().reid_depth == 0.0 and Params.preset("identity").reid_depth == 1.0
+
+
 def test_speed_gate_is_the_grey_patterns_speed() -> None:
     from tracker.dynamic_list import pattern_velocity
     from tracker.identity import too_fast

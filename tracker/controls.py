@@ -84,6 +84,7 @@ CONTROLS: dict[str, Control] = {
     "memory_s": Control("memory of lost targets [s] (0: none)", 0.0, 30.0, 0.1),
     "attend_memory_s": Control("memory of an attended target [s] (0: memory_s)", 0.0, 30.0, 0.1),
     "reid_radius": Control("re-identification radius [px]", 0.0, 60.0, 0.5),
+    "reid_depth": Control("re-identification by depth [px] (0: off)", 0.0, 5.0, 0.1),
     "reid_speed": Control(
         "re-identification speed from a pursued target's last place [px/s] (0: off)",
         0.0,

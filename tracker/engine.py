@@ -50,6 +50,7 @@ from .dynamic_list import (
     listed,
     measured_targets,
     pattern_velocity,
+    relative_vergence,
     started,
 )
 from .egomotion import extrapolate_head, refine_homography
@@ -71,6 +72,7 @@ from .identity import (
     overlap_pairs,
     pursued_when_lost,
     reidentify,
+    reidentify_by_depth,
     remember,
     returned,
     target_index,
@@ -554,6 +556,7 @@ class Tracker:
         prev_entries = st.entries
         st.lost = self._forget(st.lost, t)
         entries: list[Entry] = []
+        depths = [measured[b].disparity[0] for b in partner if measured[b].disparity is not None]
         for b, now in enumerate(measured):
             if b in parent:
                 continue
@@ -564,7 +567,7 @@ class Tracker:
                 pv = velocities.get((a, b))
                 entries.append(continued(old, now, ssd, surfaces[(a, b)], rot, k, t, head, pv))
             else:
-                entries.append(self._new_or_returned(now, patterns[b], k, t, head, w, h))
+                entries.append(self._new_or_returned(now, patterns[b], k, t, head, w, h, depths))
         for e in entries:  # confirmed: a provisional entry gets its id (confirm_occurrences)
             if not listed(e.id) and e.occurrences >= p.confirm_occurrences:
                 e.id = st.new_id()
@@ -607,9 +610,11 @@ class Tracker:
             st.tracked_id = None
         return targets, selected, trackable
 
-    def _new_or_returned(self, now, pattern, k, t, head, w, h) -> Entry:
+    def _new_or_returned(self, now, pattern, k, t, head, w, h, depths=()) -> Entry:
         """A present target without a partner: a lost entry come back
-        (:func:`tracker.identity.reidentify`), or a new one with a new id."""
+        (:func:`tracker.identity.reidentify`, then by depth among the continued targets'
+        disparities ``depths``, :func:`tracker.identity.reidentify_by_depth`), or a new one
+        with a new id."""
         p = self.params
         st = self.state
         if st.lost:
@@ -626,6 +631,18 @@ class Tracker:
                 seen=lambda e: carried(e.centroid, self._rotation(e.head, head, w, h)),
                 speed=p.reid_speed,
             )
+            if i is None:
+                i = reidentify_by_depth(
+                    st.lost,
+                    now,
+                    pattern,
+                    vergence=relative_vergence(head),
+                    f_u=p.f_u,
+                    present=depths,
+                    tolerance=p.reid_depth,
+                    match=p.reid_match,
+                    size_ratio=p.reid_size_ratio,
+                )
             if i is not None:
                 return returned(st.lost.pop(i), started(0, now, k, t, head))
         tid = st.new_id() if p.confirm_occurrences <= 1 else st.new_provisional_id()

@@ -56,6 +56,18 @@ The entry comes back with its id, its first frame and
 time (the timer term of eq. 11 goes on counting: a target seen before is not new) and its
 occurrences (the occurrence rule of section 2.5 does not make the head wait for it again).
 
+**Re-identification by depth** (``reid_depth``, px; 1 in the ``identity`` preset, 0 off).
+A target that left the view for seconds, or moved along a curved path, is not where its last
+velocity predicts it (scenario B's objects follow sine paths: 94-120 px off after 6 s). If
+:func:`reidentify` finds no lost entry for a present target, the lost entry whose disparity,
+carried to the present vergence, agrees with the target's within ``reid_depth`` px is it,
+provided it is the only such entry and continued targets lie at other disparities, none at
+that one (:func:`reidentify_by_depth`): where everything lies at one depth (a flat scene, a
+virtual head over footage), or nothing else is seen, depth says nothing, and nothing is
+re-identified so. With ``memory_s`` 15 s
+instead of 4 (the preset), scenario B (25 frames/s, 60 s) gives the second object 4, 4 and 3
+ids with seeds 1-3 instead of 6, 6 and 3; A, C and D are unchanged.
+
 **Attend memory** (``attend_memory_s``, 4 s; 0 in ``preset paper``). An operator's attend
 request lasts while its target is listed or lost (:meth:`tracker.Tracker.attend`), so with
 ``memory_s = 0`` (the defaults) it ended with the target's first loss: on scenario B (25
@@ -133,6 +145,7 @@ __all__ = [
     "forget",
     "remember",
     "reidentify",
+    "reidentify_by_depth",
     "overlap_pairs",
     "returned",
     "fragments_of",
@@ -244,6 +257,49 @@ def reidentify(
         if ssd <= match and ssd < best_ssd:
             best, best_ssd = i, ssd
     return best
+
+
+def reidentify_by_depth(
+    lost: list[Entry],
+    now: Measured,
+    pattern: np.ndarray,
+    *,
+    vergence: float,
+    f_u: float,
+    present: Sequence[float],
+    tolerance: float,
+    match: float,
+    size_ratio: float,
+) -> int | None:
+    """Index in ``lost`` of the one entry the present target ``now`` is by its depth, where
+    :func:`reidentify` found none (``reid_depth``; module docstring), or None.
+
+    A lost entry's last disparity is carried to the present relative vergence ``vergence``
+    (rad): ``d - f_u (vergence - vergence then)``, as a stale disparity is
+    (:func:`tracker.fixation.stale_turn`). It is a candidate when that agrees with ``now``'s
+    disparity within ``tolerance`` px while continued targets (``present``, one at least)
+    lie at other disparities (the depth sets it apart in this scene), its pattern matches
+    (SSD/SSP ``<= match``) and its size agrees (not compared for a target lost while
+    pursued). Only a sole candidate is returned.
+    """
+    if tolerance <= 0.0 or now.disparity is None:
+        return None
+    d_now = now.disparity[0]
+    if not present or any(abs(d - d_now) <= tolerance for d in present):
+        return None  # no continued target at another depth: depth tells nothing here
+    found = []
+    for i, e in enumerate(lost):
+        d_then = e.disparity if e.disparity is not None else e.last_disparity
+        if d_then is None or e.last_disparity_vergence is None:
+            continue
+        carried_d = d_then - f_u * (vergence - e.last_disparity_vergence)
+        if abs(carried_d - d_now) > tolerance:
+            continue
+        if not pursued_when_lost(e) and not _similar_size(e.npix, now.npix, size_ratio):
+            continue
+        if float(ssd_ssp_surface(pattern, e.search).min()) <= match:
+            found.append(i)
+    return found[0] if len(found) == 1 else None
 
 
 def _near(

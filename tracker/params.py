@@ -65,9 +65,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "overlap_association": True,
         "merge_guard": True,
         "absorb_fragments": True,
-        "memory_s": 4.0,
+        "memory_s": 15.0,
         "confirm_occurrences": 12,
         "fragment_gap": 10.0,
+        "reid_depth": 1.0,
     },
 }
 """Named parameter sets, as changes from the defaults.
@@ -369,6 +370,15 @@ class Params:
         0.0,
         1000.0,
         "Re-identification: largest distance of a lost target's predicted place",
+    )
+    reid_depth: float = param(
+        0.0,
+        "correspondence",
+        "px",
+        0.0,
+        100.0,
+        "Re-identification by depth: a lost target whose disparity, carried to the present "
+        "vergence, agrees this well, alone, is the new target (0: off; tracker.identity)",
     )
     reid_speed: float = param(
         75.0,
@@ -676,6 +686,7 @@ class Params:
             speed_gate=self.speed_gate * s,
             reid_speed=self.reid_speed * s,
             reid_disparity=self.reid_disparity * s,
+            reid_depth=self.reid_depth * s,
             max_registration_shift=self.max_registration_shift * s,
             registration_exclusion=self.registration_exclusion * s,
             fixation_region=max(2, int(round(self.fixation_region * s))),

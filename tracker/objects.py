@@ -17,10 +17,13 @@ torso and legs: the mean is on the torso), else the object's centroid is its lar
 Over ``vtest.avi`` frames 0-399 (``otelo run --source "virtual:.../vtest.avi?scale=2" --frames
 400``, OpenCV 5.1): centroid on a person 89.7 -> 92.2 % of the tracked frames (image centre on
 one 85.4 -> 84.6 %, 4.5 reorientations a minute either way); scenarios A-D (25 frames/s, 60 s,
-seed 1) unchanged. Always the largest piece's (``"largest"``) gave 94.0 %, 88.9 % and 3.0
-reorientations a minute there, but took scenario D's lock-on from 89.0 to 84.7 % (a walker's
-largest piece changes from frame to frame, and the head follows it) and gave B a second
-spurious reorientation.
+seed 1) unchanged. Over six renderings of that footage (scale 1.7-2.5, lens blur 0-1) the means
+move 90.5 -> 91.3 % (centroid), 85.8 -> 85.8 % (centre), 5.25 -> 4.25 reorientations a minute,
+and 75.8 -> 70.8 % tracked of the frames with people in view: at scale 2.5 the head idled
+longer between walkers (62.7 -> 37.2 %). Always the largest piece's (``"largest"``) gave 94.0
+%, 88.9 % and 3.0 reorientations a minute at scale 2, but took scenario D's lock-on from 89.0 to
+84.7 % (a walker's largest piece changes from frame to frame, and the head follows it) and gave
+B a second spurious reorientation.
 """
 
 from __future__ import annotations

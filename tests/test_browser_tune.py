@@ -57,11 +57,16 @@ def test_tuning_tab_runs_a_study_and_applies_the_best_set(setup) -> None:
     trials = _input(page, "trials")
     trials.fill("2")
     trials.press("Tab")
+    workers = _input(page, "workers")  # the two trials at once, in two processes
+    workers.fill("2")
+    workers.press("Tab")
     page.get_by_role("button", name="Start", exact=True).click()
     rows = page.locator("tr.tune-trial")
-    assert wait_for(lambda: rows.count() == 2, timeout=90), "the trials must be listed"
+    assert wait_for(lambda: rows.count() == 2, timeout=120), "the trials must be listed"
     study = api.get("/api/tune/1").json()
     assert study["state"] == "done" and [t["number"] for t in study["trials"]] == [0, 1]
+    assert study["workers"] == 2
+    assert page.get_by_text("2/2 trials on 2 workers").count() == 1
     best = study["best"]
     assert best["score"] == max(t["score"] for t in study["trials"])
     assert page.locator("strong", has_text="done").count() == 1

@@ -321,6 +321,7 @@ def test_api_refuses_bad_studies(recs, tmp_path) -> None:
         ({"recordings": ["-x"]}, "recordings.0", "pattern"),
         ({"recordings": ["b1"], "space": ["zz"]}, "zz", "unknown parameter"),
         ({"recordings": ["b1"], "objective": "fun"}, "objective", "composite"),
+        ({"recordings": ["b1"], "workers": 65}, "workers", "less than or equal to 64"),
     ]:
         r = client.post("/api/tune", json=body)
         assert r.status_code == 422, (body, r.text)
@@ -328,6 +329,13 @@ def test_api_refuses_bad_studies(recs, tmp_path) -> None:
         assert detail["field"] == field and words in detail["message"], (body, detail)
     r = client.post("/api/tune", json={"recordings": ["nope"]})
     assert r.status_code == 404 and r.json()["detail"][0]["field"] == "recordings"
+    # the Tuning tab calls the service itself: the same bound, the field named
+    from app.session import SessionError
+    from app.tune.service import tuner_of
+
+    with pytest.raises(SessionError) as err:
+        tuner_of(session).start(["b1"], ["a1"], workers=0)
+    assert err.value.field == "workers" and "between 1 and 64; got 0" in str(err.value)
     assert client.get("/api/tune/7").status_code == 404
     assert client.get("/api/tune").json() == {"studies": []}
 

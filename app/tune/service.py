@@ -24,7 +24,11 @@ from .executor import Executor, make_executor
 from .space import SearchSpace, SpaceError
 from .study import StudyConfig, StudyError, TrialRecord, best_of, run_study
 
-__all__ = ["TuneJob", "Tuner", "tuner_of", "close_tuner"]
+__all__ = ["MAX_WORKERS", "TuneJob", "Tuner", "tuner_of", "close_tuner"]
+
+MAX_WORKERS = 64
+"""Most worker processes one console study may ask for (the API's and the Tuning tab's
+bound)."""
 
 _TUNERS: weakref.WeakKeyDictionary[Session, Tuner] = weakref.WeakKeyDictionary()
 _LOCK = threading.Lock()
@@ -62,6 +66,7 @@ class TuneJob:
             "space": self.config.space.names,
             "objective": self.config.objective,
             "trials_wanted": self.config.trials,
+            "workers": self.config.batch,
             "study": self.study_path,
             "trials": [t.to_dict() for t in self.trials],
             "best": None if best is None else best.to_dict(),
@@ -104,6 +109,8 @@ class Tuner:
             raise SessionError("study", "a study is running; stop it first")
         if not recordings:
             raise SessionError("recordings", "choose at least one recording")
+        if not 1 <= workers <= MAX_WORKERS:
+            raise SessionError("workers", f"must be between 1 and {MAX_WORKERS}; got {workers}")
         paths = [self._path(r) for r in recordings]
         try:
             cfg = StudyConfig(

@@ -14,7 +14,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 from app import bodies
 from app.recordings import ID_PATTERN, CatalogError
 from app.tune.objective import OBJECTIVES
-from app.tune.service import tuner_of
+from app.tune.service import MAX_WORKERS, tuner_of
 
 from ..deps import JsonObject, OptionalJsonObject, SessionDep
 from ..docs import model_doc
@@ -56,7 +56,9 @@ class TuneBody(_Body):
         json_schema_extra={"enum": list(OBJECTIVES)},
     )
     seed: Whole = Field(default=0, ge=0, le=2**31 - 1, description="the study's seed")
-    workers: Whole = Field(default=1, ge=1, le=64, description="worker processes (1: a thread)")
+    workers: Whole = Field(
+        default=1, ge=1, le=MAX_WORKERS, description="worker processes (1: a thread)"
+    )
 
 
 class TrialBody(_Body):

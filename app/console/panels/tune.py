@@ -14,7 +14,7 @@ import numpy as np
 import viser
 
 from app.session import SessionError
-from app.tune.service import tuner_of
+from app.tune.service import MAX_WORKERS, tuner_of
 
 from .base import NONE, Ui
 
@@ -42,6 +42,14 @@ class TunePanel:
         self.txt_recordings = gui.add_text("recordings", "", hint="ids, comma-separated")
         self.txt_space = gui.add_text("fields", "a1,a2,a3,a4,a5", hint="FIELD or FIELD=LO:HI")
         self.num_trials = gui.add_number("trials", 10, min=1, max=500, step=1)
+        self.num_workers = gui.add_number(
+            "workers",
+            1,
+            min=1,
+            max=MAX_WORKERS,
+            step=1,
+            hint="trials run at once, each in its own process (1: one after the other)",
+        )
         self.btn_start = gui.add_button_group("study", ("Start", "Stop"))
         self.btn_start.on_click(self._on_study)
         self.md_state = gui.add_markdown("No study yet.")
@@ -102,7 +110,9 @@ class TunePanel:
         space = [s.strip() for s in self.txt_space.value.split(",") if s.strip()]
 
         def start() -> Any:
-            return tuner.start(recs, space, trials=int(self.num_trials.value))
+            return tuner.start(
+                recs, space, trials=int(self.num_trials.value), workers=int(self.num_workers.value)
+            )
 
         job = self.ui.call(start, client=event)
         if job is not None:
@@ -157,9 +167,11 @@ class TunePanel:
         done = [t for t in d["trials"] if t["score"] is not None]
         best = d["best"]
         best_text = "-" if best is None else f"{best['score']:.4f} (trial {best['number']})"
+        workers = f"{d['workers']} worker" + ("s" if d["workers"] > 1 else "")
         self.md_state.content = (
             f"Study {d['id']}: **{d['state']}**, {len(d['trials'])}/{d['trials_wanted']} "
-            f"trials, best {best_text}" + (f". Error: {d['error']}" if d["error"] else "")
+            f"trials on {workers}, best {best_text}"
+            + (f". Error: {d['error']}" if d["error"] else "")
         )
         self._push_history(done)
         self._push_field(done)

@@ -7,6 +7,16 @@ scaled alike). The tracker's convention is ``d = x_nondominant - x_dominant``, t
 of a Middlebury disparity. Shares: ``within_1px`` and ``gross`` (error > 2 px) of the
 non-void registrations, ``void`` of all points. OpenCV's StereoSGBM (block 5) on the same
 points is the reference (its void: no valid disparity there).
+
+**Occluded points** (:func:`occluded_in_right`). A point of the left image that the right
+camera does not see has no right match: any disparity registered there is wrong, and void is
+the right answer. The truth of the left image tells which they are (Middlebury ships such
+masks, ``mask0nocc``; scikit-image's copy of the pair does not): a left pixel is occluded
+when a nearer one lands on the same right pixel. The shares are also given over the points
+that are not occluded (``nonocc``, as Middlebury's tables give them) and, for the occluded
+ones, the share declared void (``occluded_void``). On the motorcycle pair 17 of the 256
+points at 160 px are occluded (6.6 %), 70 of 833 at 320 and 181 of 2463 at 640; 4 of the 11,
+22 of the 50 and 35 of the 131 registrations off by more than 2 px lie on them.
 """
 
 from __future__ import annotations
@@ -22,7 +32,15 @@ from app.environment import package_versions
 from tracker import Params
 from tracker.registration import pyramid, register_with
 
-__all__ = ["StereoCase", "load_truth", "load_case", "grid_points", "evaluate", "sgbm_scores"]
+__all__ = [
+    "StereoCase",
+    "load_truth",
+    "load_case",
+    "grid_points",
+    "occluded_in_right",
+    "evaluate",
+    "sgbm_scores",
+]
 
 
 @dataclass(frozen=True)
@@ -111,6 +129,26 @@ def grid_points(image: np.ndarray, truth: np.ndarray, step: int = 6, min_gradien
     return np.column_stack([xs[keep], ys[keep]]).astype(np.float64)
 
 
+def occluded_in_right(truth: np.ndarray, margin: float = 1.0) -> np.ndarray:
+    """Left-image pixels that the right camera does not see (module docstring).
+
+    ``truth`` is the left image's disparity in the tracker convention (``x_R - x_L``, NaN
+    unknown). Every known pixel is carried to its right-image column, the nearest one (the
+    most negative disparity) kept per column as a z-buffer does; a pixel is occluded when a
+    pixel nearer than it by more than ``margin`` px of disparity lands within half a pixel
+    of its column. Returns a bool mask of ``truth``'s shape.
+    """
+    h, w = truth.shape
+    known = np.isfinite(truth)
+    d = np.where(known, truth, np.inf)
+    cols = np.arange(w, dtype=np.float64)[None, :] + np.where(known, truth, 0.0)
+    target = np.clip(np.rint(cols).astype(np.int64), -1, w)  # -1 and w: off the image
+    nearest = np.full((h, w + 2), np.inf)
+    rows = np.repeat(np.arange(h), w).reshape(h, w)
+    np.minimum.at(nearest, (rows[known], target[known] + 1), d[known])
+    return known & (nearest[rows, target + 1] < d - margin)
+
+
 def _shares(err: np.ndarray, void: np.ndarray) -> dict[str, Any]:
     n = int(err.size)
     ok = ~void
@@ -133,7 +171,15 @@ def evaluate(case: StereoCase, params: Params, points: np.ndarray) -> dict[str, 
     truth = case.truth[points[:, 1].astype(int), points[:, 0].astype(int)]
     void = np.isnan(d)
     err = np.where(void, 0.0, d - truth)
-    return {**_shares(err, void), "disparity": d, "error": np.where(void, np.nan, err)}
+    occ = occluded_in_right(case.truth)[points[:, 1].astype(int), points[:, 0].astype(int)]
+    return {
+        **_shares(err, void),
+        "occluded": float(occ.mean()) if occ.size else None,
+        "nonocc": _shares(err[~occ], void[~occ]),
+        "occluded_void": float(void[occ].mean()) if occ.any() else None,
+        "disparity": d,
+        "error": np.where(void, np.nan, err),
+    }
 
 
 def sgbm_scores(case: StereoCase, points: np.ndarray, block: int = 5) -> dict[str, Any]:
@@ -238,7 +284,18 @@ def cmd_eval_stereo(args: Any) -> int:
     ref = sgbm_scores(case, pts)
     result = {
         "width": args.width,
-        "otelo": {k: ours[k] for k in ("points", "within_1px", "gross", "void")},
+        "otelo": {
+            k: ours[k]
+            for k in (
+                "points",
+                "within_1px",
+                "gross",
+                "void",
+                "occluded",
+                "nonocc",
+                "occluded_void",
+            )
+        },
         "sgbm": ref,
         "versions": package_versions(),
     }
@@ -249,6 +306,13 @@ def cmd_eval_stereo(args: Any) -> int:
             f"{name:6s} {r['points']} points: within 1 px {_pc(r['within_1px'])} of non-void, "
             f"gross (> 2 px) {_pc(r['gross'])}, void {_pc(r['void'])}"
         )
+    r = result["otelo"]
+    print(
+        f"       {_pc(r['occluded'])} of the points are occluded in the right image; on the "
+        f"others: within 1 px {_pc(r['nonocc']['within_1px'])}, gross "
+        f"{_pc(r['nonocc']['gross'])}, void {_pc(r['nonocc']['void'])}; occluded points "
+        f"declared void {_pc(r['occluded_void'])}"
+    )
     print(f"picture: {args.picture}")
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=1))

@@ -75,6 +75,10 @@ def test_otelo_eval_stereo_reports_both_matchers_and_draws_each_point(tmp_path, 
     want = evaluate(case, Params(), grid_points(case.left, case.truth))
     assert got["otelo"]["within_1px"] == pytest.approx(want["within_1px"])
     assert got["otelo"]["void"] == pytest.approx(want["void"])
+    # the points the right camera does not see, and the shares over the others
+    assert 0.0 < got["otelo"]["occluded"] < 0.2 and got["otelo"]["occluded"] == want["occluded"]
+    assert got["otelo"]["nonocc"]["within_1px"] == pytest.approx(want["nonocc"]["within_1px"])
+    assert got["otelo"]["nonocc"]["points"] < got["otelo"]["points"]
     assert got["sgbm"]["points"] == want["points"]
     assert "within 1 px" in capsys.readouterr().out
     img = cv2.imread(str(pic))
@@ -85,6 +89,22 @@ def test_otelo_eval_stereo_reports_both_matchers_and_draws_each_point(tmp_path, 
     assert "LEFT: no such file" in capsys.readouterr().err and not bad.exists()
     assert main(["eval-stereo", *files, "--width", "5000", "--picture", str(bad)]) == 2
     assert "width must be between 16 and 741" in capsys.readouterr().err and not bad.exists()
+
+
+def test_occlusion_in_the_right_image_hand_computed() -> None:
+    """A bar 4 px wide at disparity -6 (near) over a background at -2 (tracker convention,
+    x_R - x_L), one row: left columns 10-13 land on right columns 4-7; the background's
+    columns 6-9 land on 4-7 too, behind the bar: occluded. Column 5 lands on 3, seen."""
+    from app.stereo_eval import occluded_in_right
+
+    truth = np.full((1, 20), -2.0)
+    truth[0, 10:14] = -6.0
+    truth[0, 0] = np.nan  # unknown: never occluded, never occluding
+    occ = occluded_in_right(truth)
+    assert np.flatnonzero(occ[0]).tolist() == [6, 7, 8, 9]
+    # the same bar nearer by less than the margin (1 px of disparity) occludes nothing
+    truth[0, 10:14] = -2.5
+    assert not occluded_in_right(truth).any()
 
 
 OPENCV_DATA = Path("/usr/share/doc/opencv-doc/examples/data")

@@ -28,6 +28,8 @@ B a second spurious reorientation.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from .superclasses import Segments
@@ -105,13 +107,7 @@ def _largest_centroids(
         on_a_member = ((r[:, 0] <= x) & (x <= r[:, 2]) & (r[:, 1] <= y) & (y <= r[:, 3])).any()
         if always or not on_a_member:
             cent[k] = seg.centroid[mem[np.argmax(seg.npix[mem])]]
-    return Segments(
-        centroid=cent,
-        npix=objects.npix,
-        density=objects.density,
-        rect=objects.rect,
-        of_class=objects.of_class,
-    )
+    return replace(objects, centroid=cent)
 
 
 def _each_alone(seg: Segments) -> Segments:

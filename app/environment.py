@@ -21,8 +21,12 @@ simulator's textures)."""
 
 
 def package_versions() -> dict[str, str | None]:
-    """``{"python": "3.11.7", "numpy": "2.4.6", ...}``; None for a package not installed."""
-    out: dict[str, str | None] = {"python": platform.python_version()}
+    """``{"python": "3.11.7", "cv2": "5.1.0", "numpy": "2.4.6", ...}``: the distributions'
+    versions (None for one not installed), and ``cv2``, the OpenCV that is imported, whichever
+    distribution (headless, contrib) brought it."""
+    import cv2
+
+    out: dict[str, str | None] = {"python": platform.python_version(), "cv2": cv2.__version__}
     for name in MEASURING_PACKAGES:
         try:
             out[name] = version(name)

@@ -11,12 +11,13 @@ points is the reference (its void: no valid disparity there).
 **Occluded points** (:func:`occluded_in_right`). A point of the left image that the right
 camera does not see has no right match: any disparity registered there is wrong, and void is
 the right answer. The truth of the left image tells which they are (Middlebury ships such
-masks, ``mask0nocc``; scikit-image's copy of the pair does not): a left pixel is occluded
-when a nearer one lands on the same right pixel. The shares are also given over the points
-that are not occluded (``nonocc``, as Middlebury's tables give them) and, for the occluded
-ones, the share declared void (``occluded_void``). On the motorcycle pair 17 of the 256
-points at 160 px are occluded (6.6 %), 70 of 833 at 320 and 181 of 2463 at 640; 4 of the 11,
-22 of the 50 and 35 of the 131 registrations off by more than 2 px lie on them.
+masks, ``mask0nocc``; scikit-image's copy of the pair does not): a left pixel is occluded when
+a nearer one lands on the same right pixel, or when it lands off the right image. The shares
+are also given over the points that are not occluded (``nonocc``, as Middlebury's tables give
+them) and, for the occluded ones, the share declared void (``occluded_void``). On the
+motorcycle pair 20 of the 256 points at 160 px are occluded (7.8 %), 86 of 833 at 320 and 198
+of 2463 at 640; 4 of the 11, 22 of the 50 and 35 of the 131 registrations off by more than 2 px
+lie on them.
 """
 
 from __future__ import annotations
@@ -136,17 +137,20 @@ def occluded_in_right(truth: np.ndarray, margin: float = 1.0) -> np.ndarray:
     unknown). Every known pixel is carried to its right-image column, the nearest one (the
     most negative disparity) kept per column as a z-buffer does; a pixel is occluded when a
     pixel nearer than it by more than ``margin`` px of disparity lands within half a pixel
-    of its column. Returns a bool mask of ``truth``'s shape.
+    of its column, or when its column lies off the right image. Returns a bool mask of
+    ``truth``'s shape (False where unknown).
     """
     h, w = truth.shape
     known = np.isfinite(truth)
-    d = np.where(known, truth, np.inf)
-    cols = np.arange(w, dtype=np.float64)[None, :] + np.where(known, truth, 0.0)
-    target = np.clip(np.rint(cols).astype(np.int64), -1, w)  # -1 and w: off the image
-    nearest = np.full((h, w + 2), np.inf)
+    target = np.rint(np.arange(w, dtype=np.float64)[None, :] + np.where(known, truth, 0.0))
+    target = target.astype(np.int64)
+    inside = known & (target >= 0) & (target < w)
     rows = np.repeat(np.arange(h), w).reshape(h, w)
-    np.minimum.at(nearest, (rows[known], target[known] + 1), d[known])
-    return known & (nearest[rows, target + 1] < d - margin)
+    nearest = np.full((h, w), np.inf)
+    np.minimum.at(nearest, (rows[inside], target[inside]), truth[inside])
+    hidden = np.zeros((h, w), bool)
+    hidden[inside] = nearest[rows[inside], target[inside]] < truth[inside] - margin
+    return hidden | (known & ~inside)
 
 
 def _shares(err: np.ndarray, void: np.ndarray) -> dict[str, Any]:

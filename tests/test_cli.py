@@ -59,7 +59,7 @@ def test_run_writes_the_report(tmp_path, capsys) -> None:
     assert rep["truth"]["attention"] is None  # no top-down request in a headless run
     # what the figures were measured with (they move with OpenCV's version: app.environment)
     assert rep["versions"]["numpy"] == np.__version__
-    assert rep["versions"]["opencv-python-headless"].startswith(cv2.__version__)
+    assert rep["versions"]["cv2"] == cv2.__version__
     assert rep["targets"] and TARGET_KEYS == set(rep["targets"][0])
     best = rep["targets"][0]
     assert best["tracked_frames"] > 100

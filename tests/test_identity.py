@@ -209,10 +209,11 @@ def _entry_at(x: float, y: float, t: float):
 
 def test_reidentification_by_depth_hand_computed() -> None:
     """A lost entry measured at d = -3.0 px when the relative vergence was 0.010 rad; now it
-    is 0.012 rad: carried, d = -3.0 - 200 * 0.002 = -3.4 px. A new target at -3.2 px (0.2
-    off) is it with a 1-px tolerance while a continued target lies at -1.0, not at -4.6 (1.2
-    off); not when a continued target lies at -3.5 or none is seen (the depth does not set
-    it apart), nor when a second lost entry agrees too."""
+    is 0.012 rad: carried, d = -3.0 - 200 * 0.002 = -3.4 px. With a 0.3-px tolerance a new
+    target at -3.3 px (0.1 off) is it while a continued target lies at -1.0; one at -3.0
+    (where no carry would put it, 0.4 off) or at -2.6 (where a carry of the wrong sign would,
+    0.8 off) is not; nor when a continued target lies at -3.5 or none is seen (the depth does
+    not set it apart), nor when a second lost entry agrees too."""
     from dataclasses import replace
 
     from tracker.dynamic_list import Measured
@@ -227,17 +228,45 @@ def test_reidentification_by_depth_hand_computed() -> None:
         return Measured((140.0, 30.0), 100, 1.0, (130, 20, 150, 40), tex, (d, 0.0))
 
     def find(d: float, entries=(lost,), present=(-1.0,)) -> int | None:
-        kw = dict(vergence=0.012, f_u=200.0, tolerance=1.0, match=0.3, size_ratio=3.0)
+        kw = dict(vergence=0.012, f_u=200.0, tolerance=0.3, match=0.3, size_ratio=3.0)
         return reidentify_by_depth(list(entries), target(d), pattern, present=present, **kw)
 
-    assert find(-3.2) == 0
-    assert find(-4.6) is None
-    assert find(-3.2, present=[-3.5]) is None
-    assert find(-3.2, present=[]) is None  # nothing else seen: depth tells nothing
+    assert find(-3.3) == 0
+    assert find(-3.0) is None and find(-2.6) is None
+    assert find(-3.3, present=[-3.5]) is None
+    assert find(-3.3, present=[]) is None  # nothing else seen: depth tells nothing
     twin = replace(lost, id=2)
     twin.last_disparity, twin.last_disparity_vergence = -3.0, 0.010
-    assert find(-3.2, entries=(lost, twin)) is None
+    assert find(-3.3, entries=(lost, twin)) is None
     assert Params().reid_depth == 0.0 and Params.preset("identity").reid_depth == 1.0
+
+
+def test_a_pursued_lost_target_is_looked_for_near_its_last_place_unless_attended() -> None:
+    """Lost at t = 1 s while pursued (the head still: predicted where it was seen, (20, 60));
+    a matching target at (120, 60) 2 s later lies 100 px away. The ``reid_speed`` gate (75
+    px/s) grows for 1 s only: 12 + 75 = 87 px < 100, not it; for the attended target it grows
+    all the while: 12 + 150 = 162 px, it is. The attended one is also kept past MAX_LOST."""
+    from dataclasses import replace
+
+    from tracker.dynamic_list import MAX_LOST, Measured, remember
+    from tracker.identity import REID_SPEED_HORIZON_S, reidentify
+
+    tex = _texture(6, (21, 21), 0, 255)
+    lost = replace(_entry_at(20.0, 60.0, t=1.0), search=tex)
+    lost.tracked_t = 1.0  # pursued when lost
+    now = Measured((120.0, 60.0), 30, 1.0, (110, 50, 130, 70), tex, None)
+    pattern = tex[8:13, 8:13].astype(np.float32)
+
+    def find(attended: int | None) -> int | None:
+        kw = dict(radius=12.0, match=0.3, size_ratio=3.0, disparity=4.0, t=3.0, speed=75.0)
+        place = lambda e: e.centroid  # noqa: E731 - the head did not move
+        return reidentify([lost], now, pattern, place, seen=place, attended=attended, **kw)
+
+    assert REID_SPEED_HORIZON_S == 1.0
+    assert find(None) is None and find(lost.id) == 0
+    old = [replace(lost, id=100 + k, t=float(k)) for k in range(MAX_LOST + 1)]
+    assert 100 not in {e.id for e in remember([], old)}  # the oldest falls out...
+    assert 100 in {e.id for e in remember([], old, keep=100)}  # ...unless it is attended
 
 
 def test_speed_gate_is_the_grey_patterns_speed() -> None:
@@ -276,9 +305,9 @@ def test_an_attended_object_is_held_through_its_losses_in_closed_loop() -> None:
     """Scenario B at 25 fps, seed 2, preset identity: attend to the target at 2.04 s. A well
     pursued target fades from the stabilised difference and is lost; it is re-identified
     where the head's velocity carried it, so the request holds on that object for 30 s.
-    (Seeds 1-8: seed 1 is released at 27.8 s, after a loss of over 4 s, ``memory_s``;
-    before the head's rate was the median of three readings and ``reid_speed``, seed 1 was
-    released at 13.6 s and seeds 3-5 at 13.7, 13.5 and 7.0 s.)"""
+    (It holds with seeds 1-8; before the head's rate was the median of three readings,
+    ``reid_speed`` and the 15-s memory, seed 1 was released at 13.6 s and seeds 3-5 at 13.7,
+    13.5 and 7.0 s, each after a loss of over 4 s, the memory then.)"""
     from tracker.metric import RunMetrics
     from tracker.sim import Simulator
 

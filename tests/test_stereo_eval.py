@@ -94,17 +94,22 @@ def test_otelo_eval_stereo_reports_both_matchers_and_draws_each_point(tmp_path, 
 def test_occlusion_in_the_right_image_hand_computed() -> None:
     """A bar 4 px wide at disparity -6 (near) over a background at -2 (tracker convention,
     x_R - x_L), one row: left columns 10-13 land on right columns 4-7; the background's
-    columns 6-9 land on 4-7 too, behind the bar: occluded. Column 5 lands on 3, seen."""
+    columns 6-9 land on 4-7 too, behind the bar: occluded. Column 5 lands on 3, seen; column
+    1 on -1, off the right image: not seen either."""
     from app.stereo_eval import occluded_in_right
 
     truth = np.full((1, 20), -2.0)
     truth[0, 10:14] = -6.0
     truth[0, 0] = np.nan  # unknown: never occluded, never occluding
     occ = occluded_in_right(truth)
-    assert np.flatnonzero(occ[0]).tolist() == [6, 7, 8, 9]
-    # the same bar nearer by less than the margin (1 px of disparity) occludes nothing
-    truth[0, 10:14] = -2.5
-    assert not occluded_in_right(truth).any()
+    assert np.flatnonzero(occ[0]).tolist() == [1, 6, 7, 8, 9]  # 1 lands on -1: off the image
+    # a bar nearer by less than the margin (1 px of disparity) occludes nothing: at -2.9
+    # its column 10 lands on 7 (rint 7.1) as the background's column 9 does
+    truth[0, 10:14] = -2.9
+    assert np.flatnonzero(occluded_in_right(truth)[0]).tolist() == [1]
+    assert np.flatnonzero(occluded_in_right(truth, margin=0.0)[0]).tolist() == [1, 9]
+    # a pixel carried off the right image is not seen either: column 1 at -2 lands on -1
+    assert occluded_in_right(np.full((1, 20), -2.0))[0].tolist() == [True, True] + [False] * 18
 
 
 OPENCV_DATA = Path("/usr/share/doc/opencv-doc/examples/data")

@@ -115,13 +115,14 @@ MAX_LOST = 32
 (:mod:`tracker.identity`)."""
 
 
-def remember(lost: list[Entry], gone: list[Entry]) -> list[Entry]:
+def remember(lost: list[Entry], gone: list[Entry], keep: int | None = None) -> list[Entry]:
     """The lost entries with ``gone`` (entries without a partner in the present pair) added;
-    a re-added id replaces its older copy; the :data:`MAX_LOST` most recently seen kept."""
+    a re-added id replaces its older copy; the :data:`MAX_LOST` most recently seen kept, and
+    the one with id ``keep`` (an attended target) whatever its age."""
     ids = {e.id for e in gone}
     kept = [e for e in lost if e.id not in ids] + list(gone)
     kept.sort(key=lambda e: -e.t)
-    return kept[:MAX_LOST]
+    return kept[:MAX_LOST] + [e for e in kept[MAX_LOST:] if e.id == keep]
 
 
 def listed(target_id: int) -> bool:

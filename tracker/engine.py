@@ -584,7 +584,7 @@ class Tracker:
             for a, e in enumerate(prev_entries)
             if a not in taken and e.id not in ids and listed(e.id)
         ]
-        st.lost = self._forget(remember(st.lost, gone), t)
+        st.lost = self._forget(remember(st.lost, gone, keep=self._attend), t)
         far, soon = self._beyond_reach(st.entries, head, w, h)
         if st.tracked_id in far:
             st.tracked_id = None  # released: the head cannot bring it to the centre
@@ -630,6 +630,7 @@ class Tracker:
                 t=t,
                 seen=lambda e: carried(e.centroid, self._rotation(e.head, head, w, h)),
                 speed=p.reid_speed,
+                attended=self._attend,
             )
             if i is None:
                 i = reidentify_by_depth(
@@ -656,7 +657,7 @@ class Tracker:
 
     def _attend_pending(self, ids: list[int]) -> int | None:
         """The top-down request still standing: its target is present, or lost for less than
-        ``memory_s`` (it may be re-identified); else released."""
+        ``max(memory_s, attend_memory_s)`` (it may be re-identified); else released."""
         lost = {e.id for e in self.state.lost}
         if self._attend is not None and self._attend not in ids and self._attend not in lost:
             self._released, self._attend = self._attend, None
@@ -664,7 +665,8 @@ class Tracker:
 
     def _with_attend_state(self, res: FrameResult) -> FrameResult:
         """``res`` with the top-down request's state: its id, how long its target has not
-        been seen, and a release for a target lost longer than ``memory_s``."""
+        been seen, and a release for a target lost longer than ``max(memory_s,
+        attend_memory_s)``."""
         st = self.state
         st.lost = self._forget(st.lost, res.t)
         self._attend_pending([e.id for e in st.entries])

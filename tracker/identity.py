@@ -42,13 +42,15 @@ lost entry that (:func:`reidentify`):
 the best pattern match of those first. An entry lost while it was the tracked target
 (:func:`pursued_when_lost`) is predicted where the head's velocity then would have carried
 it (the head pursued it: a well pursued target fades from the stabilised difference and is
-lost while it still moves), and its size is not compared (its last one is a remnant). That
-rate is the median of the head's last three readings while the target was seen
+lost while it still moves), and its size is not compared (its last one is a remnant). That rate
+is the median of the head's last three readings while the target was seen
 (:meth:`tracker.dynamic_list.Entry.head_rate`): a pursued target is often lost in a catch-up
-saccade, and the saccade's rate carried such a prediction 50 px off in half a second
-(scenario B, seed 3). So such an entry may also lie up to ``reid_speed`` px/s (75: half the speed
-gate's bound; the simulator's continued pairs move at 25-80 px/s, median) from where it was
-last seen, carried by the rotation alone. Before these two
+saccade, and the saccade's rate carried such a prediction 50 px off in half a second (scenario
+B, seed 3). So such an entry may also lie up to ``reid_speed`` px/s (75: half the speed gate's
+bound; the simulator's continued pairs move at 25-80 px/s, median) from where it was last seen,
+carried by the rotation alone, for at most :data:`REID_SPEED_HORIZON_S` of its absence (all of
+it for the attended target: the operator's object is looked for anywhere in the view; with a
+1-s horizon for it too, scenario B seed 5 released its request at 7.0 s). Before these two
 rules an attend request on scenario B (``identity``, attended at 2.04 s) was released at 13.7,
 13.5 and 7.0 s with seeds 3-5, while its object was in view under a new id.
 
@@ -142,6 +144,7 @@ from .types import Target
 
 __all__ = [
     "MAX_LOST",
+    "REID_SPEED_HORIZON_S",
     "forget",
     "remember",
     "reidentify",
@@ -154,6 +157,11 @@ __all__ = [
     "too_fast",
     "pursued_when_lost",
 ]
+
+REID_SPEED_HORIZON_S = 1.0
+"""The ``reid_speed`` gate grows for this long after a pursued target is lost, then stays
+(not for an attended one): at 75 px/s it would cover a 160-px image after 2.5 s, and any new
+target anywhere would match a target lost while pursued."""
 
 Predict = Callable[[Entry], tuple[float, float]]
 """Where an entry's centroid lies in the present image (rotation and own velocity)."""
@@ -233,6 +241,7 @@ def reidentify(
     t: float,
     seen: Predict | None = None,
     speed: float = 0.0,
+    attended: int | None = None,
 ) -> int | None:
     """Index in ``lost`` of the entry that the present target ``now`` is (module
     docstring), or None.
@@ -241,11 +250,13 @@ def reidentify(
     lost entry's centroid predicted in the present image, ``t`` the present time;
     ``seen(e)`` where it was last seen, carried by the head's rotation only, and ``speed``
     (px/s) how fast a target lost while pursued may have moved from there (module
-    docstring).
+    docstring): for :data:`REID_SPEED_HORIZON_S` of its absence, or all of it for the
+    ``attended`` id (a top-down request looks for its object anywhere in the view).
     """
     best, best_ssd = None, math.inf
     for i, e in enumerate(lost):
-        if not _near(e, now.centroid, predict, seen, radius, speed, t):
+        horizon = math.inf if e.id == attended else REID_SPEED_HORIZON_S
+        if not _near(e, now.centroid, predict, seen, radius, speed, t, horizon):
             continue
         if not pursued_when_lost(e) and not _similar_size(e.npix, now.npix, size_ratio):
             continue
@@ -310,8 +321,10 @@ def _near(
     radius: float,
     speed: float,
     t: float,
+    horizon: float,
 ) -> bool:
-    """Whether ``c`` lies where the lost entry ``e`` may be now (:func:`reidentify`)."""
+    """Whether ``c`` lies where the lost entry ``e`` may be now (:func:`reidentify`):
+    ``speed`` px/s from where it was seen, for ``horizon`` s of its absence at most."""
     dt = max(t - e.t, 0.0)
     px, py = predict(e)
     travel = math.hypot(*e.slip_velocity()) * dt
@@ -320,7 +333,7 @@ def _near(
     if seen is None or speed <= 0.0 or not pursued_when_lost(e):
         return False
     sx, sy = seen(e)
-    return math.hypot(c[0] - sx, c[1] - sy) <= radius + speed * dt
+    return math.hypot(c[0] - sx, c[1] - sy) <= radius + speed * min(dt, horizon)
 
 
 def pursued_when_lost(e: Entry) -> bool:
@@ -338,7 +351,8 @@ def _similar_size(a: int, b: int, ratio: float) -> bool:
 
 def returned(old: Entry, fresh: Entry) -> Entry:
     """A re-identified entry: ``fresh`` (a new entry of the present pair, :func:`started`)
-    with ``old``'s id, first frame and time, occurrences (one more) and velocities."""
+    with ``old``'s id, first frame and time, occurrences (one more), velocities and head
+    rates."""
     return replace(
         fresh,
         id=old.id,
@@ -347,6 +361,7 @@ def returned(old: Entry, fresh: Entry) -> Entry:
         occurrences=old.occurrences + 1,
         velocity=old.slip_velocity(),
         pattern_history=list(old.pattern_history),
+        head_rates=[*old.head_rates[-2:], *fresh.head_rates],
         tracked_t=old.tracked_t,
         last_disparity=fresh.last_disparity
         if fresh.last_disparity is not None

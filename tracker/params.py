@@ -23,7 +23,9 @@ Decisions not fixed by the paper (documented here, once):
   (:mod:`tracker.objects`), ``fragment_rule`` (:func:`tracker.attention.pieces_of`),
   ``speed_gate`` (eq. 5's pairs: :mod:`tracker.identity`),
   ``switch_margin`` (:func:`tracker.attention.select`), ``learn_reach``
-  (:mod:`tracker.reach`), ``stale_disparity = "compensated"`` (:mod:`tracker.fixation`).
+  (:mod:`tracker.reach`), ``stale_disparity = "compensated"`` (:mod:`tracker.fixation`),
+  ``attend_memory_s = 4`` (:mod:`tracker.identity`), ``object_centroid = "member"``
+  (:mod:`tracker.objects`).
 """
 
 from __future__ import annotations
@@ -87,12 +89,11 @@ reason the timer of eq. 11 counts the paper's seconds (``timer_unit = "paper_sec
 a4 = 0.05 per frame a tracked target lost 1.25 of interest a second at 25 frames/s (0.04 in
 the paper), and the head left every walker of ``vtest.avi`` for a new one after 2-4 s.
 ``identity``: ``25fps`` with the identity rules of :mod:`tracker.identity` (association by
-overlap, the merge guard, fragments within 10 px, a 4 s memory of lost targets): one object
-keeps its id
-where it is lost and found again, and a top-down attend request holds while its target is
-lost; not the default yet (over ``vtest.avi`` it reorients 6.0 times a minute against the
-defaults' 4.5, and scenario B still gets 5.0 ids a minute; see that module for what it
-measured).
+overlap, the merge guard, fragments within 10 px, a 15 s memory of lost targets,
+re-identification by depth): one object keeps its id where it is lost and found again; not
+the default yet (over ``vtest.avi`` it reorients 6.0 times a minute against the defaults'
+4.5, and scenario B still gets 3.5 ids a minute and 8 identity switches; see that module for
+what it measured).
 """
 
 

@@ -48,7 +48,7 @@ class TunePanel:
             min=1,
             max=MAX_WORKERS,
             step=1,
-            hint="trials run at once, each in its own process (1: one after the other)",
+            hint="trials asked for and run at once, each in its own process (1: one by one)",
         )
         self.btn_start = gui.add_button_group("study", ("Start", "Stop"))
         self.btn_start.on_click(self._on_study)

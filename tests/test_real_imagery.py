@@ -224,10 +224,11 @@ def test_vtest_robust_defaults_track_people_in_view_with_fewer_false_targets(
 ) -> None:
     robust = vtest_reports["robust"]["truth"]
     paper = vtest_reports["paper"]["truth"]
-    # measured: false-target frames 0.21 against 0.47, centroid on a person 0.93 against
-    # 0.42, image centre on one 0.85 against 0.18, 4.5 reorientations a minute against 7.5,
-    # a target tracked in 0.76 of the frames with people in view against 0.70 (issue 9's
-    # goals: 0.90, 0.80, <= 4 a minute, 0.70)
+    # measured (OpenCV 5.1.0): false-target frames 0.235 against 0.47, centroid on a person
+    # 0.92 against 0.42, image centre on one 0.85 against 0.18, 4.5 reorientations a minute
+    # against 7.5, a target tracked in 0.78 of the frames with people in view against 0.70
+    # (issue 9's goals: 0.90, 0.80, <= 4 a minute, 0.70); with the pieces' mean as the
+    # object's centroid the first came out 0.897 with this OpenCV (app/environment.py)
     assert paper["false_target_frames"] >= 0.4
     assert robust["false_target_frames"] <= 0.75 * paper["false_target_frames"]
     assert robust["centroid_on_object"] >= 0.9

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import time
 from pathlib import Path
 
@@ -41,3 +42,10 @@ def close_notifications(page) -> None:  # noqa: ANN001
             btn.click(timeout=1000)
         except Exception:  # noqa: BLE001 - notification gone already
             pass
+
+
+def labelled_input(page, label: str):  # noqa: ANN001
+    """The text or number input of the console row labelled ``label`` (viser's label ``for``
+    does not name a text input's id)."""
+    lab = page.locator("label", has_text=re.compile("^" + re.escape(label) + "$")).first
+    return lab.locator("xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]//input")

@@ -18,7 +18,15 @@ from playwright.sync_api import Page, sync_playwright
 
 from app.server import start_servers
 from app.session import Session
-from tests.chromium import ARGS, ARTIFACTS, CHROMIUM, close_notifications, shown_frame, wait_for
+from tests.chromium import (
+    ARGS,
+    ARTIFACTS,
+    CHROMIUM,
+    close_notifications,
+    labelled_input,
+    shown_frame,
+    wait_for,
+)
 
 _wait = wait_for
 
@@ -177,11 +185,20 @@ def test_a_20_px_drag_tunes_a3_finely_and_the_box_takes_any_allowed_value(
     # it land before typing, or it would overwrite the typed value
     settled = _steady(lambda: api.get("/api/params").json()["params"]["a3"])
     assert settled is not None and 0 < settled - before <= 0.1 * (tune.hi - tune.lo)
-    exact = _control(page, "a3 (exact)")
+    exact = labelled_input(page, "a3 (exact)")
     exact.fill("37.5")  # outside the tuning range, inside the allowed -100..100
     exact.press("Enter")
     assert _wait(lambda: api.get("/api/params").json()["params"]["a3"] == 37.5, timeout=3)
     assert _wait(lambda: float(slider.get_attribute("aria-valuenow")) == tune.hi, timeout=3)
+    # typed key by key, a value beyond the allowed range is refused whole: none of 1, 10,
+    # 100 on the way is applied (a number input sent each keystroke); nor is 1e9 read as 19
+    for typed, got in (("1000", "got 1000.0"), ("1e9", "got 1000000000.0")):
+        exact.fill("")
+        exact.press_sequentially(typed, delay=60)
+        error = page.locator("p", has_text=f"a3: must be in [-100, 100]; {got}")
+        assert _wait(lambda e=error: e.count() >= 1, timeout=5), typed
+        assert api.get("/api/params").json()["params"]["a3"] == 37.5, typed
+        assert _wait(lambda: exact.input_value() == "37.5", timeout=3), typed  # shown back
     api.patch("/api/params", json={"a3": before})
 
 

@@ -4,25 +4,16 @@ from the tab shows its trials as they finish; applying the best set changes ``GE
 
 from __future__ import annotations
 
-import re
-
 import httpx
 import pytest
-from playwright.sync_api import Page, sync_playwright
+from playwright.sync_api import sync_playwright
 
 from app.headless import run_scenario
 from app.server import start_servers
 from app.session import Session
-from tests.chromium import ARGS, CHROMIUM, close_notifications, wait_for
+from tests.chromium import ARGS, CHROMIUM, close_notifications, labelled_input, wait_for
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
-
-
-def _input(page: Page, label: str):
-    """The text or number input of the row labelled ``label`` (viser's label ``for`` does
-    not name a text input's id)."""
-    lab = page.locator("label", has_text=re.compile("^" + re.escape(label) + "$")).first
-    return lab.locator("xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]//input")
 
 
 @pytest.fixture(scope="module")
@@ -52,12 +43,12 @@ def test_tuning_tab_runs_a_study_and_applies_the_best_set(setup) -> None:
     # a1 outside the tuning range [0, 32]: whichever trial is best, applying it changes a1
     assert api.patch("/api/params", json={"a1": 50.0}).status_code == 200
     page.get_by_role("tab", name="Tuning").click()
-    _input(page, "recordings").fill("b1")
-    _input(page, "fields").fill("a1")
-    trials = _input(page, "trials")
+    labelled_input(page, "recordings").fill("b1")
+    labelled_input(page, "fields").fill("a1")
+    trials = labelled_input(page, "trials")
     trials.fill("2")
     trials.press("Tab")
-    workers = _input(page, "workers")  # the two trials at once, in two processes
+    workers = labelled_input(page, "workers")  # the two trials at once, in two processes
     workers.fill("2")
     workers.press("Tab")
     page.get_by_role("button", name="Start", exact=True).click()

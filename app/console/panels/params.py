@@ -4,8 +4,13 @@ reset to the paper's values or to the start-up set, presets (built-in and saved)
 The controls come from ``Params.fields_info()`` (label, allowed and tuning ranges, unit,
 description, paper value; :mod:`tracker.controls`): a new field gets its control without a
 line here. A number field has a slider over its tuning range (over the value's log10 where
-the field is on a log scale) and a number box, ``<name> (exact)``, taking any allowed value
-with its full precision.
+the field is on a log scale) and a box, ``<name> (exact)``, taking any allowed value with its
+full precision.
+
+The box is a text input, applied once its text has stood for :data:`BOX_SETTLE_S`: a number
+input sent every keystroke, so typing ``1000`` applied 1, 10 and 100 before the server
+refused 1000, and it dropped the ``e`` of ``1e9`` and applied 19 (found by a new-user trial).
+Now what was typed is applied whole, or refused whole with the field and its range named.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ class ParamsPanel:
         self._handles: dict[str, Any] = {}
         self._error_text = ""
         self._last_refusal: dict[str, float] = {}
+        self._box_timers: dict[str, threading.Timer] = {}
         self.md_param_error = gui.add_markdown("", visible=False)
         self.btn_reset_all = gui.add_button(
             "Reset all to paper", hint="Every field to the paper's value (the preset paper)"
@@ -106,9 +112,27 @@ class ParamsPanel:
             ctl = Field(f, h)
         else:
             ctl = Field(f, _slider(gui, f, label, value, hint), _box(gui, f, value, hint))
-        for h in ctl.handles():
-            h.on_update(lambda e, c=ctl, src=h: self._on_param(c, src, e))
+        ctl.main.on_update(lambda e, c=ctl: self._on_param(c, c.main, e))
+        if ctl.box is not None:
+            ctl.box.on_update(lambda e, c=ctl: self._on_box(c, e))
         return ctl
+
+    def _on_box(self, ctl: Field, event: Any) -> None:
+        """Apply the box's text once it has stood :data:`BOX_SETTLE_S` unchanged."""
+        text = str(ctl.box.value)
+
+        def settled() -> None:
+            if str(ctl.box.value) == text:
+                self._on_param(ctl, ctl.box, event)
+
+        with self._lock:
+            old = self._box_timers.pop(ctl.info.name, None)
+            if old is not None:
+                old.cancel()
+            timer = threading.Timer(BOX_SETTLE_S, settled)
+            timer.daemon = True
+            self._box_timers[ctl.info.name] = timer
+            timer.start()
 
     def _on_param(self, ctl: Field, src: Any, event: Any) -> None:
         session = self.ui.session
@@ -162,6 +186,10 @@ class ParamsPanel:
 BUILTIN = " (built-in)"
 """Suffix of a built-in preset's name in the preset dropdown."""
 
+BOX_SETTLE_S = 0.8
+"""Seconds an exact-value box's text must stand unchanged before it is applied (module
+docstring)."""
+
 
 @dataclass
 class Field:
@@ -176,8 +204,11 @@ class Field:
         return (self.main,) if self.box is None else (self.main, self.box)
 
     def value_of(self, handle: Any) -> Any:
-        """The field's value as ``handle`` gives it (the slider's log undone, ints rounded)."""
+        """The field's value as ``handle`` gives it (the slider's log undone, ints rounded;
+        the box's text as a number, or as typed if it is none, for the check to refuse)."""
         f, v = self.info, handle.value
+        if handle is self.box:
+            return _parsed(str(v), f.type)
         if f.type == "int":
             return int(round(float(v)))
         if f.type == "float":
@@ -197,6 +228,10 @@ class Field:
         """Every handle (except ``but``) to ``value``; a slider clamped to its range."""
         for h in self.handles():
             if h is but:
+                continue
+            if h is self.box:
+                if not _same(_parsed(str(h.value), self.info.type), value):
+                    h.value = _box_text(value)
                 continue
             shown = _slider_value(self.info, value) if h is self.main and self.box else value
             if not _same(h.value, shown):
@@ -232,16 +267,25 @@ def _slider(gui: Any, f: Any, label: str, value: Any, hint: str) -> Any:
 
 
 def _box(gui: Any, f: Any, value: Any, hint: str) -> Any:
-    """The exact-value box of a number field: any allowed value, full precision."""
-    step = 1 if f.type == "int" else 1e-7
-    return gui.add_number(
-        f"{f.name} (exact)",
-        value,
-        min=f.min,
-        max=f.max,
-        step=step,
-        hint="Any allowed value. " + hint,
-    )
+    """The exact-value box of a number field: any allowed value, full precision, as text
+    (module docstring)."""
+    return gui.add_text(f"{f.name} (exact)", _box_text(value), hint="Any allowed value. " + hint)
+
+
+def _box_text(value: Any) -> str:
+    return f"{value:.10g}" if isinstance(value, float) else str(value)
+
+
+def _parsed(text: str, kind: str) -> Any:
+    """A box's text as the field's number (an int field takes only integers), else the text
+    itself (the parameter check then refuses it, naming the field and its range)."""
+    try:
+        v = float(text.strip())
+    except ValueError:
+        return text
+    if kind == "int":
+        return int(v) if v.is_integer() else v
+    return float(f"{v:.10g}")
 
 
 def _same(a: Any, b: Any) -> bool:

@@ -168,12 +168,19 @@ def test_changing_a_weight_changes_the_rerun_as_compare_predicts(review, recorde
     got = review.review_compare()
     assert got["differing_frames"] == cmp["differing_frames"]
     assert got["params_changed"] == {name: {"a": base[name], "b": value}}
-    # the download lists every differing frame; both runs' results are kept for the figure
-    section = review.review_compare_md().split("## Differing frames", 1)[1]
-    rows = [ln for ln in section.splitlines() if ln.startswith("| ")]
-    assert len(rows) == 1 + got["differing_frames"] > 31  # a header, no cut list
+    # both runs' results are kept for the figure
     runs = review.review_compare_runs()
     assert len(runs["a"]) == len(runs["b"]) == got["frames"]
+    # the download lists every differing frame, more than the console's table shows (30).
+    # How many frames a weight change alters depends on where the recording started (the
+    # engine thread's frame then): a3 = 100 altered 240 in one recording, 28 in another.
+    # Saccading to a target at its first occurrence alters most frames of any (386-400).
+    review.set_params(rec.initial_params.to_dict(), replace=True)
+    review.set_params({"min_occurrences": 1})
+    assert review.review_wait(20)
+    section = review.review_compare_md().split("## Differing frames", 1)[1]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| ")]
+    assert len(rows) == 1 + review.review_compare()["differing_frames"] > 31  # no cut list
 
 
 def test_bad_review_values_are_refused(review, recorded) -> None:

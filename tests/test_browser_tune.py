@@ -54,13 +54,17 @@ def test_tuning_tab_runs_a_study_and_applies_the_best_set(setup) -> None:
     page.get_by_role("button", name="Start", exact=True).click()
     rows = page.locator("tr.tune-trial")
     assert wait_for(lambda: rows.count() == 2, timeout=120), "the trials must be listed"
+    # the last trial is listed a moment before the study is marked done (a loaded machine
+    # showed 'running' between the two)
+    done = wait_for(lambda: api.get("/api/tune/1").json()["state"] == "done", timeout=30)
+    assert done, "the study must end once its trials are listed"
     study = api.get("/api/tune/1").json()
-    assert study["state"] == "done" and [t["number"] for t in study["trials"]] == [0, 1]
+    assert [t["number"] for t in study["trials"]] == [0, 1]
     assert study["workers"] == 2
-    assert page.get_by_text("2/2 trials on 2 workers").count() == 1
+    assert wait_for(lambda: page.get_by_text("2/2 trials on 2 workers").count() == 1, timeout=10)
     best = study["best"]
     assert best["score"] == max(t["score"] for t in study["trials"])
-    assert page.locator("strong", has_text="done").count() == 1
+    assert wait_for(lambda: page.locator("strong", has_text="done").count() == 1, timeout=10)
     page.get_by_role("button", name="Apply to the live tracker").click()
     got = wait_for(lambda: api.get("/api/params").json()["params"]["a1"] != 50.0, timeout=10)
     assert got, "applying the best set must change the live parameters"

@@ -268,6 +268,44 @@ def test_stabilise_translation_shifts_and_marks_uncovered_strip():
     assert (valid[:, 22:] == 0).all()
 
 
+def _cover_by_warp(h: int, w: int, hom: np.ndarray) -> np.ndarray:
+    """The valid pixels as an image of 255s warped and thresholded (the definition)."""
+    full = np.full((h, w), 255, np.uint8)
+    cover = cv2.warpPerspective(full, hom, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
+    return np.where(cover > 254, 255, 0).astype(np.uint8)
+
+
+@pytest.mark.parametrize("h, w, spread", [(120, 160, 0.01), (120, 160, 0.04), (30, 36, 0.05)])
+def test_stabilise_valid_region_matches_the_warped_cover(h, w, spread):
+    # head rotations of a camera with f = 1.2 w plus a residual translation: the row
+    # intervals never call valid a pixel whose bilinear footprint leaves the previous image,
+    # and lose almost none of the others (OpenCV's warp rounds the sampled point to 1/32 px)
+    rng = np.random.default_rng(7)
+    f = 1.2 * w
+    k = np.array([[f, 0.0, (w - 1) / 2], [0.0, f, (h - 1) / 2], [0.0, 0.0, 1.0]])
+    prev = np.full((h, w), 100, np.uint8)
+    wrong = lost = total = 0
+    for _ in range(60):
+        hom = k @ cv2.Rodrigues(rng.normal(0.0, spread, 3))[0] @ np.linalg.inv(k)
+        hom[:2, 2] += rng.normal(0.0, 0.5, 2)
+        _, valid = stabilise(prev, hom)
+        ref = _cover_by_warp(h, w, hom)
+        wrong += int(((valid > 0) & (ref == 0)).sum())
+        lost += int(((valid == 0) & (ref > 0)).sum())
+        total += int((ref > 0).sum())
+    assert wrong == 0
+    assert total > 0.5 * 60 * h * w
+    assert lost <= 1e-3 * total
+
+
+def test_stabilise_valid_region_of_a_turn_behind_the_camera_falls_back_to_the_warp():
+    # a homography whose denominator changes sign over the image: no row intervals
+    hom = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.02, 0.0, 1.0]])
+    _, valid = stabilise(np.full((20, 100), 50, np.uint8), hom)
+    np.testing.assert_array_equal(valid, _cover_by_warp(20, 100, hom))
+    assert 0 < int((valid > 0).sum()) < 20 * 100
+
+
 def test_moving_pixels_with_head_rotation_compensated():
     # the present image is the previous one translated by the head motion: with the measured
     # homography nothing moves (the uncovered strip has no source and counts as 0)

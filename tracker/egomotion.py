@@ -182,12 +182,12 @@ def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> tuple[flo
     """Translation d with ``s(x) ~ p(x + d)``, Gauss-Newton with Huber weights.
 
     ``weight`` is 1 where a pixel counts and 0 elsewhere (float32). Returns None when the
-    weighted normal matrix is ill conditioned (no texture).
+    weighted normal matrix is ill conditioned (no texture). Each step's five sums come from
+    one compiled pass over the pixels (:func:`_normal_sums`).
     """
     h, w = p.shape
     gx = cv2.Scharr(p, cv2.CV_32F, 1, 0, scale=1.0 / 32.0).ravel()
     gy = cv2.Scharr(p, cv2.CV_32F, 0, 1, scale=1.0 / 32.0).ravel()
-    gxx, gxy, gyy = _products(gx, gy)
     weight = weight.ravel()
     pf = p.ravel()
     n = float(cv2.countNonZero(weight))  # the sum of a 0/1 mask
@@ -202,14 +202,12 @@ def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> tuple[flo
             ).ravel()
         else:
             moved = s.ravel()
-        wr, wrr = _huber_weighted(moved, pf, weight)
-        axx, axy, ayy = float(wr @ gxx), float(wr @ gxy), float(wr @ gyy)
+        axx, axy, ayy, bx, by = _normal_sums(moved, pf, gx, gy, weight)
         det = axx * ayy - axy * axy
         # smallest eigenvalue of [[axx, axy], [axy, ayy]]
         low = 0.5 * (axx + ayy) - ((0.25 * (axx - ayy) ** 2) + axy * axy) ** 0.5
         if low < _MIN_EIGEN * n or det <= 0.0:
             return None
-        bx, by = float(wrr @ gx), float(wrr @ gy)
         sx, sy = (ayy * bx - axy * by) / det, (axx * by - axy * bx) / det
         dx, dy = dx + sx, dy + sy
         if max(abs(sx), abs(sy)) < 0.01:
@@ -217,34 +215,26 @@ def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> tuple[flo
     return dx, dy
 
 
-@njit(cache=True, nogil=True)
-def _products(gx, gy):  # pragma: no cover - compiled
-    """``gx * gx, gx * gy, gy * gy`` (float32), in one pass."""
-    gxx = np.empty_like(gx)
-    gxy = np.empty_like(gx)
-    gyy = np.empty_like(gx)
-    for i in range(gx.shape[0]):
-        gxx[i] = gx[i] * gx[i]
-        gxy[i] = gx[i] * gy[i]
-        gyy[i] = gy[i] * gy[i]
-    return gxx, gxy, gyy
+@njit(cache=True, nogil=True, fastmath=True)
+def _normal_sums(moved, pf, gx, gy, weight):  # pragma: no cover - compiled
+    """The Gauss-Newton sums of one step, in one pass (float64 accumulators).
 
-
-@njit(cache=True, nogil=True)
-def _huber_weighted(moved, pf, weight):  # pragma: no cover - compiled
-    """For the residuals ``r = moved - pf`` (float32): the Huber weights ``wr = weight *
-    min(1, HUBER / |r|)``, computed as ``weight * (HUBER / max(|r|, HUBER))`` (exactly the
-    same: HUBER / HUBER is 1; a NaN stays NaN as in ``np.maximum``), and ``wr * r``."""
+    For the residuals ``r = moved - pf`` and the Huber weights ``q = weight min(1, HUBER /
+    |r|)``: ``(sum q gx^2, sum q gx gy, sum q gy^2, sum q r gx, sum q r gy)``.
+    """
     huber = np.float32(_HUBER)
-    wr = np.empty_like(moved)
-    wrr = np.empty_like(moved)
+    axx = axy = ayy = bx = by = 0.0
     for i in range(moved.shape[0]):
         r = moved[i] - pf[i]
-        a = abs(r)
-        q = weight[i] * (huber / (a if not a < huber else huber))
-        wr[i] = q
-        wrr[i] = q * r
-    return wr, wrr
+        q = weight[i] * (huber / max(abs(r), huber))
+        u, v = gx[i], gy[i]
+        qu, qv = q * u, q * v
+        axx += qu * u
+        axy += qu * v
+        ayy += qv * v
+        bx += qu * r
+        by += qv * r
+    return axx, axy, ayy, bx, by
 
 
 def extrapolate_head(

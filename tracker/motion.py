@@ -55,6 +55,7 @@ import math
 
 import cv2
 import numpy as np
+from numba import njit
 
 __all__ = ["stabilise", "prewitt_magnitude", "moving_pixels", "square_kernel"]
 
@@ -92,7 +93,88 @@ def stabilise(previous: np.ndarray, homography: np.ndarray | None) -> tuple[np.n
         borderMode=cv2.BORDER_CONSTANT,
         borderValue=0,
     )
-    # A pixel is valid only if its whole bilinear footprint has a source.
+    return stab, _valid_region(h, w, homography)
+
+
+def _valid_region(h: int, w: int, homography: np.ndarray) -> np.ndarray:
+    """255 where the stabilised image's whole bilinear footprint has a source, 0 elsewhere.
+
+    Pixel ``x`` of the stabilised image samples the previous image at ``H^-1 x``; its
+    bilinear footprint lies wholly on the previous image when that point lies in the
+    rectangle of its pixel centres, ``[0, w-1] x [0, h-1]``. On each row that is four linear
+    inequalities in the column (the denominator of ``H^-1`` is positive over the image), so
+    the valid pixels of a row are one interval, found exactly (:func:`_valid_rows`): a few
+    microseconds where warping an image of 255s and thresholding it took 45 us at 160 x 120
+    on this machine. OpenCV's warp rounds the sampled point to 1/32 px, so it also counts a
+    point up to 1/64 px outside; this does not (checked against the warp over random
+    rotations, tests/test_stages.py). A homography whose denominator is not positive at
+    every image corner falls back to the warp.
+    """
+    valid = _valid_rows(np.asarray(homography, np.float64), h, w)
+    return valid if valid.shape == (h, w) else _warped_cover(h, w, homography)
+
+
+@njit(cache=True, nogil=True)
+def _valid_rows(hom, h, w):  # pragma: no cover - compiled
+    """Per row, the columns whose point ``hom^-1 x`` lies in ``[0, w-1] x [0, h-1]``, as
+    255; an empty array when the denominator of ``hom^-1`` is not positive at every corner.
+    """
+    inv = _inverse3(hom)
+    for cx in (0.0, w - 1.0):
+        for cy in (0.0, h - 1.0):
+            if inv[2, 0] * cx + inv[2, 1] * cy + inv[2, 2] <= 1e-9:
+                return np.zeros((0, 0), np.uint8)
+    out = np.zeros((h, w), np.uint8)
+    tol = 1e-9  # pixels: rounding of the inverse, far inside OpenCV's 1/64 px
+    for y in range(h):
+        lo, hi = 0.0, w - 1.0
+        # u = (a x + b)/(g x + e), v = (c x + d)/(g x + e), denominator > 0
+        a, b = inv[0, 0], inv[0, 1] * y + inv[0, 2]
+        c, d = inv[1, 0], inv[1, 1] * y + inv[1, 2]
+        g, e = inv[2, 0], inv[2, 1] * y + inv[2, 2]
+        for k in range(4):
+            if k == 0:  # u >= 0
+                alpha, beta = a, b
+            elif k == 1:  # u <= w - 1
+                alpha, beta = (w - 1.0) * g - a, (w - 1.0) * e - b
+            elif k == 2:  # v >= 0
+                alpha, beta = c, d
+            else:  # v <= h - 1
+                alpha, beta = (h - 1.0) * g - c, (h - 1.0) * e - d
+            # alpha x + beta >= 0
+            if alpha > 0.0:
+                lo = max(lo, -beta / alpha)
+            elif alpha < 0.0:
+                hi = min(hi, -beta / alpha)
+            elif beta < -tol:
+                hi = -1.0
+        first = int(math.ceil(lo - tol))
+        last = int(math.floor(hi + tol))
+        if last >= first:
+            out[y, max(first, 0) : min(last, w - 1) + 1] = 255
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _inverse3(m):  # pragma: no cover - compiled
+    """Inverse of a 3 x 3 matrix by its adjugate."""
+    inv = np.empty((3, 3))
+    inv[0, 0] = m[1, 1] * m[2, 2] - m[1, 2] * m[2, 1]
+    inv[0, 1] = m[0, 2] * m[2, 1] - m[0, 1] * m[2, 2]
+    inv[0, 2] = m[0, 1] * m[1, 2] - m[0, 2] * m[1, 1]
+    inv[1, 0] = m[1, 2] * m[2, 0] - m[1, 0] * m[2, 2]
+    inv[1, 1] = m[0, 0] * m[2, 2] - m[0, 2] * m[2, 0]
+    inv[1, 2] = m[0, 2] * m[1, 0] - m[0, 0] * m[1, 2]
+    inv[2, 0] = m[1, 0] * m[2, 1] - m[1, 1] * m[2, 0]
+    inv[2, 1] = m[0, 1] * m[2, 0] - m[0, 0] * m[2, 1]
+    inv[2, 2] = m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0]
+    det = m[0, 0] * inv[0, 0] + m[0, 1] * inv[1, 0] + m[0, 2] * inv[2, 0]
+    return inv / det
+
+
+def _warped_cover(h: int, w: int, homography: np.ndarray) -> np.ndarray:
+    """The valid pixels by warping an image of 255s: a pixel is valid only if its whole
+    bilinear footprint has a source."""
     cover = cv2.warpPerspective(
         _full(h, w),
         homography,
@@ -102,7 +184,7 @@ def stabilise(previous: np.ndarray, homography: np.ndarray | None) -> tuple[np.n
         borderValue=0,
     )
     _, valid = cv2.threshold(cover, 254, 255, cv2.THRESH_BINARY)
-    return stab, valid
+    return valid
 
 
 def _outside(

@@ -805,8 +805,9 @@ def test_pyramid_levels_are_exact_block_means():
     for r in range(15):
         for c in range(20):
             ref2[r, c] = img[8 * r : 8 * r + 8, 8 * c : 8 * c + 8].astype(np.float64).mean()
-    np.testing.assert_allclose(l1, ref1, atol=1e-3)
-    np.testing.assert_allclose(l2, ref2, atol=1e-3)
+    # means of integer grey levels over 16 and 64 pixels are exact in float32
+    np.testing.assert_array_equal(l1, ref1.astype(np.float32))
+    np.testing.assert_array_equal(l2, ref2.astype(np.float32))
 
 
 _REG_POINTS = [(80.0, 60.0), (50.0, 40.0), (112.0, 83.0), (30.0, 95.0), (76.0, 58.0)]

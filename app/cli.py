@@ -343,7 +343,7 @@ def _add_console(sub: Any) -> None:
     c.add_argument(
         "--source",
         default=None,
-        help="sim:A..D (default sim:<scenario>), replay:REC.mcap, cameras:A,B, sbs:DEV, "
+        help="sim:A..E (default sim:<scenario>), replay:REC.mcap, cameras:A,B, sbs:DEV, "
         "video:L,R, sbs-video:FILE, frames:DIR, virtual:VIDEO (otelo sources lists cameras)",
     )
     c.add_argument(

@@ -74,7 +74,7 @@ OTHER_KINDS = ("sim", "replay")
 FORMS = (
     "cameras:DEV,DEV | sbs:DEV | video:LEFT,RIGHT | sbs-video:FILE | frames:DIR | "
     "virtual:VIDEO (options after '?', e.g. virtual:world.mp4?disparity=4&loop=1; "
-    "sim:A..D and replay:FILE are opened by the session)"
+    "sim:A..E and replay:FILE are opened by the session)"
 )
 """The allowed forms, as quoted in every parsing error."""
 

@@ -152,7 +152,11 @@ def metrics_html(rep: dict[str, Any], top: int = 8) -> str:
     table = f"<table id='otelo-metrics' style='{_TABLE_CSS}'><tr>{ths}</tr>{''.join(rows)}</table>"
     run = [
         ("source", rep.get("source")),
-        ("frames (processed)", f"{rep.get('frames')} ({rep.get('processed_frames')})"),
+        (
+            "frames grabbed (processed)",
+            f"{rep.get('frames')} ({rep.get('processed_frames')}; the rest arrived during a "
+            "ballistic motion or as the reference after one)",
+        ),
         ("duration (s)", _fmt(rep.get("duration_s"), 1)),
         ("pairs/s (engine)", _fmt(rep.get("pairs_per_s"), 1)),
         ("reorientations", rep.get("reorientations")),

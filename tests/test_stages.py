@@ -279,7 +279,8 @@ def _cover_by_warp(h: int, w: int, hom: np.ndarray) -> np.ndarray:
 def test_stabilise_valid_region_matches_the_warped_cover(h, w, spread):
     # head rotations of a camera with f = 1.2 w plus a residual translation: the row
     # intervals never call valid a pixel whose bilinear footprint leaves the previous image,
-    # and lose almost none of the others (OpenCV's warp rounds the sampled point to 1/32 px)
+    # and lose almost none of the others (the warp's cover above 254 also counts a point
+    # up to about 1/510 px outside the previous image)
     rng = np.random.default_rng(7)
     f = 1.2 * w
     k = np.array([[f, 0.0, (w - 1) / 2], [0.0, f, (h - 1) / 2], [0.0, 0.0, 1.0]])
@@ -299,11 +300,30 @@ def test_stabilise_valid_region_matches_the_warped_cover(h, w, spread):
 
 
 def test_stabilise_valid_region_of_a_turn_behind_the_camera_falls_back_to_the_warp():
-    # a homography whose denominator changes sign over the image: no row intervals
-    hom = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.02, 0.0, 1.0]])
+    # H^-1's denominator changes sign over the image and points behind the camera map into
+    # the previous image: row intervals would call them valid; the warp does not
+    hom = np.linalg.inv(np.array([[-0.3, 0.0, 0.0], [0.0, -1.0, 0.0], [-0.02, 0.0, 1.0]]))
     _, valid = stabilise(np.full((20, 100), 50, np.uint8), hom)
     np.testing.assert_array_equal(valid, _cover_by_warp(20, 100, hom))
     assert 0 < int((valid > 0).sum()) < 20 * 100
+
+
+def test_stabilise_valid_region_of_a_singular_or_nan_homography_is_empty():
+    prev = np.full((12, 16), 50, np.uint8)
+    for hom in (np.diag([1.0, 1.0, 0.0]), np.full((3, 3), np.nan)):
+        _, valid = stabilise(prev, hom)
+        assert int((valid > 0).sum()) == 0
+
+
+def test_stabilise_valid_region_with_a_boundary_along_a_row():
+    # previous (x, y) -> (x, y + 5) with a rounding-size shear: rows 0-4 have no source (a
+    # near-zero slope put the bound past int64 and marked them valid)
+    prev = np.full((120, 160), 50, np.uint8)
+    for shear in (-1e-18, -1e-19, -1e-30):
+        hom = np.array([[1.0, 0.0, 0.0], [shear, 1.0, 5.0], [0.0, 0.0, 1.0]])
+        _, valid = stabilise(prev, hom)
+        assert int((valid[:5] > 0).sum()) == 0
+        assert (valid[5:] == 255).all()
 
 
 def test_moving_pixels_with_head_rotation_compensated():

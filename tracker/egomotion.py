@@ -134,7 +134,7 @@ def refine_homography(
     if d is None:
         return Refinement(base, (0.0, 0.0), False, p_img)
     shift = (float(d[0] * scale), float(d[1] * scale))
-    if max(abs(shift[0]), abs(shift[1])) > max_shift:
+    if not (abs(shift[0]) <= max_shift and abs(shift[1]) <= max_shift):  # or not finite
         return Refinement(base, shift, False, p_img)
     move = np.array([[1.0, 0.0, shift[0]], [0.0, 1.0, shift[1]], [0.0, 0.0, 1.0]])
     return Refinement(move @ base, shift, True, p_img)
@@ -206,7 +206,7 @@ def _lucas_kanade(p: np.ndarray, s: np.ndarray, weight: np.ndarray) -> tuple[flo
         det = axx * ayy - axy * axy
         # smallest eigenvalue of [[axx, axy], [axy, ayy]]
         low = 0.5 * (axx + ayy) - ((0.25 * (axx - ayy) ** 2) + axy * axy) ** 0.5
-        if low < _MIN_EIGEN * n or det <= 0.0:
+        if not (low >= _MIN_EIGEN * n and det > 0.0):  # ill conditioned, or not finite
             return None
         sx, sy = (ayy * bx - axy * by) / det, (axx * by - axy * bx) / det
         dx, dy = dx + sx, dy + sy

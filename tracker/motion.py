@@ -105,10 +105,10 @@ def _valid_region(h: int, w: int, homography: np.ndarray) -> np.ndarray:
     inequalities in the column (the denominator of ``H^-1`` is positive over the image), so
     the valid pixels of a row are one interval, found exactly (:func:`_valid_rows`): a few
     microseconds where warping an image of 255s and thresholding it took 45 us at 160 x 120
-    on this machine. OpenCV's warp rounds the sampled point to 1/32 px, so it also counts a
-    point up to 1/64 px outside; this does not (checked against the warp over random
-    rotations, tests/test_stages.py). A homography whose denominator is not positive at
-    every image corner falls back to the warp.
+    on this machine. The warp's definition (a cover above 254 of 255) also counts a point up
+    to about 1/510 px outside; this one 1e-9 px (checked against the warp over random
+    rotations, tests/test_stages.py). A singular or non-finite homography, or one whose
+    inverse's denominator is not positive at every image corner, falls back to the warp.
     """
     valid = _valid_rows(np.asarray(homography, np.float64), h, w)
     return valid if valid.shape == (h, w) else _warped_cover(h, w, homography)
@@ -116,16 +116,21 @@ def _valid_region(h: int, w: int, homography: np.ndarray) -> np.ndarray:
 
 @njit(cache=True, nogil=True)
 def _valid_rows(hom, h, w):  # pragma: no cover - compiled
-    """Per row, the columns whose point ``hom^-1 x`` lies in ``[0, w-1] x [0, h-1]``, as
-    255; an empty array when the denominator of ``hom^-1`` is not positive at every corner.
+    """Per row, the columns whose point ``hom^-1 x`` lies in ``[0, w-1] x [0, h-1]`` (to
+    within ``tol`` source pixels), as 255; an empty array when ``hom`` is singular or not
+    finite, or the denominator of ``hom^-1`` is not positive at every corner (it is affine
+    in the pixel, so then it is positive over the whole image).
     """
     inv = _inverse3(hom)
+    if not np.isfinite(inv).all():
+        return np.zeros((0, 0), np.uint8)
     for cx in (0.0, w - 1.0):
         for cy in (0.0, h - 1.0):
-            if inv[2, 0] * cx + inv[2, 1] * cy + inv[2, 2] <= 1e-9:
+            if not inv[2, 0] * cx + inv[2, 1] * cy + inv[2, 2] > 1e-9:
                 return np.zeros((0, 0), np.uint8)
     out = np.zeros((h, w), np.uint8)
-    tol = 1e-9  # pixels: rounding of the inverse, far inside OpenCV's 1/64 px
+    tol = 1e-9  # source pixels: rounding of the inverse, far inside OpenCV's leniency
+    u_max, v_max = w - 1.0 + tol, h - 1.0 + tol
     for y in range(h):
         lo, hi = 0.0, w - 1.0
         # u = (a x + b)/(g x + e), v = (c x + d)/(g x + e), denominator > 0
@@ -133,25 +138,27 @@ def _valid_rows(hom, h, w):  # pragma: no cover - compiled
         c, d = inv[1, 0], inv[1, 1] * y + inv[1, 2]
         g, e = inv[2, 0], inv[2, 1] * y + inv[2, 2]
         for k in range(4):
-            if k == 0:  # u >= 0
-                alpha, beta = a, b
-            elif k == 1:  # u <= w - 1
-                alpha, beta = (w - 1.0) * g - a, (w - 1.0) * e - b
-            elif k == 2:  # v >= 0
-                alpha, beta = c, d
-            else:  # v <= h - 1
-                alpha, beta = (h - 1.0) * g - c, (h - 1.0) * e - d
+            if k == 0:  # u >= -tol
+                alpha, beta = a + tol * g, b + tol * e
+            elif k == 1:  # u <= w - 1 + tol
+                alpha, beta = u_max * g - a, u_max * e - b
+            elif k == 2:  # v >= -tol
+                alpha, beta = c + tol * g, d + tol * e
+            else:  # v <= h - 1 + tol
+                alpha, beta = v_max * g - c, v_max * e - d
             # alpha x + beta >= 0
             if alpha > 0.0:
                 lo = max(lo, -beta / alpha)
             elif alpha < 0.0:
                 hi = min(hi, -beta / alpha)
-            elif beta < -tol:
+            elif beta < 0.0:
                 hi = -1.0
-        first = int(math.ceil(lo - tol))
-        last = int(math.floor(hi + tol))
+        if lo > hi:  # also keeps a huge bound (a near-zero alpha) away from int()
+            continue
+        first = int(math.ceil(lo))
+        last = int(math.floor(hi))
         if last >= first:
-            out[y, max(first, 0) : min(last, w - 1) + 1] = 255
+            out[y, first : last + 1] = 255
     return out
 
 

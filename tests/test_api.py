@@ -356,6 +356,21 @@ def test_static_search(client, session) -> None:
     assert client.get("/api/state").json()["result"]["motion"] == "static_search"
 
 
+def test_state_says_whether_the_tracked_target_was_measured(client, session) -> None:
+    # over scenario B's first 3 s the head tracks, and a tracked target is now and then held
+    # through a frame without a partner or a frame not processed: the state says which
+    seen = set()
+    for _ in range(75):
+        step(client, session, 1)
+        st = client.get("/api/state").json()
+        res = st["result"]
+        ids = {t["id"] for t in res["targets"]}
+        expected = None if res["tracked_id"] is None else res["tracked_id"] in ids
+        assert st["tracked_measured"] is expected
+        seen.add(expected)
+    assert seen == {None, True, False}
+
+
 def test_attend(client, session) -> None:
     r = client.post("/api/attend/1")
     assert r.status_code == 422 and r.json()["detail"][0]["field"] == "target_id"

@@ -104,3 +104,14 @@ def test_an_object_never_detected_counts_zero_ids() -> None:
     m.update(_frame(0, [(7, 20.0)], tracked=None), truth)
     assert m.identities(minutes=1.0)["ids_per_object"] == {"a": 1, "b": 0}
     assert m.identities(minutes=1.0)["ids_per_object_per_min"] == pytest.approx(0.5)
+
+
+def test_tracked_label_says_when_the_tracked_target_was_not_measured() -> None:
+    from app.session.summaries import tracked_label, tracked_measured
+
+    held = _frame(0, [(2, 40.0)], tracked=7)  # 7 is tracked, not among this frame's targets
+    seen = _frame(1, [(7, 40.0)], tracked=7)
+    idle = _frame(2, [(2, 40.0)], tracked=None)
+    assert [tracked_measured(f) for f in (held, seen, idle)] == [False, True, None]
+    assert tracked_label(held) == "7 (held: not measured this frame)"
+    assert tracked_label(seen) == "7" and tracked_label(idle) == "None"

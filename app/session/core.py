@@ -29,6 +29,7 @@ from .summaries import (
     summarise,
     target_in,
     target_status,
+    tracked_measured,
 )
 
 __all__ = ["Session"]
@@ -518,6 +519,7 @@ class Session(ReviewControls, RecordingControls):
         for tg in d["targets"]:
             tg["status"] = target_status(res, tg["id"])
         out["result"] = d
+        out["tracked_measured"] = tracked_measured(res)
         out["counts"] = res.head.counts(p.counts_per_deg_tilt, p.counts_per_deg_verg)
         out["frame_index"] = snap.frame.index
         out["limit_warnings"] = self.limit_warnings(res)

@@ -17,6 +17,8 @@ __all__ = [
     "summarise",
     "target_in",
     "target_status",
+    "tracked_measured",
+    "tracked_label",
     "attend_state",
     "LIMIT_MARGIN_DEG",
     "angles_deg",
@@ -88,6 +90,23 @@ def target_status(res: FrameResult, target_id: int) -> str:
         return "selected"
     tg = res.target(target_id)
     return "new" if tg is not None and tg.new else "listed"
+
+
+def tracked_measured(res: FrameResult) -> bool | None:
+    """Whether the tracked target was measured in this frame (it is among ``res.targets``);
+    None with no tracked target. A tracked target may be held without a partner for a few
+    frames (section 2.5: the head keeps its motion), or the frame was not processed (a
+    ballistic motion): its id is then tracked but it has no row this frame."""
+    if res.tracked_id is None:
+        return None
+    return res.tracked is not None
+
+
+def tracked_label(res: FrameResult) -> str:
+    """The tracked id for a status line, saying when it was not measured this frame."""
+    if tracked_measured(res) is False:
+        return f"{res.tracked_id} (held: not measured this frame)"
+    return str(res.tracked_id)
 
 
 def summarise(res: FrameResult) -> FrameSummary:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from app.render import OVERLAYS
+from app.session.summaries import tracked_label
 
 from .base import NONE, Ui
 
@@ -179,7 +180,7 @@ class LivePanel:
         motion = "-" if res is None else res.motion.replace("_", " ")
         txt = (
             f"**{'paused' if st['paused'] else 'running'}** · source `{st['source']}` · "
-            f"motion: **{motion}** · tracked: {None if res is None else res.tracked_id} · "
+            f"motion: **{motion}** · tracked: {None if res is None else tracked_label(res)} · "
             f"selected: {None if res is None else res.selected_id} · "
             f"{session.engine_rate():.1f} pairs/s"
         )

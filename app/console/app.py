@@ -13,7 +13,7 @@ from app.display import DisplayImages
 from app.session import Session
 
 from .panels.attention import AttentionPanel
-from .panels.base import Ui
+from .panels.base import PLOT_HZ, Ui
 from .panels.head import HeadPanel
 from .panels.live import LivePanel
 from .panels.metrics import MetricsPanel
@@ -31,7 +31,6 @@ log = logging.getLogger(__name__)
 IMAGE_HZ = 30.0
 """Most renderings of the stereo pair per second (the display rate): above a 25 fps
 camera's rate so that live each frame is drawn as it comes, not up to a tick later."""
-PLOT_HZ = 5.0
 METRICS_HZ = 2.0
 RECORDINGS_CHECK_S = 5.0
 """Recordings may come from elsewhere (command line, API): the folder is re-read this often."""

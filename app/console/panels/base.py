@@ -21,6 +21,9 @@ from tracker import ParamError
 __all__ = ["NONE", "Ui"]
 
 NONE = "(none)"
+PLOT_HZ = 5.0
+"""Updates a second of the attention plots, the status line and the frame counter (each GUI
+message costs every browser a re-render; the images carry their own frame number)."""
 """The entry of an empty dropdown."""
 
 MARKS = ("params", "presets", "control", "recording", "review", "recordings", "tune")

@@ -7,7 +7,7 @@ from typing import Any
 from app.render import OVERLAYS
 from app.session.summaries import tracked_label
 
-from .base import NONE, Ui
+from .base import NONE, PLOT_HZ, Ui
 
 __all__ = ["LivePanel"]
 
@@ -25,7 +25,11 @@ class LivePanel:
         )
         self.md_attending = gui.add_markdown("", visible=False)
         self.num_frame = gui.add_number(
-            "frame", 0, disabled=True, hint="Engine frame of the latest result (as on the images)"
+            "frame",
+            0,
+            disabled=True,
+            hint=f"Engine frame of the latest result, updated {PLOT_HZ:g} times a second: it "
+            "may be a few frames behind the images, which carry their own frame number",
         )
         self.md_status = gui.add_markdown("")
         self.btn_run = gui.add_button_group("Run", ("Pause", "Resume", "Step", "Reset"))

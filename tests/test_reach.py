@@ -7,7 +7,7 @@ import pytest
 
 from tracker import Params, Tracker
 from tracker.attention import select
-from tracker.reach import MIN_SPEED, STUCK_FRAMES, Reach, observe, out_of_reach
+from tracker.reach import MIN_SPEED, STUCK_FRAMES, Reach, assumed, observe, out_of_reach
 from tracker.sim import Simulator
 from tracker.sim.head import HeadLimits
 from tracker.types import HeadState
@@ -68,6 +68,25 @@ def test_out_of_reach_hand_computed() -> None:
     assert out_of_reach(Reach(lower=(-0.1, None)), HeadState(tilt=-0.1), (0, -40.0), f_u, slack)
 
 
+def test_the_assumed_reach_mirrors_a_met_end_about_home() -> None:
+    one = assumed(Reach(upper=(None, 0.3)))
+    assert one.lower == (None, -0.3) and one.upper == (None, 0.3)
+    tilt = assumed(Reach(lower=(-0.2, None)))
+    assert tilt.upper == (0.2, None) and tilt.lower == (-0.2, None)
+    both = Reach(lower=(-0.1, -0.5), upper=(0.4, 0.2))
+    assert assumed(both) == both  # both ends met: as met
+    # an end met on the other side of home (a head started off centre) mirrors nothing
+    odd = assumed(Reach(upper=(None, -0.1)))
+    assert odd.lower == (None, None)
+    # the horizon test against it: 10 px left at 50 px/s leftwards, 2 s on, is beyond -0.3
+    f_u, slack = 200.0, 15.0
+    head = HeadState(verg_dom=-0.1)
+    assert out_of_reach(one, head, (-10.0, 0.0), f_u, slack, (-50.0, 0.0), 2.0)
+    assert not out_of_reach(
+        Reach(upper=(None, 0.3)), head, (-10.0, 0.0), f_u, slack, (-50.0, 0.0), 2.0
+    )
+
+
 def test_switch_margin_keeps_the_tracked_target() -> None:
     ids, occ = [7, 9], [20, 20]
     assert select(ids, [1.0, 1.4], occ, 12) == (9, True)  # the paper: any difference
@@ -103,9 +122,13 @@ def _beyond_reach_frames(learn: bool) -> tuple[int, Tracker]:
 
 def test_closed_loop_no_target_is_kept_beyond_the_heads_limit() -> None:
     stuck, tracker = _beyond_reach_frames(learn=True)
-    assert stuck <= 10  # the frames that teach the limit (6 measured)
-    lo, hi = tracker.reach.lower[1], tracker.reach.upper[1]
-    assert lo == pytest.approx(math.radians(-6.0), abs=math.radians(0.2))
-    assert hi == pytest.approx(math.radians(6.0), abs=math.radians(0.2))
+    assert stuck <= 10  # the frames that teach the limit (3 measured; 6 without the mirror)
+    # the end met, and the other one assumed as its mirror (mirror_reach), is -+6 degrees;
+    # the head need not meet the second: no walker is picked that would carry it there
+    ends = assumed(tracker.reach)
+    assert ends.lower[1] == pytest.approx(math.radians(-6.0), abs=math.radians(0.2))
+    assert ends.upper[1] == pytest.approx(math.radians(6.0), abs=math.radians(0.2))
+    met = [v for v in (tracker.reach.lower[1], tracker.reach.upper[1]) if v is not None]
+    assert met and all(abs(abs(v) - math.radians(6.0)) < math.radians(0.2) for v in met)
     without, _ = _beyond_reach_frames(learn=False)
     assert without >= 100  # the paper's tracker sits at the limit

@@ -208,6 +208,7 @@ def vtest_reports() -> dict[str, dict]:
     return {
         "robust": run_source(spec, robust, opts, progress=False),
         "paper": run_source(spec, paper, opts, progress=False),
+        "unmirrored": run_source(spec, robust.replace(mirror_reach=False), opts, progress=False),
     }
 
 
@@ -224,9 +225,9 @@ def test_vtest_robust_defaults_track_people_in_view_with_fewer_false_targets(
 ) -> None:
     robust = vtest_reports["robust"]["truth"]
     paper = vtest_reports["paper"]["truth"]
-    # measured (OpenCV 5.1.0): false-target frames 0.235 against 0.47, centroid on a person
-    # 0.92 against 0.42, image centre on one 0.85 against 0.18, 4.5 reorientations a minute
-    # against 7.5, a target tracked in 0.78 of the frames with people in view against 0.70
+    # measured (OpenCV 5.1.0): false-target frames 0.198 against 0.47, centroid on a person
+    # 0.95 against 0.42, image centre on one 0.85 against 0.18, 3.0 reorientations a minute
+    # against 7.5, a target tracked in 0.75 of the frames with people in view against 0.70
     # (issue 9's goals: 0.90, 0.80, <= 4 a minute, 0.70); with the pieces' mean as the
     # object's centroid the first came out 0.897 with this OpenCV (app/environment.py)
     assert paper["false_target_frames"] >= 0.4
@@ -235,10 +236,21 @@ def test_vtest_robust_defaults_track_people_in_view_with_fewer_false_targets(
     assert robust["centroid_on_object"] >= paper["centroid_on_object"] + 0.3
     assert robust["fixation_on_object"] >= 0.8
     assert robust["fixation_on_object"] >= paper["fixation_on_object"] + 0.4
-    assert robust["reorientations_per_min"] <= 5.0
+    assert robust["reorientations_per_min"] <= 4.0
     assert robust["tracked_share_in_view"] >= 0.7
     # the head goes home from an empty view (home_after): people are in most views
     assert robust["frames_with_objects_in_view"] >= 0.9 * robust["processed_frames"]
+
+
+def test_vtest_a_met_limit_mirrored_keeps_the_head_off_a_walker_it_would_lose(
+    vtest_reports: dict[str, dict],
+) -> None:
+    # learnt only, the head met +26.8 degrees at frame 135 and then picked a walker heading
+    # for the unmet -26.8, lost there 7 s later: 3 reorientations in 40 s against 2
+    robust = vtest_reports["robust"]["truth"]
+    unmirrored = vtest_reports["unmirrored"]["truth"]
+    assert unmirrored["reorientations"] == robust["reorientations"] + 1
+    assert robust["tracked_share_in_view"] >= 0.7
 
 
 def test_scenario_e_has_no_false_target_with_the_defaults_and_many_with_the_paper() -> None:

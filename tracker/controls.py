@@ -124,6 +124,7 @@ CONTROLS: dict[str, Control] = {
     "stale_disparity": Control("void disparity: the last valid one"),
     "home_after": Control("home after static search [s] (0: never)", 0.0, 30.0, 0.5),
     "learn_reach": Control("learn the head's angle limits"),
+    "mirror_reach": Control("assume a met angle limit mirrored about home"),
     "reach_horizon": Control("reach horizon of a new target [s]", 0.0, 10.0, 0.1),
 }
 """The control of every field of :class:`tracker.Params` (a test checks that none is

@@ -82,7 +82,7 @@ from .inputs import StageClock, check_images
 from .motion import moving_pixels, square_kernel
 from .objects import group_objects
 from .params import Params
-from .reach import Reach, observe, out_of_reach
+from .reach import Reach, assumed, observe, out_of_reach
 from .reference import Reference, References
 from .registration import digital_vergence, pyramid, register_with
 from .superclasses import superclasses
@@ -751,7 +751,8 @@ class Tracker:
         self, entries: list[Entry], head: HeadState, w: int, h: int
     ) -> tuple[set[int], set[int]]:
         """Ids of the entries the head cannot centre now, and of the others it could not
-        ``reach_horizon`` s on at their velocity (:func:`tracker.reach.out_of_reach`)."""
+        ``reach_horizon`` s on at their velocity (:func:`tracker.reach.out_of_reach`; the
+        latter against the mirrored reach with ``mirror_reach``)."""
         p = self.params
         now: set[int] = set()
         soon: set[int] = set()
@@ -759,13 +760,12 @@ class Tracker:
             return now, soon
         cx, cy = image_centre(w, h)
         slack = p.test_window / 2.0
+        ahead = assumed(self._reach) if p.mirror_reach else self._reach
         for e in entries:
             err = (e.centroid[0] - cx, e.centroid[1] - cy)
             if out_of_reach(self._reach, head, err, p.f_u, slack):
                 now.add(e.id)
-            elif out_of_reach(
-                self._reach, head, err, p.f_u, slack, e.slip_velocity(), p.reach_horizon
-            ):
+            elif out_of_reach(ahead, head, err, p.f_u, slack, e.slip_velocity(), p.reach_horizon):
                 soon.add(e.id)
         return now, soon
 

@@ -22,7 +22,7 @@ Decisions not fixed by the paper (documented here, once):
   (the engine: the reference of the difference is at least that old), ``object_gap = 3``
   (:mod:`tracker.objects`), ``fragment_rule`` (:func:`tracker.attention.pieces_of`),
   ``speed_gate`` (eq. 5's pairs: :mod:`tracker.identity`),
-  ``switch_margin`` (:func:`tracker.attention.select`), ``learn_reach``
+  ``switch_margin`` (:func:`tracker.attention.select`), ``learn_reach`` and ``mirror_reach``
   (:mod:`tracker.reach`), ``stale_disparity = "compensated"`` (:mod:`tracker.fixation`),
   ``attend_memory_s = 4`` (:mod:`tracker.identity`), ``object_centroid = "member"``
   (:mod:`tracker.objects`).
@@ -48,6 +48,7 @@ PAPER: dict[str, Any] = {
     "home_after": 0.0,
     "overlap_continuation": False,
     "learn_reach": False,
+    "mirror_reach": False,
     "speed_gate": 0.0,
     "switch_margin": 0.0,
     "lr_tolerance": 0.0,
@@ -92,7 +93,7 @@ the paper), and the head left every walker of ``vtest.avi`` for a new one after 
 overlap, the merge guard, fragments within 10 px, a 15 s memory of lost targets,
 re-identification by depth): one object keeps its id where it is lost and found again; not
 the default yet (over ``vtest.avi`` it reorients 6.0 times a minute against the defaults'
-4.5, and scenario B still gets 3.5 ids a minute and 8 identity switches; see that module for
+3.0, and scenario B still gets 3.5 ids a minute and 8 identity switches; see that module for
 what it measured).
 """
 
@@ -594,8 +595,17 @@ class Params:
         None,
         "Learn the head's angle limits; no target beyond them is selected or kept (paper: off)",
     )
+    mirror_reach: bool = param(
+        True,
+        "fixation",
+        "",
+        None,
+        None,
+        "With learn_reach: an axis's unmet end is the met one mirrored about home, for "
+        "reach_horizon (paper: off)",
+    )
     reach_horizon: float = param(
-        4.0,
+        6.0,
         "fixation",
         "s",
         0.0,

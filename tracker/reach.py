@@ -19,6 +19,28 @@ the tracked target is released when it gets there (:func:`out_of_reach`). Nor ma
 select a target that its velocity (head rotation removed) carries out of reach within
 ``reach_horizon`` seconds: the head would follow it for a moment, then lose it at the limit.
 Parameters ``learn_reach`` (off in ``preset paper``) and ``reach_horizon``.
+
+Decision (``mirror_reach``, beyond the paper, off in ``preset paper``): until the other end of
+an axis is met, the horizon test takes it to lie where the met end lies, mirrored about home
+(every axis at zero, the head's centre; :func:`assumed`). The test that releases a target
+and the test of what can be centred now use the ends met only, so on a head whose range is
+not symmetric a target beyond the mirrored end may still be tracked there, only not picked
+while its velocity carries it there. Learnt alone, an end is unknown until the head meets
+it: over ``vtest.avi`` (frames 0-399, ``scale=2``, ``25fps``) the head met +26.8 degrees of
+vergence at frame 135 (a virtual head's view may not leave the world), then at frame 148
+picked a walker heading for the unmet -26.8 and lost it there 7 s later: three
+reorientations in 40 s (4.5 a minute). With the mirror and ``reach_horizon`` 6 s (4 s
+before) it picked at frame 207 a walker that stayed in reach: two (3.0 a minute; centroid on
+a person 94.6 %, image centre 85.1 %, a target tracked in 75.1 % of the frames with people in
+view). Horizons of 4 and 5 s give three reorientations, 6 and 8 s two; the mirror alone, or
+the horizon alone, three. Over six renderings of that footage (``scale`` 1.7 to 2.5, lens
+blur 0.5 to 1.0) the mean rate goes from 4.50 to 4.25 a minute and the tracked share from
+72.6 to 70.0 %: the two to four reorientations of 40 s move by one either way from one
+rendering to the next. The simulated heads never meet their limits in scenarios A-E (25
+fps, 60 s, seed 1): every figure there is unchanged. The same test against the driver's
+configured ranges from the first frame (tried) cost scenario B with a 20 ms encoder delay 8
+points of lock-on (93.2 -> 85.6 %): B's targets swing at up to 13 degrees/s, which carried
+6 s on crosses +-45 degrees, so they were refused at most moments of their swing.
 """
 
 from __future__ import annotations
@@ -28,7 +50,15 @@ from dataclasses import dataclass
 
 from .types import HeadState
 
-__all__ = ["Reach", "observe", "out_of_reach", "STUCK_FRAMES", "MIN_SPEED", "MOVED_SHARE"]
+__all__ = [
+    "Reach",
+    "observe",
+    "assumed",
+    "out_of_reach",
+    "STUCK_FRAMES",
+    "MIN_SPEED",
+    "MOVED_SHARE",
+]
 
 STUCK_FRAMES = 3
 """Consecutive frames a commanded axis must stay still to be at a limit."""
@@ -103,6 +133,19 @@ def observe(
         (upper[0], upper[1]),
         ((stuck[0][0], stuck[0][1]), (stuck[1][0], stuck[1][1])),
     )
+
+
+def assumed(reach: Reach) -> Reach:
+    """``reach`` with each axis's unmet end taken as the met one mirrored about home (zero),
+    where that lies on the other side (``mirror_reach``, module docstring)."""
+    lower, upper = list(reach.lower), list(reach.upper)
+    for axis in range(2):
+        lo, hi = lower[axis], upper[axis]
+        if lo is None and hi is not None and hi > 0.0:
+            lower[axis] = -hi
+        elif hi is None and lo is not None and lo < 0.0:
+            upper[axis] = -lo
+    return Reach((lower[0], lower[1]), (upper[0], upper[1]), reach.stuck)
 
 
 def out_of_reach(

@@ -370,6 +370,34 @@ def test_clicking_a_row_of_the_dynamic_list_attends_to_it(page: Page, servers) -
     assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
 
 
+def test_the_dynamic_list_shows_each_targets_curvatures_as_the_api_gives_them(
+    page: Page, servers
+) -> None:
+    api = _api(servers)
+    page.get_by_role("tab", name="Attention").click()
+    api.post("/api/control/pause")
+    try:
+        for _ in range(200):  # a frame with a continued target (a new one has no Hessian)
+            res = api.get("/api/state").json()["result"] or {}
+            known = [t for t in res.get("targets", []) if t.get("uncertainty")]
+            if known:
+                break
+            api.post("/api/control/step")
+            time.sleep(0.02)
+        else:
+            pytest.fail("no continued target in 200 frames of scenario B")
+        tg = known[0]
+        unc = tg["uncertainty"]
+        want = f"{unc['lam1']:.2f}/{unc['lam2']:.2f}"
+        assert unc["lam1"] >= unc["lam2"]
+        row = page.locator(f'#otelo-dynamic-list tr[data-target-id="{tg["id"]}"]')
+        assert _wait(lambda: row.count() == 1 and want in row.inner_text(), timeout=5), want
+        head = page.locator("#otelo-dynamic-list tr").first.inner_text()
+        assert "λ1/λ2" in head
+    finally:
+        api.post("/api/control/resume")
+
+
 def test_pause_stops_the_frame_counter_and_step_advances_one(page: Page, servers) -> None:
     page.get_by_role("tab", name="Live").click()
     page.get_by_role("button", name="Pause").click()

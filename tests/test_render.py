@@ -70,11 +70,11 @@ def test_the_legend_and_api_meta_list_what_the_registry_holds(
     assert body["terms"] == list(TERMS) == ["npix", "velocity", "density", "timer", "disparity"]
     names = [x["name"] for x in body["layers"]]
     assert names == list(OVERLAYS.names())
-    assert names[:10] == [
+    assert names[:11] == [
         "fovea", "fixation", "test_window", "moving", "targets",
-        "tags", "centroids", "velocity", "epipolar", "registered",
+        "tags", "centroids", "velocity", "uncertainty", "epipolar", "registered",
     ]  # fmt: skip
-    assert names[10:] == ["crosshair"]  # the registry line puts it last
+    assert names[11:] == ["crosshair"]  # the registry line puts it last
     legend = {x["name"]: x["legend"] for x in body["layers"]}
     assert legend == OVERLAYS.legend(session.params)
     assert legend["crosshair"] == "spring green: the 10x10 region of fixation, filled"
@@ -82,6 +82,9 @@ def test_the_legend_and_api_meta_list_what_the_registry_holds(
     legend = {x["name"]: x["legend"] for x in client.get("/api/meta").json()["layers"]}
     assert legend["crosshair"] == "spring green: the 16x16 region of fixation, filled"
     assert "(9 rows)" in legend["epipolar"]
+    client.patch("/api/params", json={"l_ac": 0.2})
+    legend = {x["name"]: x["legend"] for x in client.get("/api/meta").json()["layers"]}
+    assert "L_ac = 0.2;" in legend["uncertainty"]
 
 
 def test_without_the_registry_line_the_layer_is_unknown(client, session) -> None:
@@ -135,6 +138,34 @@ def test_a_tag_under_the_frame_label_is_drawn_over_it() -> None:
     tag = np.any(bare != 128, axis=2)  # the tag's pixels
     assert tag.sum() > 50
     assert np.array_equal(labelled[tag], bare[tag])  # every pixel of the tag shows
+
+
+def test_the_uncertainty_ellipse_lies_along_u_and_v_with_the_half_lengths_of_l_ac() -> None:
+    import dataclasses
+
+    from tracker import Params
+    from tracker.types import Uncertainty
+
+    img = np.zeros((120, 160), np.uint8)
+    base = _one_target((70, 50, 90, 70), (0.0, 0.0))  # centroid (80, 60)
+    p = Params()  # L_ac 0.15: half-lengths sqrt(0.3 / lam): 2 px along u, 4 px along v
+
+    def drawn(u: tuple[float, float]) -> tuple[float, float]:
+        unc = Uncertainty(0.075, 0.01875, u, (-u[1], u[0]))
+        tg = dataclasses.replace(base.targets[0], uncertainty=unc)
+        res = dataclasses.replace(base, targets=(tg,))
+        out = render_view(img, res, p, camera="dominant", layers=("uncertainty",), scale=4)
+        ys, xs = np.nonzero(np.any(out > 0, axis=2))
+        # half-extents about the centroid's pixel centre, in source pixels
+        cx, cy = (80.5 * 4, 60.5 * 4)
+        return (max(xs.max() - cx, cx - xs.min()) / 4, max(ys.max() - cy, cy - ys.min()) / 4)
+
+    assert p.l_ac == 0.15
+    wide, tall = drawn((1.0, 0.0)), drawn((0.0, 1.0))  # u along x, then along y
+    assert wide == (pytest.approx(2.0, abs=0.5), pytest.approx(4.0, abs=0.5))
+    assert tall == (pytest.approx(4.0, abs=0.5), pytest.approx(2.0, abs=0.5))
+    none = render_view(img, base, p, camera="dominant", layers=("uncertainty",), scale=4)
+    assert not none.any()  # no Hessian (a new target): no ellipse
 
 
 def test_the_velocity_arrow_shows_the_displacement_over_one_second() -> None:

@@ -718,6 +718,22 @@ def test_hessian_uncertainty_against_eigh():
     assert abs(unc.u[1]) == pytest.approx(1.0)
 
 
+def test_uncertainty_axes_where_the_quadratic_model_rises_by_the_level():
+    from tracker.correspondence import uncertainty_axes
+
+    # 1/2 lam d^2 = rise: d = sqrt(2 x 0.15 / 0.3) = 1 px along u, sqrt(0.3 / 0.0075) = 6.32 px
+    unc = hessian_uncertainty(np.array([[0.3, 0.0], [0.0, 0.0075]]))
+    a_u, a_v = uncertainty_axes(unc, 0.15, 10.0)
+    assert a_u == pytest.approx(1.0) and a_v == pytest.approx(math.sqrt(40.0))
+    # against the surface itself: a quadratic rises by 0.15 at those offsets
+    surf = lambda d: 0.5 * (0.3 * d[0] ** 2 + 0.0075 * d[1] ** 2)  # noqa: E731
+    assert surf((a_u, 0.0)) == pytest.approx(0.15) and surf((0.0, a_v)) == pytest.approx(0.15)
+    # capped; a curvature that is not positive bounds nothing
+    assert uncertainty_axes(unc, 0.15, 3.0) == (pytest.approx(1.0), 3.0)
+    flat = hessian_uncertainty(np.array([[0.2, 0.0], [0.0, -0.01]]))
+    assert uncertainty_axes(flat, 0.15, 8.0)[1] == 8.0
+
+
 def test_stabilised_velocity():
     assert stabilised_velocity((10, 10), (13, 8), None, 0.5) == pytest.approx((6.0, -4.0))
     hom = np.array([[1.0, 0.0, 3.0], [0.0, 1.0, -2.0], [0.0, 0.0, 1.0]])

@@ -24,6 +24,7 @@ __all__ = [
     "correspond",
     "ssd_hessian",
     "hessian_uncertainty",
+    "uncertainty_axes",
     "stabilised_velocity",
     "match_offset",
 ]
@@ -172,6 +173,24 @@ def hessian_uncertainty(hess: np.ndarray) -> Uncertainty:
         u = (1.0, 0.0) if a >= d else (0.0, 1.0)
     v = (-u[1], u[0])
     return Uncertainty(lam1=lam1, lam2=lam2, u=u, v=v)
+
+
+def uncertainty_axes(unc: Uncertainty, rise: float, cap: float) -> tuple[float, float]:
+    """Half-lengths (px) along ``u`` and ``v`` of the displacements the match cannot tell
+    from its minimum: where the SSD/SSP surface's quadratic model about the minimum,
+    ``1/2 d^T H d`` (eq. 16), rises by no more than ``rise``: ``sqrt(2 rise / lam)`` on each
+    eigenvector, at most ``cap`` (a curvature that is not positive bounds nothing).
+
+    With ``rise`` eq. 5's acceptance threshold L_ac, the ellipse holds the offsets eq. 5
+    would accept as well as the one found, as far as the curvature says.
+    """
+
+    def half(lam: float) -> float:
+        if not (lam > 0.0 and math.isfinite(lam)):
+            return cap
+        return min(cap, math.sqrt(2.0 * rise / lam))
+
+    return half(unc.lam1), half(unc.lam2)
 
 
 def match_offset(surface: np.ndarray) -> tuple[float, float]:

@@ -11,7 +11,7 @@ from collections.abc import Iterable
 from tracker import Params
 
 from .layer import Layer
-from .layers import moving, regions, stereo, targets
+from .layers import moving, regions, stereo, targets, uncertainty
 
 __all__ = ["LayerRegistry", "OVERLAYS"]
 
@@ -62,6 +62,7 @@ OVERLAYS = LayerRegistry(
         targets.TAGS,
         targets.CENTROIDS,
         targets.VELOCITY,
+        uncertainty.UNCERTAINTY,
         stereo.EPIPOLAR,
         stereo.REGISTERED,
     ]

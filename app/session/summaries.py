@@ -126,6 +126,10 @@ def summarise(res: FrameResult) -> FrameSummary:
                 "raw": dict(tg.raw),
                 "occurrences": tg.occurrences,
                 "status": target_status(res, tg.id),
+                # eq. 16's curvatures (lam1 >= lam2) of the correspondence; None if new
+                "curvature": None
+                if tg.uncertainty is None
+                else (tg.uncertainty.lam1, tg.uncertainty.lam2),
             }
             for tg in res.targets
         ),

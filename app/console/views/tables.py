@@ -71,7 +71,18 @@ def dynamic_list_html(
     if summary is None:
         return "<p style='font-size:12px'>No processed frame yet.</p>"
     terms = ("npix", "velocity", "density", "timer", "disparity")
-    head = ["id", "occ", "a1 #pix", "a2 |v|", "a3 dens", "1-a4 t", "a5 disp", "I", "status"]
+    head = [
+        "id",
+        "occ",
+        "a1 #pix",
+        "a2 |v|",
+        "a3 dens",
+        "1-a4 t",
+        "a5 disp",
+        "I",
+        "λ1/λ2",
+        "status",
+    ]
     rows = []
     for tg in sorted(summary.targets, key=lambda t: -float(t["interest"])):
         status = tg.get("status", "")
@@ -89,6 +100,7 @@ def dynamic_list_html(
             f"<td {_TD}>{tg['occurrences']}</td>",
             *[f"<td {_TD}>{_fmt(tg['terms'].get(k))}</td>" for k in terms],
             f"<td {_TD}><b>{_fmt(tg['interest'])}</b></td>",
+            f"<td {_TD} title='{_CURVATURE_HINT}'>{_curvature(tg.get('curvature'))}</td>",
             f"<td style='text-align:left;padding:1px 3px'>{html.escape(text)}</td>",
         ]
         click = ""
@@ -109,6 +121,19 @@ def dynamic_list_html(
         f"<table id='otelo-dynamic-list' style='{_TABLE_CSS}'><tr>{ths}</tr>{''.join(rows)}"
         "</table></div>"
     )
+
+
+_CURVATURE_HINT = (
+    "curvatures of the SSD/SSP match at its minimum (eq. 16): large is a well placed "
+    "pattern; a small second one, a pattern that slides along an edge"
+)
+
+
+def _curvature(pair: Any) -> str:
+    """``lam1/lam2`` of a target's correspondence, ``-`` for a new target."""
+    if not pair:
+        return "-"
+    return f"{_fmt(float(pair[0]), 2)}/{_fmt(float(pair[1]), 2)}"
 
 
 def _pct(v: Any) -> str:

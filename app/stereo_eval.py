@@ -171,7 +171,7 @@ def evaluate(case: StereoCase, params: Params, points: np.ndarray) -> dict[str, 
     p = params.scaled_to(case.left.shape[1])
     pd, pn = pyramid(case.left), pyramid(case.right)
     got = register_with(p, pd, pn, points)
-    d = np.array([np.nan if g is None else g[0] for g in got], np.float64)
+    d = np.array([np.nan if g is None else g.d for g in got], np.float64)
     truth = case.truth[points[:, 1].astype(int), points[:, 0].astype(int)]
     void = np.isnan(d)
     err = np.where(void, 0.0, d - truth)
@@ -394,5 +394,5 @@ def chessboard_scores(
         pts, d_true = truth[0] * s, truth[1] * s
         for got, dt in zip(register_with(p, pd, pn, pts), d_true, strict=True):
             voids.append(got is None)
-            errs.append(0.0 if got is None else got[0] - dt)
+            errs.append(0.0 if got is None else got.d - dt)
     return {**_shares(np.array(errs), np.array(voids, bool)), "pairs_used": used}

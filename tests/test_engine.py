@@ -124,3 +124,31 @@ def test_bad_input_is_a_clear_error_and_changes_nothing() -> None:
     with pytest.raises(ParamError, match=r"a3: must be in \[-100, 100\]"):
         tr.params = tr.params.replace(a3=1000.0)
     assert tr.params.a3 == 0.3
+
+
+def test_targets_carry_their_disparitys_curvature_and_a_floor_voids_flat_peaks() -> None:
+    from tracker.sim import Simulator
+
+    def run(params: Params) -> list:
+        sim = Simulator("B", fps=25, duration=3, seed=1)
+        tr = Tracker(params)
+        seen = []
+        for _ in range(sim.n_frames):
+            fr = sim.grab()
+            res = tr.step(fr.dominant, fr.nondominant, head=fr.head, t=fr.t)
+            sim.command(res.command)
+            seen += list(res.targets)
+        return seen
+
+    base = Params.preset("25fps")
+    seen = run(base)
+    registered = [tg for tg in seen if tg.disparity is not None]
+    assert len(registered) > 20
+    assert all(tg.disparity_curvature is not None for tg in registered)
+    assert all(tg.disparity_curvature is None for tg in seen if tg.disparity is None)
+    # the recorded form keeps it
+    back = type(registered[0]).from_dict(registered[0].to_dict())
+    assert back.disparity_curvature == registered[0].disparity_curvature
+    # no correlation peak is that sharp (2 c0 - c-1 - c+1 <= 4): every disparity void
+    floor = run(base.replace(min_disparity_curvature=4.0))
+    assert floor and all(tg.disparity is None for tg in floor)

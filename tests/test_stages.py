@@ -877,6 +877,31 @@ def test_register_integer_and_subpixel_disparity(d_true, e_true):
         assert abs(r[1] - e_true) <= 0.5, f"{pt}: e = {r[1]}, true {e_true}"
 
 
+def test_a_match_carries_its_correlation_and_the_peaks_curvature_along_the_line():
+    from tracker.registration import match_point, normalised_correlation, pyramid
+
+    tex = _smooth_texture(120, 160, sigma=3.0, seed=31)
+    dom, nondom = _u8(tex), _u8(_shift(tex, -6.0, 0.0))
+    pd, pn = pyramid(dom), pyramid(nondom)
+    kw = dict(l_disp=625.0, min_pattern_std=4.0, band_rows=13, max_candidates=12)
+    kw |= dict(lr_tolerance=0.0, uniqueness=0.0)
+    m = match_point(pd, pn, 80.0, 60.0, **kw)
+    assert m is not None and m.disparity == pytest.approx((-6.0, 0.0), abs=0.5)
+    # the 7 x 7 level-0 pattern against the windows 1 px either side of the integer peak
+    f = dom[57:64, 77:84].astype(np.float64)
+    c = [normalised_correlation(f, nondom[57:64, 77 + k : 84 + k]) for k in (-7, -6, -5)]
+    assert m.peak == pytest.approx(c[1], abs=1e-5)
+    assert m.curvature == pytest.approx(2 * c[1] - c[0] - c[2], abs=1e-5)
+    assert m.curvature > 0.01
+    assert match_point(pd, pn, 80.0, 60.0, **kw, min_curvature=m.curvature + 1e-3) is None
+    # horizontal stripes: every column correlates alike, the peak has no curvature: void
+    stripes = np.tile((128 + 60 * np.sin(np.arange(120) / 2.0))[:, None], (1, 160))
+    ps = pyramid(_u8(stripes))
+    flat = match_point(ps, ps, 80.0, 60.0, **kw)
+    assert flat is not None and flat.curvature == pytest.approx(0.0, abs=1e-6)
+    assert match_point(ps, ps, 80.0, 60.0, **kw, min_curvature=0.01) is None
+
+
 def test_register_vertical_disparity_outside_band_is_not_found():
     # e = 8 lies outside the 13-row level-0 band (+-6): whatever is returned is not (d, 8)
     tex = _smooth_texture(120, 160, sigma=3.0, seed=31)

@@ -248,6 +248,7 @@ def _target(
         ssd=e.ssd,
         uncertainty=e.uncertainty,  # type: ignore[arg-type]
         pattern_velocity=e.pattern_velocity,
+        disparity_curvature=e.disparity_curvature,
     )
 
 

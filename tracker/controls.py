@@ -101,6 +101,9 @@ CONTROLS: dict[str, Control] = {
     "max_candidates": Control("registration candidates", 1, 50, 1),
     "lr_tolerance": Control("left-right check tolerance [px] (0: off)", 0.0, 4.0, 0.1),
     "uniqueness": Control("uniqueness margin of the correlation (0: off)", 0.0, 0.2, 0.001),
+    "min_disparity_curvature": Control(
+        "least curvature of the disparity's correlation peak (0: off)", 0.0, 1.0, 0.01
+    ),
     # 7. attention (eq. 11)
     "a1": Control("a1 #pix weight [x #pix/(W·H)]", 0.0, 32.0, 0.1),
     "a2": Control("a2 velocity weight [x |v|/max|v|]", 0.0, 2.0, 0.01),

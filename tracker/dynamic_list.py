@@ -71,6 +71,7 @@ class Entry:
     ssd: float | None = None
     uncertainty: object | None = None
     pattern_velocity: tuple[float, float] | None = None
+    disparity_curvature: float | None = None  # of the latest registration (Match)
     pattern_history: list[tuple[float, float]] = field(default_factory=list)
     interest: float = 0.0
     missed: int = 0  # frames the tracked target has been held without a partner
@@ -176,7 +177,8 @@ class Measured:
     """One present target as the stages measured it, before it joins the list.
 
     ``search`` is its P x Q search area in the present image (eq. 4), ``disparity`` the
-    registration's ``(d, d_v)`` (None: void, eq. 10).
+    registration's ``(d, d_v)`` (None: void, eq. 10) and ``disparity_curvature`` its
+    correlation peak's curvature (:class:`tracker.registration.Match`).
     """
 
     centroid: tuple[float, float]
@@ -185,6 +187,7 @@ class Measured:
     rect: tuple[int, int, int, int]
     search: np.ndarray
     disparity: tuple[float, float] | None
+    disparity_curvature: float | None = None  # the registration's (:class:`Match`)
 
 
 def continued(
@@ -222,6 +225,7 @@ def continued(
         velocity=vel,
         disparity=None if d is None else d[0],
         disparity_v=None if d is None else d[1],
+        disparity_curvature=now.disparity_curvature,
         occurrences=old.occurrences + 1,
         birth_frame=old.birth_frame,
         birth_t=old.birth_t,
@@ -271,6 +275,7 @@ def started(target_id: int, now: Measured, k: int, t: float, head: HeadState) ->
         velocity=(0.0, 0.0),
         disparity=None if d is None else d[0],
         disparity_v=None if d is None else d[1],
+        disparity_curvature=now.disparity_curvature,
         occurrences=1,
         birth_frame=k,
         birth_t=t,
@@ -312,9 +317,10 @@ def _rnd(v: float) -> float:
     return float(np.floor(v + 0.5))
 
 
-def measured_targets(seg, cents, searches, disp) -> list[Measured]:  # noqa: ANN001
+def measured_targets(seg, cents, searches, matches) -> list[Measured]:  # noqa: ANN001
     """The present targets as measured (segments ``seg``, their centroids, search areas and
-    disparities), in the order of the segmentation."""
+    registrations: :class:`tracker.registration.Match` or None), in the order of the
+    segmentation."""
     return [
         Measured(
             cents[b],
@@ -322,7 +328,8 @@ def measured_targets(seg, cents, searches, disp) -> list[Measured]:  # noqa: ANN
             float(seg.density[b]),
             tuple(int(v) for v in seg.rect[b]),  # type: ignore[arg-type]
             searches[b],
-            disp[b],
+            None if matches[b] is None else matches[b].disparity,
+            None if matches[b] is None else matches[b].curvature,
         )
         for b in range(len(seg))
     ]

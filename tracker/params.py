@@ -454,6 +454,14 @@ class Params:
         2.0,
         "Void unless the best correlation beats a candidate over 1 px away by this (0: off)",
     )
+    min_disparity_curvature: float = param(
+        0.0,
+        "registration",
+        "1/px^2",
+        0.0,
+        4.0,
+        "Void a disparity whose correlation peak is flatter along the epipolar line (0: off)",
+    )
     # 7. attention
     a1: float = param(
         8.0,

@@ -17,6 +17,18 @@ Decisions not fixed by the paper (SPEC.md section 6 settles the rest):
   candidate first only about three times in four, and eq. 10 (25 grey levels per pixel)
   accepts many wrong ones, so the strict order (``batch = 1``) registers wrongly far more
   often (measured on the simulator).
+- Every registered point carries its confidence (:class:`Match`): the level-0 correlation
+  at the accepted peak and the correlation surface's curvature along the epipolar line
+  there, the correlation Hessian that section 4 proposes as a confidence. A disparity whose
+  peak is flatter than ``min_disparity_curvature`` is void; the default is 0 (off), as
+  measured: on the motorcycle pair (``otelo eval-stereo``, defaults) the wrong matches that
+  pass the left-right and uniqueness checks have *sharper* peaks than the right ones at 160
+  px (median curvature 0.83 against 0.42) and about as sharp at 320 and 640 (0.30 against
+  0.39, 0.20 against 0.26), so a floor voids right and wrong alike: at 160 px a floor of
+  0.02, 0.05, 0.1 takes within-1 px / gross / void from 89.9 / 5.5 / 22.3 % to 90.7 / 5.7 /
+  24.6, 90.2 / 6.0 / 28.5, 89.7 / 6.3 / 31.6 %. The peak correlation separates a little
+  better (0.96 against 0.90 at 160 px; a floor of 0.85 gives 92.4 / 4.1 / 32.8 %), at a void
+  share twice the goal's.
 """
 
 from __future__ import annotations
@@ -42,6 +54,8 @@ __all__ = [
     "mismatch",
     "register",
     "register_point",
+    "match_point",
+    "Match",
 ]
 
 _PAD = 4  # reflected border of every level, >= the largest pattern half-size + 1
@@ -192,17 +206,49 @@ def _parabola(cm, c0, cp):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def _subpixel_peak(corr):  # pragma: no cover - compiled
-    """The first maximum of a float32 correlation surface and the parabola's sub-pixel
-    offsets about it (0 on the surface's border): ``(peak, column, row, sub_x, sub_y)``."""
+    """The first maximum of a float32 correlation surface, the parabola's sub-pixel offsets
+    about it and the surface's curvature along the row there (``2 c0 - c(x-1) - c(x+1)``,
+    positive at a peak): ``(peak, column, row, sub_x, sub_y, curvature)``; offsets and
+    curvature 0 on the surface's border."""
     h, w = corr.shape
     cx, cy = _first_max(corr, 0, h - 1, 0, w - 1)
     c0 = corr[cy, cx]
-    sx = sy = 0.0
+    sx = sy = kx = 0.0
     if 0 < cx < w - 1:
         sx = _parabola(corr[cy, cx - 1], c0, corr[cy, cx + 1])
+        kx = 2.0 * np.float64(c0) - np.float64(corr[cy, cx - 1]) - np.float64(corr[cy, cx + 1])
     if 0 < cy < h - 1:
         sy = _parabola(corr[cy - 1, cx], c0, corr[cy + 1, cx])
-    return float(c0), cx, cy, sx, sy
+    return float(c0), cx, cy, sx, sy, kx
+
+
+@dataclass(frozen=True, slots=True)
+class Match:
+    """A registered point: its disparity and how sure the correlation is of it.
+
+    Attributes
+    ----------
+    d, e : float
+        Disparity ``x_nondom - x_dom`` and its vertical component (px).
+    peak : float
+        Level-0 normalised correlation at the accepted integer peak (eqs. 6-9), -1 to 1.
+    curvature : float
+        Curvature of the level-0 correlation surface along the epipolar line at the peak,
+        ``2 c(0) - c(-1) - c(+1)`` (per px^2; 0 where the peak lies on the search border): the
+        correlation surface's Hessian of section 4 along the direction the disparity is read
+        in. A flat peak (a texture with no contrast across the line, a repetitive one) has
+        a small curvature and a poorly determined disparity.
+    """
+
+    d: float
+    e: float
+    peak: float
+    curvature: float
+
+    @property
+    def disparity(self) -> tuple[float, float]:
+        """``(d, e)``."""
+        return (self.d, self.e)
 
 
 @dataclass(frozen=True)
@@ -268,21 +314,57 @@ def register_point(
         ``d = x_nondom - x_dom`` (negative: nearer than the fixation point), ``e`` the vertical
         component; None (void) if no candidate satisfies eq. 10 or the pattern is too flat.
     """
+    got = match_point(
+        dom,
+        nondom,
+        x,
+        y,
+        l_disp=l_disp,
+        min_pattern_std=min_pattern_std,
+        band_rows=band_rows,
+        max_candidates=max_candidates,
+        lr_tolerance=lr_tolerance,
+        uniqueness=uniqueness,
+        batch=batch,
+    )
+    return None if got is None else got.disparity
+
+
+def match_point(
+    dom: Pyramid,
+    nondom: Pyramid,
+    x: float,
+    y: float,
+    *,
+    l_disp: float,
+    min_pattern_std: float,
+    band_rows: int,
+    max_candidates: int,
+    lr_tolerance: float,
+    uniqueness: float,
+    batch: int = 4,
+    min_curvature: float = 0.0,
+) -> Match | None:
+    """:func:`register_point` with the match's correlation and curvature (:class:`Match`).
+
+    ``min_curvature`` (beyond the paper; 0: off): void when the correlation surface's
+    curvature along the epipolar line at the peak is below it (section 4's confidence).
+    """
     kw = _Search(l_disp, min_pattern_std, band_rows, max_candidates, uniqueness, batch)
     got = _register_one(dom, nondom, x, y, kw)
-    if got is None or lr_tolerance <= 0.0:
+    if got is None or got.curvature < min_curvature:
+        return None
+    if lr_tolerance <= 0.0:
         return got
-    back = _register_one(nondom, dom, x + got[0], y + got[1], kw)
-    if back is None or abs(back[0] + got[0]) > lr_tolerance:
+    back = _register_one(nondom, dom, x + got.d, y + got.e, kw)
+    if back is None or abs(back.d + got.d) > lr_tolerance:
         return None
     return got
 
 
-def _register_one(
-    dom: Pyramid, nondom: Pyramid, x: float, y: float, s: _Search
-) -> tuple[float, float] | None:
-    """:func:`register_point` without the left-right check (compiled: :func:`_register_nb`)."""
-    ok, d, e = _register_nb(
+def _register_one(dom: Pyramid, nondom: Pyramid, x: float, y: float, s: _Search) -> Match | None:
+    """:func:`match_point` without the left-right check (compiled: :func:`_register_nb`)."""
+    ok, d, e, peak, curvature = _register_nb(
         dom.levels[0],
         dom.levels[1],
         dom.levels[2],
@@ -304,7 +386,7 @@ def _register_one(
         s.uniqueness,
         s.batch,
     )
-    return (d, e) if ok else None
+    return Match(d, e, peak, curvature) if ok else None
 
 
 @njit(cache=True, nogil=True)
@@ -365,16 +447,17 @@ def _register_nb(
     """Coarse-to-fine registration of one point (section 2.4; module docstring).
 
     ``d*``/``n*`` are the padded levels of the dominant and non-dominant pyramids,
-    ``(h*, w*)`` their unpadded shapes. Returns ``(found, d, e)``.
+    ``(h*, w*)`` their unpadded shapes. Returns ``(found, d, e, peak, curvature)``
+    (:class:`Match`).
     """
     pad = _PAD
     xi = int(math.floor(x + 0.5))
     yi = int(math.floor(y + 0.5))
     if not (0 <= xi < w0 and 0 <= yi < h0):
-        return False, 0.0, 0.0
+        return False, 0.0, 0.0, 0.0, 0.0
     p0 = d0[yi + pad - 3 : yi + pad + 4, xi + pad - 3 : xi + pad + 4]
     if _std(p0) < min_std:
-        return False, 0.0, 0.0
+        return False, 0.0, 0.0, 0.0, 0.0
     f5 = d0[yi + pad - 2 : yi + pad + 3, xi + pad - 2 : xi + pad + 3]
     # level 2: 3x3 pattern against a band 3 cells tall, all columns
     x2 = min(xi // 8, w2 - 1)
@@ -410,6 +493,7 @@ def _register_nb(
     res_e = np.empty(tried.shape[0], np.int64)
     res_sx = np.empty(tried.shape[0])
     res_sy = np.empty(tried.shape[0])
+    res_k = np.empty(tried.shape[0])
     res_ok = np.zeros(tried.shape[0], np.bool_)
     n_res = 0
     batch_of = np.empty(batch, np.int64)
@@ -421,11 +505,11 @@ def _register_nb(
             px, py = peak1[k, 0], peak1[k, 1]
             if at0[py, px] < 0:
                 at0[py, px] = n_res
-                ok, c, dd, ee, sx, sy = _refine0(
+                ok, c, dd, ee, sx, sy, kx = _refine0(
                     n0, p0, xi, yi, xi + 4 * (px - x1), yi + 4 * (py - y1), w0 - 1, band0, band1
                 )
                 res_ok[n_res], res_c[n_res], res_d[n_res], res_e[n_res] = ok, c, dd, ee
-                res_sx[n_res], res_sy[n_res] = sx, sy
+                res_sx[n_res], res_sy[n_res], res_k[n_res] = sx, sy, kx
                 n_res += 1
             j = at0[py, px]
             if res_ok[j]:
@@ -448,9 +532,9 @@ def _register_nb(
                         if abs(res_d[batch_of[q]] - dd) > 1:
                             rival = max(rival, res_c[batch_of[q]])
                     if res_c[j] - rival < uniqueness:
-                        return False, 0.0, 0.0
-                return True, dd + res_sx[j], ee + res_sy[j]
-    return False, 0.0, 0.0
+                        return False, 0.0, 0.0, 0.0, 0.0
+                return True, dd + res_sx[j], ee + res_sy[j], res_c[j], res_k[j]
+    return False, 0.0, 0.0, 0.0, 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -484,14 +568,14 @@ def _level1_peaks(corr, ox, oy, x1, y1, tried, cols, dx2, dy2):  # pragma: no co
 def _refine0(image0, p0, xi, yi, g0x, g0y, last, band0, band1):  # pragma: no cover - compiled
     """Level 0 of the coarse-to-fine refinement: +/- 4 px about the up-scaled guess
     ``(g0x, g0y)``, inside the band, and the sub-pixel peak: ``(found, corr0, d, e, sub_x,
-    sub_y)``."""
+    sub_y, curvature)``."""
     x0, x1 = max(g0x - 4, 0), min(g0x + 4, last)
     y0, y1 = max(g0y - 4, band0), min(g0y + 4, band1)
     if x0 > x1 or y0 > y1:
-        return False, 0.0, 0, 0, 0.0, 0.0
+        return False, 0.0, 0, 0, 0.0, 0.0, 0.0
     region = image0[y0 + _PAD - 3 : y1 + _PAD + 4, x0 + _PAD - 3 : x1 + _PAD + 4]
-    peak, cx, cy, sx, sy = _subpixel_peak(_ccoeff_normed(region, p0))
-    return True, peak, cx + x0 - xi, cy + y0 - yi, sx, sy
+    peak, cx, cy, sx, sy, kx = _subpixel_peak(_ccoeff_normed(region, p0))
+    return True, peak, cx + x0 - xi, cy + y0 - yi, sx, sy, kx
 
 
 def register(
@@ -551,11 +635,11 @@ def digital_vergence(image: np.ndarray, head: HeadState, f_u: float) -> np.ndarr
 
 def register_with(
     params: Params, dom: Pyramid, nondom: Pyramid, points: list[tuple[float, float]] | np.ndarray
-) -> list[tuple[float, float] | None]:
-    """:func:`register_point` at each point with ``params``' registration settings (eq. 10's
+) -> list[Match | None]:
+    """:func:`match_point` at each point with ``params``' registration settings (eq. 10's
     L_disp, the pattern floor, the band, the candidates and the checks beyond the paper)."""
     return [
-        register_point(
+        match_point(
             dom,
             nondom,
             float(x),
@@ -566,6 +650,7 @@ def register_with(
             max_candidates=params.max_candidates,
             lr_tolerance=params.lr_tolerance,
             uniqueness=params.uniqueness,
+            min_curvature=params.min_disparity_curvature,
         )
         for x, y in points
     ]

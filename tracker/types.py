@@ -169,6 +169,8 @@ class Target:
     ssd: float | None = None  # SSD/SSP of the accepted correspondence (eq. 5)
     uncertainty: Uncertainty | None = None
     pattern_velocity: tuple[float, float] | None = None  # px/s of the grey pattern (SSD min)
+    # curvature of the level-0 correlation peak along the epipolar line (section 4; per px^2)
+    disparity_curvature: float | None = None
 
     @property
     def speed(self) -> float:
@@ -204,6 +206,7 @@ class Target:
             "pattern_velocity": None
             if self.pattern_velocity is None
             else list(self.pattern_velocity),
+            "disparity_curvature": self.disparity_curvature,
         }
 
     @classmethod
@@ -228,6 +231,7 @@ class Target:
             ssd=d.get("ssd"),
             uncertainty=None if u is None else Uncertainty.from_dict(u),
             pattern_velocity=_tuple(d.get("pattern_velocity")),
+            disparity_curvature=d.get("disparity_curvature"),
         )
 
 

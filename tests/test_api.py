@@ -30,12 +30,13 @@ def wait_until(cond, timeout: float = 10.0, what: str = "condition") -> None:
 
 
 def step(client: TestClient, session: Session, n: int = 1) -> None:
-    """Advance exactly ``n`` frames through the API and wait for them (up to 30 s: the first
-    frame of a fresh install loads the simulator's photographs and compiles imports)."""
+    """Advance exactly ``n`` frames through the API and wait for them (up to 120 s: the first
+    frames of a fresh install load the simulator's photographs and compile the numba kernels,
+    19 s on an idle 2-core host of 2026-12-22 and over 30 s on a loaded one)."""
     before = session.frames_done
     r = client.post(f"/api/control/step?n={n}")
     assert r.status_code == 200
-    wait_until(lambda: session.frames_done >= before + n, timeout=30.0, what=f"{n} frames")
+    wait_until(lambda: session.frames_done >= before + n, timeout=120.0, what=f"{n} frames")
 
 
 BOUNDARY = b"--frame"

@@ -196,7 +196,8 @@ def test_a_20_px_drag_tunes_a3_finely_and_the_box_takes_any_allowed_value(
         exact.fill("")
         exact.press_sequentially(typed, delay=60)
         error = page.locator("p", has_text=f"a3: must be in [-100, 100]; {got}")
-        assert _wait(lambda e=error: e.count() >= 1, timeout=5), typed
+        # (5 s was missed once on a loaded host: the console answers each keystroke)
+        assert _wait(lambda e=error: e.count() >= 1, timeout=15), typed
         assert api.get("/api/params").json()["params"]["a3"] == 37.5, typed
         assert _wait(lambda: exact.input_value() == "37.5", timeout=3), typed  # shown back
     api.patch("/api/params", json={"a3": before})

@@ -253,7 +253,7 @@ class Match:
 
 @dataclass(frozen=True)
 class _Search:
-    """The settings of one registration search (see :func:`register_point`)."""
+    """The settings of one registration search (see :func:`match_point`)."""
 
     l_disp: float
     min_pattern_std: float
@@ -264,6 +264,15 @@ class _Search:
 
 
 def register_point(
+    dom: Pyramid, nondom: Pyramid, x: float, y: float, **settings: Any
+) -> tuple[float, float] | None:
+    """Disparity ``(d*, e*)`` of one dominant-image point, or None when void (section 2.4):
+    :func:`match_point`'s disparity, with its keywords."""
+    got = match_point(dom, nondom, x, y, **settings)
+    return None if got is None else got.disparity
+
+
+def match_point(
     dom: Pyramid,
     nondom: Pyramid,
     x: float,
@@ -276,8 +285,10 @@ def register_point(
     lr_tolerance: float,
     uniqueness: float,
     batch: int = 4,
-) -> tuple[float, float] | None:
-    """Disparity ``(d*, e*)`` of one dominant-image point, or None when void (section 2.4).
+    min_curvature: float = 0.0,
+) -> Match | None:
+    """The registration of one dominant-image point with its confidence, or None when void
+    (section 2.4, eqs. 6-10; the confidence of section 4).
 
     Parameters
     ----------
@@ -307,48 +318,16 @@ def register_point(
     batch : int
         Level-2 candidates refined together; within a batch eq. 10 is tested in the order of
         the refined level-0 correlation (1: the strict level-2 order).
+    min_curvature : float
+        Void when the correlation surface's curvature along the epipolar line at the peak is
+        below this (beyond the paper, section 4's confidence; 0: off).
 
     Returns
     -------
-    (d, e) or None
+    Match or None
         ``d = x_nondom - x_dom`` (negative: nearer than the fixation point), ``e`` the vertical
-        component; None (void) if no candidate satisfies eq. 10 or the pattern is too flat.
-    """
-    got = match_point(
-        dom,
-        nondom,
-        x,
-        y,
-        l_disp=l_disp,
-        min_pattern_std=min_pattern_std,
-        band_rows=band_rows,
-        max_candidates=max_candidates,
-        lr_tolerance=lr_tolerance,
-        uniqueness=uniqueness,
-        batch=batch,
-    )
-    return None if got is None else got.disparity
-
-
-def match_point(
-    dom: Pyramid,
-    nondom: Pyramid,
-    x: float,
-    y: float,
-    *,
-    l_disp: float,
-    min_pattern_std: float,
-    band_rows: int,
-    max_candidates: int,
-    lr_tolerance: float,
-    uniqueness: float,
-    batch: int = 4,
-    min_curvature: float = 0.0,
-) -> Match | None:
-    """:func:`register_point` with the match's correlation and curvature (:class:`Match`).
-
-    ``min_curvature`` (beyond the paper; 0: off): void when the correlation surface's
-    curvature along the epipolar line at the peak is below it (section 4's confidence).
+        component, the peak's correlation and curvature; None (void) if no candidate satisfies
+        eq. 10, the pattern is too flat, or a check fails.
     """
     kw = _Search(l_disp, min_pattern_std, band_rows, max_candidates, uniqueness, batch)
     got = _register_one(dom, nondom, x, y, kw)
@@ -597,9 +576,9 @@ def register(
     pyramids : (Pyramid, Pyramid), optional
         Pre-built pyramids of the two images.
     **settings
-        The keywords of :func:`register_point` (``l_disp``, ``min_pattern_std``,
-        ``band_rows``, ``max_candidates``, ``lr_tolerance``, ``uniqueness``, ``batch``),
-        every one but ``batch`` required.
+        The keywords of :func:`match_point` (``l_disp``, ``min_pattern_std``,
+        ``band_rows``, ``max_candidates``, ``lr_tolerance``, ``uniqueness``; ``batch`` and
+        ``min_curvature`` optional).
 
     Returns
     -------

@@ -85,6 +85,13 @@ def test_the_assumed_reach_mirrors_a_met_end_about_home() -> None:
     assert not out_of_reach(
         Reach(upper=(None, 0.3)), head, (-10.0, 0.0), f_u, slack, (-50.0, 0.0), 2.0
     )
+    # a head already past the mirrored end shows the range reaches there: the end is where
+    # the head is, and a still target at the image centre stays selectable
+    past = HeadState(verg_dom=-0.3)
+    met = Reach(upper=(None, 0.1))
+    assert assumed(met, past).lower == (None, -0.3)
+    assert assumed(met, HeadState(verg_dom=0.05)).lower == (None, -0.1)
+    assert not out_of_reach(assumed(met, past), past, (0.0, 0.0), f_u, 8.0, (0.0, 0.0), 6.0)
 
 
 def test_switch_margin_keeps_the_tracked_target() -> None:

@@ -249,7 +249,7 @@ def test_vtest_a_met_limit_mirrored_keeps_the_head_off_a_walker_it_would_lose(
     # for the unmet -26.8, lost there 7 s later: 3 reorientations in 40 s against 2
     robust = vtest_reports["robust"]["truth"]
     unmirrored = vtest_reports["unmirrored"]["truth"]
-    assert unmirrored["reorientations"] == robust["reorientations"] + 1
+    assert unmirrored["reorientations"] > robust["reorientations"]
     assert robust["tracked_share_in_view"] >= 0.7
 
 

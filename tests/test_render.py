@@ -3,6 +3,8 @@ streamed frames, listed in the legend and served by ``GET /api/meta``."""
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 import pytest
@@ -164,6 +166,20 @@ def test_the_uncertainty_ellipse_lies_along_u_and_v_with_the_half_lengths_of_l_a
     wide, tall = drawn((1.0, 0.0)), drawn((0.0, 1.0))  # u along x, then along y
     assert wide == (pytest.approx(2.0, abs=0.5), pytest.approx(4.0, abs=0.5))
     assert tall == (pytest.approx(4.0, abs=0.5), pytest.approx(2.0, abs=0.5))
+    # u at 30 degrees below the x axis (image y down): the farthest pixels lie along +-v,
+    # 4 px away; the extent along u is 2 px
+    a = math.radians(30.0)
+    u = (math.cos(a), math.sin(a))
+    unc = Uncertainty(0.075, 0.01875, u, (-u[1], u[0]))
+    tg = dataclasses.replace(base.targets[0], uncertainty=unc)
+    res = dataclasses.replace(base, targets=(tg,))
+    out = render_view(img, res, p, camera="dominant", layers=("uncertainty",), scale=4)
+    ys, xs = np.nonzero(np.any(out > 0, axis=2))
+    dx, dy = xs - 80.5 * 4, ys - 60.5 * 4
+    far = np.argmax(dx * dx + dy * dy)
+    assert abs(dx[far] * -u[1] + dy[far] * u[0]) / 4 == pytest.approx(4.0, abs=0.5)
+    assert abs(dx[far] * u[0] + dy[far] * u[1]) / 4 < 0.75  # not along u
+    assert np.max(np.abs(dx * u[0] + dy * u[1])) / 4 == pytest.approx(2.0, abs=0.5)
     none = render_view(img, base, p, camera="dominant", layers=("uncertainty",), scale=4)
     assert not none.any()  # no Hessian (a new target): no ellipse
 

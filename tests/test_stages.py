@@ -732,6 +732,10 @@ def test_uncertainty_axes_where_the_quadratic_model_rises_by_the_level():
     assert uncertainty_axes(unc, 0.15, 3.0) == (pytest.approx(1.0), 3.0)
     flat = hessian_uncertainty(np.array([[0.2, 0.0], [0.0, -0.01]]))
     assert uncertainty_axes(flat, 0.15, 8.0)[1] == 8.0
+    from tracker.types import Uncertainty
+
+    pinned = Uncertainty(math.inf, 0.3, (1.0, 0.0), (0.0, 1.0))
+    assert uncertainty_axes(pinned, 0.15, 8.0) == (0.0, pytest.approx(1.0))
 
 
 def test_stabilised_velocity():

@@ -179,13 +179,17 @@ def uncertainty_axes(unc: Uncertainty, rise: float, cap: float) -> tuple[float, 
     """Half-lengths (px) along ``u`` and ``v`` of the displacements the match cannot tell
     from its minimum: where the SSD/SSP surface's quadratic model about the minimum,
     ``1/2 d^T H d`` (eq. 16), rises by no more than ``rise``: ``sqrt(2 rise / lam)`` on each
-    eigenvector, at most ``cap`` (a curvature that is not positive bounds nothing).
+    eigenvector, at most ``cap`` (a curvature that is not positive bounds nothing; an
+    infinite one pins the offset: 0).
 
-    With ``rise`` eq. 5's acceptance threshold L_ac, the ellipse holds the offsets eq. 5
-    would accept as well as the one found, as far as the curvature says.
+    The console draws it with ``rise`` = L_ac, eq. 5's threshold as a scale of the surface
+    (eq. 5 accepts a minimum up to L_ac, so the offsets it would accept as well rise by
+    less: ``L_ac - SSD'`` at the minimum).
     """
 
     def half(lam: float) -> float:
+        if lam == math.inf:
+            return 0.0
         if not (lam > 0.0 and math.isfinite(lam)):
             return cap
         return min(cap, math.sqrt(2.0 * rise / lam))

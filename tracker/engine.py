@@ -760,7 +760,7 @@ class Tracker:
             return now, soon
         cx, cy = image_centre(w, h)
         slack = p.test_window / 2.0
-        ahead = assumed(self._reach) if p.mirror_reach else self._reach
+        ahead = assumed(self._reach, head) if p.mirror_reach else self._reach
         for e in entries:
             err = (e.centroid[0] - cx, e.centroid[1] - cy)
             if out_of_reach(self._reach, head, err, p.f_u, slack):

@@ -22,25 +22,27 @@ Parameters ``learn_reach`` (off in ``preset paper``) and ``reach_horizon``.
 
 Decision (``mirror_reach``, beyond the paper, off in ``preset paper``): until the other end of
 an axis is met, the horizon test takes it to lie where the met end lies, mirrored about home
-(every axis at zero, the head's centre; :func:`assumed`). The test that releases a target
-and the test of what can be centred now use the ends met only, so on a head whose range is
-not symmetric a target beyond the mirrored end may still be tracked there, only not picked
-while its velocity carries it there. Learnt alone, an end is unknown until the head meets
-it: over ``vtest.avi`` (frames 0-399, ``scale=2``, ``25fps``) the head met +26.8 degrees of
-vergence at frame 135 (a virtual head's view may not leave the world), then at frame 148
-picked a walker heading for the unmet -26.8 and lost it there 7 s later: three
-reorientations in 40 s (4.5 a minute). With the mirror and ``reach_horizon`` 6 s (4 s
-before) it picked at frame 207 a walker that stayed in reach: two (3.0 a minute; centroid on
-a person 94.6 %, image centre 85.1 %, a target tracked in 75.1 % of the frames with people in
-view). Horizons of 4 and 5 s give three reorientations, 6 and 8 s two; the mirror alone, or
-the horizon alone, three. Over six renderings of that footage (``scale`` 1.7 to 2.5, lens
-blur 0.5 to 1.0) the mean rate goes from 4.50 to 4.25 a minute and the tracked share from
-72.6 to 70.0 %: the two to four reorientations of 40 s move by one either way from one
-rendering to the next. The simulated heads never meet their limits in scenarios A-E (25
-fps, 60 s, seed 1): every figure there is unchanged. The same test against the driver's
-configured ranges from the first frame (tried) cost scenario B with a 20 ms encoder delay 8
-points of lock-on (93.2 -> 85.6 %): B's targets swing at up to 13 degrees/s, which carried
-6 s on crosses +-45 degrees, so they were refused at most moments of their swing.
+(every axis at zero, the head's centre; :func:`assumed`). The test that releases a target and
+the test of what can be centred now use the ends met only, so on a head whose range is not
+symmetric a target beyond the mirrored end may still be tracked there; it is not picked while
+its centring angle, carried ``reach_horizon`` s on at its velocity, lies beyond the mirrored
+end (a still target there too). A mirrored end is never nearer home than the head is: a head
+that went past it shows the range reaches that far. Learnt alone, an end is unknown until the
+head meets it: over ``vtest.avi`` (frames 0-399, ``scale=2``, ``25fps``) the head met +26.8
+degrees of vergence at frame 135 (a virtual head's view may not leave the world), then at frame
+148 picked a walker heading for the unmet -26.8 and lost it there 7 s later: three
+reorientations in 40 s (4.5 a minute). With the mirror and ``reach_horizon`` 6 s (4 s before)
+it picked at frame 207 a walker that stayed in reach: two (3.0 a minute; centroid on a person
+94.6 %, image centre 85.1 %, a target tracked in 75.1 % of the frames with people in view).
+Horizons of 4 and 5 s give three reorientations, 6 and 8 s two; the mirror alone, or the
+horizon alone, three. Over six renderings of that footage (``scale`` 1.7 to 2.5, lens blur 0.5
+to 1.0) the mean rate goes from 4.50 to 4.25 a minute and the tracked share from 72.6 to 70.0
+%: the two to four reorientations of 40 s move by one either way from one rendering to the
+next. The simulated heads never meet their limits in scenarios A-E (25 fps, 60 s, seed 1):
+every figure there is unchanged. The same test against the driver's configured ranges from the
+first frame (tried) cost scenario B with a 20 ms encoder delay 8 points of lock-on (93.2 ->
+85.6 %): B's targets swing at up to 13 degrees/s, which carried 6 s on crosses +-45 degrees, so
+they were refused at most moments of their swing.
 """
 
 from __future__ import annotations
@@ -135,16 +137,18 @@ def observe(
     )
 
 
-def assumed(reach: Reach) -> Reach:
+def assumed(reach: Reach, head: HeadState | None = None) -> Reach:
     """``reach`` with each axis's unmet end taken as the met one mirrored about home (zero),
-    where that lies on the other side (``mirror_reach``, module docstring)."""
+    where that lies on the other side (``mirror_reach``, module docstring), and never nearer
+    home than where ``head`` is now (the head is there: that far is in reach)."""
     lower, upper = list(reach.lower), list(reach.upper)
-    for axis in range(2):
+    for axis, name in enumerate(_AXES):
         lo, hi = lower[axis], upper[axis]
+        now = 0.0 if head is None else getattr(head, name)
         if lo is None and hi is not None and hi > 0.0:
-            lower[axis] = -hi
+            lower[axis] = min(-hi, now)
         elif hi is None and lo is not None and lo < 0.0:
-            upper[axis] = -lo
+            upper[axis] = max(-lo, now)
     return Reach((lower[0], lower[1]), (upper[0], upper[1]), reach.stuck)
 
 

@@ -23,12 +23,13 @@ Decisions not fixed by the paper (SPEC.md section 6 settles the rest):
   peak is flatter than ``min_disparity_curvature`` is void; the default is 0 (off), as
   measured: on the motorcycle pair (``otelo eval-stereo``, defaults) the wrong matches that
   pass the left-right and uniqueness checks have *sharper* peaks than the right ones at 160
-  px (median curvature 0.83 against 0.42) and about as sharp at 320 and 640 (0.30 against
-  0.39, 0.20 against 0.26), so a floor voids right and wrong alike: at 160 px a floor of
+  px (median curvature, gross errors against matches within 1 px: 0.83 against 0.42) and
+  about as sharp at 320 and 640 (0.30 against 0.39, 0.20 against 0.26), so a floor voids
+  right and wrong alike: at 160 px a floor of
   0.02, 0.05, 0.1 takes within-1 px / gross / void from 89.9 / 5.5 / 22.3 % to 90.7 / 5.7 /
   24.6, 90.2 / 6.0 / 28.5, 89.7 / 6.3 / 31.6 %. The peak correlation separates a little
-  better (0.96 against 0.90 at 160 px; a floor of 0.85 gives 92.4 / 4.1 / 32.8 %), at a void
-  share twice the goal's.
+  better (median, within 1 px against gross: 0.96 against 0.90 at 160 px; a floor of 0.85
+  gives 92.4 / 4.1 / 32.8 %), at a void share twice the goal's.
 """
 
 from __future__ import annotations
@@ -208,8 +209,8 @@ def _parabola(cm, c0, cp):  # pragma: no cover - compiled
 def _subpixel_peak(corr):  # pragma: no cover - compiled
     """The first maximum of a float32 correlation surface, the parabola's sub-pixel offsets
     about it and the surface's curvature along the row there (``2 c0 - c(x-1) - c(x+1)``,
-    positive at a peak): ``(peak, column, row, sub_x, sub_y, curvature)``; offsets and
-    curvature 0 on the surface's border."""
+    positive at a peak): ``(peak, column, row, sub_x, sub_y, curvature)``; an offset is 0 on
+    the surface's border across it, the curvature 0 at its first or last column."""
     h, w = corr.shape
     cx, cy = _first_max(corr, 0, h - 1, 0, w - 1)
     c0 = corr[cy, cx]
@@ -234,10 +235,10 @@ class Match:
         Level-0 normalised correlation at the accepted integer peak (eqs. 6-9), -1 to 1.
     curvature : float
         Curvature of the level-0 correlation surface along the epipolar line at the peak,
-        ``2 c(0) - c(-1) - c(+1)`` (per px^2; 0 where the peak lies on the search border): the
-        correlation surface's Hessian of section 4 along the direction the disparity is read
-        in. A flat peak (a texture with no contrast across the line, a repetitive one) has
-        a small curvature and a poorly determined disparity.
+        ``2 c(0) - c(-1) - c(+1)`` (per px^2; 0 where the peak lies at either horizontal end of
+        the search): the correlation surface's Hessian of section 4 along the direction the
+        disparity is read in. A flat peak (a texture with no contrast across the line, a
+        repetitive one) has a small curvature and a poorly determined disparity.
     """
 
     d: float

@@ -3,7 +3,8 @@
 The SSD/SSP surface's Hessian at the correspondence minimum (eq. 16) has eigenvectors ``u``
 (largest curvature, least uncertainty) and ``v``; the ellipse's axes lie along them, each
 half-length the offset at which the surface's quadratic model rises by eq. 5's L_ac
-(:func:`tracker.correspondence.uncertainty_axes`), at most half the search area. A long
+(:func:`tracker.correspondence.uncertainty_axes`), at most the surface's own reach (half the
+search area less half the pattern: the offsets the SSD/SSP was computed at). A long
 thin ellipse is a pattern that slides along an edge: its velocity is known across the edge
 only.
 """
@@ -25,7 +26,8 @@ def _ellipse(v: View, tg: Target) -> None:
     if tg.uncertainty is None:
         return
     c, p = v.canvas, v.params
-    a_u, a_v = uncertainty_axes(tg.uncertainty, p.l_ac, p.search_size / 2.0)
+    reach = (p.search_size - p.pattern_size) / 2.0
+    a_u, a_v = uncertainty_axes(tg.uncertainty, p.l_ac, reach)
     ux, uy = tg.uncertainty.u
     angle = math.degrees(math.atan2(uy, ux))
     axes = (max(1, round(a_u * c.s)), max(1, round(a_v * c.s)))

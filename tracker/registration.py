@@ -17,19 +17,18 @@ Decisions not fixed by the paper (SPEC.md section 6 settles the rest):
   candidate first only about three times in four, and eq. 10 (25 grey levels per pixel)
   accepts many wrong ones, so the strict order (``batch = 1``) registers wrongly far more
   often (measured on the simulator).
-- Every registered point carries its confidence (:class:`Match`): the level-0 correlation
-  at the accepted peak and the correlation surface's curvature along the epipolar line
-  there, the correlation Hessian that section 4 proposes as a confidence. A disparity whose
-  peak is flatter than ``min_disparity_curvature`` is void; the default is 0 (off), as
-  measured: on the motorcycle pair (``otelo eval-stereo``, defaults) the wrong matches that
-  pass the left-right and uniqueness checks have *sharper* peaks than the right ones at 160
-  px (median curvature, gross errors against matches within 1 px: 0.83 against 0.42) and
-  about as sharp at 320 and 640 (0.30 against 0.39, 0.20 against 0.26), so a floor voids
-  right and wrong alike: at 160 px a floor of
-  0.02, 0.05, 0.1 takes within-1 px / gross / void from 89.9 / 5.5 / 22.3 % to 90.7 / 5.7 /
-  24.6, 90.2 / 6.0 / 28.5, 89.7 / 6.3 / 31.6 %. The peak correlation separates a little
-  better (median, within 1 px against gross: 0.96 against 0.90 at 160 px; a floor of 0.85
-  gives 92.4 / 4.1 / 32.8 %), at a void share twice the goal's.
+- Every registered point carries its confidence (:class:`Match`): the level-0 correlation at
+  the accepted peak and the correlation surface's curvature along the epipolar line there,
+  the correlation Hessian that section 4 proposes as a confidence. A disparity whose peak is
+  flatter than ``min_disparity_curvature`` is void; the default is 0 (off), as measured: on
+  the motorcycle pair (``otelo eval-stereo``, defaults) the wrong matches that pass the
+  left-right and uniqueness checks have *sharper* peaks than the right ones at 160 px (median
+  curvature, gross errors against matches within 1 px: 0.83 against 0.42) and about as sharp
+  at 320 and 640 (0.30 against 0.39, 0.20 against 0.26), so a floor voids right and wrong
+  alike: at 160 px a floor of 0.02, 0.05, 0.1 takes within-1 px / gross / void from 89.9 /
+  5.5 / 22.3 % to 90.7 / 5.7 / 24.6, 90.2 / 6.0 / 28.5, 89.7 / 6.3 / 31.6 %. The peak
+  correlation separates a little better (median, within 1 px against gross: 0.96 against 0.90
+  at 160 px; a floor of 0.85 gives 92.4 / 4.1 / 32.8 %), at a void share twice the goal's.
 """
 
 from __future__ import annotations

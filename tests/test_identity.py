@@ -238,7 +238,7 @@ def test_reidentification_by_depth_hand_computed() -> None:
     twin = replace(lost, id=2)
     twin.last_disparity, twin.last_disparity_vergence = -3.0, 0.010
     assert find(-3.3, entries=(lost, twin)) is None
-    assert Params().reid_depth == 0.0 and Params.preset("identity").reid_depth == 1.0
+    assert Params().reid_depth == 0.0 and Params.preset("identity").reid_depth == 2.5
 
 
 def test_a_pursued_lost_target_is_looked_for_near_its_last_place_unless_attended() -> None:
@@ -285,6 +285,24 @@ def test_speed_gate_is_the_grey_patterns_speed() -> None:
     # a head rotation that carried the old image 10 px right explains the move: 0 px/s
     shift = np.array([[1.0, 0.0, 10.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     assert not too_fast(pattern_velocity(old, (62.0, 50.0), surface, shift, 1.04), 1.0)
+
+
+def test_two_objects_keep_few_ids_in_a_minute_of_closed_loop() -> None:
+    """Scenario B, 60 s at 25 fps, seed 1, preset identity (remnants, re-identification at
+    confirmation, depth within 2.5 px): 3.0 ids per object a minute (2 and 4), 2 identity
+    switches (45.2 and 45.4 s: a segment mixing both objects while they overlap in the
+    image), lock-on 98.7 / 98.4 %. Before these three rules: 3.5 ids a minute and 8 switches.
+    The issue asks for no switch: two are left (a known shortfall, not a goal)."""
+    from app.headless import run_scenario
+
+    truth = run_scenario(
+        "B", fps=25, duration=60, seed=1, params=Params.preset("identity"), progress=False
+    )["truth"]
+    per = truth["ids_per_object"]
+    assert sum(per.values()) / len(per) <= 3.0, per  # in the run's minute (its last frame 59.96 s)
+    assert truth["identity_switches"] <= 2
+    assert truth["spurious_reorientations"] <= 1
+    assert truth["lock_on_dominant"] >= 0.95 and truth["lock_on_nondominant"] >= 0.95
 
 
 @pytest.mark.parametrize("scenario", ["C", "D"])
@@ -397,3 +415,79 @@ def test_a_request_released_by_the_operator_ends_and_a_new_one_starts_afresh() -
     assert second["id"] == tid and not second["ended"], second
     assert second["held_s"] == pytest.approx(14.0 - 10.08, abs=0.15), second
     assert second["on_frames"] + second["off_frames"] + second["lost_frames"] <= 4.0 * 25 + 1
+
+
+def test_recent_size_is_a_decaying_peak_hand_computed() -> None:
+    """Seen at t = 1 s with a recent size of 100 px: at 2 s it is 100 e^-1 = 36.79 px; a
+    continuation by 30 px keeps the decayed peak, one by 50 px takes its own size."""
+    from dataclasses import replace
+
+    from tracker.dynamic_list import SIZE_MEMORY_S, Measured, continued, recent_size
+
+    assert SIZE_MEMORY_S == 1.0
+    old = replace(_entry_at(50.0, 50.0, t=1.0), size_ref=100.0)
+    assert recent_size(old, 2.0) == pytest.approx(36.788, abs=1e-3)
+    surface = np.ones((17, 17), np.float32)
+    surface[8, 8] = 0.0
+
+    def grown(npix: int) -> float:
+        now = Measured((50.0, 50.0), npix, 1.0, (40, 40, 60, 60), old.search, None)
+        return continued(old, now, 0.0, surface, None, 30, 2.0, HeadState()).size_ref
+
+    assert grown(30) == pytest.approx(36.788, abs=1e-3)
+    assert grown(50) == 50.0
+
+
+def test_small_segments_over_the_tracked_target_are_its_remnants_hand_computed() -> None:
+    """Tracked, recent size 100 px at t = 1.00 s, box (40, 40)-(60, 60), still; at 1.04 s
+    the floor is 0.25 x 100 e^-0.04 = 24.02 px. Segments of 24, 25 and 3 px: the 24 and the
+    3 are too small to measure it; the 24, over its box, is a remnant of it, the 3, 60 px
+    away (beyond the 10-px fragment gap), is not; the 25 may continue it."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    p = Params.preset("identity")
+    assert p.remnant_ratio == 0.25 and p.fragment_gap == 10.0
+    tr = Tracker(p)
+    tracked = replace(_entry_at(50.0, 50.0, t=1.0), rect=(40, 40, 60, 60), size_ref=100.0)
+    tr.state.entries, tr.state.tracked_id = [tracked], 1
+    seg = SimpleNamespace(
+        npix=np.array([24, 25, 3]),
+        rect=np.array([[45, 45, 50, 52], [52, 41, 66, 58], [120, 100, 122, 102]]),
+    )
+    small = tr._too_small(seg, 1.04)
+    assert small == {0, 2}
+    assert tr._remnants(seg, small, {}, {}, HeadState(), 1.04, 160, 120) == {0}
+    assert tr._remnants(seg, small, {0: (0, 0.01)}, {}, HeadState(), 1.04, 160, 120) == set()
+    assert Tracker(Params())._too_small(seg, 1.04) == set()  # off by default
+
+
+def test_a_remnant_holds_the_tracked_target_without_counting_the_frame() -> None:
+    """Tracked, last measured at t = 1.0 s, ``hold_frames`` 2, ``remnant_hold_s`` 1.0: with a
+    remnant seen it is held at 1.5 and 2.0 s, ``missed`` staying 1; at 2.1 s (1.1 s after it
+    was measured) the frames count again: held once more (missed 2), then dropped."""
+    from tracker.dynamic_list import DynamicList, held_tracked
+
+    st = DynamicList(entries=[_entry_at(50.0, 50.0, t=1.0)], tracked_id=1)
+    assert held_tracked(st, [], 2, 1.5, 1.0) is st.entries[0] and st.entries[0].missed == 1
+    assert held_tracked(st, [], 2, 2.0, 1.0) is not None and st.entries[0].missed == 1
+    assert held_tracked(st, [], 2, 2.1, 1.0) is not None and st.entries[0].missed == 2
+    assert held_tracked(st, [], 2, 2.2, 1.0) is None
+    st.entries[0].missed = 0
+    assert held_tracked(st, [], 2, 2.2) is not None and st.entries[0].missed == 1  # no remnant
+
+
+def test_a_provisional_target_reclaims_a_lost_id_hand_computed() -> None:
+    """Lost id 7 (first seen at frame 3, 2.0 s, 40 occurrences) and a provisional entry at its
+    12th occurrence: the confirmed entry is the provisional one with id 7, first frame 3 and
+    2.0 s, and 52 occurrences."""
+    from dataclasses import replace
+
+    from tracker.identity import reclaimed
+
+    old = replace(_entry_at(20.0, 20.0, t=5.0), id=7, birth_frame=3, birth_t=2.0, occurrences=40)
+    fresh = replace(_entry_at(90.0, 60.0, t=9.0), id=-4, birth_frame=200, birth_t=8.5)
+    fresh.occurrences = 12
+    back = reclaimed(old, fresh)
+    assert (back.id, back.birth_frame, back.birth_t, back.occurrences) == (7, 3, 2.0, 52)
+    assert back.centroid == (90.0, 60.0) and back.t == 9.0

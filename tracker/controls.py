@@ -77,12 +77,17 @@ CONTROLS: dict[str, Control] = {
     "overlap_continuation": Control("tracked target continued by overlap"),
     "merge_guard": Control("tracked target not continued by a merge"),
     "overlap_association": Control("every target continued by overlap"),
+    "remnant_ratio": Control(
+        "remnant: share of the tracked target's recent size [ratio] (0: off)", 0.0, 1.0, 0.01
+    ),
+    "remnant_hold_s": Control("longest hold on remnants alone [s]", 0.0, 5.0, 0.1),
     "size_gate": Control("size gate of a continuation [ratio of #pix] (0: off)", 0.0, 10.0, 0.1),
     "speed_gate": Control("speed gate of eq. 5 [px/s] (0: off)", 0.0, 3000.0, 10.0),
     "absorb_fragments": Control("fragments of a target get no id"),
     "confirm_occurrences": Control("occurrences before a new target is listed", 1, 25, 1),
     "memory_s": Control("memory of lost targets [s] (0: none)", 0.0, 30.0, 0.1),
     "attend_memory_s": Control("memory of an attended target [s] (0: memory_s)", 0.0, 30.0, 0.1),
+    "reid_on_confirm": Control("re-identification also at confirmation"),
     "reid_radius": Control("re-identification radius [px]", 0.0, 60.0, 0.5),
     "reid_depth": Control("re-identification by depth [px] (0: off)", 0.0, 5.0, 0.1),
     "reid_speed": Control(

@@ -15,6 +15,7 @@ Decisions beyond SPEC.md section 7:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import cv2
@@ -77,6 +78,7 @@ class Entry:
     missed: int = 0  # frames the tracked target has been held without a partner
     tracked_t: float | None = None  # last time it was the tracked target (inhibition of return)
     head_rates: list[tuple[float, float]] = field(default_factory=list)  # (tilt, verg_dom) rad/s
+    size_ref: float = 0.0  # its recent size, a decaying peak of npix (recent_size)
 
     def head_rate(self) -> tuple[float, float]:
         """The head's ``(tilt, verg_dom)`` velocity (rad/s) over the target's last sightings.
@@ -244,6 +246,7 @@ def continued(
         pattern_history=[*old.pattern_history[-2:], pvel],
         tracked_t=old.tracked_t,
         head_rates=[*old.head_rates[-2:], (head.tilt_vel, head.verg_dom_vel)],
+        size_ref=max(float(now.npix), recent_size(old, t)),
     )
 
 
@@ -287,7 +290,18 @@ def started(target_id: int, now: Measured, k: int, t: float, head: HeadState) ->
         last_disparity=None if d is None else d[0],
         last_disparity_vergence=None if d is None else relative_vergence(head),
         head_rates=[(head.tilt_vel, head.verg_dom_vel)],
+        size_ref=float(now.npix),
     )
+
+
+SIZE_MEMORY_S = 1.0
+"""Time constant (s) of an entry's recent size (:func:`recent_size`)."""
+
+
+def recent_size(e: Entry, t: float) -> float:
+    """``e``'s recent size at ``t``: the peak of its #pix, decaying with
+    :data:`SIZE_MEMORY_S` since it was last seen (``remnant_ratio``, :mod:`tracker.identity`)."""
+    return e.size_ref * math.exp(-max(t - e.t, 0.0) / SIZE_MEMORY_S)
 
 
 def relative_vergence(head: HeadState) -> float:
@@ -295,13 +309,28 @@ def relative_vergence(head: HeadState) -> float:
     return head.verg_nondom - head.verg_dom
 
 
-def held_tracked(state: DynamicList, present: list[Entry], hold_frames: int) -> Entry | None:
+def held_tracked(
+    state: DynamicList,
+    present: list[Entry],
+    hold_frames: int,
+    t: float = 0.0,
+    remnant_hold_s: float = 0.0,
+) -> Entry | None:
     """The tracked entry, held one more frame, if it has no partner among ``present`` and
-    has been held fewer than ``hold_frames`` frames (module docstring); else None."""
+    has been held fewer than ``hold_frames`` frames (module docstring); else None.
+
+    With ``remnant_hold_s > 0`` (a remnant of it is seen, ``remnant_ratio``,
+    :mod:`tracker.identity`) it is held, the frame not counted, while it was last measured
+    at most that long before ``t``."""
     if state.tracked_id is None or any(e.id == state.tracked_id for e in present):
         return None
     old = state.find(state.tracked_id)
-    if old is None or old.missed >= hold_frames:
+    if old is None:
+        return None
+    if remnant_hold_s > 0.0 and t - old.t <= remnant_hold_s:
+        old.missed = max(old.missed, 1)
+        return old
+    if old.missed >= hold_frames:
         return None
     old.missed += 1
     return old

@@ -50,6 +50,7 @@ from .dynamic_list import (
     listed,
     measured_targets,
     pattern_velocity,
+    recent_size,
     relative_vergence,
     started,
 )
@@ -70,7 +71,9 @@ from .identity import (
     fragments_of,
     listed_index,
     overlap_pairs,
+    overlaps,
     pursued_when_lost,
+    reclaimed,
     reidentify,
     reidentify_by_depth,
     remember,
@@ -227,20 +230,25 @@ class Tracker:
             self._cmd_vel = (0.0, 0.0, 0.0)
         return res
 
-    def _continue_tracked(self, prev_entries, partner, m, seg, cents, head, t, w, h) -> None:
+    def _continue_tracked(
+        self, prev_entries, partner, m, seg, cents, head, t, w, h, small=frozenset()
+    ) -> None:
         """Give the tracked target, if eq. 5 left it without a partner, the segment over its
         predicted box (:func:`tracker.correspondence.overlap_partner`), even one eq. 5 gave
         to another entry: over the tracked target's place that entry is a piece of it; with
         ``merge_guard``, not a segment it merged into with another target
         (:meth:`_merged`, :mod:`tracker.identity`)."""
-        tracked = self.state.tracked_id
-        a = next((i for i, e in enumerate(prev_entries) if e.id == tracked), None)
+        a = self._tracked_index(prev_entries)
         if a is None or any(pa == a for pa, _ in partner.values()):
             return
         old = prev_entries[a]
         hom = self._rotation(old.head, head, w, h)
         pred = predicted_rect(old.rect, hom, old.slip_velocity(), t - old.t)
-        fits = [b for b in range(len(seg)) if self._same_size(old.npix, int(seg.npix[b]))]
+        fits = [
+            b
+            for b in range(len(seg))
+            if b not in small and self._same_size(old.npix, int(seg.npix[b]))
+        ]
         b = overlap_partner(pred, [tuple(map(float, r)) for r in seg.rect], fits)
         if b is None:
             return
@@ -249,6 +257,34 @@ class Tracker:
         ):
             return  # the segment is the tracked target merged with another one
         partner[b] = (a, float(m[a, b]))
+
+    def _tracked_index(self, entries: list[Entry]) -> int | None:
+        """Position of the tracked target in ``entries``, None if it is not there."""
+        tracked = self.state.tracked_id
+        return next((i for i, e in enumerate(entries) if e.id == tracked), None)
+
+    def _too_small(self, seg, t: float) -> frozenset[int]:
+        """Segments too small to measure the tracked target (``remnant_ratio``,
+        :mod:`tracker.identity`): under that share of its recent size."""
+        p = self.params
+        e = self.state.find(self.state.tracked_id)
+        if p.remnant_ratio <= 0.0 or e is None:
+            return frozenset()
+        floor = p.remnant_ratio * recent_size(e, t)
+        return frozenset(b for b, n in enumerate(seg.npix) if n < floor)
+
+    def _remnants(self, seg, small, partner, parent, head, t, w, h) -> frozenset[int]:
+        """The segments of ``small`` that nothing continued and that lie over the tracked
+        target's predicted box: remnants of it, no targets of their own
+        (:mod:`tracker.identity`)."""
+        e = self.state.find(self.state.tracked_id)
+        free = [b for b in small if b not in partner and b not in parent]
+        if e is None or not free:
+            return frozenset()
+        hom = self._rotation(e.head, head, w, h)
+        pred = predicted_rect(e.rect, hom, e.slip_velocity(), t - e.t)
+        g = self.params.fragment_gap
+        return frozenset(b for b in free if overlaps(pred, seg.rect[b], g))
 
     def _merged(self, a, prev_entries, rect, point, head, t, w, h) -> bool:
         """Whether another listed entry, at least as large as entry ``a``, has its predicted
@@ -285,10 +321,14 @@ class Tracker:
         vx, vy = e.slip_velocity()
         return (px + vx * (t - e.t), py + vy * (t - e.t))
 
-    def _associate_by_overlap(self, prev_entries, partner, m, seg, head, t, w, h) -> None:
+    def _associate_by_overlap(
+        self, prev_entries, partner, m, seg, head, t, w, h, small=frozenset()
+    ) -> None:
         """Continue every entry that eq. 5 left without a partner by the free segment over
-        its predicted box (:func:`tracker.identity.overlap_pairs`)."""
+        its predicted box (:func:`tracker.identity.overlap_pairs`); not the tracked one by a
+        segment of ``small``."""
         taken = {a for a, _ in partner.values()}
+        tracked = self._tracked_index(prev_entries)
         predicted = {}
         for a, old in enumerate(prev_entries):
             if a not in taken:
@@ -298,6 +338,8 @@ class Tracker:
         free = [b for b in range(len(seg)) if b not in partner]
 
         def fits(a: int, b: int) -> bool:
+            if a == tracked and b in small:
+                return False
             return self._same_size(prev_entries[a].npix, int(seg.npix[b]))
 
         for a, b in overlap_pairs(predicted, rects, free, fits):
@@ -364,8 +406,9 @@ class Tracker:
 
         # 4. correspondence along the sequence (eqs. 4-5)
         cents = [(float(c[0]), float(c[1])) for c in seg.centroid]
+        small = self._too_small(seg, t)
         searches, partner, surfaces, patterns, velocities = self._correspond(
-            dominant, seg, cents, head, t, w, h
+            dominant, seg, cents, head, t, w, h, small
         )
         clock.lap("velocity")
 
@@ -376,8 +419,9 @@ class Tracker:
         # 6. dynamic list, velocities and attention (eq. 11)
         measured = measured_targets(seg, cents, searches, disp)
         parent = fragments_of(seg.rect, partner, p.fragment_gap) if p.absorb_fragments else {}
+        remnants = self._remnants(seg, small, partner, parent, head, t, w, h)
         targets, selected, trackable = self._attention(
-            measured, partner, surfaces, patterns, velocities, parent, k, t, head, w, h
+            measured, partner, surfaces, patterns, velocities, parent, remnants, k, t, head, w, h
         )
         clock.lap("attention")
 
@@ -385,7 +429,7 @@ class Tracker:
         fix = self._fixate(selected, trackable, head, w, h, force_stop)
         clock.lap("fixation")
         of_segment = seg.of_class[cls.member] if len(elements) else _EMPTY_I
-        index = listed_index(target_index(len(seg), parent), targets)
+        index = listed_index(target_index(len(seg), parent, remnants), targets)
         of_target = np.where(of_segment >= 0, index[np.maximum(of_segment, 0)], -1)
         return FrameResult(
             frame=k,
@@ -480,13 +524,14 @@ class Tracker:
         seg = superclasses(cls, p.l_d, factor=p.superclass_factor, ratio=p.density_ratio)
         return elements, cls, group_objects(seg, p.object_gap, centroid=p.object_centroid)
 
-    def _correspond(self, dominant, seg, cents, head, t, w, h):
+    def _correspond(self, dominant, seg, cents, head, t, w, h, small=frozenset()):
         """The present targets' search areas and their partners among the list's entries
         (eqs. 4-5; ``overlap_continuation`` for the tracked one, ``overlap_association`` for
         every one): ``(searches, partner, surfaces, patterns, velocities)``, ``partner[b] =
         (a, SSD')``, ``surfaces[(a, b)]`` the SSD/SSP surface, ``patterns[b]`` the R_2
         pattern and ``velocities[(a, b)]`` the grey pattern's velocity of a pair the speed
-        gate tested."""
+        gate tested. The segments ``small`` do not continue the tracked target
+        (``remnant_ratio``, :meth:`_too_small`)."""
         p = self.params
         padded = pad_for_patterns(dominant, p.search_size)
         pad = p.search_size // 2 + 1
@@ -507,6 +552,10 @@ class Tracker:
                 for b in range(len(cents)):
                     if not self._same_size(e.npix, int(seg.npix[b])):
                         gated[a, b] = np.inf
+        tracked = self._tracked_index(prev_entries)
+        if small and tracked is not None:
+            gated = gated.copy()
+            gated[tracked, sorted(small)] = np.inf
         velocities: dict[tuple[int, int], tuple[float, float]] = {}
         if p.speed_gate > 0.0:
             gated, velocities = self._speed_gated(
@@ -515,9 +564,9 @@ class Tracker:
         matches = greedy_correspond(gated, p.l_ac)
         partner: dict[int, tuple[int, float]] = {b: (a, v) for a, b, v in matches}
         if p.overlap_continuation:
-            self._continue_tracked(prev_entries, partner, m, seg, cents, head, t, w, h)
+            self._continue_tracked(prev_entries, partner, m, seg, cents, head, t, w, h, small)
         if p.overlap_association:
-            self._associate_by_overlap(prev_entries, partner, m, seg, head, t, w, h)
+            self._associate_by_overlap(prev_entries, partner, m, seg, head, t, w, h, small)
         return searches, partner, surfaces, r2, velocities
 
     def _speed_gated(self, m, prev_entries, cents, surfaces, head, t, w, h):
@@ -546,7 +595,7 @@ class Tracker:
         return register_with(p, pyramid(dominant), pyramid(nondominant), cents)
 
     def _attention(
-        self, measured, partner, surfaces, patterns, velocities, parent, k, t, head, w, h
+        self, measured, partner, surfaces, patterns, velocities, parent, remnants, k, t, head, w, h
     ):
         """The new dynamic list, the targets with their interest (eq. 11), and the selection
         (section 2.5; a top-down :meth:`attend` first): ``(targets, selected, trackable)``.
@@ -556,10 +605,14 @@ class Tracker:
         prev_entries = st.entries
         st.lost = self._forget(st.lost, t)
         entries: list[Entry] = []
-        depths = [measured[b].disparity[0] for b in partner if measured[b].disparity is not None]
+        depths = {  # the continued targets' disparities, by segment
+            b: measured[b].disparity[0] for b in partner if measured[b].disparity is not None
+        }
+        segments: list[int] = []  # the segment of each entry
         for b, now in enumerate(measured):
-            if b in parent:
+            if b in parent or b in remnants:
                 continue
+            segments.append(b)
             if b in partner:
                 a, ssd = partner[b]
                 old = prev_entries[a]
@@ -567,14 +620,24 @@ class Tracker:
                 pv = velocities.get((a, b))
                 entries.append(continued(old, now, ssd, surfaces[(a, b)], rot, k, t, head, pv))
             else:
-                entries.append(self._new_or_returned(now, patterns[b], k, t, head, w, h, depths))
-        for e in entries:  # confirmed: a provisional entry gets its id (confirm_occurrences)
+                entries.append(
+                    self._new_or_returned(now, patterns[b], k, t, head, w, h, list(depths.values()))
+                )
+        for j, e in enumerate(entries):  # confirmed: a provisional entry gets its id
             if not listed(e.id) and e.occurrences >= p.confirm_occurrences:
-                e.id = st.new_id()
+                b = segments[j]
+                i = None
+                if p.reid_on_confirm and st.lost:
+                    others = [d for c, d in depths.items() if c != b]
+                    i = self._lost_match(measured[b], patterns[b], head, t, w, h, others)
+                if i is None:
+                    e.id = st.new_id()
+                else:
+                    entries[j] = reclaimed(st.lost.pop(i), e)
         targets = targets_of(entries, k, t, w, h, p, st.tracked_id)
         for e, tg in zip(entries, targets, strict=True):
             e.interest = tg.interest
-        held = held_tracked(st, entries, p.hold_frames)
+        held = held_tracked(st, entries, p.hold_frames, t, p.remnant_hold_s if remnants else 0.0)
         st.entries = entries + ([held] if held is not None else [])
         st.held = 0
         ids = [e.id for e in st.entries]
@@ -615,39 +678,47 @@ class Tracker:
         (:func:`tracker.identity.reidentify`, then by depth among the continued targets'
         disparities ``depths``, :func:`tracker.identity.reidentify_by_depth`), or a new one
         with a new id."""
-        p = self.params
         st = self.state
         if st.lost:
-            i = reidentify(
+            i = self._lost_match(now, pattern, head, t, w, h, depths)
+            if i is not None:
+                return returned(st.lost.pop(i), started(0, now, k, t, head))
+        tid = st.new_id() if self.params.confirm_occurrences <= 1 else st.new_provisional_id()
+        return started(tid, now, k, t, head)
+
+    def _lost_match(self, now, pattern, head, t, w, h, depths=()) -> int | None:
+        """Index in the lost entries of the one the present target ``now`` is
+        (:func:`tracker.identity.reidentify`, then by depth among the continued targets'
+        disparities ``depths``, :func:`tracker.identity.reidentify_by_depth`), or None."""
+        p = self.params
+        st = self.state
+        i = reidentify(
+            st.lost,
+            now,
+            pattern,
+            lambda e: self._expected_centroid(e, head, t, w, h),
+            radius=p.reid_radius,
+            match=p.reid_match,
+            size_ratio=p.reid_size_ratio,
+            disparity=p.reid_disparity,
+            t=t,
+            seen=lambda e: carried(e.centroid, self._rotation(e.head, head, w, h)),
+            speed=p.reid_speed,
+            attended=self._attend,
+        )
+        if i is None:
+            i = reidentify_by_depth(
                 st.lost,
                 now,
                 pattern,
-                lambda e: self._expected_centroid(e, head, t, w, h),
-                radius=p.reid_radius,
+                vergence=relative_vergence(head),
+                f_u=p.f_u,
+                present=depths,
+                tolerance=p.reid_depth,
                 match=p.reid_match,
                 size_ratio=p.reid_size_ratio,
-                disparity=p.reid_disparity,
-                t=t,
-                seen=lambda e: carried(e.centroid, self._rotation(e.head, head, w, h)),
-                speed=p.reid_speed,
-                attended=self._attend,
             )
-            if i is None:
-                i = reidentify_by_depth(
-                    st.lost,
-                    now,
-                    pattern,
-                    vergence=relative_vergence(head),
-                    f_u=p.f_u,
-                    present=depths,
-                    tolerance=p.reid_depth,
-                    match=p.reid_match,
-                    size_ratio=p.reid_size_ratio,
-                )
-            if i is not None:
-                return returned(st.lost.pop(i), started(0, now, k, t, head))
-        tid = st.new_id() if p.confirm_occurrences <= 1 else st.new_provisional_id()
-        return started(tid, now, k, t, head)
+        return i
 
     def _forget(self, lost: list[Entry], t: float) -> list[Entry]:
         """The lost entries still remembered at ``t`` (``memory_s``; the attended one

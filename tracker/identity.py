@@ -25,6 +25,39 @@ spurious reorientations 1 -> 0, lock-on 96.9/96.7 -> 97.5/96.6 %; A, C, D unchan
 ``25fps`` it cost A 0.5 points of lock-on and a spurious reorientation, and D 0.8 points:
 it is not a default.
 
+**Remnants** (``remnant_ratio``, 0.25 in the ``identity`` preset; 0, off, in the defaults
+and ``preset paper``). A well pursued target fades from the stabilised difference (eq. 1 sees
+only its slip), and where an object stops (a sine path's turning point) it has no moving
+pixel at all; what is left are 1-6 px remnants, often on another object that overlaps it in
+the image, and eq. 5 paired them with the tracked target: in scenario B (seed 1, 16.4-17.2 s)
+the tracked id went to 2-6 px pieces of the other object, every one a catch-up saccade to a
+new place, for 0.8 s, and five of its eight identity switches were such remnants. A segment
+under ``remnant_ratio`` of the tracked target's recent size (the peak of its #pix, decaying
+with a 1-s time constant, :func:`tracker.dynamic_list.recent_size`) does not continue it,
+by eq. 5 or by overlap; one that nothing else continues and that lies over its predicted box
+is a remnant of it, no target of its own, and while one is seen the tracked target is held
+(the head keeps its motion) without counting against ``hold_frames``, for at most
+``remnant_hold_s`` (1.5 s) after it was last measured.
+
+**Re-identification at confirmation** (``reid_on_confirm``, in the ``identity`` preset). A
+lost entry is looked for when a present target is first seen, and that first view is often a
+sliver of the object (it enters the view, it starts to move) whose size or pattern does not
+match; it then becomes a provisional entry and, 12 occurrences on, a new id. With the option
+a provisional entry is also re-identified, from its present view, when it is confirmed, and
+takes the lost entry's id, first frame and occurrences (:func:`reclaimed`). By depth, the
+continued targets it is told apart from are the others (its own disparity is not among them).
+
+Scenario B (25 frames/s, 60 s, ``identity``), mean over seeds 1-6, ids per object a minute /
+identity switches / spurious reorientations / lock-on dominant: before these rules
+3.42 / 8.2 / 0.8 / 95.6 %; with remnants 3.67 / 4.5 / 0.3 / 97.1 %; and re-identification at
+confirmation with ``reid_depth`` 2.5 px instead of 1 (the carried disparities of the same
+object differed by 1.4-2.0 px, those of the other object by 5 px and more): 2.75 / 4.0 / 0.5 /
+97.4 %. Seed 1: 3.0 ids a minute (2 and 4), 2 switches (45.2 and 45.4 s, a 24 px segment
+mixing both objects where they overlap), lock-on 98.7 / 98.4 %, against 3.5, 8 and 97.7 /
+97.9 % before. Two rules were tried and left out: a held tracked target continued only over
+its predicted box (switches 3.3 -> 3.7 a run), and the merge guard counting provisional
+entries (switches 4.0 -> 3.3 but ids 2.75 -> 3.17 a minute).
+
 **Memory** (``memory_s``). An entry without a partner is not deleted but kept as *lost* for
 ``memory_s`` seconds (at most :data:`MAX_LOST` of them, the most recently seen kept), with what
 identifies it: its grey pattern (the P x Q search area of eq. 4), its size (#pix), its
@@ -58,7 +91,7 @@ The entry comes back with its id, its first frame and
 time (the timer term of eq. 11 goes on counting: a target seen before is not new) and its
 occurrences (the occurrence rule of section 2.5 does not make the head wait for it again).
 
-**Re-identification by depth** (``reid_depth``, px; 1 in the ``identity`` preset, 0 off).
+**Re-identification by depth** (``reid_depth``, px; 2.5 in the ``identity`` preset, 0 off).
 A target that left the view for seconds, or moved along a curved path, is not where its last
 velocity predicts it (scenario B's objects follow sine paths: 94-120 px off after 6 s). If
 :func:`reidentify` finds no lost entry for a present target, the lost entry whose disparity,
@@ -151,10 +184,12 @@ __all__ = [
     "reidentify_by_depth",
     "overlap_pairs",
     "returned",
+    "reclaimed",
     "fragments_of",
     "target_index",
     "listed_index",
     "too_fast",
+    "overlaps",
     "pursued_when_lost",
 ]
 
@@ -372,6 +407,19 @@ def returned(old: Entry, fresh: Entry) -> Entry:
     )
 
 
+def reclaimed(old: Entry, confirmed: Entry) -> Entry:
+    """A provisional entry re-identified as it is confirmed (``reid_on_confirm``): itself,
+    with ``old``'s id, first frame and time, and both one's occurrences."""
+    return replace(
+        confirmed,
+        id=old.id,
+        birth_frame=old.birth_frame,
+        birth_t=old.birth_t,
+        occurrences=old.occurrences + confirmed.occurrences,
+        tracked_t=old.tracked_t,
+    )
+
+
 def fragments_of(
     rects: np.ndarray, partner: dict[int, tuple[int, float]], gap: float
 ) -> dict[int, int]:
@@ -401,6 +449,12 @@ def fragments_of(
     return out
 
 
+def overlaps(box: Rect, rect: Sequence[float], gap: float) -> bool:
+    """Whether the inclusive rectangle ``rect``, grown by ``gap`` px, meets ``box``."""
+    x0, y0, x1, y1 = (float(v) for v in rect)
+    return x0 - gap <= box[2] and box[0] <= x1 + gap and y0 - gap <= box[3] and box[1] <= y1 + gap
+
+
 def too_fast(velocity: tuple[float, float], speed_gate: float) -> bool:
     """Whether pairing an entry with a present target (eq. 5) gives its grey pattern a
     ``velocity`` (px/s, :func:`tracker.dynamic_list.pattern_velocity`) over ``speed_gate``."""
@@ -418,11 +472,14 @@ def listed_index(index: np.ndarray, targets: Sequence[Target]) -> np.ndarray:
     return remap[index]  # -1 picks the appended -1
 
 
-def target_index(n: int, parent: dict[int, int]) -> np.ndarray:
+def target_index(
+    n: int, parent: dict[int, int], remnants: frozenset[int] = frozenset()
+) -> np.ndarray:
     """Index in the frame's target list of each of ``n`` segments: the kept segments in
-    order, a fragment at its target's index (:func:`fragments_of`)."""
+    order, a fragment at its target's index (:func:`fragments_of`), a remnant of the held
+    tracked target (``remnant_ratio``) at none (-1)."""
     index = np.full(n, -1, np.int32)
-    kept = [b for b in range(n) if b not in parent]
+    kept = [b for b in range(n) if b not in parent and b not in remnants]
     for i, b in enumerate(kept):
         index[b] = i
     for b, c in parent.items():

@@ -71,7 +71,9 @@ PRESETS: dict[str, dict[str, Any]] = {
         "memory_s": 15.0,
         "confirm_occurrences": 12,
         "fragment_gap": 10.0,
-        "reid_depth": 1.0,
+        "reid_depth": 2.5,
+        "reid_on_confirm": True,
+        "remnant_ratio": 0.25,
     },
 }
 """Named parameter sets, as changes from the defaults.
@@ -91,10 +93,10 @@ a4 = 0.05 per frame a tracked target lost 1.25 of interest a second at 25 frames
 the paper), and the head left every walker of ``vtest.avi`` for a new one after 2-4 s.
 ``identity``: ``25fps`` with the identity rules of :mod:`tracker.identity` (association by
 overlap, the merge guard, fragments within 10 px, a 15 s memory of lost targets,
-re-identification by depth): one object keeps its id where it is lost and found again; not
-the default yet (over ``vtest.avi`` it reorients 6.0 times a minute against the defaults'
-3.0, and scenario B still gets 3.5 ids a minute and 8 identity switches; see that module for
-what it measured).
+re-identification by depth and at confirmation, remnants): one object keeps its id where it
+is lost and found again; not the default yet (over ``vtest.avi`` it reorients 7.5 times a
+minute against the defaults' 3.0, and scenario B seed 1 still has 2 identity switches at
+3.0 ids a minute; see that module for what it measured).
 """
 
 
@@ -303,6 +305,24 @@ class Params:
         "The tracked target does not take, by overlap, a segment it merged into with another "
         "target as large (tracker.identity)",
     )
+    remnant_ratio: float = param(
+        0.0,
+        "correspondence",
+        "",
+        0.0,
+        1.0,
+        "A segment under this share of the tracked target's recent size does not measure it: "
+        "the target is held on its prediction (0: off, the paper; tracker.identity)",
+    )
+    remnant_hold_s: float = param(
+        1.5,
+        "correspondence",
+        "s",
+        0.0,
+        60.0,
+        "Longest the tracked target is held while only remnants of it are seen "
+        "(remnant_ratio; tracker.identity)",
+    )
     overlap_association: bool = param(
         False,
         "correspondence",
@@ -364,6 +384,15 @@ class Params:
         600.0,
         "An attended target (a top-down request) is remembered as lost at least this long, "
         "to be re-identified, whatever memory_s (0: memory_s alone; tracker.identity)",
+    )
+    reid_on_confirm: bool = param(
+        False,
+        "correspondence",
+        "",
+        None,
+        None,
+        "A provisional target is also re-identified when it is confirmed, from its "
+        "confirm_occurrences-th view (off: at its first view only; tracker.identity)",
     )
     reid_radius: float = param(
         12.0,

@@ -289,9 +289,9 @@ def test_speed_gate_is_the_grey_patterns_speed() -> None:
 
 def test_two_objects_keep_few_ids_in_a_minute_of_closed_loop() -> None:
     """Scenario B, 60 s at 25 fps, seed 1, preset identity (remnants, re-identification at
-    confirmation, depth within 2.5 px): 3.0 ids per object a minute (2 and 4), 2 identity
-    switches (45.2 and 45.4 s: a segment mixing both objects while they overlap in the
-    image), lock-on 98.7 / 98.4 %. Before these three rules: 3.5 ids a minute and 8 switches.
+    confirmation, depth within 2.5 px, the held target pursued): 3 ids per object (2 and 4),
+    2 identity switches (44.8 and 45.3 s: segments mixing both objects while they overlap in
+    the image), lock-on 99.9 / 100.0 %. Before these rules: 3.5 ids a minute and 8 switches.
     The issue asks for no switch: two are left (a known shortfall, not a goal)."""
     from app.headless import run_scenario
 
@@ -491,3 +491,28 @@ def test_a_provisional_target_reclaims_a_lost_id_hand_computed() -> None:
     back = reclaimed(old, fresh)
     assert (back.id, back.birth_frame, back.birth_t, back.occurrences) == (7, 3, 2.0, 52)
     assert back.centroid == (90.0, 60.0) and back.t == 9.0
+
+
+def test_a_held_target_is_pursued_at_its_velocity_hand_computed() -> None:
+    """Tracked, held one frame unseen, its grey pattern last moving 20, 20 and 26 px/s right
+    and -4, -4, 2 down (median 20, -4): with ``held_pursuit`` the head is sent a velocity of
+    20 / f_u and -4 / f_u rad/s (both cameras alike), not told to keep its last command (a
+    catch-up saccade's velocity, which carried the head 25 px off a still object in scenario
+    B)."""
+    from dataclasses import replace
+
+    from tracker.dynamic_list import DynamicList
+    from tracker.fixation import decide
+
+    e = replace(_entry_at(80.0, 60.0, t=1.0), missed=1)
+    e.pattern_history = [(20.0, -4.0), (26.0, 2.0), (20.0, -4.0)]
+    st = DynamicList(entries=[e], tracked_id=1)
+    p = Params.preset("identity")
+    assert p.held_pursuit and not Params().held_pursuit
+    fix = decide(st, 1, True, HeadState(), (80.0, 60.0), 0.04, "saccade", False, p)
+    c = fix.command
+    assert c.kind == "velocity" and fix.motion == "smooth_pursuit" and fix.tracked_id == 1
+    assert c.verg_dom == pytest.approx(20.0 / p.f_u) and c.verg_nondom == c.verg_dom
+    assert c.tilt == pytest.approx(-4.0 / p.f_u)
+    keep = decide(st, 1, True, HeadState(), (80.0, 60.0), 0.04, "saccade", False, Params())
+    assert keep.command.kind == "hold" and keep.motion == "saccade"

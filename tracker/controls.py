@@ -128,6 +128,7 @@ CONTROLS: dict[str, Control] = {
     "filter_w0": Control("centroid filter weight w0 of cg(k)", 0.0, 1.0, 0.01),
     "filter_w1": Control("centroid filter weight w1 of cg(k-1)", 0.0, 1.0, 0.01),
     "filter_w2": Control("centroid filter weight w2 of cg(k-2)", 0.0, 1.0, 0.01),
+    "held_pursuit": Control("held target pursued at its velocity"),
     "saccade_slip_compensation": Control("saccade cancels the slip velocity"),
     "stale_disparity": Control("void disparity: the last valid one"),
     "home_after": Control("home after static search [s] (0: never)", 0.0, 30.0, 0.5),

@@ -242,10 +242,23 @@ def decide(
         return _ballistic(entry, head, centre, params)
     entry = state.find(tracked)
     if entry is not None and entry.missed > 0:
+        if params.held_pursuit:
+            return _held_pursuit(entry, params)
         return Fixation(last_motion, HeadCommand("hold"), False, None, None, tracked, last_motion)
     if entry is None:
         return _static_search(head, state.find(selected), force_stop, centre, params)
     return _pursue(entry, head, centre, dt, params)
+
+
+def _held_pursuit(entry: Entry, params: Params) -> Fixation:
+    """The tracked target held without a partner (``held_pursuit``): a smooth pursuit at its
+    angular velocity (its grey pattern's, head rotation removed, over f_u), both cameras
+    alike, with no position increment (its position is not measured this frame)."""
+    vx, vy = entry.slip_velocity()
+    v_dom, v_tilt = vx / params.f_u, vy / params.f_u
+    counts = command_counts(v_tilt, v_dom, v_dom, params)
+    cmd = HeadCommand("velocity", v_tilt, v_dom, v_dom, counts)
+    return Fixation("smooth_pursuit", cmd, False, None, None, entry.id, "smooth_pursuit")
 
 
 def _filtered(entry: Entry, centre: tuple[float, float], params: Params):

@@ -47,16 +47,27 @@ a provisional entry is also re-identified, from its present view, when it is con
 takes the lost entry's id, first frame and occurrences (:func:`reclaimed`). By depth, the
 continued targets it is told apart from are the others (its own disparity is not among them).
 
+**The held target pursued** (``held_pursuit``, :mod:`tracker.fixation`, in the ``identity``
+preset). While the tracked target is held unseen the head kept its last command; after a
+catch-up saccade that is the saccade's velocity, which closes an error in q frames and then
+overshoots: in scenario B (seed 3, 44.4-45.2 s) it carried the head 25 px off a still object
+and back, and the remnants then seen lay on the other object. With the option the head
+moves at the held target's own angular velocity (its grey pattern's), both cameras alike.
+
 Scenario B (25 frames/s, 60 s, ``identity``), mean over seeds 1-6, ids per object a minute /
 identity switches / spurious reorientations / lock-on dominant: before these rules
-3.42 / 8.2 / 0.8 / 95.6 %; with remnants 3.67 / 4.5 / 0.3 / 97.1 %; and re-identification at
-confirmation with ``reid_depth`` 2.5 px instead of 1 (the carried disparities of the same
-object differed by 1.4-2.0 px, those of the other object by 5 px and more): 2.75 / 4.0 / 0.5 /
-97.4 %. Seed 1: 3.0 ids a minute (2 and 4), 2 switches (45.2 and 45.4 s, a 24 px segment
-mixing both objects where they overlap), lock-on 98.7 / 98.4 %, against 3.5, 8 and 97.7 /
-97.9 % before. Two rules were tried and left out: a held tracked target continued only over
-its predicted box (switches 3.3 -> 3.7 a run), and the merge guard counting provisional
-entries (switches 4.0 -> 3.3 but ids 2.75 -> 3.17 a minute).
+3.42 / 8.2 / 0.8 / 95.6 %; with remnants 3.67 / 4.5 / 0.3 / 97.1 %; with re-identification at
+confirmation and ``reid_depth`` 2.5 px instead of 1 (the carried disparities of the same
+object differed by 1.4-2.0 px, those of the other object by 5 px and more) 2.75 / 4.0 / 0.5 /
+97.4 %; with the held target pursued 2.92 / 3.2 / 0.3 / 98.7 %. Seed 1: 3 ids per object (3
+and 3), 2 switches (44.8 and 45.3 s: segments mixing both objects where they overlap in the
+image, both nearly still), lock-on 99.9 / 100.0 %, against 3.5 ids a minute, 8 switches and
+97.7 / 97.9 % before. Tried and left out (worse over the six seeds): a held tracked target
+continued only by a segment over its predicted box (3.3 -> 3.7 switches; centred in it, 3.2
+-> 3.7 and 0.3 -> 2.7 spurious reorientations), the merge guard counting provisional
+entries and applied to eq. 5's pairs too (ids 2.75 -> 3.17 a minute), and resuming a lost
+tracked target without a ballistic motion (no change: the tracked target is rarely lost).
+The switches left cannot be told apart by depth: the mixed segments' disparities are void.
 
 **Memory** (``memory_s``). An entry without a partner is not deleted but kept as *lost* for
 ``memory_s`` seconds (at most :data:`MAX_LOST` of them, the most recently seen kept), with what

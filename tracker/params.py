@@ -74,6 +74,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "reid_depth": 2.5,
         "reid_on_confirm": True,
         "remnant_ratio": 0.25,
+        "held_pursuit": True,
     },
 }
 """Named parameter sets, as changes from the defaults.
@@ -93,10 +94,10 @@ a4 = 0.05 per frame a tracked target lost 1.25 of interest a second at 25 frames
 the paper), and the head left every walker of ``vtest.avi`` for a new one after 2-4 s.
 ``identity``: ``25fps`` with the identity rules of :mod:`tracker.identity` (association by
 overlap, the merge guard, fragments within 10 px, a 15 s memory of lost targets,
-re-identification by depth and at confirmation, remnants): one object keeps its id where it
-is lost and found again; not the default yet (over ``vtest.avi`` it reorients 7.5 times a
-minute against the defaults' 3.0, and scenario B seed 1 still has 2 identity switches at
-3.0 ids a minute; see that module for what it measured).
+re-identification by depth and at confirmation, remnants, the held target pursued): one
+object keeps its id where it is lost and found again; not the default yet (over
+``vtest.avi`` it reorients 6.0 times a minute against the defaults' 3.0, and scenario B seed
+1 still has 2 identity switches at 3.0 ids a minute; see that module for what it measured).
 """
 
 
@@ -605,6 +606,15 @@ class Params:
     )
     saccade_slip_compensation: bool = param(
         True, "fixation", "", None, None, "A saccade also cancels the measured slip velocity"
+    )
+    held_pursuit: bool = param(
+        False,
+        "fixation",
+        "",
+        None,
+        None,
+        "While the tracked target is held unseen, the head moves at its velocity (off: keeps "
+        "the last command, a saccade's too; the paper; tracker.fixation)",
     )
     stale_disparity: str = param(
         "compensated",

@@ -113,3 +113,62 @@ def test_registration_is_void_on_a_textureless_patch() -> None:
     assert got[0] is None
     assert got[1] is not None  # the textured target in the same pair still registers
     assert np.isfinite(got[1][0])
+
+
+def _flat_target_run(params: Params) -> tuple[dict[str, int], float]:
+    """Scenario A, 10 s at 25 frames/s, seed 1, its object a flat grey 0.7 m square with a
+    dark border (a textureless target): the tracked target's registrations while its centroid
+    lies on the object (void, within 1 px of the truth, or wrong), and the lowest relative
+    vergence (non-dominant less dominant, degrees) the head reached."""
+    import dataclasses
+    import math
+
+    from tracker import Tracker
+
+    sim = Simulator("A", fps=25, duration=10, seed=1)
+    obj = sim.scene.objects[0]
+    part = obj.parts[0]
+    tex = np.full_like(part.tex, 150)
+    b = max(2, tex.shape[0] // 12)
+    tex[:b] = tex[-b:] = 40
+    tex[:, :b] = tex[:, -b:] = 40
+    obj.parts[0] = dataclasses.replace(part, tex=tex, size=(0.7, 0.7))
+    tr = Tracker(params)
+    counts = {"void": 0, "right": 0, "wrong": 0}
+    lowest = 0.0
+    for _ in range(sim.n_frames):
+        f = sim.grab()
+        res = tr.step(f.dominant, f.nondominant, head=f.head, t=f.t)
+        sim.command(res.command)
+        lowest = min(lowest, math.degrees(res.head.verg_nondom - res.head.verg_dom))
+        tg = res.tracked
+        if tg is None or not res.processed:
+            continue
+        x, y = (
+            min(max(int(round(v)), 0), n - 1) for v, n in zip(tg.centroid, (160, 120), strict=True)
+        )
+        if f.truth.labels_dom[y, x] == 0:
+            continue  # on the background
+        d_true = f.truth.true_disparity(*tg.centroid)
+        if tg.disparity is None:
+            counts["void"] += 1
+        elif d_true is not None and abs(tg.disparity - d_true) <= 1.0:
+            counts["right"] += 1
+        else:
+            counts["wrong"] += 1
+    return counts, lowest
+
+
+def test_a_textureless_target_is_void_and_does_not_turn_the_vergence() -> None:
+    """The flat target: with the defaults its centroid lies on it in 95 tracked frames, 55 of
+    them void (20 right, 20 wrong, at its border), and the relative vergence stays above
+    -5.4 degrees. With the paper's hold (the head keeps a saccade's last command while the
+    target is held unseen) one wrong disparity on a 1-px remnant turned the non-dominant
+    camera to -16.1 degrees, and the centroid lay on the object in 8 frames."""
+    counts, lowest = _flat_target_run(Params.preset("25fps"))
+    on = sum(counts.values())
+    assert on >= 60, counts
+    assert counts["void"] >= 0.5 * on, counts
+    assert lowest >= -6.0
+    _, paper_hold = _flat_target_run(Params.preset("25fps").replace(held_pursuit=False))
+    assert paper_hold <= -12.0

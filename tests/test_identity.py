@@ -394,7 +394,7 @@ def test_a_request_released_by_the_operator_ends_and_a_new_one_starts_afresh() -
     sim = Simulator(scenario="B", fps=25, seed=2, duration=20.0)
     tr = Tracker(Params.preset("identity"))
     metrics = RunMetrics(test_window=tr.params.test_window)
-    tid, ended_first = None, None
+    tid, ended_first, second_from, last = None, None, None, None
     for _ in range(int(14.0 * 25)):
         f = sim.grab()
         res = tr.step(f.dominant, f.nondominant, head=f.head, t=f.t)
@@ -409,11 +409,15 @@ def test_a_request_released_by_the_operator_ends_and_a_new_one_starts_afresh() -
             ended_first = metrics.attention()
         elif tid is not None and 10.0 <= f.t < 10.04:
             tr.attend(tid)
+        if res.processed and f.t > 10.02:  # the second request's frames (a ballistic motion
+            second_from = second_from or f.t  # in progress at 10 s drops the first ones)
+            last = f.t
     assert ended_first["ended"] and not ended_first["released"]
     assert ended_first["held_s"] == pytest.approx(6.0 - 2.08, abs=0.1), ended_first
     second = metrics.attention()
     assert second["id"] == tid and not second["ended"], second
-    assert second["held_s"] == pytest.approx(14.0 - 10.08, abs=0.15), second
+    assert second["held_s"] == pytest.approx(last - second_from, abs=0.05), second
+    assert 3.5 <= second["held_s"] <= 3.95  # not the first request's 3.9 s added
     assert second["on_frames"] + second["off_frames"] + second["lost_frames"] <= 4.0 * 25 + 1
 
 
@@ -507,12 +511,13 @@ def test_a_held_target_is_pursued_at_its_velocity_hand_computed() -> None:
     e = replace(_entry_at(80.0, 60.0, t=1.0), missed=1)
     e.pattern_history = [(20.0, -4.0), (26.0, 2.0), (20.0, -4.0)]
     st = DynamicList(entries=[e], tracked_id=1)
-    p = Params.preset("identity")
-    assert p.held_pursuit and not Params().held_pursuit
+    p = Params()
+    assert p.held_pursuit and not Params.preset("paper").held_pursuit
     fix = decide(st, 1, True, HeadState(), (80.0, 60.0), 0.04, "saccade", False, p)
     c = fix.command
     assert c.kind == "velocity" and fix.motion == "smooth_pursuit" and fix.tracked_id == 1
     assert c.verg_dom == pytest.approx(20.0 / p.f_u) and c.verg_nondom == c.verg_dom
     assert c.tilt == pytest.approx(-4.0 / p.f_u)
-    keep = decide(st, 1, True, HeadState(), (80.0, 60.0), 0.04, "saccade", False, Params())
+    paper = Params.preset("paper")
+    keep = decide(st, 1, True, HeadState(), (80.0, 60.0), 0.04, "saccade", False, paper)
     assert keep.command.kind == "hold" and keep.motion == "saccade"

@@ -60,6 +60,7 @@ from .fixation import (
     HOME_TOLERANCE,
     Fixation,
     decide,
+    held_pursuit,
     home_increments,
     homed,
     homing,
@@ -858,6 +859,12 @@ class Tracker:
             return self._bare(k, t, head, w, h, "static_search", clock.ms, cmd, processed=True)
         motion = self._motion if st.tracked_id is not None else "static_search"
         clock.lap("attention")
+        tracked = st.find(st.tracked_id)
+        if self.params.held_pursuit and tracked is not None:  # the head pursues it unseen
+            fix = held_pursuit(tracked, self.params)
+            return self._bare(
+                k, t, head, w, h, fix.motion, clock.ms, fix.command, processed=True, held=True
+            )
         return self._bare(k, t, head, w, h, motion, clock.ms, processed=True, held=True)
 
     def _bare(

@@ -27,6 +27,20 @@ vergence from 15 to -45 degrees). By default (``"compensated"``) the increment o
 valid disparity is reduced by the relative vergence (non-dominant less dominant) turned since
 it was measured: the correction is made once (each frame 1/q of what is left), and the camera
 then moves with the dominant one.
+
+While the tracked target is held unseen (no partner, or no moving pixel at all) the paper's
+head keeps its last velocity command (``held_pursuit`` off, ``preset paper``). After a
+saccade that command holds an increment meant for q frames, and kept for more it overshoots
+on every axis: a flat grey target (scenario A's object replaced by a 0.7 m square with a
+thin border, 25 frames/s) registered one wrong disparity (-10.7 px against 0.7) on a 1-px
+remnant, and the 14 held frames after it turned the non-dominant camera from -2.3 to
+-16.1 degrees of relative vergence; in scenario B the dominant camera went 25 px off a still
+object. By default the held target is pursued at its own angular velocity (its grey
+pattern's, :func:`held_pursuit`), both cameras alike, no increment: the flat target's
+relative vergence stays within -5.4..0 degrees and its centroid lies on the object in 95
+tracked frames instead of 8. Scenarios (25 frames/s, 60 s, seeds 1 and 2) truth lock-on
+dominant: A 97.1, 97.6 -> 98.1, 98.9 %; B 97.3, 94.4 -> 98.6, 97.3 %; C and D unchanged;
+``vtest.avi`` 0-399 unchanged; B with a 20-ms encoder delay 93.2 -> 92.3 %.
 """
 
 from __future__ import annotations
@@ -82,6 +96,7 @@ __all__ = [
     "in_region",
     "vergence_velocity",
     "homing",
+    "held_pursuit",
 ]
 
 
@@ -243,14 +258,14 @@ def decide(
     entry = state.find(tracked)
     if entry is not None and entry.missed > 0:
         if params.held_pursuit:
-            return _held_pursuit(entry, params)
+            return held_pursuit(entry, params)
         return Fixation(last_motion, HeadCommand("hold"), False, None, None, tracked, last_motion)
     if entry is None:
         return _static_search(head, state.find(selected), force_stop, centre, params)
     return _pursue(entry, head, centre, dt, params)
 
 
-def _held_pursuit(entry: Entry, params: Params) -> Fixation:
+def held_pursuit(entry: Entry, params: Params) -> Fixation:
     """The tracked target held without a partner (``held_pursuit``): a smooth pursuit at its
     angular velocity (its grey pattern's, head rotation removed, over f_u), both cameras
     alike, with no position increment (its position is not measured this frame)."""

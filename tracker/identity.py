@@ -47,12 +47,13 @@ a provisional entry is also re-identified, from its present view, when it is con
 takes the lost entry's id, first frame and occurrences (:func:`reclaimed`). By depth, the
 continued targets it is told apart from are the others (its own disparity is not among them).
 
-**The held target pursued** (``held_pursuit``, :mod:`tracker.fixation`, in the ``identity``
-preset). While the tracked target is held unseen the head kept its last command; after a
-catch-up saccade that is the saccade's velocity, which closes an error in q frames and then
-overshoots: in scenario B (seed 3, 44.4-45.2 s) it carried the head 25 px off a still object
-and back, and the remnants then seen lay on the other object. With the option the head
-moves at the held target's own angular velocity (its grey pattern's), both cameras alike.
+**The held target pursued** (``held_pursuit``, :mod:`tracker.fixation`; on by default, off
+in ``preset paper``). While the tracked target is held unseen the head kept its last
+command; after a catch-up saccade that is the saccade's velocity, which closes an error in q
+frames and then overshoots: in scenario B (seed 3, 44.4-45.2 s) it carried the head 25 px
+off a still object and back, and the remnants then seen lay on the other object. With the
+option the head moves at the held target's own angular velocity (its grey pattern's), both
+cameras alike.
 
 Scenario B (25 frames/s, 60 s, ``identity``), mean over seeds 1-6, ids per object a minute /
 identity switches / spurious reorientations / lock-on dominant: before these rules

@@ -54,6 +54,7 @@ PAPER: dict[str, Any] = {
     "lr_tolerance": 0.0,
     "uniqueness": 0.0,
     "stale_disparity": "paper",
+    "held_pursuit": False,
     "attend_memory_s": 0.0,
     "object_centroid": "mean",
 }
@@ -74,7 +75,6 @@ PRESETS: dict[str, dict[str, Any]] = {
         "reid_depth": 2.5,
         "reid_on_confirm": True,
         "remnant_ratio": 0.25,
-        "held_pursuit": True,
     },
 }
 """Named parameter sets, as changes from the defaults.
@@ -94,7 +94,7 @@ a4 = 0.05 per frame a tracked target lost 1.25 of interest a second at 25 frames
 the paper), and the head left every walker of ``vtest.avi`` for a new one after 2-4 s.
 ``identity``: ``25fps`` with the identity rules of :mod:`tracker.identity` (association by
 overlap, the merge guard, fragments within 10 px, a 15 s memory of lost targets,
-re-identification by depth and at confirmation, remnants, the held target pursued): one
+re-identification by depth and at confirmation, remnants): one
 object keeps its id where it is lost and found again; not the default yet (over
 ``vtest.avi`` it reorients 6.0 times a minute against the defaults' 3.0, and scenario B seed
 1 still has 2 identity switches at 3.0 ids a minute; see that module for what it measured).
@@ -608,7 +608,7 @@ class Params:
         True, "fixation", "", None, None, "A saccade also cancels the measured slip velocity"
     )
     held_pursuit: bool = param(
-        False,
+        True,
         "fixation",
         "",
         None,

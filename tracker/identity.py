@@ -60,7 +60,9 @@ identity switches / spurious reorientations / lock-on dominant: before these rul
 3.42 / 8.2 / 0.8 / 95.6 %; with remnants 3.67 / 4.5 / 0.3 / 97.1 %; with re-identification at
 confirmation and ``reid_depth`` 2.5 px instead of 1 (the carried disparities of the same
 object differed by 1.4-2.0 px, those of the other object by 5 px and more) 2.75 / 4.0 / 0.5 /
-97.4 %; with the held target pursued 2.92 / 3.2 / 0.3 / 98.7 %. Seed 1: 3 ids per object (3
+97.4 %; with the held target pursued 2.92 / 3.2 / 0.3 / 98.7 %, and also through frames with
+no moving pixel (the default since) 2.75 / 4.5 / 0.8 / 98.8 %. Over seeds 1-12: 2.67 / 4.15 /
+0.75 / 98.7 % against 3.50 / 6.75 / 0.75 / 95.7 % before these rules. Seed 1: 3 ids per object (3
 and 3), 2 switches (44.8 and 45.3 s: segments mixing both objects where they overlap in the
 image, both nearly still), lock-on 99.9 / 100.0 %, against 3.5 ids a minute, 8 switches and
 97.7 / 97.9 % before. Tried and left out (worse over the six seeds): a held tracked target

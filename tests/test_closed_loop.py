@@ -127,7 +127,7 @@ def test_default_registration_on_simulated_pairs_is_right_or_void() -> None:
                 total += 1
                 void += got is None
                 right += got is not None and abs(got[0] - d) <= 1.0
-    assert total >= 100
+    assert total >= 100 and void < total
     assert right / (total - void) >= 0.95
     assert void / total <= 0.20
 
@@ -191,7 +191,8 @@ def _flat_target_run(params: Params) -> tuple[dict[str, int], float]:
 
 
 def test_a_textureless_target_is_void_and_does_not_turn_the_vergence() -> None:
-    """The flat target: with the defaults its centroid lies on it in 95 tracked frames, 55 of
+    """The flat target, with the ``25fps`` preset (the defaults at 25 frames/s, what ``otelo run
+    --fps 25`` uses): its centroid lies on it in 95 tracked frames, 55 of
     them void (20 right, 20 wrong, at its border), and the relative vergence stays above
     -5.4 degrees. With the paper's hold (the head keeps a saccade's last command while the
     target is held unseen) one wrong disparity on a 1-px remnant turned the non-dominant

@@ -289,7 +289,7 @@ def test_speed_gate_is_the_grey_patterns_speed() -> None:
 
 def test_two_objects_keep_few_ids_in_a_minute_of_closed_loop() -> None:
     """Scenario B, 60 s at 25 fps, seed 1, preset identity (remnants, re-identification at
-    confirmation, depth within 2.5 px, the held target pursued): 3 ids per object (2 and 4),
+    confirmation, depth within 2.5 px, the held target pursued): 3 ids per object (3 and 3),
     2 identity switches (44.8 and 45.3 s: segments mixing both objects while they overlap in
     the image), lock-on 99.9 / 100.0 %. Before these rules: 3.5 ids a minute and 8 switches.
     The issue asks for no switch: two are left (a known shortfall, not a goal)."""
@@ -416,6 +416,7 @@ def test_a_request_released_by_the_operator_ends_and_a_new_one_starts_afresh() -
     assert ended_first["held_s"] == pytest.approx(6.0 - 2.08, abs=0.1), ended_first
     second = metrics.attention()
     assert second["id"] == tid and not second["ended"], second
+    assert second_from == pytest.approx(10.2, abs=0.01)  # 10.04-10.16 dropped: a ballistic motion
     assert second["held_s"] == pytest.approx(last - second_from, abs=0.05), second
     assert 3.5 <= second["held_s"] <= 3.95  # not the first request's 3.9 s added
     assert second["on_frames"] + second["off_frames"] + second["lost_frames"] <= 4.0 * 25 + 1
@@ -463,7 +464,9 @@ def test_small_segments_over_the_tracked_target_are_its_remnants_hand_computed()
     assert small == {0, 2}
     assert tr._remnants(seg, small, {}, {}, HeadState(), 1.04, 160, 120) == {0}
     assert tr._remnants(seg, small, {0: (0, 0.01)}, {}, HeadState(), 1.04, 160, 120) == set()
-    assert Tracker(Params())._too_small(seg, 1.04) == set()  # off by default
+    off = Tracker(Params())  # the same state, the rule off (the defaults)
+    off.state.entries, off.state.tracked_id = [tracked], 1
+    assert off._too_small(seg, 1.04) == set()
 
 
 def test_a_remnant_holds_the_tracked_target_without_counting_the_frame() -> None:
@@ -473,12 +476,18 @@ def test_a_remnant_holds_the_tracked_target_without_counting_the_frame() -> None
     from tracker.dynamic_list import DynamicList, held_tracked
 
     st = DynamicList(entries=[_entry_at(50.0, 50.0, t=1.0)], tracked_id=1)
-    assert held_tracked(st, [], 2, 1.5, 1.0) is st.entries[0] and st.entries[0].missed == 1
-    assert held_tracked(st, [], 2, 2.0, 1.0) is not None and st.entries[0].missed == 1
-    assert held_tracked(st, [], 2, 2.1, 1.0) is not None and st.entries[0].missed == 2
-    assert held_tracked(st, [], 2, 2.2, 1.0) is None
+
+    def held(t: float, until: float | None = 1.0):
+        return held_tracked(st, [], 2, remnant_until=until, t=t)
+
+    assert held(1.5) is st.entries[0] and st.entries[0].missed == 1
+    assert held(2.0) is not None and st.entries[0].missed == 1
+    assert held(2.1) is not None and st.entries[0].missed == 2
+    assert held(2.2) is None
     st.entries[0].missed = 0
-    assert held_tracked(st, [], 2, 2.2) is not None and st.entries[0].missed == 1  # no remnant
+    assert held(2.2, None) is not None and st.entries[0].missed == 1  # no remnant
+    with pytest.raises(ValueError, match="t is needed"):
+        held_tracked(st, [], 2, remnant_until=1.0)
 
 
 def test_a_provisional_target_reclaims_a_lost_id_hand_computed() -> None:
@@ -521,3 +530,26 @@ def test_a_held_target_is_pursued_at_its_velocity_hand_computed() -> None:
     paper = Params.preset("paper")
     keep = decide(st, 1, True, HeadState(), (80.0, 60.0), 0.04, "saccade", False, paper)
     assert keep.command.kind == "hold" and keep.motion == "saccade"
+
+
+def test_with_no_moving_pixel_the_head_pursues_the_held_target() -> None:
+    """Two identical pairs: no moving pixel, the list is held (``hold_frames``). The tracked
+    target's pattern last moved 30 px/s right: the head is sent 30 / f_u rad/s on both
+    vergence axes (the paper's hold keeps the last command: "hold")."""
+    from dataclasses import replace
+
+    img = BACKGROUND.copy()
+
+    def second_command(params: Params):
+        tr = Tracker(params)
+        tr.step(img, img, head=HeadState(), t=0.0)  # the reference
+        e = replace(_entry_at(80.0, 60.0, t=0.0), pattern_history=[(30.0, 0.0)] * 3)
+        tr.state.entries, tr.state.tracked_id = [e], 1
+        return tr.step(img, img, head=HeadState(), t=0.1)
+
+    res = second_command(Params())
+    assert res.held and res.tracked_id == 1 and res.motion == "smooth_pursuit"
+    assert res.command.kind == "velocity"
+    assert res.command.verg_dom == pytest.approx(30.0 / Params().f_u)
+    assert res.command.verg_nondom == res.command.verg_dom and res.command.tilt == 0.0
+    assert second_command(Params.preset("paper")).command.kind == "hold"

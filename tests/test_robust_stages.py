@@ -260,6 +260,8 @@ def test_preset_paper_switches_every_extension_off() -> None:
     # the identity rules are off by default as in the paper (preset identity has them)
     assert paper.memory_s == 0.0 and paper.overlap_association is False
     assert paper.absorb_fragments is False and paper.size_gate == 0.0
+    assert paper.remnant_ratio == 0.0 and paper.reid_on_confirm is False
+    assert paper.held_pursuit is False and Params().held_pursuit is True
     assert paper.return_inhibition == 0.0
     defaults = Params()
     assert all(getattr(defaults, k) != v for k, v in PAPER.items())

@@ -381,3 +381,21 @@ def test_optical_offset_and_lighting_faults() -> None:
     f_lit = lit.render(0, 11.75)  # near the first maximum of the drift
     f_ref = plain.render(0, 11.75)
     assert f_lit.dominant.mean() > 1.05 * f_ref.dominant.mean()
+
+
+def test_a_simulators_scene_is_its_own() -> None:
+    """Emptying one simulator's objects, or replacing a part, leaves the next simulator of
+    the same scenario as it was (the scenes are cached: a test that did so changed every
+    later one, the Dynamixel closed loop got scenario A's object flat)."""
+    import dataclasses
+
+    first = Simulator("A", fps=25, duration=1, seed=1)
+    part = first.scene.objects[0].parts[0]
+    first.scene.objects[0].parts[0] = dataclasses.replace(part, tex=part.tex[:2, :2])
+    first.scene.objects = []
+    second = Simulator("A", fps=25, duration=1, seed=1)
+    assert len(second.scene.objects) == 1
+    assert second.scene.objects[0].parts[0].tex.shape == part.tex.shape
+    walker = Simulator("C", fps=25, duration=1, seed=1).scene.objects[0]
+    walker.parts.clear()
+    assert len(Simulator("C", fps=25, duration=1, seed=1).scene.objects[0].parts) == 10

@@ -5,12 +5,15 @@ Decisions beyond SPEC.md section 7:
 
 - ``timer`` counts acquired frames since the target was first seen (frames dropped during a
   ballistic motion included), or, with ``timer_unit = "paper_seconds"``, seconds x 0.8.
-- When no motion at all is detected the whole list is held (``hold_frames``). When motion is
-  detected, entries without a partner in the present frame are deleted at once (the paper
-  keeps only the latest pair of images), except the tracked target's: it is held the same
-  ``hold_frames`` (its minute motion may have been removed by the opening, or another target
-  taken its pixels for a frame), keeps competing with its last interest value, and the head
-  continues its pursuit meanwhile.
+- When no motion at all is detected the whole list is held (``hold_frames``); with
+  ``held_pursuit`` (default) the head pursues the tracked target at its velocity meanwhile
+  (:mod:`tracker.fixation`). While only remnants of the tracked target are seen
+  (``remnant_ratio``, :mod:`tracker.identity`) its hold lasts up to ``remnant_hold_s``. When
+  motion is detected, entries without a partner in the present frame are deleted at once
+  (the paper keeps only the latest pair of images), except the tracked target's: it is held
+  the same ``hold_frames`` (its minute motion may have been removed by the opening, or
+  another target taken its pixels for a frame), keeps competing with its last interest
+  value, and the head continues its pursuit meanwhile.
 """
 
 from __future__ import annotations
@@ -313,21 +316,25 @@ def held_tracked(
     state: DynamicList,
     present: list[Entry],
     hold_frames: int,
-    t: float = 0.0,
-    remnant_hold_s: float = 0.0,
+    *,
+    remnant_until: float | None = None,
+    t: float | None = None,
 ) -> Entry | None:
     """The tracked entry, held one more frame, if it has no partner among ``present`` and
     has been held fewer than ``hold_frames`` frames (module docstring); else None.
 
-    With ``remnant_hold_s > 0`` (a remnant of it is seen, ``remnant_ratio``,
-    :mod:`tracker.identity`) it is held, the frame not counted, while it was last measured
-    at most that long before ``t``."""
+    ``remnant_until`` (a remnant of it is seen at ``t``, ``remnant_ratio``,
+    :mod:`tracker.identity`): it is held, the frame not counted, while it was last measured
+    at most that many seconds before ``t``; after that the frames count again (at most
+    ``hold_frames`` more)."""
     if state.tracked_id is None or any(e.id == state.tracked_id for e in present):
         return None
     old = state.find(state.tracked_id)
     if old is None:
         return None
-    if remnant_hold_s > 0.0 and t - old.t <= remnant_hold_s:
+    if remnant_until is not None and t is None:
+        raise ValueError("held_tracked: t is needed with remnant_until")
+    if remnant_until is not None and t - old.t <= remnant_until:
         old.missed = max(old.missed, 1)
         return old
     if old.missed >= hold_frames:

@@ -132,15 +132,16 @@ class Tracker:
     Beyond the paper, for real images (each a field, off in ``preset paper``): the encoder
     homography is refined by image registration (:mod:`tracker.egomotion`); the difference
     tolerates a sub-pixel residue (:mod:`tracker.motion`) against a reference at least
-    ``difference_span`` s old (:mod:`tracker.reference`); touching superclasses are one
-    object (:mod:`tracker.objects`); a segment over the tracked target's predicted box
-    continues it (:func:`tracker.correspondence.overlap_partner`); a piece of the tracked
-    target may not take the head from it (:func:`tracker.attention.pieces_of`); and after
-    ``home_after`` s of static search the head goes home (:func:`tracker.fixation.homing`),
-    as it does at once on :meth:`go_home`. Home is the centre: every axis at zero. Also: the
-    registration leaves out the last frame's moving pixels (``registration_exclusion``); eq.
-    5 pairs no pattern that moved faster than ``speed_gate`` (:mod:`tracker.identity`); the
-    head's angle limits are learnt and no target beyond them is selected or kept
+    ``difference_span`` s old (:mod:`tracker.reference`); touching superclasses are one object
+    (:mod:`tracker.objects`); a segment over the tracked target's predicted box continues it
+    (:func:`tracker.correspondence.overlap_partner`); a piece of the tracked target may not take
+    the head from it (:func:`tracker.attention.pieces_of`); and after ``home_after`` s of static
+    search the head goes home (:func:`tracker.fixation.homing`), as it does at once on
+    :meth:`go_home`; a tracked target held unseen is pursued at its velocity (``held_pursuit``,
+    :func:`tracker.fixation.held_pursuit`). Home is the centre: every axis at zero. Also: the
+    registration leaves out the last frame's moving pixels (``registration_exclusion``); eq. 5
+    pairs no pattern that moved faster than ``speed_gate`` (:mod:`tracker.identity`); the head's
+    angle limits are learnt and no target beyond them is selected or kept
     (:mod:`tracker.reach`); another target takes the head only by ``switch_margin``
     (:func:`tracker.attention.select`).
     """
@@ -243,8 +244,7 @@ class Tracker:
         if a is None or any(pa == a for pa, _ in partner.values()):
             return
         old = prev_entries[a]
-        hom = self._rotation(old.head, head, w, h)
-        pred = predicted_rect(old.rect, hom, old.slip_velocity(), t - old.t)
+        pred = self._predicted_box(old, head, t, w, h)
         fits = [
             b
             for b in range(len(seg))
@@ -275,17 +275,22 @@ class Tracker:
         return frozenset(b for b, n in enumerate(seg.npix) if n < floor)
 
     def _remnants(self, seg, small, partner, parent, head, t, w, h) -> frozenset[int]:
-        """The segments of ``small`` that nothing continued and that lie over the tracked
-        target's predicted box: remnants of it, no targets of their own
-        (:mod:`tracker.identity`)."""
-        e = self.state.find(self.state.tracked_id)
+        """While the tracked target has no partner, the segments of ``small`` that nothing
+        continued and that meet its predicted box grown by ``fragment_gap``: remnants of it,
+        no targets of their own (:mod:`tracker.identity`)."""
+        a = self._tracked_index(self.state.entries)
         free = [b for b in small if b not in partner and b not in parent]
-        if e is None or not free:
+        if a is None or not free or any(pa == a for pa, _ in partner.values()):
             return frozenset()
-        hom = self._rotation(e.head, head, w, h)
-        pred = predicted_rect(e.rect, hom, e.slip_velocity(), t - e.t)
+        pred = self._predicted_box(self.state.entries[a], head, t, w, h)
         g = self.params.fragment_gap
         return frozenset(b for b in free if overlaps(pred, seg.rect[b], g))
+
+    def _predicted_box(self, e: Entry, head, t, w, h):
+        """``e``'s rectangle in the present image (:func:`tracker.correspondence.predicted_rect`:
+        the head's rotation since it was seen and its own slip velocity)."""
+        hom = self._rotation(e.head, head, w, h)
+        return predicted_rect(e.rect, hom, e.slip_velocity(), t - e.t)
 
     def _merged(self, a, prev_entries, rect, point, head, t, w, h) -> bool:
         """Whether another listed entry, at least as large as entry ``a``, has its predicted
@@ -333,8 +338,7 @@ class Tracker:
         predicted = {}
         for a, old in enumerate(prev_entries):
             if a not in taken:
-                hom = self._rotation(old.head, head, w, h)
-                predicted[a] = predicted_rect(old.rect, hom, old.slip_velocity(), t - old.t)
+                predicted[a] = self._predicted_box(old, head, t, w, h)
         rects = [tuple(map(float, r)) for r in seg.rect]
         free = [b for b in range(len(seg)) if b not in partner]
 
@@ -638,7 +642,8 @@ class Tracker:
         targets = targets_of(entries, k, t, w, h, p, st.tracked_id)
         for e, tg in zip(entries, targets, strict=True):
             e.interest = tg.interest
-        held = held_tracked(st, entries, p.hold_frames, t, p.remnant_hold_s if remnants else 0.0)
+        until = p.remnant_hold_s if remnants else None
+        held = held_tracked(st, entries, p.hold_frames, remnant_until=until, t=t)
         st.entries = entries + ([held] if held is not None else [])
         st.held = 0
         ids = [e.id for e in st.entries]
@@ -847,7 +852,9 @@ class Tracker:
         return float(sum(self._intervals) / len(self._intervals))
 
     def _no_motion(self, k, t, head, w, h, clock, force_stop) -> FrameResult:
-        """No moving pixel: hold the list up to ``hold_frames`` frames, then static search."""
+        """No moving pixel: hold the list up to ``hold_frames`` frames, then static search;
+        with ``held_pursuit`` the head pursues the tracked target at its velocity meanwhile
+        (:func:`tracker.fixation.held_pursuit`)."""
         st = self.state
         st.held += 1
         if st.held > self.params.hold_frames or force_stop or not st.entries:
@@ -862,6 +869,7 @@ class Tracker:
         tracked = st.find(st.tracked_id)
         if self.params.held_pursuit and tracked is not None:  # the head pursues it unseen
             fix = held_pursuit(tracked, self.params)
+            self._motion = fix.pursuit
             return self._bare(
                 k, t, head, w, h, fix.motion, clock.ms, fix.command, processed=True, held=True
             )

@@ -246,8 +246,9 @@ def decide(
     A newly selected target that reached its occurrences gets a ballistic motion (eq. 12);
     the tracked target, a smooth pursuit inside the region of fixation or else a saccade
     (eq. 13), with the non-dominant camera verging on the disparity; while the tracked target
-    is held without a partner the head keeps its motion (``last_motion``); with nothing
-    tracked, static search. ``state`` is read, not changed: the caller applies
+    is held without a partner the head pursues it at its velocity (``held_pursuit``,
+    :func:`held_pursuit`) or, in ``preset paper``, keeps its motion (``last_motion``); with
+    nothing tracked, static search. ``state`` is read, not changed: the caller applies
     :attr:`Fixation.tracked_id` and :attr:`Fixation.pursuit`.
     """
     tracked = None if force_stop else state.tracked_id
@@ -268,7 +269,9 @@ def decide(
 def held_pursuit(entry: Entry, params: Params) -> Fixation:
     """The tracked target held without a partner (``held_pursuit``): a smooth pursuit at its
     angular velocity (its grey pattern's, head rotation removed, over f_u), both cameras
-    alike, with no position increment (its position is not measured this frame)."""
+    alike, with no position increment (its position is not measured this frame). It takes
+    the pattern's velocity whatever ``saccade_slip_compensation``: without it a pursuit keeps
+    the head's present velocity, which after a saccade is the overshoot this removes."""
     vx, vy = entry.slip_velocity()
     v_dom, v_tilt = vx / params.f_u, vy / params.f_u
     counts = command_counts(v_tilt, v_dom, v_dom, params)

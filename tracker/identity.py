@@ -34,10 +34,11 @@ the tracked id went to 2-6 px pieces of the other object, every one a catch-up s
 new place, for 0.8 s, and five of its eight identity switches were such remnants. A segment
 under ``remnant_ratio`` of the tracked target's recent size (the peak of its #pix, decaying
 with a 1-s time constant, :func:`tracker.dynamic_list.recent_size`) does not continue it,
-by eq. 5 or by overlap; one that nothing else continues and that lies over its predicted box
-is a remnant of it, no target of its own, and while one is seen the tracked target is held
-(the head keeps its motion) without counting against ``hold_frames``, for at most
-``remnant_hold_s`` (1.5 s) after it was last measured.
+by eq. 5 or by overlap; while it has no partner, one that nothing else continues and that
+meets its predicted box grown by ``fragment_gap`` is a remnant of it, no target of its own,
+and while one is seen the tracked target is held (the head pursues it at its velocity,
+``held_pursuit``) without counting against ``hold_frames``, for at most ``remnant_hold_s``
+(1.5 s) after it was last measured, then ``hold_frames`` more at most.
 
 **Re-identification at confirmation** (``reid_on_confirm``, in the ``identity`` preset). A
 lost entry is looked for when a present target is first seen, and that first view is often a
@@ -56,21 +57,24 @@ option the head moves at the held target's own angular velocity (its grey patter
 cameras alike.
 
 Scenario B (25 frames/s, 60 s, ``identity``), mean over seeds 1-6, ids per object a minute /
-identity switches / spurious reorientations / lock-on dominant: before these rules
-3.42 / 8.2 / 0.8 / 95.6 %; with remnants 3.67 / 4.5 / 0.3 / 97.1 %; with re-identification at
+identity switches / spurious reorientations / lock-on dominant: before these rules 3.42 /
+8.2 / 0.8 / 95.6 %; with remnants 3.67 / 4.5 / 0.3 / 97.1 %; with re-identification at
 confirmation and ``reid_depth`` 2.5 px instead of 1 (the carried disparities of the same
-object differed by 1.4-2.0 px, those of the other object by 5 px and more) 2.75 / 4.0 / 0.5 /
-97.4 %; with the held target pursued 2.92 / 3.2 / 0.3 / 98.7 %, and also through frames with
-no moving pixel (the default since) 2.75 / 4.5 / 0.8 / 98.8 %. Over seeds 1-12: 2.67 / 4.15 /
-0.75 / 98.7 % against 3.50 / 6.75 / 0.75 / 95.7 % before these rules. Seed 1: 3 ids per object (3
-and 3), 2 switches (44.8 and 45.3 s: segments mixing both objects where they overlap in the
-image, both nearly still), lock-on 99.9 / 100.0 %, against 3.5 ids a minute, 8 switches and
-97.7 / 97.9 % before. Tried and left out (worse over the six seeds): a held tracked target
-continued only by a segment over its predicted box (3.3 -> 3.7 switches; centred in it, 3.2
--> 3.7 and 0.3 -> 2.7 spurious reorientations), the merge guard counting provisional
-entries and applied to eq. 5's pairs too (ids 2.75 -> 3.17 a minute), and resuming a lost
-tracked target without a ballistic motion (no change: the tracked target is rarely lost).
-The switches left cannot be told apart by depth: the mixed segments' disparities are void.
+object differed by 1.4-2.0 px, those of the other object by 5 px and more) 2.75 / 4.0 / 0.5
+/ 97.4 %; with the held target pursued 2.92 / 3.2 / 0.3 / 98.7 %, and also through frames
+with no moving pixel (the default since) 2.75 / 4.5 / 0.8 / 98.8 %. Over seeds 1-12: 2.67 /
+4.17 / 0.75 / 98.7 % against 3.50 / 6.75 / 0.75 / 95.7 % before these rules (the no-motion
+pursuit's 3.2 -> 4.5 switches over seeds 1-6 is within the seeds' spread: 2-9 a run). Seed
+1: 3 ids per object (3 and 3), 2 switches (44.8 and 45.3 s: segments mixing both objects
+where they overlap in the image, both nearly still), lock-on 99.9 / 100.0 %, against 3.5 ids
+a minute, 8 switches and 97.7 / 97.9 % before. Tried and left out (worse over the six
+seeds): a held tracked target continued only by a segment over its predicted box (3.3 -> 3.7
+switches, against the merge guard's provisional variant below; centred in it, 3.2 -> 3.7
+switches and 0.3 -> 2.7 spurious reorientations against the held pursuit's stage), the merge
+guard counting provisional entries and applied to eq. 5's pairs too (ids 2.75 -> 3.17 a
+minute), and resuming a lost tracked target without a ballistic motion (no change: the
+tracked target is rarely lost). The switches left cannot be told apart by depth: the mixed
+segments' disparities are void.
 
 **Memory** (``memory_s``). An entry without a partner is not deleted but kept as *lost* for
 ``memory_s`` seconds (at most :data:`MAX_LOST` of them, the most recently seen kept), with what
@@ -423,7 +427,10 @@ def returned(old: Entry, fresh: Entry) -> Entry:
 
 def reclaimed(old: Entry, confirmed: Entry) -> Entry:
     """A provisional entry re-identified as it is confirmed (``reid_on_confirm``): itself,
-    with ``old``'s id, first frame and time, and both one's occurrences."""
+    with ``old``'s id, first frame and time, both one's occurrences, ``old``'s last time
+    tracked (inhibition of return, a target lost while pursued), and ``old``'s last valid
+    disparity when it has none of its own (as :func:`returned`)."""
+    own = confirmed.last_disparity is not None
     return replace(
         confirmed,
         id=old.id,
@@ -431,6 +438,10 @@ def reclaimed(old: Entry, confirmed: Entry) -> Entry:
         birth_t=old.birth_t,
         occurrences=old.occurrences + confirmed.occurrences,
         tracked_t=old.tracked_t,
+        last_disparity=confirmed.last_disparity if own else old.last_disparity,
+        last_disparity_vergence=confirmed.last_disparity_vergence
+        if own
+        else old.last_disparity_vergence,
     )
 
 
@@ -491,7 +502,7 @@ def target_index(
 ) -> np.ndarray:
     """Index in the frame's target list of each of ``n`` segments: the kept segments in
     order, a fragment at its target's index (:func:`fragments_of`), a remnant of the held
-    tracked target (``remnant_ratio``) at none (-1)."""
+    tracked target (``remnant_ratio``; it has no segment this frame) at none (-1)."""
     index = np.full(n, -1, np.int32)
     kept = [b for b in range(n) if b not in parent and b not in remnants]
     for i, b in enumerate(kept):

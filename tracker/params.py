@@ -25,7 +25,7 @@ Decisions not fixed by the paper (documented here, once):
   ``switch_margin`` (:func:`tracker.attention.select`), ``learn_reach`` and ``mirror_reach``
   (:mod:`tracker.reach`), ``stale_disparity = "compensated"`` (:mod:`tracker.fixation`),
   ``attend_memory_s = 4`` (:mod:`tracker.identity`), ``object_centroid = "member"``
-  (:mod:`tracker.objects`).
+  (:mod:`tracker.objects`), ``held_pursuit`` (:mod:`tracker.fixation`).
 """
 
 from __future__ import annotations

@@ -46,7 +46,7 @@ from tracker.params import Params
 from tracker.sim.head import AXES, SUBSTEP, HeadLimits, SimHead
 from tracker.sim.render import Camera, PartTruth, Truth, View, head_cameras, render_view
 from tracker.sim.sweep import SWEEP_RADIUS_DEG, sweep_velocity
-from tracker.sim.world import SCENARIOS, Scene, make_scenario
+from tracker.sim.world import SCENARIOS, Scene, make_scenario, own_copy
 from tracker.types import HeadCommand, HeadState
 
 __all__ = [
@@ -249,7 +249,8 @@ class Simulator:
         self.baseline = float(baseline)
         self._noise_bank: np.ndarray | None = None
         texel_scale = round(min(8.0, max(0.25, supersample * self.f_u / PAPER_F_U)), 3)
-        self.scene: Scene = make_scenario(self.scenario_name, self.seed, texel_scale, textures)
+        cached = make_scenario(self.scenario_name, self.seed, texel_scale, textures)
+        self.scene: Scene = own_copy(cached)  # this simulator's to change
         self.head = SimHead(
             self.limits,
             encoder_noise=self.faults.encoder_noise,

@@ -29,6 +29,8 @@ large enough that the head at its angle limits sees only the wall at the image e
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
@@ -382,6 +384,21 @@ class Scene:
 
 BACKGROUND_SIZE = (50.0, 24.0)
 BACKGROUND_DEPTH = 6.0
+
+
+def own_copy(scene: Scene) -> Scene:
+    """A copy of a (cached, :func:`make_scenario`) scene that one simulator may change: its
+    object list and each object's parts are its own, the textures shared (read only). Tests
+    that emptied a simulator's objects, or gave scenario A a flat target, changed the cached
+    scene for every simulator built after them in the same process."""
+    objects = []
+    for o in scene.objects:
+        mine = copy.copy(o)
+        mine.parts = list(o.parts)
+        if isinstance(o, Walker):
+            mine._by_name = dict(o._by_name)
+        objects.append(mine)
+    return dataclasses.replace(scene, objects=objects)
 
 
 @functools.lru_cache(maxsize=6)

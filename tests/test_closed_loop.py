@@ -85,37 +85,10 @@ def _visible_part_centres(frame):
     return pts, truth
 
 
-def test_registration_on_simulated_pairs_is_within_one_pixel() -> None:
-    good = total = 0
-    for scenario in "ABCD":
-        sim = Simulator(scenario, fps=25, duration=30, seed=1)
-        for i in range(750):
-            frame = sim.grab()
-            if i % 25:
-                continue
-            pts, truth = _visible_part_centres(frame)
-            for got, d in zip(register(frame.dominant, frame.nondominant, pts), truth, strict=True):
-                total += 1
-                good += got is not None and abs(got[0] - d) <= 1.0
-    assert total >= 100
-    assert good / total >= 0.90
-
-
-def test_default_registration_on_simulated_pairs_is_right_or_void() -> None:
-    """With the defaults' left-right and uniqueness checks (beyond the paper), every non-void
-    registration of the visible part centres of scenarios A-D (30 s each, one frame a
-    second, 136 points) is within 1 px of the truth, and 11 % are void; the paper's
-    settings give 92.6 % within 1 px and none void."""
-    import functools
-
-    from tracker import register as plain
-
-    p = Params()
-    names = ("l_disp", "min_pattern_std", "band_rows", "max_candidates")
-    settings = {n: getattr(p, n) for n in (*names, "lr_tolerance", "uniqueness")}
-    assert settings["lr_tolerance"] > 0 and settings["uniqueness"] > 0
-    reg = functools.partial(plain, **settings)
-    right = void = total = 0
+def _registration_counts(reg) -> dict[str, int]:  # noqa: ANN001
+    """``reg`` (a registration of a pair at points) at the visible part centres of
+    scenarios A-D, 30 s each, one frame a second: points, void ones, ones within 1 px."""
+    counts = {"total": 0, "void": 0, "right": 0}
     for scenario in "ABCD":
         sim = Simulator(scenario, fps=25, duration=30, seed=1)
         for i in range(750):
@@ -124,12 +97,34 @@ def test_default_registration_on_simulated_pairs_is_right_or_void() -> None:
                 continue
             pts, truth = _visible_part_centres(frame)
             for got, d in zip(reg(frame.dominant, frame.nondominant, pts), truth, strict=True):
-                total += 1
-                void += got is None
-                right += got is not None and abs(got[0] - d) <= 1.0
-    assert total >= 100 and void < total
-    assert right / (total - void) >= 0.95
-    assert void / total <= 0.20
+                counts["total"] += 1
+                counts["void"] += got is None
+                counts["right"] += got is not None and abs(got[0] - d) <= 1.0
+    return counts
+
+
+def test_registration_on_simulated_pairs_is_within_one_pixel() -> None:
+    c = _registration_counts(register)
+    assert c["total"] >= 100
+    assert c["right"] / c["total"] >= 0.90
+
+
+def test_default_registration_on_simulated_pairs_is_right_or_void() -> None:
+    """With the defaults' left-right and uniqueness checks (beyond the paper), every non-void
+    registration of the visible part centres (136 points) is within 1 px of the truth, and
+    11 % are void; the paper's settings give 92.6 % within 1 px and none void."""
+    import functools
+
+    from tracker import register as plain
+
+    p = Params()
+    names = ("l_disp", "min_pattern_std", "band_rows", "max_candidates")
+    settings = {n: getattr(p, n) for n in (*names, "lr_tolerance", "uniqueness")}
+    assert settings["lr_tolerance"] > 0 and settings["uniqueness"] > 0
+    c = _registration_counts(functools.partial(plain, **settings))
+    assert c["total"] >= 100 and c["void"] < c["total"]
+    assert c["right"] / (c["total"] - c["void"]) >= 0.95
+    assert c["void"] / c["total"] <= 0.20
 
 
 def test_registration_is_void_on_a_textureless_patch() -> None:

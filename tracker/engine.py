@@ -31,7 +31,7 @@ from collections import deque
 import cv2
 import numpy as np
 
-from .attention import candidates, select, targets_of
+from .attention import candidates, pieces_of, select, targets_of
 from .classes import classes
 from .correspondence import (
     carried,
@@ -72,7 +72,6 @@ from .identity import (
     fragments_of,
     listed_index,
     overlap_pairs,
-    overlaps,
     pursued_when_lost,
     reclaimed,
     reidentify,
@@ -232,9 +231,7 @@ class Tracker:
             self._cmd_vel = (0.0, 0.0, 0.0)
         return res
 
-    def _continue_tracked(
-        self, prev_entries, partner, m, seg, cents, head, t, w, h, small=frozenset()
-    ) -> None:
+    def _continue_tracked(self, prev_entries, partner, m, seg, cents, head, t, w, h, small) -> None:
         """Give the tracked target, if eq. 5 left it without a partner, the segment over its
         predicted box (:func:`tracker.correspondence.overlap_partner`), even one eq. 5 gave
         to another entry: over the tracked target's place that entry is a piece of it; with
@@ -283,8 +280,9 @@ class Tracker:
         if a is None or not free or any(pa == a for pa, _ in partner.values()):
             return frozenset()
         pred = self._predicted_box(self.state.entries[a], head, t, w, h)
-        g = self.params.fragment_gap
-        return frozenset(b for b in free if overlaps(pred, seg.rect[b], g))
+        # both grown by half the gap: the box meets the segment grown by the whole gap
+        meets = pieces_of(pred, [tuple(seg.rect[b]) for b in free], self.params.fragment_gap / 2)
+        return frozenset(b for b, m in zip(free, meets, strict=True) if m)
 
     def _predicted_box(self, e: Entry, head, t, w, h):
         """``e``'s rectangle in the present image (:func:`tracker.correspondence.predicted_rect`:
@@ -327,9 +325,7 @@ class Tracker:
         vx, vy = e.slip_velocity()
         return (px + vx * (t - e.t), py + vy * (t - e.t))
 
-    def _associate_by_overlap(
-        self, prev_entries, partner, m, seg, head, t, w, h, small=frozenset()
-    ) -> None:
+    def _associate_by_overlap(self, prev_entries, partner, m, seg, head, t, w, h, small) -> None:
         """Continue every entry that eq. 5 left without a partner by the free segment over
         its predicted box (:func:`tracker.identity.overlap_pairs`); not the tracked one by a
         segment of ``small``."""
@@ -529,7 +525,7 @@ class Tracker:
         seg = superclasses(cls, p.l_d, factor=p.superclass_factor, ratio=p.density_ratio)
         return elements, cls, group_objects(seg, p.object_gap, centroid=p.object_centroid)
 
-    def _correspond(self, dominant, seg, cents, head, t, w, h, small=frozenset()):
+    def _correspond(self, dominant, seg, cents, head, t, w, h, small):
         """The present targets' search areas and their partners among the list's entries
         (eqs. 4-5; ``overlap_continuation`` for the tracked one, ``overlap_association`` for
         every one): ``(searches, partner, surfaces, patterns, velocities)``, ``partner[b] =
@@ -692,7 +688,7 @@ class Tracker:
         tid = st.new_id() if self.params.confirm_occurrences <= 1 else st.new_provisional_id()
         return started(tid, now, k, t, head)
 
-    def _lost_match(self, now, pattern, head, t, w, h, depths=()) -> int | None:
+    def _lost_match(self, now, pattern, head, t, w, h, depths) -> int | None:
         """Index in the lost entries of the one the present target ``now`` is
         (:func:`tracker.identity.reidentify`, then by depth among the continued targets'
         disparities ``depths``, :func:`tracker.identity.reidentify_by_depth`), or None."""

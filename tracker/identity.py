@@ -207,7 +207,6 @@ __all__ = [
     "target_index",
     "listed_index",
     "too_fast",
-    "overlaps",
     "pursued_when_lost",
 ]
 
@@ -416,12 +415,7 @@ def returned(old: Entry, fresh: Entry) -> Entry:
         pattern_history=list(old.pattern_history),
         head_rates=[*old.head_rates[-2:], *fresh.head_rates],
         tracked_t=old.tracked_t,
-        last_disparity=fresh.last_disparity
-        if fresh.last_disparity is not None
-        else old.last_disparity,
-        last_disparity_vergence=fresh.last_disparity_vergence
-        if fresh.last_disparity is not None
-        else old.last_disparity_vergence,
+        **_last_valid_disparity(fresh, old),
     )
 
 
@@ -430,7 +424,6 @@ def reclaimed(old: Entry, confirmed: Entry) -> Entry:
     with ``old``'s id, first frame and time, both one's occurrences, ``old``'s last time
     tracked (inhibition of return, a target lost while pursued), and ``old``'s last valid
     disparity when it has none of its own (as :func:`returned`)."""
-    own = confirmed.last_disparity is not None
     return replace(
         confirmed,
         id=old.id,
@@ -438,11 +431,18 @@ def reclaimed(old: Entry, confirmed: Entry) -> Entry:
         birth_t=old.birth_t,
         occurrences=old.occurrences + confirmed.occurrences,
         tracked_t=old.tracked_t,
-        last_disparity=confirmed.last_disparity if own else old.last_disparity,
-        last_disparity_vergence=confirmed.last_disparity_vergence
-        if own
-        else old.last_disparity_vergence,
+        **_last_valid_disparity(confirmed, old),
     )
+
+
+def _last_valid_disparity(new: Entry, old: Entry) -> dict[str, float | None]:
+    """``new``'s last valid disparity and the relative vergence it was measured at, or
+    ``old``'s when ``new`` has none (an entry that takes back ``old``'s id)."""
+    src = new if new.last_disparity is not None else old
+    return {
+        "last_disparity": src.last_disparity,
+        "last_disparity_vergence": src.last_disparity_vergence,
+    }
 
 
 def fragments_of(
@@ -472,12 +472,6 @@ def fragments_of(
         if best is not None:
             out[b] = best
     return out
-
-
-def overlaps(box: Rect, rect: Sequence[float], gap: float) -> bool:
-    """Whether the inclusive rectangle ``rect``, grown by ``gap`` px, meets ``box``."""
-    x0, y0, x1, y1 = (float(v) for v in rect)
-    return x0 - gap <= box[2] and box[0] <= x1 + gap and y0 - gap <= box[3] and box[1] <= y1 + gap
 
 
 def too_fast(velocity: tuple[float, float], speed_gate: float) -> bool:

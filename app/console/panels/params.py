@@ -38,6 +38,7 @@ class ParamsPanel:
         session = ui.session
         self._lock = threading.RLock()  # serialises parameter changes and their echo
         self._handles: dict[str, Any] = {}
+        self._shown: dict[str, Any] = {}  # each field's value as its controls last showed it
         self._error_text = ""
         self._last_refusal: dict[str, float] = {}
         self._box_timers: dict[str, threading.Timer] = {}
@@ -65,6 +66,7 @@ class ParamsPanel:
                 btn.on_click(lambda e, g=group: ui.call(session.reset_params, g, client=e))
                 for f in fields:
                     self._handles[f.name] = self._control(gui, f, params)
+        self._shown = {name: getattr(params, name) for name in self._handles}
 
     def _build_presets(self, gui: Any) -> None:
         self.txt_preset = gui.add_text("preset name", "my preset")
@@ -146,8 +148,10 @@ class ParamsPanel:
                 session.set_params({name: value})
             except (ParamError, SessionError, ValueError) as exc:
                 self._refused(name, exc, event)
-                ctl.show(getattr(session.params, name))
+                self._shown[name] = getattr(session.params, name)
+                ctl.show(self._shown[name])
                 return
+            self._shown[name] = value
             ctl.show(value, but=src)
             self._set_error("")
 
@@ -165,12 +169,19 @@ class ParamsPanel:
 
     # --- updates (the console's update thread) -------------------------------------------
     def sync_params(self) -> None:
-        """Every control to the session's parameters."""
+        """The controls of every field whose value changed since they last showed it.
+
+        A field that did not change is left alone: its box may hold text being typed (a
+        late sync after a change of another field, or of this one, reset the box mid-word
+        and dropped its refusal; found by CI on a loaded host). The refusal shown stays
+        until a value changes."""
         params = self.ui.session.params
         with self._lock:
-            for name, ctl in self._handles.items():
-                ctl.show(getattr(params, name))
-        if self._error_text:
+            changed = changed_fields(params, self._shown, self._handles)
+            for name in changed:
+                self._shown[name] = getattr(params, name)
+                self._handles[name].show(self._shown[name])
+        if changed and self._error_text:
             self._set_error("")
 
     def sync_presets(self) -> None:
@@ -181,6 +192,12 @@ class ParamsPanel:
             self.dd_preset.options = names
             if current in names:
                 self.dd_preset.value = current
+
+
+def changed_fields(params: Params, shown: dict[str, Any], names: Any) -> list[str]:
+    """The fields among ``names`` whose value in ``params`` differs from ``shown`` (a field
+    never shown counts as changed)."""
+    return [n for n in names if n not in shown or not _same(shown[n], getattr(params, n))]
 
 
 BUILTIN = " (built-in)"

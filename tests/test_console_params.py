@@ -1,0 +1,52 @@
+"""The Parameters tab's controls against the session, without a browser: a box being typed
+in is not reset by the sync of a change to another field, and a refusal stays shown until a
+value changes (CI once lost a refusal to a late sync on a loaded host)."""
+
+from __future__ import annotations
+
+import pytest
+
+from app.console import Console
+from app.console.panels.params import changed_fields
+from app.session import Session
+from tracker import Params
+
+
+@pytest.fixture
+def console(tmp_path):
+    session = Session("sim:A", presets_dir=tmp_path, recordings_dir=tmp_path)
+    console = Console(session, port=0).start()
+    yield console
+    console.stop()
+
+
+def test_changed_fields_are_those_whose_value_differs_from_the_shown_one() -> None:
+    params = Params().replace(a3=0.5)
+    shown = {"a1": params.a1, "a3": 0.25}
+    assert changed_fields(params, shown, ["a1", "a3", "a2"]) == ["a3", "a2"]
+
+
+def test_a_box_being_typed_in_survives_the_sync_of_another_fields_change(console) -> None:
+    panel, session = console.params, console.session
+    box = panel._handles["a3"].box
+    box.value = "10"  # typed so far, not yet settled
+    session.set_params({"a2": session.params.a2 + 0.25})
+    panel.sync_params()
+    assert box.value == "10"
+    session.set_params({"a3": 0.75})  # its own field changed: the box shows the new value
+    panel.sync_params()
+    assert box.value == "0.75"
+
+
+def test_a_refusal_stays_shown_until_a_value_changes(console) -> None:
+    panel, session = console.params, console.session
+    ctl = panel._handles["a3"]
+    ctl.box.value = "1000"
+    panel._on_param(ctl, ctl.box, None)
+    assert panel.md_param_error.content == "**Refused:** a3: must be in [-100, 100]; got 1000.0"
+    assert ctl.box.value == f"{session.params.a3:.10g}"  # the field's value shown back
+    panel.sync_params()
+    assert panel.md_param_error.visible
+    session.set_params({"a1": session.params.a1 + 0.25})
+    panel.sync_params()
+    assert not panel.md_param_error.visible

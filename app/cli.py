@@ -20,6 +20,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from tracker import Params, format_table
 
     if args.source is not None and not args.source.lower().startswith("sim:"):
+        if args.seeds is not None:
+            print(
+                "otelo run: --seeds runs a simulated scenario (--scenario or --source sim:X)",
+                file=sys.stderr,
+            )
+            return 2
         return _cmd_run_source(args)
     if args.source is not None:
         args.scenario = args.source.partition(":")[2].strip().upper()
@@ -38,6 +44,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"otelo run: --fault: {exc}", file=sys.stderr)
         return 2
+    if args.seeds is not None:
+        return _cmd_run_seeds(args, params, preset, faults)
     report = run_scenario(
         args.scenario,
         fps=args.fps,
@@ -80,6 +88,43 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"report written to {args.json}")
     if "recording" in report:
         print(f"recorded to {report['recording']}")
+    return 0
+
+
+def _cmd_run_seeds(args: argparse.Namespace, params: Any, preset: str, faults: Any) -> int:
+    """``otelo run --seeds``: the scenario once per seed, and the figures' mean
+    (:mod:`app.seeds`)."""
+    from .seeds import format_seeds, parse_seeds, run_seeds
+
+    try:
+        seeds = parse_seeds(args.seeds)
+        if args.record is not None:
+            raise ValueError("--record records one run; it cannot go with --seeds")
+        if args.jobs is not None and args.jobs < 1:
+            raise ValueError(f"--jobs must be >= 1; got {args.jobs}")
+    except ValueError as exc:
+        print(f"otelo run: {exc}", file=sys.stderr)
+        return 2
+    summary = run_seeds(
+        args.scenario,
+        seeds,
+        jobs=args.jobs,
+        fps=args.fps,
+        duration=args.duration,
+        speed_scale=args.speed_scale,
+        params=params,
+        faults=faults,
+        rendering=args.rendering,
+    )
+    print(
+        f"scenario {args.scenario}, {len(seeds)} seeds, {args.duration:g} s simulated at "
+        f"{args.fps:g} fps each (speed scale {args.speed_scale:g}, parameters "
+        f"{args.params or 'preset ' + preset}):"
+    )
+    print(format_seeds(summary))
+    if args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=2))
+        print(f"summary written to {args.json}")
     return 0
 
 
@@ -381,6 +426,19 @@ def _add_run(sub: Any) -> None:
     r.add_argument("--fps", type=_positive, default=25.0, help="frame rate (0.8 = the paper's)")
     r.add_argument("--duration", type=_positive, default=120.0, help="seconds (simulated)")
     r.add_argument("--seed", type=int, default=1)
+    r.add_argument(
+        "--seeds",
+        default=None,
+        metavar="N-M",
+        help="instead of --seed: run the scenario once per seed (N, N-M or a comma list) and "
+        "print each seed's truth figures and their mean, min and max (app.seeds)",
+    )
+    r.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="with --seeds: processes running seeds at once (default: the cores)",
+    )
     r.add_argument(
         "--speed-scale",
         type=_positive,

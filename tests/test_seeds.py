@@ -1,0 +1,79 @@
+"""``otelo run --seeds``: one scenario over several seeds, each seed's figures those of its
+own run, and their mean, minimum and maximum."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from app.cli import main
+from app.headless import run_scenario
+from app.seeds import MAX_SEEDS, format_seeds, parse_seeds, run_seeds
+from tracker import Params
+
+
+def test_seeds_are_read_from_single_values_ranges_and_lists() -> None:
+    assert parse_seeds("7") == [7]
+    assert parse_seeds("1-4") == [1, 2, 3, 4]
+    assert parse_seeds("3, 1-2,3") == [3, 1, 2]  # in the order given, each once
+    assert parse_seeds("0") == [0]
+
+
+@pytest.mark.parametrize(
+    ("text", "says"),
+    [
+        ("a", "expected N, N-M or a comma list"),
+        ("1-", "expected N, N-M"),
+        ("5-1", "M >= N; got '5-1'"),
+        ("-3", "expected N, N-M"),
+        (f"1-{MAX_SEEDS + 1}", f"at most {MAX_SEEDS} seeds"),
+    ],
+)
+def test_bad_seeds_are_refused_naming_the_option(text: str, says: str) -> None:
+    with pytest.raises(ValueError, match="--seeds") as err:
+        parse_seeds(text)
+    assert says in str(err.value)
+
+
+def test_each_seed_gives_its_own_runs_figures_and_the_summary_their_mean() -> None:
+    settings = dict(fps=25.0, duration=3.0, params=Params.preset("identity"))
+    summary = run_seeds("B", [2, 1], jobs=2, **settings)
+    assert [r["seed"] for r in summary["runs"]] == [2, 1]
+    for r in summary["runs"]:  # a seed's line is that seed's own run, in another process
+        own = run_scenario("B", seed=r["seed"], progress=False, **settings)
+        assert r["identity_switches"] == own["truth"]["identity_switches"]
+        assert r["lock_on_dominant"] == own["truth"]["lock_on_dominant"]
+        assert r["reorientations"] == own["reorientations"]
+    a, b = summary["runs"]
+    assert summary["mean"]["reorientations"] == (a["reorientations"] + b["reorientations"]) / 2
+    assert summary["min"]["lock_on_dominant"] == min(a["lock_on_dominant"], b["lock_on_dominant"])
+    assert summary["max"]["ids_per_object_per_min"] == max(
+        a["ids_per_object_per_min"], b["ids_per_object_per_min"]
+    )
+    table = format_seeds(summary).splitlines()
+    assert table[0].split()[:2] == ["seed", "ids/object/min"]
+    assert [line.split()[0] for line in table[1:]] == ["2", "1", "mean", "min", "max"]
+
+
+def test_the_command_prints_a_row_per_seed_and_writes_the_summary(tmp_path, capsys) -> None:
+    out = tmp_path / "seeds.json"
+    argv = ["run", "--scenario", "A", "--duration", "2", "--seeds", "1-2", "--jobs", "1"]
+    assert main([*argv, "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "scenario A, 2 seeds, 2 s simulated at 25 fps" in printed
+    summary = json.loads(out.read_text())
+    assert summary["seeds"] == [1, 2] and len(summary["runs"]) == 2
+    assert set(summary["mean"]) >= {"identity_switches", "lock_on_dominant"}
+
+
+def test_the_command_refuses_what_does_not_go_with_seeds(tmp_path, capsys) -> None:
+    base = ["run", "--scenario", "A", "--duration", "1"]
+    assert main([*base, "--seeds", "3-1"]) == 2
+    assert "--seeds: each seed must be >= 0" in capsys.readouterr().err
+    assert main([*base, "--seeds", "1-2", "--record", str(tmp_path / "r.mcap")]) == 2
+    assert "--record records one run" in capsys.readouterr().err
+    assert main([*base, "--seeds", "1-2", "--jobs", "0"]) == 2
+    assert "--jobs must be >= 1; got 0" in capsys.readouterr().err
+    assert main(["run", "--source", "virtual:nothing.avi", "--seeds", "1-2"]) == 2
+    assert "--seeds runs a simulated scenario" in capsys.readouterr().err

@@ -1067,9 +1067,10 @@ def test_a_stale_disparity_is_less_the_vergence_turned_since() -> None:
     assert got == pytest.approx(left / (q * dt))
 
 
-def _stale_pursuit(mode: str, frames: int = 50) -> list[float]:
+def _stale_pursuit(mode: str, frames: int = 50, **bounds: float) -> list[float]:
     """The relative vergence (rad) of a head pursuing a target whose disparity was -20 px at
-    relative vergence 0 and is void from then on, frame after frame."""
+    relative vergence 0 and is void from then on, frame after frame (``bounds``: the
+    vergence bounds, by default the defaults')."""
     from dataclasses import replace
 
     from tracker import Params
@@ -1077,7 +1078,7 @@ def _stale_pursuit(mode: str, frames: int = 50) -> list[float]:
     from tracker.fixation import _pursue
     from tracker.types import HeadState
 
-    p = Params(stale_disparity=mode)
+    p = Params(stale_disparity=mode, **bounds)
     entry = Entry(
         id=1, centroid=(79.5, 59.5), npix=100, density=1.0, rect=(70, 50, 89, 69),
         velocity=(0.0, 0.0), disparity=None, disparity_v=None, occurrences=20,
@@ -1097,7 +1098,8 @@ def test_a_void_disparity_makes_one_correction_not_a_runaway() -> None:
     """Compensated: the -20 px correction (atan(-20 / f_u) = -0.0899 rad) is made once: each
     frame turns 1/q of what is left (q = 3: (2/3)^k of it is left after k frames), and the
     camera then moves with the dominant one. The paper's rule re-applies the whole correction
-    every frame: after 2 s (50 frames at 25 fps) it has turned 16.7 times as far."""
+    every frame: after 2 s (50 frames at 25 fps) it has turned 16.7 times as far, or, with
+    the default vergence bounds, to 30 degrees of convergence and no further."""
     from tracker import Params
 
     inc = math.atan(-20.0 / Params().f_u)
@@ -1105,8 +1107,11 @@ def test_a_void_disparity_makes_one_correction_not_a_runaway() -> None:
     for k in (0, 2, 9):
         assert compensated[k] == pytest.approx(inc * (1.0 - (2.0 / 3.0) ** (k + 1)), rel=1e-9)
     assert compensated[-1] == pytest.approx(inc, abs=1e-9)
-    paper = _stale_pursuit("paper")
+    paper = _stale_pursuit("paper", max_convergence=180.0, max_divergence=180.0)
     assert paper[-1] == pytest.approx(50 * inc / 3.0, rel=1e-6)
+    bounded = _stale_pursuit("paper")
+    assert min(bounded) >= -math.radians(30.0) - 1e-9
+    assert bounded[-1] == pytest.approx(-math.radians(30.0), abs=1e-4)
 
 
 # --------------------------------------------------------------------------------------------

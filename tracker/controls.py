@@ -44,6 +44,8 @@ CONTROLS: dict[str, Control] = {
     "counts_per_deg_tilt": Control(
         "tilt encoder scale [counts/deg]", 10.0, 10000.0, 0.01, log=True
     ),
+    "max_convergence": Control("vergence bound, converging [deg]", 5.0, 180.0, 0.5),
+    "max_divergence": Control("vergence bound, diverging [deg]", 0.0, 180.0, 0.5),
     "encoder_latency": Control("encoder latency [s]", 0.0, 0.1, 0.001),
     "nondom_vergence": Control("non-dominant vergence"),
     "fixation_region": Control("fixation region side [px]", 2, 60, 1),

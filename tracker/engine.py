@@ -593,7 +593,9 @@ class Tracker:
         p = self.params
         if p.nondom_vergence == "digital" and head.verg_nondom != head.verg_dom:
             nondominant = digital_vergence(nondominant, head, p.f_u)
-        return register_with(p, pyramid(dominant), pyramid(nondominant), cents)
+        return register_with(
+            p, pyramid(dominant), pyramid(nondominant), cents, relative_vergence(head)
+        )
 
     def _attention(
         self, measured, partner, surfaces, patterns, velocities, parent, remnants, k, t, head, w, h

@@ -41,6 +41,25 @@ relative vergence stays within -5.4..0 degrees and its centroid lies on the obje
 tracked frames instead of 8. Scenarios (25 frames/s, 60 s, seeds 1 and 2) truth lock-on
 dominant: A 97.1, 97.6 -> 98.1, 98.9 %; B 97.3, 94.4 -> 98.6, 97.3 %; C and D unchanged;
 ``vtest.avi`` 0-399 unchanged; B with a 20-ms encoder delay 93.2 -> 92.3 %.
+
+Vergence bounds (``max_convergence`` 30 degrees, ``max_divergence`` 2; no bound in ``preset
+paper``). The paper bounds nothing but the motors. In scenario B (seed 9, ``identity``,
+41.48 s) a new target at the image border carried one false disparity (+84 px; the truth
+-13): its ballistic motion turned the non-dominant camera 21 degrees out, to +16.9 degrees
+of relative vergence (non-dominant less dominant; a converging head has it negative), where
+the target's true disparity (-98 px) lies beyond the search, and two more false matches
+took it to +66 degrees: the non-dominant camera was off the target for 18 s (lock-on 68.4 %).
+No real target lies beyond infinity (relative vergence above 0, plus a margin for the
+calibration), nor nearer than the nearest fixation (30 degrees: 0.43 m at the simulator's
+0.25 m baseline). A ballistic motion's non-dominant increment is cut at the bounds
+(:func:`bounded_vergence_increment`); a velocity that would cross one in a frame, or any
+while outside, becomes the one closing the distance to the bound in q frames
+(:func:`bounded_vergence_velocity`); the registration voids a disparity whose fixation lies
+beyond them (:func:`tracker.registration.within_vergence_bounds`). Seed 9 then keeps 99.9 %
+non-dominant lock-on. Over seeds 1-12 (``otelo run --scenario X --duration 60 --seeds
+1-12``) nothing else changes but the non-dominant lock-on: defaults A 97.2 -> 97.4 %, D
+88.3 -> 88.5 %; ``identity`` B 96.4 -> 99.0 %, C 90.1 -> 90.3 %; ``vtest.avi`` 0-399
+unchanged.
 """
 
 from __future__ import annotations
@@ -50,6 +69,7 @@ import math
 from dataclasses import dataclass
 
 from .dynamic_list import DynamicList, Entry, relative_vergence
+from .geometry import vergence_bounds
 from .params import Params
 from .types import FrameResult, HeadCommand, HeadState, Motion
 
@@ -95,6 +115,8 @@ __all__ = [
     "saccade_increment",
     "in_region",
     "vergence_velocity",
+    "bounded_vergence_increment",
+    "bounded_vergence_velocity",
     "homing",
     "held_pursuit",
 ]
@@ -166,6 +188,36 @@ def vergence_velocity(
         return dom_velocity
     inc = math.atan((e_x + disparity) / f_u) - math.atan(e_x / f_u) - turned
     return dom_velocity + saccade_increment(inc, q, dt)
+
+
+def bounded_vergence_increment(
+    gamma: float, gamma_nd: float, head: HeadState, params: Params
+) -> float:
+    """The non-dominant increment of a ballistic motion (rad), cut so that the relative
+    vergence it leaves lies within ``max_convergence`` / ``max_divergence`` (module
+    docstring); ``gamma`` is the dominant camera's increment."""
+    lo, hi = vergence_bounds(params.max_convergence, params.max_divergence)
+    rel = relative_vergence(head)
+    after = min(max(rel + gamma_nd - gamma, lo), hi)
+    return gamma + after - rel
+
+
+def bounded_vergence_velocity(
+    v_dom: float, v_nd: float, head: HeadState, dt: float, params: Params
+) -> float:
+    """The non-dominant velocity (rad/s) that keeps the relative vergence within
+    ``max_convergence`` / ``max_divergence`` (module docstring): ``v_nd`` unless a frame of
+    it would cross a bound, else (and from outside the bounds) the velocity that closes the
+    distance to the nearer bound in q frames, as a saccade closes an error (eq. 13); reaching
+    it in one frame overshot by 1.8 degrees, the head's readings lagging a frame behind.
+    ``v_dom`` is the dominant camera's new velocity."""
+    lo, hi = vergence_bounds(params.max_convergence, params.max_divergence)
+    rel = relative_vergence(head)
+    after = rel + (v_nd - v_dom) * dt
+    if lo <= rel <= hi and lo <= after <= hi:
+        return v_nd
+    bound = hi if after > hi or rel > hi else lo
+    return v_dom + saccade_increment(bound - rel, params.q, dt)
 
 
 def stale_turn(entry: Entry, head: HeadState, params: Params) -> float:
@@ -296,6 +348,7 @@ def _ballistic(
     gamma_nd = gamma
     if d is not None:
         gamma_nd = position_increment(ex + d, ey, params.f_u)[0] - stale_turn(entry, head, params)
+    gamma_nd = bounded_vergence_increment(gamma, gamma_nd, head, params)
     counts = command_counts(theta, gamma, gamma_nd, params)
     cmd = HeadCommand("position", theta, gamma, gamma_nd, counts)
     return Fixation("ballistic", cmd, True, cf, (ex, ey), entry.id, "smooth_pursuit")
@@ -343,5 +396,6 @@ def _pursue(
         v_tilt = base_tilt + saccade_increment(theta, p.q, dt)
     d = entry.disparity if entry.disparity is not None else entry.last_disparity
     v_nd = vergence_velocity(v_dom, ex, d, p.f_u, p.q, dt, stale_turn(entry, head, p))
+    v_nd = bounded_vergence_velocity(v_dom, v_nd, head, dt, p)
     cmd = HeadCommand("velocity", v_tilt, v_dom, v_nd, command_counts(v_tilt, v_dom, v_nd, p))
     return Fixation(motion, cmd, False, cf, (ex, ey), entry.id, motion)

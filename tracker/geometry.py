@@ -23,6 +23,8 @@ __all__ = [
     "camera_rotation",
     "stabilising_homography",
     "angles_of_error",
+    "fixation_vergence",
+    "vergence_bounds",
 ]
 
 
@@ -99,3 +101,21 @@ def angles_of_error(e_x: float, e_y: float, f_u: float) -> tuple[float, float]:
     ``gamma = atan(e_x / f_u)`` (vergence), ``theta = atan(e_y / f_u)`` (tilt), radians.
     """
     return math.atan(e_x / f_u), math.atan(e_y / f_u)
+
+
+def fixation_vergence(relative: float, e_x: float, disparity: float, f_u: float) -> float:
+    """The relative vergence (rad, non-dominant less dominant) at which the non-dominant
+    camera fixates a point seen ``e_x`` px from the dominant image's centre column with
+    ``disparity`` px (``x_nondom - x_dom``), from the present ``relative`` vergence.
+
+    The non-dominant camera turns by the angle between where the point lies on its image
+    and where the dominant camera sees it (the increment of eq. 12); the dominant camera's
+    own turn to it does not change the difference.
+    """
+    return relative + math.atan((e_x + disparity) / f_u) - math.atan(e_x / f_u)
+
+
+def vergence_bounds(max_convergence_deg: float, max_divergence_deg: float) -> tuple[float, float]:
+    """The relative vergences (rad) a fixation may take: ``(-max_convergence,
+    +max_divergence)``; a converging head has a negative relative vergence."""
+    return -math.radians(max_convergence_deg), math.radians(max_divergence_deg)

@@ -25,7 +25,8 @@ Decisions not fixed by the paper (documented here, once):
   ``switch_margin`` (:func:`tracker.attention.select`), ``learn_reach`` and ``mirror_reach``
   (:mod:`tracker.reach`), ``stale_disparity = "compensated"`` (:mod:`tracker.fixation`),
   ``attend_memory_s = 4`` (:mod:`tracker.identity`), ``object_centroid = "member"``
-  (:mod:`tracker.objects`), ``held_pursuit`` (:mod:`tracker.fixation`).
+  (:mod:`tracker.objects`), ``held_pursuit`` (:mod:`tracker.fixation`), the vergence
+  bounds ``max_convergence`` and ``max_divergence`` (:mod:`tracker.fixation`).
 """
 
 from __future__ import annotations
@@ -57,6 +58,8 @@ PAPER: dict[str, Any] = {
     "held_pursuit": False,
     "attend_memory_s": 0.0,
     "object_centroid": "mean",
+    "max_convergence": 180.0,
+    "max_divergence": 180.0,
 }
 """The fields whose defaults go beyond the paper, at the paper's values."""
 
@@ -124,6 +127,24 @@ class Params:
     )
     counts_per_deg_tilt: float = param(
         44.4, "geometry", "counts/deg", 1.0, 1e6, "Tilt encoder scale (eq. 12)"
+    )
+    max_convergence: float = param(
+        30.0,
+        "geometry",
+        "deg",
+        0.0,
+        180.0,
+        "Most the non-dominant camera verges in from the dominant one's axis: the nearest "
+        "fixation (30 deg: 0.43 m at a 0.25 m baseline; tracker.fixation; paper: no bound)",
+    )
+    max_divergence: float = param(
+        2.0,
+        "geometry",
+        "deg",
+        0.0,
+        180.0,
+        "Most the non-dominant camera turns out beyond parallel: no real target lies beyond "
+        "infinity (tracker.fixation; paper: no bound)",
     )
     encoder_latency: float = param(
         0.0,

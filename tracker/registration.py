@@ -29,6 +29,13 @@ Decisions not fixed by the paper (SPEC.md section 6 settles the rest):
   5.5 / 22.3 % to 90.7 / 5.7 / 24.6, 90.2 / 6.0 / 28.5, 89.7 / 6.3 / 31.6 %. The peak
   correlation separates a little better (median, within 1 px against gross: 0.96 against 0.90
   at 160 px; a floor of 0.85 gives 92.4 / 4.1 / 32.8 %), at a void share twice the goal's.
+- A match whose fixation would take the head's relative vergence beyond its bounds
+  (``max_convergence``, ``max_divergence``: nearer than the nearest fixation, or beyond
+  infinity; :mod:`tracker.fixation`) is void: a stereo matcher's disparity range, from the
+  head's geometry. ``otelo eval-stereo`` takes the pair's cameras as parallel. Motorcycle,
+  within 1 px / gross / void: 160 px 89.9 / 5.5 / 22.3 -> 90.4 / 5.1 / 22.7 %, 320 px 87.2 /
+  8.9 / 32.3 -> 87.5 / 8.5 / 32.5 %, 640 px 85.5 / 9.3 / 42.8 -> 86.1 / 8.6 / 43.2 %; the
+  chessboard pairs 34.5 / 65.5 / 71.5 -> 36.1 / 63.9 / 72.8 %.
 """
 
 from __future__ import annotations
@@ -41,13 +48,14 @@ import cv2
 import numpy as np
 from numba import njit
 
-from .geometry import stabilising_homography
+from .geometry import fixation_vergence, image_centre, stabilising_homography, vergence_bounds
 from .params import Params
 from .types import HeadState
 
 __all__ = [
     "digital_vergence",
     "register_with",
+    "within_vergence_bounds",
     "Pyramid",
     "pyramid",
     "normalised_correlation",
@@ -613,11 +621,18 @@ def digital_vergence(image: np.ndarray, head: HeadState, f_u: float) -> np.ndarr
 
 
 def register_with(
-    params: Params, dom: Pyramid, nondom: Pyramid, points: list[tuple[float, float]] | np.ndarray
+    params: Params,
+    dom: Pyramid,
+    nondom: Pyramid,
+    points: list[tuple[float, float]] | np.ndarray,
+    relative_vergence: float = 0.0,
 ) -> list[Match | None]:
     """:func:`match_point` at each point with ``params``' registration settings (eq. 10's
-    L_disp, the pattern floor, the band, the candidates and the checks beyond the paper)."""
-    return [
+    L_disp, the pattern floor, the band, the candidates and the checks beyond the paper),
+    void where fixating the match would take the head's relative vergence (``relative_vergence``
+    now, rad; 0: parallel cameras) out of its bounds (:func:`within_vergence_bounds`)."""
+    centre_x = image_centre(dom.shape[0][1], dom.shape[0][0])[0]
+    found = [
         match_point(
             dom,
             nondom,
@@ -633,3 +648,19 @@ def register_with(
         )
         for x, y in points
     ]
+    return [
+        m
+        if m is None or within_vergence_bounds(m.d, float(x) - centre_x, relative_vergence, params)
+        else None
+        for m, (x, _) in zip(found, points, strict=True)
+    ]
+
+
+def within_vergence_bounds(d: float, e_x: float, relative: float, params: Params) -> bool:
+    """Whether the non-dominant camera could fixate a point with disparity ``d`` seen ``e_x``
+    px from the dominant image's centre column: the relative vergence it takes
+    (:func:`tracker.geometry.fixation_vergence`) lies within ``max_convergence`` /
+    ``max_divergence``. A match beyond them (a point nearer than the nearest fixation, or
+    beyond infinity) is a false one: stereo matchers bound their disparity range so."""
+    lo, hi = vergence_bounds(params.max_convergence, params.max_divergence)
+    return lo <= fixation_vergence(relative, e_x, d, params.f_u) <= hi

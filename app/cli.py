@@ -48,14 +48,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return _cmd_run_seeds(args, params, preset, faults)
     report = run_scenario(
         args.scenario,
-        fps=args.fps,
-        duration=args.duration,
         seed=args.seed,
-        speed_scale=args.speed_scale,
-        params=params,
-        faults=faults,
         record=args.record,
-        rendering=args.rendering,
+        **_scenario_settings(args, params, faults),
     )
     print(
         f"scenario {args.scenario}: {report['frames']} frames, {report['duration_s']:.1f} s "
@@ -91,6 +86,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _scenario_settings(args: argparse.Namespace, params: Any, faults: Any) -> dict[str, Any]:
+    """The keywords of :func:`app.headless.run_scenario` that ``otelo run`` gives every run of
+    a scenario (all but the seed and the recording)."""
+    return {
+        "fps": args.fps,
+        "duration": args.duration,
+        "speed_scale": args.speed_scale,
+        "params": params,
+        "faults": faults,
+        "rendering": args.rendering,
+    }
+
+
 def _cmd_run_seeds(args: argparse.Namespace, params: Any, preset: str, faults: Any) -> int:
     """``otelo run --seeds``: the scenario once per seed, and the figures' mean
     (:mod:`app.seeds`)."""
@@ -106,15 +114,7 @@ def _cmd_run_seeds(args: argparse.Namespace, params: Any, preset: str, faults: A
         print(f"otelo run: {exc}", file=sys.stderr)
         return 2
     summary = run_seeds(
-        args.scenario,
-        seeds,
-        jobs=args.jobs,
-        fps=args.fps,
-        duration=args.duration,
-        speed_scale=args.speed_scale,
-        params=params,
-        faults=faults,
-        rendering=args.rendering,
+        args.scenario, seeds, jobs=args.jobs, **_scenario_settings(args, params, faults)
     )
     print(
         f"scenario {args.scenario}, {len(seeds)} seeds, {args.duration:g} s simulated at "

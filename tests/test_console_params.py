@@ -50,3 +50,11 @@ def test_a_refusal_stays_shown_until_a_value_changes(console) -> None:
     session.set_params({"a1": session.params.a1 + 0.25})
     panel.sync_params()
     assert not panel.md_param_error.visible
+
+
+def test_a_controls_hint_names_the_papers_value_and_the_default_where_they_differ(
+    console,
+) -> None:
+    handles = console.params._handles
+    assert handles["vergence_bounds"].main.hint.endswith("; paper: False, default: True")
+    assert handles["a3"].main.hint.endswith("; paper: 0.3")  # the paper's value is the default

@@ -1067,7 +1067,7 @@ def test_a_stale_disparity_is_less_the_vergence_turned_since() -> None:
     assert got == pytest.approx(left / (q * dt))
 
 
-def _stale_pursuit(mode: str, frames: int = 50, **bounds: float) -> list[float]:
+def _stale_pursuit(mode: str, frames: int = 50, **bounds: bool) -> list[float]:
     """The relative vergence (rad) of a head pursuing a target whose disparity was -20 px at
     relative vergence 0 and is void from then on, frame after frame (``bounds``: the
     vergence bounds, by default the defaults')."""
@@ -1107,7 +1107,7 @@ def test_a_void_disparity_makes_one_correction_not_a_runaway() -> None:
     for k in (0, 2, 9):
         assert compensated[k] == pytest.approx(inc * (1.0 - (2.0 / 3.0) ** (k + 1)), rel=1e-9)
     assert compensated[-1] == pytest.approx(inc, abs=1e-9)
-    paper = _stale_pursuit("paper", max_convergence=180.0, max_divergence=180.0)
+    paper = _stale_pursuit("paper", vergence_bounds=False)
     assert paper[-1] == pytest.approx(50 * inc / 3.0, rel=1e-6)
     bounded = _stale_pursuit("paper")
     assert min(bounded) >= -math.radians(30.0) - 1e-9

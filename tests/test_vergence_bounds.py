@@ -16,7 +16,7 @@ from tracker.registration import Match, pyramid, register_with, within_vergence_
 from tracker.sim import Simulator
 
 F = 221.8
-NO_BOUNDS = {"max_convergence": 180.0, "max_divergence": 180.0}
+NO_BOUNDS = {"vergence_bounds": False}
 
 
 def test_fixation_vergence_and_bounds_hand_computed() -> None:
@@ -26,8 +26,10 @@ def test_fixation_vergence_and_bounds_hand_computed() -> None:
     # 40 px off centre, the angle is the difference of the two rays' angles
     want = math.atan(30.0 / F) - math.atan(40.0 / F) + math.radians(-5.0)
     assert fixation_vergence(math.radians(-5.0), 40.0, -10.0, F) == pytest.approx(want)
-    lo, hi = vergence_bounds(30.0, 2.0)
+    lo, hi = vergence_bounds(True, 30.0, 2.0)
     assert (lo, hi) == pytest.approx((-math.pi / 6, math.pi / 90))
+    assert vergence_bounds(False, 30.0, 2.0) == (-math.inf, math.inf)
+    assert Params.preset("paper").vergence_bounds is False  # the paper bounds nothing
 
 
 def test_a_disparity_beyond_the_bounds_is_void() -> None:

@@ -44,8 +44,9 @@ CONTROLS: dict[str, Control] = {
     "counts_per_deg_tilt": Control(
         "tilt encoder scale [counts/deg]", 10.0, 10000.0, 0.01, log=True
     ),
-    "max_convergence": Control("vergence bound, converging [deg]", 5.0, 180.0, 0.5),
-    "max_divergence": Control("vergence bound, diverging [deg]", 0.0, 180.0, 0.5),
+    "vergence_bounds": Control("bound the relative vergence"),
+    "max_convergence": Control("vergence bound, converging [deg]", 5.0, 60.0, 0.5),
+    "max_divergence": Control("vergence bound, diverging [deg]", 0.0, 10.0, 0.1),
     "encoder_latency": Control("encoder latency [s]", 0.0, 0.1, 0.001),
     "nondom_vergence": Control("non-dominant vergence"),
     "fixation_region": Control("fixation region side [px]", 2, 60, 1),

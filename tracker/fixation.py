@@ -42,24 +42,23 @@ tracked frames instead of 8. Scenarios (25 frames/s, 60 s, seeds 1 and 2) truth 
 dominant: A 97.1, 97.6 -> 98.1, 98.9 %; B 97.3, 94.4 -> 98.6, 97.3 %; C and D unchanged;
 ``vtest.avi`` 0-399 unchanged; B with a 20-ms encoder delay 93.2 -> 92.3 %.
 
-Vergence bounds (``max_convergence`` 30 degrees, ``max_divergence`` 2; no bound in ``preset
-paper``). The paper bounds nothing but the motors. In scenario B (seed 9, ``identity``,
-41.48 s) a new target at the image border carried one false disparity (+84 px; the truth
--13): its ballistic motion turned the non-dominant camera 21 degrees out, to +16.9 degrees
-of relative vergence (non-dominant less dominant; a converging head has it negative), where
-the target's true disparity (-98 px) lies beyond the search, and two more false matches
-took it to +66 degrees: the non-dominant camera was off the target for 18 s (lock-on 68.4 %).
-No real target lies beyond infinity (relative vergence above 0, plus a margin for the
-calibration), nor nearer than the nearest fixation (30 degrees: 0.43 m at the simulator's
-0.25 m baseline). A ballistic motion's non-dominant increment is cut at the bounds
-(:func:`bounded_vergence_increment`); a velocity that would cross one in a frame, or any
-while outside, becomes the one closing the distance to the bound in q frames
+Vergence bounds (``vergence_bounds``: ``max_convergence`` 30 degrees, ``max_divergence`` 2;
+off in ``preset paper``). The paper bounds nothing but the motors. In scenario B (seed 9,
+``identity``, 41.48 s) a new target at the image border carried one false disparity (+84 px;
+the truth -13): its ballistic motion turned the non-dominant camera 21 degrees out, to +16.9
+degrees of relative vergence (non-dominant less dominant; a converging head has it
+negative), where the target's true disparity (-98 px) lies beyond the search, and two more
+false matches took it to +66 degrees: the non-dominant camera was off the target for 18 s
+(lock-on 68.4 %). No real target lies beyond infinity (relative vergence above 0, plus a
+margin for the calibration), nor nearer than the nearest fixation (30 degrees: 0.43 m at the
+simulator's 0.25 m baseline). A ballistic motion's non-dominant increment is cut at the
+bounds (:func:`bounded_vergence_increment`); a velocity that would cross one in a frame, or
+any while outside, becomes the one closing the distance to the bound in q frames
 (:func:`bounded_vergence_velocity`); the registration voids a disparity whose fixation lies
 beyond them (:func:`tracker.registration.within_vergence_bounds`). Seed 9 then keeps 99.9 %
 non-dominant lock-on. Over seeds 1-12 (``otelo run --scenario X --duration 60 --seeds
-1-12``) nothing else changes but the non-dominant lock-on: defaults A 97.2 -> 97.4 %, D
-88.3 -> 88.5 %; ``identity`` B 96.4 -> 99.0 %, C 90.1 -> 90.3 %; ``vtest.avi`` 0-399
-unchanged.
+1-12``) nothing else changes but the non-dominant lock-on: defaults A 97.2 -> 97.4 %, D 88.3
+-> 88.5 %; ``identity`` B 96.4 -> 99.0 %, C 90.1 -> 90.3 %; ``vtest.avi`` 0-399 unchanged.
 """
 
 from __future__ import annotations
@@ -196,7 +195,7 @@ def bounded_vergence_increment(
     """The non-dominant increment of a ballistic motion (rad), cut so that the relative
     vergence it leaves lies within ``max_convergence`` / ``max_divergence`` (module
     docstring); ``gamma`` is the dominant camera's increment."""
-    lo, hi = vergence_bounds(params.max_convergence, params.max_divergence)
+    lo, hi = vergence_bounds(params.vergence_bounds, params.max_convergence, params.max_divergence)
     rel = relative_vergence(head)
     after = min(max(rel + gamma_nd - gamma, lo), hi)
     return gamma + after - rel
@@ -211,7 +210,7 @@ def bounded_vergence_velocity(
     distance to the nearer bound in q frames, as a saccade closes an error (eq. 13); reaching
     it in one frame overshot by 1.8 degrees, the head's readings lagging a frame behind.
     ``v_dom`` is the dominant camera's new velocity."""
-    lo, hi = vergence_bounds(params.max_convergence, params.max_divergence)
+    lo, hi = vergence_bounds(params.vergence_bounds, params.max_convergence, params.max_divergence)
     rel = relative_vergence(head)
     after = rel + (v_nd - v_dom) * dt
     if lo <= rel <= hi and lo <= after <= hi:

@@ -115,7 +115,12 @@ def fixation_vergence(relative: float, e_x: float, disparity: float, f_u: float)
     return relative + math.atan((e_x + disparity) / f_u) - math.atan(e_x / f_u)
 
 
-def vergence_bounds(max_convergence_deg: float, max_divergence_deg: float) -> tuple[float, float]:
+def vergence_bounds(
+    on: bool, max_convergence_deg: float, max_divergence_deg: float
+) -> tuple[float, float]:
     """The relative vergences (rad) a fixation may take: ``(-max_convergence,
-    +max_divergence)``; a converging head has a negative relative vergence."""
+    +max_divergence)``, or ``(-inf, inf)`` when ``on`` is False; a converging head has a
+    negative relative vergence."""
+    if not on:
+        return -math.inf, math.inf
     return -math.radians(max_convergence_deg), math.radians(max_divergence_deg)

@@ -26,7 +26,7 @@ Decisions not fixed by the paper (documented here, once):
   (:mod:`tracker.reach`), ``stale_disparity = "compensated"`` (:mod:`tracker.fixation`),
   ``attend_memory_s = 4`` (:mod:`tracker.identity`), ``object_centroid = "member"``
   (:mod:`tracker.objects`), ``held_pursuit`` (:mod:`tracker.fixation`), the vergence
-  bounds ``max_convergence`` and ``max_divergence`` (:mod:`tracker.fixation`).
+  bounds ``vergence_bounds`` (``max_convergence``, ``max_divergence``; :mod:`tracker.fixation`).
 """
 
 from __future__ import annotations
@@ -58,8 +58,7 @@ PAPER: dict[str, Any] = {
     "held_pursuit": False,
     "attend_memory_s": 0.0,
     "object_centroid": "mean",
-    "max_convergence": 180.0,
-    "max_divergence": 180.0,
+    "vergence_bounds": False,
 }
 """The fields whose defaults go beyond the paper, at the paper's values."""
 
@@ -128,6 +127,15 @@ class Params:
     counts_per_deg_tilt: float = param(
         44.4, "geometry", "counts/deg", 1.0, 1e6, "Tilt encoder scale (eq. 12)"
     )
+    vergence_bounds: bool = param(
+        True,
+        "geometry",
+        "",
+        None,
+        None,
+        "Keep the non-dominant camera's relative vergence within max_convergence and "
+        "max_divergence (off: the paper, no bound but the motors'; tracker.fixation)",
+    )
     max_convergence: float = param(
         30.0,
         "geometry",
@@ -135,7 +143,7 @@ class Params:
         0.0,
         180.0,
         "Most the non-dominant camera verges in from the dominant one's axis: the nearest "
-        "fixation (30 deg: 0.43 m at a 0.25 m baseline; tracker.fixation; paper: no bound)",
+        "fixation (30 deg: 0.43 m at a 0.25 m baseline; vergence_bounds)",
     )
     max_divergence: float = param(
         2.0,
@@ -144,7 +152,7 @@ class Params:
         0.0,
         180.0,
         "Most the non-dominant camera turns out beyond parallel: no real target lies beyond "
-        "infinity (tracker.fixation; paper: no bound)",
+        "infinity (vergence_bounds)",
     )
     encoder_latency: float = param(
         0.0,

@@ -29,6 +29,10 @@ from .base import NONE, Ui
 
 __all__ = ["ParamsPanel"]
 
+PAPER_SET = Params.preset("paper")
+"""The paper's values, named in each control's hint (a field beyond the paper has one too,
+the value that behaves as the paper did)."""
+
 
 class ParamsPanel:
     """The Parameters tab's widgets, each with its callback beside it."""
@@ -105,7 +109,8 @@ class ParamsPanel:
         hint = f"{f.name}: {f.description}"
         if f.type in ("float", "int"):
             hint += f". Allowed [{f.min:g}, {f.max:g}] {f.unit}".rstrip()
-        hint += f"; paper: {f.default!r}"
+        paper = getattr(PAPER_SET, f.name)
+        hint += f"; paper: {paper!r}" + ("" if paper == f.default else f", default: {f.default!r}")
         if f.type == "bool":
             h = gui.add_checkbox(label, bool(value), hint=hint)
             ctl = Field(f, h)

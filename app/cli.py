@@ -56,7 +56,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"scenario {args.scenario}: {report['frames']} frames, {report['duration_s']:.1f} s "
         f"simulated at {args.fps:g} fps (speed scale {args.speed_scale:g}, seed {args.seed}, "
         f"parameters {args.params or 'preset ' + preset}): {report['pairs_per_s']:.0f} "
-        f"pairs/s, {report['reorientations']} reorientations"
+        f"pairs/s, {_count(report['reorientations'], 'reorientation')}"
     )
     print(format_table(report))
     if "truth" in report:
@@ -128,6 +128,11 @@ def _cmd_run_seeds(args: argparse.Namespace, params: Any, preset: str, faults: A
     return 0
 
 
+def _count(n: int, noun: str) -> str:
+    """``n noun``, the noun plural unless ``n`` is 1."""
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
 _BAD: Any = object()
 """What :func:`_params_file` returns for a file it could not use (the error is printed)."""
 
@@ -175,8 +180,8 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
         return 2
     print(
         f"source {args.source}: {report['frames']} frames ({report['processed_frames']} "
-        f"processed), {report['pairs_per_s']:.0f} pairs/s, {report['reorientations']} "
-        "reorientations"
+        f"processed), {report['pairs_per_s']:.0f} pairs/s, "
+        f"{_count(report['reorientations'], 'reorientation')}"
     )
     print(format_table(report))
     truth = report.get("truth")

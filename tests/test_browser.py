@@ -301,6 +301,8 @@ def test_clicking_a_target_on_the_dominant_image_attends_to_it(page: Page, serve
             assert _wait(lambda t=tg["id"]: api.get("/api/state").json()["attending"] == t, 3)
             want = f"Attending to target {tg['id']}"
             assert _wait(lambda m=msg, t=want: m.inner_text() == t, 3)
+            # the answer to the click, not a state: it goes after CLICK_NOTE_S (5 s)
+            assert _wait(lambda m=msg: m.inner_text() == "", 8)
             api.post("/api/control/resume")
             tracked = _wait(
                 lambda t=tg["id"]: (

@@ -109,7 +109,15 @@ class LivePanel:
         if want == session.recording_state()["recording"]:
             return
         fn = session.start_recording if want else session.stop_recording
-        self.ui.call(fn, client=event)
+        state = self.ui.call(fn, client=event)
+        if want and state is not None:
+            self.ui.notify(
+                event.client,
+                "Recording",
+                f"to {state['path']}. The tracker restarted from static search (frame 0, "
+                "target ids from 1), so that replaying the file reproduces it exactly.",
+                color="green",
+            )
         self.ui.mark("recording")
 
     def _on_attend(self, event: Any) -> None:

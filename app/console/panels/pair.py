@@ -119,7 +119,8 @@ class PairPanel:
                 f' title="Click a target to attend to it" onclick="{_click_js(api, tok, w, h)}"',
                 cursor="crosshair",
             )
-            + '</div><div id="otelo-click" style="font-size:12px;min-height:1.3em"></div>'
+            + '</div><div id="otelo-click" '
+            'style="font-size:12px;min-height:1.3em;text-align:right"></div>'
         )
 
 
@@ -132,10 +133,19 @@ def _click_js(api: str, tok: str, w: int, h: int) -> str:
         "var m=document.getElementById('otelo-click');"
         f"fetch({api}+'/api/attend-at?x='+x.toFixed(1)+'&y='+y.toFixed(1)+'{tok}',"
         "{method:'POST'}).then(function(q){return q.json().then(function(j){"
-        "m.textContent=q.ok?'Attending to target '+j.target_id:"
-        "(j.detail&&j.detail[0]?j.detail[0].message:'refused');});})"
-        ".catch(function(e){m.textContent='API unreachable: '+e;});"
+        "say(q.ok?'Attending to target '+j.target_id:"
+        "(j.detail&&j.detail[0]?j.detail[0].message:'refused'));});})"
+        ".catch(function(e){say('API unreachable: '+e);});"
+        # the answer to this click, for CLICK_NOTE_S: what is attended later (a release,
+        # the dropdown) the banner and the status line tell
+        "function say(t){m.textContent=t;clearTimeout(m._t);"
+        f"m._t=setTimeout(function(){{m.textContent='';}},{int(CLICK_NOTE_S * 1000)});}}"
     )
+
+
+CLICK_NOTE_S = 5.0
+"""Seconds the answer to a click on the dominant image stays under it (a new-user trial found
+'Attending to target 410' still shown after Release and after attending another target)."""
 
 
 def _img(

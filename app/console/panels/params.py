@@ -99,7 +99,8 @@ class ParamsPanel:
         name = self.dd_preset.value.removesuffix(BUILTIN)
         if name == NONE:
             return
-        self.ui.call(self.ui.session.load_preset, name, client=event)
+        if self.ui.call(self.ui.session.load_preset, name, client=event) is not None:
+            self.ui.notify(event.client, "Preset loaded", name, color="green")
 
     def _control(self, gui: Any, f: Any, params: Params) -> Field:
         """The controls of field ``f`` (checkbox, dropdown, or slider and number box) and

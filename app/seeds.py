@@ -44,8 +44,8 @@ def parse_seeds(text: str) -> list[int]:
     Raises
     ------
     ValueError
-        Naming ``--seeds`` and the allowed forms, for anything else, a seed below 0, a
-        range that runs backwards, or more than :data:`MAX_SEEDS` seeds.
+        Naming ``--seeds`` and the allowed forms, for anything else (a negative number
+        among them), a range that runs backwards, or more than :data:`MAX_SEEDS` seeds.
     """
     seeds: list[int] = []
     for part in text.split(","):
@@ -57,10 +57,8 @@ def parse_seeds(text: str) -> list[int]:
             raise ValueError(
                 f"--seeds: expected N, N-M or a comma list of them (seeds >= 0); got {text!r}"
             ) from None
-        if first < 0 or last < first:
-            raise ValueError(
-                f"--seeds: each seed must be >= 0 and a range N-M must have M >= N; got {part!r}"
-            )
+        if last < first:
+            raise ValueError(f"--seeds: a range N-M must have M >= N; got {part.strip()!r}")
         if last - first + 1 + len(seeds) > MAX_SEEDS:
             raise ValueError(f"--seeds: at most {MAX_SEEDS} seeds; got more in {text!r}")
         seeds.extend(s for s in range(first, last + 1) if s not in seeds)

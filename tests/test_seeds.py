@@ -70,7 +70,7 @@ def test_the_command_prints_a_row_per_seed_and_writes_the_summary(tmp_path, caps
 def test_the_command_refuses_what_does_not_go_with_seeds(tmp_path, capsys) -> None:
     base = ["run", "--scenario", "A", "--duration", "1"]
     assert main([*base, "--seeds", "3-1"]) == 2
-    assert "--seeds: each seed must be >= 0" in capsys.readouterr().err
+    assert "--seeds: a range N-M must have M >= N; got '3-1'" in capsys.readouterr().err
     assert main([*base, "--seeds", "1-2", "--record", str(tmp_path / "r.mcap")]) == 2
     assert "--record records one run" in capsys.readouterr().err
     assert main([*base, "--seeds", "1-2", "--jobs", "0"]) == 2

@@ -99,7 +99,8 @@ overlap, the merge guard, fragments within 10 px, a 15 s memory of lost targets,
 re-identification by depth and at confirmation, remnants): one
 object keeps its id where it is lost and found again; not the default yet (over
 ``vtest.avi`` it reorients 6.0 times a minute against the defaults' 3.0, and scenario B seed
-1 still has 2 identity switches at 3.0 ids a minute; see that module for what it measured).
+1 still has 2-4 identity switches, by host, at 2.5-3.0 ids a minute; 3.9 over seeds 1-12; see
+that module for what it measured).
 """
 
 

@@ -4,6 +4,8 @@ value changes (CI once lost a refusal to a late sync on a loaded host)."""
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from app.console import Console
@@ -58,3 +60,15 @@ def test_a_controls_hint_names_the_papers_value_and_the_default_where_they_diffe
     handles = console.params._handles
     assert handles["vergence_bounds"].main.hint.endswith("; paper: False, default: True")
     assert handles["a3"].main.hint.endswith("; paper: 0.3")  # the paper's value is the default
+
+
+def test_a_log_scale_slider_is_marked_with_values_not_logarithms(console) -> None:
+    from app.console.panels.params import log_marks
+
+    marks = log_marks(50.0, 2000.0)
+    assert [t for _, t in marks] == ["50", "100", "1000", "2000"]
+    assert [v for v, _ in marks] == pytest.approx([math.log10(50.0), 2.0, 3.0, math.log10(2000.0)])
+    assert [t for _, t in log_marks(0.001, 0.5)] == ["0.001", "0.01", "0.1", "0.5"]
+    f_u = console.params._handles["f_u"].main
+    shown = f_u._impl.props._marks  # what viser sends the browser
+    assert [m.label for m in shown] == ["50", "100", "1000", "2000"]  # f_u's tuning range

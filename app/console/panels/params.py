@@ -269,19 +269,32 @@ def _slider_value(f: Any, value: float) -> float:
     return math.log10(v) if f.log else (int(v) if f.type == "int" else v)
 
 
+def log_marks(lo: float, hi: float) -> tuple[tuple[float, str], ...]:
+    """The marks of a log-scale slider over ``lo..hi`` (both > 0): the ends and every power
+    of ten between, each at its log10 and labelled with its value, not the logarithm (a
+    new-user trial read the focal length's ends, 1.69897 and 3.30103, as its values)."""
+    decades = range(math.ceil(math.log10(lo)), math.floor(math.log10(hi)) + 1)
+    values = sorted({lo, hi, *(10.0**d for d in decades)})
+    return tuple((math.log10(v), f"{v:g}") for v in values)
+
+
 def _slider(gui: Any, f: Any, label: str, value: Any, hint: str) -> Any:
     """A slider over ``f``'s tuning range (log10 of it on a log scale)."""
     lo, hi = (f.tune_min, f.tune_max) if f.tune_min is not None else (f.min, f.max)
     if f.type == "int":
         step = 2 if f.odd else max(1, int(f.step or 1))
         return gui.add_slider(label, int(lo), int(hi), step, _slider_value(f, value), hint=hint)
+    marks = None
     if f.log:
+        marks = log_marks(lo, hi)
         lo, hi = math.log10(lo), math.log10(hi)
         step = nice_step(lo, hi)
         label = f"{label} (log10)"
     else:
         step = float(f.step) if f.step else nice_step(lo, hi)
-    h = gui.add_slider(label, float(lo), float(hi), float(step), _slider_value(f, value), hint=hint)
+    h = gui.add_slider(
+        label, float(lo), float(hi), float(step), _slider_value(f, value), marks=marks, hint=hint
+    )
     try:
         h.precision = min(6, max(int(h.precision), _decimals(step) + 1))
     except Exception:  # noqa: BLE001 - display precision only

@@ -14,6 +14,7 @@ command's figures.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -104,7 +105,9 @@ def run_seeds(
     if n == 1:
         runs = [_one(j) for j in work]
     else:
-        with ProcessPoolExecutor(n) as pool:
+        # spawned, not forked: a fork copies the locks other threads hold (a console's, a
+        # test's servers) into the child, where nothing will release them
+        with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as pool:
             runs = list(pool.map(_one, work))
     summary: dict[str, Any] = {"scenario": scenario, "seeds": list(seeds), "runs": runs}
     for name, reduce in (("mean", _mean), ("min", min), ("max", max)):

@@ -49,3 +49,15 @@ def labelled_input(page, label: str):  # noqa: ANN001
     does not name a text input's id)."""
     lab = page.locator("label", has_text=re.compile("^" + re.escape(label) + "$")).first
     return lab.locator("xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]//input")
+
+
+def set_value(box, handle, value: int | str) -> None:  # noqa: ANN001
+    """Type ``value`` into a box and wait until the server holds it, typing it again if it
+    does not: viser dropped the first edit of a box just after its tab opened, now and then
+    (the trials box showed 2, the server kept 10 and the study ran 10 trials)."""
+    for _ in range(3):
+        box.fill(str(value))
+        box.press("Tab")
+        if wait_for(lambda: handle.value == value, timeout=3):
+            return
+    raise AssertionError(f"the server never got {value} (it holds {handle.value})")

@@ -17,7 +17,15 @@ from app.recordings import open_recording
 from app.recordings.report import compare
 from app.server import start_servers
 from app.session import Session
-from tests.chromium import ARGS, ARTIFACTS, CHROMIUM, labelled_input, shown_frame, wait_for
+from tests.chromium import (
+    ARGS,
+    ARTIFACTS,
+    CHROMIUM,
+    labelled_input,
+    set_value,
+    shown_frame,
+    wait_for,
+)
 from tracker import Params
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
@@ -156,8 +164,7 @@ def test_rerun_weight_change_follows_compare(setup) -> None:
     assert _wait(lambda: _shows_frame(page, k, n) and want_a in cmd.first.inner_text(), 10)
     page.get_by_role("tab", name="Parameters").click()
     box = labelled_input(page, "a3 (exact)")  # any allowed value, beyond the slider's range
-    box.fill("100")
-    box.press("Enter")
+    set_value(box, handle.console.params._handles["a3"].box, "100")
     assert _wait(lambda: session.params.a3 == 100.0, 3)
     assert session.review_wait(20)
     assert session.latest().result.selected_id == d["b"]["selected_id"]

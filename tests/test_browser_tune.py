@@ -11,7 +11,14 @@ from playwright.sync_api import sync_playwright
 from app.headless import run_scenario
 from app.server import start_servers
 from app.session import Session
-from tests.chromium import ARGS, CHROMIUM, close_notifications, labelled_input, wait_for
+from tests.chromium import (
+    ARGS,
+    CHROMIUM,
+    close_notifications,
+    labelled_input,
+    set_value,
+    wait_for,
+)
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -43,14 +50,12 @@ def test_tuning_tab_runs_a_study_and_applies_the_best_set(setup) -> None:
     # a1 outside the tuning range [0, 32]: whichever trial is best, applying it changes a1
     assert api.patch("/api/params", json={"a1": 50.0}).status_code == 200
     page.get_by_role("tab", name="Tuning").click()
-    labelled_input(page, "recordings").fill("b1")
-    labelled_input(page, "fields").fill("a1")
-    trials = labelled_input(page, "trials")
-    trials.fill("2")
-    trials.press("Tab")
-    workers = labelled_input(page, "workers")  # the two trials at once, in two processes
-    workers.fill("2")
-    workers.press("Tab")
+    form = handle.console.tune
+    set_value(labelled_input(page, "recordings"), form.txt_recordings, "b1")
+    set_value(labelled_input(page, "fields"), form.txt_space, "a1")
+    set_value(labelled_input(page, "trials"), form.num_trials, 2)
+    # the two trials at once, in two processes
+    set_value(labelled_input(page, "workers"), form.num_workers, 2)
     page.get_by_role("button", name="Start", exact=True).click()
     rows = page.locator("tr.tune-trial")
     assert wait_for(lambda: rows.count() == 2, timeout=120), "the trials must be listed"

@@ -36,7 +36,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print("otelo run: --sweep needs --source virtual:IMAGE", file=sys.stderr)
         return 2
     preset = args.preset if args.preset != "auto" else Params.rate_preset(args.fps)
-    params = _params_file(args) or Params.preset(preset)
+    params = _with_sets(args, _params_file(args) or Params.preset(preset))
     if params is _BAD:
         return 2
     try:
@@ -55,7 +55,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(
         f"scenario {args.scenario}: {report['frames']} frames, {report['duration_s']:.1f} s "
         f"simulated at {args.fps:g} fps (speed scale {args.speed_scale:g}, seed {args.seed}, "
-        f"parameters {args.params or 'preset ' + preset}): {report['pairs_per_s']:.0f} "
+        f"parameters {_described(args, preset)}): {report['pairs_per_s']:.0f} "
         f"pairs/s, {_count(report['reorientations'], 'reorientation')}"
     )
     print(format_table(report))
@@ -119,10 +119,11 @@ def _cmd_run_seeds(args: argparse.Namespace, params: Any, preset: str, faults: A
     print(
         f"scenario {args.scenario}, {len(seeds)} seeds, {args.duration:g} s simulated at "
         f"{args.fps:g} fps each (speed scale {args.speed_scale:g}, parameters "
-        f"{args.params or 'preset ' + preset}):"
+        f"{_described(args, preset)}):"
     )
     print(format_seeds(summary))
     if args.json:
+        summary["params"] = params.to_dict()  # every seed's, for the record
         Path(args.json).write_text(json.dumps(summary, indent=2))
         print(f"summary written to {args.json}")
     return 0
@@ -135,6 +136,32 @@ def _count(n: int, noun: str) -> str:
 
 _BAD: Any = object()
 """What :func:`_params_file` returns for a file it could not use (the error is printed)."""
+
+
+def _described(args: argparse.Namespace, preset: str) -> str:
+    """The parameters of a run in words: the file or preset, and the ``--set`` changes."""
+    base = args.params or f"preset {preset}"
+    return base + (f" with {', '.join(args.set)}" if args.set else "")
+
+
+def _with_sets(args: argparse.Namespace, params: Any) -> Any:
+    """``params`` with the ``--set NAME=VALUE`` changes, :data:`_BAD` on error (printed)."""
+    from tracker import ParamError
+
+    if params is _BAD or not args.set:
+        return params
+    changes: dict[str, str] = {}
+    for item in args.set:
+        name, eq, value = item.partition("=")
+        if not eq or not name.strip():
+            print(f"otelo run: --set: expected NAME=VALUE; got {item!r}", file=sys.stderr)
+            return _BAD
+        changes[name.strip()] = value
+    try:
+        return params.replace_text(changes)
+    except ParamError as exc:
+        print(f"otelo run: --set {exc}", file=sys.stderr)
+        return _BAD
 
 
 def _params_file(args: argparse.Namespace) -> Any:
@@ -162,6 +189,10 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
         return 2
     if params is None and args.preset != "auto":
         params = Params.preset(args.preset)
+    if args.set:
+        params = _with_sets(args, params if params is not None else Params())
+        if params is _BAD:
+            return 2
     try:
         faults = _faults(args.fault, allowed=VIRTUAL_FAULTS)
     except ValueError as exc:
@@ -456,6 +487,13 @@ def _add_run(sub: Any) -> None:
         choices=["auto", *PRESETS],
         default="auto",
         help="parameter preset; auto: paper below 5 fps, 25fps from 5 fps (tracker.params)",
+    )
+    r.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="a parameter changed from the preset or --params file, repeatable (e.g. "
+        "--set a3=0.5 --set held_pursuit=false); out of range is refused, naming the field",
     )
     r.add_argument(
         "--fault",

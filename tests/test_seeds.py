@@ -77,3 +77,36 @@ def test_the_command_refuses_what_does_not_go_with_seeds(tmp_path, capsys) -> No
     assert "--jobs must be >= 1; got 0" in capsys.readouterr().err
     assert main(["run", "--source", "virtual:nothing.avi", "--seeds", "1-2"]) == 2
     assert "--seeds runs a simulated scenario" in capsys.readouterr().err
+
+
+def test_parameters_given_as_text_take_their_fields_types() -> None:
+    p = Params.preset("identity").replace_text(
+        {"a3": "0.5", "band_rows": "15", "held_pursuit": "off", "stale_disparity": "paper"}
+    )
+    assert (p.a3, p.band_rows, p.held_pursuit, p.stale_disparity) == (0.5, 15, False, "paper")
+    assert p.reid_depth == 2.5  # the rest is the preset's
+    for changes, says in (
+        ({"a3": "1000"}, "a3: must be in [-100, 100]; got 1000.0"),
+        ({"band_rows": "2.5"}, "band_rows: must be an integer; got '2.5'"),
+        ({"held_pursuit": "maybe"}, "held_pursuit: must be true or false; got 'maybe'"),
+        ({"a3": "x"}, "a3: must be a number; got 'x'"),
+        ({"nothing": "1"}, "nothing: unknown parameter"),
+    ):
+        with pytest.raises(ValueError) as err:
+            Params().replace_text(changes)
+        assert str(err.value) == says
+
+
+def test_set_changes_a_runs_parameters_and_a_seed_summary_records_them(tmp_path, capsys) -> None:
+    one, many = tmp_path / "one.json", tmp_path / "many.json"
+    base = ["run", "--scenario", "A", "--duration", "1", "--set", "a3=0.5"]
+    assert main([*base, "--set", "held_pursuit=false", "--json", str(one)]) == 0
+    assert "parameters preset 25fps with a3=0.5, held_pursuit=false" in capsys.readouterr().out
+    params = json.loads(one.read_text())["params"]
+    assert params["a3"] == 0.5 and params["held_pursuit"] is False
+    assert main([*base, "--seeds", "1-2", "--jobs", "1", "--json", str(many)]) == 0
+    assert json.loads(many.read_text())["params"]["a3"] == 0.5
+    assert main([*base[:-1], "a3=1000"]) == 2
+    assert "otelo run: --set a3: must be in [-100, 100]; got 1000.0" in capsys.readouterr().err
+    assert main([*base[:-1], "a3"]) == 2
+    assert "--set: expected NAME=VALUE; got 'a3'" in capsys.readouterr().err

@@ -731,6 +731,25 @@ class Params:
             raise ParamError("params", f"invalid JSON: {exc}") from exc
         return cls.from_dict(data)
 
+    def replace_text(self, changes: dict[str, str]) -> Params:
+        """A validated copy with ``changes`` given as text (``otelo run --set``), each read as
+        its field's type: a number, ``true``/``false`` (also 1/0, on/off) or a choice.
+
+        Raises
+        ------
+        ParamError
+            Naming the field: unknown, not of its type, or out of its allowed range (all or
+            nothing, as :meth:`replace`).
+        """
+        infos = {f.name: f for f in self.fields_info()}
+        values: dict[str, Any] = {}
+        for name, text in changes.items():
+            info = infos.get(name)
+            if info is None:
+                raise ParamError(name, "unknown parameter")
+            values[name] = _from_text(info, text.strip())
+        return self.replace(**values)
+
     def replace(self, **changes: Any) -> Params:
         """A validated copy with ``changes`` applied (all or nothing)."""
         names = {f.name for f in dataclasses.fields(self)}
@@ -787,3 +806,26 @@ class Params:
     def fields_info(cls) -> list[FieldInfo]:
         """Metadata of every field in declaration (= group) order."""
         return [field_info(f) for f in dataclasses.fields(cls)]
+
+
+_TRUE = ("true", "1", "on", "yes")
+_FALSE = ("false", "0", "off", "no")
+
+
+def _from_text(info: FieldInfo, text: str) -> Any:
+    """``text`` as a value of field ``info``'s type (its range is checked by the class)."""
+    if info.type == "bool":
+        if text.lower() in _TRUE + _FALSE:
+            return text.lower() in _TRUE
+        raise ParamError(info.name, f"must be true or false; got {text!r}")
+    if info.type in ("float", "int"):
+        try:
+            number = float(text)
+        except ValueError:
+            raise ParamError(info.name, f"must be a number; got {text!r}") from None
+        if info.type == "int":
+            if not number.is_integer():
+                raise ParamError(info.name, f"must be an integer; got {text!r}")
+            return int(number)
+        return number
+    return text

@@ -68,7 +68,7 @@ import math
 from dataclasses import dataclass
 
 from .dynamic_list import DynamicList, Entry, relative_vergence
-from .geometry import vergence_bounds
+from .geometry import fixation_vergence, vergence_bounds
 from .params import Params
 from .types import FrameResult, HeadCommand, HeadState, Motion
 
@@ -185,7 +185,7 @@ def vergence_velocity(
     """
     if disparity is None:
         return dom_velocity
-    inc = math.atan((e_x + disparity) / f_u) - math.atan(e_x / f_u) - turned
+    inc = fixation_vergence(0.0, e_x, disparity, f_u) - turned
     return dom_velocity + saccade_increment(inc, q, dt)
 
 

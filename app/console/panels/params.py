@@ -42,7 +42,6 @@ class ParamsPanel:
         session = ui.session
         self._lock = threading.RLock()  # serialises parameter changes and their echo
         self._handles: dict[str, Any] = {}
-        self._shown: dict[str, Any] = {}  # each field's value as its controls last showed it
         self._error_text = ""
         self._last_refusal: dict[str, float] = {}
         self._box_timers: dict[str, threading.Timer] = {}
@@ -70,7 +69,8 @@ class ParamsPanel:
                 btn.on_click(lambda e, g=group: ui.call(session.reset_params, g, client=e))
                 for f in fields:
                     self._handles[f.name] = self._control(gui, f, params)
-        self._shown = {name: getattr(params, name) for name in self._handles}
+        # each field's value as its controls last showed it (:meth:`sync_params`)
+        self._shown: dict[str, Any] = {name: getattr(params, name) for name in self._handles}
 
     def _build_presets(self, gui: Any) -> None:
         self.txt_preset = gui.add_text("preset name", "my preset")

@@ -289,12 +289,13 @@ def test_speed_gate_is_the_grey_patterns_speed() -> None:
 
 def test_two_objects_keep_few_ids_in_a_minute_of_closed_loop() -> None:
     """Scenario B, 60 s at 25 fps, seed 1, preset identity (remnants, re-identification at
-    confirmation, depth within 2.5 px, the held target pursued): 3 ids per object (3 and 3),
-    2 identity switches (44.8 and 45.3 s: segments mixing both objects while they overlap in
-    the image), lock-on 99.9 / 100.0 % on one host; on another (its CPU rounds floats
-    differently, and the loop is chaotic where the objects cross) 2.5 ids a minute, 4
-    switches (45.2-45.4 s, one crossing) and 99.9 / 99.4 %. Before these rules: 3.5 ids a
-    minute and 8 switches. The issue asks for no switch: a known shortfall, not a goal."""
+    confirmation, depth within 2.5 px, the held target pursued, the position gate and the
+    still hold): 2.5 ids a minute, 2 identity switches (one crossing), 0 spurious
+    reorientations, lock-on 99.2 / 99.2 % on one host; without the last two rules there 4
+    switches and 1 spurious, and 2 switches on another host (its CPU rounds floats
+    differently, and the loop is chaotic where the objects cross). Before the identity rules:
+    3.5 ids a minute and 8 switches. The issue asks for no switch: a known shortfall, not a
+    goal."""
     from app.headless import run_scenario
 
     truth = run_scenario(
@@ -382,7 +383,11 @@ def test_the_merge_guard_keeps_the_tracked_id_off_a_merge_with_a_larger_target()
     assert merged([tracked, other], (51.0, 41.0))
     assert not merged([tracked, replace(other, npix=60)], (51.0, 41.0))  # a piece of it
     assert not merged([tracked, other], (72.0, 50.0))  # lies mostly on the tracked one
-    assert not merged([tracked, replace(other, id=-3)], (51.0, 41.0))  # not listed
+    provisional = replace(other, id=-3)  # not yet listed: the preset counts it
+    assert merged([tracked, provisional], (51.0, 41.0))
+    tr.params = tr.params.replace(merge_guard_provisional=False)
+    assert not merged([tracked, provisional], (51.0, 41.0))
+    tr.params = Params.preset("identity")
     outside = replace(other, centroid=(20.0, 38.0))  # predicted outside the segment
     assert not merged([tracked, outside], (51.0, 41.0))
 
@@ -558,3 +563,59 @@ def test_with_no_moving_pixel_the_head_pursues_the_held_target() -> None:
     assert res.command.verg_dom == pytest.approx(30.0 / Params().f_u)
     assert res.command.verg_nondom == res.command.verg_dom and res.command.tilt == 0.0
     assert second_command(Params.preset("paper")).command.kind == "hold"
+
+
+def test_a_still_pattern_is_found_in_place_hand_computed() -> None:
+    """The entry's 5 x 5 pattern (the centre of its 21 x 21 search area, cut about (40, 30))
+    is looked for in the present image's 21 x 21 window about (40, 30): the same image puts
+    it at (40, 30); the image moved 3 px right, at (43, 30) (each within the sub-pixel fit's
+    0.5 px); moved 9 px (beyond the window's
+    +-8 px of offsets) or replaced by another texture, it is not found (None)."""
+    from tracker.correspondence import extract_window, pad_for_patterns
+    from tracker.identity import found_in_place
+
+    img = _texture(7, (60, 80), 0, 255)
+
+    def window(image: np.ndarray) -> np.ndarray:
+        return extract_window(pad_for_patterns(image, 21), (40.0, 30.0), 21, 11)
+
+    search = window(img).copy()
+    # the sub-pixel parabola of match_offset moves the exact minimum by up to 0.5 px
+    assert found_in_place(search, window(img), (40, 30), 5, 0.15) == pytest.approx(
+        (40.0, 30.0), abs=0.5
+    )
+    moved = np.roll(img, 3, axis=1)
+    assert found_in_place(search, window(moved), (40, 30), 5, 0.15) == pytest.approx(
+        (43.0, 30.0), abs=0.5
+    )
+    assert found_in_place(search, window(np.roll(img, 9, axis=1)), (40, 30), 5, 0.15) is None
+    other = _texture(8, (60, 80), 0, 255)
+    assert found_in_place(search, window(other), (40, 30), 5, 0.15) is None
+
+
+def test_the_position_gate_refuses_a_far_segment_for_a_stale_entry_only() -> None:
+    """``position_gate`` 15 px (at 160 px wide), stale after 0.25 s. An entry seen at
+    (80, 60) at 1.0 s, still (no velocity), the head still: a segment at (92, 69) is 15.0 px
+    off (9-12-15 triangle) and may continue it, one at (93, 69) (15.8 px) may not when the
+    entry is stale (1.3 s), both may when it is fresh (1.2 s); with the gate off (0, the
+    defaults and the paper) every one may. The tracked entry found still at (70, 60) is
+    gated from there: (92, 69) is 23.8 px off."""
+    from dataclasses import replace
+
+    from tracker.identity import gap
+
+    assert gap((3.0, 4.0), [(0.0, 0.0), (10.0, 10.0)]) == pytest.approx(5.0)
+    assert gap((3.0, 4.0), []) == float("inf")
+    tr = Tracker(Params.preset("identity"))
+    e = replace(_entry_at(80.0, 60.0, t=1.0), rect=(70, 50, 90, 70))
+
+    def out(point, t) -> bool:
+        return tr._out_of_place(e, point, HeadState(), t, 160, 120)
+
+    assert not out((92.0, 69.0), 1.3) and out((93.0, 69.0), 1.3)
+    assert not out((93.0, 69.0), 1.2)
+    tr.state.tracked_id, tr._still_at = e.id, (70.0, 60.0)
+    assert out((92.0, 69.0), 1.3) and not out((80.0, 60.0), 1.3)
+    tr.params = Params()
+    assert tr.params.position_gate == 0.0 and Params.preset("paper").position_gate == 0.0
+    assert not out((150.0, 100.0), 1.3)

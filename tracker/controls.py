@@ -79,6 +79,7 @@ CONTROLS: dict[str, Control] = {
     "l_ac": Control("SSD/SSP acceptance L_ac", 0.01, 2.0, 0.001, log=True),
     "overlap_continuation": Control("tracked target continued by overlap"),
     "merge_guard": Control("tracked target not continued by a merge"),
+    "merge_guard_provisional": Control("merge guard counts provisional entries"),
     "overlap_association": Control("every target continued by overlap"),
     "remnant_ratio": Control(
         "remnant: share of the tracked target's recent size [ratio] (0: off)", 0.0, 1.0, 0.01
@@ -86,6 +87,11 @@ CONTROLS: dict[str, Control] = {
     "remnant_hold_s": Control("longest hold on remnants alone [s]", 0.0, 5.0, 0.1),
     "size_gate": Control("size gate of a continuation [ratio of #pix] (0: off)", 0.0, 10.0, 0.1),
     "speed_gate": Control("speed gate of eq. 5 [px/s] (0: off)", 0.0, 3000.0, 10.0),
+    "position_gate": Control(
+        "position gate of a stale or still entry [px] (0: off)", 0.0, 100.0, 0.5
+    ),
+    "position_gate_after_s": Control("an entry is stale after [s]", 0.0, 2.0, 0.04),
+    "still_hold_s": Control("longest hold of a still tracked target [s] (0: off)", 0.0, 5.0, 0.1),
     "absorb_fragments": Control("fragments of a target get no id"),
     "confirm_occurrences": Control("occurrences before a new target is listed", 1, 25, 1),
     "memory_s": Control("memory of lost targets [s] (0: none)", 0.0, 30.0, 0.1),

@@ -197,6 +197,15 @@ def uncertainty_axes(unc: Uncertainty, rise: float, cap: float) -> tuple[float, 
     return half(unc.lam1), half(unc.lam2)
 
 
+def minimum_on_border(surface: np.ndarray) -> bool:
+    """Whether the SSD/SSP minimum (the first, as :func:`match_offset`'s) lies on the border of
+    its surface: the pattern may lie beyond the search area, and the minimum is no match."""
+    s = np.asarray(surface, np.float32)
+    h, w = s.shape
+    ix, iy = cv2.minMaxLoc(s)[2]
+    return ix in (0, w - 1) or iy in (0, h - 1)
+
+
 def match_offset(surface: np.ndarray) -> tuple[float, float]:
     """Sub-pixel position of the SSD/SSP minimum relative to the search area's centre.
 

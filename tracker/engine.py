@@ -69,7 +69,9 @@ from .fovea import foveate
 from .geometry import image_centre, stabilising_homography
 from .identity import (
     forget,
+    found_in_place,
     fragments_of,
+    gap,
     listed_index,
     overlap_pairs,
     pursued_when_lost,
@@ -168,6 +170,7 @@ class Tracker:
         self._last_motion: np.ndarray | None = None
         self._reach = Reach()
         self._last_head: HeadState | None = None
+        self._still_at: tuple[float, float] | None = None
 
     def attend(self, target_id: int | None) -> None:
         """Top-down attention: track ``target_id`` regardless of eq. 11 (None releases)."""
@@ -245,7 +248,9 @@ class Tracker:
         fits = [
             b
             for b in range(len(seg))
-            if b not in small and self._same_size(old.npix, int(seg.npix[b]))
+            if b not in small
+            and self._same_size(old.npix, int(seg.npix[b]))
+            and not self._out_of_place(old, cents[b], head, t, w, h)
         ]
         b = overlap_partner(pred, [tuple(map(float, r)) for r in seg.rect], fits)
         if b is None:
@@ -255,6 +260,39 @@ class Tracker:
         ):
             return  # the segment is the tracked target merged with another one
         partner[b] = (a, float(m[a, b]))
+
+    def _tracked_still_at(self, dominant, head, t, w, h) -> tuple[float, float] | None:
+        """Where the tracked target's grey pattern is found still in the present image, within
+        ``still_hold_s`` of its last measurement (:func:`tracker.identity.found_in_place`);
+        None if it is not, or with the option off."""
+        p = self.params
+        e = self.state.find(self.state.tracked_id)
+        if p.still_hold_s <= 0.0 or e is None or t - e.t > p.still_hold_s:
+            return None
+        c = carried(e.centroid, self._rotation(e.head, head, w, h))
+        centre = (int(math.floor(c[0] + 0.5)), int(math.floor(c[1] + 0.5)))
+        padded = pad_for_patterns(dominant, p.search_size)
+        window = extract_window(padded, centre, p.search_size, p.search_size // 2 + 1)
+        return found_in_place(e.search, window, centre, p.pattern_size, p.l_ac)
+
+    def _out_of_place(self, e: Entry, point, head, t, w, h) -> bool:
+        """Whether a segment's centroid ``point`` lies over ``position_gate`` px from where a
+        stale entry ``e`` (unmeasured for over ``position_gate_after_s``) is expected: where
+        its pattern is found still in place if it is the tracked target
+        (:meth:`_tracked_still_at`), else where it was, carried by the head's rotation, or
+        where its motion takes it (:meth:`_expected_centroid`). Fresh entries are not gated
+        (:mod:`tracker.identity`)."""
+        p = self.params
+        if p.position_gate <= 0.0:
+            return False
+        if t - e.t <= p.position_gate_after_s:
+            return False
+        if e.id == self.state.tracked_id and self._still_at is not None:
+            places = [self._still_at]
+        else:
+            stayed = carried(e.centroid, self._rotation(e.head, head, w, h))
+            places = [stayed, self._expected_centroid(e, head, t, w, h)]
+        return gap(point, places) > p.position_gate
 
     def _tracked_index(self, entries: list[Entry]) -> int | None:
         """Position of the tracked target in ``entries``, None if it is not there."""
@@ -297,7 +335,8 @@ class Tracker:
         smaller entry there is taken for a piece of ``a``)."""
         gaps = {}
         for i, e in enumerate(prev_entries):
-            if i != a and (not listed(e.id) or e.npix < prev_entries[a].npix):
+            counted = listed(e.id) or self.params.merge_guard_provisional
+            if i != a and (not counted or e.npix < prev_entries[a].npix):
                 continue
             qx, qy = self._predicted_centroid(e, e.head, head, t, w, h)
             if i == a or (rect[0] <= qx <= rect[2] and rect[1] <= qy <= rect[3]):
@@ -337,9 +376,12 @@ class Tracker:
                 predicted[a] = self._predicted_box(old, head, t, w, h)
         rects = [tuple(map(float, r)) for r in seg.rect]
         free = [b for b in range(len(seg)) if b not in partner]
+        cents = [(float(c[0]), float(c[1])) for c in seg.centroid]
 
         def fits(a: int, b: int) -> bool:
             if a == tracked and b in small:
+                return False
+            if self._out_of_place(prev_entries[a], cents[b], head, t, w, h):
                 return False
             return self._same_size(prev_entries[a].npix, int(seg.npix[b]))
 
@@ -391,6 +433,7 @@ class Tracker:
             cmd = HeadCommand("stop") if force_stop else HeadCommand("hold")
             return self._bare(k, t, head, w, h, motion, clock.ms, cmd)
 
+        self._still_at = self._tracked_still_at(dominant, head, t, w, h)
         # 2-3. moving pixels, foveation, classes, superclasses
         motion_img, reduced = self._moving_pixels(dominant, head, ref)
         clock.lap("static_search")
@@ -553,6 +596,12 @@ class Tracker:
                 for b in range(len(cents)):
                     if not self._same_size(e.npix, int(seg.npix[b])):
                         gated[a, b] = np.inf
+        if p.position_gate > 0.0:
+            gated = gated.copy()
+            for a, e in enumerate(prev_entries):
+                for b in range(len(cents)):
+                    if self._out_of_place(e, cents[b], head, t, w, h):
+                        gated[a, b] = np.inf
         tracked = self._tracked_index(prev_entries)
         if small and tracked is not None:
             gated = gated.copy()
@@ -641,6 +690,8 @@ class Tracker:
         for e, tg in zip(entries, targets, strict=True):
             e.interest = tg.interest
         until = p.remnant_hold_s if remnants else None
+        if self._still_at is not None:
+            until = max(until or 0.0, p.still_hold_s)
         held = held_tracked(st, entries, p.hold_frames, remnant_until=until, t=t)
         st.entries = entries + ([held] if held is not None else [])
         st.held = 0
@@ -854,7 +905,8 @@ class Tracker:
         with ``held_pursuit`` the head pursues the tracked target at its velocity meanwhile
         (:func:`tracker.fixation.held_pursuit`)."""
         st = self.state
-        st.held += 1
+        if self._still_at is None:  # a tracked target still in place is held uncounted
+            st.held += 1
         if st.held > self.params.hold_frames or force_stop or not st.entries:
             was_tracking = st.tracked_id is not None or force_stop
             st.clear()

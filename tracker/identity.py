@@ -76,6 +76,45 @@ minute), and resuming a lost tracked target without a ballistic motion (no chang
 tracked target is rarely lost). The switches left cannot be told apart by depth: the mixed
 segments' disparities are void.
 
+**Position gate and still hold** (``position_gate`` 15 px at 160 px wide, scaled with the
+width, ``position_gate_after_s`` 0.25 s, ``still_hold_s`` 1.5 s and
+``merge_guard_provisional``, all in the ``identity`` preset; off in the defaults and
+``preset paper``). Where scenario B's objects cross (44-46 s and 52-53 s, with every seed:
+the paths do not depend on it), the tracked object stops at its sine path's turning point
+and has no moving pixel for 0.3-0.9 s; its entry is then stale, and eq. 5 paired it with a
+segment of the other object 14-68 px from where it stood (its grey pattern found in the
+entry's old search area, the SSD/SSP minimum often on the area's border; seed 1, 45.20 s:
+23.6 px, unseen 0.76 s), and the head went there: the first identity switch of 13 of the 14
+such crossings (seeds 1-12), the switch back followed. Three rules:
+
+- an entry unmeasured for over ``position_gate_after_s`` is continued (by eq. 5, by overlap
+  or by overlap association) only by a segment within ``position_gate`` of where it is
+  expected: where it was, carried by the head's rotation, or where its motion takes it
+  (:func:`gap`; the stale pairs of the same object lay 0-18 px from the nearer, one at
+  53 px);
+- the tracked target's grey pattern found still in place in the present image
+  (:func:`found_in_place`, within ``still_hold_s`` of its last measurement) holds it
+  without counting the frame, so that a stopped object is not lost and re-acquired (a
+  spurious reorientation by the truth's count), and the gate is measured from where the
+  pattern lies;
+- the merge guard counts provisional entries too: at the second crossing (52.7 s) the other
+  object was one still unconfirmed, and the merged segment went to the tracked id.
+
+Scenario B, seeds 1-12 (``otelo run --scenario B --preset identity --duration 60 --seeds
+1-12``), switches / spurious reorientations / ids per object a minute / lock-on dominant:
+3.92 / 0.42 / 2.63 / 99.0 % without these rules, 3.33 / 0.00 / 2.75 / 98.7 % with them;
+A, C and D (seeds 1-12) are unchanged. On real walkers the gate costs head motion: over
+``vtest.avi`` frames 0-399 (``otelo run --source "virtual:.../vtest.avi?scale=2" --frames
+400 --preset identity``) 10.5 reorientations a minute against 6.0, with frames holding a
+false target 4.2 % against 9.0 % and the centroid on a person 85.3 % against 85.9 % (at
+10 frames/s an entry is stale after 3 unmeasured frames, and a walker's pieces often are).
+Tried and left out: the gate applied to fresh
+entries too while the tracked pattern is found in place (B 2.42 switches, but 0.75
+spurious, and C 1.92 ids a minute and 0.83 spurious against 1.00 and 0: a walker's segments
+spread wider than 15 px about its torso's pattern), the gate alone (2.67 / 1.08: a stopped
+object was lost and re-acquired; at 20 px 3.08 / 0.83), and eq. 5's minimum required inside
+the search area (4.08 switches: the overlap continuation took the refused segment).
+
 **Memory** (``memory_s``). An entry without a partner is not deleted but kept as *lost* for
 ``memory_s`` seconds (at most :data:`MAX_LOST` of them, the most recently seen kept), with what
 identifies it: its grey pattern (the P x Q search area of eq. 4), its size (#pix), its
@@ -189,7 +228,7 @@ from dataclasses import replace
 import numpy as np
 
 from .attention import pieces_of
-from .correspondence import Rect, ssd_ssp_surface
+from .correspondence import Rect, match_offset, minimum_on_border, ssd_ssp_surface
 from .dynamic_list import MAX_LOST, Entry, Measured, listed, remember
 from .types import Target
 
@@ -207,6 +246,8 @@ __all__ = [
     "target_index",
     "listed_index",
     "too_fast",
+    "gap",
+    "found_in_place",
     "pursued_when_lost",
 ]
 
@@ -472,6 +513,44 @@ def fragments_of(
         if best is not None:
             out[b] = best
     return out
+
+
+def gap(point: tuple[float, float], places: Sequence[tuple[float, float]]) -> float:
+    """Distance (px) from a segment's centroid ``point`` to the nearest of the ``places``
+    where an entry is expected (``position_gate``): +inf when there is none."""
+    return min((math.hypot(point[0] - q[0], point[1] - q[1]) for q in places), default=math.inf)
+
+
+def found_in_place(
+    search: np.ndarray, window: np.ndarray, centre: tuple[int, int], pattern_size: int, l_ac: float
+) -> tuple[float, float] | None:
+    """Where the grey pattern of an entry lies in the present image, if it is still there
+    (``still_hold_s``); None if it is not.
+
+    Parameters
+    ----------
+    search : (P, P) array
+        The entry's search area R_1, about its centroid in the image it was last seen in: its
+        central ``pattern_size`` square is the entry's own pattern (section 2.3).
+    window : (P, P) array
+        The present image about ``centre``, the pixel where the entry would lie had it not
+        moved (its centroid carried by the head's rotation).
+    l_ac : float
+        Eq. 5's acceptance threshold on SSD/SSP.
+
+    Returns
+    -------
+    (x, y) or None
+        The SSD/SSP minimum's place in the present image, when it is at most ``l_ac`` and
+        inside the window (a minimum on its border may lie beyond: no match).
+    """
+    q, r = search.shape[0] // 2, pattern_size // 2
+    pattern = search[q - r : q + r + 1, q - r : q + r + 1]
+    surface = ssd_ssp_surface(pattern, window)
+    if float(surface.min()) > l_ac or minimum_on_border(surface):
+        return None
+    off = match_offset(surface)
+    return (centre[0] + off[0], centre[1] + off[1])
 
 
 def too_fast(velocity: tuple[float, float], speed_gate: float) -> bool:

@@ -77,6 +77,9 @@ PRESETS: dict[str, dict[str, Any]] = {
         "reid_depth": 2.5,
         "reid_on_confirm": True,
         "remnant_ratio": 0.25,
+        "position_gate": 15.0,
+        "still_hold_s": 1.5,
+        "merge_guard_provisional": True,
     },
 }
 """Named parameter sets, as changes from the defaults.
@@ -96,11 +99,11 @@ a4 = 0.05 per frame a tracked target lost 1.25 of interest a second at 25 frames
 the paper), and the head left every walker of ``vtest.avi`` for a new one after 2-4 s.
 ``identity``: ``25fps`` with the identity rules of :mod:`tracker.identity` (association by
 overlap, the merge guard, fragments within 10 px, a 15 s memory of lost targets,
-re-identification by depth and at confirmation, remnants): one
-object keeps its id where it is lost and found again; not the default yet (over
+re-identification by depth and at confirmation, remnants, the position gate and the still
+hold): one object keeps its id where it is lost and found again; not the default yet (over
 ``vtest.avi`` it reorients 6.0 times a minute against the defaults' 3.0, and scenario B seed
-1 still has 2-4 identity switches, by host, at 2.5-3.0 ids a minute; 3.9 over seeds 1-12; see
-that module for what it measured).
+1 still has 2 identity switches at 2.5 ids a minute; 3.3 over seeds 1-12; see that module
+for what it measured).
 """
 
 
@@ -327,6 +330,14 @@ class Params:
         None,
         "A segment over the tracked target's predicted box continues it when eq. 5 finds none",
     )
+    merge_guard_provisional: bool = param(
+        False,
+        "correspondence",
+        "",
+        None,
+        None,
+        "The merge guard counts provisional (unconfirmed) entries too (tracker.identity)",
+    )
     merge_guard: bool = param(
         False,
         "correspondence",
@@ -370,6 +381,32 @@ class Params:
         0.0,
         100.0,
         "Largest ratio of #pix between a target and the segment continuing it (0: off, the paper)",
+    )
+    position_gate: float = param(
+        0.0,
+        "correspondence",
+        "px",
+        0.0,
+        1000.0,
+        "Farthest a segment may lie from where a stale or still entry is expected for it to "
+        "continue that entry (0: off, the paper; tracker.identity)",
+    )
+    position_gate_after_s: float = param(
+        0.25,
+        "correspondence",
+        "s",
+        0.0,
+        60.0,
+        "An entry unmeasured for longer than this is stale: position_gate applies to it",
+    )
+    still_hold_s: float = param(
+        0.0,
+        "correspondence",
+        "s",
+        0.0,
+        60.0,
+        "Longest the tracked target is held uncounted while its grey pattern is found still in "
+        "place (0: off, the paper; tracker.identity)",
     )
     speed_gate: float = param(
         150.0,
@@ -791,6 +828,7 @@ class Params:
             fragment_gap=self.fragment_gap * s,
             reid_radius=self.reid_radius * s,
             speed_gate=self.speed_gate * s,
+            position_gate=self.position_gate * s,
             reid_speed=self.reid_speed * s,
             reid_disparity=self.reid_disparity * s,
             reid_depth=self.reid_depth * s,

@@ -1143,3 +1143,40 @@ def test_in_window_edges():
     assert cols == list(range(65, 95))  # exactly 30 pixel columns
     rows = [y for y in range(120) if in_window((79.5, float(y)), 160, 120, 30)]
     assert rows == list(range(45, 75))
+
+
+def test_largest_keeps_the_targets_with_most_pixels_hand_computed():
+    """Four targets of 5, 9, 9 and 1 px: the two largest are targets 1 and 2 (the ties kept
+    in order); classes 0 and 3, and a class of no target (-1), map to -1."""
+    from tracker.superclasses import Segments
+
+    seg = Segments(
+        centroid=np.array([[1.0, 1.0], [2.0, 2.0], [3.0, 3.0], [4.0, 4.0]]),
+        npix=np.array([5, 9, 9, 1]),
+        density=np.array([0.1, 0.2, 0.3, 0.4]),
+        rect=np.arange(16).reshape(4, 4),
+        of_class=np.array([0, 1, 2, 3, 1, -1]),
+    )
+    two = seg.largest(2)
+    assert two.npix.tolist() == [9, 9] and two.centroid[:, 0].tolist() == [2.0, 3.0]
+    assert two.density.tolist() == [0.2, 0.3] and two.rect[:, 0].tolist() == [4, 8]
+    assert two.of_class.tolist() == [-1, 0, 1, -1, 0, -1]
+    assert seg.largest(4) is seg
+
+
+def test_a_frame_keeps_at_most_max_targets_the_largest():
+    """100 blobs 6 px apart in the fovea (one of 3 x 3 px, the rest single pixels; L_d 1 px):
+    the frame keeps MAX_TARGETS (64) targets, the 9-pixel one among them."""
+    from tracker import Params, Tracker
+    from tracker.engine import MAX_TARGETS
+
+    motion = np.zeros((120, 160), np.uint8)
+    ys, xs = np.mgrid[32:88:6, 42:118:6]
+    pts = list(zip(ys.ravel(), xs.ravel(), strict=True))[:100]
+    for y, x in pts:
+        motion[y, x] = 1
+    y0, x0 = pts[50]
+    motion[y0 - 1 : y0 + 2, x0 - 1 : x0 + 2] = 1
+    _, _, seg = Tracker(Params(l_d=1.0, object_gap=0.0))._segment(motion)
+    assert MAX_TARGETS == 64 and len(seg) == 64
+    assert int(seg.npix.max()) == 9

@@ -107,6 +107,13 @@ def _homography(
     return hom
 
 
+MAX_TARGETS = 64
+"""Most targets (superclasses) a frame keeps, the largest by #pix. Eq. 5 compares every
+present target with every entry of the list, so its cost grows as their product: with
+``l_d`` 0.5 px a frame of scenario A gave 580 one-pixel targets and took 10 s (a request
+fuzzer found it). The scenarios and ``vtest.avi`` give at most a few dozen; the rest of such
+a frame is noise."""
+
 _EMPTY_XY = np.zeros((0, 2))
 _EMPTY_I = np.zeros(0, np.int32)
 
@@ -566,7 +573,8 @@ class Tracker:
         )
         cls = classes(elements, p.l_d)
         seg = superclasses(cls, p.l_d, factor=p.superclass_factor, ratio=p.density_ratio)
-        return elements, cls, group_objects(seg, p.object_gap, centroid=p.object_centroid)
+        objects = group_objects(seg, p.object_gap, centroid=p.object_centroid)
+        return elements, cls, objects.largest(MAX_TARGETS)
 
     def _correspond(self, dominant, seg, cents, head, t, w, h, small):
         """The present targets' search areas and their partners among the list's entries

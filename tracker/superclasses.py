@@ -48,6 +48,23 @@ class Segments:
     def __len__(self) -> int:
         return int(self.npix.shape[0])
 
+    def largest(self, n: int) -> Segments:
+        """The ``n`` targets with the most #pix, in their order (ties: the first), the other
+        classes mapped to -1 (no target); ``self`` if it has ``n`` or fewer."""
+        if len(self) <= n:
+            return self
+        keep = np.sort(np.argsort(-self.npix, kind="stable")[:n])
+        new = np.full(len(self), -1, np.int64)
+        new[keep] = np.arange(keep.shape[0])
+        mapped = np.where(self.of_class >= 0, new[np.maximum(self.of_class, 0)], -1)
+        return Segments(
+            centroid=self.centroid[keep],
+            npix=self.npix[keep],
+            density=self.density[keep],
+            rect=self.rect[keep],
+            of_class=mapped,
+        )
+
 
 def merge_criterion(
     ci: tuple[float, float],

@@ -71,7 +71,12 @@ def test_a_clicked_target_keeps_the_attention_for_30_s(console) -> None:
             assert wait_for(lambda: shown_frame(page, "dominant") is not None, timeout=60)
             close_notifications(page)
             api.post("/api/control/pause")
+            # back to the first frame: the page took a host-dependent time to load, and the
+            # request must start where the docstring says (it failed on one CI host from a
+            # later frame, whose first target was lost and not found again)
+            api.post("/api/control/reset")
             res = _step_to(api, ATTEND_AT_S)
+            assert res["t"] <= ATTEND_AT_S + 1.0, res["t"]
             frame = res["frame"]
             assert wait_for(lambda: shown_frame(page, "dominant") == frame % 65536, timeout=5)
             target = res["targets"][0]

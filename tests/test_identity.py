@@ -290,12 +290,12 @@ def test_speed_gate_is_the_grey_patterns_speed() -> None:
 def test_two_objects_keep_few_ids_in_a_minute_of_closed_loop() -> None:
     """Scenario B, 60 s at 25 fps, seed 1, preset identity (remnants, re-identification at
     confirmation, depth within 2.5 px, the held target pursued, the position gate and the
-    still hold): 2.5 ids a minute, 2 identity switches (one crossing), 0 spurious
-    reorientations, lock-on 99.2 / 99.2 % on one host; without the last two rules there 4
-    switches and 1 spurious, and 2 switches on another host (its CPU rounds floats
-    differently, and the loop is chaotic where the objects cross). Before the identity rules:
-    3.5 ids a minute and 8 switches. The issue asks for no switch: a known shortfall, not a
-    goal."""
+    still hold): 2.5 ids a minute, no identity switch, 0 spurious reorientations, lock-on
+    99.3 / 99.3 % on one host; without the last two rules there 4 switches and 1 spurious,
+    and 2 switches on another host (its CPU rounds floats differently, and the loop is
+    chaotic where the objects cross: over seeds 1-12 the rules leave 1.92 switches a run, so
+    the bound here leaves room for another CPU). Before the identity rules: 3.5 ids a minute
+    and 8 switches."""
     from app.headless import run_scenario
 
     truth = run_scenario(
@@ -303,7 +303,7 @@ def test_two_objects_keep_few_ids_in_a_minute_of_closed_loop() -> None:
     )["truth"]
     per = truth["ids_per_object"]
     assert sum(per.values()) / len(per) <= 3.0, per  # in the run's minute (its last frame 59.96 s)
-    assert truth["identity_switches"] <= 4
+    assert truth["identity_switches"] <= 2
     assert truth["spurious_reorientations"] <= 1
     assert truth["lock_on_dominant"] >= 0.95 and truth["lock_on_nondominant"] >= 0.95
 
@@ -619,3 +619,29 @@ def test_the_position_gate_refuses_a_far_segment_for_a_stale_entry_only() -> Non
     tr.params = Params()
     assert tr.params.position_gate == 0.0 and Params.preset("paper").position_gate == 0.0
     assert not out((150.0, 100.0), 1.3)
+
+
+def test_a_stale_entry_is_refused_a_segment_its_pattern_is_not_found_for() -> None:
+    """``position_gate`` on: an entry stale at 1.3 s (seen at 1.0 s at (80, 60)) is refused a
+    segment 5 px off whose SSD/SSP minimum lies on the search area's border (the pattern may
+    lie beyond it) and one 20 px off (out of place), not one 5 px off with an inside
+    minimum; fresh (at 1.2 s) none is refused; with the gate off (the defaults) none is."""
+    from dataclasses import replace
+
+    tr = Tracker(Params.preset("identity"))
+    e = replace(_entry_at(80.0, 60.0, t=1.0), rect=(70, 50, 90, 70))
+    inside = np.ones((17, 17), np.float32)
+    inside[8, 9] = 0.01
+    border = np.ones((17, 17), np.float32)
+    border[8, 16] = 0.01
+    cents = [(85.0, 60.0), (85.0, 60.0), (100.0, 60.0)]
+    surfaces = {(0, 0): inside, (0, 1): border, (0, 2): inside}
+
+    def refused(t, params=None) -> frozenset:
+        if params is not None:
+            tr.params = params
+        return tr._stale_refusals([e], cents, surfaces, HeadState(), t, 160, 120)
+
+    assert refused(1.3) == {(0, 1), (0, 2)}
+    assert refused(1.2) == frozenset()
+    assert refused(1.3, Params()) == frozenset()

@@ -36,6 +36,7 @@ from .classes import classes
 from .correspondence import (
     carried,
     extract_window,
+    minimum_on_border,
     overlap_partner,
     pad_for_patterns,
     predicted_rect,
@@ -241,12 +242,15 @@ class Tracker:
             self._cmd_vel = (0.0, 0.0, 0.0)
         return res
 
-    def _continue_tracked(self, prev_entries, partner, m, seg, cents, head, t, w, h, small) -> None:
+    def _continue_tracked(
+        self, prev_entries, partner, m, seg, cents, head, t, w, h, small, refused
+    ) -> None:
         """Give the tracked target, if eq. 5 left it without a partner, the segment over its
         predicted box (:func:`tracker.correspondence.overlap_partner`), even one eq. 5 gave
         to another entry: over the tracked target's place that entry is a piece of it; with
         ``merge_guard``, not a segment it merged into with another target
-        (:meth:`_merged`, :mod:`tracker.identity`)."""
+        (:meth:`_merged`, :mod:`tracker.identity`), nor one of the ``refused`` pairs
+        (:meth:`_stale_refusals`)."""
         a = self._tracked_index(prev_entries)
         if a is None or any(pa == a for pa, _ in partner.values()):
             return
@@ -257,7 +261,7 @@ class Tracker:
             for b in range(len(seg))
             if b not in small
             and self._same_size(old.npix, int(seg.npix[b]))
-            and not self._out_of_place(old, cents[b], head, t, w, h)
+            and (a, b) not in refused
         ]
         b = overlap_partner(pred, [tuple(map(float, r)) for r in seg.rect], fits)
         if b is None:
@@ -281,6 +285,24 @@ class Tracker:
         padded = pad_for_patterns(dominant, p.search_size)
         window = extract_window(padded, centre, p.search_size, p.search_size // 2 + 1)
         return found_in_place(e.search, window, centre, p.pattern_size, p.l_ac)
+
+    def _stale_refusals(self, entries, cents, surfaces, head, t, w, h) -> frozenset:
+        """The pairs ``(entry, segment)`` that may not continue a stale entry (unmeasured for
+        over ``position_gate_after_s``), by eq. 5 or by overlap: the segment lies out of
+        place (:meth:`_out_of_place`), or eq. 5 does not find its pattern inside the entry's
+        search area (the SSD/SSP minimum on the area's border: the pattern may lie beyond,
+        :func:`tracker.correspondence.minimum_on_border`). Empty with ``position_gate`` 0."""
+        p = self.params
+        if p.position_gate <= 0.0:
+            return frozenset()
+        out = set()
+        for a, e in enumerate(entries):
+            if t - e.t <= p.position_gate_after_s:
+                continue
+            for b, c in enumerate(cents):
+                if minimum_on_border(surfaces[(a, b)]) or self._out_of_place(e, c, head, t, w, h):
+                    out.add((a, b))
+        return frozenset(out)
 
     def _out_of_place(self, e: Entry, point, head, t, w, h) -> bool:
         """Whether a segment's centroid ``point`` lies over ``position_gate`` px from where a
@@ -371,7 +393,9 @@ class Tracker:
         vx, vy = e.slip_velocity()
         return (px + vx * (t - e.t), py + vy * (t - e.t))
 
-    def _associate_by_overlap(self, prev_entries, partner, m, seg, head, t, w, h, small) -> None:
+    def _associate_by_overlap(
+        self, prev_entries, partner, m, seg, head, t, w, h, small, refused
+    ) -> None:
         """Continue every entry that eq. 5 left without a partner by the free segment over
         its predicted box (:func:`tracker.identity.overlap_pairs`); not the tracked one by a
         segment of ``small``."""
@@ -383,12 +407,9 @@ class Tracker:
                 predicted[a] = self._predicted_box(old, head, t, w, h)
         rects = [tuple(map(float, r)) for r in seg.rect]
         free = [b for b in range(len(seg)) if b not in partner]
-        cents = [(float(c[0]), float(c[1])) for c in seg.centroid]
 
         def fits(a: int, b: int) -> bool:
-            if a == tracked and b in small:
-                return False
-            if self._out_of_place(prev_entries[a], cents[b], head, t, w, h):
+            if (a == tracked and b in small) or (a, b) in refused:
                 return False
             return self._same_size(prev_entries[a].npix, int(seg.npix[b]))
 
@@ -604,12 +625,11 @@ class Tracker:
                 for b in range(len(cents)):
                     if not self._same_size(e.npix, int(seg.npix[b])):
                         gated[a, b] = np.inf
-        if p.position_gate > 0.0:
+        refused = self._stale_refusals(prev_entries, cents, surfaces, head, t, w, h)
+        if refused:
             gated = gated.copy()
-            for a, e in enumerate(prev_entries):
-                for b in range(len(cents)):
-                    if self._out_of_place(e, cents[b], head, t, w, h):
-                        gated[a, b] = np.inf
+            for a, b in refused:
+                gated[a, b] = np.inf
         tracked = self._tracked_index(prev_entries)
         if small and tracked is not None:
             gated = gated.copy()
@@ -622,9 +642,11 @@ class Tracker:
         matches = greedy_correspond(gated, p.l_ac)
         partner: dict[int, tuple[int, float]] = {b: (a, v) for a, b, v in matches}
         if p.overlap_continuation:
-            self._continue_tracked(prev_entries, partner, m, seg, cents, head, t, w, h, small)
+            self._continue_tracked(
+                prev_entries, partner, m, seg, cents, head, t, w, h, small, refused
+            )
         if p.overlap_association:
-            self._associate_by_overlap(prev_entries, partner, m, seg, head, t, w, h, small)
+            self._associate_by_overlap(prev_entries, partner, m, seg, head, t, w, h, small, refused)
         return searches, partner, surfaces, r2, velocities
 
     def _speed_gated(self, m, prev_entries, cents, surfaces, head, t, w, h):

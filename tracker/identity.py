@@ -91,7 +91,9 @@ such crossings (seeds 1-12), the switch back followed. Three rules:
   or by overlap association) only by a segment within ``position_gate`` of where it is
   expected: where it was, carried by the head's rotation, or where its motion takes it
   (:func:`gap`; the stale pairs of the same object lay 0-18 px from the nearer, one at
-  53 px);
+  53 px), and whose pattern eq. 5 finds inside the entry's search area (an SSD/SSP minimum
+  on the area's border may lie beyond it: the first switches left by the gate, 0.8-1.0 s
+  after the object stopped, as the objects neared in the image, had theirs there);
 - the tracked target's grey pattern found still in place in the present image
   (:func:`found_in_place`, within ``still_hold_s`` of its last measurement) holds it
   without counting the frame, so that a stopped object is not lost and re-acquired (a
@@ -102,18 +104,23 @@ such crossings (seeds 1-12), the switch back followed. Three rules:
 
 Scenario B, seeds 1-12 (``otelo run --scenario B --preset identity --duration 60 --seeds
 1-12``), switches / spurious reorientations / ids per object a minute / lock-on dominant:
-3.92 / 0.42 / 2.63 / 99.0 % without these rules, 3.33 / 0.00 / 2.75 / 98.7 % with them;
-A, C and D (seeds 1-12) are unchanged. On real walkers the gate costs head motion: over
-``vtest.avi`` frames 0-399 (``otelo run --source "virtual:.../vtest.avi?scale=2" --frames
-400 --preset identity``) 10.5 reorientations a minute against 6.0, with frames holding a
-false target 4.2 % against 9.0 % and the centroid on a person 85.3 % against 85.9 % (at
-10 frames/s an entry is stale after 3 unmeasured frames, and a walker's pieces often are).
-Tried and left out: the gate applied to fresh
+3.92 / 0.42 / 2.63 / 99.0 % without these rules, 3.33 / 0.00 / 2.75 / 98.7 % with them but
+the border test, 1.92 / 0.00 / 2.50 / 99.0 % with it (seed 1: no switch, 2.5 ids a minute,
+99.3 / 99.3 %, against 4 switches and 1 spurious reorientation); C and D (seeds 1-12) are
+unchanged, A has 1.17 ids a minute and 0.17 spurious reorientations against 1.00 and 0 (one
+seed of twelve re-acquired its object once). On real walkers the gate costs head motion
+and tracked frames: over ``vtest.avi`` frames 0-399 (``otelo run --source
+"virtual:.../vtest.avi?scale=2" --frames 400 --preset identity``) 10.5 reorientations a
+minute against 6.0, the centroid on a person in 88.9 % of the tracked frames against 85.9 %,
+frames holding a false target 2.9 % against 9.0 %, tracked in 72.5 % of the frames with
+people against 79.8 % (at 10 frames/s an entry is stale after 3 unmeasured frames, and a
+walker's pieces often are). Tried and left out: the gate applied to fresh
 entries too while the tracked pattern is found in place (B 2.42 switches, but 0.75
 spurious, and C 1.92 ids a minute and 0.83 spurious against 1.00 and 0: a walker's segments
 spread wider than 15 px about its torso's pattern), the gate alone (2.67 / 1.08: a stopped
 object was lost and re-acquired; at 20 px 3.08 / 0.83), and eq. 5's minimum required inside
-the search area (4.08 switches: the overlap continuation took the refused segment).
+the search area for every entry, without the gate (4.08 switches: the overlap continuation
+took the refused segment).
 
 **Memory** (``memory_s``). An entry without a partner is not deleted but kept as *lost* for
 ``memory_s`` seconds (at most :data:`MAX_LOST` of them, the most recently seen kept), with what

@@ -102,8 +102,8 @@ overlap, the merge guard, fragments within 10 px, a 15 s memory of lost targets,
 re-identification by depth and at confirmation, remnants, the position gate and the still
 hold): one object keeps its id where it is lost and found again; not the default yet (over
 ``vtest.avi`` it reorients 6.0 times a minute against the defaults' 3.0, and scenario B seed
-1 still has 2 identity switches at 2.5 ids a minute; 3.3 over seeds 1-12; see that module
-for what it measured).
+1 has no identity switch at 2.5 ids a minute here, but 1.9 a run over seeds 1-12; see that
+module for what it measured).
 """
 
 
@@ -388,8 +388,9 @@ class Params:
         "px",
         0.0,
         1000.0,
-        "Farthest a segment may lie from where a stale or still entry is expected for it to "
-        "continue that entry (0: off, the paper; tracker.identity)",
+        "Farthest a segment may lie from where a stale entry is expected for it to continue "
+        "that entry, which also needs eq. 5's minimum inside its search area (0: off, the "
+        "paper; tracker.identity)",
     )
     position_gate_after_s: float = param(
         0.25,

@@ -120,7 +120,11 @@ spurious, and C 1.92 ids a minute and 0.83 spurious against 1.00 and 0: a walker
 spread wider than 15 px about its torso's pattern), the gate alone (2.67 / 1.08: a stopped
 object was lost and re-acquired; at 20 px 3.08 / 0.83), and eq. 5's minimum required inside
 the search area for every entry, without the gate (4.08 switches: the overlap continuation
-took the refused segment).
+took the refused segment), a gate of 10 px instead of 15 from where a still target's pattern
+is found (1.17 switches, 0.17 spurious, 2.46 ids a minute over seeds 1-12, but seed 1 then
+has a switch at 34.8 s, a pair 0.24 s old; a difference within the seeds' spread of 0-6
+switches a run, for a second gate), and ``position_gate_after_s`` 0.12 s (B 1.58-2.17
+switches but 0.58-0.92 spurious; C 1.50-1.75 ids a minute against 1.00).
 
 **Memory** (``memory_s``). An entry without a partner is not deleted but kept as *lost* for
 ``memory_s`` seconds (at most :data:`MAX_LOST` of them, the most recently seen kept), with what

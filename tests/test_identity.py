@@ -290,12 +290,12 @@ def test_speed_gate_is_the_grey_patterns_speed() -> None:
 def test_two_objects_keep_few_ids_in_a_minute_of_closed_loop() -> None:
     """Scenario B, 60 s at 25 fps, seed 1, preset identity (remnants, re-identification at
     confirmation, depth within 2.5 px, the held target pursued, the position gate and the
-    still hold): 2.5 ids a minute, no identity switch, 0 spurious reorientations, lock-on
-    99.3 / 99.3 % on one host; without the last two rules there 4 switches and 1 spurious,
-    and 2 switches on another host (its CPU rounds floats differently, and the loop is
-    chaotic where the objects cross: over seeds 1-12 the rules leave 1.92 switches a run, so
-    the bound here leaves room for another CPU). Before the identity rules: 3.5 ids a minute
-    and 8 switches."""
+    still hold): 3.0 ids a minute, 1 identity switch (34.8 s), 0 spurious reorientations,
+    lock-on 99.7 / 99.7 % on one host; without the last two rules there 4 switches and 1
+    spurious, and 2 switches on another host (its CPU rounds floats differently, and the loop
+    is chaotic where the objects cross: over seeds 1-12 the rules leave 1.17 switches a run,
+    so the bound here leaves room for another CPU). Before the identity rules: 3.5 ids a
+    minute and 8 switches. The issue asks for no switch: a known shortfall, not a goal."""
     from app.headless import run_scenario
 
     truth = run_scenario(
@@ -599,7 +599,8 @@ def test_the_position_gate_refuses_a_far_segment_for_a_stale_entry_only() -> Non
     off (9-12-15 triangle) and may continue it, one at (93, 69) (15.8 px) may not when the
     entry is stale (1.3 s), both may when it is fresh (1.2 s); with the gate off (0, the
     defaults and the paper) every one may. The tracked entry found still at (70, 60) is
-    gated from there: (92, 69) is 23.8 px off."""
+    gated from there, by ``still_gate`` (10 px in the preset): (92, 69) is 23.8 px off and
+    (81, 60) 11 px, (79, 60) 9 px is not."""
     from dataclasses import replace
 
     from tracker.identity import gap
@@ -615,7 +616,7 @@ def test_the_position_gate_refuses_a_far_segment_for_a_stale_entry_only() -> Non
     assert not out((92.0, 69.0), 1.3) and out((93.0, 69.0), 1.3)
     assert not out((93.0, 69.0), 1.2)
     tr.state.tracked_id, tr._still_at = e.id, (70.0, 60.0)
-    assert out((92.0, 69.0), 1.3) and not out((80.0, 60.0), 1.3)
+    assert out((92.0, 69.0), 1.3) and out((81.0, 60.0), 1.3) and not out((79.0, 60.0), 1.3)
     tr.params = Params()
     assert tr.params.position_gate == 0.0 and Params.preset("paper").position_gate == 0.0
     assert not out((150.0, 100.0), 1.3)

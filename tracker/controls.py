@@ -90,6 +90,9 @@ CONTROLS: dict[str, Control] = {
     "position_gate": Control(
         "position gate of a stale or still entry [px] (0: off)", 0.0, 100.0, 0.5
     ),
+    "still_gate": Control(
+        "position gate from a still target's place [px] (0: position gate)", 0.0, 100.0, 0.5
+    ),
     "position_gate_after_s": Control("an entry is stale after [s]", 0.0, 2.0, 0.04),
     "still_hold_s": Control("longest hold of a still tracked target [s] (0: off)", 0.0, 5.0, 0.1),
     "absorb_fragments": Control("fragments of a target get no id"),

@@ -308,19 +308,18 @@ class Tracker:
         """Whether a segment's centroid ``point`` lies over ``position_gate`` px from where a
         stale entry ``e`` (unmeasured for over ``position_gate_after_s``) is expected: where
         its pattern is found still in place if it is the tracked target
-        (:meth:`_tracked_still_at`), else where it was, carried by the head's rotation, or
-        where its motion takes it (:meth:`_expected_centroid`). Fresh entries are not gated
-        (:mod:`tracker.identity`)."""
+        (:meth:`_tracked_still_at`; ``still_gate`` px from there, a measured place), else
+        where it was, carried by the head's rotation, or where its motion takes it
+        (:meth:`_expected_centroid`). Fresh entries are not gated (:mod:`tracker.identity`)."""
         p = self.params
         if p.position_gate <= 0.0:
             return False
         if t - e.t <= p.position_gate_after_s:
             return False
         if e.id == self.state.tracked_id and self._still_at is not None:
-            places = [self._still_at]
-        else:
-            stayed = carried(e.centroid, self._rotation(e.head, head, w, h))
-            places = [stayed, self._expected_centroid(e, head, t, w, h)]
+            return gap(point, [self._still_at]) > (p.still_gate or p.position_gate)
+        stayed = carried(e.centroid, self._rotation(e.head, head, w, h))
+        places = [stayed, self._expected_centroid(e, head, t, w, h)]
         return gap(point, places) > p.position_gate
 
     def _tracked_index(self, entries: list[Entry]) -> int | None:

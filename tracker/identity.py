@@ -98,15 +98,18 @@ such crossings (seeds 1-12), the switch back followed. Three rules:
   (:func:`found_in_place`, within ``still_hold_s`` of its last measurement) holds it
   without counting the frame, so that a stopped object is not lost and re-acquired (a
   spurious reorientation by the truth's count), and the gate is measured from where the
-  pattern lies;
+  pattern lies, a measured place, with ``still_gate`` (10 px in the preset);
 - the merge guard counts provisional entries too: at the second crossing (52.7 s) the other
   object was one still unconfirmed, and the merged segment went to the tracked id.
 
 Scenario B, seeds 1-12 (``otelo run --scenario B --preset identity --duration 60 --seeds
 1-12``), switches / spurious reorientations / ids per object a minute / lock-on dominant:
 3.92 / 0.42 / 2.63 / 99.0 % without these rules, 3.33 / 0.00 / 2.75 / 98.7 % with them but
-the border test, 1.92 / 0.00 / 2.50 / 99.0 % with it (seed 1: no switch, 2.5 ids a minute,
-99.3 / 99.3 %, against 4 switches and 1 spurious reorientation); C and D (seeds 1-12) are
+the border test and ``still_gate``, 1.92 / 0.00 / 2.50 / 99.0 % with the border test, 1.17 /
+0.17 / 2.46 / 98.9 % with both (seeds 13-24: 3.08 / 0.08 / 3.13 / 98.3 % without
+``still_gate``, 2.58 / 0.00 / 3.04 / 98.6 % with it). Seed 1 has no switch without
+``still_gate`` and one with it (34.8 s, a pair 0.24 s old, not yet stale); it is kept for the
+mean over 24 seeds (2.50 -> 1.88 switches a run), not for one seed. C and D (seeds 1-12) are
 unchanged, A has 1.17 ids a minute and 0.17 spurious reorientations against 1.00 and 0 (one
 seed of twelve re-acquired its object once). On real walkers the gate costs head motion
 and tracked frames: over ``vtest.avi`` frames 0-399 (``otelo run --source
@@ -120,10 +123,7 @@ spurious, and C 1.92 ids a minute and 0.83 spurious against 1.00 and 0: a walker
 spread wider than 15 px about its torso's pattern), the gate alone (2.67 / 1.08: a stopped
 object was lost and re-acquired; at 20 px 3.08 / 0.83), and eq. 5's minimum required inside
 the search area for every entry, without the gate (4.08 switches: the overlap continuation
-took the refused segment), a gate of 10 px instead of 15 from where a still target's pattern
-is found (1.17 switches, 0.17 spurious, 2.46 ids a minute over seeds 1-12, but seed 1 then
-has a switch at 34.8 s, a pair 0.24 s old; a difference within the seeds' spread of 0-6
-switches a run, for a second gate), and ``position_gate_after_s`` 0.12 s (B 1.58-2.17
+took the refused segment), and ``position_gate_after_s`` 0.12 s (B 1.58-2.17
 switches but 0.58-0.92 spurious; C 1.50-1.75 ids a minute against 1.00).
 
 **Memory** (``memory_s``). An entry without a partner is not deleted but kept as *lost* for

@@ -78,6 +78,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "reid_on_confirm": True,
         "remnant_ratio": 0.25,
         "position_gate": 15.0,
+        "still_gate": 10.0,
         "still_hold_s": 1.5,
         "merge_guard_provisional": True,
     },
@@ -102,7 +103,7 @@ overlap, the merge guard, fragments within 10 px, a 15 s memory of lost targets,
 re-identification by depth and at confirmation, remnants, the position gate and the still
 hold): one object keeps its id where it is lost and found again; not the default yet (over
 ``vtest.avi`` it reorients 6.0 times a minute against the defaults' 3.0, and scenario B seed
-1 has no identity switch at 2.5 ids a minute here, but 1.9 a run over seeds 1-12; see that
+1 has one identity switch at 3.0 ids a minute here, 1.2 a run over seeds 1-12; see that
 module for what it measured).
 """
 
@@ -391,6 +392,15 @@ class Params:
         "Farthest a segment may lie from where a stale entry is expected for it to continue "
         "that entry, which also needs eq. 5's minimum inside its search area (0: off, the "
         "paper; tracker.identity)",
+    )
+    still_gate: float = param(
+        0.0,
+        "correspondence",
+        "px",
+        0.0,
+        1000.0,
+        "Farthest a segment may lie from where the stale tracked target's pattern is found "
+        "still in place for it to continue that target (0: position_gate; tracker.identity)",
     )
     position_gate_after_s: float = param(
         0.25,
@@ -830,6 +840,7 @@ class Params:
             reid_radius=self.reid_radius * s,
             speed_gate=self.speed_gate * s,
             position_gate=self.position_gate * s,
+            still_gate=self.still_gate * s,
             reid_speed=self.reid_speed * s,
             reid_disparity=self.reid_disparity * s,
             reid_depth=self.reid_depth * s,

@@ -87,9 +87,7 @@ CONTROLS: dict[str, Control] = {
     "remnant_hold_s": Control("longest hold on remnants alone [s]", 0.0, 5.0, 0.1),
     "size_gate": Control("size gate of a continuation [ratio of #pix] (0: off)", 0.0, 10.0, 0.1),
     "speed_gate": Control("speed gate of eq. 5 [px/s] (0: off)", 0.0, 3000.0, 10.0),
-    "position_gate": Control(
-        "position gate of a stale or still entry [px] (0: off)", 0.0, 100.0, 0.5
-    ),
+    "position_gate": Control("position gate of a stale entry [px] (0: off)", 0.0, 100.0, 0.5),
     "still_gate": Control(
         "position gate from a still target's place [px] (0: position gate)", 0.0, 100.0, 0.5
     ),

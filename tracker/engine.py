@@ -297,30 +297,37 @@ class Tracker:
             return frozenset()
         out = set()
         for a, e in enumerate(entries):
-            if t - e.t <= p.position_gate_after_s:
+            expected = self._expected_places(e, head, t, w, h)
+            if expected is None:
                 continue
+            places, gate = expected
             for b, c in enumerate(cents):
-                if minimum_on_border(surfaces[(a, b)]) or self._out_of_place(e, c, head, t, w, h):
+                if minimum_on_border(surfaces[(a, b)]) or gap(c, places) > gate:
                     out.add((a, b))
         return frozenset(out)
 
-    def _out_of_place(self, e: Entry, point, head, t, w, h) -> bool:
-        """Whether a segment's centroid ``point`` lies over ``position_gate`` px from where a
-        stale entry ``e`` (unmeasured for over ``position_gate_after_s``) is expected: where
+    def _expected_places(self, e: Entry, head, t, w, h):
+        """``(places, gate)`` for a stale entry ``e`` (unmeasured for over
+        ``position_gate_after_s``), None for a fresh one or with ``position_gate`` 0: where
         its pattern is found still in place if it is the tracked target
         (:meth:`_tracked_still_at`; ``still_gate`` px from there, a measured place), else
-        where it was, carried by the head's rotation, or where its motion takes it
-        (:meth:`_expected_centroid`). Fresh entries are not gated (:mod:`tracker.identity`)."""
+        where it was, carried by the head's rotation, and where its motion takes it
+        (:meth:`_expected_centroid`), ``position_gate`` px from the nearer
+        (:mod:`tracker.identity`). Computed once per entry: the head's rotation since it was
+        seen is the same for every segment."""
         p = self.params
-        if p.position_gate <= 0.0:
-            return False
-        if t - e.t <= p.position_gate_after_s:
-            return False
+        if p.position_gate <= 0.0 or t - e.t <= p.position_gate_after_s:
+            return None
         if e.id == self.state.tracked_id and self._still_at is not None:
-            return gap(point, [self._still_at]) > (p.still_gate or p.position_gate)
+            return [self._still_at], (p.still_gate or p.position_gate)
         stayed = carried(e.centroid, self._rotation(e.head, head, w, h))
-        places = [stayed, self._expected_centroid(e, head, t, w, h)]
-        return gap(point, places) > p.position_gate
+        return [stayed, self._expected_centroid(e, head, t, w, h)], p.position_gate
+
+    def _out_of_place(self, e: Entry, point, head, t, w, h) -> bool:
+        """Whether a segment's centroid ``point`` lies beyond the gate of where a stale entry
+        ``e`` is expected (:meth:`_expected_places`); never for a fresh one."""
+        expected = self._expected_places(e, head, t, w, h)
+        return expected is not None and gap(point, expected[0]) > expected[1]
 
     def _tracked_index(self, entries: list[Entry]) -> int | None:
         """Position of the tracked target in ``entries``, None if it is not there."""

@@ -331,14 +331,6 @@ class Params:
         None,
         "A segment over the tracked target's predicted box continues it when eq. 5 finds none",
     )
-    merge_guard_provisional: bool = param(
-        False,
-        "correspondence",
-        "",
-        None,
-        None,
-        "The merge guard counts provisional (unconfirmed) entries too (tracker.identity)",
-    )
     merge_guard: bool = param(
         False,
         "correspondence",
@@ -347,6 +339,14 @@ class Params:
         None,
         "The tracked target does not take, by overlap, a segment it merged into with another "
         "target as large (tracker.identity)",
+    )
+    merge_guard_provisional: bool = param(
+        False,
+        "correspondence",
+        "",
+        None,
+        None,
+        "The merge guard counts provisional (unconfirmed) entries too (tracker.identity)",
     )
     remnant_ratio: float = param(
         0.0,

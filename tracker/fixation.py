@@ -68,7 +68,7 @@ import math
 from dataclasses import dataclass
 
 from .dynamic_list import DynamicList, Entry, relative_vergence
-from .geometry import fixation_vergence, vergence_bounds
+from .geometry import fixation_vergence, vergence_bounds_of
 from .params import Params
 from .types import FrameResult, HeadCommand, HeadState, Motion
 
@@ -195,7 +195,7 @@ def bounded_vergence_increment(
     """The non-dominant increment of a ballistic motion (rad), cut so that the relative
     vergence it leaves lies within ``max_convergence`` / ``max_divergence`` (module
     docstring); ``gamma`` is the dominant camera's increment."""
-    lo, hi = vergence_bounds(params.vergence_bounds, params.max_convergence, params.max_divergence)
+    lo, hi = vergence_bounds_of(params)
     rel = relative_vergence(head)
     after = min(max(rel + gamma_nd - gamma, lo), hi)
     return gamma + after - rel
@@ -210,7 +210,7 @@ def bounded_vergence_velocity(
     distance to the nearer bound in q frames, as a saccade closes an error (eq. 13); reaching
     it in one frame overshot by 1.8 degrees, the head's readings lagging a frame behind.
     ``v_dom`` is the dominant camera's new velocity."""
-    lo, hi = vergence_bounds(params.vergence_bounds, params.max_convergence, params.max_divergence)
+    lo, hi = vergence_bounds_of(params)
     rel = relative_vergence(head)
     after = rel + (v_nd - v_dom) * dt
     if lo <= rel <= hi and lo <= after <= hi:

@@ -12,8 +12,12 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .params import Params
 
 __all__ = [
     "image_centre",
@@ -22,9 +26,9 @@ __all__ = [
     "rot_verg",
     "camera_rotation",
     "stabilising_homography",
-    "angles_of_error",
     "fixation_vergence",
     "vergence_bounds",
+    "vergence_bounds_of",
 ]
 
 
@@ -95,14 +99,6 @@ def _kept_rotation(tilt: float, verg: float) -> np.ndarray:
     return r
 
 
-def angles_of_error(e_x: float, e_y: float, f_u: float) -> tuple[float, float]:
-    """Angular increments ``(gamma, theta)`` that centre a pixel error (eq. 12).
-
-    ``gamma = atan(e_x / f_u)`` (vergence), ``theta = atan(e_y / f_u)`` (tilt), radians.
-    """
-    return math.atan(e_x / f_u), math.atan(e_y / f_u)
-
-
 def fixation_vergence(relative: float, e_x: float, disparity: float, f_u: float) -> float:
     """The relative vergence (rad, non-dominant less dominant) at which the non-dominant
     camera fixates a point seen ``e_x`` px from the dominant image's centre column with
@@ -124,3 +120,9 @@ def vergence_bounds(
     if not on:
         return -math.inf, math.inf
     return -math.radians(max_convergence_deg), math.radians(max_divergence_deg)
+
+
+def vergence_bounds_of(params: Params) -> tuple[float, float]:
+    """:func:`vergence_bounds` with ``params``' ``vergence_bounds``, ``max_convergence`` and
+    ``max_divergence`` (the one place the three fields are read together)."""
+    return vergence_bounds(params.vergence_bounds, params.max_convergence, params.max_divergence)

@@ -48,7 +48,7 @@ import cv2
 import numpy as np
 from numba import njit
 
-from .geometry import fixation_vergence, image_centre, stabilising_homography, vergence_bounds
+from .geometry import fixation_vergence, image_centre, stabilising_homography, vergence_bounds_of
 from .params import Params
 from .types import HeadState
 
@@ -662,5 +662,5 @@ def within_vergence_bounds(d: float, e_x: float, relative: float, params: Params
     (:func:`tracker.geometry.fixation_vergence`) lies within ``max_convergence`` /
     ``max_divergence``. A match beyond them (a point nearer than the nearest fixation, or
     beyond infinity) is a false one: stereo matchers bound their disparity range so."""
-    lo, hi = vergence_bounds(params.vergence_bounds, params.max_convergence, params.max_divergence)
+    lo, hi = vergence_bounds_of(params)
     return lo <= fixation_vergence(relative, e_x, d, params.f_u) <= hi

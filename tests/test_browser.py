@@ -189,7 +189,9 @@ def test_a_20_px_drag_tunes_a3_finely_and_the_box_takes_any_allowed_value(
     exact.fill("37.5")  # outside the tuning range, inside the allowed -100..100
     exact.press("Enter")
     assert _wait(lambda: api.get("/api/params").json()["params"]["a3"] == 37.5, timeout=3)
-    assert _wait(lambda: float(slider.get_attribute("aria-valuenow")) == tune.hi, timeout=3)
+    # the slider stretches to the value in force, never showing another (its end, 2)
+    assert _wait(lambda: float(slider.get_attribute("aria-valuenow")) == 37.5, timeout=3)
+    assert float(slider.get_attribute("aria-valuemax")) == 37.5
     # typed key by key, a value beyond the allowed range is refused whole: none of 1, 10,
     # 100 on the way is applied (a number input sent each keystroke); nor is 1e9 read as 19
     for typed, got in (("1000", "got 1000.0"), ("1e9", "got 1000000000.0")):

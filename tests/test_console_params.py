@@ -72,3 +72,27 @@ def test_a_log_scale_slider_is_marked_with_values_not_logarithms(console) -> Non
     f_u = console.params._handles["f_u"].main
     shown = f_u._impl.props._marks  # what viser sends the browser
     assert [m.label for m in shown] == ["50", "100", "1000", "2000"]  # f_u's tuning range
+
+
+def test_a_slider_stretches_to_a_value_beyond_its_tuning_range(console) -> None:
+    panel, session = console.params, console.session
+    a4 = panel._handles["a4"]
+    info = a4.info
+    assert (a4.main.min, a4.main.max) == (info.tune_min, info.tune_max)  # 0 .. 0.5
+    session.set_params({"a4": 2.0})  # allowed, beyond the slider's 0.5
+    panel.sync_params()
+    assert a4.main.value == 2.0 and a4.main.max == 2.0 and a4.main.min == info.tune_min
+    panel._on_param(a4, a4.main, None)  # the slider's echo changes nothing
+    assert session.params.a4 == 2.0
+    session.set_params({"a4": 0.1})  # back inside: the tuning range again
+    panel.sync_params()
+    assert (a4.main.value, a4.main.min, a4.main.max) == (0.1, info.tune_min, info.tune_max)
+    f_u = panel._handles["f_u"]  # a log scale stretches in log10
+    session.set_params({"f_u": 10000.0})
+    panel.sync_params()
+    assert f_u.main.value == pytest.approx(4.0) and f_u.main.max == pytest.approx(4.0)
+    session.set_params({"l_ac": 0.0})  # no place on a log scale: the slider's left end
+    panel.sync_params()
+    l_ac = panel._handles["l_ac"]
+    assert l_ac.main.value == pytest.approx(math.log10(l_ac.info.tune_min))
+    assert l_ac.box.value == "0"

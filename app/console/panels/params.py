@@ -241,14 +241,15 @@ class Field:
         return v
 
     def echoes(self, handle: Any, value: Any) -> bool:
-        """True if ``handle`` is the slider and shows ``value`` already (clamped to its
-        tuning range): its update event is the echo of showing a value outside the range."""
+        """True if ``handle`` is the slider and shows ``value`` already: its update event is
+        the echo of showing it."""
         if handle is not self.main or self.box is None:
             return False
         return _same(handle.value, _slider_value(self.info, value))
 
     def show(self, value: Any, but: Any = None) -> None:
-        """Every handle (except ``but``) to ``value``; a slider clamped to its range."""
+        """Every handle (except ``but``) to ``value``; a slider's range first stretched to
+        take it (:func:`slider_range`)."""
         for h in self.handles():
             if h is but:
                 continue
@@ -256,17 +257,55 @@ class Field:
                 if not _same(_parsed(str(h.value), self.info.type), value):
                     h.value = _box_text(value)
                 continue
-            shown = _slider_value(self.info, value) if h is self.main and self.box else value
+            if h is self.main and self.box is not None:
+                self._stretch(value)
+                shown = _slider_value(self.info, value)
+            else:
+                shown = value
             if not _same(h.value, shown):
                 h.value = shown
 
+    def _stretch(self, value: Any) -> None:
+        """The slider's ends to the tuning range stretched to ``value`` (log10 on a log
+        scale), so that it never shows another value than the one in force."""
+        lo, hi = _on_slider(self.info, slider_range(self.info, value))
+        if not (_same(self.main.min, lo) and _same(self.main.max, hi)):
+            self.main.min, self.main.max = lo, hi
+
+
+def tuning_range(f: Any) -> tuple[float, float]:
+    """Field ``f``'s tuning range (its allowed range where it has none)."""
+    return (f.tune_min, f.tune_max) if f.tune_min is not None else (f.min, f.max)
+
+
+def slider_range(f: Any, value: float) -> tuple[float, float]:
+    """The values a slider of field ``f`` spans while it shows ``value``: its tuning range,
+    stretched to ``value`` when that lies beyond (set by the exact box, the API, a preset
+    or a study). A new-user trial found a4 = 2 shown as 0.5, the end of its 0..0.5 slider,
+    with nothing saying so, and a nudge of the slider would have dropped it to 0.5."""
+    lo, hi = tuning_range(f)
+    v = float(value)
+    if f.log and v <= 0.0:
+        return lo, hi  # no place on a log scale: the slider rests at its left end
+    return min(lo, v), max(hi, v)
+
+
+def _on_slider(f: Any, values: tuple[float, float]) -> tuple[float, float]:
+    """Values as positions on field ``f``'s slider: log10 on a log scale, ints rounded."""
+    if f.log:
+        return math.log10(values[0]), math.log10(values[1])
+    if f.type == "int":
+        return int(math.floor(values[0])), int(math.ceil(values[1]))
+    return values
+
 
 def _slider_value(f: Any, value: float) -> float:
-    """Where ``value`` sits on field ``f``'s slider (log10 on a log scale), clamped to the
-    tuning range."""
-    lo, hi = (f.tune_min, f.tune_max) if f.tune_min is not None else (f.min, f.max)
-    v = min(max(float(value), lo), hi)
-    return math.log10(v) if f.log else (int(v) if f.type == "int" else v)
+    """Where ``value`` sits on field ``f``'s slider (log10 on a log scale; a value <= 0 at
+    the left end, the exact box shows it)."""
+    v = float(value)
+    if f.log:
+        return math.log10(v if v > 0.0 else slider_range(f, v)[0])
+    return int(v) if f.type == "int" else v
 
 
 def log_marks(lo: float, hi: float) -> tuple[tuple[float, str], ...]:
@@ -279,19 +318,20 @@ def log_marks(lo: float, hi: float) -> tuple[tuple[float, str], ...]:
 
 
 def _slider(gui: Any, f: Any, label: str, value: Any, hint: str) -> Any:
-    """A slider over ``f``'s tuning range (log10 of it on a log scale)."""
-    lo, hi = (f.tune_min, f.tune_max) if f.tune_min is not None else (f.min, f.max)
+    """A slider over ``f``'s tuning range, stretched to ``value`` (:func:`slider_range`;
+    log10 of it on a log scale)."""
+    t_lo, t_hi = tuning_range(f)
+    lo, hi = _on_slider(f, slider_range(f, value))
     if f.type == "int":
         step = 2 if f.odd else max(1, int(f.step or 1))
-        return gui.add_slider(label, int(lo), int(hi), step, _slider_value(f, value), hint=hint)
+        return gui.add_slider(label, lo, hi, step, _slider_value(f, value), hint=hint)
     marks = None
     if f.log:
-        marks = log_marks(lo, hi)
-        lo, hi = math.log10(lo), math.log10(hi)
-        step = nice_step(lo, hi)
+        marks = log_marks(t_lo, t_hi)
+        step = nice_step(math.log10(t_lo), math.log10(t_hi))
         label = f"{label} (log10)"
     else:
-        step = float(f.step) if f.step else nice_step(lo, hi)
+        step = float(f.step) if f.step else nice_step(t_lo, t_hi)
     h = gui.add_slider(
         label, float(lo), float(hi), float(step), _slider_value(f, value), marks=marks, hint=hint
     )

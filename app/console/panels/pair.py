@@ -26,9 +26,11 @@ PANEL_WIDTH = 320
 FIT_PANEL_WIDTH = 760
 """Width (css px) of the pair's panel when "fit" is chosen; the user may resize it."""
 
-PAIR_SIZES: dict[str, float | None] = {"1x": 1.0, "2x": 2.0, "3x": 3.0, "fit": None}
+PAIR_SIZES: dict[str, float | None] = {"1x": 1.0, "2x": 2.0, "fit": None}
 """Display sizes of the pair: multiples of :data:`PANEL_WIDTH` per image, or "fit" (both
-images share the panel's width, whatever the panel is resized to)."""
+images share the panel's width, whatever the panel is resized to: the way to a larger pair).
+No "3x": its 1964-px panel covered the controls, tabs included, and the size is shared by
+every browser, so a fresh one opened locked too (found by a new-user trial)."""
 
 
 class PairPanel:
@@ -43,7 +45,7 @@ class PairPanel:
                 "pair size",
                 tuple(PAIR_SIZES),
                 initial_value=self.size,
-                hint="1x-3x: each image 320-960 px wide; fit: the pair fills the panel",
+                hint="1x, 2x: each image 320, 640 px wide; fit: the pair fills the panel (resize it)",
             )
             self.dd_size.on_update(lambda _e: self._resize(self.dd_size.value))
             self.html_pair = gui.add_html(self.html())

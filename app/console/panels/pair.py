@@ -45,7 +45,7 @@ class PairPanel:
                 "pair size",
                 tuple(PAIR_SIZES),
                 initial_value=self.size,
-                hint="1x, 2x: each image 320, 640 px wide; fit: the pair fills the panel (resize it)",
+                hint="1x, 2x: each image 320, 640 px wide; fit: the pair fills its panel",
             )
             self.dd_size.on_update(lambda _e: self._resize(self.dd_size.value))
             self.html_pair = gui.add_html(self.html())

@@ -69,3 +69,17 @@ def test_presets_round_trip_and_names_are_confined(tmp_path) -> None:
         with pytest.raises(SessionError):
             s.save_preset(bad)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fast pursuit.json"]
+
+
+def test_a_release_by_loss_is_told_for_ten_seconds_then_no_more() -> None:
+    from app.session.summaries import RELEASE_NOTE_S, attend_state
+    from tests.test_identity_metric import _frame
+
+    res = _frame(250, [], None)  # t = 10.0 s
+    told = attend_state(res, None, (12, 8.0))
+    assert told is not None and told["released_id"] == 12
+    assert told["note"] == "target 12 lost longer than the memory: released 2.0 s ago"
+    assert RELEASE_NOTE_S == 10.0
+    assert attend_state(res, None, (12, 0.0)) is not None  # 10.0 s ago: still told
+    assert attend_state(res, None, (12, -0.04)) is None  # 10.04 s ago: no more
+    assert attend_state(res, 12, (12, -100.0))["note"] == "tracking target 12"

@@ -161,7 +161,7 @@ def attend_state(
     ("tracking target 12", "target 12 lost 3.0 s ago"; ``attending`` is the tracker's
     request, ``res`` the latest result, which says how long its target has been lost);
     after a release by loss ``{id: None, released_id, note}`` ("target 12 lost longer than
-    the memory: released 2.0 s ago"); None otherwise."""
+    the memory: released 2.0 s ago") for :data:`RELEASE_NOTE_S`; None otherwise."""
     if attending is not None:
         lost = res.attended_lost_s if res is not None and res.attended_id == attending else None
         note = (
@@ -170,11 +170,16 @@ def attend_state(
             else f"tracking target {attending}"
         )
         return {"id": attending, "lost_s": lost, "note": note}
-    if release is not None and res is not None:
+    if release is not None and res is not None and res.t - release[1] <= RELEASE_NOTE_S:
         tid, t = release
         note = f"target {tid} lost longer than the memory: released {res.t - t:.1f} s ago"
         return {"id": None, "released_id": tid, "lost_s": None, "note": note}
     return None
+
+
+RELEASE_NOTE_S = 10.0
+"""Seconds (of the source's time) a release by loss is told after it: long enough to be
+read; it stood until Release was pressed, and a new-user trial found it 68 s old."""
 
 
 class Rates:

@@ -152,8 +152,8 @@ class LivePanel:
         if att is None:
             self.md_attending.visible = False
         else:
-            held = "held until Release" if att["id"] is not None else "Release to clear"
-            text = f"> **Top-down attention: {att['note']}** ({held})"
+            held = " (held until Release)" if att["id"] is not None else ""
+            text = f"> **Top-down attention: {att['note']}**{held}"
             if self.md_attending.content != text:
                 self.md_attending.content = text
             self.md_attending.visible = True

@@ -438,6 +438,7 @@ def test_attend_at_the_frame_the_browser_shows(client, session) -> None:
     assert r.json()["target_id"] == tg["id"]
     att = client.get("/api/state").json()["attend"]
     assert att["id"] == tg["id"] and att["note"] in (
+        f"target {tg['id']} chosen: tracked from the next frame",  # no frame since the click
         f"tracking target {tg['id']}",
         f"target {tg['id']} lost {att['lost_s'] or 0:.1f} s ago",
     )

@@ -224,7 +224,9 @@ def test_choosing_a_target_makes_it_the_tracked_one(page: Page, servers) -> None
             # choice reached the server after the button's, on a loaded machine: try again)
             if not _wait(lambda t=tid: api.get("/api/state").json()["attending"] == t, 5):
                 continue
-            banner = page.get_by_text(f"Top-down attention: tracking target {tid}")
+            banner = page.get_by_text(
+                f"Top-down attention: target {tid} chosen: tracked from the next frame"
+            )
             assert _wait(lambda b=banner: b.count() >= 1, 5), "the override must show"
             api.post("/api/control/resume")
             tracked = _wait(
@@ -303,6 +305,9 @@ def test_clicking_a_target_on_the_dominant_image_attends_to_it(page: Page, serve
             assert _wait(lambda t=tg["id"]: api.get("/api/state").json()["attending"] == t, 3)
             want = f"Attending to target {tg['id']}"
             assert _wait(lambda m=msg, t=want: m.inner_text() == t, 3)
+            # the Live tab's target list follows the click
+            chosen = _control(page, "target")
+            assert _wait(lambda c=chosen, t=tg["id"]: c.input_value() == f"target {t}", 3)
             # the answer to the click, not a state: it goes after CLICK_NOTE_S (5 s)
             assert _wait(lambda m=msg: m.inner_text() == "", 8)
             api.post("/api/control/resume")

@@ -82,4 +82,7 @@ def test_a_release_by_loss_is_told_for_ten_seconds_then_no_more() -> None:
     assert RELEASE_NOTE_S == 10.0
     assert attend_state(res, None, (12, 0.0)) is not None  # 10.0 s ago: still told
     assert attend_state(res, None, (12, -0.04)) is None  # 10.04 s ago: no more
-    assert attend_state(res, 12, (12, -100.0))["note"] == "tracking target 12"
+    chosen = attend_state(res, 12, None)  # the latest frame tracks none: asked for since
+    assert chosen["note"] == "target 12 chosen: tracked from the next frame"
+    tracking = attend_state(_frame(251, [(12, 80.0)], 12), 12, (12, -100.0))
+    assert tracking["note"] == "tracking target 12"

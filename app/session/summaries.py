@@ -158,17 +158,20 @@ def attend_state(
     res: FrameResult | None, attending: int | None, release: tuple[int, float] | None
 ) -> dict[str, Any] | None:
     """The top-down request as the console says it: ``{id, lost_s, note}`` while one stands
-    ("tracking target 12", "target 12 lost 3.0 s ago"; ``attending`` is the tracker's
+    ("tracking target 12", "target 12 lost 3.0 s ago", "target 12 chosen: tracked from the
+    next frame" until a frame has seen the request: a new-user trial, paused, read "tracking
+    target 200" beside "tracked: 187"; ``attending`` is the tracker's
     request, ``res`` the latest result, which says how long its target has been lost);
     after a release by loss ``{id: None, released_id, note}`` ("target 12 lost longer than
     the memory: released 2.0 s ago") for :data:`RELEASE_NOTE_S`; None otherwise."""
     if attending is not None:
         lost = res.attended_lost_s if res is not None and res.attended_id == attending else None
-        note = (
-            f"target {attending} lost {lost:.1f} s ago"
-            if lost is not None
-            else f"tracking target {attending}"
-        )
+        if lost is not None:
+            note = f"target {attending} lost {lost:.1f} s ago"
+        elif res is not None and res.tracked_id == attending:
+            note = f"tracking target {attending}"
+        else:  # asked for after the latest frame (paused, or between frames)
+            note = f"target {attending} chosen: tracked from the next frame"
         return {"id": attending, "lost_s": lost, "note": note}
     if release is not None and res is not None and res.t - release[1] <= RELEASE_NOTE_S:
         tid, t = release

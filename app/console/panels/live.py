@@ -68,6 +68,7 @@ class LivePanel:
             lines += [f"- **{k}**: {v}" for k, v in texts.items()]
             self.md_legend = gui.add_markdown("\n".join(lines))
         self._last_ids: tuple[int, ...] = ()
+        self._attend_shown: str | None = None  # the request the target list last followed
 
     def _build_recording(self, gui: Any) -> None:
         self.cb_record = gui.add_checkbox(
@@ -149,6 +150,13 @@ class LivePanel:
                 self.dd_source.options = tuple(session.sources())
             self.dd_source.value = st["source"]
         att = st.get("attend")
+        chosen = f"target {att['id']}" if att is not None and att["id"] is not None else None
+        if chosen != self._attend_shown and (chosen is None or chosen in self.dd_attend.options):
+            # a new request (a click on the image, the API): the list follows it once, and
+            # is left alone while the user picks another target
+            self._attend_shown = chosen
+            if chosen is not None:
+                self.dd_attend.value = chosen
         if att is None:
             self.md_attending.visible = False
         else:

@@ -123,7 +123,7 @@ CONTROLS: dict[str, Control] = {
     "a1": Control("a1 #pix weight [x #pix/(W·H)]", 0.0, 32.0, 0.1),
     "a2": Control("a2 velocity weight [x |v|/max|v|]", 0.0, 2.0, 0.01),
     "a3": Control("a3 density weight", 0.0, 2.0, 0.01),
-    "a4": Control("a4 timer decay [1/frame]", 0.0, 0.5, 0.001),
+    "a4": Control("a4 timer decay [per timer count]", 0.0, 0.5, 0.001),
     "a5": Control("a5 disparity weight [x disp/W]", -8.0, 2.0, 0.05),
     "timer_unit": Control("timer counts"),
     "min_occurrences": Control("occurrences before a saccade [frames]", 1, 30, 1),

@@ -89,6 +89,9 @@ class RecordingsPanel:
             current = session.review_state()["path"]
         self.html_recordings.content = recordings_html(recs, current)
         ids = tuple(r["id"] for r in recs) or (NONE,)
+        # nothing to open, delete, rename (a button group cannot be disabled in viser)
+        self.btn_rec_action.visible = bool(recs)
+        self.btn_rename.disabled = not recs
         if tuple(self.dd_recording.options) != ids:
             keep = self._select or self.dd_recording.value
             self.dd_recording.options = ids

@@ -149,6 +149,7 @@ class ReviewPanel:
         """The timeline and its controls to the session's review state."""
         session = self.ui.session
         reviewing = session.reviewing
+        self.btn_playback.visible = reviewing  # a button group cannot be disabled in viser
         for h in (
             self.sl_timeline,
             self.dd_speed,

@@ -84,10 +84,10 @@ class TunePanel:
         )
         self.html_trials = gui.add_html(trials_html(None))
         self.dd_trial = gui.add_dropdown("trial", (BEST,), initial_value=BEST)
-        self.btn_apply = gui.add_button("Apply to the live tracker")
+        self.btn_apply = gui.add_button("Apply to the live tracker", disabled=True)
         self.btn_apply.on_click(self._on_apply)
         self.txt_preset = gui.add_text("preset name", "tuned")
-        self.btn_preset = gui.add_button("Save as preset")
+        self.btn_preset = gui.add_button("Save as preset", disabled=True)
         self.btn_preset.on_click(self._on_preset)
 
     # --- callbacks --------------------------------------------------------------------------
@@ -150,6 +150,7 @@ class TunePanel:
             ids = tuple(r["id"] for r in self.ui.session.list_recordings()) or (NONE,)
         except (OSError, SessionError):
             ids = (NONE,)
+        self.btn_add.disabled = ids == (NONE,)  # no recording to tune on
         if tuple(self.dd_add.options) != ids:
             keep = self.dd_add.value
             self.dd_add.options = ids
@@ -157,14 +158,15 @@ class TunePanel:
                 self.dd_add.value = keep
 
     def sync(self) -> None:
-        """The study's state, plots, table and trial dropdown."""
-        if self.job_id is None:
+        """The study's state, plots, table and trial dropdown; Apply and Save as preset
+        only once a trial has a score."""
+        job = None if self.job_id is None else tuner_of(self.ui.session).jobs.get(self.job_id)
+        d = None if job is None else job.to_dict()
+        done = [] if d is None else [t for t in d["trials"] if t["score"] is not None]
+        for h in (self.btn_apply, self.btn_preset):
+            h.disabled = not done
+        if d is None:
             return
-        job = tuner_of(self.ui.session).jobs.get(self.job_id)
-        if job is None:
-            return
-        d = job.to_dict()
-        done = [t for t in d["trials"] if t["score"] is not None]
         best = d["best"]
         best_text = "-" if best is None else f"{best['score']:.4f} (trial {best['number']})"
         workers = f"{d['workers']} worker" + ("s" if d["workers"] > 1 else "")

@@ -1,0 +1,48 @@
+"""Controls that cannot work are disabled, or hidden where viser cannot disable them (a
+button group). A new-user trial pressed Play with no recording open, Open and Delete with
+none in the folder, and Apply with no study."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from app.console import Console
+from app.session import Session
+
+
+@pytest.fixture
+def console(tmp_path):
+    session = Session("sim:A", presets_dir=tmp_path, recordings_dir=tmp_path / "rec")
+    console = Console(session, port=0).start()
+    yield console
+    console.stop()
+
+
+def test_with_no_recording_and_no_study_their_buttons_are_disabled(console) -> None:
+    console.recordings.sync()
+    console.review.sync()
+    console.tune.sync_recordings()
+    console.tune.sync()
+    # viser cannot disable a button group: Open | Delete and the playback are hidden
+    assert not console.recordings.btn_rec_action.visible and console.recordings.btn_rename.disabled
+    assert not console.review.btn_playback.visible  # not reviewing a recording
+    assert console.tune.btn_add.disabled  # nothing to tune on
+    assert console.tune.btn_apply.disabled and console.tune.btn_preset.disabled
+
+
+def test_a_recording_in_the_folder_enables_open_and_add(console) -> None:
+    session = console.session
+    session.start_recording()
+    start, t0 = session.frames_done, time.monotonic()
+    while session.frames_done < start + 5 and time.monotonic() - t0 < 20:
+        time.sleep(0.05)
+    session.stop_recording()
+    console.recordings.sync()
+    console.tune.sync_recordings()
+    assert session.list_recordings(), "a recording was written"
+    assert console.recordings.btn_rec_action.visible
+    assert not console.recordings.btn_rename.disabled
+    assert not console.tune.btn_add.disabled
+    assert console.tune.btn_apply.disabled  # still no study

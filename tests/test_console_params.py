@@ -47,11 +47,17 @@ def test_a_refusal_stays_shown_until_a_value_changes(console) -> None:
     panel._on_param(ctl, ctl.box, None)
     assert panel.md_param_error.content == "**Refused:** a3: must be in [-100, 100]; got 1000.0"
     assert ctl.box.value == f"{session.params.a3:.10g}"  # the field's value shown back
+    kept = f"{session.params.a3:.10g}"
+    assert ctl.note.visible  # and under the field itself, with the value it keeps
+    assert (
+        ctl.note.content
+        == f"⚠ **Refused:** a3: must be in [-100, 100]; got 1000.0. It stays {kept}."
+    )
     panel.sync_params()
-    assert panel.md_param_error.visible
+    assert panel.md_param_error.visible and ctl.note.visible
     session.set_params({"a1": session.params.a1 + 0.25})
     panel.sync_params()
-    assert not panel.md_param_error.visible
+    assert not panel.md_param_error.visible and not ctl.note.visible
 
 
 def test_a_controls_hint_names_the_papers_value_and_the_default_where_they_differ(

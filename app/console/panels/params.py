@@ -44,6 +44,7 @@ class ParamsPanel:
         self._handles: dict[str, Any] = {}
         self._error_text = ""
         self._last_refusal: dict[str, float] = {}
+        self._noted: set[str] = set()  # the fields whose refusal note shows
         self._box_timers: dict[str, threading.Timer] = {}
         self.md_param_error = gui.add_markdown("", visible=False)
         self.btn_reset_all = gui.add_button(
@@ -120,6 +121,7 @@ class ParamsPanel:
             ctl = Field(f, h)
         else:
             ctl = Field(f, _slider(gui, f, label, value, hint), _box(gui, f, value, hint))
+            ctl.note = gui.add_markdown("", visible=False)
         ctl.main.on_update(lambda e, c=ctl: self._on_param(c, c.main, e))
         if ctl.box is not None:
             ctl.box.on_update(lambda e, c=ctl: self._on_box(c, e))
@@ -163,15 +165,26 @@ class ParamsPanel:
 
     def _refused(self, name: str, exc: Exception, event: Any) -> None:
         self._set_error(f"**Refused:** {exc}")
+        note = self._handles[name].note
+        if note is not None:  # beside the field too: the tab's top may be far above it
+            kept = _box_text(getattr(self.ui.session.params, name))
+            note.content = f"⚠ **Refused:** {exc}. It stays {kept}."
+            note.visible = True
+            self._noted.add(name)
         now = time.monotonic()
         if now - self._last_refusal.get(name, -1e9) > 3.0:  # one per drag, not per step
             self._last_refusal[name] = now
             self.ui.notify(getattr(event, "client", None), f"Parameter {name}", str(exc))
 
     def _set_error(self, text: str) -> None:
+        """The refusal at the tab's top; clearing it clears the fields' notes too."""
         self._error_text = text
         self.md_param_error.content = text
         self.md_param_error.visible = bool(text)
+        if not text:
+            for name in self._noted:
+                self._handles[name].note.visible = False
+            self._noted.clear()
 
     # --- updates (the console's update thread) -------------------------------------------
     def sync_params(self) -> None:
@@ -222,6 +235,7 @@ class Field:
     info: Any
     main: Any
     box: Any = None
+    note: Any = None  # under the box: why the last value typed there was refused
 
     def handles(self) -> tuple[Any, ...]:
         return (self.main,) if self.box is None else (self.main, self.box)

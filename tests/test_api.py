@@ -148,18 +148,28 @@ def client(session):
 def test_health(client, session) -> None:
     r = client.get("/api/health")
     assert r.status_code == 200
-    assert r.json() == {"status": "ok", "source": "sim:A", "frame": 0, "paused": True}
+    assert r.json() == {
+        "status": "ok",
+        "source": "sim:A",
+        "frame": None,
+        "frames_done": 0,
+        "paused": True,
+    }
     step(client, session, 2)
-    assert client.get("/api/health").json()["frame"] == 2
+    health = client.get("/api/health").json()
+    assert health["frames_done"] == 2 and health["frame"] == session.latest().result.frame == 1
 
 
 def test_state_before_and_after_frames(client, session) -> None:
     before = client.get("/api/state").json()
-    assert before["result"] is None and before["frame"] == 0 and before["paused"] is True
+    assert before["result"] is None and before["frame"] is None and before["paused"] is True
+    assert before["frames_done"] == 0
     step(client, session, 3)
     st = client.get("/api/state").json()
     snap = session.latest()
-    assert st["frame"] == 3 and st["frame_index"] == snap.frame.index
+    # one frame number: the result's (a new-user trial read frame = result.frame + 1)
+    assert st["frame"] == st["result"]["frame"] == snap.result.frame == 2
+    assert st["frames_done"] == 3 and st["frame_index"] == snap.frame.index
     res = st["result"]
     assert res["frame"] == snap.result.frame and res["motion"] == snap.result.motion
     assert res["selected_id"] == snap.result.selected_id
@@ -332,9 +342,9 @@ def test_control_actions_change_frame_counting(client, session) -> None:
     assert session.frames_done == stopped + 1
     step(client, session, 3)
     assert session.frames_done == stopped + 4
-    assert client.get("/api/health").json()["frame"] == stopped + 4
+    assert client.get("/api/health").json()["frames_done"] == stopped + 4
     r = client.post("/api/control/reset")
-    assert r.status_code == 200 and r.json()["frame"] == 0
+    assert r.status_code == 200 and r.json()["frames_done"] == 0
     assert client.get("/api/state").json()["result"] is None
     r = client.post("/api/control/explode")
     assert r.status_code == 404 and r.json()["detail"][0]["field"] == "action"
@@ -348,6 +358,7 @@ def test_static_search(client, session) -> None:
     assert r.status_code == 200 and set(r.json()) == {
         "paused",
         "frame",
+        "frames_done",
         "source",
         "attending",
         "attend",

@@ -414,13 +414,16 @@ class Session(ReviewControls, RecordingControls):
         raise SessionError("frame", f"must be one of the last frames {span}; got {frame}")
 
     def control_state(self) -> dict[str, Any]:
-        """paused, frame, source, attending (with ``attend``: its state in words and
+        """paused, frame (the latest result's engine frame, as the images, the event stream
+        and ``result.frame`` give it; None before one), frames_done (how many frames since
+        the source opened), source, attending (with ``attend``: its state in words and
         figures), recording."""
         r = self.runner
         latest = self._recent[-1] if self._recent else None
         return {
             "paused": r.paused,
-            "frame": r.frames_done,
+            "frame": None if latest is None else latest.frame,
+            "frames_done": r.frames_done,
             "source": self._source,
             "attending": r.tracker.attending,
             "attend": attend_state(latest, r.tracker.attending, self._release),

@@ -18,7 +18,8 @@ def health(session: SessionDep) -> Response:
         {
             "status": "ok",
             "source": session.source,
-            "frame": session.frames_done,
+            "frame": ctl["frame"],
+            "frames_done": ctl["frames_done"],
             "paused": ctl["paused"],
         }
     )

@@ -371,6 +371,8 @@ def _cmd_console(args: argparse.Namespace) -> int:
         token=args.token,
         source=args.source,
         head=head,
+        recordings_dir=args.recordings,
+        presets_dir=args.presets,
     )
 
 
@@ -431,6 +433,18 @@ def _add_console(sub: Any) -> None:
         "--token",
         default=None,
         help="API token (or OTELO_TOKEN); required with a non-loopback --host",
+    )
+    c.add_argument(
+        "--recordings",
+        default="recordings",
+        metavar="DIR",
+        help="folder of the session's recordings (default: recordings/ here)",
+    )
+    c.add_argument(
+        "--presets",
+        default="presets",
+        metavar="DIR",
+        help="folder of the saved parameter presets (default: presets/ here)",
     )
 
 

@@ -21,6 +21,7 @@ import sys
 import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 from urllib.parse import quote
 
@@ -174,8 +175,11 @@ def serve(
     token: str | None = None,
     source: str | None = None,
     head: Any = None,
+    recordings_dir: str = "recordings",
+    presets_dir: str = "presets",
 ) -> int:
-    """Run the console until interrupted; the exit status."""
+    """Run the console until interrupted; the exit status. Recordings and saved presets go
+    to ``recordings_dir`` and ``presets_dir`` (relative to the working directory)."""
     from .session import Session
 
     token = token or os.environ.get("OTELO_TOKEN") or None
@@ -196,7 +200,15 @@ def serve(
         # a pan-tilt unit: the non-dominant vergence is applied to the image, not a motor
         params = Params.preset(Params.rate_preset(fps)).replace(nondom_vergence="digital")
     try:
-        session = Session(spec, fps=fps, realtime=True, head=head, params=params)
+        session = Session(
+            spec,
+            fps=fps,
+            realtime=True,
+            head=head,
+            params=params,
+            recordings_dir=recordings_dir,
+            presets_dir=presets_dir,
+        )
     except SessionError as exc:
         print(f"otelo: --source {spec}: {exc}", file=sys.stderr)
         return 2
@@ -207,6 +219,7 @@ def serve(
     print(f"  console  {handle.console_url}")
     print(f"  API      {handle.api_url}/api  (OpenAPI: {handle.api_url}/docs)")
     print(f"  bench    {handle.api_url}/   (MJPEG streams and state)")
+    print(f"  recordings {Path(recordings_dir).resolve()}, presets {Path(presets_dir).resolve()}")
     if token:
         print("  the API requires the token: header 'Authorization: Bearer <token>' or ?token=")
     print("Ctrl-C to stop.", flush=True)

@@ -96,3 +96,49 @@ def test_bench_reports_both_sizes(tmp_path) -> None:
         # time_ratio = tracker time / bare pass time over the same frames
         assert c["time_ratio"] == pytest.approx(c["bare_opencv_per_s"] / c["pairs_per_s"])
         assert set(c["stage_ms"]) == STAGES
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_console_records_into_the_folder_given(tmp_path) -> None:
+    """``otelo console --recordings DIR``: a recording lands in DIR, not in recordings/ of the
+    working directory (a new-user trial found no way to keep them out of a checkout)."""
+    import signal
+    import time
+
+    import httpx
+
+    port, api_port = _free_port(), _free_port()
+    folder = tmp_path / "rec"
+    code = "from app.cli import main; raise SystemExit(main())"
+    args = ["console", "--scenario", "A", "--port", str(port), "--api-port", str(api_port)]
+    args += ["--recordings", str(folder), "--presets", str(tmp_path / "pre")]
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, *args],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        lines = []
+        while not any("Ctrl-C" in line for line in lines):
+            line = proc.stdout.readline()
+            assert line, "".join(lines)
+            lines.append(line)
+        assert f"recordings {folder.resolve()}" in "".join(lines)
+        api = httpx.Client(base_url=f"http://127.0.0.1:{api_port}", timeout=10.0)
+        assert api.post("/api/recording/start").status_code == 200
+        time.sleep(1.0)
+        assert api.post("/api/recording/stop").status_code == 200
+        assert [r["id"] for r in api.get("/api/recordings").json()["recordings"]]
+        assert list(folder.glob("*.mcap")) and not (tmp_path / "recordings").exists()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)

@@ -91,7 +91,7 @@ def test_the_per_target_tables_explain_why_n_t_can_exceed_the_detected_frames() 
     text = format_table(report)
     assert re.search(r"Selected and tracked, N_t \(frames\) +12", text) and "67/58" in text
     assert text.endswith("* " + N_T_FOOTNOTE)
-    assert "held" in N_T_FOOTNOTE and "N_t: N_t counts every frame" in metrics_html(report)
+    assert "held" in N_T_FOOTNOTE and "* N_t counts every frame" in metrics_html(report)
     # the run's frame count says what a frame that was not processed is
     report = {**report, "frames": 14}
     assert "frames grabbed (processed)</td><td" in metrics_html(report)

@@ -49,8 +49,8 @@ def _fmt(v: Any, digits: int = 3) -> str:
 
 
 _TABLE_CSS = "border-collapse:collapse;font-size:11px;width:100%;font-family:monospace;"
-_TH = "style='text-align:right;padding:1px 3px;border-bottom:1px solid #999'"
-_TD = "style='text-align:right;padding:1px 3px'"
+_TH = "style='text-align:right;padding:1px 6px;border-bottom:1px solid #999'"
+_TD = "style='text-align:right;padding:1px 6px'"
 
 
 def api_base_js(api_port: int) -> str:
@@ -216,7 +216,7 @@ def metrics_html(rep: dict[str, Any], top: int = 8) -> str:
     return (
         "<div style='font-size:11px;margin:0 8px'><b>Per target</b> (the paper's Tables 3-6; "
         "N_t tracked frames, N_c in the test window, P = N_c / N_t)"
-        f"{table}<div style='color:#666'>N_t: {html.escape(N_T_FOOTNOTE)}</div>"
+        f"{table}<div style='color:#666'>* {html.escape(N_T_FOOTNOTE)}</div>"
         f"<br><b>Run</b><table id='otelo-run' style='{_TABLE_CSS}'>{run_rows}</table></div>"
     )
 

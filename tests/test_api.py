@@ -187,8 +187,11 @@ def test_metrics(client, session) -> None:
     m = client.get("/api/metrics").json()
     assert m["source"] == "sim:A" and m["frames"] == 5
     assert set(m["stage_ms_recent"]) == set(session.metrics_dict()["stage_ms_recent"])
-    assert m["pairs_per_s"] >= 0.0
+    assert m["pairs_per_s"] is None  # paused: no rate (a rate over the pause misread)
     assert isinstance(m["targets"], list)
+    client.post("/api/control/resume")
+    wait_until(lambda: session.frames_done >= 10, what="frames after resume")
+    assert client.get("/api/metrics").json()["pairs_per_s"] > 0.0
 
 
 # --- parameters ------------------------------------------------------------------------------

@@ -299,7 +299,8 @@ class Session(ReviewControls, RecordingControls):
         self._controlled("pause")
 
     def resume(self) -> None:
-        """Run again."""
+        """Run again; the rate is measured afresh (the pause is no part of it)."""
+        self._rates.clear()
         self.runner.resume()
         self._controlled("resume")
 
@@ -479,9 +480,10 @@ class Session(ReviewControls, RecordingControls):
         self._events.emit(kind, payload)
 
     # --- summaries for the interfaces -----------------------------------------------------
-    def engine_rate(self) -> float:
-        """Frames per second over the last ~64 frames (wall clock)."""
-        return self._rates.per_second()
+    def engine_rate(self) -> float | None:
+        """Frames per second over the last ~64 frames since the last resume (wall clock);
+        None while paused (a new-user trial read 3.6 pairs/s on a paused console)."""
+        return None if self.runner.paused else self._rates.per_second()
 
     def head_status(self) -> dict[str, Any] | None:
         """The head driver's ``status()`` (ok, state, message, last_error, axes, ...), or

@@ -202,7 +202,7 @@ class LivePanel:
             f"**{'paused' if st['paused'] else 'running'}** · source `{st['source']}` · "
             f"motion: **{motion}** · tracked: {None if res is None else tracked_label(res)} · "
             f"selected: {None if res is None else res.selected_id} · "
-            f"{session.engine_rate():.1f} pairs/s"
+            f"{_rate_text(session.engine_rate())}"
         )
         if self.md_status.content != txt:
             self.md_status.content = txt
@@ -223,3 +223,8 @@ class LivePanel:
             if current in opts:
                 self.dd_attend.value = current
         self.sync_control()
+
+
+def _rate_text(rate: float | None) -> str:
+    """The engine's rate on the status line; none while paused."""
+    return "- pairs/s (paused)" if rate is None else f"{rate:.1f} pairs/s"

@@ -183,7 +183,10 @@ def metrics_html(rep: dict[str, Any], top: int = 8) -> str:
             "ballistic motion or as the reference after one)",
         ),
         ("duration (s)", _fmt(rep.get("duration_s"), 1)),
-        ("pairs/s (engine)", _fmt(rep.get("pairs_per_s"), 1)),
+        (
+            "pairs/s (engine)",
+            "-" if rep.get("pairs_per_s") is None else _fmt(rep["pairs_per_s"], 1),
+        ),
         ("reorientations", rep.get("reorientations")),
     ]
     truth = rep.get("truth")

@@ -334,8 +334,7 @@ def test_control_actions_change_frame_counting(client, session) -> None:
     wait_until(lambda: session.frames_done > 10, what="running frames")
     r = client.post("/api/control/pause")
     assert r.status_code == 200 and r.json()["paused"] is True
-    time.sleep(0.05)  # a frame in progress may still finish
-    stopped = session.frames_done
+    stopped = session.frames_done  # the pause's answer waits for a frame in progress
     time.sleep(0.2)
     assert session.frames_done == stopped
     r = client.post("/api/control/step")

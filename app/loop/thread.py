@@ -31,7 +31,11 @@ from tracker.types import FrameResult, HeadCommand, HeadState
 
 from .pacer import Pacer
 
-__all__ = ["Source", "Frame", "Snapshot", "Observed", "ThreadRunner"]
+__all__ = ["Source", "Frame", "Snapshot", "Observed", "ThreadRunner", "PAUSE_WAIT_S"]
+
+PAUSE_WAIT_S = 2.0
+"""Longest :meth:`ThreadRunner.pause` waits for the frame in progress (a camera read may
+block; the pause then holds from the next frame)."""
 
 
 class Frame(Protocol):
@@ -127,6 +131,7 @@ class ThreadRunner(Observed):
         self._wake = threading.Condition()
         self._paused = False
         self._steps = 0
+        self._busy = False  # a frame decided on and not yet done (under _wake)
         self._stop = False
         self._thread: threading.Thread | None = None
         self._listeners: list[Callable[[Snapshot], None]] = []
@@ -188,7 +193,14 @@ class ThreadRunner(Observed):
             pass
 
     def pause(self) -> None:
-        self._paused = True
+        """Hold the loop; returns once the frame in progress, if any, is done (at most
+        :data:`PAUSE_WAIT_S`), so that no frame counts after it: under load a frame in
+        progress finished a quarter second after a pause, and the next step then seemed to
+        advance two frames (found by CI)."""
+        with self._wake:
+            self._paused = True
+            if threading.current_thread() is not self._thread:  # a listener: its own frame
+                self._wake.wait_for(lambda: not self._busy, timeout=PAUSE_WAIT_S)
 
     def resume(self) -> None:
         with self._wake:
@@ -236,7 +248,13 @@ class ThreadRunner(Observed):
                 stepping = self._paused and self._steps > 0
                 if stepping:
                     self._steps -= 1
-            snap = self.step_once()
+                self._busy = True
+            try:
+                snap = self.step_once()
+            finally:
+                with self._wake:
+                    self._busy = False
+                    self._wake.notify_all()
             if snap is None:
                 self._paused = True
                 continue

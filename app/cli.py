@@ -373,6 +373,7 @@ def _cmd_console(args: argparse.Namespace) -> int:
         head=head,
         recordings_dir=args.recordings,
         presets_dir=args.presets,
+        preset=args.preset,
     )
 
 
@@ -439,6 +440,13 @@ def _add_console(sub: Any) -> None:
         default="recordings",
         metavar="DIR",
         help="folder of the session's recordings (default: recordings/ here)",
+    )
+    c.add_argument(
+        "--preset",
+        choices=["auto", *PRESETS],
+        default="auto",
+        help="parameters to start with; auto: identity on the simulator from 5 fps, else "
+        "paper below 5 fps and 25fps from 5 fps (app.server.console_preset)",
     )
     c.add_argument(
         "--presets",

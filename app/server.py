@@ -27,7 +27,7 @@ from urllib.parse import quote
 
 from .web_guard import WebGuard, allowed_hosts, guard_viser, unguard_viser
 
-__all__ = ["is_loopback", "ServerHandle", "start_servers", "serve"]
+__all__ = ["is_loopback", "ServerHandle", "start_servers", "serve", "console_preset"]
 
 
 def is_loopback(host: str) -> bool:
@@ -177,9 +177,11 @@ def serve(
     head: Any = None,
     recordings_dir: str = "recordings",
     presets_dir: str = "presets",
+    preset: str = "auto",
 ) -> int:
     """Run the console until interrupted; the exit status. Recordings and saved presets go
-    to ``recordings_dir`` and ``presets_dir`` (relative to the working directory)."""
+    to ``recordings_dir`` and ``presets_dir`` (relative to the working directory); the
+    tracker starts with ``preset`` (:func:`console_preset`)."""
     from .session import Session
 
     token = token or os.environ.get("OTELO_TOKEN") or None
@@ -190,15 +192,16 @@ def serve(
             file=sys.stderr,
         )
         return 2
+    from tracker import Params
+
     from .session import SessionError
 
     spec = source or f"sim:{scenario}"
-    params = None
+    chosen = console_preset(spec, fps, preset)
+    params = Params.preset(chosen)
     if head is not None and _digital_nondom(head):
-        from tracker import Params
-
         # a pan-tilt unit: the non-dominant vergence is applied to the image, not a motor
-        params = Params.preset(Params.rate_preset(fps)).replace(nondom_vergence="digital")
+        params = params.replace(nondom_vergence="digital")
     try:
         session = Session(
             spec,
@@ -215,7 +218,7 @@ def serve(
     _report_skipped(session)
     handle = start_servers(session, host=host, port=port, api_port=api_port, token=token)
     what = f"simulated head, scenario {scenario}" if spec.startswith("sim:") else spec
-    print(f"otelo: {what} at {fps:g} fps")
+    print(f"otelo: {what} at {fps:g} fps, parameters: preset {chosen}")
     print(f"  console  {handle.console_url}")
     print(f"  API      {handle.api_url}/api  (OpenAPI: {handle.api_url}/docs)")
     print(f"  bench    {handle.api_url}/   (MJPEG streams and state)")
@@ -247,6 +250,26 @@ def _report_skipped(session: Any) -> None:
             f"otelo: {session.recordings_dir / entry['name']}: skipped ({entry['reason']})",
             file=sys.stderr,
         )
+
+
+def console_preset(spec: str, fps: float, preset: str = "auto") -> str:
+    """The preset the console starts with: ``preset``, or for ``auto`` ``identity`` on the
+    simulator at 5 frames/s and more, else the rate's (:meth:`tracker.Params.rate_preset`).
+
+    The simulator's console runs the identity rules because a user attends to targets by
+    their id: with the ``25fps`` preset a new-user trial saw 25.7 ids per object a minute and
+    15 identity switches in 5.5 minutes of scenario B, and the target clicked was lost
+    within 1.5 s; with ``identity``, 2.5 ids a minute and 1.2 switches a minute-long run
+    (seeds 1-12). On real footage ``identity`` is not the default yet: over ``vtest.avi``
+    it reorients 10.5 times a minute against 3.0 (see :data:`tracker.params.PRESETS`).
+    """
+    if preset != "auto":
+        return preset
+    if spec.strip().lower().startswith("sim:") and fps >= 5.0:
+        return "identity"
+    from tracker import Params
+
+    return Params.rate_preset(fps)
 
 
 def _digital_nondom(head: Any) -> bool:

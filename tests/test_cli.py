@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 from app.cli import main
+from app.server import console_preset
+from tracker import Params
 
 RUN_KEYS = {
     "source",
@@ -108,7 +110,8 @@ def _free_port() -> int:
 
 def test_console_records_into_the_folder_given(tmp_path) -> None:
     """``otelo console --recordings DIR``: a recording lands in DIR, not in recordings/ of the
-    working directory (a new-user trial found no way to keep them out of a checkout)."""
+    working directory (a new-user trial found no way to keep them out of a checkout); on the
+    simulator the console starts with the identity rules."""
     import signal
     import time
 
@@ -133,7 +136,10 @@ def test_console_records_into_the_folder_given(tmp_path) -> None:
             assert line, "".join(lines)
             lines.append(line)
         assert f"recordings {folder.resolve()}" in "".join(lines)
+        assert "scenario A at 25 fps, parameters: preset identity" in "".join(lines)
         api = httpx.Client(base_url=f"http://127.0.0.1:{api_port}", timeout=10.0)
+        identity = Params.preset("identity").to_dict()
+        assert api.get("/api/params").json()["params"] == identity
         assert api.post("/api/recording/start").status_code == 200
         time.sleep(1.0)
         assert api.post("/api/recording/stop").status_code == 200
@@ -142,3 +148,11 @@ def test_console_records_into_the_folder_given(tmp_path) -> None:
     finally:
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=20)
+
+
+def test_the_console_starts_with_identity_on_the_simulator_and_the_rates_preset_elsewhere():
+    assert console_preset("sim:B", 25.0) == "identity"
+    assert console_preset("sim:B", 0.8) == "paper"  # the paper's rate: the paper's set
+    assert console_preset("video:a.avi,b.avi", 25.0) == "25fps"
+    assert console_preset("cameras:0,1", 4.0) == "paper"
+    assert console_preset("sim:B", 25.0, "25fps") == "25fps"  # --preset chooses

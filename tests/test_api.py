@@ -249,6 +249,20 @@ def test_bad_params_are_refused_and_change_nothing(client, session, method, body
     assert session.params.a3 == 0.45
 
 
+def test_every_bad_field_of_a_change_is_named_at_once(client, session) -> None:
+    """A new-user trial fixed one field a try: the answer named ``foo`` only."""
+    before = client.get("/api/params").json()
+    r = client.patch("/api/params", json={"l_ac": 99, "a3": 0.5, "search_size": 99999, "foo": 1})
+    assert r.status_code == 422
+    detail = r.json()["detail"]
+    by_field = {d["field"]: d["message"] for d in detail}
+    assert [d["field"] for d in detail] == ["foo", "search_size", "l_ac"]  # fields' order
+    assert by_field["foo"] == "unknown parameter"
+    assert "[0, 10]" in by_field["l_ac"] and "got 99" in by_field["l_ac"]
+    assert "99999" in by_field["search_size"] and "search_size" not in by_field["search_size"]
+    assert client.get("/api/params").json() == before  # all or nothing
+
+
 def test_good_patch_changes_exactly_that_field(client, session) -> None:
     before = client.get("/api/params").json()
     r = client.patch("/api/params", json={"a3": 0.55})

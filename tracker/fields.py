@@ -33,11 +33,21 @@ GROUPS: dict[str, str] = {
 
 
 class ParamError(ValueError):
-    """A parameter value is invalid; ``field`` names it, the message gives the allowed range."""
+    """A parameter value is invalid; ``field`` names it, the message gives the allowed range.
 
-    def __init__(self, field_name: str, message: str) -> None:
-        super().__init__(f"{field_name}: {message}")
+    ``also``: the other fields refused with it (:meth:`tracker.Params.from_dict` names every
+    bad field of a change, not the first only); :attr:`errors` lists all."""
+
+    def __init__(self, field_name: str, message: str, *, also: tuple[ParamError, ...] = ()) -> None:
+        super().__init__(f"{field_name}: {message}" + "".join(f"; {e}" for e in also))
         self.field = field_name
+        self.message = message
+        self.also = also
+
+    @property
+    def errors(self) -> tuple[ParamError, ...]:
+        """This refusal and the others made with it."""
+        return (self, *self.also)
 
 
 @dataclass(frozen=True)

@@ -759,13 +759,21 @@ class Params:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Params:
-        """Build from a dict; unknown fields raise :class:`ParamError`, missing ones default."""
+        """Build from a dict; missing fields default. Unknown fields and values out of their
+        range raise one :class:`ParamError` naming them all (its ``errors``)."""
         if not isinstance(data, dict):
             raise ParamError("params", f"expected an object of fields, got {type(data).__name__}")
-        names = {f.name for f in dataclasses.fields(cls)}
-        for key in data:
-            if key not in names:
-                raise ParamError(str(key), "unknown parameter")
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        refused = [ParamError(str(k), "unknown parameter") for k in data if k not in fields]
+        for key, value in data.items():
+            if key in fields:
+                try:
+                    check(fields[key], value)
+                except ParamError as exc:
+                    refused.append(exc)
+        if refused:  # every bad field named at once, the first as the error's field
+            first = refused[0]
+            raise ParamError(first.field, first.message, also=tuple(refused[1:]))
         return cls(**data)
 
     def to_json(self, indent: int | None = 2) -> str:

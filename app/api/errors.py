@@ -41,6 +41,9 @@ async def _body_error(_: Request, exc: bodies.BodyError) -> Response:
 
 
 async def _refused_value(_: Request, exc: ParamError | SessionError) -> Response:
+    if isinstance(exc, ParamError) and exc.also:  # every field refused, each with its range
+        detail = [{"field": e.field, "message": e.message} for e in exc.errors]
+        return PlainJSONResponse({"detail": detail}, status_code=422)
     return error(422, exc.field, message(exc))
 
 

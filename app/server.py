@@ -262,6 +262,8 @@ def console_preset(spec: str, fps: float, preset: str = "auto") -> str:
     within 1.5 s; with ``identity``, 2.5 ids a minute and 1.2 switches a minute-long run
     (seeds 1-12). On real footage ``identity`` is not the default yet: over ``vtest.avi``
     it reorients 10.5 times a minute against 3.0 (see :data:`tracker.params.PRESETS`).
+    This is the start-up set only: a source chosen later in the console keeps the
+    parameters in force (Parameters: presets, or Reset all).
     """
     if preset != "auto":
         return preset

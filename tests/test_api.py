@@ -361,6 +361,7 @@ def test_control_actions_change_frame_counting(client, session) -> None:
     assert client.get("/api/health").json()["frames_done"] == stopped + 4
     r = client.post("/api/control/reset")
     assert r.status_code == 200 and r.json()["frames_done"] == 0
+    assert r.json()["frame"] is None and r.json()["attend"] is None  # nothing of the old run
     assert client.get("/api/state").json()["result"] is None
     r = client.post("/api/control/explode")
     assert r.status_code == 404 and r.json()["detail"][0]["field"] == "action"

@@ -88,15 +88,19 @@ def test_a_slider_stretches_to_a_value_beyond_its_tuning_range(console) -> None:
     session.set_params({"a4": 2.0})  # allowed, beyond the slider's 0.5
     panel.sync_params()
     assert a4.main.value == 2.0 and a4.main.max == 2.0 and a4.main.min == info.tune_min
-    panel._on_param(a4, a4.main, None)  # the slider's echo changes nothing
-    assert session.params.a4 == 2.0
     session.set_params({"a4": 0.1})  # back inside: the tuning range again
     panel.sync_params()
     assert (a4.main.value, a4.main.min, a4.main.max) == (0.1, info.tune_min, info.tune_max)
     f_u = panel._handles["f_u"]  # a log scale stretches in log10
     session.set_params({"f_u": 10000.0})
     panel.sync_params()
-    assert f_u.main.value == pytest.approx(4.0) and f_u.main.max == pytest.approx(4.0)
+    assert f_u.main.value == pytest.approx(4.0)
+    assert 4.0 <= f_u.main.max < 4.0 + f_u.main.step  # stretched by whole steps
+    q = panel._handles["superclass_factor"]  # tuning 0.5..8 by 0.1: stretched by whole steps
+    session.set_params({"superclass_factor": 0.25})
+    panel.sync_params()
+    assert q.main.min == 0.2 and q.main.value == 0.25
+    assert (1.0 - q.main.min) / q.main.step == pytest.approx(8.0)  # 1.0 still on the grid
     session.set_params({"l_ac": 0.0})  # no place on a log scale: the slider's left end
     panel.sync_params()
     l_ac = panel._handles["l_ac"]

@@ -69,3 +69,53 @@ def test_params_set_from_another_thread_apply() -> None:
         )
     finally:
         runner.stop()
+
+
+class _GatedSource:
+    """The simulator whose grab waits for ``gate`` once ``hold`` is set: a slow frame."""
+
+    def __init__(self) -> None:
+        import threading
+
+        self.sim = Simulator("A", fps=25, duration=60, seed=1)
+        self.fps = self.sim.fps
+        self.hold = threading.Event()
+        self.gate = threading.Event()
+        self.grabbing = threading.Event()
+
+    def grab(self):  # noqa: ANN201
+        if self.hold.is_set():
+            self.grabbing.set()
+            self.gate.wait(10.0)
+        return self.sim.grab()
+
+    def __getattr__(self, name: str):  # noqa: ANN204 - command, reset, close, n_frames
+        return getattr(self.sim, name)
+
+
+def test_pause_returns_once_the_frame_in_progress_is_done() -> None:
+    """No frame counts after a pause returns (CI saw a slow frame land after one)."""
+    import threading
+
+    source = _GatedSource()
+    runner = Runner(source, params=Params())
+    runner.start()
+    try:
+        assert _wait(lambda: runner.frames_done > 3)
+        source.hold.set()
+        assert source.grabbing.wait(5.0)  # a frame is in progress, held in its grab
+        done = threading.Event()
+        pauser = threading.Thread(target=lambda: (runner.pause(), done.set()))
+        pauser.start()
+        assert not done.wait(0.3)  # the pause waits for the frame in progress
+        n = runner.frames_done
+        source.hold.clear()
+        source.gate.set()
+        assert done.wait(5.0)
+        assert runner.frames_done == n + 1  # that frame, and no other after the pause
+        time.sleep(0.2)
+        assert runner.frames_done == n + 1
+        pauser.join()
+    finally:
+        source.gate.set()
+        runner.stop()

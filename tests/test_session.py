@@ -1,5 +1,6 @@
 """The live session: recording from the console reproduces exactly on re-run."""
 
+import dataclasses
 import time
 
 import pytest
@@ -84,5 +85,7 @@ def test_a_release_by_loss_is_told_for_ten_seconds_then_no_more() -> None:
     assert attend_state(res, None, (12, -0.04)) is None  # 10.04 s ago: no more
     chosen = attend_state(res, 12, None)  # the latest frame tracks none: asked for since
     assert chosen["note"] == "target 12 chosen: tracked from the next frame"
+    seen = dataclasses.replace(_frame(251, [(12, 80.0), (7, 20.0)], 7), attended_id=12)
+    assert attend_state(seen, 12, None)["note"] == "target 12 chosen: the head turns to it"
     tracking = attend_state(_frame(251, [(12, 80.0)], 12), 12, (12, -100.0))
     assert tracking["note"] == "tracking target 12"

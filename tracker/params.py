@@ -760,7 +760,9 @@ class Params:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Params:
         """Build from a dict; missing fields default. Unknown fields and values out of their
-        range raise one :class:`ParamError` naming them all (its ``errors``)."""
+        range raise one :class:`ParamError` naming them all (its ``errors``); a rule between
+        fields (``search_size > pattern_size``, the filter weights' sum) is checked once every
+        field is in range, and refused alone."""
         if not isinstance(data, dict):
             raise ParamError("params", f"expected an object of fields, got {type(data).__name__}")
         fields = {f.name: f for f in dataclasses.fields(cls)}

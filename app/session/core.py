@@ -300,7 +300,8 @@ class Session(ReviewControls, RecordingControls):
 
     def resume(self) -> None:
         """Run again; the rate is measured afresh (the pause is no part of it)."""
-        self._rates.clear()
+        if self.runner.paused:
+            self._rates.clear()
         self.runner.resume()
         self._controlled("resume")
 
@@ -324,6 +325,9 @@ class Session(ReviewControls, RecordingControls):
         self.runner.reset()
         with self._hist_lock:
             self._history.clear()
+        self._recent.clear()  # frame, attend and the click's frame belong to the old run
+        self._release = None
+        self._rates.clear()
         self._emit("control", self.control_state())
 
     def _no_review(self, field: str, what: str) -> None:

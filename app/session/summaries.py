@@ -158,10 +158,11 @@ def attend_state(
     res: FrameResult | None, attending: int | None, release: tuple[int, float] | None
 ) -> dict[str, Any] | None:
     """The top-down request as the console says it: ``{id, lost_s, note}`` while one stands
-    ("tracking target 12", "target 12 lost 3.0 s ago", "target 12 chosen: tracked from the
-    next frame" until a frame has seen the request: a new-user trial, paused, read "tracking
-    target 200" beside "tracked: 187"; ``attending`` is the tracker's
-    request, ``res`` the latest result, which says how long its target has been lost);
+    ("tracking target 12", "target 12 lost 3.0 s ago"; "target 12 chosen: tracked from the
+    next frame" until a frame has seen the request, "target 12 chosen: the head turns to it"
+    until it is the tracked one: a new-user trial, paused, read "tracking target 200" beside
+    "tracked: 187"; ``attending`` is the tracker's request, ``res`` the latest result, which
+    says how long its target has been lost);
     after a release by loss ``{id: None, released_id, note}`` ("target 12 lost longer than
     the memory: released 2.0 s ago") for :data:`RELEASE_NOTE_S`; None otherwise."""
     if attending is not None:
@@ -170,6 +171,8 @@ def attend_state(
             note = f"target {attending} lost {lost:.1f} s ago"
         elif res is not None and res.tracked_id == attending:
             note = f"tracking target {attending}"
+        elif res is not None and res.attended_id == attending:  # seen: the head turns to it
+            note = f"target {attending} chosen: the head turns to it"
         else:  # asked for after the latest frame (paused, or between frames)
             note = f"target {attending} chosen: tracked from the next frame"
         return {"id": attending, "lost_s": lost, "note": note}
@@ -204,7 +207,7 @@ class Rates:
 
     def per_second(self) -> float:
         """Frames per second over the last ~64 frames."""
-        ts = self._times
+        ts = list(self._times)  # a copy: the engine thread appends, a resume clears
         if len(ts) < 2:
             return 0.0
         span = ts[-1] - ts[0]

@@ -165,6 +165,9 @@ class ParamsPanel:
 
     def _refused(self, name: str, exc: Exception, event: Any) -> None:
         self._set_error(f"**Refused:** {exc}")
+        for other in tuple(self._noted - {name}):  # one refusal shows: the latest
+            self._handles[other].note.visible = False
+            self._noted.discard(other)
         note = self._handles[name].note
         if note is not None:  # beside the field too: the tab's top may be far above it
             kept = _box_text(getattr(self.ui.session.params, name))
@@ -182,9 +185,10 @@ class ParamsPanel:
         self.md_param_error.content = text
         self.md_param_error.visible = bool(text)
         if not text:
-            for name in self._noted:
-                self._handles[name].note.visible = False
-            self._noted.clear()
+            with self._lock:
+                for name in tuple(self._noted):
+                    self._handles[name].note.visible = False
+                self._noted.clear()
 
     # --- updates (the console's update thread) -------------------------------------------
     def sync_params(self) -> None:
@@ -282,7 +286,7 @@ class Field:
     def _stretch(self, value: Any) -> None:
         """The slider's ends to the tuning range stretched to ``value`` (log10 on a log
         scale), so that it never shows another value than the one in force."""
-        lo, hi = _on_slider(self.info, slider_range(self.info, value))
+        lo, hi = slider_ends(self.info, value, self.main.step)
         if not (_same(self.main.min, lo) and _same(self.main.max, hi)):
             self.main.min, self.main.max = lo, hi
 
@@ -292,16 +296,25 @@ def tuning_range(f: Any) -> tuple[float, float]:
     return (f.tune_min, f.tune_max) if f.tune_min is not None else (f.min, f.max)
 
 
-def slider_range(f: Any, value: float) -> tuple[float, float]:
-    """The values a slider of field ``f`` spans while it shows ``value``: its tuning range,
-    stretched to ``value`` when that lies beyond (set by the exact box, the API, a preset
-    or a study). A new-user trial found a4 = 2 shown as 0.5, the end of its 0..0.5 slider,
-    with nothing saying so, and a nudge of the slider would have dropped it to 0.5."""
-    lo, hi = tuning_range(f)
-    v = float(value)
-    if f.log and v <= 0.0:
-        return lo, hi  # no place on a log scale: the slider rests at its left end
-    return min(lo, v), max(hi, v)
+def slider_ends(f: Any, value: float, step: float) -> tuple[float, float]:
+    """The ends (slider positions: log10 on a log scale) of field ``f``'s slider while it
+    shows ``value``: its tuning range, stretched by whole ``step``s to take ``value`` when
+    that lies beyond (set by the exact box, the API, a preset or a study), so that the
+    steps still fall on the tuning range's grid (the slider counts them from its left
+    end). A new-user trial found a4 = 2 shown as 0.5, the end of its 0..0.5 slider, with
+    nothing saying so, and a nudge of the slider would have dropped it to 0.5."""
+    lo, hi = _on_slider(f, tuning_range(f))
+    v = _slider_value(f, value)
+    if v < lo:
+        lo = _tidy(lo - math.ceil((lo - v) / step - 1e-9) * step)
+    if v > hi:
+        hi = _tidy(hi + math.ceil((v - hi) / step - 1e-9) * step)
+    return lo, hi
+
+
+def _tidy(x: float) -> float:
+    """``x`` without the float noise of adding steps (12 significant digits); ints stay."""
+    return x if isinstance(x, int) else float(f"{x:.12g}")
 
 
 def _on_slider(f: Any, values: tuple[float, float]) -> tuple[float, float]:
@@ -318,7 +331,7 @@ def _slider_value(f: Any, value: float) -> float:
     the left end, the exact box shows it)."""
     v = float(value)
     if f.log:
-        return math.log10(v if v > 0.0 else slider_range(f, v)[0])
+        return math.log10(v if v > 0.0 else tuning_range(f)[0])
     return int(v) if f.type == "int" else v
 
 
@@ -332,12 +345,12 @@ def log_marks(lo: float, hi: float) -> tuple[tuple[float, str], ...]:
 
 
 def _slider(gui: Any, f: Any, label: str, value: Any, hint: str) -> Any:
-    """A slider over ``f``'s tuning range, stretched to ``value`` (:func:`slider_range`;
+    """A slider over ``f``'s tuning range, stretched to ``value`` (:func:`slider_ends`;
     log10 of it on a log scale)."""
     t_lo, t_hi = tuning_range(f)
-    lo, hi = _on_slider(f, slider_range(f, value))
     if f.type == "int":
         step = 2 if f.odd else max(1, int(f.step or 1))
+        lo, hi = slider_ends(f, value, step)
         return gui.add_slider(label, lo, hi, step, _slider_value(f, value), hint=hint)
     marks = None
     if f.log:
@@ -346,6 +359,7 @@ def _slider(gui: Any, f: Any, label: str, value: Any, hint: str) -> Any:
         label = f"{label} (log10)"
     else:
         step = float(f.step) if f.step else nice_step(t_lo, t_hi)
+    lo, hi = slider_ends(f, value, step)
     h = gui.add_slider(
         label, float(lo), float(hi), float(step), _slider_value(f, value), marks=marks, hint=hint
     )

@@ -155,7 +155,7 @@ def metrics_html(rep: dict[str, Any], top: int = 8) -> str:
         "target",
         "detected (frames)",
         "correct reg. (pairs)" if correct else "valid reg. (pairs)",
-        "N_t",
+        "N_t *",
         "N_c dom/non",
         "P dom/non (%)",
     ]
@@ -364,7 +364,7 @@ def recordings_html(recs: Sequence[dict[str, Any]], current: str | None) -> str:
 
 def _lock_table(rep: dict[str, Any], top: int = 5) -> str:
     targets = [t for t in rep.get("targets") or [] if t.get("tracked_frames", 0) > 0][:top]
-    head = ["target", "N_t", "N_c dom/non", "P dom/non (%)"]
+    head = ["target", "N_t *", "N_c dom/non", "P dom/non (%)"]
     rows = [
         "<tr>"
         + "".join(
@@ -380,7 +380,7 @@ def _lock_table(rep: dict[str, Any], top: int = 5) -> str:
         for t in targets
     ] or [f"<tr><td colspan='{len(head)}'>no tracked target</td></tr>"]
     ths = "".join(f"<th {_TH}>{h}</th>" for h in head)
-    note = f"<div style='color:#666'>N_t: {html.escape(N_T_FOOTNOTE)}</div>"
+    note = f"<div style='color:#666'>* {html.escape(N_T_FOOTNOTE)}</div>"
     return f"<table style='{_TABLE_CSS}'><tr>{ths}</tr>{''.join(rows)}</table>{note}"
 
 

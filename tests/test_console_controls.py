@@ -46,3 +46,18 @@ def test_a_recording_in_the_folder_enables_open_and_add(console) -> None:
     assert not console.recordings.btn_rename.disabled
     assert not console.tune.btn_add.disabled
     assert console.tune.btn_apply.disabled  # still no study
+
+
+def test_the_target_list_keeps_a_choice_while_listed_and_falls_back_to_none(console) -> None:
+    from app.console.panels.base import NONE
+    from tests.test_identity_metric import _frame
+
+    live = console.live
+    live.push_targets(_frame(10, [(4, 40.0), (9, 90.0)], 4))
+    assert live.dd_attend.options == (NONE, "target 4", "target 9")
+    assert live.dd_attend.value == NONE  # nothing chosen: not the first target
+    live.dd_attend.value = "target 9"
+    live.push_targets(_frame(11, [(4, 41.0), (9, 91.0), (12, 20.0)], 4))
+    assert live.dd_attend.value == "target 9"  # still listed: the choice stands
+    live.push_targets(_frame(12, [(4, 42.0)], 4))
+    assert live.dd_attend.value == NONE  # it left: none, not whatever comes first

@@ -213,15 +213,17 @@ class LivePanel:
             self.md_limits.visible = bool(text)
 
     def push_targets(self, res: Any) -> None:
-        """The attend dropdown: the targets of the latest frame."""
+        """The attend dropdown: "(none)", then the targets of the latest frame. The choice
+        stands while its target is listed, else it is "(none)": with the targets alone as
+        options, viser showed the first one whenever the choice left, and Attend attended
+        whatever it showed (found by a new-user trial)."""
         ids = tuple(sorted(t.id for t in res.targets)) if res is not None else ()
         if ids != self._last_ids:
             self._last_ids = ids
-            opts = tuple(f"target {i}" for i in ids) or (NONE,)
+            opts = (NONE, *(f"target {i}" for i in ids))
             current = self.dd_attend.value
             self.dd_attend.options = opts
-            if current in opts:
-                self.dd_attend.value = current
+            self.dd_attend.value = current if current in opts else NONE
         self.sync_control()
 
 

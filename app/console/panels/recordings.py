@@ -53,7 +53,16 @@ class RecordingsPanel:
             except CatalogError as exc:
                 self.ui.notify(event.client, "Open refused", str(exc))
                 return
-            self.ui.call(session.set_source, f"replay:{path}", client=event)
+            live = session.source
+            spec = f"replay:{path}"
+            if self.ui.call(lambda: session.set_source(spec) or True, client=event):
+                # the live run stops: say so, and the way back (a new-user trial found none)
+                self.ui.notify(
+                    event.client,
+                    "Reviewing " + rec_id,
+                    f"The live source {live} stopped; Live → source brings it back (a new run).",
+                    color="blue",
+                )
         elif event.target.value == "Delete":
             try:
                 session.delete_recording(rec_id)

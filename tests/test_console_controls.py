@@ -16,8 +16,10 @@ from app.session import Session
 def console(tmp_path):
     session = Session("sim:A", presets_dir=tmp_path, recordings_dir=tmp_path / "rec")
     console = Console(session, port=0).start()
+    session.start()  # the engine runs: frames to record, targets to attend
     yield console
     console.stop()
+    session.stop()
 
 
 def test_with_no_recording_and_no_study_their_buttons_are_disabled(console) -> None:
@@ -38,6 +40,7 @@ def test_a_recording_in_the_folder_enables_open_and_add(console) -> None:
     start, t0 = session.frames_done, time.monotonic()
     while session.frames_done < start + 5 and time.monotonic() - t0 < 20:
         time.sleep(0.05)
+    assert session.frames_done >= start + 5
     session.stop_recording()
     console.recordings.sync()
     console.tune.sync_recordings()
@@ -61,3 +64,22 @@ def test_the_target_list_keeps_a_choice_while_listed_and_falls_back_to_none(cons
     assert live.dd_attend.value == "target 9"  # still listed: the choice stands
     live.push_targets(_frame(12, [(4, 42.0)], 4))
     assert live.dd_attend.value == NONE  # it left: none, not whatever comes first
+
+
+def test_the_attention_banner_says_what_the_truth_says_on_the_simulator(console) -> None:
+    session, live = console.session, console.live
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        latest = session.latest()
+        if latest is not None and latest.result.tracked_id is not None:
+            break
+        time.sleep(0.05)
+    tid = session.latest().result.tracked_id
+    assert tid is not None, "scenario A tracks its target"
+    session.attend(tid)
+    while time.monotonic() < deadline and not live._truth_note(tid):
+        live._truth_t = -1e9  # read the truth again now
+        time.sleep(0.1)
+    live.sync_control()
+    text = live.md_attending.content
+    assert "Top-down attention:" in text and " · truth: on target1 " in text, text

@@ -89,3 +89,13 @@ def test_a_release_by_loss_is_told_for_ten_seconds_then_no_more() -> None:
     assert attend_state(seen, 12, None)["note"] == "target 12 chosen: the head turns to it"
     tracking = attend_state(_frame(251, [(12, 80.0)], 12), 12, (12, -100.0))
     assert tracking["note"] == "tracking target 12"
+
+
+def test_the_truths_word_on_a_request_names_the_object_and_the_share() -> None:
+    from app.session.summaries import attention_truth_note
+
+    truth = {"id": 7, "object": "target2", "on_object": 0.234}
+    assert attention_truth_note(truth, 7) == " · truth: on target2 23 % of the frames"
+    assert attention_truth_note(truth, 8) == ""  # another request
+    assert attention_truth_note({**truth, "on_object": None}, 7) == ""  # no frame seen yet
+    assert attention_truth_note(None, 7) == ""  # no truth (a real source)

@@ -536,6 +536,13 @@ class Session(ReviewControls, RecordingControls):
             out["review"] = self.review_state()
         return out
 
+    def attention_truth(self) -> dict[str, Any] | None:
+        """The truth's figures of the latest top-down request (the simulator's: on which
+        object the head was, :meth:`tracker.metric.RunMetrics.attention`); None without a
+        truth or a request."""
+        rep = self.runner.metrics.report(source=self._source, fps=self.fps)
+        return (rep.get("truth") or {}).get("attention")
+
     def metrics_dict(self) -> dict[str, Any]:
         """The live per-target table, reorientations, pairs/s, ms per stage."""
         rep = self.runner.metrics.report(source=self._source, fps=self.fps)

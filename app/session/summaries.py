@@ -20,6 +20,7 @@ __all__ = [
     "tracked_measured",
     "tracked_label",
     "attend_state",
+    "attention_truth_note",
     "LIMIT_MARGIN_DEG",
     "angles_deg",
     "angle_ranges",
@@ -181,6 +182,20 @@ def attend_state(
         note = f"target {tid} lost longer than the memory: released {res.t - t:.1f} s ago"
         return {"id": None, "released_id": tid, "lost_s": None, "note": note}
     return None
+
+
+def attention_truth_note(truth: dict[str, Any] | None, attending: int | None) -> str:
+    """What the simulator's truth says of the request for ``attending``: " · truth: on
+    target2 23 % of the frames" (the head's share on the object first attended). Empty
+    without a truth, for another request, or before a frame was seen. A second new-user
+    trial watched the banner say "tracking target 7" while the id had moved to the other
+    object and the head was on the attended one 23 % of the time."""
+    if truth is None or attending is None or truth.get("id") != attending:
+        return ""
+    share, obj = truth.get("on_object"), truth.get("object")
+    if share is None or obj is None:
+        return ""
+    return f" · truth: on {obj} {100.0 * share:.0f} % of the frames"
 
 
 RELEASE_NOTE_S = 10.0

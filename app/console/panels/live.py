@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 from app.render import OVERLAYS
-from app.session.summaries import tracked_label
+from app.session.summaries import attention_truth_note, tracked_label
 
 from .base import NONE, PLOT_HZ, Ui
 
@@ -69,6 +70,7 @@ class LivePanel:
             self.md_legend = gui.add_markdown("\n".join(lines))
         self._last_ids: tuple[int, ...] = ()
         self._attend_shown: str | None = None  # the request the target list last followed
+        self._truth_t, self._truth_text = -1e9, ""  # the truth's word on the request, cached
 
     def _build_recording(self, gui: Any) -> None:
         self.cb_record = gui.add_checkbox(
@@ -161,10 +163,21 @@ class LivePanel:
             self.md_attending.visible = False
         else:
             held = " (held until Release)" if att["id"] is not None else ""
-            text = f"> **Top-down attention: {att['note']}**{held}"
+            text = f"> **Top-down attention: {att['note']}**{held}{self._truth_note(att['id'])}"
             if self.md_attending.content != text:
                 self.md_attending.content = text
             self.md_attending.visible = True
+
+    def _truth_note(self, attending: int | None) -> str:
+        """:func:`app.session.summaries.attention_truth_note`, read at most once a second
+        (it asks the run's metrics for their report)."""
+        now = time.monotonic()
+        if attending is None:
+            return ""
+        if now - self._truth_t >= 1.0:
+            self._truth_t = now
+            self._truth_text = attention_truth_note(self.ui.session.attention_truth(), attending)
+        return self._truth_text
 
     def sync_sources(self) -> None:
         """The source dropdown's options (recordings come and go)."""

@@ -610,8 +610,12 @@ def test_the_position_gate_refuses_a_far_segment_for_a_stale_entry_only() -> Non
     tr = Tracker(Params.preset("identity"))
     e = replace(_entry_at(80.0, 60.0, t=1.0), rect=(70, 50, 90, 70))
 
+    inside = np.ones((17, 17), np.float32)  # eq. 5's minimum inside: the place alone decides
+    inside[8, 9] = 0.01
+
     def out(point, t) -> bool:
-        return tr._out_of_place(e, point, HeadState(), t, 160, 120)
+        refused = tr._stale_refusals([e], [point], {(0, 0): inside}, HeadState(), t, 160, 120)
+        return (0, 0) in refused
 
     assert not out((92.0, 69.0), 1.3) and out((93.0, 69.0), 1.3)
     assert not out((93.0, 69.0), 1.2)

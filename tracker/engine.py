@@ -272,26 +272,28 @@ class Tracker:
             return  # the segment is the tracked target merged with another one
         partner[b] = (a, float(m[a, b]))
 
-    def _tracked_still_at(self, dominant, head, t, w, h) -> tuple[float, float] | None:
-        """Where the tracked target's grey pattern is found still in the present image, within
-        ``still_hold_s`` of its last measurement (:func:`tracker.identity.found_in_place`);
-        None if it is not, or with the option off."""
+    def _tracked_still_at(self, padded, head, t, w, h) -> tuple[float, float] | None:
+        """Where the tracked target's grey pattern is found still in the present image
+        (``padded``: :func:`tracker.correspondence.pad_for_patterns`; None with the option
+        off), within ``still_hold_s`` of its last measurement
+        (:func:`tracker.identity.found_in_place`); None if it is not, or with the option
+        off."""
         p = self.params
         e = self.state.find(self.state.tracked_id)
-        if p.still_hold_s <= 0.0 or e is None or t - e.t > p.still_hold_s:
+        if padded is None or e is None or t - e.t > p.still_hold_s:
             return None
         c = carried(e.centroid, self._rotation(e.head, head, w, h))
         centre = (int(math.floor(c[0] + 0.5)), int(math.floor(c[1] + 0.5)))
-        padded = pad_for_patterns(dominant, p.search_size)
         window = extract_window(padded, centre, p.search_size, p.search_size // 2 + 1)
         return found_in_place(e.search, window, centre, p.pattern_size, p.l_ac)
 
     def _stale_refusals(self, entries, cents, surfaces, head, t, w, h) -> frozenset:
         """The pairs ``(entry, segment)`` that may not continue a stale entry (unmeasured for
-        over ``position_gate_after_s``), by eq. 5 or by overlap: the segment lies out of
-        place (:meth:`_out_of_place`), or eq. 5 does not find its pattern inside the entry's
-        search area (the SSD/SSP minimum on the area's border: the pattern may lie beyond,
-        :func:`tracker.correspondence.minimum_on_border`). Empty with ``position_gate`` 0."""
+        over ``position_gate_after_s``), by eq. 5 or by overlap: the segment lies beyond the
+        gate of where the entry is expected (:meth:`_expected_places`), or eq. 5 does not
+        find its pattern inside the entry's search area (the SSD/SSP minimum on the area's
+        border: the pattern may lie beyond, :func:`tracker.correspondence.minimum_on_border`).
+        Empty with ``position_gate`` 0."""
         p = self.params
         if p.position_gate <= 0.0:
             return frozenset()
@@ -322,12 +324,6 @@ class Tracker:
             return [self._still_at], (p.still_gate or p.position_gate)
         stayed = carried(e.centroid, self._rotation(e.head, head, w, h))
         return [stayed, self._expected_centroid(e, head, t, w, h)], p.position_gate
-
-    def _out_of_place(self, e: Entry, point, head, t, w, h) -> bool:
-        """Whether a segment's centroid ``point`` lies beyond the gate of where a stale entry
-        ``e`` is expected (:meth:`_expected_places`); never for a fresh one."""
-        expected = self._expected_places(e, head, t, w, h)
-        return expected is not None and gap(point, expected[0]) > expected[1]
 
     def _tracked_index(self, entries: list[Entry]) -> int | None:
         """Position of the tracked target in ``entries``, None if it is not there."""
@@ -467,7 +463,10 @@ class Tracker:
             cmd = HeadCommand("stop") if force_stop else HeadCommand("hold")
             return self._bare(k, t, head, w, h, motion, clock.ms, cmd)
 
-        self._still_at = self._tracked_still_at(dominant, head, t, w, h)
+        # the image padded for the grey patterns once a frame: here only if the still hold
+        # needs it before the segmentation (else eq. 5 pads it, on frames with targets)
+        padded = pad_for_patterns(dominant, p.search_size) if p.still_hold_s > 0.0 else None
+        self._still_at = self._tracked_still_at(padded, head, t, w, h)
         # 2-3. moving pixels, foveation, classes, superclasses
         motion_img, reduced = self._moving_pixels(dominant, head, ref)
         clock.lap("static_search")
@@ -485,8 +484,10 @@ class Tracker:
         # 4. correspondence along the sequence (eqs. 4-5)
         cents = [(float(c[0]), float(c[1])) for c in seg.centroid]
         small = self._too_small(seg, t)
+        if padded is None:
+            padded = pad_for_patterns(dominant, p.search_size)
         searches, partner, surfaces, patterns, velocities = self._correspond(
-            dominant, seg, cents, head, t, w, h, small
+            padded, seg, cents, head, t, w, h, small
         )
         clock.lap("velocity")
 
@@ -603,16 +604,16 @@ class Tracker:
         objects = group_objects(seg, p.object_gap, centroid=p.object_centroid)
         return elements, cls, objects.largest(MAX_TARGETS)
 
-    def _correspond(self, dominant, seg, cents, head, t, w, h, small):
+    def _correspond(self, padded, seg, cents, head, t, w, h, small):
         """The present targets' search areas and their partners among the list's entries
         (eqs. 4-5; ``overlap_continuation`` for the tracked one, ``overlap_association`` for
         every one): ``(searches, partner, surfaces, patterns, velocities)``, ``partner[b] =
         (a, SSD')``, ``surfaces[(a, b)]`` the SSD/SSP surface, ``patterns[b]`` the R_2
         pattern and ``velocities[(a, b)]`` the grey pattern's velocity of a pair the speed
         gate tested. The segments ``small`` do not continue the tracked target
-        (``remnant_ratio``, :meth:`_too_small`)."""
+        (``remnant_ratio``, :meth:`_too_small`). ``padded`` is the dominant image as
+        :func:`tracker.correspondence.pad_for_patterns` pads it."""
         p = self.params
-        padded = pad_for_patterns(dominant, p.search_size)
         pad = p.search_size // 2 + 1
         r2 = [extract_window(padded, c, p.pattern_size, pad) for c in cents]
         searches = [extract_window(padded, c, p.search_size, pad).copy() for c in cents]

@@ -146,6 +146,11 @@ class Session(ReviewControls, RecordingControls):
         runner.add_listener(self._on_frame)
         self.runner = runner
         self._source = source
+        self._forget_run()
+
+    def _forget_run(self) -> None:
+        """Forget what the interfaces keep of the run: its history, rates, recent results
+        and release (a new source, or a reset)."""
         with self._hist_lock:
             self._history.clear()
         self._rates.clear()
@@ -323,11 +328,7 @@ class Session(ReviewControls, RecordingControls):
         if self._recorder is not None:  # a recording holds one run from a fresh tracker
             self.stop_recording()
         self.runner.reset()
-        with self._hist_lock:
-            self._history.clear()
-        self._recent.clear()  # frame, attend and the click's frame belong to the old run
-        self._release = None
-        self._rates.clear()
+        self._forget_run()  # frame, attend and the click's frame belong to the old run
         self._emit("control", self.control_state())
 
     def _no_review(self, field: str, what: str) -> None:

@@ -155,6 +155,11 @@ def target_in(res: FrameResult | None, x: float, y: float) -> int | None:
     return hit
 
 
+RELEASE_NOTE_S = 10.0
+"""Seconds (of the source's time) a release by loss is told after it: long enough to be
+read; it stood until Release was pressed, and a new-user trial found it 68 s old."""
+
+
 def attend_state(
     res: FrameResult | None, attending: int | None, release: tuple[int, float] | None
 ) -> dict[str, Any] | None:
@@ -196,11 +201,6 @@ def attention_truth_note(truth: dict[str, Any] | None, attending: int | None) ->
     if share is None or obj is None:
         return ""
     return f" · truth: on {obj} {100.0 * share:.0f} % of the frames"
-
-
-RELEASE_NOTE_S = 10.0
-"""Seconds (of the source's time) a release by loss is told after it: long enough to be
-read; it stood until Release was pressed, and a new-user trial found it 68 s old."""
 
 
 class Rates:

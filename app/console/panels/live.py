@@ -171,9 +171,9 @@ class LivePanel:
     def _truth_note(self, attending: int | None) -> str:
         """:func:`app.session.summaries.attention_truth_note`, read at most once a second
         (it asks the run's metrics for their report)."""
-        now = time.monotonic()
         if attending is None:
             return ""
+        now = time.monotonic()
         if now - self._truth_t >= 1.0:
             self._truth_t = now
             self._truth_text = attention_truth_note(self.ui.session.attention_truth(), attending)

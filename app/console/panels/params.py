@@ -267,7 +267,7 @@ class Field:
 
     def show(self, value: Any, but: Any = None) -> None:
         """Every handle (except ``but``) to ``value``; a slider's range first stretched to
-        take it (:func:`slider_range`)."""
+        take it (:func:`slider_ends`)."""
         for h in self.handles():
             if h is but:
                 continue

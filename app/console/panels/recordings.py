@@ -54,8 +54,8 @@ class RecordingsPanel:
                 self.ui.notify(event.client, "Open refused", str(exc))
                 return
             live = session.source
-            spec = f"replay:{path}"
-            if self.ui.call(lambda: session.set_source(spec) or True, client=event):
+            self.ui.call(session.set_source, f"replay:{path}", client=event)
+            if session.source != live:  # opened (a refusal keeps the source)
                 # the live run stops: say so, and the way back (a new-user trial found none)
                 self.ui.notify(
                     event.client,

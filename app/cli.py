@@ -68,7 +68,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(
             f"truth: tracked {tr['tracked_frames']} frames, lock-on dominant "
             f"{pct(tr['lock_on_dominant'])}, non-dominant {pct(tr['lock_on_nondominant'])}, "
-            f"identity switches {tr['identity_switches']}, spurious reorientations "
+            f"identity switches {tr['identity_switches']} "
+            f"({tr['clear_identity_switches']} clearly on one object), spurious reorientations "
             f"{tr['spurious_reorientations']}"
         )
         per = ", ".join(f"{o}: {n}" for o, n in tr["ids_per_object"].items())

@@ -28,6 +28,7 @@ MAX_SEEDS = 1000
 FIGURES: dict[str, str] = {
     "ids_per_object_per_min": "ids/object/min",
     "identity_switches": "switches",
+    "clear_identity_switches": "clear sw.",
     "spurious_reorientations": "spurious",
     "lock_on_dominant": "lock-on dom",
     "lock_on_nondominant": "lock-on non-dom",

@@ -40,6 +40,7 @@ TRUTH_KEYS = {
     "lock_on_dominant",
     "lock_on_nondominant",
     "identity_switches",
+    "clear_identity_switches",
     "ids_per_object",
     "ids_per_object_per_min",
     "false_ids",

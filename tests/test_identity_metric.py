@@ -1,7 +1,7 @@
 """Target identity in the run metric (issue: target identity, item 4): ids per true object
 and identity switches, against a hand-made truth."""
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -115,3 +115,32 @@ def test_tracked_label_says_when_the_tracked_target_was_not_measured() -> None:
     assert [tracked_measured(f) for f in (held, seen, idle)] == [False, True, None]
     assert tracked_label(held) == "7 (held: not measured this frame)"
     assert tracked_label(seen) == "7" and tracked_label(idle) == "None"
+
+
+def _spread_frame(k: int, xs: list[float]) -> FrameResult:
+    """Frame ``k`` with one tracked target, id 1, whose moving pixels lie at ``xs``."""
+    base = _frame(k, [(1, float(np.mean(xs)))], tracked=1)
+    return replace(
+        base,
+        moving_xy=np.array([[x, 60.0] for x in xs]),
+        moving_weight=np.ones(len(xs), np.int32),
+        moving_target=np.zeros(len(xs), np.int32),
+    )
+
+
+def test_clear_identity_switches_skip_a_segment_lying_on_two_objects() -> None:
+    truth = FakeTruth()
+    a, b = 20.0, 140.0
+    frames = [
+        _spread_frame(0, [a, a, a]),  # clearly on a
+        _spread_frame(1, [a, a, b, b, b]),  # majority b (a strict switch); b 3/5 < 2/3: unclear
+        _spread_frame(2, [a, a, a, b, b]),  # majority a (strict switch 2); a 3/5: unclear
+        _spread_frame(3, [b, b, b]),  # b (strict switch 3); clearly on b after a: clear switch 1
+        _spread_frame(4, [a, b, b]),  # b 2/3 >= 2/3: clearly on b, no switch of either kind
+    ]
+    m = RunMetrics()
+    for f in frames:
+        m.update(f, truth)
+    assert (m.identity_switches, m.clear_identity_switches) == (3, 1)
+    truth_rep = m.report(source="fake", fps=25)["truth"]
+    assert truth_rep["clear_identity_switches"] == 1

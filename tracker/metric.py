@@ -15,7 +15,13 @@ Decisions beyond SPEC.md section 9:
   of that object's visible silhouette in each image (:func:`object_projection`).
   ``identity_switches`` counts the times a tracked id moves to another object: the object
   of its present frame is not the one it was last tracked on (frames of no object do not
-  count); ``ids_per_object`` gives, per true object, the ids whose detections it owned
+  count); ``clear_identity_switches`` counts the same on the frames where the tracked target
+  lies clearly on one object, at least :data:`CLEAR_SHARE` of its moving pixels' weight on
+  objects (a segment covering two crossing objects lies on both: its majority flipped
+  frame after frame and each flip counted a switch, 4 in the 4 frames 8.80-8.92 s of
+  scenario B seed 20 with ``preset identity``; over seeds 1-48 of that run, 2.12 switches a
+  run, 1.00 of them clear; CLEAR MOT likewise matches a hypothesis to an object only past an
+  overlap threshold); ``ids_per_object`` gives, per true object, the ids whose detections it owned
   most often (an id belongs to one object), and ``ids_per_object_per_min`` their mean per
   minute of the run over the objects seen; ``false_ids`` the ids that never lay on an
   object;
@@ -46,6 +52,7 @@ from .geometry import image_centre
 from .types import STAGES, FrameResult
 
 __all__ = [
+    "CLEAR_SHARE",
     "lock_on_rate",
     "in_window",
     "object_projection",
@@ -56,6 +63,10 @@ __all__ = [
     "N_T_FOOTNOTE",
     "TARGET_FIELDS",
 ]
+
+CLEAR_SHARE = 2.0 / 3.0
+"""Share of a target's moving-pixel weight on objects that one object must hold for the
+target to lie clearly on it (``clear_identity_switches``, module docstring)."""
 
 
 def lock_on_rate(n_c: int, n_t: int) -> float | None:
@@ -174,12 +185,14 @@ class RunMetrics:
     truth_in_dom: int = 0
     truth_in_nondom: int = 0
     identity_switches: int = 0
+    clear_identity_switches: int = 0
     spurious: int = 0
     truth_processed: int = 0
     false_target_frames: int = 0
     id_objects: dict[int, Counter[str]] = field(default_factory=dict)
     objects_seen: set[str] = field(default_factory=set)
     _tracked_on: dict[int, str] = field(default_factory=dict)
+    _clearly_on: dict[int, str] = field(default_factory=dict)
     _prev_object: str | None = None
     _last_part: int | None = None
     request: Request | None = None
@@ -252,6 +265,7 @@ class RunMetrics:
         if truth is not None and res.tracked_id is not None and tracked is not None:
             obj = self._object_of(owners.get(tracked.id), truth)
             self._track_identity(tracked.id, obj)
+            self._track_clear_identity(tracked.id, self._clear_object(res, truth, tracked.id))
             self._prev_object = obj
 
     def _follow_request(self, res: FrameResult, owners: dict[int, int | None], truth) -> None:  # noqa: ANN001
@@ -320,6 +334,39 @@ class RunMetrics:
         if last is not None and last != obj:
             self.identity_switches += 1
         self._tracked_on[target_id] = obj
+
+    def _track_clear_identity(self, target_id: int, obj: str | None) -> None:
+        """:meth:`_track_identity` over the frames where the target lies clearly on one
+        object (``obj``: :meth:`_clear_object`; None neither switches nor resets)."""
+        if obj is None:
+            return
+        last = self._clearly_on.get(target_id)
+        if last is not None and last != obj:
+            self.clear_identity_switches += 1
+        self._clearly_on[target_id] = obj
+
+    @staticmethod
+    def _clear_object(res: FrameResult, truth: TruthLike, target_id: int) -> str | None:
+        """The object holding at least :data:`CLEAR_SHARE` of target ``target_id``'s moving-pixel
+        weight on objects (the weights of an object's parts summed), None if none does."""
+        idx = next((i for i, tg in enumerate(res.targets) if tg.id == target_id), None)
+        sel = res.moving_target == idx if idx is not None else None
+        if sel is None or not sel.any():
+            return None
+        labels = truth.labels_dom
+        hh, ww = labels.shape
+        xs = np.clip(np.rint(res.moving_xy[sel, 0]).astype(int), 0, ww - 1)
+        ys = np.clip(np.rint(res.moving_xy[sel, 1]).astype(int), 0, hh - 1)
+        counts = np.bincount(labels[ys, xs].astype(np.int64), weights=res.moving_weight[sel])
+        weight: Counter[str] = Counter()
+        for part, c in enumerate(counts):
+            if c > 0 and part in truth.parts:  # part 0, the background, is no object
+                weight[str(truth.parts[part].object)] += float(c)
+        total = sum(weight.values())
+        if not total:
+            return None
+        obj, top = weight.most_common(1)[0]
+        return obj if top >= CLEAR_SHARE * total else None
 
     def identities(self, minutes: float) -> dict[str, Any]:
         """``ids_per_object``, their mean per minute over the objects seen, ``false_ids``."""
@@ -398,6 +445,7 @@ class RunMetrics:
                 "lock_on_dominant": lock_on_rate(self.truth_in_dom, self.truth_tracked),
                 "lock_on_nondominant": lock_on_rate(self.truth_in_nondom, self.truth_tracked),
                 "identity_switches": self.identity_switches,
+                "clear_identity_switches": self.clear_identity_switches,
                 **self.identities(duration / 60.0),
                 "spurious_reorientations": self.spurious,
                 "attention": self.attention(),

@@ -198,6 +198,7 @@ def metrics_html(rep: dict[str, Any], top: int = 8) -> str:
                 f"{_pct(truth.get('lock_on_dominant'))}/{_pct(truth.get('lock_on_nondominant'))}",
             ),
             ("truth: identity switches", truth.get("identity_switches")),
+            ("truth: of them clearly on one object", truth.get("clear_identity_switches")),
             ("truth: ids per object a minute", _num(truth.get("ids_per_object_per_min"))),
             ("truth: spurious reorientations", truth.get("spurious_reorientations")),
         ]

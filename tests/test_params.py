@@ -281,6 +281,19 @@ def test_replace_validated_and_all_or_nothing():
         p.f_u = 1.0  # type: ignore[misc]
 
 
+def test_replace_and_replace_text_name_every_bad_field_in_the_order_given() -> None:
+    p = Params()
+    with pytest.raises(ParamError) as ei:
+        p.replace(a1=1000.0, f_u=300.0, nope=1, l_d=-1.0)
+    assert [e.field for e in ei.value.errors] == ["a1", "nope", "l_d"]
+    assert "a1: must be in [-100, 100]; got 1000.0" in str(ei.value)
+    with pytest.raises(ParamError) as ei:
+        p.replace_text({"merge_guard": "maybe", "l_d": "3", "a1": "1000", "bogus": "1"})
+    assert [e.field for e in ei.value.errors] == ["merge_guard", "a1", "bogus"]
+    assert "merge_guard: must be true or false; got 'maybe'" in str(ei.value)
+    assert p.replace_text({"l_d": "3", "merge_guard": "on"}).l_d == 3.0
+
+
 def test_every_field_has_a_label_and_a_tuning_range_inside_its_allowed_range() -> None:
     from tracker.controls import CONTROLS
     from tracker.params import PRESETS

@@ -765,17 +765,7 @@ class Params:
         field is in range, and refused alone."""
         if not isinstance(data, dict):
             raise ParamError("params", f"expected an object of fields, got {type(data).__name__}")
-        fields = {f.name: f for f in dataclasses.fields(cls)}
-        refused = [ParamError(str(k), "unknown parameter") for k in data if k not in fields]
-        for key, value in data.items():
-            if key in fields:
-                try:
-                    check(fields[key], value)
-                except ParamError as exc:
-                    refused.append(exc)
-        if refused:  # every bad field named at once, the first as the error's field
-            first = refused[0]
-            raise ParamError(first.field, first.message, also=tuple(refused[1:]))
+        _raise_all(cls._refusals(data))
         return cls(**data)
 
     def to_json(self, indent: int | None = 2) -> str:
@@ -801,20 +791,45 @@ class Params:
         """
         infos = {f.name: f for f in self.fields_info()}
         values: dict[str, Any] = {}
+        refused: list[ParamError] = []
         for name, text in changes.items():
             info = infos.get(name)
-            if info is None:
-                raise ParamError(name, "unknown parameter")
-            values[name] = _from_text(info, text.strip())
+            try:
+                if info is None:
+                    raise ParamError(name, "unknown parameter")
+                values[name] = _from_text(info, text.strip())
+            except ParamError as exc:
+                refused.append(exc)
+        refused += self._refusals(values)
+        order = list(changes)
+        _raise_all(sorted(refused, key=lambda e: order.index(e.field)))
         return self.replace(**values)
 
     def replace(self, **changes: Any) -> Params:
-        """A validated copy with ``changes`` applied (all or nothing)."""
-        names = {f.name for f in dataclasses.fields(self)}
-        for key in changes:
-            if key not in names:
-                raise ParamError(str(key), "unknown parameter")
+        """A validated copy with ``changes`` applied (all or nothing).
+
+        Raises
+        ------
+        ParamError
+            Naming every unknown or out-of-range field of ``changes`` at once (its ``errors``),
+            as :meth:`from_dict`; a rule between fields is checked once every one is in range.
+        """
+        _raise_all(self._refusals(changes))
         return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def _refusals(cls, changes: dict[str, Any]) -> list[ParamError]:
+        """Each field of ``changes`` that is unknown or out of its range, refused."""
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        refused = []
+        for key, value in changes.items():
+            try:
+                if key not in fields:
+                    raise ParamError(str(key), "unknown parameter")
+                check(fields[key], value)
+            except ParamError as exc:
+                refused.append(exc)
+        return refused
 
     @classmethod
     def preset(cls, name: str) -> Params:
@@ -870,6 +885,13 @@ class Params:
 
 _TRUE = ("true", "1", "on", "yes")
 _FALSE = ("false", "0", "off", "no")
+
+
+def _raise_all(refused: list[ParamError]) -> None:
+    """Raise one :class:`ParamError` naming every refused field, the first as its field."""
+    if refused:
+        first = refused[0]
+        raise ParamError(first.field, first.message, also=tuple(refused[1:]))
 
 
 def _from_text(info: FieldInfo, text: str) -> Any:

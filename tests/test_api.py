@@ -180,6 +180,10 @@ def test_state_before_and_after_frames(client, session) -> None:
     assert tg["interest"] == pytest.approx(ref.interest)
     assert tg["status"] in {"tracked", "selected", "new", "listed"}
     assert set(st["counts"]) == {"tilt", "verg_dom", "verg_nondom"}
+    for ax, rad in res["head"].items():  # the engine's radians, and degrees beside them
+        if ax in st["head_deg"]:
+            assert st["head_deg"][ax] == pytest.approx(math.degrees(rad))
+    assert set(st["head_deg"]) == {"tilt", "verg_dom", "verg_nondom"}
 
 
 def test_metrics(client, session) -> None:

@@ -285,7 +285,7 @@ def test_replace_and_replace_text_name_every_bad_field_in_the_order_given() -> N
     p = Params()
     with pytest.raises(ParamError) as ei:
         p.replace(a1=1000.0, f_u=300.0, nope=1, l_d=-1.0)
-    assert [e.field for e in ei.value.errors] == ["a1", "nope", "l_d"]
+    assert [e.field for e in ei.value.errors] == ["nope", "a1", "l_d"]  # unknown ones first
     assert "a1: must be in [-100, 100]; got 1000.0" in str(ei.value)
     with pytest.raises(ParamError) as ei:
         p.replace_text({"merge_guard": "maybe", "l_d": "3", "a1": "1000", "bogus": "1"})

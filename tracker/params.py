@@ -819,16 +819,15 @@ class Params:
 
     @classmethod
     def _refusals(cls, changes: dict[str, Any]) -> list[ParamError]:
-        """Each field of ``changes`` that is unknown or out of its range, refused."""
+        """Each field of ``changes`` that is unknown, then each out of its range, refused."""
         fields = {f.name: f for f in dataclasses.fields(cls)}
-        refused = []
+        refused = [ParamError(str(k), "unknown parameter") for k in changes if k not in fields]
         for key, value in changes.items():
-            try:
-                if key not in fields:
-                    raise ParamError(str(key), "unknown parameter")
-                check(fields[key], value)
-            except ParamError as exc:
-                refused.append(exc)
+            if key in fields:
+                try:
+                    check(fields[key], value)
+                except ParamError as exc:
+                    refused.append(exc)
         return refused
 
     @classmethod

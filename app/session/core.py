@@ -512,8 +512,10 @@ class Session(ReviewControls, RecordingControls):
         return limit_warnings(angles_deg(res.head), self.angle_ranges())
 
     def state_dict(self) -> dict[str, Any]:
-        """The latest frame: targets with terms, selection, motion, head, and the head
-        driver's status under ``head_status`` (``GET /api/state``)."""
+        """The latest frame: targets with terms, selection, motion, head (``result.head`` in
+        radians, as the engine keeps it; ``head_deg`` in degrees, as the console and the
+        limits give angles), and the head driver's status under ``head_status``
+        (``GET /api/state``)."""
         snap = self.latest()
         out: dict[str, Any] = {
             **self.control_state(),
@@ -531,6 +533,7 @@ class Session(ReviewControls, RecordingControls):
         out["result"] = d
         out["tracked_measured"] = tracked_measured(res)
         out["counts"] = res.head.counts(p.counts_per_deg_tilt, p.counts_per_deg_verg)
+        out["head_deg"] = angles_deg(res.head)  # result.head is the engine's radians
         out["frame_index"] = snap.frame.index
         out["limit_warnings"] = self.limit_warnings(res)
         if self.reviewing:

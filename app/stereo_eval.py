@@ -18,6 +18,17 @@ them) and, for the occluded ones, the share declared void (``occluded_void``). O
 motorcycle pair 20 of the 256 points at 160 px are occluded (7.8 %), 86 of 833 at 320 and 198
 of 2463 at 640; 4 of the 11, 22 of the 50 and 35 of the 131 registrations off by more than 2 px
 lie on them.
+
+**Depth edges** (:func:`truth_span`). The grid's points are textured, and texture often is an
+object's outline: a tested pixel there is an area mean of two surfaces, and its one truth
+(the nearest full-resolution sample) stands for either. A point lies on a depth edge when the
+full-resolution truth over its 3 x 3 footprint spans more than :data:`EDGE_SPAN` px at the
+tested scale; the shares are also given off and on the edges (``off_edges``, ``on_edges``;
+SGBM's ``off_edges`` beside them). On the motorcycle at 160 px 25.8 % of the points lie on an
+edge and hold 8 of the 10 gross errors (off the edges within 1 px 95.1 %, gross 0.6 %, void
+13.7 %; SGBM there 96.6, 0.6, 6.8 %); at 640 px (the pair is 741 px wide) 7.4 % do, and off
+them the registration gives 88.0 / 6.9 / 41.4 % (SGBM 91.1 / 6.0 / 9.0): there the matcher,
+not the edges, falls short.
 """
 
 from __future__ import annotations
@@ -46,11 +57,14 @@ __all__ = [
 
 @dataclass(frozen=True)
 class StereoCase:
-    """A rectified pair at the tested width and its truth (tracker convention, NaN unknown)."""
+    """A rectified pair at the tested width and its truth (tracker convention, NaN unknown);
+    ``span``: per pixel, the range of the full-resolution truth over its 3 x 3 footprint, at
+    the tested scale (:func:`truth_span`; None when not computed)."""
 
     left: np.ndarray
     right: np.ndarray
     truth: np.ndarray
+    span: np.ndarray | None = None
 
 
 def load_truth(path: str | Path) -> np.ndarray:
@@ -107,7 +121,31 @@ def load_case(left: str | Path, right: str | Path, gt: str | Path, width: int) -
     small, s = _resized(imgs, width)
     size = (small[0].shape[1], small[0].shape[0])
     gt_small = cv2.resize(truth, size, interpolation=cv2.INTER_NEAREST) * s
-    return StereoCase(small[0], small[1], -gt_small)  # tracker convention: x_R - x_L
+    span = truth_span(truth, size, s)
+    return StereoCase(small[0], small[1], -gt_small, span)  # tracker convention: x_R - x_L
+
+
+def truth_span(truth: np.ndarray, size: tuple[int, int], scale: float) -> np.ndarray:
+    """Per pixel of the resized image (``size`` = (w, h)), the range of the full-resolution
+    ``truth`` (NaN unknown) over the footprint of its 3 x 3 neighbourhood, times ``scale``:
+    the disparities the area-resized pixels about a point mix. Over ``EDGE_SPAN`` px the
+    point lies on a depth edge, where a tested pixel's one truth (the nearest full-resolution
+    sample) stands for two surfaces (module docstring). 0 where nothing is known."""
+    k = max(1, int(round(3.0 / scale)))
+    kernel = np.ones((k, k), np.uint8)
+    known = np.isfinite(truth)
+    edge = {"borderType": cv2.BORDER_REPLICATE}  # the default border is +/- FLT_MAX
+    hi = cv2.dilate(np.where(known, truth, -np.inf).astype(np.float32), kernel, **edge)
+    lo = cv2.erode(np.where(known, truth, np.inf).astype(np.float32), kernel, **edge)
+    both = np.isfinite(hi) & np.isfinite(lo)
+    rng = np.zeros(hi.shape, np.float32)
+    rng[both] = hi[both] - lo[both]
+    return cv2.resize(rng, size, interpolation=cv2.INTER_NEAREST) * scale
+
+
+EDGE_SPAN = 2.0
+"""Truth span (px, :func:`truth_span`) over which a point lies on a depth edge: the gross
+error's bound, past which one truth cannot stand for the point."""
 
 
 def _resized(images: list[np.ndarray], width: int) -> tuple[list[np.ndarray], float]:
@@ -175,12 +213,17 @@ def evaluate(case: StereoCase, params: Params, points: np.ndarray) -> dict[str, 
     truth = case.truth[points[:, 1].astype(int), points[:, 0].astype(int)]
     void = np.isnan(d)
     err = np.where(void, 0.0, d - truth)
-    occ = occluded_in_right(case.truth)[points[:, 1].astype(int), points[:, 0].astype(int)]
+    xs, ys = points[:, 0].astype(int), points[:, 1].astype(int)
+    occ = occluded_in_right(case.truth)[ys, xs]
+    edge = (case.span[ys, xs] > EDGE_SPAN) if case.span is not None else np.zeros(len(xs), bool)
     return {
         **_shares(err, void),
         "occluded": float(occ.mean()) if occ.size else None,
         "nonocc": _shares(err[~occ], void[~occ]),
         "occluded_void": float(void[occ].mean()) if occ.any() else None,
+        "depth_edge": float(edge.mean()) if edge.size else None,
+        "off_edges": _shares(err[~edge], void[~edge]),
+        "on_edges": _shares(err[edge], void[edge]),
         "disparity": d,
         "error": np.where(void, np.nan, err),
     }
@@ -206,7 +249,8 @@ def sgbm_scores(case: StereoCase, points: np.ndarray, block: int = 5) -> dict[st
     void = got < 0
     truth = case.truth[ys, xs]
     err = np.where(void, 0.0, -got - truth)
-    return _shares(err, void)
+    edge = (case.span[ys, xs] > EDGE_SPAN) if case.span is not None else np.zeros(len(xs), bool)
+    return {**_shares(err, void), "off_edges": _shares(err[~edge], void[~edge])}
 
 
 # --- the picture and the command ---------------------------------------------------------------
@@ -298,6 +342,9 @@ def cmd_eval_stereo(args: Any) -> int:
                 "occluded",
                 "nonocc",
                 "occluded_void",
+                "depth_edge",
+                "off_edges",
+                "on_edges",
             )
         },
         "sgbm": ref,
@@ -316,6 +363,15 @@ def cmd_eval_stereo(args: Any) -> int:
         f"others: within 1 px {_pc(r['nonocc']['within_1px'])}, gross "
         f"{_pc(r['nonocc']['gross'])}, void {_pc(r['nonocc']['void'])}; occluded points "
         f"declared void {_pc(r['occluded_void'])}"
+    )
+    off, on = r["off_edges"], r["on_edges"]
+    print(
+        f"       {_pc(r['depth_edge'])} of the points lie on a depth edge (the truth spans over "
+        f"{EDGE_SPAN:g} px about them); off the edges: within 1 px {_pc(off['within_1px'])}, "
+        f"gross {_pc(off['gross'])}, void {_pc(off['void'])}; on them: within 1 px "
+        f"{_pc(on['within_1px'])}, gross {_pc(on['gross'])}, void {_pc(on['void'])} (sgbm off "
+        f"the edges: {_pc(ref['off_edges']['within_1px'])}, {_pc(ref['off_edges']['gross'])}, "
+        f"{_pc(ref['off_edges']['void'])})"
     )
     print(f"picture: {args.picture}")
     if args.json:

@@ -131,3 +131,35 @@ def test_the_chessboard_truth_pairs_each_left_corner_with_its_right_corner() -> 
     pairs = [(OPENCV_DATA / f"left{k:02d}.jpg", OPENCV_DATA / f"right{k:02d}.jpg") for k in (1, 2)]
     r = chessboard_scores(pairs, Params(), 160)
     assert r["pairs_used"] == 2 and r["points"] == 108
+
+
+def test_the_truth_span_marks_the_points_about_a_depth_step_hand_computed() -> None:
+    """A step from 10 to 20 px of disparity between full-resolution columns 29 and 30, the
+    image resized to a third: each tested pixel's 3 x 3 footprint is 9 x 9 full-resolution
+    pixels about its nearest sample (column 3 j), so columns j whose 3 j lies in 26..33 (j =
+    9, 10, 11) mix both surfaces: a span of 10 px at full resolution, 10/3 at the tested
+    scale; the others span 0."""
+    from app.stereo_eval import EDGE_SPAN, truth_span
+
+    full = np.full((30, 60), 10.0, np.float32)
+    full[:, 30:] = 20.0
+    full[0, 0] = np.nan  # unknown samples are left out of the range
+    span = truth_span(full, (20, 10), 1.0 / 3.0)
+    assert span.shape == (10, 20)
+    assert np.flatnonzero(span[5] > 0).tolist() == [9, 10, 11]
+    assert span[5, 9:12] == pytest.approx([10.0 / 3.0] * 3)
+    assert np.all(span[:, 9:12] > EDGE_SPAN) and np.all(span[:, :9] == 0.0)
+
+
+def test_the_shares_off_and_on_depth_edges_split_the_points() -> None:
+    case = _motorcycle(160)
+    pts = grid_points(case.left, case.truth)
+    got = evaluate(case, Params(), pts)
+    off, on = got["off_edges"], got["on_edges"]
+    assert off["points"] + on["points"] == got["points"]
+    assert got["depth_edge"] == pytest.approx(on["points"] / got["points"])
+    # measured: 25.8 % of the points on an edge; off them within 1 px 95.1 %, gross 0.6 %,
+    # void 13.7 %; on them 67.6, 26.5, 48.5 %: the wrong disparities lie on the edges
+    assert 0.15 <= got["depth_edge"] <= 0.35
+    assert off["gross"] <= 0.02 < 0.15 <= on["gross"]
+    assert off["within_1px"] >= 0.93 and off["void"] < on["void"]

@@ -75,8 +75,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         per = ", ".join(f"{o}: {n}" for o, n in tr["ids_per_object"].items())
         rate = tr["ids_per_object_per_min"]
         print(
-            f"truth: ids per object {per or '-'} ({'-' if rate is None else f'{rate:.1f}'} a "
-            f"minute), ids on no object {tr['false_ids']}"
+            f"truth: ids per object {per or '-'} (mean {'-' if rate is None else f'{rate:.1f}'}"
+            f" per object per minute of the run), ids on no object {tr['false_ids']}"
         )
     print("ms per frame: " + ", ".join(f"{k} {v:.3f}" for k, v in report["stage_ms"].items()))
     if args.json:

@@ -254,6 +254,9 @@ def sgbm_scores(case: StereoCase, points: np.ndarray, block: int = 5) -> dict[st
 
 
 # --- the picture and the command ---------------------------------------------------------------
+DEFAULT_PICTURE = "stereo-eval.png"
+"""Where ``eval-stereo`` writes its picture without ``--picture``."""
+
 ERROR_COLOURS = ((1.0, (80, 200, 80)), (2.0, (0, 200, 255)), (np.inf, (60, 60, 255)))
 """Point colours (BGR) by the absolute error's upper bound: within 1 px green, within 2 px
 amber, gross red; void points are blue crosses."""
@@ -305,7 +308,11 @@ def add_parser(subparsers: Any) -> None:
     )
     e.add_argument("--width", type=int, default=160, help="width the pair is resized to")
     e.add_argument("--preset", default=None, help="parameter preset (default: Params())")
-    e.add_argument("--picture", default="stereo-eval.png", help="write the picture here")
+    e.add_argument(
+        "--picture",
+        default=None,
+        help=f"write the picture here (default: {DEFAULT_PICTURE}; not drawn for --chessboard)",
+    )
     e.add_argument("--json", help="write the JSON result here")
     e.set_defaults(func=cmd_eval_stereo)
 
@@ -320,6 +327,8 @@ def cmd_eval_stereo(args: Any) -> int:
     try:
         params = Params.preset(args.preset) if args.preset else Params()
         if args.chessboard:
+            if args.picture:
+                raise ValueError("--picture: no picture is drawn for --chessboard (use --json)")
             return _chessboard_command(args, params)
         if not (args.left and args.right and args.gt):
             raise ValueError("LEFT, RIGHT and GT are needed (or --chessboard DIR)")
@@ -350,7 +359,8 @@ def cmd_eval_stereo(args: Any) -> int:
         "sgbm": ref,
         "versions": package_versions(),
     }
-    cv2.imwrite(args.picture, picture(case, pts, ours["error"]))
+    where = args.picture or DEFAULT_PICTURE
+    cv2.imwrite(where, picture(case, pts, ours["error"]))
     for name in ("otelo", "sgbm"):
         r = result[name]
         print(
@@ -373,7 +383,7 @@ def cmd_eval_stereo(args: Any) -> int:
         f"the edges: {_pc(ref['off_edges']['within_1px'])}, {_pc(ref['off_edges']['gross'])}, "
         f"{_pc(ref['off_edges']['void'])})"
     )
-    print(f"picture: {args.picture}")
+    print(f"picture: {where}")
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=1))
     return 0

@@ -89,8 +89,12 @@ def test_the_per_target_tables_explain_why_n_t_can_exceed_the_detected_frames() 
     }
     report = {"targets": [target], "source": "sim:B", "frames": 12, "processed_frames": 12}
     text = format_table(report)
-    assert re.search(r"Selected and tracked, N_t \(frames\) +12", text) and "67/58" in text
-    assert text.endswith("* " + N_T_FOOTNOTE)
+    assert re.search(r"Selected and tracked, N_t\* \(frames\) +12", text) and "67/58" in text
+    assert text.endswith("* " + N_T_FOOTNOTE) and "not shown" not in text
+    # a target never tracked, beside a tracked one, is named as left out
+    idle = {**target, "id": 5, "tracked_frames": 0, "in_window_dominant": 0}
+    text2 = format_table({**report, "targets": [target, idle]})
+    assert "Target 5" not in text2 and "(1 more target not shown, ids 5:" in text2
     assert "held" in N_T_FOOTNOTE and "* N_t counts every frame" in metrics_html(report)
     # the run's frame count says what a frame that was not processed is
     report = {**report, "frames": 14}

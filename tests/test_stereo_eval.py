@@ -89,6 +89,20 @@ def test_otelo_eval_stereo_reports_both_matchers_and_draws_each_point(tmp_path, 
     assert "LEFT: no such file" in capsys.readouterr().err and not bad.exists()
     assert main(["eval-stereo", *files, "--width", "5000", "--picture", str(bad)]) == 2
     assert "width must be between 16 and 741" in capsys.readouterr().err and not bad.exists()
+    assert main(["eval-stereo", "--chessboard", str(tmp_path), "--picture", str(bad)]) == 2
+    assert "no picture is drawn for --chessboard" in capsys.readouterr().err
+    assert not bad.exists()
+
+
+def test_eval_stereo_without_picture_writes_the_named_default(tmp_path, monkeypatch, capsys):
+    from app.cli import main
+    from app.stereo_eval import DEFAULT_PICTURE
+
+    monkeypatch.chdir(tmp_path)
+    files = [str(DATA / f"motorcycle_{n}") for n in ("left.png", "right.png", "disp.npz")]
+    assert main(["eval-stereo", *files]) == 0
+    assert f"picture: {DEFAULT_PICTURE}" in capsys.readouterr().out
+    assert (tmp_path / DEFAULT_PICTURE).is_file()
 
 
 def test_occlusion_in_the_right_image_hand_computed() -> None:

@@ -461,7 +461,9 @@ class RunMetrics:
 N_T_FOOTNOTE = (
     "N_t counts every frame the target was tracked (saccade or smooth pursuit), also the "
     "frames it was held without being detected, so N_t can exceed its detected frames; "
-    "held frames never count in N_c."
+    "held frames never count in N_c. So P (eq. 15) can read lower than the simulator's "
+    "truth lock-on, which asks where the true object lay in every tracked frame, held ones "
+    "included."
 )
 """The footnote of every per-target table: why N_t may exceed the detected frames."""
 
@@ -496,7 +498,7 @@ def table_rows(report: dict[str, Any], top: int = 5) -> tuple[list[str], list[li
             else "Valid binocular registration (pairs)",
             *[reg(t) for t in cols],
         ],
-        ["Selected and tracked, N_t (frames)", *[str(t["tracked_frames"]) for t in cols]],
+        ["Selected and tracked, N_t* (frames)", *[str(t["tracked_frames"]) for t in cols]],
         [
             "In test window dom/non-dom, N_c",
             *[f"{t['in_window_dominant']}/{t['in_window_nondominant']}" for t in cols],
@@ -516,4 +518,13 @@ def format_table(report: dict[str, Any], top: int = 5) -> str:
         return "no target detected"
     widths = [max(len(r[i]) for r in [head, *lines]) for i in range(len(head))]
     out = ["  ".join(c.ljust(widths[i]) for i, c in enumerate(r)) for r in [head, *lines]]
+    shown = {cell.removeprefix("Target ") for cell in head[1:]}
+    left = [str(t["id"]) for t in report["targets"] if str(t["id"]) not in shown]
+    if left:
+        out.append(
+            f"({len(left)} more target{'s' if len(left) > 1 else ''} not shown, ids "
+            f"{', '.join(left[:12])}{', ...' if len(left) > 12 else ''}: the table shows at "
+            f"most the {top} most tracked, and untracked ones only when none was tracked; "
+            "--json lists every one)"
+        )
     return "\n".join([*out, "", "* " + N_T_FOOTNOTE])

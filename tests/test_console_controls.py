@@ -64,6 +64,15 @@ def test_the_target_list_keeps_a_choice_while_listed_and_falls_back_to_none(cons
     assert live.dd_attend.value == "target 9"  # still listed: the choice stands
     live.push_targets(_frame(12, [(4, 42.0)], 4))
     assert live.dd_attend.value == NONE  # it left: none, not whatever comes first
+    # an attended target stays on the list while its request is held, seen or not
+    from dataclasses import replace
+
+    live.dd_attend.value = "target 4"
+    live.push_targets(replace(_frame(13, [(12, 20.0)], 12), attended_id=4, attended_lost_s=0.5))
+    assert live.dd_attend.options == (NONE, "target 4", "target 12")
+    assert live.dd_attend.value == "target 4"
+    live.push_targets(_frame(14, [(12, 21.0)], 12))  # released: it leaves the list
+    assert live.dd_attend.options == (NONE, "target 12") and live.dd_attend.value == NONE
 
 
 def test_the_attention_banner_says_what_the_truth_says_on_the_simulator(console) -> None:

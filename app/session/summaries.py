@@ -181,7 +181,8 @@ def attend_state(
             note = f"target {attending} chosen: the head turns to it"
         else:  # asked for after the latest frame (paused, or between frames)
             note = f"target {attending} chosen: tracked from the next frame"
-        return {"id": attending, "lost_s": lost, "note": note}
+        # to the ms: a difference of frame times read 3.1599999999999966 in /api/state
+        return {"id": attending, "lost_s": None if lost is None else round(lost, 3), "note": note}
     if release is not None and res is not None and res.t - release[1] <= RELEASE_NOTE_S:
         tid, t = release
         note = f"target {tid} lost longer than the memory: released {res.t - t:.1f} s ago"

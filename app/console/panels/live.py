@@ -226,11 +226,16 @@ class LivePanel:
             self.md_limits.visible = bool(text)
 
     def push_targets(self, res: Any) -> None:
-        """The attend dropdown: "(none)", then the targets of the latest frame. The choice
-        stands while its target is listed, else it is "(none)": with the targets alone as
-        options, viser showed the first one whenever the choice left, and Attend attended
-        whatever it showed (found by a new-user trial)."""
-        ids = tuple(sorted(t.id for t in res.targets)) if res is not None else ()
+        """The attend dropdown: "(none)", then the targets of the latest frame and the
+        attended one while its request is held, seen or not. The choice stands while its
+        target is listed, else it is "(none)": with the targets alone as options, viser
+        showed the first one whenever the choice left, and Attend attended whatever it
+        showed; and a lost attended target left the list, the dropdown saying "(none)" while
+        the banner said it was held (both found by new-user trials)."""
+        ids: tuple[int, ...] = ()
+        if res is not None:
+            held = {res.attended_id} if res.attended_id is not None else set()
+            ids = tuple(sorted({t.id for t in res.targets} | held))
         if ids != self._last_ids:
             self._last_ids = ids
             opts = (NONE, *(f"target {i}" for i in ids))

@@ -69,6 +69,16 @@ CLEAR_SHARE = 2.0 / 3.0
 target to lie clearly on it (``clear_identity_switches``, module docstring)."""
 
 
+def _moved(last_on: dict[int, str], target_id: int, obj: str | None) -> int:
+    """1 if ``target_id`` now lies on ``obj`` and was last on another object, else 0;
+    ``last_on`` is updated (``obj`` None: no object this frame, nothing changes)."""
+    if obj is None:
+        return 0
+    last = last_on.get(target_id)
+    last_on[target_id] = obj
+    return int(last is not None and last != obj)
+
+
 def lock_on_rate(n_c: int, n_t: int) -> float | None:
     """Lock-on rate ``P = N_c / N_t`` of eq. 15; None when the target was never tracked."""
     if n_t < 0 or n_c < 0 or n_c > n_t:
@@ -328,22 +338,12 @@ class RunMetrics:
     def _track_identity(self, target_id: int, obj: str | None) -> None:
         """An identity switch: the tracked id lies on another object than it was last
         tracked on (a frame on no object neither switches nor resets)."""
-        if obj is None:
-            return
-        last = self._tracked_on.get(target_id)
-        if last is not None and last != obj:
-            self.identity_switches += 1
-        self._tracked_on[target_id] = obj
+        self.identity_switches += _moved(self._tracked_on, target_id, obj)
 
     def _track_clear_identity(self, target_id: int, obj: str | None) -> None:
         """:meth:`_track_identity` over the frames where the target lies clearly on one
         object (``obj``: :meth:`_clear_object`; None neither switches nor resets)."""
-        if obj is None:
-            return
-        last = self._clearly_on.get(target_id)
-        if last is not None and last != obj:
-            self.clear_identity_switches += 1
-        self._clearly_on[target_id] = obj
+        self.clear_identity_switches += _moved(self._clearly_on, target_id, obj)
 
     @staticmethod
     def _clear_object(res: FrameResult, truth: TruthLike, target_id: int) -> str | None:

@@ -349,7 +349,8 @@ def test_cli_report_and_replay(run: Run, tmp_path: Path, capsys: pytest.CaptureF
     md = capsys.readouterr().out
     top = max(run.report["targets"], key=lambda t: t["tracked_frames"])
     assert "| Target detection (frames) |" in md and f"Target {top['id']}" in md
-    assert f"| Selected and tracked, N_t (frames) | {top['tracked_frames']} |" in md
+    assert f"| Selected and tracked, N_t\\* (frames) | {top['tracked_frames']} |" in md
+    assert "\\* N_t counts every frame" in md  # the asterisk's footnote
 
     ns = _cli(["report", str(run.path), "--format", "csv"])
     assert ns.func(ns) == 0

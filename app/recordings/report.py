@@ -30,7 +30,7 @@ import numpy as np
 
 from app.progress import Progress
 from tracker import FrameResult, Params, RunMetrics
-from tracker.metric import TARGET_FIELDS, table_rows
+from tracker.metric import N_T_FOOTNOTE, TARGET_FIELDS, table_rows
 
 from .rerun import (
     Recording,
@@ -146,8 +146,8 @@ def md_table(rep: dict[str, Any], top: int) -> list[str]:
     if not rows:
         return ["no target detected"]
     out = ["| | " + " | ".join(head[1:]) + " |", "|---|" + "---|" * (len(head) - 1)]
-    out += ["| " + " | ".join(r) + " |" for r in rows]
-    return out
+    out += ["| " + " | ".join(c.replace("*", "\\*") for c in r) + " |" for r in rows]
+    return [*out, "", "\\* " + N_T_FOOTNOTE]
 
 
 def format_md(rep: dict[str, Any], top: int = 5) -> str:

@@ -79,6 +79,22 @@ def _moved(last_on: dict[int, str], target_id: int, obj: str | None) -> int:
     return int(last is not None and last != obj)
 
 
+def _part_weights(res: FrameResult, truth: TruthLike) -> list[np.ndarray | None]:
+    """Per target of ``res`` (in its order), the weight of its moving pixels on each truth
+    part label (``labels_dom``; index 0 the background), None for a target without moving
+    pixels: what :meth:`RunMetrics._owners` and :meth:`RunMetrics._clear_object` read."""
+    labels = truth.labels_dom
+    hh, ww = labels.shape
+    xs = np.clip(np.rint(res.moving_xy[:, 0]).astype(int), 0, ww - 1)
+    ys = np.clip(np.rint(res.moving_xy[:, 1]).astype(int), 0, hh - 1)
+    lab = labels[ys, xs].astype(np.int64)
+    out: list[np.ndarray | None] = []
+    for idx in range(len(res.targets)):
+        sel = res.moving_target == idx
+        out.append(np.bincount(lab[sel], weights=res.moving_weight[sel]) if sel.any() else None)
+    return out
+
+
 def lock_on_rate(n_c: int, n_t: int) -> float | None:
     """Lock-on rate ``P = N_c / N_t`` of eq. 15; None when the target was never tracked."""
     if n_t < 0 or n_c < 0 or n_c > n_t:
@@ -220,7 +236,8 @@ class RunMetrics:
             return
         self.processed += 1
         w, h = res.image_size
-        owners = self._owners(res, truth) if truth is not None else {}
+        weights = _part_weights(res, truth) if truth is not None else []
+        owners = self._owners(res, truth, weights) if truth is not None else {}
         if truth is not None:
             self.has_truth = True
             self.truth_processed += 1
@@ -275,7 +292,8 @@ class RunMetrics:
         if truth is not None and res.tracked_id is not None and tracked is not None:
             obj = self._object_of(owners.get(tracked.id), truth)
             self._track_identity(tracked.id, obj)
-            self._track_clear_identity(tracked.id, self._clear_object(res, truth, tracked.id))
+            clear = self._clear_object(res, truth, tracked.id, weights)
+            self._track_clear_identity(tracked.id, clear)
             self._prev_object = obj
 
     def _follow_request(self, res: FrameResult, owners: dict[int, int | None], truth) -> None:  # noqa: ANN001
@@ -346,18 +364,16 @@ class RunMetrics:
         self.clear_identity_switches += _moved(self._clearly_on, target_id, obj)
 
     @staticmethod
-    def _clear_object(res: FrameResult, truth: TruthLike, target_id: int) -> str | None:
+    def _clear_object(
+        res: FrameResult, truth: TruthLike, target_id: int, weights: list[np.ndarray | None]
+    ) -> str | None:
         """The object holding at least :data:`CLEAR_SHARE` of target ``target_id``'s moving-pixel
-        weight on objects (the weights of an object's parts summed), None if none does."""
+        weight on objects (the weights of an object's parts summed), None if none does;
+        ``weights``: :func:`_part_weights` of ``res``."""
         idx = next((i for i, tg in enumerate(res.targets) if tg.id == target_id), None)
-        sel = res.moving_target == idx if idx is not None else None
-        if sel is None or not sel.any():
+        counts = weights[idx] if idx is not None else None
+        if counts is None:
             return None
-        labels = truth.labels_dom
-        hh, ww = labels.shape
-        xs = np.clip(np.rint(res.moving_xy[sel, 0]).astype(int), 0, ww - 1)
-        ys = np.clip(np.rint(res.moving_xy[sel, 1]).astype(int), 0, hh - 1)
-        counts = np.bincount(labels[ys, xs].astype(np.int64), weights=res.moving_weight[sel])
         weight: Counter[str] = Counter()
         for part, c in enumerate(counts):
             if c > 0 and part in truth.parts:  # part 0, the background, is no object
@@ -399,22 +415,21 @@ class RunMetrics:
         return str(truth.parts[part].object)
 
     @staticmethod
-    def _owners(res: FrameResult, truth: TruthLike) -> dict[int, int | None]:
-        """Target id -> truth part label that produced most of its moving pixels."""
+    def _owners(
+        res: FrameResult, truth: TruthLike, weights: list[np.ndarray | None] | None = None
+    ) -> dict[int, int | None]:
+        """Target id -> truth part label that produced most of its moving pixels
+        (``weights``: :func:`_part_weights` of ``res``, computed here if not given)."""
         out: dict[int, int | None] = {}
         if res.moving_xy.shape[0] == 0:
             return out
-        labels = truth.labels_dom
-        hh, ww = labels.shape
-        xs = np.clip(np.rint(res.moving_xy[:, 0]).astype(int), 0, ww - 1)
-        ys = np.clip(np.rint(res.moving_xy[:, 1]).astype(int), 0, hh - 1)
-        lab = labels[ys, xs].astype(np.int64)
-        for idx, tg in enumerate(res.targets):
-            sel = res.moving_target == idx
-            if not sel.any():
+        if weights is None:
+            weights = _part_weights(res, truth)
+        for tg, counts in zip(res.targets, weights, strict=True):
+            if counts is None:
                 out[tg.id] = None
                 continue
-            counts = np.bincount(lab[sel], weights=res.moving_weight[sel])
+            counts = counts.copy()
             counts[0] = 0.0  # background is no object
             best = int(np.argmax(counts))
             out[tg.id] = best if counts[best] > 0 and best in truth.parts else None

@@ -148,6 +148,14 @@ EDGE_SPAN = 2.0
 error's bound, past which one truth cannot stand for the point."""
 
 
+def _on_edge(case: StereoCase, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Whether each point ``(xs, ys)`` lies on a depth edge (:data:`EDGE_SPAN`); none does
+    when the case has no span."""
+    if case.span is None:
+        return np.zeros(len(xs), bool)
+    return case.span[ys, xs] > EDGE_SPAN
+
+
 def _resized(images: list[np.ndarray], width: int) -> tuple[list[np.ndarray], float]:
     """Images of one size resized (area) to ``width`` pixels wide, and the scale used."""
     h0, w0 = images[0].shape
@@ -215,7 +223,7 @@ def evaluate(case: StereoCase, params: Params, points: np.ndarray) -> dict[str, 
     err = np.where(void, 0.0, d - truth)
     xs, ys = points[:, 0].astype(int), points[:, 1].astype(int)
     occ = occluded_in_right(case.truth)[ys, xs]
-    edge = (case.span[ys, xs] > EDGE_SPAN) if case.span is not None else np.zeros(len(xs), bool)
+    edge = _on_edge(case, xs, ys)
     return {
         **_shares(err, void),
         "occluded": float(occ.mean()) if occ.size else None,
@@ -249,7 +257,7 @@ def sgbm_scores(case: StereoCase, points: np.ndarray, block: int = 5) -> dict[st
     void = got < 0
     truth = case.truth[ys, xs]
     err = np.where(void, 0.0, -got - truth)
-    edge = (case.span[ys, xs] > EDGE_SPAN) if case.span is not None else np.zeros(len(xs), bool)
+    edge = _on_edge(case, xs, ys)
     return {**_shares(err, void), "off_edges": _shares(err[~edge], void[~edge])}
 
 

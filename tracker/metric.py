@@ -490,9 +490,7 @@ def table_rows(report: dict[str, Any], top: int = 5) -> tuple[list[str], list[li
     tracked); the registration row counts correct registrations when ground truth was
     available, valid ones otherwise. Empty lists when no target was detected.
     """
-    cols = [t for t in report["targets"] if t["tracked_frames"] > 0][:top]
-    if not cols:
-        cols = report["targets"][:top]
+    cols = _columns(report, top)
     if not cols:
         return [], []
 
@@ -526,6 +524,13 @@ def table_rows(report: dict[str, Any], top: int = 5) -> tuple[list[str], list[li
     return head, rows
 
 
+def _columns(report: dict[str, Any], top: int) -> list[dict[str, Any]]:
+    """The targets the per-target table shows: the ``top`` most tracked, or the first
+    ``top`` if none was tracked."""
+    cols = [t for t in report["targets"] if t["tracked_frames"] > 0][:top]
+    return cols or report["targets"][:top]
+
+
 def format_table(report: dict[str, Any], top: int = 5) -> str:
     """The paper's per-target table (Tables 3-6) for the most tracked targets, as text."""
     head, lines = table_rows(report, top)
@@ -533,8 +538,8 @@ def format_table(report: dict[str, Any], top: int = 5) -> str:
         return "no target detected"
     widths = [max(len(r[i]) for r in [head, *lines]) for i in range(len(head))]
     out = ["  ".join(c.ljust(widths[i]) for i, c in enumerate(r)) for r in [head, *lines]]
-    shown = {cell.removeprefix("Target ") for cell in head[1:]}
-    left = [str(t["id"]) for t in report["targets"] if str(t["id"]) not in shown]
+    shown = {t["id"] for t in _columns(report, top)}
+    left = [str(t["id"]) for t in report["targets"] if t["id"] not in shown]
     if left:
         out.append(
             f"({len(left)} more target{'s' if len(left) > 1 else ''} not shown, ids "

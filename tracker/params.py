@@ -803,7 +803,7 @@ class Params:
         refused += self._refusals(values)
         order = list(changes)
         _raise_all(sorted(refused, key=lambda e: order.index(e.field)))
-        return self.replace(**values)
+        return dataclasses.replace(self, **values)  # every field checked above
 
     def replace(self, **changes: Any) -> Params:
         """A validated copy with ``changes`` applied (all or nothing).

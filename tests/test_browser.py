@@ -328,8 +328,10 @@ def test_clicking_a_target_on_the_dominant_image_attends_to_it(page: Page, serve
             )
             if banner:
                 break
-            # only acceptable if the target was lost meanwhile (which releases the override)
-            assert api.get("/api/state").json()["attending"] != tg["id"], "override not shown"
+            # lost meanwhile: the request is held (until Release), and the banner says so
+            lost = page.get_by_text(f"Top-down attention: target {tg['id']} lost")
+            assert _wait(lambda w=lost: w.count() >= 1, timeout=3), "override not shown"
+            api.delete("/api/attend")
         else:
             pytest.fail("no click on the dominant image made its target the tracked one")
         page.screenshot(path=str(ARTIFACTS / "console-attend-click.png"))
@@ -378,6 +380,24 @@ def test_clicking_a_row_of_the_dynamic_list_attends_to_it(page: Page, servers) -
         api.post("/api/control/resume")
     api.delete("/api/attend")
     assert _wait(lambda: api.get("/api/state").json()["attending"] is None, timeout=3)
+
+
+def test_the_dynamic_list_fits_the_sidebar_so_no_scrollbar_lies_over_its_rows(
+    page: Page, servers
+) -> None:
+    # at 6 px cell padding the list was 16 px wider than the sidebar: its horizontal
+    # scrollbar then lay over the last rows and took their clicks
+    page.get_by_role("tab", name="Attention").click()
+    rows = page.locator("#otelo-dynamic-list tr[data-target-id]")
+    assert _wait(lambda: rows.count() >= 1, timeout=10)
+    widths = page.evaluate(
+        "() => [...document.querySelectorAll('.mantine-ScrollArea-viewport')]"
+        ".filter(v => v.offsetParent && v.contains(document.querySelector("
+        "'#otelo-dynamic-list'))).map(v => [v.scrollWidth, v.clientWidth])"
+    )
+    assert widths, "the list is in no scroll area of the sidebar"
+    over = [scroll - client for scroll, client in widths]
+    assert max(over) <= 0, f"the sidebar scrolls {max(over)} px sideways"
 
 
 def test_the_dynamic_list_shows_each_targets_curvatures_as_the_api_gives_them(

@@ -49,8 +49,10 @@ def _fmt(v: Any, digits: int = 3) -> str:
 
 
 _TABLE_CSS = "border-collapse:collapse;font-size:11px;width:100%;font-family:monospace;"
-_TH = "style='text-align:right;padding:1px 6px;border-bottom:1px solid #999'"
-_TD = "style='text-align:right;padding:1px 6px'"
+# 4 px a side: the dynamic list's eleven columns fit the sidebar (at 6 px it was 16 px
+# wider, and the sidebar's horizontal scrollbar then lay over the list's last rows)
+_TH = "style='text-align:right;padding:1px 4px;border-bottom:1px solid #999'"
+_TD = "style='text-align:right;padding:1px 4px'"
 
 
 def api_base_js(api_port: int) -> str:
@@ -116,7 +118,8 @@ def dynamic_list_html(
         rows.append(f"<tr><td colspan='{len(head)}' style='padding:2px'>empty list</td></tr>")
     ths = "".join(f"<th {_TH}>{h}</th>" for h in head)
     return (
-        f"<div style='font-size:11px;margin:0 8px'>Dynamic list, frame {summary.frame} "
+        f"<div style='font-size:11px;margin:0 8px;overflow-x:auto'>"
+        f"Dynamic list, frame {summary.frame} "
         f"(t = {summary.t:.2f} s), weighted terms of eq. 11"
         f"<table id='otelo-dynamic-list' style='{_TABLE_CSS}'><tr>{ths}</tr>{''.join(rows)}"
         "</table></div>"

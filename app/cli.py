@@ -46,12 +46,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return 2
     if args.seeds is not None:
         return _cmd_run_seeds(args, params, preset, faults)
-    report = run_scenario(
-        args.scenario,
-        seed=args.seed,
-        record=args.record,
-        **_scenario_settings(args, params, faults),
-    )
+    from .recordings import RecordingPathError
+
+    try:
+        report = run_scenario(
+            args.scenario,
+            seed=args.seed,
+            record=args.record,
+            **_scenario_settings(args, params, faults),
+        )
+    except RecordingPathError as exc:  # raised before the run starts
+        print(f"otelo run: --record {exc}", file=sys.stderr)
+        return 2
     print(
         f"scenario {args.scenario}: {report['frames']} frames, {report['duration_s']:.1f} s "
         f"simulated at {args.fps:g} fps (speed scale {args.speed_scale:g}, seed {args.seed}, "

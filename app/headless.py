@@ -146,10 +146,10 @@ def run_scenario(
     runner = Runner(sim, params=params if params is not None else Params())
     recorder = None
     if record is not None:  # "" = the default path
-        from .recordings import Recorder, default_path
+        from .recordings import Recorder, default_path, unused_path
 
         recorder = Recorder(
-            Path(record) if record else default_path(f"sim:{scenario}"),
+            Path(record) if record else unused_path(default_path(f"sim:{scenario}")),
             source=f"sim:{scenario}",
             scenario=scenario,
             seed=seed,

@@ -22,6 +22,7 @@ from app.loop import ThreadRunner as Runner
 from app.recordings import (
     Recorder,
     RecordingError,
+    RecordingPathError,
     ReplaySource,
     comparable,
     default_path,
@@ -29,6 +30,7 @@ from app.recordings import (
     reproduces,
     rerun,
     result_from_dict,
+    unused_path,
 )
 from app.recordings.report import (
     compare,
@@ -458,3 +460,15 @@ def test_default_path_is_safe() -> None:
     p = default_path("sim:B / cam*?", when=datetime(2025, 3, 1, 12, 0, 5, tzinfo=UTC))
     assert p == Path("recordings/20250301T120005Z-sim_B_cam.mcap")
     assert default_path("sim:A").parent == Path("recordings")
+
+
+def test_a_recording_path_is_never_overwritten(tmp_path) -> None:
+    taken = tmp_path / "20250301T120005Z-sim_B.mcap"
+    taken.write_bytes(b"first")
+    assert unused_path(taken) == tmp_path / "20250301T120005Z-sim_B-2.mcap"
+    (tmp_path / "20250301T120005Z-sim_B-2.mcap").write_bytes(b"second")
+    assert unused_path(taken) == tmp_path / "20250301T120005Z-sim_B-3.mcap"
+    assert unused_path(tmp_path / "free.mcap") == tmp_path / "free.mcap"
+    with pytest.raises(RecordingPathError, match="sim_B.mcap: a file is there"):
+        Recorder(taken, source="sim:B", scenario="B", seed=1, fps=25.0, params=Params())
+    assert taken.read_bytes() == b"first"

@@ -110,3 +110,18 @@ def test_set_changes_a_runs_parameters_and_a_seed_summary_records_them(tmp_path,
     assert "otelo run: --set a3: must be in [-100, 100]; got 1000.0" in capsys.readouterr().err
     assert main([*base[:-1], "a3"]) == 2
     assert "--set: expected NAME=VALUE; got 'a3'" in capsys.readouterr().err
+
+
+def test_run_never_overwrites_a_recording(tmp_path, capsys) -> None:
+    taken = tmp_path / "taken.mcap"
+    taken.write_bytes(b"kept")
+    assert main(["run", "--scenario", "A", "--duration", "0.2", "--record", str(taken)]) == 2
+    err = capsys.readouterr().err
+    assert f"otelo run: --record {taken}: a file is there; a recording is never overwritten" in err
+    assert taken.read_bytes() == b"kept"
+    blocked = tmp_path / "file"
+    blocked.write_text("")
+    assert (
+        main(["run", "--scenario", "A", "--duration", "0.2", "--record", f"{blocked}/r.mcap"]) == 2
+    )
+    assert f"--record {blocked}/r.mcap: cannot make its folder (" in capsys.readouterr().err

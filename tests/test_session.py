@@ -2,6 +2,7 @@
 
 import dataclasses
 import time
+from pathlib import Path
 
 import pytest
 
@@ -99,3 +100,36 @@ def test_the_truths_word_on_a_request_names_the_object_and_the_share() -> None:
     assert attention_truth_note(truth, 8) == ""  # another request
     assert attention_truth_note({**truth, "on_object": None}, 7) == ""  # no frame seen yet
     assert attention_truth_note(None, 7) == ""  # no truth (a real source)
+
+
+def test_two_recordings_started_in_one_second_get_two_files(tmp_path) -> None:
+    # the default name is the UTC second: the second file once overwrote the first
+    s = Session("sim:A", realtime=False, recordings_dir=tmp_path, presets_dir=tmp_path)
+    s.start()
+    try:
+        first = s.start_recording()["path"]
+        s.stop_recording()
+        second = s.start_recording()["path"]
+        s.stop_recording()
+    finally:
+        s.stop()
+    if Path(first).stem[:16] == Path(second).stem[:16]:  # the same second: the -2 name
+        assert second == first.removesuffix(".mcap") + "-2.mcap"
+    assert first != second and Path(first).exists() and Path(second).exists()
+
+
+def test_recording_to_a_taken_path_is_refused_and_changes_nothing(tmp_path) -> None:
+    taken = tmp_path / "taken.mcap"
+    taken.write_bytes(b"a researcher's recording")
+    s = Session("sim:A", realtime=False, recordings_dir=tmp_path, presets_dir=tmp_path)
+    s.start()
+    try:
+        assert _wait(lambda: s.frames_done > 5)
+        frames = s.frames_done
+        with pytest.raises(SessionError, match="taken.mcap: a file is there; a recording is"):
+            s.start_recording(taken)
+        assert not s.recording_state()["recording"]
+        assert _wait(lambda: s.frames_done > frames + 5)  # the tracker ran on, not restarted
+    finally:
+        s.stop()
+    assert taken.read_bytes() == b"a researcher's recording"

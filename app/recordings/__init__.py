@@ -25,7 +25,7 @@ from .rerun import (
     scheduled,
 )
 from .schema import OPERATOR_ACTIONS, SCHEMA_NAMES, TOPICS
-from .writer import Recorder, default_path, software_version
+from .writer import Recorder, RecordingPathError, default_path, software_version, unused_path
 
 __all__ = [
     "CatalogError",
@@ -34,6 +34,7 @@ __all__ = [
     "OPERATOR_ACTIONS",
     "RecordedFrame",
     "Recorder",
+    "RecordingPathError",
     "Recording",
     "RecordingCatalog",
     "RecordingError",
@@ -51,4 +52,5 @@ __all__ = [
     "same_result",
     "scheduled",
     "software_version",
+    "unused_path",
 ]

@@ -54,7 +54,9 @@ from .schema import FORMAT_VERSION, OPERATOR_ACTIONS, SCHEMA_NAMES, SCHEMAS, TOP
 
 __all__ = [
     "Recorder",
+    "RecordingPathError",
     "default_path",
+    "unused_path",
     "software_version",
     "OPERATOR_ACTIONS",
     "TOPICS",
@@ -84,6 +86,39 @@ def default_path(source: str, *, when: datetime | None = None) -> Path:
     return Path("recordings") / f"{stamp}-{safe[:64]}.mcap"
 
 
+def unused_path(path: str | Path) -> Path:
+    """``path``, or, if a file is there, the first of ``<stem>-2<suffix>``, ``-3``, ... that
+    is free: two recordings started within one second get :func:`default_path`'s name."""
+    path = Path(path)
+    n = 2
+    free = path
+    while free.exists():
+        free = path.with_name(f"{path.stem}-{n}{path.suffix}")
+        n += 1
+    return free
+
+
+def _opened(path: Path) -> _Unbuffered:
+    """A new file at ``path`` (its folder made), or :class:`RecordingPathError`."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RecordingPathError(f"{path}: cannot make its folder ({exc.strerror})") from None
+    try:
+        return _Unbuffered(path)
+    except FileExistsError:
+        raise RecordingPathError(
+            f"{path}: a file is there; a recording is never overwritten, choose another path"
+        ) from None
+    except OSError as exc:
+        raise RecordingPathError(f"{path}: cannot write ({exc.strerror})") from None
+
+
+class RecordingPathError(ValueError):
+    """A recording's path that cannot be written: a file is there (a recording is never
+    overwritten) or the folder cannot be made or written. The message names the path."""
+
+
 class _Unbuffered:
     """The writer's output: every write goes to the operating system immediately.
 
@@ -92,7 +127,7 @@ class _Unbuffered:
     """
 
     def __init__(self, path: Path) -> None:
-        self._f = open(path, "wb", buffering=0)  # noqa: SIM115 - closed by close()
+        self._f = open(path, "xb", buffering=0)  # noqa: SIM115 - closed by close()
         self._pos = 0
 
     def write(self, data: bytes | bytearray | memoryview) -> int:
@@ -175,7 +210,6 @@ class Recorder:
         if compression not in ("zstd", "lz4", "none"):
             raise ValueError(f"compression must be zstd, lz4 or none; got {compression!r}")
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.source = source
         self.scenario = scenario
         self.seed = seed
@@ -197,7 +231,7 @@ class Recorder:
         self._pending = 0  # bytes added since the last chunk was closed
         self._chunk_t0: float | None = None
         self._chunk_wall0 = time.monotonic()
-        self._stream = _Unbuffered(self.path)
+        self._stream = _opened(self.path)
         # chunks are closed by _maybe_close_chunk only, at frame boundaries: a chunk holds whole
         # frames, so a cut file loses no part of a frame it kept
         self._writer = Writer(self._stream, chunk_size=1 << 40, compression=comp)

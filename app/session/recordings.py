@@ -48,25 +48,30 @@ class RecordingControls:
         stopped), so that re-running the file with its parameters reproduces it exactly:
         a recording holds one run of the tracker from a known state.
         """
-        from ..recordings import Recorder, default_path
+        from ..recordings import Recorder, RecordingPathError, default_path, unused_path
 
         if self.reviewing:
             raise SessionError("recording", "the source is a recording: record a live source")
         if self._recorder is not None:
             raise SessionError("recording", f"already recording to {self._recorder.path}")
-        target = Path(path) if path else self.recordings_dir / default_path(self._source).name
+        name = default_path(self._source).name
+        target = Path(path) if path else unused_path(self.recordings_dir / name)
         scenario = self._source.split(":", 1)[1] if self._source.startswith("sim:") else None
         with self.runner.locked():
+            try:  # the file first: a path that cannot be written changes nothing
+                recorder = Recorder(
+                    target,
+                    source=self._source,
+                    scenario=scenario,
+                    seed=self.seed,
+                    fps=self.fps,
+                    params=self.params,
+                )
+            except RecordingPathError as exc:
+                raise SessionError("recording", str(exc)) from None
             self.runner.tracker.reset()
             self.runner.tracker.force_static_search()
-            self._recorder = Recorder(
-                target,
-                source=self._source,
-                scenario=scenario,
-                seed=self.seed,
-                fps=self.fps,
-                params=self.params,
-            ).attach(self.runner)
+            self._recorder = recorder.attach(self.runner)
             self._recorder.operator("static-search")  # what the replay must redo at frame 0
         state = self.recording_state()
         self._emit("recording", state)

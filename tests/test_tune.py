@@ -300,6 +300,18 @@ def test_cli_refuses_bad_input(recs, capsys, tmp_path) -> None:
     assert main(["tune", rec, "--trials", "0", "--study", str(tmp_path / "x")]) == 2
     assert "trials: must be in [1, 10000]" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+    # outputs that cannot be written are refused before any trial runs (they crashed after)
+    presets = tmp_path / "presets"
+    study = ["--trials", "1", "--workers", "1", "--study", str(tmp_path / "x")]
+    for extra, said in [
+        (["--preset-name", "paper"], "--preset-name: 'paper' is a built-in preset; choose"),
+        (["--preset-name", "bad/name"], "--preset-name: must be 1-64 letters, digits"),
+        (["--plots", "/proc/nope"], "--plots /proc/nope: cannot make the folder ("),
+        (["--json", "/proc/nope/r.json"], "--json /proc/nope/r.json: its folder /proc/nope"),
+    ]:
+        assert main(["tune", rec, *study, "--presets", str(presets), *extra]) == 2, extra
+        assert said in capsys.readouterr().err, extra
+    assert not (tmp_path / "x").exists() and not presets.exists()
 
 
 def test_api_refuses_bad_studies(recs, tmp_path) -> None:

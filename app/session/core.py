@@ -279,8 +279,6 @@ class Session(ReviewControls, RecordingControls):
     def save_preset(self, name: str) -> Path:
         """Save the current parameters as preset ``name``; its file. A built-in preset's name
         is refused (it would hide the built-in set)."""
-        if name in PRESETS:
-            raise SessionError("name", f"{name!r} is a built-in preset; choose another name")
         path = self._presets.save(name, self.params)
         self._emit("presets", self.list_presets())
         return path

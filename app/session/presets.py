@@ -7,6 +7,7 @@ import re
 from pathlib import Path
 
 from tracker import Params
+from tracker.params import PRESETS
 
 from .errors import SessionError
 
@@ -38,9 +39,17 @@ class PresetStore:
             )
         return self.folder / f"{name}.json"
 
-    def save(self, name: str, params: Params) -> Path:
-        """Write ``params`` as preset ``name`` (atomically); its path."""
+    def writable(self, name: str) -> Path:
+        """The file preset ``name`` would be saved to; SessionError (field ``name``) for a bad
+        name or a built-in preset's (a saved one would hide the built-in set)."""
         path = self.path(name)
+        if name in PRESETS:
+            raise SessionError("name", f"{name!r} is a built-in preset; choose another name")
+        return path
+
+    def save(self, name: str, params: Params) -> Path:
+        """Write ``params`` as preset ``name`` (atomically, :meth:`writable`); its path."""
+        path = self.writable(name)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".json.tmp")
         tmp.write_text(params.to_json())

@@ -121,6 +121,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.workers < 1:
         return _fail(f"--workers must be >= 1; got {args.workers}")
+    unwritable = _unwritable_outputs(args)  # found now, not after every trial has run
+    if unwritable:
+        return _fail(unwritable)
     try:
         if args.workers_bench:
             return _bench(args)
@@ -181,6 +184,28 @@ def _tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _unwritable_outputs(args: argparse.Namespace) -> str | None:
+    """What is wrong with the outputs asked for (``--preset-name``, ``--plots``, ``--json``),
+    None if they can all be written."""
+    from app.session.errors import SessionError
+    from app.session.presets import PresetStore
+
+    if args.preset_name is not None:
+        try:
+            PresetStore(args.presets).writable(args.preset_name)
+        except SessionError as exc:
+            return f"--preset-name: {exc.message}"
+    if args.plots:
+        try:
+            Path(args.plots).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            return f"--plots {args.plots}: cannot make the folder ({exc.strerror})"
+    folder = Path(args.json).parent if args.json else None
+    if folder is not None and not (folder.is_dir() and os.access(folder, os.W_OK)):
+        return f"--json {args.json}: its folder {folder} is not a writable folder"
+    return None
+
+
 def _mode_text(mode: str) -> str:
     return {
         "sim": "closed loop (the simulator again, scored by its truth)",
@@ -196,8 +221,11 @@ def _save_preset(args: argparse.Namespace, cfg: Any, result: Any) -> None:
     from .trial import candidate
 
     params = candidate(describe(cfg.recordings[0]), result.best.values)
-    path = PresetStore(args.presets).save(args.preset_name, params)
-    print(f"best set saved as preset {args.preset_name!r} ({path})")
+    store = PresetStore(args.presets)
+    replaced = args.preset_name in store.names()
+    path = store.save(args.preset_name, params)
+    note = ", replacing the one saved before" if replaced else ""
+    print(f"best set saved as preset {args.preset_name!r} ({path}){note}")
 
 
 def _fmt(v: Any) -> str:

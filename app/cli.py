@@ -14,6 +14,7 @@ __all__ = ["main", "run_scenario"]
 from tracker.params import PRESETS
 
 from .headless import run_scenario
+from .recordings.report import counted
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -62,7 +63,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"scenario {args.scenario}: {report['frames']} frames, {report['duration_s']:.1f} s "
         f"simulated at {args.fps:g} fps (speed scale {args.speed_scale:g}, seed {args.seed}, "
         f"parameters {_described(args, preset)}): {report['pairs_per_s']:.0f} "
-        f"pairs/s, {_count(report['reorientations'], 'reorientation')}"
+        f"pairs/s, {counted(report['reorientations'], 'reorientation')}"
     )
     print(format_table(report))
     if "truth" in report:
@@ -134,11 +135,6 @@ def _cmd_run_seeds(args: argparse.Namespace, params: Any, preset: str, faults: A
         Path(args.json).write_text(json.dumps(summary, indent=2))
         print(f"summary written to {args.json}")
     return 0
-
-
-def _count(n: int, noun: str) -> str:
-    """``n noun``, the noun plural unless ``n`` is 1."""
-    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 _BAD: Any = object()
@@ -219,7 +215,7 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
     print(
         f"source {args.source}: {report['frames']} frames ({report['processed_frames']} "
         f"processed), {report['pairs_per_s']:.0f} pairs/s, "
-        f"{_count(report['reorientations'], 'reorientation')}"
+        f"{counted(report['reorientations'], 'reorientation')}"
     )
     print(format_table(report))
     truth = report.get("truth")

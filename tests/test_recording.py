@@ -372,6 +372,11 @@ def test_cli_report_and_replay(run: Run, tmp_path: Path, capsys: pytest.CaptureF
     ns = _cli(["report", str(run.path), "--params", str(tmp_path / "p.json")])
     assert ns.func(ns) == 2
     assert "a3" in capsys.readouterr().err
+    for flag, value in [("--top", "0"), ("--min-frames", "-1")]:  # once taken silently
+        with pytest.raises(SystemExit) as stop:
+            _cli(["report", str(run.path), flag, value])
+        assert stop.value.code == 2
+        assert f"argument {flag}: must be >= 1; got {value}" in capsys.readouterr().err
 
 
 def test_compare_two_parameter_sets(run: Run) -> None:

@@ -27,6 +27,7 @@ from tracker import FrameResult, ParamError, Params, RunMetrics
 
 from .report import (
     compare,
+    counted,
     format_compare_md,
     format_csv,
     format_md,
@@ -130,7 +131,7 @@ def cmd_report(ns: argparse.Namespace) -> int:
     """``otelo report PATH.mcap [--params P.json] [--format md|json|csv|png|pdf|svg]
     [--plots DIR] [--min-frames N] [--compare P.json|REC2.mcap] [--top N] [--output FILE]``;
     errors: one line, exit status 2."""
-    top = int(getattr(ns, "top", 5) or 5)
+    top = int(getattr(ns, "top", 5))
     output = getattr(ns, "output", None)
     plots = getattr(ns, "plots", None)
     try:
@@ -210,9 +211,10 @@ def cmd_replay(ns: argparse.Namespace) -> int:
                 if rep["reproduced"]["identical"]
                 else (", recorded results NOT reproduced")
             )
+        turns = counted(rep["reorientations"], "reorientation")
         print(
             f"replay of {rec.path}: {rep['frames']} frames, {rep['duration_s']:.1f} s, "
-            f"{rep['pairs_per_s']:.0f} pairs/s, {rep['reorientations']} reorientations{same}"
+            f"{rep['pairs_per_s']:.0f} pairs/s, {turns}{same}"
         )
         print("\n".join(md_table(rep, 5)))
         if out:
@@ -220,6 +222,17 @@ def cmd_replay(ns: argparse.Namespace) -> int:
         return 0
     except (RecordingError, ParamError, ValueError, OSError) as exc:
         return _fail("replay", str(exc))
+
+
+def _at_least_one(text: str) -> int:
+    """An argparse type: a whole number >= 1 (argparse names the option in its error)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1; got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1; got {n}")
+    return n
 
 
 def add_parsers(subparsers: Any) -> None:
@@ -236,7 +249,7 @@ def add_parsers(subparsers: Any) -> None:
     r.add_argument("--plots", metavar="DIR", help="write Figure 11 and the lock-on table here")
     r.add_argument(
         "--min-frames",
-        type=int,
+        type=_at_least_one,
         default=MIN_FRAMES,
         help="plot every target detected in at least this many frames",
     )
@@ -246,7 +259,7 @@ def add_parsers(subparsers: Any) -> None:
         help="a parameter set: re-run under the recorded (or --params) set and this one; a "
         "recording: both as recorded. With --plots, both runs' curves side by side",
     )
-    r.add_argument("--top", type=int, default=5, help="targets in the table (md)")
+    r.add_argument("--top", type=_at_least_one, default=5, help="targets in the table (md)")
     r.add_argument("-o", "--output", help="write the report here instead of stdout")
     r.set_defaults(func=cmd_report)
     p = subparsers.add_parser("replay", help="re-run the tracker on a recording and report")

@@ -312,6 +312,12 @@ def test_cli_refuses_bad_input(recs, capsys, tmp_path) -> None:
         assert main(["tune", rec, *study, "--presets", str(presets), *extra]) == 2, extra
         assert said in capsys.readouterr().err, extra
     assert not (tmp_path / "x").exists() and not presets.exists()
+    # agreement needs the operator's attend actions: these runs of `otelo run` have none
+    assert main(["tune", rec, *study, "--objective", "agreement"]) == 2
+    assert "objective: agreement scores the operator's attend actions, and no train" in (
+        capsys.readouterr().err
+    )
+    assert not (tmp_path / "x").exists()
 
 
 def test_api_refuses_bad_studies(recs, tmp_path) -> None:

@@ -363,6 +363,12 @@ def run_study(
     """
     cfg.check()
     recs = [describe(p) for p in cfg.recordings]
+    if cfg.objective == "agreement" and not any(r.attends for r in recs):
+        raise StudyError(
+            "objective",
+            "agreement scores the operator's attend actions, and no train recording has "
+            "any; record a session with attend requests, or choose another objective",
+        )
     study = open_study(cfg, path)
     stale = _stale(study)
     if stale:  # re-run with the values they had: their suggestions stand

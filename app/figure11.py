@@ -33,7 +33,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from tracker import FrameResult  # noqa: E402
 from tracker.metric import N_T_FOOTNOTE  # noqa: E402
 
-from .palette import QUANTITIES, REORIENTATION_COLOUR, target_colour  # noqa: E402
+from .palette import QUANTITIES, REORIENTATION_COLOUR, distinct_styles  # noqa: E402
 
 __all__ = [
     "FORMATS",
@@ -89,12 +89,13 @@ def _draw_run(
     t0 = results[0].t if results else 0.0
     t = np.array([r.t - t0 for r in results], float)
     reorient = [r.t - t0 for r in results if r.reorientation]
+    styles = distinct_styles(ids)  # no two targets of the figure drawn alike
     for ax, (key, title, y_label, _raw) in zip(axes, QUANTITIES, strict=True):
         for tid in ids:
             vals, on = _series(results, tid, key)
-            colour = target_colour(tid)
-            ax.plot(t, vals, color=colour, lw=THIN, label=f"target {tid}")
-            ax.plot(t, np.where(on, vals, np.nan), color=colour, lw=THICK)
+            colour, style = styles[tid]
+            ax.plot(t, vals, color=colour, ls=style, lw=THIN, label=f"target {tid}")
+            ax.plot(t, np.where(on, vals, np.nan), color=colour, ls=style, lw=THICK)
         for k, tr in enumerate(reorient):
             ax.axvline(
                 tr,

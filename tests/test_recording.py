@@ -459,6 +459,24 @@ def test_figure_11_has_six_labelled_panels_every_target_above_the_threshold_and_
         assert ("reorientation" in labels) == (rep["reorientations"] > 0)
     dashed = [ln for ln in axes[0].get_lines() if ln.get_linestyle() == "--"]
     assert len(dashed) == rep["reorientations"] > 0
+    looks = {
+        (ln.get_color(), ln.get_linestyle())
+        for ln in axes[0].get_lines()
+        if ln.get_label().startswith("target ")
+    }
+    assert len(looks) == len(shown)  # no two targets drawn alike
+
+
+def test_targets_of_one_figure_get_distinct_colours_then_styles() -> None:
+    from app.palette import LINE_STYLES, TARGET_PALETTE, distinct_styles
+
+    indigo, teal, olive = TARGET_PALETTE[:3]
+    # 1 and 9 share teal by id: 9 takes the first colour still free
+    assert distinct_styles([1, 9, 17]) == {1: (teal, "-"), 9: (indigo, "-"), 17: (olive, "-")}
+    assert distinct_styles([2, 1]) == {2: (olive, "-"), 1: (teal, "-")}  # their own colours
+    nine = distinct_styles([1 + 8 * k for k in range(9)])
+    assert len(set(nine.values())) == 9
+    assert nine[65] == (teal, LINE_STYLES[1])  # the palette used up: teal again, dashed
 
 
 def test_default_path_is_safe() -> None:

@@ -525,7 +525,8 @@ def _add_run(sub: Any) -> None:
         action="append",
         metavar="NAME=VALUE",
         help="simulator fault, repeatable: encoder_noise (counts), encoder_delay (s), "
-        "optical_offset (m), lighting_amplitude (fraction), sensor_noise (grey)",
+        "optical_offset (m), lighting_amplitude (fraction), sensor_noise (grey), "
+        "lens_blur (px; else the --rendering's own)",
     )
     r.add_argument(
         "--rendering",

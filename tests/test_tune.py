@@ -289,7 +289,7 @@ def test_grid_with_plots_and_preset(recs, tmp_path, capsys) -> None:
     for name in ("history.png", "score_vs_min_occurrences.png"):
         assert (plots / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     out = capsys.readouterr().out
-    assert "train b1: 50 frames at 25 fps, closed loop" in out
+    assert "train b1: 50 frames at 25 fps, closed loop (the simulator again for 2 s" in out
     assert "holdout score (composite): paper" in out
 
 
@@ -318,6 +318,23 @@ def test_cli_refuses_bad_input(recs, capsys, tmp_path) -> None:
         capsys.readouterr().err
     )
     assert not (tmp_path / "x").exists()
+
+
+def test_a_damaged_recording_is_said_and_its_scenario_rerun_whole(recs, tmp_path, capsys) -> None:
+    whole = recs[1][0].read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(whole[: len(whole) // 2])  # a recording process killed half way
+    rec = describe(cut)
+    assert rec.mode == "sim" and 0 < rec.n_frames < 50 and rec.recovered
+    study = ["--trials", "1", "--workers", "1", "--study", str(tmp_path / "s.journal")]
+    assert main(["tune", str(cut), *study, "--json", str(tmp_path / "r.json")]) == 0
+    said = capsys.readouterr()
+    assert f"warning: {rec.recovered}" in said.err
+    assert f"train cut: {rec.n_frames} frames at 25 fps, closed loop (the simulator again " in (
+        said.out
+    )
+    # the closed loop re-simulates the scenario's whole 2 s, not only the frames kept
+    assert rec.rerun["duration"] == 2.0
 
 
 def test_api_refuses_bad_studies(recs, tmp_path) -> None:

@@ -145,7 +145,9 @@ def _tune(args: argparse.Namespace) -> int:
     for p in cfg.recordings + cfg.holdout:
         r = describe(p)
         role = "holdout" if p in cfg.holdout else "train"
-        print(f"{role} {r.name}: {r.n_frames} frames at {r.fps:g} fps, {_mode_text(r.mode)}")
+        print(f"{role} {r.name}: {r.n_frames} frames at {r.fps:g} fps, {_mode_text(r)}")
+        if r.recovered:
+            print(f"warning: {r.recovered}", file=sys.stderr)
     executor = make_executor(workers, args.scheduler)
     print(
         f"study {study_path}: {cfg.trials} trials of {', '.join(cfg.space.names)} "
@@ -206,12 +208,17 @@ def _unwritable_outputs(args: argparse.Namespace) -> str | None:
     return None
 
 
-def _mode_text(mode: str) -> str:
+def _mode_text(rec: Any) -> str:
+    """How the trials re-run ``rec`` (a :class:`app.tune.recordings.TuneRecording`)."""
+    if rec.mode == "sim":  # the scenario again, as long as it was asked, whatever the file holds
+        return (
+            f"closed loop (the simulator again for {rec.rerun['duration']:g} s, scored by its "
+            "truth)"
+        )
     return {
-        "sim": "closed loop (the simulator again, scored by its truth)",
         "virtual": "closed loop (the virtual head again, foreground truth)",
         "open": "open loop (the recorded images, the paper's lock-on P)",
-    }[mode]
+    }[rec.mode]
 
 
 def _save_preset(args: argparse.Namespace, cfg: Any, result: Any) -> None:

@@ -65,6 +65,9 @@ class TuneRecording:
         The recording's initial parameter set: a candidate changes only the tuned fields.
     attends : int
         Operator attend actions recorded (the agreement is scored where there are any).
+    recovered : str
+        What :meth:`app.recordings.Recording.summary` says of a damaged file (cut or never
+        finished, its complete chunks read), empty for a whole one.
     rerun : dict
         Closed loop: the keyword arguments that make the source again.
     """
@@ -76,6 +79,7 @@ class TuneRecording:
     n_frames: int
     params: dict[str, Any]
     attends: int = 0
+    recovered: str = ""
     rerun: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -109,6 +113,7 @@ def describe(path: str | Path) -> TuneRecording:
         "n_frames": rec.n_frames,
         "params": rec.initial_params.to_dict(),
         "attends": attends,
+        "recovered": rec.summary() if rec.recovered else "",
     }
     if meta.get("scenario") and meta.get("seed") is not None and "duration" in meta and from_start:
         rerun = {

@@ -11,10 +11,10 @@ from typing import Any
 
 __all__ = ["main", "run_scenario"]
 
+from tracker.metric import counted
 from tracker.params import PRESETS
 
 from .headless import run_scenario
-from .recordings.report import counted
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

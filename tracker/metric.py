@@ -59,6 +59,7 @@ __all__ = [
     "TargetStats",
     "RunMetrics",
     "format_table",
+    "counted",
     "table_rows",
     "N_T_FOOTNOTE",
     "TARGET_FIELDS",
@@ -529,6 +530,11 @@ def _columns(report: dict[str, Any], top: int) -> list[dict[str, Any]]:
     ``top`` if none was tracked."""
     cols = [t for t in report["targets"] if t["tracked_frames"] > 0][:top]
     return cols or report["targets"][:top]
+
+
+def counted(n: int, noun: str) -> str:
+    """``n noun``, the noun plural unless ``n`` is 1 ("1 reorientation", "3 reorientations")."""
+    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def format_table(report: dict[str, Any], top: int = 5) -> str:

@@ -48,13 +48,7 @@ __all__ = [
     "format_csv",
     "compare",
     "format_compare_md",
-    "counted",
 ]
-
-
-def counted(n: int, noun: str) -> str:
-    """``n noun``, the noun plural unless ``n`` is 1 ("1 reorientation", "3 reorientations")."""
-    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 # --- the table ------------------------------------------------------------------------------------

@@ -24,10 +24,10 @@ from app.figure11 import (
 )
 from app.progress import Progress
 from tracker import FrameResult, ParamError, Params, RunMetrics
+from tracker.metric import counted
 
 from .report import (
     compare,
-    counted,
     format_compare_md,
     format_csv,
     format_md,

@@ -88,7 +88,8 @@ def default_path(source: str, *, when: datetime | None = None) -> Path:
 
 def unused_path(path: str | Path) -> Path:
     """``path``, or, if a file is there, the first of ``<stem>-2<suffix>``, ``-3``, ... that
-    is free: two recordings started within one second get :func:`default_path`'s name."""
+    is free: two recordings started within one second get :func:`default_path`'s name, and a
+    console study keeps an earlier session's file."""
     path = Path(path)
     n = 2
     free = path

@@ -197,14 +197,14 @@ def _unwritable_outputs(args: argparse.Namespace) -> str | None:
             PresetStore(args.presets).writable(args.preset_name)
         except SessionError as exc:
             return f"--preset-name: {exc.message}"
-    if args.plots:
+    folder = Path(args.json).parent if args.json else None
+    if folder is not None and not (folder.is_dir() and os.access(folder, os.W_OK)):
+        return f"--json {args.json}: its folder {folder} is not a writable folder"
+    if args.plots:  # last: the only check that makes something
         try:
             Path(args.plots).mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             return f"--plots {args.plots}: cannot make the folder ({exc.strerror})"
-    folder = Path(args.json).parent if args.json else None
-    if folder is not None and not (folder.is_dir() and os.access(folder, os.W_OK)):
-        return f"--json {args.json}: its folder {folder} is not a writable folder"
     return None
 
 

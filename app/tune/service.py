@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from app.recordings.writer import unused_path
 from app.session import Session, SessionError
 from app.session.presets import PresetStore
 
@@ -226,9 +227,4 @@ def close_tuner(session: Session) -> None:
 def _new_study_file(folder: Path, job_id: int) -> Path:
     """A study file of ``folder`` that does not exist yet: ``study-<id>.journal``, or with
     ``-2``, ``-3``... (a study of an earlier session keeps its file)."""
-    path = folder / f"study-{job_id}.journal"
-    k = 2
-    while path.exists():
-        path = folder / f"study-{job_id}-{k}.journal"
-        k += 1
-    return path
+    return unused_path(folder / f"study-{job_id}.journal")

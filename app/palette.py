@@ -66,8 +66,8 @@ def distinct_styles(ids: Sequence[int]) -> dict[int, tuple[str, object]]:
     for tid in ids:
         if not free:
             free = list(pairs)
-        own = target_colour(tid)
-        pick = next((p for p in free if p[0] == own and p[1] == free[0][1]), free[0])
+        style = free[0][1]  # the first style with a colour still free
+        pick = next((p for p in free if p == (target_colour(tid), style)), free[0])
         free.remove(pick)
         out[tid] = (pick[0], LINE_STYLES[pick[1]])
     return out

@@ -290,12 +290,13 @@ def test_speed_gate_is_the_grey_patterns_speed() -> None:
 def test_two_objects_keep_few_ids_in_a_minute_of_closed_loop() -> None:
     """Scenario B, 60 s at 25 fps, seed 1, preset identity (remnants, re-identification at
     confirmation, depth within 2.5 px, the held target pursued, the position gate and the
-    still hold): 3.0 ids a minute, 1 identity switch (34.8 s), 0 spurious reorientations,
-    lock-on 99.7 / 99.7 % on one host; without the last two rules there 4 switches and 1
-    spurious, and 2 switches on another host (its CPU rounds floats differently, and the loop
-    is chaotic where the objects cross: over seeds 1-12 the rules leave 1.17 switches a run,
-    so the bound here leaves room for another CPU). Before the identity rules: 3.5 ids a
-    minute and 8 switches. The issue asks for no switch: a known shortfall, not a goal."""
+    still hold that follows its pattern): 3.0 ids a minute, no identity switch, 1 spurious
+    reorientation, lock-on 99.7 / 99.8 % on this host (1 switch at 34.8 s and 0 spurious
+    without ``still_follow``). The loop is chaotic where the objects cross, and another CPU
+    rounds floats differently (seed 1 had 2 switches on one host and 4 on another with one
+    commit before the position gate); over seeds 1-48 ``still_follow`` leaves 1.46 switches a
+    run (2.12 without), so the bound leaves room for one. Before the identity rules: 3.5 ids
+    a minute and 8 switches."""
     from app.headless import run_scenario
 
     truth = run_scenario(
@@ -303,7 +304,7 @@ def test_two_objects_keep_few_ids_in_a_minute_of_closed_loop() -> None:
     )["truth"]
     per = truth["ids_per_object"]
     assert sum(per.values()) / len(per) <= 3.0, per  # in the run's minute (its last frame 59.96 s)
-    assert truth["identity_switches"] <= 2
+    assert truth["identity_switches"] <= 1
     assert truth["spurious_reorientations"] <= 1
     assert truth["lock_on_dominant"] >= 0.95 and truth["lock_on_nondominant"] >= 0.95
 
@@ -322,18 +323,23 @@ def test_one_object_keeps_few_ids_in_a_minute_of_closed_loop(scenario: str) -> N
     assert truth["lock_on_dominant"] >= 0.80 and truth["lock_on_nondominant"] >= 0.80
 
 
-def test_an_attended_object_is_held_through_its_losses_in_closed_loop() -> None:
+@pytest.mark.parametrize("follow", [False, True])
+def test_an_attended_object_is_held_through_its_losses_in_closed_loop(follow: bool) -> None:
     """Scenario B at 25 fps, seed 2, preset identity: attend to the target at 2.04 s. A well
-    pursued target fades from the stabilised difference and is lost; it is re-identified
-    where the head's velocity carried it, so the request holds on that object for 30 s.
-    (It holds with seeds 1-8; before the head's rate was the median of three readings,
-    ``reid_speed`` and the 15-s memory, seed 1 was released at 13.6 s and seeds 3-5 at 13.7,
-    13.5 and 7.0 s, each after a loss of over 4 s, the memory then.)"""
+    pursued target fades from the stabilised difference and is lost; without
+    ``still_follow`` it is re-identified where the head's velocity carried it, so the request
+    holds on that object for 30 s. (It holds with seeds 1-8; before the head's rate was the
+    median of three readings, ``reid_speed`` and the 15-s memory, seed 1 was released at
+    13.6 s and seeds 3-5 at 13.7, 13.5 and 7.0 s, each after a loss of over 4 s, the memory
+    then.) With ``still_follow`` (the preset) the unseen object is held where its pattern is
+    found instead: it is unmeasured in 100-120 frames and never lost for over 0.3 s with
+    seeds 1-7 (seed 8, where the objects pass over each other: 188 frames on the object and
+    360 off, against 80 and 538 without)."""
     from tracker.metric import RunMetrics
     from tracker.sim import Simulator
 
     sim = Simulator(scenario="B", fps=25, seed=2, duration=40.0)  # its paths depend on it
-    tr = Tracker(Params.preset("identity"))
+    tr = Tracker(Params.preset("identity").replace(still_follow=follow))
     metrics = RunMetrics(test_window=tr.params.test_window)
     attended, obj, losses, on, off = None, None, 0, 0, 0
     for _ in range(int(32.0 * 25)):
@@ -355,7 +361,8 @@ def test_an_attended_object_is_held_through_its_losses_in_closed_loop() -> None:
             hit = part is not None and f.truth.parts[part].object == obj
             on, off = on + hit, off + (not hit)
     assert tr.attending == attended
-    assert losses > 0  # it was lost for over 0.3 s (8 frames) at least once
+    # lost for over 0.3 s (8 frames) at least once, or (following) held instead
+    assert losses > 0 if not follow else losses == 0
     assert on >= 600 and off <= 0.05 * (on + off), (on, off)
     # the run's own figures of the request (what the console shows) say the same
     att = metrics.attention()
@@ -650,3 +657,96 @@ def test_a_stale_entry_is_refused_a_segment_its_pattern_is_not_found_for() -> No
     assert refused(1.3) == {(0, 1), (0, 2)}
     assert refused(1.2) == frozenset()
     assert refused(1.3, Params()) == frozenset()
+
+
+def test_a_held_target_follows_its_still_pattern_hand_computed() -> None:
+    """``still_follow``: the held entry seen at (50, 40) at 1.0 s, box (45, 35)-(55, 45), is
+    found still at (53, 41) at 1.5 s with the head still: centroid (53, 41), box shifted by
+    (3, 1), velocity (3, 1) / 0.5 s = (6, 2) px/s (also its last pattern velocity), seen at
+    1.5 s, last measured at 1.0 s. Found again at (54, 41) at 2.0 s: 2 px/s, still measured
+    at 1.0 s."""
+    from dataclasses import replace
+
+    from tracker.dynamic_list import measured_at
+    from tracker.identity import follow_still
+
+    e = replace(_entry_at(50.0, 40.0, t=1.0), rect=(45, 35, 55, 45), velocity=(20.0, 0.0))
+    follow_still(e, (53.0, 41.0), None, HeadState(), 1.5)
+    assert e.centroid == (53.0, 41.0) and e.rect == (48, 36, 58, 46)
+    assert e.velocity == pytest.approx((6.0, 2.0)) and e.pattern_history[-1] == e.velocity
+    assert e.t == 1.5 and measured_at(e) == 1.0
+    follow_still(e, (54.0, 41.0), None, HeadState(), 2.0)
+    assert e.velocity == pytest.approx((2.0, 0.0)) and measured_at(e) == 1.0
+
+
+def test_a_still_find_faster_than_the_limit_is_none_hand_computed() -> None:
+    """``still_follow_speed`` 30 px/s: 1 px in 0.04 s (25 px/s) is a find, 2 px (50 px/s)
+    is not, and 0 sets no limit."""
+    from tracker.identity import moved_too_fast
+
+    assert not moved_too_fast((51.0, 40.0), (50.0, 40.0), 0.04, 30.0)
+    assert moved_too_fast((52.0, 40.0), (50.0, 40.0), 0.04, 30.0)
+    assert not moved_too_fast((90.0, 40.0), (50.0, 40.0), 0.04, 0.0)
+
+
+def test_the_anchor_is_the_last_whole_measurement_hand_computed() -> None:
+    """An entry of recent size 100 px continued at once (no decay) by a segment of 60 px
+    (>= half of 100) takes that segment's pattern and place as its anchor; by one of 40 px it
+    keeps the anchor it had."""
+    from dataclasses import replace
+
+    from tracker.dynamic_list import Anchor, Measured, anchor_of
+
+    old = replace(_entry_at(50.0, 40.0, t=1.0), size_ref=100.0)
+    kept = Anchor(
+        search=np.zeros((21, 21), np.float32), place=(50.0, 40.0), head=HeadState(), t=1.0
+    )
+    old.anchor = kept
+    search = _texture(9, (21, 21), 0, 255).astype(np.float32)
+
+    def measured(npix: int) -> Measured:
+        return Measured(
+            centroid=(52.0, 40.0), npix=npix, density=1.0, rect=(45, 35, 59, 45),
+            search=search, disparity=None,
+        )  # fmt: skip
+
+    whole = anchor_of(old, measured(60), HeadState(), 1.0)
+    assert whole is not kept and whole.place == (52.0, 40.0) and whole.search is search
+    assert anchor_of(old, measured(40), HeadState(), 1.0) is kept
+
+
+def test_the_still_hold_follows_its_anchor_below_the_speed_limit() -> None:
+    """The tracked entry's anchor is its pattern about (40, 30) at 1.0 s. The image moved
+    1 px right at 1.1 s (10 px/s): found at (41, 30), and the anchor follows it there. Then
+    3 px more at 1.15 s (60 px/s, over ``still_follow_speed`` 30): no find, the anchor stays.
+    Without ``still_follow`` the entry's own pattern is found 4 px off at 1.15 s."""
+    from dataclasses import replace
+
+    from tracker.correspondence import extract_window, pad_for_patterns
+    from tracker.dynamic_list import Anchor
+
+    img = _texture(7, (120, 160), 0, 255)
+    pad = 21 // 2 + 1
+    search = extract_window(pad_for_patterns(img, 21), (40.0, 30.0), 21, pad).copy()
+    params = Params.preset("identity")
+    assert params.still_follow and params.still_follow_speed == 30.0
+
+    def tracker(p: Params) -> Tracker:
+        tr = Tracker(p)
+        e = replace(_entry_at(40.0, 30.0, t=1.0), search=search)
+        e.anchor = Anchor(search=search, place=(40.0, 30.0), head=HeadState(), t=1.0)
+        tr.state.entries, tr.state.tracked_id = [e], 1
+        return tr
+
+    def still_at(tr: Tracker, shift: int, t: float):
+        padded = pad_for_patterns(np.roll(img, shift, axis=1), 21)
+        return tr._tracked_still_at(padded, HeadState(), t, 160, 120)
+
+    tr = tracker(params)
+    assert still_at(tr, 1, 1.1) == pytest.approx((41.0, 30.0), abs=0.5)
+    anchor = tr.state.entries[0].anchor
+    assert anchor.place == pytest.approx((41.0, 30.0), abs=0.5) and anchor.t == 1.1
+    assert still_at(tr, 4, 1.15) is None
+    assert tr.state.entries[0].anchor is anchor
+    plain = tracker(params.replace(still_follow=False))
+    assert still_at(plain, 4, 1.15) == pytest.approx((44.0, 30.0), abs=0.5)

@@ -93,6 +93,10 @@ CONTROLS: dict[str, Control] = {
     ),
     "position_gate_after_s": Control("an entry is stale after [s]", 0.0, 2.0, 0.04),
     "still_hold_s": Control("longest hold of a still tracked target [s] (0: off)", 0.0, 5.0, 0.1),
+    "still_follow": Control("the still hold follows the target's pattern"),
+    "still_follow_speed": Control(
+        "fastest a followed still pattern moves [px/s] (0: no limit)", 0.0, 300.0, 1.0
+    ),
     "absorb_fragments": Control("fragments of a target get no id"),
     "confirm_occurrences": Control("occurrences before a new target is listed", 1, 25, 1),
     "memory_s": Control("memory of lost targets [s] (0: none)", 0.0, 30.0, 0.1),

@@ -33,6 +33,7 @@ from .correspondence import (
 from .types import HeadState
 
 __all__ = [
+    "Anchor",
     "Entry",
     "DynamicList",
     "MAX_LOST",
@@ -41,8 +42,25 @@ __all__ = [
     "continued",
     "started",
     "held_tracked",
+    "measured_at",
     "measured_targets",
 ]
+
+
+@dataclass(frozen=True, slots=True)
+class Anchor:
+    """The tracked target's grey pattern from its last whole measurement, and where it was
+    last found (``still_follow``, :mod:`tracker.identity`).
+
+    ``search`` is the search area about the centroid then (its central ``pattern_size``
+    square is the pattern looked for), ``place`` where the pattern was last found, in the
+    image taken at ``head`` at time ``t``.
+    """
+
+    search: np.ndarray
+    place: tuple[float, float]
+    head: HeadState
+    t: float
 
 
 @dataclass
@@ -82,6 +100,8 @@ class Entry:
     tracked_t: float | None = None  # last time it was the tracked target (inhibition of return)
     head_rates: list[tuple[float, float]] = field(default_factory=list)  # (tilt, verg_dom) rad/s
     size_ref: float = 0.0  # its recent size, a decaying peak of npix (recent_size)
+    measured_t: float | None = None  # last measured, while its pattern is followed (else t)
+    anchor: Anchor | None = None  # its pattern of the last whole measurement (still_follow)
 
     def head_rate(self) -> tuple[float, float]:
         """The head's ``(tilt, verg_dom)`` velocity (rad/s) over the target's last sightings.
@@ -250,6 +270,7 @@ def continued(
         tracked_t=old.tracked_t,
         head_rates=[*old.head_rates[-2:], (head.tilt_vel, head.verg_dom_vel)],
         size_ref=max(float(now.npix), recent_size(old, t)),
+        anchor=anchor_of(old, now, head, t),
     )
 
 
@@ -307,6 +328,27 @@ def recent_size(e: Entry, t: float) -> float:
     return e.size_ref * math.exp(-max(t - e.t, 0.0) / SIZE_MEMORY_S)
 
 
+WHOLE_SHARE = 0.5
+"""A measurement covering at least this share of a target's recent size is whole: its grey
+pattern is the one the still hold follows (``still_follow``, :class:`Anchor`)."""
+
+
+def anchor_of(old: Entry, now: Measured, head: HeadState, t: float) -> Anchor | None:
+    """The :class:`Anchor` of an entry continued by ``now`` at ``t``: ``now``'s pattern if it
+    is a whole measurement (:data:`WHOLE_SHARE` of the recent size, ``now`` included), else
+    the old entry's."""
+    size = max(float(now.npix), recent_size(old, t))
+    if now.npix >= WHOLE_SHARE * size:
+        return Anchor(search=now.search, place=now.centroid, head=head, t=t)
+    return old.anchor
+
+
+def measured_at(e: Entry) -> float:
+    """When ``e`` was last measured by a segment: ``e.t`` unless a followed still hold has
+    moved it since (``still_follow``, :func:`tracker.identity.follow_still`)."""
+    return e.t if e.measured_t is None else e.measured_t
+
+
 def relative_vergence(head: HeadState) -> float:
     """The non-dominant camera's vergence relative to the dominant one's (rad)."""
     return head.verg_nondom - head.verg_dom
@@ -334,7 +376,7 @@ def held_tracked(
         return None
     if remnant_until is not None and t is None:
         raise ValueError("held_tracked: t is needed with remnant_until")
-    if remnant_until is not None and t - old.t <= remnant_until:
+    if remnant_until is not None and t - measured_at(old) <= remnant_until:
         old.missed = max(old.missed, 1)
         return old
     if old.missed >= hold_frames:

@@ -49,6 +49,7 @@ from .dynamic_list import (
     continued,
     held_tracked,
     listed,
+    measured_at,
     measured_targets,
     pattern_velocity,
     recent_size,
@@ -69,11 +70,13 @@ from .fixation import (
 from .fovea import foveate
 from .geometry import image_centre, stabilising_homography
 from .identity import (
+    follow_still,
     forget,
     found_in_place,
     fragments_of,
     gap,
     listed_index,
+    moved_too_fast,
     overlap_pairs,
     pursued_when_lost,
     reclaimed,
@@ -277,15 +280,36 @@ class Tracker:
         (``padded``: :func:`tracker.correspondence.pad_for_patterns`; None with the option
         off), within ``still_hold_s`` of its last measurement
         (:func:`tracker.identity.found_in_place`); None if it is not, or with the option
-        off."""
+        off. With ``still_follow`` the pattern is its last whole measurement's (its
+        :class:`~tracker.dynamic_list.Anchor`), looked for about where it was last found,
+        and a find that moved faster than ``still_follow_speed`` is none; the anchor then
+        follows the find."""
         p = self.params
         e = self.state.find(self.state.tracked_id)
-        if padded is None or e is None or t - e.t > p.still_hold_s:
+        if padded is None or e is None or t - measured_at(e) > p.still_hold_s:
             return None
-        c = carried(e.centroid, self._rotation(e.head, head, w, h))
+        a = e.anchor if p.still_follow else None
+        if a is None:
+            search, at, seen_from, since = e.search, e.centroid, e.head, e.t
+        else:
+            search, at, seen_from, since = a.search, a.place, a.head, a.t
+        c = carried(at, self._rotation(seen_from, head, w, h))
         centre = (int(math.floor(c[0] + 0.5)), int(math.floor(c[1] + 0.5)))
         window = extract_window(padded, centre, p.search_size, p.search_size // 2 + 1)
-        return found_in_place(e.search, window, centre, p.pattern_size, p.l_ac)
+        found = found_in_place(search, window, centre, p.pattern_size, p.l_ac)
+        if found is None or not p.still_follow:
+            return found
+        if moved_too_fast(found, c, t - since, p.still_follow_speed):
+            return None
+        if a is not None:
+            e.anchor = dataclasses.replace(a, place=found, head=head, t=t)
+        return found
+
+    def _follow_still(self, e: Entry | None, head, t, w, h) -> None:
+        """With ``still_follow``, the held tracked entry ``e`` moved to where its pattern is
+        found still this frame (:func:`tracker.identity.follow_still`)."""
+        if self.params.still_follow and e is not None and self._still_at is not None:
+            follow_still(e, self._still_at, self._rotation(e.head, head, w, h), head, t)
 
     def _stale_refusals(self, entries, cents, surfaces, head, t, w, h) -> frozenset:
         """The pairs ``(entry, segment)`` that may not continue a stale entry (unmeasured for
@@ -318,7 +342,7 @@ class Tracker:
         (:mod:`tracker.identity`). Computed once per entry: the head's rotation since it was
         seen is the same for every segment."""
         p = self.params
-        if p.position_gate <= 0.0 or t - e.t <= p.position_gate_after_s:
+        if p.position_gate <= 0.0 or t - measured_at(e) <= p.position_gate_after_s:
             return None
         if e.id == self.state.tracked_id and self._still_at is not None:
             return [self._still_at], (p.still_gate or p.position_gate)
@@ -730,6 +754,7 @@ class Tracker:
         if self._still_at is not None:
             until = max(until or 0.0, p.still_hold_s)
         held = held_tracked(st, entries, p.hold_frames, remnant_until=until, t=t)
+        self._follow_still(held, head, t, w, h)
         st.entries = entries + ([held] if held is not None else [])
         st.held = 0
         ids = [e.id for e in st.entries]
@@ -954,6 +979,7 @@ class Tracker:
         motion = self._motion if st.tracked_id is not None else "static_search"
         clock.lap("attention")
         tracked = st.find(st.tracked_id)
+        self._follow_still(tracked, head, t, w, h)
         if self.params.held_pursuit and tracked is not None:  # the head pursues it unseen
             fix = held_pursuit(tracked, self.params)
             self._motion = fix.pursuit

@@ -126,6 +126,36 @@ the search area for every entry, without the gate (4.08 switches: the overlap co
 took the refused segment), and ``position_gate_after_s`` 0.12 s (B 1.58-2.17
 switches but 0.58-0.92 spurious; C 1.50-1.75 ids a minute against 1.00).
 
+**A still hold that follows its target** (``still_follow``, ``still_follow_speed`` 30 px/s at
+160 px wide, scaled with the width; in the ``identity`` preset, off in the defaults and
+``preset paper``). The switches the rules above leave happen where B's tracked object stops
+at a turning point of its path beside the other: the still hold looked for the pattern of
+the entry's *last* measurement where the entry last was, and that measurement was often a
+piece of the stopping object, or a segment it shared with the other one. With the option
+the pattern looked for is that of its last *whole* measurement (an
+:class:`~tracker.dynamic_list.Anchor`: a segment of at least
+:data:`~tracker.dynamic_list.WHOLE_SHARE` of its recent size), about the place it was last
+found, frame after frame; a find that moved faster than ``still_follow_speed`` is none (a
+stopping object creeps; the neighbour's texture jumps); and the held target (its centroid,
+box and velocity, :func:`follow_still`) moves with the find, its last measurement's time kept
+for the hold's length and the position gate. Scenario B (``otelo run --scenario B --preset
+identity --duration 60 --seeds N-M``), ids per object a minute / switches / clear switches /
+spurious reorientations / lock-on dominant, without -> with: seeds 1-48 2.78 / 2.12 / 1.00 /
+0.12 / 98.7 % -> 3.05 / 1.46 / 0.54 / 0.27 / 99.4 %; seeds 49-96 (not used to choose it)
+2.92 / 2.19 / 1.31 / 0.31 / 98.9 % -> 3.04 / 1.54 / 0.35 / 0.40 / 99.6 %; seed 1 (``--seed
+1``) 3.0 ids a minute, 1 switch (34.8 s), 0 spurious -> 3.0, 0 switches, 1 spurious. A, C
+and D (seed 1) are unchanged. It trades clear switches for a few more ids and spurious
+reorientations. Over ``vtest.avi`` (frames 0-399) one rendering is no measure: the six
+renderings ``scale=2``, ``1.7``, ``2.5``, ``2&lens_blur=1.0``, ``2.2&lens_blur=0.5`` and
+``1.8&lens_blur=0.8`` move the centroid-on-a-person share between 75 and 89 % with one code.
+Their means (centroid on a person, fixation on one, reorientations a minute, false-target
+frames, tracked) without -> with: 84.4 / 86.2 / 7.50 / 7.3 / 77.5 -> 82.0 / 83.6 / 6.25 / 8.2
+/ 79.9 %; on ``scale=2`` alone 88.9 -> 79.8 % of the tracked frames on a person. A find also
+required to correlate (zero-mean normalised) at 0.8 or more with the pattern gave vtest 83.1 /
+86.1 / 6.75 / 8.4 / 79.5 but B seeds 1-48 3.15 / 1.48 / 0.62 / 0.42 (not kept); the held
+target's velocity set to zero instead of the find's, 3.75 switches over seeds 1-12 against
+1.17.
+
 **Memory** (``memory_s``). An entry without a partner is not deleted but kept as *lost* for
 ``memory_s`` seconds (at most :data:`MAX_LOST` of them, the most recently seen kept), with what
 identifies it: its grey pattern (the P x Q search area of eq. 4), its size (#pix), its
@@ -239,9 +269,9 @@ from dataclasses import replace
 import numpy as np
 
 from .attention import pieces_of
-from .correspondence import Rect, match_offset, minimum_on_border, ssd_ssp_surface
+from .correspondence import Rect, carried, match_offset, minimum_on_border, ssd_ssp_surface
 from .dynamic_list import MAX_LOST, Entry, Measured, listed, remember
-from .types import Target
+from .types import HeadState, Target
 
 __all__ = [
     "MAX_LOST",
@@ -257,6 +287,8 @@ __all__ = [
     "target_index",
     "listed_index",
     "too_fast",
+    "follow_still",
+    "moved_too_fast",
     "gap",
     "found_in_place",
     "pursued_when_lost",
@@ -562,6 +594,48 @@ def found_in_place(
         return None
     off = match_offset(surface)
     return (centre[0] + off[0], centre[1] + off[1])
+
+
+def follow_still(
+    e: Entry, place: tuple[float, float], rotation: np.ndarray | None, head: HeadState, t: float
+) -> None:
+    """Move the held tracked entry ``e`` to ``place``, where its still pattern is found in the
+    present image (``still_follow``), in place.
+
+    Its centroid, box (carried by the head's ``rotation`` since it was seen, then shifted as
+    the centroid), image (``head``, ``t``) and velocity (the shift over the time since, also
+    appended to its pattern velocities) follow the pattern; ``measured_t`` keeps when a
+    segment last measured it, for the hold's length and the position gate
+    (:func:`tracker.dynamic_list.measured_at`). Its search area stays the one measured: the
+    pattern eq. 5 looks for is the target's, not the background's about the place.
+    """
+    c = carried(e.centroid, rotation)
+    dx, dy = place[0] - c[0], place[1] - c[1]
+    x0, y0, x1, y1 = e.rect
+    corner = carried((float(x0), float(y0)), rotation)
+    ox = int(round(corner[0] - x0 + dx))
+    oy = int(round(corner[1] - y0 + dy))
+    dt = max(t - e.t, 1e-3)
+    velocity = (dx / dt, dy / dt)
+    if e.measured_t is None:
+        e.measured_t = e.t
+    e.pattern_history = [*e.pattern_history[-2:], velocity]
+    e.velocity = velocity
+    e.centroid = (float(place[0]), float(place[1]))
+    e.rect = (x0 + ox, y0 + oy, x1 + ox, y1 + oy)
+    e.head = head
+    e.t = t
+
+
+def moved_too_fast(
+    found: tuple[float, float], expected: tuple[float, float], dt: float, speed: float
+) -> bool:
+    """Whether a still pattern ``found`` in the present image moved faster than ``speed``
+    px/s from where it was ``expected`` (its last place, carried by the head's rotation),
+    ``dt`` s after it was last found (``still_follow_speed``; 0: no limit)."""
+    if speed <= 0.0:
+        return False
+    return math.hypot(found[0] - expected[0], found[1] - expected[1]) > speed * max(dt, 1e-3)
 
 
 def too_fast(velocity: tuple[float, float], speed_gate: float) -> bool:

@@ -80,6 +80,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "position_gate": 15.0,
         "still_gate": 10.0,
         "still_hold_s": 1.5,
+        "still_follow": True,
         "merge_guard_provisional": True,
     },
 }
@@ -101,10 +102,10 @@ the paper), and the head left every walker of ``vtest.avi`` for a new one after 
 ``identity``: ``25fps`` with the identity rules of :mod:`tracker.identity` (association by
 overlap, the merge guard, fragments within 10 px, a 15 s memory of lost targets,
 re-identification by depth and at confirmation, remnants, the position gate and the still
-hold): one object keeps its id where it is lost and found again; not the default yet (over
-``vtest.avi`` it reorients 6.0 times a minute against the defaults' 3.0, and scenario B seed
-1 has one identity switch at 3.0 ids a minute here, 1.2 a run over seeds 1-12; see that
-module for what it measured).
+hold that follows its pattern): one object keeps its id where it is lost and found again;
+not the default yet (over ``vtest.avi``, ``scale=2``, it reorients 9.0 times a minute
+against the defaults' 3.0; scenario B seed 1 has 3.0 ids a minute and no identity switch
+here, 1.46 a run over seeds 1-48; see that module for what it measured).
 """
 
 
@@ -418,6 +419,24 @@ class Params:
         60.0,
         "Longest the tracked target is held uncounted while its grey pattern is found still in "
         "place (0: off, the paper; tracker.identity)",
+    )
+    still_follow: bool = param(
+        False,
+        "correspondence",
+        "",
+        None,
+        None,
+        "The still hold looks for the tracked target's pattern of its last whole measurement "
+        "where it was last found, and the held target follows it (tracker.identity)",
+    )
+    still_follow_speed: float = param(
+        30.0,
+        "correspondence",
+        "px/s",
+        0.0,
+        1000.0,
+        "Fastest a followed still pattern may move; a faster find is none (0: no limit; "
+        "still_follow, tracker.identity)",
     )
     speed_gate: float = param(
         150.0,
@@ -865,6 +884,7 @@ class Params:
             speed_gate=self.speed_gate * s,
             position_gate=self.position_gate * s,
             still_gate=self.still_gate * s,
+            still_follow_speed=self.still_follow_speed * s,
             reid_speed=self.reid_speed * s,
             reid_disparity=self.reid_disparity * s,
             reid_depth=self.reid_depth * s,

@@ -897,6 +897,9 @@ def test_recording_routes(tmp_path) -> None:
         rec_id = listing[0]["id"]
         info = client.get(f"/api/recordings/{rec_id}").json()
         assert info["frames"] == open_recording(path).n_frames >= 30
+        # listed in whole milliseconds (the frame times' sum read 4.119999 s)
+        exact = open_recording(path).duration_s
+        assert info["duration_s"] == round(exact, 3) and exact > 0.5
         assert info["source"] == "sim:A" and info["size"] > 0
         blob = client.get(f"/api/recordings/{rec_id}/download")
         assert blob.status_code == 200 and blob.content[:8] == b"\x89MCAP0\r\n"

@@ -164,7 +164,7 @@ class RecordingCatalog:
                 readable=True,
                 error=None,
                 frames=rec.n_frames,
-                duration_s=rec.duration_s,
+                duration_s=round(rec.duration_s, 3),  # ms: frame times, not float noise
                 source=rec.source,
                 fps=rec.fps,
                 recovered=rec.recovered,

@@ -337,6 +337,24 @@ def test_a_damaged_recording_is_said_and_its_scenario_rerun_whole(recs, tmp_path
     assert rec.rerun["duration"] == 2.0
 
 
+def test_without_study_the_journal_goes_to_the_recordings_studies(
+    recs, tmp_path, capsys, monkeypatch
+) -> None:
+    """No ``--study``: a new tune-<time>.journal in ``--studies`` (recordings/studies by
+    default, the console's), none in the working folder; the run says where, so that
+    ``--study`` can resume it."""
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    studies = tmp_path / "recs" / "studies"
+    args = ["tune", str(recs[1][0]), "--trials", "1", "--workers", "1"]
+    assert main([*args, "--studies", str(studies)]) == 0
+    journals = list(studies.glob("tune-*.journal"))
+    assert len(journals) == 1 and journals[0].stat().st_size > 0
+    assert f"study {journals[0]}: 1 trials" in capsys.readouterr().out
+    assert list(work.iterdir()) == []
+
+
 def test_api_refuses_bad_studies(recs, tmp_path) -> None:
     from fastapi.testclient import TestClient
 

@@ -11,3 +11,7 @@ Tuning tab and ``/api/tune``.
 - :mod:`app.tune.cli`: ``otelo tune``;
 - :mod:`app.tune.service`: studies in the background for the console and the API.
 """
+
+STUDIES_FOLDER = "studies"
+"""The sub-folder of a recordings folder that holds study files: the console's
+(:mod:`app.tune.service`) and ``otelo tune``'s without ``--study`` (:mod:`app.tune.cli`)."""

@@ -20,6 +20,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from . import STUDIES_FOLDER
+
 __all__ = ["add_parser"]
 
 
@@ -48,7 +50,19 @@ def add_parser(sub: Any) -> None:
         metavar="REC.mcap",
         help="recordings the best set and the paper's are scored on at the end, never tuned on",
     )
-    t.add_argument("--study", default=None, help="study file (journal; .db: SQLite)")
+    t.add_argument(
+        "--study",
+        default=None,
+        help="study file (journal; .db: SQLite); an existing one is resumed (default: a new "
+        "tune-<time>.journal in --studies)",
+    )
+    t.add_argument(
+        "--studies",
+        default=str(Path("recordings") / STUDIES_FOLDER),
+        metavar="DIR",
+        help="folder of the default study file, where the console keeps its studies "
+        "(default %(default)s)",
+    )
     t.add_argument("--workers", type=int, default=None, help="worker processes (default cores)")
     t.add_argument(
         "--scheduler",
@@ -138,7 +152,7 @@ def _tune(args: argparse.Namespace) -> int:
     from .study import conclude, run_study, stored_config
 
     workers = args.workers or os.cpu_count() or 1
-    study_path = args.study or f"tune-{time.strftime('%Y%m%dT%H%M%S')}.journal"
+    study_path = args.study or str(_new_study_path(args.studies))
     stored = stored_config(study_path)
     batch = args.batch or (stored["batch"] if stored else None) or workers
     cfg = _config(args, batch)
@@ -184,6 +198,18 @@ def _tune(args: argparse.Namespace) -> int:
         Path(args.json).write_text(json.dumps(result.to_dict(), indent=2))
         print(f"result written to {args.json}")
     return 0
+
+
+def _new_study_path(studies: str) -> Path:
+    """A new study file for a tune run without ``--study``: ``tune-<time>.journal`` in
+    ``studies`` (by default the recordings folder's ``studies/``, where the console keeps its
+    studies, :mod:`app.tune.service`), never an earlier one
+    (:func:`app.recordings.writer.unused_path`); it was left in the working folder."""
+    from app.recordings.writer import unused_path
+
+    folder = Path(studies)
+    folder.mkdir(parents=True, exist_ok=True)
+    return unused_path(folder / f"tune-{time.strftime('%Y%m%dT%H%M%S')}.journal")
 
 
 def _unwritable_outputs(args: argparse.Namespace) -> str | None:

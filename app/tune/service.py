@@ -21,6 +21,7 @@ from app.recordings.writer import unused_path
 from app.session import Session, SessionError
 from app.session.presets import PresetStore
 
+from . import STUDIES_FOLDER
 from .executor import Executor, make_executor
 from .space import SearchSpace, SpaceError
 from .study import StudyConfig, StudyError, TrialRecord, best_of, run_study
@@ -127,7 +128,7 @@ class Tuner:
             raise SessionError(exc.field, str(exc).split(": ", 1)[1]) from None
         with self._lock:
             job_id = next(self._ids)
-        folder = Path(self.session.recordings_dir) / "studies"
+        folder = Path(self.session.recordings_dir) / STUDIES_FOLDER
         folder.mkdir(parents=True, exist_ok=True)
         job = TuneJob(job_id, cfg, str(_new_study_file(folder, job_id)), list(recordings))
         self.jobs[job_id] = job

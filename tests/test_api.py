@@ -6,6 +6,7 @@ import json
 import math
 import threading
 import time
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -911,8 +912,12 @@ def test_recording_routes(tmp_path) -> None:
         r = client.post(f"/api/recordings/{rec_id}/rename", json={"name": "first run"})
         assert r.status_code == 200 and r.json()["id"] == "first run"
         assert (folder / "first run.mcap").is_file()
+        # the last recording's path follows its file (it named the old one)
+        last = client.get("/api/recording").json()["last"]
+        assert Path(last).resolve() == (folder / "first run.mcap").resolve()
         assert client.delete("/api/recordings/first run").status_code == 200
         assert list(folder.iterdir()) == []
+        assert client.get("/api/recording").json()["last"] is None
     finally:
         session.stop()
 

@@ -128,12 +128,24 @@ class RecordingControls:
     def rename_recording(self, rec_id: str, new_id: str) -> dict[str, Any]:
         """Rename a recording (CatalogError 404/422 from the catalog; SessionError if in use)."""
         self._in_use(rec_id)
+        was = self.catalog.path(rec_id)
         out = self.catalog.rename(rec_id, new_id)
+        self._moved_last(was, str(self.catalog.path(new_id)))
         self._emit("recordings", self.list_recordings())
         return out
 
     def delete_recording(self, rec_id: str) -> None:
         """Delete a recording (not the one being recorded or reviewed)."""
         self._in_use(rec_id)
+        was = self.catalog.path(rec_id)
         self.catalog.delete(rec_id)
+        self._moved_last(was, None)
         self._emit("recordings", self.list_recordings())
+
+    def _moved_last(self, was: Path, now: str | None) -> None:
+        """The last recording's path after its file was renamed to ``now`` (None: deleted),
+        if ``was`` is that file: ``recording_state()["last"]`` named a file no longer there."""
+        last = self._last_recording
+        if last is not None and Path(last).resolve() == was.resolve():
+            self._last_recording = now
+            self._emit("recording", self.recording_state())

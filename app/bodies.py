@@ -132,7 +132,41 @@ def validate(model: type[M], data: dict[str, Any]) -> M:
             raise BodyError(422, field, f"unknown field; expected only {allowed}") from None
         if err["type"] == "missing":
             raise BodyError(422, field, "required") from None
+        bounds = _range_of(model, field) if err["type"] in _BOUND_ERRORS else None
+        if bounds is not None:
+            got = _short(err.get("input"))
+            raise BodyError(422, field, f"must be in {bounds}; got {got}") from None
         raise BodyError(422, field, f"{err['msg']}; got {_short(err.get('input'))}") from None
+
+
+_BOUND_ERRORS = frozenset({"greater_than_equal", "less_than_equal", "greater_than", "less_than"})
+"""Pydantic's range errors: each names one bound ("greater than or equal to 1"), and the
+message gives both (:func:`_range_of`)."""
+
+
+def _range_of(model: type[BaseModel], field: str) -> str | None:
+    """The allowed range of ``model``'s top-level ``field`` from its constraints, as
+    ``[1, 500]`` (``(`` / ``)`` for strict bounds, ``inf`` for a missing one); None if it is
+    not a top-level field with a bound."""
+    info = model.model_fields.get(field)
+    if info is None:
+        return None
+    lo = hi = None
+    lo_open = hi_open = False
+    for m in info.metadata:
+        if getattr(m, "ge", None) is not None:
+            lo = m.ge
+        if getattr(m, "gt", None) is not None:
+            lo, lo_open = m.gt, True
+        if getattr(m, "le", None) is not None:
+            hi = m.le
+        if getattr(m, "lt", None) is not None:
+            hi, hi_open = m.lt, True
+    if lo is None and hi is None:
+        return None
+    left = "(" if lo_open or lo is None else "["
+    right = ")" if hi_open or hi is None else "]"
+    return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
 
 
 def _short(value: Any) -> str:

@@ -323,3 +323,28 @@ def test_serve_names_the_skipped_entries(tmp_path, capsys) -> None:
     _report_skipped(session)
     err = capsys.readouterr().err
     assert f"{tmp_path / 'x.mcap'}: skipped (not a regular file)" in err
+
+
+def test_a_value_out_of_range_is_refused_with_both_bounds() -> None:
+    """Pydantic names one bound ("greater than or equal to 1"); the refusal gives the whole
+    range, open where the bound is strict or missing, and the value."""
+    from pydantic import Field
+
+    from app.bodies import BodyError, _Body, validate
+
+    class Body(_Body):
+        whole: int = Field(default=1, ge=1, le=500)
+        share: float = Field(default=0.5, gt=0.0, lt=1.0)
+        seed: int = Field(default=0, ge=0)
+
+    said = {}
+    for field, value in [("whole", 0), ("whole", 501), ("share", 1.0), ("seed", -1)]:
+        with pytest.raises(BodyError) as err:
+            validate(Body, {field: value})
+        said[field, value] = (err.value.field, err.value.message)
+    assert said == {
+        ("whole", 0): ("whole", "must be in [1, 500]; got 0"),
+        ("whole", 501): ("whole", "must be in [1, 500]; got 501"),
+        ("share", 1.0): ("share", "must be in (0.0, 1.0); got 1.0"),
+        ("seed", -1): ("seed", "must be in [0, inf); got -1"),
+    }

@@ -369,12 +369,12 @@ def test_api_refuses_bad_studies(recs, tmp_path) -> None:
     )
     client = TestClient(create_api(session))
     for body, field, words in [
-        ({"recordings": ["b1"], "trials": 0}, "trials", "greater than or equal to 1"),
+        ({"recordings": ["b1"], "trials": 0}, "trials", "must be in [1, 500]; got 0"),
         ({"recordings": []}, "recordings", "at least 1"),
         ({"recordings": ["-x"]}, "recordings.0", "pattern"),
         ({"recordings": ["b1"], "space": ["zz"]}, "zz", "unknown parameter"),
         ({"recordings": ["b1"], "objective": "fun"}, "objective", "composite"),
-        ({"recordings": ["b1"], "workers": 65}, "workers", "less than or equal to 64"),
+        ({"recordings": ["b1"], "workers": 65}, "workers", "must be in [1, 64]; got 65"),
     ]:
         r = client.post("/api/tune", json=body)
         assert r.status_code == 422, (body, r.text)

@@ -403,3 +403,19 @@ def test_a_new_console_study_never_overwrites_an_earlier_sessions_file(tmp_path)
     assert _new_study_file(tmp_path, 1) == tmp_path / "study-1-3.journal"
     assert _new_study_file(tmp_path, 2) == tmp_path / "study-2.journal"
     assert (tmp_path / "study-1.journal").read_text() == "earlier session"
+
+
+def test_the_history_is_ticked_at_whole_trials() -> None:
+    """Three trials (0, 1, 2): every tick of the trial axis inside the plotted range is a
+    whole number (matplotlib's default put them at 0.25-steps)."""
+    from types import SimpleNamespace
+
+    from app.tune.plots import _pyplot, history_figure
+
+    done = [SimpleNamespace(number=n, score=s) for n, s in [(0, 0.5), (1, 0.7), (2, 0.6)]]
+    fig = history_figure(done, "composite")
+    ax = fig.axes[0]
+    lo, hi = ax.get_xlim()
+    ticks = [t for t in ax.get_xticks() if lo <= t <= hi]
+    assert ticks and all(float(t).is_integer() for t in ticks), ticks
+    _pyplot().close(fig)

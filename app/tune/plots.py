@@ -49,6 +49,19 @@ def write_plots(
 
 def _history(done: list[Any], path: Path, objective: str) -> Path:
     plt = _pyplot()
+    fig = history_figure(done, objective)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def history_figure(done: list[Any], objective: str) -> Any:
+    """The optimisation history of the finished trials ``done``: each trial's score and the
+    best so far against the trial number, ticked at whole trials only (a three-trial study
+    was ticked at 0.25, 0.5, ...)."""
+    from matplotlib.ticker import MaxNLocator
+
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=_DPI)
     xs = [t.number for t in done]
     ys = [t.score for t in done]
@@ -59,14 +72,13 @@ def _history(done: list[Any], path: Path, objective: str) -> Path:
     ax.plot(xs, ys, "o", color="tab:blue", ms=4, label="trial")
     ax.step(xs, best, where="post", color="tab:red", label="best so far")
     ax.set_xlabel("trial number")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel(f"score ({objective}, higher is better)")
     ax.set_title("Optimisation history")
     ax.grid(alpha=0.3)
     ax.legend(loc="best", framealpha=0.6)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def _field(done: list[Any], name: str, path: Path, objective: str, mark: Any) -> Path:

@@ -290,11 +290,11 @@ def test_speed_gate_is_the_grey_patterns_speed() -> None:
 def test_two_objects_keep_few_ids_in_a_minute_of_closed_loop() -> None:
     """Scenario B, 60 s at 25 fps, seed 1, preset identity (remnants, re-identification at
     confirmation, depth within 2.5 px, the held target pursued, the position gate and the
-    still hold that follows its pattern): 3.0 ids a minute, no identity switch, 1 spurious
-    reorientation, lock-on 99.7 / 99.8 % on this host (1 switch at 34.8 s and 0 spurious
+    still hold that follows its pattern): 2.5 ids a minute, no identity switch, no spurious
+    reorientation, lock-on 100.0 / 100.0 % on this host (3.0 ids and 1 switch at 34.8 s
     without ``still_follow``). The loop is chaotic where the objects cross, and another CPU
     rounds floats differently (seed 1 had 2 switches on one host and 4 on another with one
-    commit before the position gate); over seeds 1-48 ``still_follow`` leaves 1.46 switches a
+    commit before the position gate); over seeds 1-48 ``still_follow`` leaves 1.44 switches a
     run (2.12 without), so the bound leaves room for one. Before the identity rules: 3.5 ids
     a minute and 8 switches."""
     from app.headless import run_scenario
@@ -328,20 +328,22 @@ def test_an_attended_object_is_held_through_its_losses_in_closed_loop(follow: bo
     """Scenario B at 25 fps, seed 2, preset identity: attend to the target at 2.04 s. A well
     pursued target fades from the stabilised difference and is lost; without
     ``still_follow`` it is re-identified where the head's velocity carried it, so the request
-    holds on that object for 30 s. (It holds with seeds 1-8; before the head's rate was the
-    median of three readings, ``reid_speed`` and the 15-s memory, seed 1 was released at
-    13.6 s and seeds 3-5 at 13.7, 13.5 and 7.0 s, each after a loss of over 4 s, the memory
-    then.) With ``still_follow`` (the preset) the unseen object is held where its pattern is
-    found instead: it is unmeasured in 100-120 frames and never lost for over 0.3 s with
-    seeds 1-7 (seed 8, where the objects pass over each other: 188 frames on the object and
-    360 off, against 80 and 538 without)."""
+    holds on that object for 30 s. (Before the head's rate was the median of three
+    readings, ``reid_speed`` and the 15-s memory, seed 1 was released at 13.6 s and seeds
+    3-5 at 13.7, 13.5 and 7.0 s, each after a loss of over 4 s, the memory then.) With
+    ``still_follow`` (the preset) the unseen object is held where its pattern is found
+    instead, unmeasured for over 0.3 s at a time, and not lost for over 0.3 s. (The request
+    is held 30 s with seeds 1-8 either way; on seed 8 the objects pass over each other and
+    the tracked id moves to the other one: 188 frames on the object and 360 off, against 80
+    and 538 without.)"""
+    from tracker.dynamic_list import measured_at
     from tracker.metric import RunMetrics
     from tracker.sim import Simulator
 
     sim = Simulator(scenario="B", fps=25, seed=2, duration=40.0)  # its paths depend on it
     tr = Tracker(Params.preset("identity").replace(still_follow=follow))
     metrics = RunMetrics(test_window=tr.params.test_window)
-    attended, obj, losses, on, off = None, None, 0, 0, 0
+    attended, obj, losses, unmeasured, on, off = None, None, 0, 0, 0, 0
     for _ in range(int(32.0 * 25)):
         f = sim.grab()
         res = tr.step(f.dominant, f.nondominant, head=f.head, t=f.t)
@@ -349,6 +351,8 @@ def test_an_attended_object_is_held_through_its_losses_in_closed_loop(follow: bo
         metrics.update(res, f.truth)
         assert res.released_id is None
         losses += res.attended_lost_s is not None and res.attended_lost_s > 0.3
+        seen = tr.state.find(attended) if attended is not None else None
+        unmeasured += seen is not None and f.t - measured_at(seen) > 0.3
         if not res.processed or f.truth is None or not res.targets:
             continue
         owners = RunMetrics._owners(res, f.truth)
@@ -361,8 +365,8 @@ def test_an_attended_object_is_held_through_its_losses_in_closed_loop(follow: bo
             hit = part is not None and f.truth.parts[part].object == obj
             on, off = on + hit, off + (not hit)
     assert tr.attending == attended
-    # lost for over 0.3 s (8 frames) at least once, or (following) held instead
-    assert losses > 0 if not follow else losses == 0
+    # lost for over 0.3 s (8 frames) at least once, or (following) held unmeasured instead
+    assert losses > 0 if not follow else (losses == 0 and unmeasured >= 8), (losses, unmeasured)
     assert on >= 600 and off <= 0.05 * (on + off), (on, off)
     # the run's own figures of the request (what the console shows) say the same
     att = metrics.attention()
@@ -660,39 +664,47 @@ def test_a_stale_entry_is_refused_a_segment_its_pattern_is_not_found_for() -> No
 
 
 def test_a_held_target_follows_its_still_pattern_hand_computed() -> None:
-    """``still_follow``: the held entry seen at (50, 40) at 1.0 s, box (45, 35)-(55, 45), is
-    found still at (53, 41) at 1.5 s with the head still: centroid (53, 41), box shifted by
-    (3, 1), velocity (3, 1) / 0.5 s = (6, 2) px/s (also its last pattern velocity), seen at
-    1.5 s, last measured at 1.0 s. Found again at (54, 41) at 2.0 s: 2 px/s, still measured
-    at 1.0 s."""
+    """``still_follow``: the held entry seen at (50, 40) at 1.0 s, box (45, 35)-(55, 45),
+    tracked then, is found still at (53, 41) at 1.5 s with the head still, its pattern moving
+    at (6, 2) px/s: centroid (53, 41), box shifted by (3, 1), velocity (6, 2) (also its last
+    pattern velocity), seen at 1.5 s and still the pursued target (tracked at 1.5 s), last
+    measured at 1.0 s. Found again at (54, 41) at 2.0 s: still measured at 1.0 s."""
     from dataclasses import replace
 
     from tracker.dynamic_list import measured_at
-    from tracker.identity import follow_still
+    from tracker.identity import follow_still, pursued_when_lost
 
     e = replace(_entry_at(50.0, 40.0, t=1.0), rect=(45, 35, 55, 45), velocity=(20.0, 0.0))
-    follow_still(e, (53.0, 41.0), None, HeadState(), 1.5)
+    e.tracked_t = 1.0
+    follow_still(e, (53.0, 41.0), (6.0, 2.0), None, HeadState(), 1.5)
     assert e.centroid == (53.0, 41.0) and e.rect == (48, 36, 58, 46)
-    assert e.velocity == pytest.approx((6.0, 2.0)) and e.pattern_history[-1] == e.velocity
+    assert e.velocity == (6.0, 2.0) and e.pattern_history[-1] == e.velocity
     assert e.t == 1.5 and measured_at(e) == 1.0
-    follow_still(e, (54.0, 41.0), None, HeadState(), 2.0)
-    assert e.velocity == pytest.approx((2.0, 0.0)) and measured_at(e) == 1.0
+    assert e.tracked_t == 1.5 and pursued_when_lost(e)
+    follow_still(e, (54.0, 41.0), (2.0, 0.0), None, HeadState(), 2.0)
+    assert e.rect == (49, 36, 59, 46) and measured_at(e) == 1.0
+    other = replace(_entry_at(50.0, 40.0, t=1.0), rect=(45, 35, 55, 45))  # never tracked
+    follow_still(other, (53.0, 41.0), (6.0, 2.0), None, HeadState(), 1.5)
+    assert other.tracked_t is None and not pursued_when_lost(other)
 
 
 def test_a_still_find_faster_than_the_limit_is_none_hand_computed() -> None:
     """``still_follow_speed`` 30 px/s: 1 px in 0.04 s (25 px/s) is a find, 2 px (50 px/s)
-    is not, and 0 sets no limit."""
-    from tracker.identity import moved_too_fast
+    is not, and 0 sets no limit; an interval under 1 ms counts as 1 ms."""
+    from tracker.identity import moved_too_fast, still_velocity
 
-    assert not moved_too_fast((51.0, 40.0), (50.0, 40.0), 0.04, 30.0)
-    assert moved_too_fast((52.0, 40.0), (50.0, 40.0), 0.04, 30.0)
-    assert not moved_too_fast((90.0, 40.0), (50.0, 40.0), 0.04, 0.0)
+    slow = still_velocity((51.0, 40.0), (50.0, 40.0), 0.04)
+    fast = still_velocity((52.0, 40.0), (50.0, 40.0), 0.04)
+    assert slow == pytest.approx((25.0, 0.0)) and fast == pytest.approx((50.0, 0.0))
+    assert not moved_too_fast(slow, 30.0) and moved_too_fast(fast, 30.0)
+    assert not moved_too_fast(fast, 0.0)
+    assert still_velocity((50.0, 43.0), (50.0, 40.0), 0.0) == pytest.approx((0.0, 3000.0))
 
 
 def test_the_anchor_is_the_last_whole_measurement_hand_computed() -> None:
-    """An entry of recent size 100 px continued at once (no decay) by a segment of 60 px
-    (>= half of 100) takes that segment's pattern and place as its anchor; by one of 40 px it
-    keeps the anchor it had."""
+    """An entry of recent size 100 px continued by a segment of 60 px (>= half of 100) takes
+    that segment's pattern and place as its anchor; by one of 40 px it keeps the anchor it
+    had."""
     from dataclasses import replace
 
     from tracker.dynamic_list import Anchor, Measured, anchor_of
@@ -710,9 +722,9 @@ def test_the_anchor_is_the_last_whole_measurement_hand_computed() -> None:
             search=search, disparity=None,
         )  # fmt: skip
 
-    whole = anchor_of(old, measured(60), HeadState(), 1.0)
+    whole = anchor_of(old, measured(60), 100.0, HeadState(), 1.0)
     assert whole is not kept and whole.place == (52.0, 40.0) and whole.search is search
-    assert anchor_of(old, measured(40), HeadState(), 1.0) is kept
+    assert anchor_of(old, measured(40), 100.0, HeadState(), 1.0) is kept
 
 
 def test_the_still_hold_follows_its_anchor_below_the_speed_limit() -> None:
@@ -748,5 +760,13 @@ def test_the_still_hold_follows_its_anchor_below_the_speed_limit() -> None:
     assert anchor.place == pytest.approx((41.0, 30.0), abs=0.5) and anchor.t == 1.1
     assert still_at(tr, 4, 1.15) is None
     assert tr.state.entries[0].anchor is anchor
+    unlimited = tracker(params.replace(still_follow_speed=0.0))  # the limit refused it
+    assert still_at(unlimited, 4, 1.15) == pytest.approx((44.0, 30.0), abs=0.5)
     plain = tracker(params.replace(still_follow=False))
     assert still_at(plain, 4, 1.15) == pytest.approx((44.0, 30.0), abs=0.5)
+    # the hold ends ``still_hold_s`` (1.5 s) after the last measurement, not after the find
+    late = tracker(params)
+    late.state.entries[0].t = 2.5  # followed until 2.5 s
+    assert still_at(late, 0, 2.55) == pytest.approx((40.0, 30.0), abs=0.5)
+    late.state.entries[0].measured_t = 1.0  # measured at 1.0 s: 1.55 s ago
+    assert still_at(late, 0, 2.55) is None

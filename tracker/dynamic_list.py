@@ -240,6 +240,7 @@ def continued(
     unc = hessian_uncertainty(ssd_hessian(surface, (ix, iy)))
     if pvel is None:
         pvel = pattern_velocity(old, now.centroid, surface, homography, t)
+    size = max(float(now.npix), recent_size(old, t))
     d = now.disparity
     return Entry(
         id=old.id,
@@ -269,8 +270,8 @@ def continued(
         pattern_history=[*old.pattern_history[-2:], pvel],
         tracked_t=old.tracked_t,
         head_rates=[*old.head_rates[-2:], (head.tilt_vel, head.verg_dom_vel)],
-        size_ref=max(float(now.npix), recent_size(old, t)),
-        anchor=anchor_of(old, now, head, t),
+        size_ref=size,
+        anchor=anchor_of(old, now, size, head, t),
     )
 
 
@@ -333,11 +334,10 @@ WHOLE_SHARE = 0.5
 pattern is the one the still hold follows (``still_follow``, :class:`Anchor`)."""
 
 
-def anchor_of(old: Entry, now: Measured, head: HeadState, t: float) -> Anchor | None:
+def anchor_of(old: Entry, now: Measured, size: float, head: HeadState, t: float) -> Anchor | None:
     """The :class:`Anchor` of an entry continued by ``now`` at ``t``: ``now``'s pattern if it
-    is a whole measurement (:data:`WHOLE_SHARE` of the recent size, ``now`` included), else
-    the old entry's."""
-    size = max(float(now.npix), recent_size(old, t))
+    is a whole measurement (:data:`WHOLE_SHARE` of the recent ``size``, ``now`` included),
+    else the old entry's."""
     if now.npix >= WHOLE_SHARE * size:
         return Anchor(search=now.search, place=now.centroid, head=head, t=t)
     return old.anchor

@@ -84,6 +84,7 @@ from .identity import (
     reidentify_by_depth,
     remember,
     returned,
+    still_velocity,
     target_index,
     too_fast,
 )
@@ -182,6 +183,7 @@ class Tracker:
         self._reach = Reach()
         self._last_head: HeadState | None = None
         self._still_at: tuple[float, float] | None = None
+        self._still_velocity: tuple[float, float] = (0.0, 0.0)  # of the find (still_follow)
 
     def attend(self, target_id: int | None) -> None:
         """Top-down attention: track ``target_id`` regardless of eq. 11 (None releases)."""
@@ -275,7 +277,9 @@ class Tracker:
             return  # the segment is the tracked target merged with another one
         partner[b] = (a, float(m[a, b]))
 
-    def _tracked_still_at(self, padded, head, t, w, h) -> tuple[float, float] | None:
+    def _tracked_still_at(
+        self, padded: np.ndarray | None, head: HeadState, t: float, w: int, h: int
+    ) -> tuple[float, float] | None:
         """Where the tracked target's grey pattern is found still in the present image
         (``padded``: :func:`tracker.correspondence.pad_for_patterns`; None with the option
         off), within ``still_hold_s`` of its last measurement
@@ -299,17 +303,20 @@ class Tracker:
         found = found_in_place(search, window, centre, p.pattern_size, p.l_ac)
         if found is None or not p.still_follow:
             return found
-        if moved_too_fast(found, c, t - since, p.still_follow_speed):
+        velocity = still_velocity(found, c, t - since)
+        if moved_too_fast(velocity, p.still_follow_speed):
             return None
         if a is not None:
             e.anchor = dataclasses.replace(a, place=found, head=head, t=t)
+        self._still_velocity = velocity
         return found
 
-    def _follow_still(self, e: Entry | None, head, t, w, h) -> None:
+    def _follow_still(self, e: Entry | None, head: HeadState, t: float, w: int, h: int) -> None:
         """With ``still_follow``, the held tracked entry ``e`` moved to where its pattern is
         found still this frame (:func:`tracker.identity.follow_still`)."""
         if self.params.still_follow and e is not None and self._still_at is not None:
-            follow_still(e, self._still_at, self._rotation(e.head, head, w, h), head, t)
+            rotation = self._rotation(e.head, head, w, h)
+            follow_still(e, self._still_at, self._still_velocity, rotation, head, t)
 
     def _stale_refusals(self, entries, cents, surfaces, head, t, w, h) -> frozenset:
         """The pairs ``(entry, segment)`` that may not continue a stale entry (unmeasured for

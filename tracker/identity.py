@@ -137,24 +137,28 @@ the pattern looked for is that of its last *whole* measurement (an
 :data:`~tracker.dynamic_list.WHOLE_SHARE` of its recent size), about the place it was last
 found, frame after frame; a find that moved faster than ``still_follow_speed`` is none (a
 stopping object creeps; the neighbour's texture jumps); and the held target (its centroid,
-box and velocity, :func:`follow_still`) moves with the find, its last measurement's time kept
-for the hold's length and the position gate. Scenario B (``otelo run --scenario B --preset
-identity --duration 60 --seeds N-M``), ids per object a minute / switches / clear switches /
-spurious reorientations / lock-on dominant, without -> with: seeds 1-48 2.78 / 2.12 / 1.00 /
-0.12 / 98.7 % -> 3.05 / 1.46 / 0.54 / 0.27 / 99.4 %; seeds 49-96 (not used to choose it)
-2.92 / 2.19 / 1.31 / 0.31 / 98.9 % -> 3.04 / 1.54 / 0.35 / 0.40 / 99.6 %; seed 1 (``--seed
-1``) 3.0 ids a minute, 1 switch (34.8 s), 0 spurious -> 3.0, 0 switches, 1 spurious. A, C
-and D (seed 1) are unchanged. It trades clear switches for a few more ids and spurious
-reorientations. Over ``vtest.avi`` (frames 0-399) one rendering is no measure: the six
-renderings ``scale=2``, ``1.7``, ``2.5``, ``2&lens_blur=1.0``, ``2.2&lens_blur=0.5`` and
-``1.8&lens_blur=0.8`` move the centroid-on-a-person share between 75 and 89 % with one code.
-Their means (centroid on a person, fixation on one, reorientations a minute, false-target
-frames, tracked) without -> with: 84.4 / 86.2 / 7.50 / 7.3 / 77.5 -> 82.0 / 83.6 / 6.25 / 8.2
-/ 79.9 %; on ``scale=2`` alone 88.9 -> 79.8 % of the tracked frames on a person. A find also
-required to correlate (zero-mean normalised) at 0.8 or more with the pattern gave vtest 83.1 /
-86.1 / 6.75 / 8.4 / 79.5 but B seeds 1-48 3.15 / 1.48 / 0.62 / 0.42 (not kept); the held
-target's velocity set to zero instead of the find's, 3.75 switches over seeds 1-12 against
-1.17.
+box, and the pattern's velocity since it was last found, :func:`follow_still`) moves with
+the find, its last measurement's time kept for the hold's length and the position gate.
+Scenario B (``otelo run --scenario B --preset identity --duration 60 --seeds N-M``), ids per
+object a minute / switches / clear switches / spurious reorientations / lock-on dominant,
+without -> with: seeds 1-48 2.78 / 2.12 / 1.00 / 0.12 / 98.7 % -> 3.21 / 1.44 / 0.54 / 0.42 /
+99.6 %; seeds 49-96 (not used to choose it) 2.92 / 2.19 / 1.31 / 0.31 / 98.9 % -> 3.10 /
+1.17 / 0.42 / 0.31 / 99.5 %; seed 1 (``--seed 1``) 3.0 ids a minute, 1 switch (34.8 s), 0
+spurious, 99.7 / 99.7 % -> 2.5, 0, 0, 100.0 / 100.0 %. A (seed 1) goes from 99.9 / 99.9 to
+100.0 / 100.0 %, C and D are unchanged. It trades clear switches for a few more ids. Over
+``vtest.avi`` (frames 0-399) one rendering is no measure: the six renderings ``scale=2``,
+``1.7``, ``2.5``, ``2&lens_blur=1.0``, ``2.2&lens_blur=0.5`` and ``1.8&lens_blur=0.8`` move
+the centroid-on-a-person share between 75 and 89 % with one code. Their means (centroid on a
+person, fixation on one, reorientations a minute, false-target frames, tracked) without ->
+with: 84.4 / 86.2 / 7.50 / 7.3 / 77.5 -> 84.7 / 85.3 / 6.25 / 8.0 / 77.4 %; on ``scale=2``
+alone 88.9 -> 84.5 % of the tracked frames on a person. A first version took the held
+target's velocity from its last segment's centroid, often a piece's, instead of from the
+pattern's last place (B seeds 1-48 3.05 / 1.46 / 0.54 / 0.27, seeds 49-96 3.04 / 1.54 /
+0.35 / 0.40, seed 1 3.0 ids, no switch, 1 spurious; vtest 82.0 / 83.6 / 6.25 / 8.2 / 79.9,
+``scale=2`` 79.8 %). Keeping a followed target the pursued one (``tracked_t``) changes
+nothing measurable. Also measured on that first version, not kept: a find also required to
+correlate (zero-mean normalised) at 0.8 or more with the pattern (vtest 83.1 / 86.1 / 6.75 /
+8.4 / 79.5 %, B seeds 1-48 3.15 / 1.48 / 0.62 / 0.42).
 
 **Memory** (``memory_s``). An entry without a partner is not deleted but kept as *lost* for
 ``memory_s`` seconds (at most :data:`MAX_LOST` of them, the most recently seen kept), with what
@@ -289,6 +293,7 @@ __all__ = [
     "too_fast",
     "follow_still",
     "moved_too_fast",
+    "still_velocity",
     "gap",
     "found_in_place",
     "pursued_when_lost",
@@ -596,18 +601,31 @@ def found_in_place(
     return (centre[0] + off[0], centre[1] + off[1])
 
 
+MIN_DT = 1e-3
+"""Shortest interval (s) a still pattern's speed is taken over (``still_follow``)."""
+
+
 def follow_still(
-    e: Entry, place: tuple[float, float], rotation: np.ndarray | None, head: HeadState, t: float
+    e: Entry,
+    place: tuple[float, float],
+    velocity: tuple[float, float],
+    rotation: np.ndarray | None,
+    head: HeadState,
+    t: float,
 ) -> None:
     """Move the held tracked entry ``e`` to ``place``, where its still pattern is found in the
-    present image (``still_follow``), in place.
+    present image moving at ``velocity`` px/s (``still_follow``), in place.
 
-    Its centroid, box (carried by the head's ``rotation`` since it was seen, then shifted as
-    the centroid), image (``head``, ``t``) and velocity (the shift over the time since, also
-    appended to its pattern velocities) follow the pattern; ``measured_t`` keeps when a
-    segment last measured it, for the hold's length and the position gate
-    (:func:`tracker.dynamic_list.measured_at`). Its search area stays the one measured: the
-    pattern eq. 5 looks for is the target's, not the background's about the place.
+    Its centroid and box (carried by the head's ``rotation`` since it was seen, then shifted
+    as the centroid) move to the find; its velocity is the pattern's (also appended to its
+    pattern velocities: from where the pattern was last found, not from the last segment's
+    centroid, which may be a piece's), its image is the present one (``head``, ``t``: its
+    recent size, its memory when lost and its lost time count from the find), and it stays
+    the target the head pursued (``tracked_t``, :func:`pursued_when_lost`) if it was.
+    ``measured_t`` keeps when a segment last measured it, for the hold's length and the
+    position gate (:func:`tracker.dynamic_list.measured_at`). Its search area stays the one
+    measured: the pattern eq. 5 looks for is the target's, not the background's about the
+    place.
     """
     c = carried(e.centroid, rotation)
     dx, dy = place[0] - c[0], place[1] - c[1]
@@ -615,10 +633,10 @@ def follow_still(
     corner = carried((float(x0), float(y0)), rotation)
     ox = int(round(corner[0] - x0 + dx))
     oy = int(round(corner[1] - y0 + dy))
-    dt = max(t - e.t, 1e-3)
-    velocity = (dx / dt, dy / dt)
     if e.measured_t is None:
         e.measured_t = e.t
+    if pursued_when_lost(e):
+        e.tracked_t = t
     e.pattern_history = [*e.pattern_history[-2:], velocity]
     e.velocity = velocity
     e.centroid = (float(place[0]), float(place[1]))
@@ -627,15 +645,20 @@ def follow_still(
     e.t = t
 
 
-def moved_too_fast(
-    found: tuple[float, float], expected: tuple[float, float], dt: float, speed: float
-) -> bool:
-    """Whether a still pattern ``found`` in the present image moved faster than ``speed``
-    px/s from where it was ``expected`` (its last place, carried by the head's rotation),
-    ``dt`` s after it was last found (``still_follow_speed``; 0: no limit)."""
-    if speed <= 0.0:
-        return False
-    return math.hypot(found[0] - expected[0], found[1] - expected[1]) > speed * max(dt, 1e-3)
+def still_velocity(
+    found: tuple[float, float], expected: tuple[float, float], dt: float
+) -> tuple[float, float]:
+    """The velocity (px/s) of a still pattern ``found`` in the present image ``dt`` s after
+    it was last found where it is ``expected`` now (its last place, carried by the head's
+    rotation)."""
+    dt = max(dt, MIN_DT)
+    return ((found[0] - expected[0]) / dt, (found[1] - expected[1]) / dt)
+
+
+def moved_too_fast(velocity: tuple[float, float], speed: float) -> bool:
+    """Whether a still pattern moved faster than ``speed`` px/s (``still_follow_speed``;
+    0: no limit) at ``velocity`` (:func:`still_velocity`)."""
+    return speed > 0.0 and math.hypot(*velocity) > speed
 
 
 def too_fast(velocity: tuple[float, float], speed_gate: float) -> bool:

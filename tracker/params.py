@@ -103,9 +103,9 @@ the paper), and the head left every walker of ``vtest.avi`` for a new one after 
 overlap, the merge guard, fragments within 10 px, a 15 s memory of lost targets,
 re-identification by depth and at confirmation, remnants, the position gate and the still
 hold that follows its pattern): one object keeps its id where it is lost and found again;
-not the default yet (over ``vtest.avi``, ``scale=2``, it reorients 9.0 times a minute
-against the defaults' 3.0; scenario B seed 1 has 3.0 ids a minute and no identity switch
-here, 1.46 a run over seeds 1-48; see that module for what it measured).
+not the default yet (over ``vtest.avi``, ``scale=2``, it reorients 7.5 times a minute
+against the defaults' 3.0; scenario B seed 1 has 2.5 ids a minute and no identity switch
+here, 1.44 a run over seeds 1-48; see that module for what it measured).
 """
 
 

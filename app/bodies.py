@@ -146,27 +146,28 @@ message gives both (:func:`_range_of`)."""
 
 def _range_of(model: type[BaseModel], field: str) -> str | None:
     """The allowed range of ``model``'s top-level ``field`` from its constraints, as
-    ``[1, 500]`` (``(`` / ``)`` for strict bounds, ``inf`` for a missing one); None if it is
-    not a top-level field with a bound."""
+    ``[1, 500]`` (``(`` / ``)`` for strict bounds, ``inf`` for a missing one; of several
+    bounds on one side, the tightest); None if it is not a top-level field with a bound."""
     info = model.model_fields.get(field)
     if info is None:
         return None
-    lo = hi = None
-    lo_open = hi_open = False
+    lows: list[tuple[Any, bool]] = []  # (bound, open)
+    highs: list[tuple[Any, bool]] = []
     for m in info.metadata:
-        if getattr(m, "ge", None) is not None:
-            lo = m.ge
-        if getattr(m, "gt", None) is not None:
-            lo, lo_open = m.gt, True
-        if getattr(m, "le", None) is not None:
-            hi = m.le
-        if getattr(m, "lt", None) is not None:
-            hi, hi_open = m.lt, True
-    if lo is None and hi is None:
+        for name, side, is_open in (("ge", lows, False), ("gt", lows, True)):
+            if getattr(m, name, None) is not None:
+                side.append((getattr(m, name), is_open))
+        for name, side, is_open in (("le", highs, False), ("lt", highs, True)):
+            if getattr(m, name, None) is not None:
+                side.append((getattr(m, name), is_open))
+    if not lows and not highs:
         return None
-    left = "(" if lo_open or lo is None else "["
-    right = ")" if hi_open or hi is None else "]"
-    return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
+    # the tightest: the largest lower bound (open before closed at a tie), the smallest upper
+    lo = max(lows, key=lambda b: (b[0], b[1])) if lows else None
+    hi = min(highs, key=lambda b: (b[0], not b[1])) if highs else None
+    left = "(-inf" if lo is None else ("(" if lo[1] else "[") + str(lo[0])
+    right = "inf)" if hi is None else str(hi[0]) + (")" if hi[1] else "]")
+    return f"{left}, {right}"
 
 
 def _short(value: Any) -> str:

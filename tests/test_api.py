@@ -912,9 +912,15 @@ def test_recording_routes(tmp_path) -> None:
         r = client.post(f"/api/recordings/{rec_id}/rename", json={"name": "first run"})
         assert r.status_code == 200 and r.json()["id"] == "first run"
         assert (folder / "first run.mcap").is_file()
-        # the last recording's path follows its file (it named the old one)
+        # the last recording's path follows its file (it named the old one); another
+        # recording's rename leaves it alone
         last = client.get("/api/recording").json()["last"]
         assert Path(last).resolve() == (folder / "first run.mcap").resolve()
+        (folder / "other.mcap").write_bytes((folder / "first run.mcap").read_bytes())
+        assert client.post("/api/recordings/other/rename", json={"name": "o2"}).status_code == 200
+        assert client.get("/api/recording").json()["last"] == last
+        assert client.delete("/api/recordings/o2").status_code == 200
+        assert client.get("/api/recording").json()["last"] == last
         assert client.delete("/api/recordings/first run").status_code == 200
         assert list(folder.iterdir()) == []
         assert client.get("/api/recording").json()["last"] is None

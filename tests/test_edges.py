@@ -348,3 +348,21 @@ def test_a_value_out_of_range_is_refused_with_both_bounds() -> None:
         ("share", 1.0): ("share", "must be in (0.0, 1.0); got 1.0"),
         ("seed", -1): ("seed", "must be in [0, inf); got -1"),
     }
+
+
+def test_of_several_bounds_the_tightest_is_said() -> None:
+    """A constraint in the type (gt 0) and one on the field (ge 2, le 9; lt 20 in the type):
+    the range said is [2, 9], and 1 (inside (0, inf)) is refused with it."""
+    from typing import Annotated
+
+    from pydantic import Field
+
+    from app.bodies import BodyError, _Body, validate
+
+    class Body(_Body):
+        n: Annotated[int, Field(gt=0, lt=20)] = Field(default=5, ge=2, le=9)
+
+    for value in (1, 10):
+        with pytest.raises(BodyError) as err:
+            validate(Body, {"n": value})
+        assert err.value.message == f"must be in [2, 9]; got {value}"

@@ -342,17 +342,22 @@ def test_without_study_the_journal_goes_to_the_recordings_studies(
 ) -> None:
     """No ``--study``: a new tune-<time>.journal in ``--studies`` (recordings/studies by
     default, the console's), none in the working folder; the run says where, so that
-    ``--study`` can resume it."""
+    ``--study`` can resume it. A refused run makes no folder; one that cannot be made is said
+    in one line."""
     work = tmp_path / "work"
     work.mkdir()
     monkeypatch.chdir(work)
-    studies = tmp_path / "recs" / "studies"
     args = ["tune", str(recs[1][0]), "--trials", "1", "--workers", "1"]
-    assert main([*args, "--studies", str(studies)]) == 0
-    journals = list(studies.glob("tune-*.journal"))
-    assert len(journals) == 1 and journals[0].stat().st_size > 0
-    assert f"study {journals[0]}: 1 trials" in capsys.readouterr().out
+    assert main([*args, "--space", "a1=0:500"]) == 2  # refused: no folder is made
     assert list(work.iterdir()) == []
+    capsys.readouterr()
+    assert main(args) == 0
+    journals = list((work / "recordings" / "studies").glob("tune-*.journal"))
+    assert len(journals) == 1 and journals[0].stat().st_size > 0
+    assert f"study {journals[0].relative_to(work)}: 1 trials" in capsys.readouterr().out
+    assert [p.name for p in work.iterdir()] == ["recordings"]
+    assert main([*args, "--studies", "/proc/nope"]) == 2
+    assert "otelo tune: --studies: /proc/nope: cannot make the folder (" in capsys.readouterr().err
 
 
 def test_api_refuses_bad_studies(recs, tmp_path) -> None:

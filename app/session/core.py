@@ -114,6 +114,7 @@ class Session(ReviewControls, RecordingControls):
         self.recordings_dir = Path(recordings_dir)
         self._recorder: Any = None
         self._last_recording: str | None = None
+        self._last_lock = threading.Lock()  # _last_recording: stop, rename and delete
         self._source = ""
         self._live_paused = False
         self._compare_cache: tuple[tuple[str, str], dict[str, Any]] | None = None

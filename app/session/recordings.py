@@ -30,6 +30,7 @@ class RecordingControls:
         _source: str
         _recorder: Any
         _last_recording: str | None
+        _last_lock: Any
         _catalog: Any
 
         @property
@@ -83,7 +84,8 @@ class RecordingControls:
         self._recorder = None
         if rec is not None:
             rec.close()
-            self._last_recording = str(rec.path)
+            with self._last_lock:
+                self._last_recording = str(rec.path)
         state = self.recording_state()
         self._emit("recording", state)
         return state
@@ -128,7 +130,7 @@ class RecordingControls:
     def rename_recording(self, rec_id: str, new_id: str) -> dict[str, Any]:
         """Rename a recording (CatalogError 404/422 from the catalog; SessionError if in use)."""
         self._in_use(rec_id)
-        was = self.catalog.path(rec_id)
+        was = self.catalog.path(rec_id).resolve()  # while the file is there
         out = self.catalog.rename(rec_id, new_id)
         self._moved_last(was, str(self.catalog.path(new_id)))
         self._emit("recordings", self.list_recordings())
@@ -137,15 +139,20 @@ class RecordingControls:
     def delete_recording(self, rec_id: str) -> None:
         """Delete a recording (not the one being recorded or reviewed)."""
         self._in_use(rec_id)
-        was = self.catalog.path(rec_id)
+        was = self.catalog.path(rec_id).resolve()  # while the file is there
         self.catalog.delete(rec_id)
         self._moved_last(was, None)
         self._emit("recordings", self.list_recordings())
 
     def _moved_last(self, was: Path, now: str | None) -> None:
-        """The last recording's path after its file was renamed to ``now`` (None: deleted),
-        if ``was`` is that file: ``recording_state()["last"]`` named a file no longer there."""
-        last = self._last_recording
-        if last is not None and Path(last).resolve() == was.resolve():
-            self._last_recording = now
+        """The last recording's path after its file ``was`` (resolved before it moved) was
+        renamed to ``now`` (None: deleted), if it is that file: ``recording_state()["last"]``
+        named a file no longer there. Compared and set under the lock ``stop_recording``
+        sets it under, so that a recording stopped meanwhile stays the last one."""
+        with self._last_lock:
+            last = self._last_recording
+            moved = last is not None and Path(last).resolve() == was
+            if moved:
+                self._last_recording = now
+        if moved:
             self._emit("recording", self.recording_state())

@@ -156,6 +156,8 @@ def _tune(args: argparse.Namespace) -> int:
     stored = stored_config(study_path)
     batch = args.batch or (stored["batch"] if stored else None) or workers
     cfg = _config(args, batch)
+    if not args.study:  # made once the study is known to run: a refusal leaves no folder
+        _make_folder(Path(study_path).parent)
     for p in cfg.recordings + cfg.holdout:
         r = describe(p)
         role = "holdout" if p in cfg.holdout else "train"
@@ -207,9 +209,19 @@ def _new_study_path(studies: str) -> Path:
     (:func:`app.recordings.writer.unused_path`); it was left in the working folder."""
     from app.recordings.writer import unused_path
 
-    folder = Path(studies)
-    folder.mkdir(parents=True, exist_ok=True)
-    return unused_path(folder / f"tune-{time.strftime('%Y%m%dT%H%M%S')}.journal")
+    return unused_path(Path(studies) / f"tune-{time.strftime('%Y%m%dT%H%M%S')}.journal")
+
+
+def _make_folder(folder: Path) -> None:
+    """``folder`` and its parents, or a StudyError naming ``--studies`` and why not."""
+    from .study import StudyError
+
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise StudyError(
+            "--studies", f"{folder}: cannot make the folder ({exc.strerror})"
+        ) from None
 
 
 def _unwritable_outputs(args: argparse.Namespace) -> str | None:

@@ -495,3 +495,23 @@ def test_a_recording_path_is_never_overwritten(tmp_path) -> None:
     with pytest.raises(RecordingPathError, match="sim_B.mcap: a file is there"):
         Recorder(taken, source="sim:B", scenario="B", seed=1, fps=25.0, params=Params())
     assert taken.read_bytes() == b"first"
+
+
+def test_a_partial_parameter_file_changes_only_what_it_names(run: Run, tmp_path, capsys) -> None:
+    """``replay --params`` with a file naming only a3: the re-run's set is the recorded one
+    (preset 25fps: min_occurrences 12, the paper's seconds) with a3 0.6; the file used to be
+    filled from the defaults (min_occurrences 3, frames). ``report --compare`` alike."""
+    part = tmp_path / "a3.json"
+    part.write_text(json.dumps({"a3": 0.6}))
+    out = tmp_path / "replay.json"
+    ns = _cli(["replay", str(run.path), "--json", str(out), "--params", str(part)])
+    assert ns.func(ns) == 0
+    used = json.loads(out.read_text())["params"]
+    recorded = Params.preset("25fps")
+    assert used == recorded.replace(a3=0.6).to_dict()
+    assert used["min_occurrences"] == 12 != Params().min_occurrences
+    capsys.readouterr()
+    ns = _cli(["report", str(run.path), "--compare", str(part), "--format", "json"])
+    assert ns.func(ns) == 0
+    cmp = json.loads(capsys.readouterr().out)
+    assert cmp["params_changed"] == {"a3": {"a": recorded.a3, "b": 0.6}}

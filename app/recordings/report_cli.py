@@ -41,12 +41,31 @@ __all__ = ["write_figures", "cmd_report", "cmd_replay", "add_parsers"]
 
 
 # --- command line --------------------------------------------------------------------------------
-def _load_params(path: str) -> Params:
+def _read_params(path: str) -> dict[str, Any]:
+    """The fields of a JSON parameter file (``--params``, ``--compare P.json``), read and
+    parsed before the recording is opened (a bad file is refused first); ParamError naming
+    ``params`` if it cannot be read or is not a JSON object."""
     try:
         text = Path(path).read_text()
     except OSError as exc:
         raise ParamError("params", f"cannot read {path}: {exc.strerror or exc}") from None
-    return Params.from_json(text)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ParamError("params", f"invalid JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise ParamError("params", f"expected an object of fields, got {type(data).__name__}")
+    return data
+
+
+def _over(data: dict[str, Any] | None, rec: Recording) -> Params | None:
+    """The recorded set with a parameter file's fields in place (None: no file): a partial
+    file changes what it names, and keeps the recorded value of every other field (it
+    filled them from the defaults, so that a file naming only ``a1`` also undid every other
+    field the session had tuned). Validated as :meth:`tracker.Params.from_dict` does."""
+    if data is None:
+        return None
+    return Params.from_dict({**rec.initial_params.to_dict(), **data})
 
 
 def _fail(cmd: str, msg: str) -> int:
@@ -116,7 +135,8 @@ def _compare_cmd(
             text = format_md(rep_a, int(ns.top)) + "\n" + format_md(rep_b, int(ns.top))
     else:
         runs: dict[str, list[FrameResult]] = {}
-        cmp = compare(rec, params, _load_params(ns.compare), results=runs if plots else None)
+        other_params = _over(_read_params(ns.compare), rec)
+        cmp = compare(rec, params, other_params, results=runs if plots else None)
         res_a, res_b = runs.get("a", []), runs.get("b", [])
         labels = ["a: " + ("--params" if params else "recorded set"), "b: " + str(ns.compare)]
         text = json.dumps(cmp, indent=2) + "\n" if text_fmt == "json" else format_compare_md(cmp)
@@ -136,8 +156,9 @@ def cmd_report(ns: argparse.Namespace) -> int:
     plots = getattr(ns, "plots", None)
     try:
         text_fmt, fig_fmt = _formats(getattr(ns, "format", "md") or "md", plots)
-        params = _load_params(ns.params) if getattr(ns, "params", None) else None
+        data = _read_params(ns.params) if getattr(ns, "params", None) else None
         rec = _open(ns)
+        params = _over(data, rec)
         if getattr(ns, "compare", None):
             _compare_cmd(ns, rec, params, text_fmt, fig_fmt)
             return 0
@@ -168,8 +189,9 @@ def cmd_replay(ns: argparse.Namespace) -> int:
     report's ``reproduced``); a difference is reported on stderr but is not an error.
     """
     try:
-        params = _load_params(ns.params) if getattr(ns, "params", None) else None
+        data = _read_params(ns.params) if getattr(ns, "params", None) else None
         rec = _open(ns)
+        params = _over(data, rec)
         bar = Progress("replay", getattr(ns, "progress", None), min_total=200)
         used = params if params is not None else rec.initial_params
         metrics = RunMetrics(test_window=used.test_window)
@@ -239,7 +261,11 @@ def add_parsers(subparsers: Any) -> None:
     """Add ``report`` and ``replay`` to an argparse subparsers object (``func`` is set)."""
     r = subparsers.add_parser("report", help="per-target table and plots of a recording")
     r.add_argument("path", help="recording (.mcap)")
-    r.add_argument("--params", help="re-run with this JSON parameter set instead of as recorded")
+    r.add_argument(
+        "--params",
+        help="re-run with this JSON parameter set instead of as recorded (fields it leaves "
+        "out keep their recorded values)",
+    )
     r.add_argument(
         "--format",
         choices=["md", "json", "csv", *FORMATS],
@@ -256,8 +282,9 @@ def add_parsers(subparsers: Any) -> None:
     r.add_argument(
         "--compare",
         metavar="P.json|REC2.mcap",
-        help="a parameter set: re-run under the recorded (or --params) set and this one; a "
-        "recording: both as recorded. With --plots, both runs' curves side by side",
+        help="a parameter set: re-run under the recorded (or --params) set and this one (its "
+        "fields over the recorded ones); a recording: both as recorded. With --plots, both "
+        "runs' curves side by side",
     )
     r.add_argument("--top", type=_at_least_one, default=5, help="targets in the table (md)")
     r.add_argument("-o", "--output", help="write the report here instead of stdout")
@@ -265,5 +292,9 @@ def add_parsers(subparsers: Any) -> None:
     p = subparsers.add_parser("replay", help="re-run the tracker on a recording and report")
     p.add_argument("path", help="recording (.mcap)")
     p.add_argument("--json", metavar="OUT", help="write the JSON report here")
-    p.add_argument("--params", help="JSON parameter set (default: the recorded ones)")
+    p.add_argument(
+        "--params",
+        help="JSON parameter set (default: the recorded ones; fields it leaves out keep their "
+        "recorded values)",
+    )
     p.set_defaults(func=cmd_replay)

@@ -273,7 +273,14 @@ from dataclasses import replace
 import numpy as np
 
 from .attention import pieces_of
-from .correspondence import Rect, carried, match_offset, minimum_on_border, ssd_ssp_surface
+from .correspondence import (
+    Rect,
+    carried,
+    match_offset,
+    minimum_on_border,
+    ssd_ssp_surface,
+    stabilised_velocity,
+)
 from .dynamic_list import MAX_LOST, Entry, Measured, listed, remember
 from .types import HeadState, Target
 
@@ -651,14 +658,13 @@ def still_velocity(
     """The velocity (px/s) of a still pattern ``found`` in the present image ``dt`` s after
     it was last found where it is ``expected`` now (its last place, carried by the head's
     rotation)."""
-    dt = max(dt, MIN_DT)
-    return ((found[0] - expected[0]) / dt, (found[1] - expected[1]) / dt)
+    return stabilised_velocity(expected, found, None, max(dt, MIN_DT))  # already carried
 
 
 def moved_too_fast(velocity: tuple[float, float], speed: float) -> bool:
     """Whether a still pattern moved faster than ``speed`` px/s (``still_follow_speed``;
-    0: no limit) at ``velocity`` (:func:`still_velocity`)."""
-    return speed > 0.0 and math.hypot(*velocity) > speed
+    0: no limit) at ``velocity`` (:func:`still_velocity`): :func:`too_fast`'s test."""
+    return speed > 0.0 and too_fast(velocity, speed)
 
 
 def too_fast(velocity: tuple[float, float], speed_gate: float) -> bool:

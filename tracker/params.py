@@ -777,26 +777,34 @@ class Params:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Params:
-        """Build from a dict; missing fields default. Unknown fields and values out of their
-        range raise one :class:`ParamError` naming them all (its ``errors``); a rule between
-        fields (``search_size > pattern_size``, the filter weights' sum) is checked once every
-        field is in range, and refused alone."""
-        if not isinstance(data, dict):
-            raise ParamError("params", f"expected an object of fields, got {type(data).__name__}")
+    def from_dict(cls, data: dict[str, Any], base: Params | None = None) -> Params:
+        """Build from a dict; missing fields keep ``base``'s values (None: the defaults).
+        Unknown fields and values out of their range raise one :class:`ParamError` naming
+        them all (its ``errors``); a rule between fields (``search_size > pattern_size``, the
+        filter weights' sum) is checked once every field is in range, and refused alone."""
+        data = _fields(data)
+        if base is not None:  # a partial set over another one (a recording's: otelo report)
+            data = {**base.to_dict(), **data}
         _raise_all(cls._refusals(data))
         return cls(**data)
 
     def to_json(self, indent: int | None = 2) -> str:
         return json.dumps(self.to_dict(), indent=indent)
 
-    @classmethod
-    def from_json(cls, text: str) -> Params:
+    @staticmethod
+    def json_fields(text: str) -> dict[str, Any]:
+        """The fields of a JSON parameter set, not yet checked against their ranges (for a
+        file read before what it applies to is known); ParamError naming ``params`` if
+        ``text`` is not JSON or not an object."""
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise ParamError("params", f"invalid JSON: {exc}") from exc
-        return cls.from_dict(data)
+        return _fields(data)
+
+    @classmethod
+    def from_json(cls, text: str) -> Params:
+        return cls.from_dict(cls.json_fields(text))
 
     def replace_text(self, changes: dict[str, str]) -> Params:
         """A validated copy with ``changes`` given as text (``otelo run --set``), each read as
@@ -904,6 +912,13 @@ class Params:
 
 _TRUE = ("true", "1", "on", "yes")
 _FALSE = ("false", "0", "off", "no")
+
+
+def _fields(data: Any) -> dict[str, Any]:
+    """``data`` if it is a dict of fields; ParamError naming ``params`` if not."""
+    if not isinstance(data, dict):
+        raise ParamError("params", f"expected an object of fields, got {type(data).__name__}")
+    return data
 
 
 def _raise_all(refused: list[ParamError]) -> None:

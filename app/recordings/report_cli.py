@@ -43,29 +43,21 @@ __all__ = ["write_figures", "cmd_report", "cmd_replay", "add_parsers"]
 # --- command line --------------------------------------------------------------------------------
 def _read_params(path: str) -> dict[str, Any]:
     """The fields of a JSON parameter file (``--params``, ``--compare P.json``), read and
-    parsed before the recording is opened (a bad file is refused first); ParamError naming
-    ``params`` if it cannot be read or is not a JSON object."""
+    parsed before the recording is opened (a bad file is refused first,
+    :meth:`tracker.Params.json_fields`); ParamError naming ``params``."""
     try:
         text = Path(path).read_text()
     except OSError as exc:
         raise ParamError("params", f"cannot read {path}: {exc.strerror or exc}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ParamError("params", f"invalid JSON: {exc}") from None
-    if not isinstance(data, dict):
-        raise ParamError("params", f"expected an object of fields, got {type(data).__name__}")
-    return data
+    return Params.json_fields(text)
 
 
 def _over(data: dict[str, Any] | None, rec: Recording) -> Params | None:
     """The recorded set with a parameter file's fields in place (None: no file): a partial
     file changes what it names, and keeps the recorded value of every other field (it
     filled them from the defaults, so that a file naming only ``a1`` also undid every other
-    field the session had tuned). Validated as :meth:`tracker.Params.from_dict` does."""
-    if data is None:
-        return None
-    return Params.from_dict({**rec.initial_params.to_dict(), **data})
+    field the session had tuned)."""
+    return None if data is None else Params.from_dict(data, base=rec.initial_params)
 
 
 def _fail(cmd: str, msg: str) -> int:

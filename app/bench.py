@@ -135,7 +135,10 @@ def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any
 
     Each case also times the tracker with ``preset paper``'s motion detection (``PAPER``'s
     fields) on the same frames, ``paper_pairs_per_s``, and the mean CPU ms of each step
-    beyond the paper, ``extra_ms`` (:func:`_time_steps`).
+    beyond the paper, ``extra_ms`` (:func:`_time_steps`); and with the census matcher
+    (``disparity_matcher = "census"``, :mod:`tracker.census`), ``census_pairs_per_s`` and its
+    registration stage's mean ms, ``census_registration_ms`` (``stage_ms["registration"]`` is
+    the pyramid's).
     """
     cv2.setNumThreads(1)
     cases = []
@@ -147,6 +150,7 @@ def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any
         from tracker.params import PAPER
 
         paper_per, _ = _time_tracker(frames, w, Params(**PAPER))
+        census_per, census_stages = _time_tracker(frames, w, Params(disparity_matcher="census"))
         bare = _time_bare(frames)
         total = sum(per)
         cases.append(
@@ -160,6 +164,8 @@ def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any
                 "bare_opencv_per_s": n / bare,
                 "time_ratio": total / bare,
                 "paper_pairs_per_s": n / sum(paper_per),
+                "census_pairs_per_s": n / sum(census_per),
+                "census_registration_ms": census_stages["registration"],
                 "extra_ms": _time_steps(frames, w),
             }
         )

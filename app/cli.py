@@ -153,18 +153,27 @@ def _with_sets(args: argparse.Namespace, params: Any) -> Any:
 
     if params is _BAD or not args.set:
         return params
-    changes: dict[str, str] = {}
-    for item in args.set:
-        name, eq, value = item.partition("=")
-        if not eq or not name.strip():
-            print(f"otelo run: --set: expected NAME=VALUE; got {item!r}", file=sys.stderr)
-            return _BAD
-        changes[name.strip()] = value
+    try:
+        changes = set_changes(args.set)
+    except ValueError as exc:
+        print(f"otelo run: --set: {exc}", file=sys.stderr)
+        return _BAD
     try:
         return params.replace_text(changes)
     except ParamError as exc:
         print(f"otelo run: --set {exc}", file=sys.stderr)
         return _BAD
+
+
+def set_changes(items: list[str]) -> dict[str, str]:
+    """The ``--set NAME=VALUE`` items as ``{name: text}``; ValueError names a malformed one."""
+    changes: dict[str, str] = {}
+    for item in items:
+        name, eq, value = item.partition("=")
+        if not eq or not name.strip():
+            raise ValueError(f"expected NAME=VALUE; got {item!r}")
+        changes[name.strip()] = value
+    return changes
 
 
 def _params_file(args: argparse.Namespace) -> Any:
@@ -307,6 +316,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             f"  preset paper's motion detection: {c['paper_pairs_per_s']:.0f} pairs/s; "
             "CPU ms per pair of each step beyond the paper: "
             + ", ".join(f"{k} {v:.3f}" for k, v in c["extra_ms"].items())
+        )
+        print(
+            f"  census matcher: {c['census_pairs_per_s']:.0f} pairs/s, registration "
+            f"{c['census_registration_ms']:.3f} ms (pyramid {c['stage_ms']['registration']:.3f})"
         )
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))

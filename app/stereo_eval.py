@@ -59,12 +59,14 @@ __all__ = [
 class StereoCase:
     """A rectified pair at the tested width and its truth (tracker convention, NaN unknown);
     ``span``: per pixel, the range of the full-resolution truth over its 3 x 3 footprint, at
-    the tested scale (:func:`truth_span`; None when not computed)."""
+    the tested scale (:func:`truth_span`; None when not computed); ``pixel_span``: the same
+    over the pixel's own footprint (:func:`pixel_span`)."""
 
     left: np.ndarray
     right: np.ndarray
     truth: np.ndarray
     span: np.ndarray | None = None
+    pixel_span: np.ndarray | None = None
 
 
 def load_truth(path: str | Path) -> np.ndarray:
@@ -122,7 +124,8 @@ def load_case(left: str | Path, right: str | Path, gt: str | Path, width: int) -
     size = (small[0].shape[1], small[0].shape[0])
     gt_small = cv2.resize(truth, size, interpolation=cv2.INTER_NEAREST) * s
     span = truth_span(truth, size, s)
-    return StereoCase(small[0], small[1], -gt_small, span)  # tracker convention: x_R - x_L
+    own = pixel_span(truth, size, s)
+    return StereoCase(small[0], small[1], -gt_small, span, own)  # tracker convention: x_R - x_L
 
 
 def truth_span(truth: np.ndarray, size: tuple[int, int], scale: float) -> np.ndarray:
@@ -141,6 +144,25 @@ def truth_span(truth: np.ndarray, size: tuple[int, int], scale: float) -> np.nda
     rng = np.zeros(hi.shape, np.float32)
     rng[both] = hi[both] - lo[both]
     return cv2.resize(rng, size, interpolation=cv2.INTER_NEAREST) * scale
+
+
+def pixel_span(truth: np.ndarray, size: tuple[int, int], scale: float) -> np.ndarray:
+    """Per pixel of the resized image (``size`` = (w, h)), the range of the full-resolution
+    ``truth`` (NaN unknown) over the pixel's own footprint, times ``scale``: the full-resolution
+    pixels whose top-left corner lies in it (columns ``floor(x / scale)`` to ``floor((x + 1) /
+    scale) - 1``, rows alike). Over ``EDGE_SPAN`` px the pixel itself mixes two surfaces, and
+    no disparity is right for the whole of it (module docstring). 0 where nothing is known."""
+    w, h = size
+    h0, w0 = truth.shape
+    cols = np.minimum(np.floor(np.arange(w) / scale).astype(int), w0 - 1)
+    rows = np.minimum(np.floor(np.arange(h) / scale).astype(int), h0 - 1)
+    known = np.isfinite(truth)
+    hi = np.where(known, truth, -np.inf)
+    lo = np.where(known, truth, np.inf)
+    hi = np.maximum.reduceat(np.maximum.reduceat(hi, rows, axis=0), cols, axis=1)
+    lo = np.minimum.reduceat(np.minimum.reduceat(lo, rows, axis=0), cols, axis=1)
+    both = np.isfinite(hi) & np.isfinite(lo)
+    return np.where(both, hi - lo, 0.0).astype(np.float32) * scale
 
 
 EDGE_SPAN = 2.0
@@ -224,9 +246,16 @@ def evaluate(case: StereoCase, params: Params, points: np.ndarray) -> dict[str, 
     xs, ys = points[:, 0].astype(int), points[:, 1].astype(int)
     occ = occluded_in_right(case.truth)[ys, xs]
     edge = _on_edge(case, xs, ys)
+    mixed = (
+        case.pixel_span[ys, xs] > EDGE_SPAN
+        if case.pixel_span is not None
+        else np.zeros(len(xs), bool)
+    )
     return {
         **_shares(err, void),
         "occluded": float(occ.mean()) if occ.size else None,
+        "mixed": float(mixed.mean()) if mixed.size else None,
+        "no_answer": float((occ | mixed).mean()) if occ.size else None,
         "nonocc": _shares(err[~occ], void[~occ]),
         "occluded_void": float(void[occ].mean()) if occ.any() else None,
         "depth_edge": float(edge.mean()) if edge.size else None,
@@ -317,6 +346,13 @@ def add_parser(subparsers: Any) -> None:
     e.add_argument("--width", type=int, default=160, help="width the pair is resized to")
     e.add_argument("--preset", default=None, help="parameter preset (default: Params())")
     e.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="a parameter changed from the preset, repeatable (e.g. --set "
+        "disparity_matcher=census); out of range is refused, naming the field",
+    )
+    e.add_argument(
         "--picture",
         default=None,
         help=f"write the picture here (default: {DEFAULT_PICTURE}; not drawn for --chessboard)",
@@ -334,6 +370,13 @@ def cmd_eval_stereo(args: Any) -> int:
 
     try:
         params = Params.preset(args.preset) if args.preset else Params()
+        if args.set:
+            from app.cli import set_changes
+
+            try:
+                params = params.replace_text(set_changes(args.set))
+            except ValueError as exc:
+                raise ValueError(f"--set: {exc}") from exc
         if args.chessboard:
             if args.picture:
                 raise ValueError("--picture: no picture is drawn for --chessboard (use --json)")
@@ -357,6 +400,8 @@ def cmd_eval_stereo(args: Any) -> int:
                 "gross",
                 "void",
                 "occluded",
+                "mixed",
+                "no_answer",
                 "nonocc",
                 "occluded_void",
                 "depth_edge",
@@ -390,6 +435,11 @@ def cmd_eval_stereo(args: Any) -> int:
         f"{_pc(on['within_1px'])}, gross {_pc(on['gross'])}, void {_pc(on['void'])} (sgbm off "
         f"the edges: {_pc(ref['off_edges']['within_1px'])}, {_pc(ref['off_edges']['gross'])}, "
         f"{_pc(ref['off_edges']['void'])})"
+    )
+    print(
+        f"       {_pc(r['mixed'])} of the points mix surfaces over {EDGE_SPAN:g} px apart in "
+        f"their own pixel; with the occluded ones, {_pc(r['no_answer'])} have no one right "
+        "disparity"
     )
     print(f"picture: {where}")
     if args.json:

@@ -94,6 +94,31 @@ def test_otelo_eval_stereo_reports_both_matchers_and_draws_each_point(tmp_path, 
     assert not bad.exists()
 
 
+def test_eval_stereo_set_changes_the_matcher_and_refuses_what_is_out_of_range(
+    tmp_path, capsys
+) -> None:
+    import json
+
+    from app.cli import main
+
+    files = [str(DATA / f"motorcycle_{n}") for n in ("left.png", "right.png", "disp.npz")]
+    pic, out = tmp_path / "p.png", tmp_path / "r.json"
+    args = ["eval-stereo", *files, "--picture", str(pic), "--json", str(out)]
+    assert main([*args, "--set", "disparity_matcher=census"]) == 0
+    case = _motorcycle(160)
+    want = evaluate(case, Params(disparity_matcher="census"), grid_points(case.left, case.truth))
+    got = json.loads(out.read_text())["otelo"]
+    assert got["within_1px"] == pytest.approx(want["within_1px"])
+    assert got["void"] == pytest.approx(want["void"])
+    capsys.readouterr()
+    pic.unlink()
+    assert main([*args, "--set", "census_support=0"]) == 2
+    assert "census_support: must be in [1, 15]; got 0" in capsys.readouterr().err
+    assert main([*args, "--set", "census_support"]) == 2
+    assert "--set: expected NAME=VALUE; got 'census_support'" in capsys.readouterr().err
+    assert not pic.exists()
+
+
 def test_eval_stereo_without_picture_writes_the_named_default(tmp_path, monkeypatch, capsys):
     from app.cli import main
     from app.stereo_eval import DEFAULT_PICTURE
@@ -163,6 +188,27 @@ def test_the_truth_span_marks_the_points_about_a_depth_step_hand_computed() -> N
     assert np.flatnonzero(span[5] > 0).tolist() == [9, 10, 11]
     assert span[5, 9:12] == pytest.approx([10.0 / 3.0] * 3)
     assert np.all(span[:, 9:12] > EDGE_SPAN) and np.all(span[:, :9] == 0.0)
+
+
+def test_the_pixel_span_is_the_range_over_a_pixels_own_footprint_hand_computed() -> None:
+    """Truth 10 px in columns 0-2 and 16 in column 3 of a 4 x 4 image, one sample unknown;
+    resized to 2 x 2 (scale 0.5) each pixel covers 2 x 2 samples: the right ones mix 10 and
+    16, a span of 6 at full resolution, 3 at the tested scale. Resized to 3 wide (scale 0.75)
+    pixel columns start at floor(x / 0.75) = 0, 1, 2: the last covers columns 2-3."""
+    from app.stereo_eval import pixel_span
+
+    full = np.full((4, 4), 10.0, np.float32)
+    full[:, 3] = 16.0
+    full[0, 0] = np.nan
+    np.testing.assert_allclose(pixel_span(full, (2, 2), 0.5), [[0.0, 3.0], [0.0, 3.0]])
+    np.testing.assert_allclose(pixel_span(full, (3, 3), 0.75)[1], [0.0, 0.0, 4.5])
+    # the motorcycle: some points mix surfaces in their own pixel, fewer than on the 3 x 3
+    case = _motorcycle(160)
+    pts = grid_points(case.left, case.truth)
+    got = evaluate(case, Params(), pts)
+    # measured: 8.2 % mixed, 14.5 % occluded or mixed (7.8 % occluded), 25.8 % on an edge
+    assert 0.05 < got["mixed"] < got["depth_edge"]
+    assert max(got["mixed"], got["occluded"]) < got["no_answer"] <= got["mixed"] + got["occluded"]
 
 
 def test_the_shares_off_and_on_depth_edges_split_the_points() -> None:

@@ -123,6 +123,12 @@ CONTROLS: dict[str, Control] = {
     "min_disparity_curvature": Control(
         "least curvature of the disparity's correlation peak (0: off)", 0.0, 1.0, 0.01
     ),
+    "disparity_matcher": Control("registration matcher"),
+    "census_support": Control("census matcher: aggregation half-side [px]", 1, 8, 1),
+    "census_gamma": Control("census matcher: support weight scale [grey levels]", 1.0, 50.0, 0.5),
+    "census_uniqueness": Control(
+        "census matcher: best cost at most this times a rival's (1: ties only)", 0.5, 1.0, 0.01
+    ),
     # 7. attention (eq. 11)
     "a1": Control("a1 #pix weight [x #pix/(W·H)]", 0.0, 32.0, 0.1),
     "a2": Control("a2 velocity weight [x |v|/max|v|]", 0.0, 2.0, 0.01),

@@ -589,6 +589,36 @@ class Params:
         4.0,
         "Void a disparity whose correlation peak is flatter along the epipolar line (0: off)",
     )
+    disparity_matcher: str = param(
+        "pyramid",
+        "registration",
+        "",
+        None,
+        None,
+        "Register by the paper's coarse-to-fine correlation or by census cost over the whole "
+        "band (tracker.census)",
+        choices=("pyramid", "census"),
+    )
+    census_support: int = param(
+        3, "registration", "px", 1, 15, "Census matcher: half-side of the aggregation window"
+    )
+    census_gamma: float = param(
+        10.0,
+        "registration",
+        "grey",
+        0.5,
+        255.0,
+        "Census matcher: grey-level scale of the support weights exp(-|dI| / gamma)",
+    )
+    census_uniqueness: float = param(
+        0.9,
+        "registration",
+        "",
+        0.05,
+        1.0,
+        "Census matcher: void unless the best cost is at most this times a rival's over 1 px "
+        "away (1: ties only)",
+    )
     # 7. attention
     a1: float = param(
         8.0,

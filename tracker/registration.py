@@ -48,6 +48,7 @@ import cv2
 import numpy as np
 from numba import njit
 
+from .census import LazyCensus, census_match
 from .geometry import fixation_vergence, image_centre, stabilising_homography, vergence_bounds_of
 from .params import Params
 from .types import HeadState
@@ -632,6 +633,15 @@ def register_with(
     void where fixating the match would take the head's relative vergence (``relative_vergence``
     now, rad; 0: parallel cameras) out of its bounds (:func:`within_vergence_bounds`)."""
     centre_x = image_centre(dom.shape[0][1], dom.shape[0][0])[0]
+    if params.disparity_matcher == "census":
+        found = _census_matches(params, dom, nondom, points, relative_vergence, centre_x)
+        return [
+            m
+            if m is None
+            or within_vergence_bounds(m.d, float(x) - centre_x, relative_vergence, params)
+            else None
+            for m, (x, _) in zip(found, points, strict=True)
+        ]
     found = [
         match_point(
             dom,
@@ -654,6 +664,71 @@ def register_with(
         else None
         for m, (x, _) in zip(found, points, strict=True)
     ]
+
+
+def _census_matches(
+    params: Params,
+    dom: Pyramid,
+    nondom: Pyramid,
+    points: list[tuple[float, float]] | np.ndarray,
+    relative: float,
+    centre_x: float,
+) -> list[Match | None]:
+    """:func:`tracker.census.census_match` at each point (``disparity_matcher = "census"``):
+    the disparity range the head can fixate, the pattern floor, the band, the support, the
+    uniqueness and left-right checks of ``params``; the peak's curvature floor as for the
+    pyramid."""
+    pad = dom.pad
+    h, w = dom.shape[0]
+    a = dom.levels[0][pad : pad + h, pad : pad + w]
+    b = nondom.levels[0][pad : pad + h, pad : pad + w]
+    lazy_a, lazy_b = LazyCensus(a), LazyCensus(b)
+    reach = 2 * (params.band_rows // 2) + params.census_support  # rows the two searches read
+    out: list[Match | None] = []
+    for x, y in points:
+        xi, yi = int(math.floor(float(x) + 0.5)), int(math.floor(float(y) + 0.5))
+        ca, cb = lazy_a.rows(yi - reach, yi + reach), lazy_b.rows(yi - reach, yi + reach)
+        inside = 0 <= xi < w and 0 <= yi < h
+        if not inside or _std(a[max(yi - 3, 0) : yi + 4, max(xi - 3, 0) : xi + 4]) < (
+            params.min_pattern_std
+        ):
+            out.append(None)
+            continue
+        got = census_match(
+            ca,
+            cb,
+            a,
+            b,
+            xi,
+            yi,
+            d_range=disparity_range(xi, xi - centre_x, relative, params, w),
+            band_rows=params.band_rows,
+            support=params.census_support,
+            gamma=params.census_gamma,
+            uniqueness=params.census_uniqueness,
+            lr_tolerance=params.lr_tolerance,
+        )
+        m = None if got is None else Match(*got)
+        out.append(None if m is None or m.curvature < params.min_disparity_curvature else m)
+    return out
+
+
+def disparity_range(
+    x: int, e_x: float, relative: float, params: Params, width: int
+) -> tuple[int, int]:
+    """The whole-pixel disparities a stereo search tries for a point at column ``x``, ``e_x``
+    px from the dominant image's centre column: those the head could fixate
+    (:func:`within_vergence_bounds`, from ``relative``, rad), on the non-dominant image."""
+    lo, hi = vergence_bounds_of(params)
+    toward = math.atan(e_x / params.f_u) - relative
+    half = math.pi / 2 - 1e-9
+
+    def disparity_at(angle: float) -> float:
+        return params.f_u * math.tan(min(max(angle + toward, -half), half)) - e_x
+
+    first = max(-x, math.ceil(disparity_at(lo)))
+    last = min(width - 1 - x, math.floor(disparity_at(hi)))
+    return (first, last) if first <= last else (0, -1)
 
 
 def within_vergence_bounds(d: float, e_x: float, relative: float, params: Params) -> bool:

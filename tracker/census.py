@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 from llvmlite import ir
 from numba import njit, types
@@ -70,10 +71,8 @@ def census_transform(image: np.ndarray) -> np.ndarray:
     """
     if image.ndim != 2:
         raise ValueError(f"image must be 2-D; got shape {image.shape}")
-    img = np.ascontiguousarray(image, dtype=np.float32)
-    out = np.zeros(img.shape, np.uint64)
-    _census_rows_nb(img, out, np.zeros(img.shape[0], np.bool_), 0, img.shape[0] - 1)
-    return out
+    lazy = LazyCensus(image)
+    return lazy.rows(0, image.shape[0] - 1)
 
 
 class LazyCensus:
@@ -82,40 +81,44 @@ class LazyCensus:
     than the searches)."""
 
     def __init__(self, image: np.ndarray) -> None:
-        self.image = np.ascontiguousarray(image, dtype=np.float32)
-        self.codes = np.zeros(self.image.shape, np.uint64)
-        self.done = np.zeros(self.image.shape[0], np.bool_)
+        r = CENSUS_RADIUS
+        img = np.ascontiguousarray(image, dtype=np.float32)
+        self.padded = cv2.copyMakeBorder(img, r, r, r, r, cv2.BORDER_REPLICATE)
+        self.codes = np.zeros(img.shape, np.uint64)
+        self.done = np.zeros(img.shape[0], np.bool_)
 
     def rows(self, first: int, last: int) -> np.ndarray:
         """The transform, with rows ``first..last`` (clipped to the image) computed."""
-        h = self.image.shape[0]
-        _census_rows_nb(self.image, self.codes, self.done, max(first, 0), min(last, h - 1))
+        h = self.codes.shape[0]
+        _census_rows_nb(self.padded, self.codes, self.done, max(first, 0), min(last, h - 1))
         return self.codes
 
 
 @njit(cache=True, nogil=True)
-def _census_rows_nb(img, out, done, r0, r1):  # pragma: no cover - compiled
-    """Fill rows ``r0..r1`` of ``out`` with the census codes of ``img`` where not ``done``."""
+def _census_rows_nb(padded, out, done, r0, r1):  # pragma: no cover - compiled
+    """Fill rows ``r0..r1`` of ``out`` with the census codes where not ``done``; ``padded``
+    is the image with its border replicated by :data:`CENSUS_RADIUS` pixels."""
     r = CENSUS_RADIUS
-    h, w = img.shape
+    h, w = out.shape
     for y in range(r0, r1 + 1):
         if done[y]:
             continue
         done[y] = True
-        for x in range(w):
-            c = img[y, x]
-            code = np.uint64(0)
-            bit = np.uint64(1)
-            for i in range(-r, r + 1):
-                yy = min(max(y + i, 0), h - 1)
-                for j in range(-r, r + 1):
-                    if i == 0 and j == 0:
-                        continue
-                    xx = min(max(x + j, 0), w - 1)
-                    if img[yy, xx] < c:
-                        code |= bit
-                    bit = bit << np.uint64(1)
-            out[y, x] = code
+        row = out[y]
+        centre = padded[y + r, r : r + w]
+        row[:] = 0
+        k = 0
+        # one neighbour offset at a time over the whole row: a loop without branches
+        for i in range(-r, r + 1):
+            for j in range(-r, r + 1):
+                if i == 0 and j == 0:
+                    continue
+                src = padded[y + i + r]
+                bit = np.uint64(1) << np.uint64(k)
+                for x in range(w):
+                    if src[x + j + r] < centre[x]:
+                        row[x] |= bit
+                k += 1
 
 
 @intrinsic
@@ -131,10 +134,10 @@ def _popcount(typingctx, v):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _costs(ca, cb, ia, x, y, d_lo, d_hi, e_lo, e_hi, support, gamma):  # pragma: no cover
-    """Weighted Hamming cost of every candidate ``(e, d)``: rows ``e_lo..e_hi``, columns
-    ``d_lo..d_hi`` (inf where the candidate's centre lies off the image)."""
-    h, w = ca.shape
+def _weights(ia, x, y, support, gamma):  # pragma: no cover - compiled
+    """The support weights about ``(x, y)``, ``exp(-|I(q) - I(p)| / gamma)`` (0 off the
+    image), and their sum."""
+    h, w = ia.shape
     side = 2 * support + 1
     weight = np.zeros((side, side))
     centre = ia[y, x]
@@ -143,29 +146,89 @@ def _costs(ca, cb, ia, x, y, d_lo, d_hi, e_lo, e_hi, support, gamma):  # pragma:
             yy, xx = y + i - support, x + j - support
             if 0 <= yy < h and 0 <= xx < w:
                 weight[i, j] = math.exp(-abs(ia[yy, xx] - centre) / gamma)
-    out = np.full((e_hi - e_lo + 1, d_hi - d_lo + 1), np.inf)
-    for e in range(e_lo, e_hi + 1):
-        if not 0 <= y + e < h:
+    return weight, weight.sum()
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _cost(ca, cb, weight, wsum, limit, x, y, d, e, support):  # pragma: no cover - compiled
+    """The weighted Hamming cost of candidate ``(d, e)``, or inf once the weighted sum passes
+    ``limit`` (its cost then exceeds ``limit`` / the weights' sum) or the candidate's centre
+    lies off the image."""
+    h, w = ca.shape
+    if not (0 <= y + e < h and 0 <= x + d < w):
+        return np.inf
+    side = 2 * support + 1
+    total = 0.0
+    norm = 0.0
+    inside = (
+        support <= min(y, y + e, x, x + d)
+        and max(y, y + e) + support < h
+        and max(x, x + d) + support < w
+    )
+    if inside:  # the common case, without a test per pixel
+        for k in range(side):
+            i = support + (k + 1) // 2 if k % 2 else support - k // 2
+            ra = ca[y + i - support]
+            rb = cb[y + e + i - support]
+            for j in range(side):
+                total += weight[i, j] * np.float64(
+                    _popcount(ra[x + j - support] ^ rb[x + d + j - support])
+                )
+            if total > limit:
+                return np.inf
+        return total / wsum
+    # a fixed trip count with tests inside compiles faster than clipped ranges
+    # (0.09 against 0.13 ms for 13 rows x 108 columns)
+    for k in range(side):
+        # rows from the centre out: the centre's rows hold most of the weight, so a poor
+        # candidate passes the limit soonest
+        i = support + (k + 1) // 2 if k % 2 else support - k // 2
+        ya, yb = y + i - support, y + e + i - support
+        if ya < 0 or ya >= h or yb < 0 or yb >= h:
             continue
-        for d in range(d_lo, d_hi + 1):
-            if not 0 <= x + d < w:
+        for j in range(side):
+            xa, xb = x + j - support, x + d + j - support
+            if xa < 0 or xa >= w or xb < 0 or xb >= w:
                 continue
-            total = 0.0
-            norm = 0.0
-            # a fixed trip count with tests inside compiles faster than clipped ranges
-            # (0.09 against 0.13 ms for 13 rows x 108 columns)
-            for i in range(side):
-                ya, yb = y + i - support, y + e + i - support
-                if ya < 0 or ya >= h or yb < 0 or yb >= h:
-                    continue
-                for j in range(side):
-                    xa, xb = x + j - support, x + d + j - support
-                    if xa < 0 or xa >= w or xb < 0 or xb >= w:
-                        continue
-                    wt = weight[i, j]
-                    total += wt * np.float64(_popcount(ca[ya, xa] ^ cb[yb, xb]))
-                    norm += wt
-            out[e - e_lo, d - d_lo] = total / norm
+            wt = weight[i, j]
+            total += wt * np.float64(_popcount(ca[ya, xa] ^ cb[yb, xb]))
+            norm += wt
+        if total > limit:
+            return np.inf
+    return total / norm
+
+
+@njit(cache=True, nogil=True)
+def _costs(ca, cb, ia, x, y, d_lo, d_hi, e_lo, e_hi, support, gamma, slack):  # pragma: no cover
+    """Weighted Hamming cost of the candidates ``(e, d)``: rows ``e_lo..e_hi``, columns
+    ``d_lo..d_hi`` (inf where the candidate's centre lies off the image).
+
+    A candidate costlier than ``slack`` times the least cost found before it is left at inf
+    as soon as its partial sum shows it (a sum only grows, and the weights' sum bounds its
+    divisor): the least cost, every cost within ``slack`` of it (the uniqueness test's
+    rivals, ``slack = 1 / census_uniqueness``) and the least cost's neighbours along both
+    axes (the parabola) are exact. ``slack = inf``: every cost exact."""
+    weight, wsum = _weights(ia, x, y, support, gamma)
+    out = np.full((e_hi - e_lo + 1, d_hi - d_lo + 1), np.inf)
+    best = np.inf
+    br = bc = -1
+    # the middle row first: the least cost usually lies on it, and its cost bounds the rest
+    mid = (e_lo + e_hi) // 2
+    for k in range(e_hi - e_lo + 1):
+        e = mid if k == 0 else (e_lo + k - 1 if e_lo + k - 1 < mid else e_lo + k)
+        r = e - e_lo
+        for d in range(d_lo, d_hi + 1):
+            v = _cost(ca, cb, weight, wsum, best * slack * wsum, x, y, d, e, support)
+            c = d - d_lo
+            out[r, c] = v
+            # ties go to the first in row-major order, whatever order the rows are scanned in
+            if v < best or (v == best and (r < br or (r == br and c < bc))):
+                best, br, bc = v, r, c
+    if br >= 0:
+        rows, cols = out.shape
+        for r, c in ((br, bc - 1), (br, bc + 1), (br - 1, bc), (br + 1, bc)):
+            if 0 <= r < rows and 0 <= c < cols and not np.isfinite(out[r, c]):
+                out[r, c] = _cost(ca, cb, weight, wsum, np.inf, x, y, c + d_lo, r + e_lo, support)
     return out
 
 
@@ -220,12 +283,15 @@ def _match_nb(
     ca, cb, ia, ib, x, y, d_lo, d_hi, half_band, support, gamma, uniqueness, lr_tolerance
 ):  # pragma: no cover - compiled
     """:func:`census_match` on compiled arrays: ``(found, d, e, peak, curvature)``."""
-    costs = _costs(ca, cb, ia, x, y, d_lo, d_hi, -half_band, half_band, support, gamma)
+    slack = 1.0 / uniqueness
+    costs = _costs(ca, cb, ia, x, y, d_lo, d_hi, -half_band, half_band, support, gamma, slack)
     ok, d, e, sub_d, sub_e, best, rival, curvature = _best(costs, d_lo, -half_band)
     if not ok or not (best < rival and best <= uniqueness * rival):
         return False, 0.0, 0.0, 0.0, 0.0
     if lr_tolerance > 0.0:
-        back = _costs(cb, ca, ib, x + d, y + e, -d_hi, -d_lo, -half_band, half_band, support, gamma)
+        back = _costs(
+            cb, ca, ib, x + d, y + e, -d_hi, -d_lo, -half_band, half_band, support, gamma, 1.0
+        )
         ok_b, d_b, _, _, _, _, _, _ = _best(back, -d_hi, -half_band)
         if not ok_b or abs(d_b + d) > lr_tolerance:
             return False, 0.0, 0.0, 0.0, 0.0

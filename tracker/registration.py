@@ -683,11 +683,14 @@ def _census_matches(
     a = dom.levels[0][pad : pad + h, pad : pad + w]
     b = nondom.levels[0][pad : pad + h, pad : pad + w]
     lazy_a, lazy_b = LazyCensus(a), LazyCensus(b)
-    reach = 2 * (params.band_rows // 2) + params.census_support  # rows the two searches read
+    # rows the searches read: the other image's about the band, the dominant's also about the
+    # band of the match's row, which the left-right check searches back from
+    half = params.band_rows // 2
+    reach_a, reach_b = 2 * half + params.census_support, half + params.census_support
     out: list[Match | None] = []
     for x, y in points:
         xi, yi = int(math.floor(float(x) + 0.5)), int(math.floor(float(y) + 0.5))
-        ca, cb = lazy_a.rows(yi - reach, yi + reach), lazy_b.rows(yi - reach, yi + reach)
+        ca, cb = lazy_a.rows(yi - reach_a, yi + reach_a), lazy_b.rows(yi - reach_b, yi + reach_b)
         inside = 0 <= xi < w and 0 <= yi < h
         if not inside or _std(a[max(yi - 3, 0) : yi + 4, max(xi - 3, 0) : xi + 4]) < (
             params.min_pattern_std

@@ -142,10 +142,11 @@ def test_registration_is_void_on_a_textureless_patch() -> None:
 
 
 def _flat_target_run(params: Params) -> tuple[dict[str, int], float]:
-    """Scenario A, 10 s at 25 frames/s, seed 1, its object a flat grey 0.7 m square with a
-    dark border (a textureless target): the tracked target's registrations while its centroid
-    lies on the object (void, within 1 px of the truth, or wrong), and the lowest relative
-    vergence (non-dominant less dominant, degrees) the head reached."""
+    """Scenario A, 10 s at 25 frames/s, seed 1, its object an opaque flat grey (150) 0.7 m
+    square with a dark (40) border (a textureless target): the tracked target's
+    registrations while its centroid lies on the object (void, within 1 px of the truth, or
+    wrong), and the lowest relative vergence (non-dominant less dominant, degrees) the head
+    reached."""
     import dataclasses
     import math
 
@@ -154,10 +155,12 @@ def _flat_target_run(params: Params) -> tuple[dict[str, int], float]:
     sim = Simulator("A", fps=25, duration=10, seed=1)
     obj = sim.scene.objects[0]
     part = obj.parts[0]
-    tex = np.full_like(part.tex, 150)
+    tex = part.tex.copy()  # grey and alpha: only the grey is flat, the square stays opaque
+    tex[..., 0] = 150
     b = max(2, tex.shape[0] // 12)
-    tex[:b] = tex[-b:] = 40
-    tex[:, :b] = tex[:, -b:] = 40
+    tex[:b, :, 0] = tex[-b:, :, 0] = 40
+    tex[:, :b, 0] = tex[:, -b:, 0] = 40
+    tex[..., 1] = 255
     obj.parts[0] = dataclasses.replace(part, tex=tex, size=(0.7, 0.7))
     tr = Tracker(params)
     counts = {"void": 0, "right": 0, "wrong": 0}
@@ -185,17 +188,24 @@ def _flat_target_run(params: Params) -> tuple[dict[str, int], float]:
     return counts, lowest
 
 
-def test_a_textureless_target_is_void_and_does_not_turn_the_vergence() -> None:
-    """The flat target, with the ``25fps`` preset (the defaults at 25 frames/s, what ``otelo run
-    --fps 25`` uses): its centroid lies on it in 95 tracked frames, 55 of
-    them void (20 right, 20 wrong, at its border), and the relative vergence stays above
-    -5.4 degrees. With the paper's hold (the head keeps a saccade's last command while the
-    target is held unseen) one wrong disparity on a 1-px remnant turned the non-dominant
-    camera to -16.1 degrees, and the centroid lay on the object in 8 frames."""
+def test_a_textureless_target_is_void_or_right_and_does_not_turn_the_vergence() -> None:
+    """The flat target, with the ``25fps`` preset (the defaults at 25 frames/s, what ``otelo
+    run --fps 25`` uses): its centroid lies on it in 88 tracked frames, 29 of them void, 59
+    right (at its border), none wrong, and the relative vergence stays above -5.6 degrees.
+    Without the disparity gate (:func:`tracker.identity.depth_jumped`) two wrong matches
+    (-52.6 px against 0, -47.8 against 1.8) turn the non-dominant camera to -16.2 degrees.
+    The census matcher voids 73 of its 88 frames, none wrong (above -5.7 degrees). Until the
+    square was made opaque (its alpha had been set to the grey, 150 of 255) the test looked at
+    a translucent sheet over the textured background."""
     counts, lowest = _flat_target_run(Params.preset("25fps"))
     on = sum(counts.values())
     assert on >= 60, counts
-    assert counts["void"] >= 0.5 * on, counts
+    assert counts["void"] >= 0.25 * on and counts["wrong"] <= 1, counts
     assert lowest >= -6.0
-    _, paper_hold = _flat_target_run(Params.preset("25fps").replace(held_pursuit=False))
-    assert paper_hold <= -12.0
+    _, ungated = _flat_target_run(Params.preset("25fps").replace(disparity_gate=0.0))
+    assert ungated <= -12.0
+    census, census_lowest = _flat_target_run(
+        Params.preset("25fps").replace(disparity_matcher="census")
+    )
+    assert census["void"] >= 0.6 * sum(census.values()) and census["wrong"] <= 1, census
+    assert census_lowest >= -6.0

@@ -207,6 +207,25 @@ def _entry_at(x: float, y: float, t: float):
     )  # fmt: skip
 
 
+def test_the_disparity_gate_hand_computed() -> None:
+    """Last valid disparity -3.0 px at t = 1.0 s, relative vergence 0.010 rad; now t = 1.2 s,
+    0.012 rad, f_u 200: carried, -3.0 - 200 * 0.002 = -3.4 px, and a 60 px/s gate allows
+    60 * 0.2 = 12 px: -15.3 (11.9 off) passes, -15.5 (12.1 off) and +8.7 (12.1 off) jump.
+    Without a valid disparity, or with the gate off, nothing jumps."""
+    from tracker.identity import carried_disparity, depth_jumped
+
+    e = _entry_at(80.0, 60.0, t=1.1)
+    assert not depth_jumped(e, -50.0, 0.012, 1.2, 200.0, 60.0)  # nothing valid yet
+    e.last_disparity, e.last_disparity_vergence, e.last_disparity_t = -3.0, 0.010, 1.0
+    assert carried_disparity(e, 0.012, 200.0) == pytest.approx(-3.4)
+    assert not depth_jumped(e, -15.3, 0.012, 1.2, 200.0, 60.0)
+    assert depth_jumped(e, -15.5, 0.012, 1.2, 200.0, 60.0)
+    assert depth_jumped(e, 8.7, 0.012, 1.2, 200.0, 60.0)
+    assert not depth_jumped(e, 8.7, 0.012, 1.2, 200.0, 0.0)  # the gate off (preset paper)
+    # the allowance grows with the time since the last valid disparity: at 1.5 s, 30 px
+    assert not depth_jumped(e, 8.7, 0.012, 1.5, 200.0, 60.0)
+
+
 def test_reidentification_by_depth_hand_computed() -> None:
     """A lost entry measured at d = -3.0 px when the relative vergence was 0.010 rad; now it
     is 0.012 rad: carried, d = -3.0 - 200 * 0.002 = -3.4 px. With a 0.3-px tolerance a new

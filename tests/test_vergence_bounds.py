@@ -120,5 +120,11 @@ def _run_with_a_false_disparity(params: Params) -> float:
 def test_a_false_disparity_does_not_turn_the_vergence_past_parallel() -> None:
     bounded = _run_with_a_false_disparity(Params.preset("25fps"))
     assert bounded <= 2.0 + 0.5  # the bound, and the head's one-frame lag
-    free = _run_with_a_false_disparity(Params.preset("25fps").replace(**NO_BOUNDS))
+    # the disparity gate (tracker.identity.depth_jumped) also voids this jump; without it
+    # and the bounds the camera turns past parallel
+    free = _run_with_a_false_disparity(
+        Params.preset("25fps").replace(**NO_BOUNDS, disparity_gate=0.0)
+    )
     assert free >= 10.0
+    gated = _run_with_a_false_disparity(Params.preset("25fps").replace(**NO_BOUNDS))
+    assert gated <= 2.0 + 0.5

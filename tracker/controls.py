@@ -123,6 +123,9 @@ CONTROLS: dict[str, Control] = {
     "min_disparity_curvature": Control(
         "least curvature of the disparity's correlation peak (0: off)", 0.0, 1.0, 0.01
     ),
+    "disparity_gate": Control(
+        "fastest change of a tracked disparity [px/s] (0: off)", 0.0, 1000.0, 5.0
+    ),
     "disparity_matcher": Control("registration matcher"),
     "census_support": Control("census matcher: aggregation half-side [px]", 1, 8, 1),
     "census_gamma": Control("census matcher: support weight scale [grey levels]", 1.0, 50.0, 0.5),

@@ -90,6 +90,7 @@ class Entry:
     history: list[tuple[int, tuple[float, float]]] = field(default_factory=list)
     last_disparity: float | None = None
     last_disparity_vergence: float | None = None  # verg_nondom - verg_dom (rad) then
+    last_disparity_t: float | None = None  # when it was measured (s)
     ssd: float | None = None
     uncertainty: object | None = None
     pattern_velocity: tuple[float, float] | None = None
@@ -264,6 +265,7 @@ def continued(
         last_disparity_vergence=relative_vergence(head)
         if d is not None
         else old.last_disparity_vergence,
+        last_disparity_t=t if d is not None else old.last_disparity_t,
         ssd=ssd,
         uncertainty=unc,
         pattern_velocity=pvel,
@@ -314,6 +316,7 @@ def started(target_id: int, now: Measured, k: int, t: float, head: HeadState) ->
         history=[(k, now.centroid)],
         last_disparity=None if d is None else d[0],
         last_disparity_vergence=None if d is None else relative_vergence(head),
+        last_disparity_t=None if d is None else t,
         head_rates=[(head.tilt_vel, head.verg_dom_vel)],
         size_ref=float(now.npix),
     )

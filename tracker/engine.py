@@ -70,6 +70,7 @@ from .fixation import (
 from .fovea import foveate
 from .geometry import image_centre, stabilising_homography
 from .identity import (
+    depth_jumped,
     follow_still,
     forget,
     found_in_place,
@@ -714,6 +715,21 @@ class Tracker:
             p, pyramid(dominant), pyramid(nondominant), cents, relative_vergence(head)
         )
 
+    def _depth_gated(self, measured, partner, prev_entries, head, t):
+        """``measured`` with the disparity of each continued target void where it jumped
+        from its entry's last valid one (:func:`tracker.identity.depth_jumped`)."""
+        p = self.params
+        if p.disparity_gate <= 0.0:
+            return measured
+        rel = relative_vergence(head)
+        out = list(measured)
+        for b, (a, _) in partner.items():
+            d = measured[b].disparity
+            old = prev_entries[a]
+            if d is not None and depth_jumped(old, d[0], rel, t, p.f_u, p.disparity_gate):
+                out[b] = dataclasses.replace(measured[b], disparity=None)
+        return out
+
     def _attention(
         self, measured, partner, surfaces, patterns, velocities, parent, remnants, k, t, head, w, h
     ):
@@ -725,6 +741,7 @@ class Tracker:
         prev_entries = st.entries
         st.lost = self._forget(st.lost, t)
         entries: list[Entry] = []
+        measured = self._depth_gated(measured, partner, prev_entries, head, t)
         depths = {  # the continued targets' disparities, by segment
             b: measured[b].disparity[0] for b in partner if measured[b].disparity is not None
         }

@@ -32,13 +32,16 @@ While the tracked target is held unseen (no partner, or no moving pixel at all) 
 head keeps its last velocity command (``held_pursuit`` off, ``preset paper``). After a
 saccade that command holds an increment meant for q frames, and kept for more it overshoots
 on every axis: a flat grey target (scenario A's object replaced by a 0.7 m square with a
-thin border, 25 frames/s) registered one wrong disparity (-10.7 px against 0.7) on a 1-px
-remnant, and the 14 held frames after it turned the non-dominant camera from -2.3 to
--16.1 degrees of relative vergence; in scenario B the dominant camera went 25 px off a still
-object. By default the held target is pursued at its own angular velocity (its grey
-pattern's, :func:`held_pursuit`), both cameras alike, no increment: the flat target's
-relative vergence stays within -5.4..0 degrees and its centroid lies on the object in 95
-tracked frames instead of 8. Scenarios (25 frames/s, 60 s, seeds 1 and 2) truth lock-on
+thin border, 25 frames/s; the square was, by a slip, translucent: its alpha was its grey)
+registered one wrong disparity (-10.7 px against 0.7) on a 1-px remnant, and the 14 held
+frames after it turned the non-dominant camera from -2.3 to -16.1 degrees of relative
+vergence; in scenario B the dominant camera went 25 px off a still object. By default the
+held target is pursued at its own angular velocity (its grey pattern's, :func:`held_pursuit`),
+both cameras alike, no increment: the translucent square's relative vergence stayed within
+-5.4..0 degrees and its centroid lay on the object in 95 tracked frames instead of 8. On the
+opaque square the hold makes no difference to the vergence (-16.2 degrees with either
+hold, from two wrong matches); the disparity gate does (:func:`tracker.identity.depth_jumped`:
+above -5.6 degrees with either). Scenarios (25 frames/s, 60 s, seeds 1 and 2) truth lock-on
 dominant: A 97.1, 97.6 -> 98.1, 98.9 %; B 97.3, 94.4 -> 98.6, 97.3 %; C and D unchanged;
 ``vtest.avi`` 0-399 unchanged; B with a 20-ms encoder delay 93.2 -> 92.3 %.
 

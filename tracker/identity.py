@@ -448,11 +448,8 @@ def reidentify_by_depth(
         return None  # no continued target at another depth: depth tells nothing here
     found = []
     for i, e in enumerate(lost):
-        d_then = e.disparity if e.disparity is not None else e.last_disparity
-        if d_then is None or e.last_disparity_vergence is None:
-            continue
-        carried_d = d_then - f_u * (vergence - e.last_disparity_vergence)
-        if abs(carried_d - d_now) > tolerance:
+        carried_d = carried_disparity(e, vergence, f_u)
+        if carried_d is None or abs(carried_d - d_now) > tolerance:
             continue
         if not pursued_when_lost(e) and not _similar_size(e.npix, now.npix, size_ratio):
             continue
@@ -538,6 +535,7 @@ def _last_valid_disparity(new: Entry, old: Entry) -> dict[str, float | None]:
     return {
         "last_disparity": src.last_disparity,
         "last_disparity_vergence": src.last_disparity_vergence,
+        "last_disparity_t": src.last_disparity_t,
     }
 
 
@@ -665,6 +663,40 @@ def moved_too_fast(velocity: tuple[float, float], speed: float) -> bool:
     """Whether a still pattern moved faster than ``speed`` px/s (``still_follow_speed``;
     0: no limit) at ``velocity`` (:func:`still_velocity`): :func:`too_fast`'s test."""
     return speed > 0.0 and too_fast(velocity, speed)
+
+
+def carried_disparity(e: Entry, vergence: float, f_u: float) -> float | None:
+    """``e``'s last valid disparity carried to the present relative vergence ``vergence``
+    (rad): ``d - f_u (vergence - vergence then)``, as a stale disparity is
+    (:func:`tracker.fixation.stale_turn`); None when it has none."""
+    d_then = e.disparity if e.disparity is not None else e.last_disparity
+    if d_then is None or e.last_disparity_vergence is None:
+        return None
+    return d_then - f_u * (vergence - e.last_disparity_vergence)
+
+
+def depth_jumped(
+    e: Entry, d_now: float, vergence: float, t: float, f_u: float, disparity_gate: float
+) -> bool:
+    """Whether a continued entry's new disparity ``d_now`` (px) lies further from its last
+    valid one, carried to the present vergence (:func:`carried_disparity`), than its depth
+    could have moved since: ``disparity_gate`` px/s times the time since that measurement.
+
+    Decision beyond the paper (``disparity_gate``, 0 in ``preset paper``): one wrong match
+    turns the non-dominant camera at once by its whole error (eq. 13), and a target's depth
+    does not jump between frames. On a flat grey target with a thin border (scenario A,
+    25 frames/s) one -52.6 px match against a true 0 took the relative vergence from -5.5 to
+    -16.2 degrees; a void disparity keeps the last valid one (:mod:`tracker.fixation`). A
+    gated target whose depth did change is measured again once the allowance, growing with
+    the time since its last valid disparity, covers the change. False when the gate is off
+    or the entry has no valid disparity yet.
+    """
+    if disparity_gate <= 0.0 or e.last_disparity_t is None:
+        return False
+    carried = carried_disparity(e, vergence, f_u)
+    if carried is None:
+        return False
+    return abs(d_now - carried) > disparity_gate * max(t - e.last_disparity_t, 0.0)
 
 
 def too_fast(velocity: tuple[float, float], speed_gate: float) -> bool:

@@ -26,7 +26,10 @@ Decisions not fixed by the paper (documented here, once):
   (:mod:`tracker.reach`), ``stale_disparity = "compensated"`` (:mod:`tracker.fixation`),
   ``attend_memory_s = 4`` (:mod:`tracker.identity`), ``object_centroid = "member"``
   (:mod:`tracker.objects`), ``held_pursuit`` (:mod:`tracker.fixation`), the vergence
-  bounds ``vergence_bounds`` (``max_convergence``, ``max_divergence``; :mod:`tracker.fixation`).
+  bounds ``vergence_bounds`` (``max_convergence``, ``max_divergence``; :mod:`tracker.fixation`),
+  the disparity gate ``disparity_gate`` (:func:`tracker.identity.depth_jumped`).
+- Beyond the paper and off by default: ``disparity_matcher = "census"`` registers by census
+  cost over the whole band (:mod:`tracker.census`) instead of the paper's pyramid.
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ PAPER: dict[str, Any] = {
     "switch_margin": 0.0,
     "lr_tolerance": 0.0,
     "uniqueness": 0.0,
+    "disparity_gate": 0.0,
     "stale_disparity": "paper",
     "held_pursuit": False,
     "attend_memory_s": 0.0,
@@ -589,6 +593,15 @@ class Params:
         4.0,
         "Void a disparity whose correlation peak is flatter along the epipolar line (0: off)",
     )
+    disparity_gate: float = param(
+        60.0,
+        "registration",
+        "px/s",
+        0.0,
+        100000.0,
+        "Void a tracked target's disparity that moved faster than this from its last valid "
+        "one (0: off, the paper; tracker.identity.depth_jumped)",
+    )
     disparity_matcher: str = param(
         "pyramid",
         "registration",
@@ -925,6 +938,7 @@ class Params:
             still_follow_speed=self.still_follow_speed * s,
             reid_speed=self.reid_speed * s,
             reid_disparity=self.reid_disparity * s,
+            disparity_gate=self.disparity_gate * s,
             reid_depth=self.reid_depth * s,
             max_registration_shift=self.max_registration_shift * s,
             registration_exclusion=self.registration_exclusion * s,

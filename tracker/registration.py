@@ -1,5 +1,8 @@
 """Binocular registration by coarse-to-fine normalised correlation (section 2.4, eqs. 6-10).
 
+``disparity_matcher = "census"`` (beyond the paper, off by default) registers each point by
+census cost over the whole band instead (:mod:`tracker.census`, :func:`register_with`).
+
 Decisions not fixed by the paper (SPEC.md section 6 settles the rest):
 
 - The pyramid uses the largest top-left region whose sides are multiples of 8 (all of a

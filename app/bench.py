@@ -142,13 +142,14 @@ def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any
     """
     cv2.setNumThreads(1)
     cases = []
+    from tracker import Params
+    from tracker.params import PAPER
+
     for (w, h), n in (((160, 120), frames_small), ((640, 480), frames_large)):
         frames = render_frames(w, h, n)
         _time_tracker(frames[: min(50, n)], w)  # warm-up: compiled code, caches
+        _time_tracker(frames[: min(50, n)], w, Params(disparity_matcher="census"))
         per, stages = _time_tracker(frames, w)
-        from tracker import Params
-        from tracker.params import PAPER
-
         paper_per, _ = _time_tracker(frames, w, Params(**PAPER))
         census_per, census_stages = _time_tracker(frames, w, Params(disparity_matcher="census"))
         bare = _time_bare(frames)

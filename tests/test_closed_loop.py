@@ -204,8 +204,12 @@ def test_a_textureless_target_is_void_or_right_and_does_not_turn_the_vergence() 
     assert lowest >= -6.0
     _, ungated = _flat_target_run(Params.preset("25fps").replace(disparity_gate=0.0))
     assert ungated <= -12.0
+    # the gate, not the held pursuit, holds the vergence: with the paper's hold too
+    _, paper_hold = _flat_target_run(Params.preset("25fps").replace(held_pursuit=False))
+    assert paper_hold >= -6.0
     census, census_lowest = _flat_target_run(
         Params.preset("25fps").replace(disparity_matcher="census")
     )
+    assert sum(census.values()) >= 60, census
     assert census["void"] >= 0.6 * sum(census.values()) and census["wrong"] <= 1, census
     assert census_lowest >= -6.0

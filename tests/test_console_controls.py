@@ -51,10 +51,14 @@ def test_a_recording_in_the_folder_enables_open_and_add(console) -> None:
     assert console.tune.btn_apply.disabled  # still no study
 
 
-def test_the_target_list_keeps_a_choice_while_listed_and_falls_back_to_none(console) -> None:
+def test_the_target_list_keeps_a_choice_while_listed_and_falls_back_to_none(
+    console, monkeypatch
+) -> None:
     from app.console.panels.base import NONE
     from tests.test_identity_metric import _frame
 
+    # the console's own loop pushes the live frames' targets too: it would race these
+    monkeypatch.setattr(console, "_push_plots", lambda snap: None)
     live = console.live
     live.push_targets(_frame(10, [(4, 40.0), (9, 90.0)], 4))
     assert live.dd_attend.options == (NONE, "target 4", "target 9")

@@ -20,8 +20,9 @@ instead compare each candidate at full resolution. This stage does so, selectabl
 - Every column of the disparity range on every row of the band (``band_rows``) is tried.
   The range is what the head can fixate (:func:`tracker.registration.disparity_range`).
 - The match is void when its pattern is flat (``min_pattern_std``), when the best cost is
-  not below ``census_uniqueness`` times the best cost more than 1 px of disparity away (a
-  rival as good says nothing about which is right), and when registering back from the match
+  above ``census_uniqueness`` times the rival's, or not below it (the rival: the least cost
+  more than 1 px of disparity away that is a minimum along its own row; a rival as good says
+  nothing about which is right), and when registering back from the match
   on the dominant image does not land within ``lr_tolerance`` px (left-right consistency; the
   reverse search weighs by the non-dominant image).
 - The disparity is refined by a parabola through the costs about the best column (and row).
@@ -45,6 +46,8 @@ import numpy as np
 from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
+
+from .types import Match
 
 __all__ = ["CENSUS_RADIUS", "CENSUS_BITS", "LazyCensus", "census_transform", "census_match"]
 
@@ -209,6 +212,8 @@ def _costs(ca, cb, ia, x, y, d_lo, d_hi, e_lo, e_hi, support, gamma, slack):  # 
     rivals, ``slack = 1 / census_uniqueness``) and the least cost's neighbours along both
     axes (the parabola) are exact. ``slack = inf``: every cost exact."""
     weight, wsum = _weights(ia, x, y, support, gamma)
+    # a cost equal to the bound must stay: (T / w) * w may round below T
+    slack = slack * (1.0 + 1e-9)
     out = np.full((e_hi - e_lo + 1, d_hi - d_lo + 1), np.inf)
     best = np.inf
     br = bc = -1
@@ -313,7 +318,7 @@ def census_match(
     gamma: float,
     uniqueness: float,
     lr_tolerance: float,
-) -> tuple[float, float, float, float] | None:
+) -> Match | None:
     """The registration of one dominant-image pixel by census cost (module docstring).
 
     Parameters
@@ -333,14 +338,15 @@ def census_match(
     gamma : float
         Grey-level scale of the support weights.
     uniqueness : float
-        Void unless the best cost is at most this times the best more than 1 px away (1: only
-        a tie is void).
+        Void unless the best cost is at most this times the rival's and below it (the rival:
+        the least cost more than 1 px of disparity away that is a minimum along its row; 1:
+        only a tie is void).
     lr_tolerance : float
         Void unless registering back lands within this many pixels (0: no check).
 
     Returns
     -------
-    (d, e, peak, curvature) or None
+    Match or None
         The disparity, its vertical component, the best similarity ``1 - cost / 48`` and its
         curvature along the epipolar line; None where void.
     """
@@ -359,4 +365,4 @@ def census_match(
         uniqueness,
         lr_tolerance,
     )
-    return (d, e, peak, curvature) if ok else None
+    return Match(d, e, peak, curvature) if ok else None

@@ -727,7 +727,7 @@ class Tracker:
             d = measured[b].disparity
             old = prev_entries[a]
             if d is not None and depth_jumped(old, d[0], rel, t, p.f_u, p.disparity_gate):
-                out[b] = dataclasses.replace(measured[b], disparity=None)
+                out[b] = dataclasses.replace(measured[b], disparity=None, disparity_curvature=None)
         return out
 
     def _attention(

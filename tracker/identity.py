@@ -666,9 +666,24 @@ def moved_too_fast(velocity: tuple[float, float], speed: float) -> bool:
 
 
 def carried_disparity(e: Entry, vergence: float, f_u: float) -> float | None:
-    """``e``'s last valid disparity carried to the present relative vergence ``vergence``
-    (rad): ``d - f_u (vergence - vergence then)``, as a stale disparity is
-    (:func:`tracker.fixation.stale_turn`); None when it has none."""
+    """``e``'s last valid disparity carried to the present relative vergence.
+
+    Parameters
+    ----------
+    e : Entry
+        The entry (its ``disparity``, else ``last_disparity``, and
+        ``last_disparity_vergence``).
+    vergence : float
+        The present relative vergence (rad, non-dominant less dominant).
+    f_u : float
+        Focal length (px).
+
+    Returns
+    -------
+    float or None
+        ``d - f_u (vergence - vergence then)`` (px), as a stale disparity is carried
+        (:func:`tracker.fixation.stale_turn`); None when it has none.
+    """
     d_then = e.disparity if e.disparity is not None else e.last_disparity
     if d_then is None or e.last_disparity_vergence is None:
         return None
@@ -680,7 +695,9 @@ def depth_jumped(
 ) -> bool:
     """Whether a continued entry's new disparity ``d_now`` (px) lies further from its last
     valid one, carried to the present vergence (:func:`carried_disparity`), than its depth
-    could have moved since: ``disparity_gate`` px/s times the time since that measurement.
+    could have moved since: ``disparity_gate`` px/s times the time since that measurement,
+    and never less than over :data:`GATE_MIN_S` (a parabola's half pixel and the carry's
+    linear error at a high frame rate are no jump).
 
     Decision beyond the paper (``disparity_gate``, 0 in ``preset paper``): one wrong match
     turns the non-dominant camera at once by its whole error (eq. 13), and a target's depth
@@ -688,15 +705,40 @@ def depth_jumped(
     25 frames/s) one -52.6 px match against a true 0 took the relative vergence from -5.5 to
     -16.2 degrees; a void disparity keeps the last valid one (:mod:`tracker.fixation`). A
     gated target whose depth did change is measured again once the allowance, growing with
-    the time since its last valid disparity, covers the change. False when the gate is off
-    or the entry has no valid disparity yet.
+    the time since its last valid disparity, covers the change.
+
+    Parameters
+    ----------
+    e : Entry
+        The entry the present target continues.
+    d_now : float
+        The present target's disparity (px).
+    vergence : float
+        The present relative vergence (rad).
+    t : float
+        The present time (s).
+    f_u : float
+        Focal length (px).
+    disparity_gate : float
+        Fastest change of the disparity (px/s; 0: off).
+
+    Returns
+    -------
+    bool
+        True where ``d_now`` is void; False when the gate is off or ``e`` has no valid
+        disparity yet.
     """
     if disparity_gate <= 0.0 or e.last_disparity_t is None:
         return False
     carried = carried_disparity(e, vergence, f_u)
     if carried is None:
         return False
-    return abs(d_now - carried) > disparity_gate * max(t - e.last_disparity_t, 0.0)
+    return abs(d_now - carried) > disparity_gate * max(t - e.last_disparity_t, GATE_MIN_S)
+
+
+GATE_MIN_S = 0.04
+"""The least time (s) the disparity gate's allowance is reckoned over: one frame at 25
+frames/s (:func:`depth_jumped`)."""
 
 
 def too_fast(velocity: tuple[float, float], speed_gate: float) -> bool:

@@ -916,9 +916,10 @@ class Params:
         """Paper's geometry rescaled to images ``width`` pixels wide (160 is the paper's).
 
         Scales the focal length, L_d, the object and fragment gaps, the speed gate, the
+        re-identification distances, the position and still gates, the disparity gate, the
         largest registration shift and its exclusion, the region of fixation, the test
-        window, the search area and the registration band; pattern sizes stay as the paper
-        gives them.
+        window, the search area and the registration band; pattern sizes (and the census
+        matcher's support) stay as the paper gives them.
         """
         s = width / 160.0
 

@@ -54,7 +54,7 @@ from numba import njit
 from .census import LazyCensus, census_match
 from .geometry import fixation_vergence, image_centre, stabilising_homography, vergence_bounds_of
 from .params import Params
-from .types import HeadState
+from .types import HeadState, Match
 
 __all__ = [
     "digital_vergence",
@@ -232,35 +232,6 @@ def _subpixel_peak(corr):  # pragma: no cover - compiled
     if 0 < cy < h - 1:
         sy = _parabola(corr[cy - 1, cx], c0, corr[cy + 1, cx])
     return float(c0), cx, cy, sx, sy, kx
-
-
-@dataclass(frozen=True, slots=True)
-class Match:
-    """A registered point: its disparity and how sure the correlation is of it.
-
-    Attributes
-    ----------
-    d, e : float
-        Disparity ``x_nondom - x_dom`` and its vertical component (px).
-    peak : float
-        Level-0 normalised correlation at the accepted integer peak (eqs. 6-9), -1 to 1.
-    curvature : float
-        Curvature of the level-0 correlation surface along the epipolar line at the peak,
-        ``2 c(0) - c(-1) - c(+1)`` (per px^2; 0 where the peak lies at either horizontal end of
-        the search): the correlation surface's Hessian of section 4 along the direction the
-        disparity is read in. A flat peak (a texture with no contrast across the line, a
-        repetitive one) has a small curvature and a poorly determined disparity.
-    """
-
-    d: float
-    e: float
-    peak: float
-    curvature: float
-
-    @property
-    def disparity(self) -> tuple[float, float]:
-        """``(d, e)``."""
-        return (self.d, self.e)
 
 
 @dataclass(frozen=True)
@@ -694,9 +665,9 @@ def _census_matches(
     for x, y in points:
         xi, yi = int(math.floor(float(x) + 0.5)), int(math.floor(float(y) + 0.5))
         ca, cb = lazy_a.rows(yi - reach_a, yi + reach_a), lazy_b.rows(yi - reach_b, yi + reach_b)
-        inside = 0 <= xi < w and 0 <= yi < h
-        if not inside or _std(a[max(yi - 3, 0) : yi + 4, max(xi - 3, 0) : xi + 4]) < (
-            params.min_pattern_std
+        if (
+            not (0 <= xi < w and 0 <= yi < h)
+            or _std(_pattern0(dom.levels[0], xi, yi)) < params.min_pattern_std
         ):
             out.append(None)
             continue
@@ -714,17 +685,43 @@ def _census_matches(
             uniqueness=params.census_uniqueness,
             lr_tolerance=params.lr_tolerance,
         )
-        m = None if got is None else Match(*got)
-        out.append(None if m is None or m.curvature < params.min_disparity_curvature else m)
+        out.append(None if got is None or got.curvature < params.min_disparity_curvature else got)
     return out
+
+
+def _pattern0(level0: np.ndarray, xi: int, yi: int) -> np.ndarray:
+    """The 7 x 7 level-0 pattern about ``(xi, yi)`` of a padded level (reflected border), the
+    one whose contrast :func:`_register_nb` tests against ``min_pattern_std``."""
+    return level0[yi + _PAD - 3 : yi + _PAD + 4, xi + _PAD - 3 : xi + _PAD + 4]
 
 
 def disparity_range(
     x: int, e_x: float, relative: float, params: Params, width: int
 ) -> tuple[int, int]:
-    """The whole-pixel disparities a stereo search tries for a point at column ``x``, ``e_x``
-    px from the dominant image's centre column: those the head could fixate
-    (:func:`within_vergence_bounds`, from ``relative``, rad), on the non-dominant image."""
+    """The whole-pixel disparities a stereo search tries for a point at column ``x``: those
+    the head could fixate (:func:`within_vergence_bounds`) that land on the non-dominant image.
+
+    Parameters
+    ----------
+    x : int
+        Column of the point on the dominant image.
+    e_x : float
+        Its offset from the dominant image's centre column (px).
+    relative : float
+        The present relative vergence (rad, non-dominant less dominant).
+    params : Params
+        ``f_u`` and the vergence bounds (``vergence_bounds``, ``max_convergence``,
+        ``max_divergence``).
+    width : int
+        Image width (px).
+
+    Returns
+    -------
+    (int, int)
+        Least and greatest disparity ``x_nondom - x_dom``: the inverse of
+        :func:`tracker.geometry.fixation_vergence` at the bounds, clipped to ``-x .. width - 1
+        - x``; ``(0, -1)`` (empty) when nothing is left.
+    """
     lo, hi = vergence_bounds_of(params)
     toward = math.atan(e_x / params.f_u) - relative
     half = math.pi / 2 - 1e-9

@@ -13,6 +13,7 @@ from typing import Any, Literal
 import numpy as np
 
 __all__ = [
+    "Match",
     "HeadState",
     "HeadCommand",
     "Target",
@@ -352,3 +353,34 @@ class FrameResult:
 
 def _tuple(v: Any) -> tuple | None:
     return None if v is None else tuple(v)
+
+
+@dataclass(frozen=True, slots=True)
+class Match:
+    """A registered point: its disparity and how sure the matcher is of it
+    (:mod:`tracker.registration`, :mod:`tracker.census`).
+
+    Attributes
+    ----------
+    d, e : float
+        Disparity ``x_nondom - x_dom`` and its vertical component (px).
+    peak : float
+        Similarity at the accepted integer peak: the pyramid's level-0 normalised correlation
+        (eqs. 6-9), -1 to 1; the census matcher's ``1 - cost / 48``, 0 to 1.
+    curvature : float
+        Curvature of the similarity along the epipolar line at the peak, ``2 s(0) - s(-1) -
+        s(+1)`` (per px^2; 0 where the peak lies at either horizontal end of the search): for
+        the pyramid the correlation surface's Hessian of section 4 along the direction the
+        disparity is read in. A flat peak (a texture with no contrast across the line, a
+        repetitive one) has a small curvature and a poorly determined disparity.
+    """
+
+    d: float
+    e: float
+    peak: float
+    curvature: float
+
+    @property
+    def disparity(self) -> tuple[float, float]:
+        """``(d, e)``."""
+        return (self.d, self.e)

@@ -173,9 +173,15 @@ error's bound, past which one truth cannot stand for the point."""
 def _on_edge(case: StereoCase, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
     """Whether each point ``(xs, ys)`` lies on a depth edge (:data:`EDGE_SPAN`); none does
     when the case has no span."""
-    if case.span is None:
+    return _over_edge_span(case.span, xs, ys)
+
+
+def _over_edge_span(span: np.ndarray | None, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Whether ``span`` (:func:`truth_span`, :func:`pixel_span`) exceeds :data:`EDGE_SPAN` at
+    each point ``(xs, ys)``; nowhere when there is no span."""
+    if span is None:
         return np.zeros(len(xs), bool)
-    return case.span[ys, xs] > EDGE_SPAN
+    return span[ys, xs] > EDGE_SPAN
 
 
 def _resized(images: list[np.ndarray], width: int) -> tuple[list[np.ndarray], float]:
@@ -246,11 +252,7 @@ def evaluate(case: StereoCase, params: Params, points: np.ndarray) -> dict[str, 
     xs, ys = points[:, 0].astype(int), points[:, 1].astype(int)
     occ = occluded_in_right(case.truth)[ys, xs]
     edge = _on_edge(case, xs, ys)
-    mixed = (
-        case.pixel_span[ys, xs] > EDGE_SPAN
-        if case.pixel_span is not None
-        else np.zeros(len(xs), bool)
-    )
+    mixed = _over_edge_span(case.pixel_span, xs, ys)
     return {
         **_shares(err, void),
         "occluded": float(occ.mean()) if occ.size else None,

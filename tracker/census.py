@@ -168,6 +168,8 @@ def _cost(ca, cb, weight, wsum, limit, x, y, d, e, support):  # pragma: no cover
         and max(y, y + e) + support < h
         and max(x, x + d) + support < w
     )
+    # rows from the centre out: the centre's rows hold most of the weight, so a poor
+    # candidate passes the limit soonest
     if inside:  # the common case, without a test per pixel
         for k in range(side):
             i = support + (k + 1) // 2 if k % 2 else support - k // 2
@@ -180,11 +182,9 @@ def _cost(ca, cb, weight, wsum, limit, x, y, d, e, support):  # pragma: no cover
             if total > limit:
                 return np.inf
         return total / wsum
-    # a fixed trip count with tests inside compiles faster than clipped ranges
-    # (0.09 against 0.13 ms for 13 rows x 108 columns)
+    # near the border: a fixed trip count with tests inside compiles faster than clipped
+    # ranges (0.09 against 0.13 ms for 13 rows x 108 columns)
     for k in range(side):
-        # rows from the centre out: the centre's rows hold most of the weight, so a poor
-        # candidate passes the limit soonest
         i = support + (k + 1) // 2 if k % 2 else support - k // 2
         ya, yb = y + i - support, y + e + i - support
         if ya < 0 or ya >= h or yb < 0 or yb >= h:

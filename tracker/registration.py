@@ -609,29 +609,23 @@ def register_with(
     centre_x = image_centre(dom.shape[0][1], dom.shape[0][0])[0]
     if params.disparity_matcher == "census":
         found = _census_matches(params, dom, nondom, points, relative_vergence, centre_x)
-        return [
-            m
-            if m is None
-            or within_vergence_bounds(m.d, float(x) - centre_x, relative_vergence, params)
-            else None
-            for m, (x, _) in zip(found, points, strict=True)
+    else:
+        found = [
+            match_point(
+                dom,
+                nondom,
+                float(x),
+                float(y),
+                l_disp=params.l_disp,
+                min_pattern_std=params.min_pattern_std,
+                band_rows=params.band_rows,
+                max_candidates=params.max_candidates,
+                lr_tolerance=params.lr_tolerance,
+                uniqueness=params.uniqueness,
+                min_curvature=params.min_disparity_curvature,
+            )
+            for x, y in points
         ]
-    found = [
-        match_point(
-            dom,
-            nondom,
-            float(x),
-            float(y),
-            l_disp=params.l_disp,
-            min_pattern_std=params.min_pattern_std,
-            band_rows=params.band_rows,
-            max_candidates=params.max_candidates,
-            lr_tolerance=params.lr_tolerance,
-            uniqueness=params.uniqueness,
-            min_curvature=params.min_disparity_curvature,
-        )
-        for x, y in points
-    ]
     return [
         m
         if m is None or within_vergence_bounds(m.d, float(x) - centre_x, relative_vergence, params)
@@ -664,13 +658,13 @@ def _census_matches(
     out: list[Match | None] = []
     for x, y in points:
         xi, yi = int(math.floor(float(x) + 0.5)), int(math.floor(float(y) + 0.5))
-        ca, cb = lazy_a.rows(yi - reach_a, yi + reach_a), lazy_b.rows(yi - reach_b, yi + reach_b)
         if (
             not (0 <= xi < w and 0 <= yi < h)
             or _std(_pattern0(dom.levels[0], xi, yi)) < params.min_pattern_std
         ):
             out.append(None)
             continue
+        ca, cb = lazy_a.rows(yi - reach_a, yi + reach_a), lazy_b.rows(yi - reach_b, yi + reach_b)
         got = census_match(
             ca,
             cb,

@@ -15,20 +15,20 @@ masks, ``mask0nocc``; scikit-image's copy of the pair does not): a left pixel is
 a nearer one lands on the same right pixel, or when it lands off the right image. The shares
 are also given over the points that are not occluded (``nonocc``, as Middlebury's tables give
 them) and, for the occluded ones, the share declared void (``occluded_void``). On the
-motorcycle pair 20 of the 256 points at 160 px are occluded (7.8 %), 86 of 833 at 320 and 198
-of 2463 at 640; 4 of the 11, 22 of the 50 and 35 of the 131 registrations off by more than 2 px
-lie on them.
+motorcycle pair 25 of the 262 points at 160 px are occluded (9.5 %), 79 of 829 at 320 and 198
+of 2439 at 640; 4 of the 11, 17 of the 41 and 33 of the 120 registrations off by more than 2
+px (defaults) lie on them.
 
 **Depth edges** (:func:`truth_span`). The grid's points are textured, and texture often is an
 object's outline: a tested pixel there is an area mean of two surfaces, and its one truth
-(the nearest full-resolution sample) stands for either. A point lies on a depth edge when the
-full-resolution truth over its 3 x 3 footprint spans more than :data:`EDGE_SPAN` px at the
-tested scale; the shares are also given off and on the edges (``off_edges``, ``on_edges``;
-SGBM's ``off_edges`` beside them). On the motorcycle at 160 px 25.8 % of the points lie on an
-edge and hold 8 of the 10 gross errors (off the edges within 1 px 95.1 %, gross 0.6 %, void
-13.7 %; SGBM there 96.6, 0.6, 6.8 %); at 640 px (the pair is 741 px wide) 7.4 % do, and off
-them the registration gives 88.0 / 6.9 / 41.4 % (SGBM 91.1 / 6.0 / 9.0): there the matcher,
-not the edges, falls short.
+(the full-resolution sample nearest its centre, :func:`load_case`) stands for either. A point
+lies on a depth edge when the full-resolution truth over its 3 x 3 footprint spans more than
+:data:`EDGE_SPAN` px at the tested scale; the shares are also given off and on the edges
+(``off_edges``, ``on_edges``; SGBM's ``off_edges`` beside them). On the motorcycle at 160 px
+26.0 % of the points lie on an edge and hold 9 of the 11 gross errors (off the edges within 1
+px 94.5 %, gross 1.2 %, void 14.9 %; SGBM there 95.6, 1.1, 6.7 %); at 640 px (the pair is 741
+px wide) 7.7 % do, and off them the registration gives 88.7 / 6.6 / 41.7 % (SGBM 91.8 / 5.4 /
+9.5): there the matcher, not the edges, falls short.
 """
 
 from __future__ import annotations
@@ -101,7 +101,13 @@ def _read_pfm(path: Path) -> np.ndarray:
 
 
 def load_case(left: str | Path, right: str | Path, gt: str | Path, width: int) -> StereoCase:
-    """Read, convert to grey, resize to ``width`` (area), and scale the truth alike."""
+    """Read, convert to grey, resize to ``width`` (area), and scale the truth alike.
+
+    A resized pixel's truth is the full-resolution sample nearest its centre (OpenCV's
+    ``INTER_NEAREST_EXACT``): the pixel ``x`` averages full-resolution columns ``x / s`` to
+    ``(x + 1) / s``, whose centre is ``(x + 0.5) / s``. (``INTER_NEAREST`` takes column
+    ``floor(x / s)``, the footprint's first: half a tested pixel off, which at a depth edge
+    gives a point the truth of the surface beside it.)"""
     imgs = []
     for name, path in (("LEFT", left), ("RIGHT", right), ("GT", gt)):
         if not Path(path).is_file():
@@ -122,7 +128,7 @@ def load_case(left: str | Path, right: str | Path, gt: str | Path, width: int) -
         raise ValueError(f"width must be between 16 and {w0}; got {width}")
     small, s = _resized(imgs, width)
     size = (small[0].shape[1], small[0].shape[0])
-    gt_small = cv2.resize(truth, size, interpolation=cv2.INTER_NEAREST) * s
+    gt_small = cv2.resize(truth, size, interpolation=cv2.INTER_NEAREST_EXACT) * s
     span = truth_span(truth, size, s)
     own = pixel_span(truth, size, s)
     return StereoCase(small[0], small[1], -gt_small, span, own)  # tracker convention: x_R - x_L
@@ -143,7 +149,7 @@ def truth_span(truth: np.ndarray, size: tuple[int, int], scale: float) -> np.nda
     both = np.isfinite(hi) & np.isfinite(lo)
     rng = np.zeros(hi.shape, np.float32)
     rng[both] = hi[both] - lo[both]
-    return cv2.resize(rng, size, interpolation=cv2.INTER_NEAREST) * scale
+    return cv2.resize(rng, size, interpolation=cv2.INTER_NEAREST_EXACT) * scale
 
 
 def pixel_span(truth: np.ndarray, size: tuple[int, int], scale: float) -> np.ndarray:

@@ -178,9 +178,9 @@ def test_the_disparity_range_is_what_the_head_can_fixate_hand_computed() -> None
 
 @pytest.mark.parametrize("width", [160, 320, 640])
 def test_on_the_motorcycle_census_beats_the_pyramid_where_it_falls_short(width) -> None:
-    """Measured (within 1 px / gross / void, %): census 92.1 / 5.9 / 21.1 at 160 px, 92.1 /
-    6.0 / 22.4 at 320, 91.8 / 4.4 / 29.0 at 640; the pyramid 90.4 / 5.1 / 22.7, 87.5 / 8.5 /
-    32.5, 86.1 / 8.6 / 43.2. Neither meets issue 10's 92 / 3 / 15."""
+    """Measured (within 1 px / gross / void, %): census 93.7 / 3.9 / 21.4 at 160 px, 93.5 /
+    4.8 / 22.0 at 320, 92.3 / 4.4 / 29.1 at 640; the pyramid 90.0 / 5.5 / 23.3, 89.4 / 7.2 /
+    31.7, 86.6 / 8.7 / 43.3. Neither meets issue 10's 92 / 3 / 15."""
     from test_stereo_eval import _motorcycle
 
     case = _motorcycle(width)

@@ -50,8 +50,8 @@ def test_the_left_right_check_trades_wrong_disparities_for_void_ones() -> None:
     checked = evaluate(case, Params(), pts)
     sgbm = sgbm_scores(case, pts)
     assert paper["points"] == checked["points"] == sgbm["points"] == len(pts) >= 200
-    # measured: within 1 px 0.76 -> 0.90, gross 0.19 -> 0.06, void 0.02 -> 0.21 (SGBM 0.86,
-    # 0.10, 0.08)
+    # measured: within 1 px 0.76 -> 0.90, gross 0.19 -> 0.06, void 0.02 -> 0.23 (SGBM 0.87,
+    # 0.09, 0.08)
     assert paper["within_1px"] <= 0.80 and paper["gross"] >= 0.15
     assert checked["within_1px"] >= 0.88 and checked["gross"] <= 0.08
     assert checked["void"] <= 0.25
@@ -174,10 +174,10 @@ def test_the_chessboard_truth_pairs_each_left_corner_with_its_right_corner() -> 
 
 def test_the_truth_span_marks_the_points_about_a_depth_step_hand_computed() -> None:
     """A step from 10 to 20 px of disparity between full-resolution columns 29 and 30, the
-    image resized to a third: each tested pixel's 3 x 3 footprint is 9 x 9 full-resolution
-    pixels about its nearest sample (column 3 j), so columns j whose 3 j lies in 26..33 (j =
-    9, 10, 11) mix both surfaces: a span of 10 px at full resolution, 10/3 at the tested
-    scale; the others span 0."""
+    image resized to a third: each tested pixel's 3 x 3 footprint is the 9 x 9 full-resolution
+    pixels about its centre sample (column 3 j + 1), so columns j whose 3 j + 1 lies in 26..33
+    (j = 9, 10: full-resolution columns 24-32 and 27-35) mix both surfaces: a span of 10 px at
+    full resolution, 10/3 at the tested scale; the others span 0."""
     from app.stereo_eval import EDGE_SPAN, truth_span
 
     full = np.full((30, 60), 10.0, np.float32)
@@ -185,9 +185,29 @@ def test_the_truth_span_marks_the_points_about_a_depth_step_hand_computed() -> N
     full[0, 0] = np.nan  # unknown samples are left out of the range
     span = truth_span(full, (20, 10), 1.0 / 3.0)
     assert span.shape == (10, 20)
-    assert np.flatnonzero(span[5] > 0).tolist() == [9, 10, 11]
-    assert span[5, 9:12] == pytest.approx([10.0 / 3.0] * 3)
-    assert np.all(span[:, 9:12] > EDGE_SPAN) and np.all(span[:, :9] == 0.0)
+    assert np.flatnonzero(span[5] > 0).tolist() == [9, 10]
+    assert span[5, 9:11] == pytest.approx([10.0 / 3.0] * 2)
+    assert np.all(span[:, 9:11] > EDGE_SPAN) and np.all(span[:, :9] == 0.0)
+    assert np.all(span[:, 11:] == 0.0)
+
+
+def test_a_resized_pixels_truth_is_the_sample_at_its_centre(tmp_path) -> None:
+    """Full-resolution disparities 1..80 along an 80-column row (column c holds c + 1),
+    resized to 16 columns (scale 0.2): pixel x averages columns 5 x .. 5 x + 4, centre
+    5 x + 2, so its truth is (5 x + 3) * 0.2 = x + 0.6, negated (the tracker's convention);
+    the footprint's first column would give x + 0.2, the truth from half a pixel left."""
+    import cv2
+
+    disp = np.tile(np.arange(1, 81, dtype=np.float32), (40, 1))
+    grey = np.tile((np.arange(80) * 3).astype(np.uint8), (40, 1))
+    paths = []
+    for name in ("l.png", "r.png"):
+        cv2.imwrite(str(tmp_path / name), grey)
+        paths.append(tmp_path / name)
+    np.savez(tmp_path / "gt.npz", disp)
+    case = load_case(paths[0], paths[1], tmp_path / "gt.npz", 16)
+    assert case.truth.shape == (8, 16)
+    np.testing.assert_allclose(case.truth[3], -(np.arange(16) + 0.6), rtol=1e-6)
 
 
 def test_the_pixel_span_is_the_range_over_a_pixels_own_footprint_hand_computed() -> None:
@@ -206,7 +226,7 @@ def test_the_pixel_span_is_the_range_over_a_pixels_own_footprint_hand_computed()
     case = _motorcycle(160)
     pts = grid_points(case.left, case.truth)
     got = evaluate(case, Params(), pts)
-    # measured: 8.2 % mixed, 14.5 % occluded or mixed (7.8 % occluded), 25.8 % on an edge
+    # measured: 6.9 % mixed, 15.3 % occluded or mixed (9.5 % occluded), 26.0 % on an edge
     assert 0.05 < got["mixed"] < got["depth_edge"]
     assert max(got["mixed"], got["occluded"]) < got["no_answer"] <= got["mixed"] + got["occluded"]
 
@@ -218,8 +238,8 @@ def test_the_shares_off_and_on_depth_edges_split_the_points() -> None:
     off, on = got["off_edges"], got["on_edges"]
     assert off["points"] + on["points"] == got["points"]
     assert got["depth_edge"] == pytest.approx(on["points"] / got["points"])
-    # measured: 25.8 % of the points on an edge; off them within 1 px 95.1 %, gross 0.6 %,
-    # void 13.7 %; on them 67.6, 26.5, 48.5 %: the wrong disparities lie on the edges
+    # measured: 26.0 % of the points on an edge; off them within 1 px 94.5 %, gross 1.2 %,
+    # void 14.9 %; on them 69.4, 25.0, 47.1 %: the wrong disparities lie on the edges
     assert 0.15 <= got["depth_edge"] <= 0.35
     assert off["gross"] <= 0.02 < 0.15 <= on["gross"]
     assert off["within_1px"] >= 0.93 and off["void"] < on["void"]

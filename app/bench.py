@@ -130,6 +130,10 @@ def _time_steps(frames: list, width: int) -> dict[str, float]:
     }
 
 
+SEMIGLOBAL_FRAMES_LARGE = 20
+"""Frames the semi-global matcher is timed on at 640x480."""
+
+
 def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any]:
     """Benchmark at 160x120 and 640x480; returns ``{cases: [...]}`` (see README).
 
@@ -138,7 +142,10 @@ def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any
     beyond the paper, ``extra_ms`` (:func:`_time_steps`); and with the census matcher
     (``disparity_matcher = "census"``, :mod:`tracker.census`), ``census_pairs_per_s`` and its
     registration stage's mean ms, ``census_registration_ms`` (``stage_ms["registration"]`` is
-    the pyramid's).
+    the pyramid's); the same for the semi-global matcher (:mod:`tracker.semiglobal`),
+    ``semiglobal_pairs_per_s`` and ``semiglobal_registration_ms``, over the first
+    :data:`SEMIGLOBAL_FRAMES_LARGE` frames only at 640x480 (it registers the whole pair, about
+    a second a pair there).
     """
     cv2.setNumThreads(1)
     cases = []
@@ -149,9 +156,12 @@ def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any
         frames = render_frames(w, h, n)
         _time_tracker(frames[: min(50, n)], w)  # warm-up: compiled code, caches
         _time_tracker(frames[: min(50, n)], w, Params(disparity_matcher="census"))
+        _time_tracker(frames[: min(5, n)], w, Params(disparity_matcher="semiglobal"))
         per, stages = _time_tracker(frames, w)
         paper_per, _ = _time_tracker(frames, w, Params(**PAPER))
         census_per, census_stages = _time_tracker(frames, w, Params(disparity_matcher="census"))
+        sgm_frames = frames if w <= 160 else frames[:SEMIGLOBAL_FRAMES_LARGE]
+        sgm_per, sgm_stages = _time_tracker(sgm_frames, w, Params(disparity_matcher="semiglobal"))
         bare = _time_bare(frames)
         total = sum(per)
         cases.append(
@@ -167,6 +177,8 @@ def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any
                 "paper_pairs_per_s": n / sum(paper_per),
                 "census_pairs_per_s": n / sum(census_per),
                 "census_registration_ms": census_stages["registration"],
+                "semiglobal_pairs_per_s": len(sgm_frames) / sum(sgm_per),
+                "semiglobal_registration_ms": sgm_stages["registration"],
                 "extra_ms": _time_steps(frames, w),
             }
         )

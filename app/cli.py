@@ -321,6 +321,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             f"  census matcher: {c['census_pairs_per_s']:.0f} pairs/s, registration "
             f"{c['census_registration_ms']:.3f} ms (pyramid {c['stage_ms']['registration']:.3f})"
         )
+        print(
+            f"  semi-global matcher: {c['semiglobal_pairs_per_s']:.0f} pairs/s, registration "
+            f"{c['semiglobal_registration_ms']:.3f} ms"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))
         print(f"written to {args.json}")

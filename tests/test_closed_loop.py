@@ -194,7 +194,8 @@ def test_a_textureless_target_is_void_or_right_and_does_not_turn_the_vergence() 
     right (at its border), none wrong, and the relative vergence stays above -5.6 degrees.
     Without the disparity gate (:func:`tracker.identity.depth_jumped`) two wrong matches
     (-52.6 px against 0, -47.8 against 1.8) turn the non-dominant camera to -16.2 degrees.
-    The census matcher voids 73 of its 88 frames, none wrong (above -5.7 degrees). Until the
+    The census matcher voids 73 of its 88 frames, none wrong (above -5.7 degrees); the
+    semi-global one registers 87 of them right. Until the
     square was made opaque (its alpha had been set to the grey, 150 of 255) the test looked at
     a translucent sheet over the textured background."""
     counts, lowest = _flat_target_run(Params.preset("25fps"))
@@ -213,3 +214,10 @@ def test_a_textureless_target_is_void_or_right_and_does_not_turn_the_vergence() 
     assert sum(census.values()) >= 60, census
     assert census["void"] >= 0.6 * sum(census.values()) and census["wrong"] <= 1, census
     assert census_lowest >= -6.0
+    # the semi-global matcher carries the square's textured border into its flat inside:
+    # measured 87 of 88 right, 1 void, none wrong (without the gate 86 right, 1 wrong)
+    sgm, sgm_lowest = _flat_target_run(
+        Params.preset("25fps").replace(disparity_matcher="semiglobal")
+    )
+    assert sgm["right"] >= 0.9 * sum(sgm.values()) and sgm["wrong"] <= 1, sgm
+    assert sgm_lowest >= -6.0

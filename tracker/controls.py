@@ -132,6 +132,15 @@ CONTROLS: dict[str, Control] = {
     "census_uniqueness": Control(
         "census matcher: best cost at most this times a rival's (1: ties only)", 0.5, 1.0, 0.01
     ),
+    "sgm_p1": Control("semi-global: one-pixel change penalty [bits]", 0.0, 24.0, 0.5),
+    "sgm_p2": Control("semi-global: larger change penalty [bits]", 0.0, 200.0, 1.0),
+    "sgm_uniqueness": Control(
+        "semi-global: least cost at most this times a rival's (1: ties only)", 0.5, 1.0, 0.01
+    ),
+    "sgm_agreement": Control("semi-global: neighbours' agreement share", 0.0, 1.0, 0.05),
+    "sgm_reach": Control(
+        "semi-global: disparities searched either side of 0 [px]", 4.0, 160.0, 1.0
+    ),
     # 7. attention (eq. 11)
     "a1": Control("a1 #pix weight [x #pix/(W·H)]", 0.0, 32.0, 0.1),
     "a2": Control("a2 velocity weight [x |v|/max|v|]", 0.0, 2.0, 0.01),

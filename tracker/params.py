@@ -29,7 +29,9 @@ Decisions not fixed by the paper (documented here, once):
   bounds ``vergence_bounds`` (``max_convergence``, ``max_divergence``; :mod:`tracker.fixation`),
   the disparity gate ``disparity_gate`` (:func:`tracker.identity.depth_jumped`).
 - Beyond the paper and off by default: ``disparity_matcher = "census"`` registers by census
-  cost over the whole band (:mod:`tracker.census`) instead of the paper's pyramid.
+  cost over the whole band (:mod:`tracker.census`) instead of the paper's pyramid;
+  ``"semiglobal"`` by semi-global matching of the whole pair and a vote of each point's
+  neighbours (:mod:`tracker.semiglobal`).
 """
 
 from __future__ import annotations
@@ -608,9 +610,9 @@ class Params:
         "",
         None,
         None,
-        "Register by the paper's coarse-to-fine correlation or by census cost over the whole "
-        "band (tracker.census)",
-        choices=("pyramid", "census"),
+        "Register by the paper's coarse-to-fine correlation, by census cost over the whole "
+        "band (tracker.census) or by semi-global matching of the pair (tracker.semiglobal)",
+        choices=("pyramid", "census", "semiglobal"),
     )
     census_support: int = param(
         3, "registration", "px", 1, 15, "Census matcher: half-side of the aggregation window"
@@ -631,6 +633,48 @@ class Params:
         1.0,
         "Census matcher: void unless the best cost is at most this times a rival's over 1 px "
         "away (1: ties only)",
+    )
+    sgm_p1: float = param(
+        4.0,
+        "registration",
+        "bits",
+        0.0,
+        48.0,
+        "Semi-global matcher: penalty of a one-pixel disparity change along a path",
+    )
+    sgm_p2: float = param(
+        32.0,
+        "registration",
+        "bits",
+        0.0,
+        1000.0,
+        "Semi-global matcher: penalty of a larger change (lowered at a grey-level step)",
+    )
+    sgm_uniqueness: float = param(
+        0.95,
+        "registration",
+        "",
+        0.05,
+        1.0,
+        "Semi-global matcher: void unless a pixel's least aggregated cost is at most this "
+        "times the least over 1 px away",
+    )
+    sgm_agreement: float = param(
+        0.5,
+        "registration",
+        "",
+        0.0,
+        1.0,
+        "Semi-global matcher: void unless neighbours holding this share of the vote's weight "
+        "lie within 1 px of its median",
+    )
+    sgm_reach: float = param(
+        24.0,
+        "registration",
+        "px",
+        1.0,
+        10000.0,
+        "Semi-global matcher: the disparities searched lie within this of zero",
     )
     # 7. attention
     a1: float = param(
@@ -916,7 +960,8 @@ class Params:
         """Paper's geometry rescaled to images ``width`` pixels wide (160 is the paper's).
 
         Scales the focal length, L_d, the object and fragment gaps, the speed gate, the
-        re-identification distances, the position and still gates, the disparity gate, the
+        re-identification distances, the position and still gates, the disparity gate and
+        the semi-global matcher's reach, the
         largest registration shift and its exclusion, the region of fixation, the test
         window, the search area and the registration band; pattern sizes (and the census
         matcher's support) stay as the paper gives them.
@@ -940,6 +985,7 @@ class Params:
             reid_speed=self.reid_speed * s,
             reid_disparity=self.reid_disparity * s,
             disparity_gate=self.disparity_gate * s,
+            sgm_reach=self.sgm_reach * s,
             reid_depth=self.reid_depth * s,
             max_registration_shift=self.max_registration_shift * s,
             registration_exclusion=self.registration_exclusion * s,

@@ -1,7 +1,9 @@
 """Binocular registration by coarse-to-fine normalised correlation (section 2.4, eqs. 6-10).
 
 ``disparity_matcher = "census"`` (beyond the paper, off by default) registers each point by
-census cost over the whole band instead (:mod:`tracker.census`, :func:`register_with`).
+census cost over the whole band instead (:mod:`tracker.census`, :func:`register_with`);
+``"semiglobal"`` registers the whole pair by semi-global matching and lets each point's
+neighbours vote (:mod:`tracker.semiglobal`).
 
 Decisions not fixed by the paper (SPEC.md section 6 settles the rest):
 
@@ -54,6 +56,7 @@ from numba import njit
 from .census import LazyCensus, census_match
 from .geometry import fixation_vergence, image_centre, stabilising_homography, vergence_bounds_of
 from .params import Params
+from .semiglobal import disparity_map, similarity, vote
 from .types import HeadState, Match
 
 __all__ = [
@@ -609,6 +612,8 @@ def register_with(
     centre_x = image_centre(dom.shape[0][1], dom.shape[0][0])[0]
     if params.disparity_matcher == "census":
         found = _census_matches(params, dom, nondom, points, relative_vergence, centre_x)
+    elif params.disparity_matcher == "semiglobal":
+        found = _semiglobal_matches(params, dom, nondom, points, relative_vergence, centre_x)
     else:
         found = [
             match_point(
@@ -681,6 +686,70 @@ def _census_matches(
         )
         out.append(None if got is None or got.curvature < params.min_disparity_curvature else got)
     return out
+
+
+def _semiglobal_matches(
+    params: Params,
+    dom: Pyramid,
+    nondom: Pyramid,
+    points: list[tuple[float, float]] | np.ndarray,
+    relative: float,
+    centre_x: float,
+) -> list[Match | None]:
+    """:mod:`tracker.semiglobal` at each point (``disparity_matcher = "semiglobal"``): one map
+    of the pair over the disparities the head can fixate within ``sgm_reach`` of zero
+    (:func:`image_range`), then each point's vote, the pattern floor and the peak's curvature
+    floor as for the other matchers. No point, no map."""
+    pad = dom.pad
+    h, w = dom.shape[0]
+    cells = [(int(math.floor(float(x) + 0.5)), int(math.floor(float(y) + 0.5))) for x, y in points]
+    wanted = [
+        0 <= xi < w
+        and 0 <= yi < h
+        and _std(_pattern0(dom.levels[0], xi, yi)) >= params.min_pattern_std
+        for xi, yi in cells
+    ]
+    d_range = image_range(relative, params, w, centre_x)
+    if not any(wanted) or d_range[1] < d_range[0]:
+        return [None] * len(cells)
+    a = dom.levels[0][pad : pad + h, pad : pad + w]
+    b = nondom.levels[0][pad : pad + h, pad : pad + w]
+    disp, cost = disparity_map(
+        a,
+        b,
+        d_range,
+        p1=params.sgm_p1,
+        p2=params.sgm_p2,
+        uniqueness=params.sgm_uniqueness,
+        lr_tolerance=params.lr_tolerance,
+    )
+    out: list[Match | None] = []
+    for (xi, yi), ok in zip(cells, wanted, strict=True):
+        d = vote(disp, a, xi, yi, gamma=params.census_gamma, agreement=params.sgm_agreement)
+        if not ok or d is None:
+            out.append(None)
+            continue
+        k = min(max(int(round(d)) - d_range[0], 0), cost.shape[2] - 1)
+        peak, curvature = similarity(cost, xi, yi, k)
+        # the voted disparity need not be the point's own least cost: its curvature there may
+        # be negative, and a floor of 0 is off
+        flat = params.min_disparity_curvature > 0.0 and curvature < params.min_disparity_curvature
+        out.append(None if flat else Match(d, 0.0, peak, curvature))
+    return out
+
+
+def image_range(relative: float, params: Params, width: int, centre_x: float) -> tuple[int, int]:
+    """The whole-pixel disparities a search of the whole image tries: those the head can
+    fixate at some column (:func:`disparity_range`), within ``sgm_reach`` px of zero;
+    ``(0, -1)`` (empty) when nothing is left."""
+    ranges = [disparity_range(x, x - centre_x, relative, params, width) for x in range(width)]
+    found = [r for r in ranges if r[0] <= r[1]]
+    if not found:
+        return (0, -1)
+    reach = int(math.floor(params.sgm_reach))
+    first = max(min(r[0] for r in found), -reach)
+    last = min(max(r[1] for r in found), reach)
+    return (first, last) if first <= last else (0, -1)
 
 
 def _pattern0(level0: np.ndarray, xi: int, yi: int) -> np.ndarray:

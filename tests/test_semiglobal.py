@@ -1,0 +1,177 @@
+"""The semi-global matcher (``disparity_matcher = "semiglobal"``, :mod:`tracker.semiglobal`):
+the cost volume and the path recursion hand-computed, the map and its checks on synthetic
+pairs, the vote, and its figures on the Middlebury motorcycle pair and the simulator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_census import _shifted, _texture
+
+from app.stereo_eval import evaluate, grid_points
+from tracker import Params
+from tracker.census import CENSUS_BITS
+from tracker.geometry import image_centre
+from tracker.params import PAPER
+from tracker.registration import image_range, pyramid, register_with
+from tracker.semiglobal import aggregate, cost_volume, disparity_map, vote
+
+SETTINGS = {"p1": Params().sgm_p1, "p2": Params().sgm_p2, "uniqueness": 0.95, "lr_tolerance": 1.0}
+
+
+def test_the_cost_volume_is_the_hamming_distance_hand_computed() -> None:
+    a = np.array([[0b1011, 0b0001, 0b1111]], np.uint64)
+    b = np.array([[0b0011, 0b1110, 0b0000]], np.uint64)
+    got = cost_volume(a, b, -1, 1)  # disparities -1, 0, +1: column x + d of b
+    assert got.shape == (1, 3, 3)
+    # x = 0: d = -1 lands off the image (the most a cost can be), d = 0: 1011 ^ 0011, one
+    # bit; d = +1: 1011 ^ 1110 = 0101, two
+    np.testing.assert_array_equal(got[0, 0], [CENSUS_BITS, 1, 2])
+    # x = 1 (0001): against 0011 one bit, 1110 four, 0000 one
+    np.testing.assert_array_equal(got[0, 1], [1, 4, 1])
+    # x = 2 (1111): against 1110 one bit, 0000 four, off the image
+    np.testing.assert_array_equal(got[0, 2], [1, 4, CENSUS_BITS])
+
+
+def test_the_paths_add_up_hand_computed() -> None:
+    """One row of two pixels, three disparities, P1 = 1, P2 = 3, no grey step. From the left
+    (direction (0, 1)): L(0) = C(0) = [0, 5, 5]; L(1) = C(1) + min(L(0)[k], L(0)[k +/- 1] + 1,
+    min L(0) + 3) - min L(0) = [5 + 0, 0 + 1, 5 + 3] = [5, 1, 8]. From the right: L(1) = C(1)
+    = [5, 0, 5]; L(0) = [0 + 1, 5 + 0, 5 + 1] = [1, 5, 6]. The other six directions have no
+    pixel before on a single row: each adds C. Sums: [0 + 1 + 0, 5 + 5 + 30, 5 + 6 + 30] =
+    [1, 40, 41] and [5 + 5 + 30, 1 + 0 + 0, 8 + 5 + 30] = [40, 1, 43]."""
+    cost = np.array([[[0, 5, 5], [5, 0, 5]]], np.float32)
+    image = np.zeros((1, 2), np.float32)
+    got = aggregate(cost, image, 1.0, 3.0)
+    np.testing.assert_allclose(got[0], [[1, 40, 41], [40, 1, 43]])
+    # a grey step of P2_GREY_SCALE (8) halves P2 along the row (not below P1): from the left
+    # L(1)[2] = 5 + min(5, 5 + 1, 0 + 1.5) = 6.5, and from the right L(0)[2] = 5 + 1 = 6
+    stepped = aggregate(cost, np.array([[0.0, 8.0]], np.float32), 1.0, 3.0)
+    assert stepped[0, 1, 2] == pytest.approx(6.5 + 5 + 30)
+    assert stepped[0, 0, 2] == pytest.approx(6.0 + 5 + 30)
+
+
+@pytest.mark.parametrize("dx", [-7.0, -12.5, 3.0])
+def test_the_map_of_a_shifted_texture_is_its_shift(dx) -> None:
+    dom = _texture(seed=4)
+    nondom = _shifted(dom, dx, 0.0)
+    disp, cost = disparity_map(dom, nondom, (-24, 8), **SETTINGS)
+    assert cost.shape == (120, 160, 33)
+    inner = disp[10:-10, 20:-20]
+    # measured: all within 1 px, the median error 0.02-0.1 px (a half-pixel shift's parabola
+    # leans toward the whole pixel, up to 0.75 px)
+    assert np.mean(np.abs(inner - dx) <= 1.0) >= 0.99
+    assert np.nanmedian(np.abs(inner - dx)) <= 0.25
+    # columns whose match falls off the non-dominant image: the least cost there lies off it
+    # or registers back elsewhere, void (measured 94-98 %; the reflected border of the moved
+    # image matches a few)
+    off = slice(0, int(-dx) - 1) if dx < 0 else slice(160 - int(dx) + 1, 160)
+    assert np.isnan(disp[:, off]).mean() >= 0.9
+
+
+def test_a_repetitive_texture_is_resolved_from_the_border_right_or_wrong() -> None:
+    """Stripes of an 8 px period: along a row every 8th disparity costs alike, and the
+    uniqueness test alone would void them all. The paths bring in the image border, where
+    the range is cut short: moved by -5 px the border columns hold one candidate (-5; -13
+    and -21 fall off the image), and the registered points are all right (measured: 50 %
+    void); moved by -10 they hold two (-10 and -18), and a fifth of the registered points
+    take -18 (measured: 38 % void, 20 % of the rest wrong). A limit of this matcher: the
+    census matcher, which registers each point alone, voids 90 % of them and is never wrong."""
+    xs = np.arange(160, dtype=np.float32)
+    stripes = np.tile(128 + 80 * np.sin(2 * np.pi * xs / 8.0), (120, 1)).astype(np.float32)
+    pts = [(x, y) for x in range(30, 131, 5) for y in range(20, 101, 10)]
+
+    def shares(matcher: str, shift: float) -> tuple[float, float]:
+        moved = _shifted(stripes, shift, 0.0)
+        got = register_with(
+            Params(disparity_matcher=matcher), pyramid(stripes), pyramid(moved), pts
+        )
+        ds = np.array([g.d for g in got if g is not None])
+        return 1.0 - ds.size / len(pts), float(np.mean(np.abs(ds - shift) > 1.0))
+
+    void, wrong = shares("semiglobal", -5.0)
+    assert 0.3 <= void <= 0.7 and wrong == 0.0
+    void, wrong = shares("semiglobal", -10.0)
+    assert 0.25 <= void <= 0.6 and 0.05 <= wrong <= 0.3
+    void, wrong = shares("census", -10.0)
+    assert void >= 0.85 and wrong == 0.0
+    dom = _texture(seed=5)
+    disp, _ = disparity_map(dom, _shifted(dom, -5.0, 0.0), (-24, 8), **SETTINGS)
+    assert np.isnan(disp[:, 30:-30]).mean() <= 0.02
+
+
+def test_the_vote_follows_the_neighbours_like_the_point() -> None:
+    """Map: -3 px on the left half of an 11 x 11 neighbourhood, -10 on the right half. On a
+    flat image every neighbour is alike and the halves weigh the same, so neither holds the
+    agreement of 0.6: void. Where the right half is 100 grey levels brighter its weights are
+    e^-10 of the left's: the point on the left takes -3, agreed by nearly the whole weight."""
+    disp = np.full((11, 11), -3.0)
+    disp[:, 6:] = -10.0
+    flat = np.full((11, 11), 100.0, np.float32)
+    assert vote(disp, flat, 5, 5, gamma=10.0, agreement=0.6) is None
+    sided = flat.copy()
+    sided[:, 6:] = 200.0
+    assert vote(disp, sided, 5, 5, gamma=10.0, agreement=0.6) == -3.0
+    assert vote(disp, sided, 5, 5, gamma=10.0, agreement=0.99) == -3.0
+    # void pixels count against the agreement: half the point's side void, and its share of
+    # the whole neighbourhood's weight falls below 0.6
+    holed = disp.copy()
+    holed[:6, :6] = np.nan
+    assert vote(holed, sided, 5, 5, gamma=10.0, agreement=0.6) is None
+    assert vote(holed, sided, 5, 5, gamma=10.0, agreement=0.3) == -3.0
+
+
+def test_the_image_range_is_the_fixable_one_within_the_reach() -> None:
+    """At 160 px the head fixates, at some column, disparities from about -159 (the nearest
+    fixation at the right border) to +8 (2 degrees of divergence); the reach cuts the near
+    side at -24. Scaled to 640 px both grow fourfold: (-96, 34)."""
+    p = Params()
+    assert image_range(0.0, p, 160, image_centre(160, 120)[0]) == (-24, 8)
+    q = p.scaled_to(640)
+    assert image_range(0.0, q, 640, image_centre(640, 480)[0]) == (-96, 34)
+    assert image_range(0.0, p.replace(sgm_reach=100.0), 160, 79.5)[0] < -24
+
+
+def test_the_paper_preset_keeps_the_pyramid_and_no_point_makes_no_map() -> None:
+    assert Params().replace(**PAPER).disparity_matcher == "pyramid"
+    p = Params(disparity_matcher="semiglobal")
+    dom = _texture(seed=6)
+    assert register_with(p, pyramid(dom), pyramid(dom), []) == []
+    got = register_with(p, pyramid(dom), pyramid(_shifted(dom, -6.0, 0.0)), [(80.0, 60.0)])
+    assert got[0] is not None and got[0].d == pytest.approx(-6.0, abs=0.2) and got[0].e == 0.0
+    assert got[0].peak > 0.9 and got[0].curvature > 0.0
+
+
+@pytest.mark.parametrize("width", [160, 320, 640])
+def test_on_the_motorcycle_semiglobal_is_right_or_void_more_often(width) -> None:
+    """Measured (within 1 px / gross / void, %): 92.9 / 4.4 / 13.7 at 160 px, 94.6 / 3.9 /
+    14.4 at 320, 94.7 / 3.6 / 14.7 at 640; census 93.7 / 3.9 / 21.4, 93.5 / 4.8 / 22.0, 92.3 /
+    4.4 / 29.1. Issue 10's within 1 px and void goals hold at each width; its gross one (3 %)
+    does not."""
+    from test_stereo_eval import _motorcycle
+
+    case = _motorcycle(width)
+    pts = grid_points(case.left, case.truth)
+    sgm = evaluate(case, Params(disparity_matcher="semiglobal"), pts)
+    census = evaluate(case, Params(disparity_matcher="census"), pts)
+    assert sgm["within_1px"] >= 0.92 and sgm["void"] <= 0.15
+    assert sgm["gross"] <= 0.046
+    assert sgm["void"] < census["void"] - 0.06
+    if width > 160:
+        assert sgm["within_1px"] > census["within_1px"] and sgm["gross"] < census["gross"]
+
+
+def test_semiglobal_registrations_of_the_simulated_pairs_are_right_or_void() -> None:
+    """Visible part centres of scenarios A-D, one frame a second for 30 s: measured 114 of
+    the 115 non-void within 1 px, 21 of 136 void."""
+    from test_closed_loop import _registration_counts
+
+    p = Params(disparity_matcher="semiglobal")
+
+    def reg(dom, nondom, pts):
+        got = register_with(p, pyramid(dom), pyramid(nondom), pts)
+        return [None if g is None else g.disparity for g in got]
+
+    c = _registration_counts(reg)
+    assert c["total"] >= 130
+    assert c["right"] >= 0.95 * (c["total"] - c["void"]) and c["void"] <= 0.2 * c["total"]

@@ -13,7 +13,7 @@ import pytest
 from app.stereo_eval import evaluate, grid_points
 from tracker import Params
 from tracker.census import CENSUS_BITS, LazyCensus, census_match, census_transform
-from tracker.registration import disparity_range, pyramid, register_with
+from tracker.registration import disparity_range
 
 _P = Params()
 SETTINGS = {
@@ -197,14 +197,8 @@ def test_on_the_motorcycle_census_beats_the_pyramid_where_it_falls_short(width) 
 def test_census_registrations_of_the_simulated_pairs_are_right() -> None:
     """Visible part centres of scenarios A-D, one frame a second for 30 s: measured 136 of
     136 within 1 px, none void (the pyramid with its checks: all right, 11 % void)."""
-    from test_closed_loop import _registration_counts
+    from test_closed_loop import _matcher_counts
 
-    p = Params(disparity_matcher="census")
-
-    def reg(dom, nondom, pts):
-        got = register_with(p, pyramid(dom), pyramid(nondom), pts)
-        return [None if g is None else g.disparity for g in got]
-
-    c = _registration_counts(reg)
+    c = _matcher_counts(Params(disparity_matcher="census"))
     assert c["total"] >= 130
     assert c["void"] <= 1 and c["right"] >= c["total"] - c["void"] - 1

@@ -103,6 +103,18 @@ def _registration_counts(reg) -> dict[str, int]:  # noqa: ANN001
     return counts
 
 
+def _matcher_counts(params: Params) -> dict[str, int]:
+    """:func:`_registration_counts` of :func:`tracker.registration.register_with` with
+    ``params`` (its matcher and checks)."""
+    from tracker.registration import pyramid, register_with
+
+    def reg(dom, nondom, pts):  # noqa: ANN001, ANN202
+        got = register_with(params, pyramid(dom), pyramid(nondom), pts)
+        return [None if g is None else g.disparity for g in got]
+
+    return _registration_counts(reg)
+
+
 def test_registration_on_simulated_pairs_is_within_one_pixel() -> None:
     c = _registration_counts(register)
     assert c["total"] >= 100

@@ -669,7 +669,7 @@ class Params:
         "lie within 1 px of its median",
     )
     sgm_reach: float = param(
-        24.0,
+        36.0,
         "registration",
         "px",
         1.0,

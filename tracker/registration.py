@@ -606,7 +606,8 @@ def register_with(
     relative_vergence: float = 0.0,
 ) -> list[Match | None]:
     """:func:`match_point` at each point with ``params``' registration settings (eq. 10's
-    L_disp, the pattern floor, the band, the candidates and the checks beyond the paper),
+    L_disp, the pattern floor, the band, the candidates and the checks beyond the paper), or
+    the matcher ``disparity_matcher`` names (:mod:`tracker.census`, :mod:`tracker.semiglobal`),
     void where fixating the match would take the head's relative vergence (``relative_vergence``
     now, rad; 0: parallel cameras) out of its bounds (:func:`within_vergence_bounds`)."""
     centre_x = image_centre(dom.shape[0][1], dom.shape[0][0])[0]
@@ -651,10 +652,8 @@ def _census_matches(
     the disparity range the head can fixate, the pattern floor, the band, the support, the
     uniqueness and left-right checks of ``params``; the peak's curvature floor as for the
     pyramid."""
-    pad = dom.pad
-    h, w = dom.shape[0]
-    a = dom.levels[0][pad : pad + h, pad : pad + w]
-    b = nondom.levels[0][pad : pad + h, pad : pad + w]
+    w = dom.shape[0][1]
+    a, b = _level0(dom), _level0(nondom)
     lazy_a, lazy_b = LazyCensus(a), LazyCensus(b)
     # rows the searches read: the other image's about the band, the dominant's also about the
     # band of the match's row, which the left-right check searches back from
@@ -662,11 +661,8 @@ def _census_matches(
     reach_a, reach_b = 2 * half + params.census_support, half + params.census_support
     out: list[Match | None] = []
     for x, y in points:
-        xi, yi = int(math.floor(float(x) + 0.5)), int(math.floor(float(y) + 0.5))
-        if (
-            not (0 <= xi < w and 0 <= yi < h)
-            or _std(_pattern0(dom.levels[0], xi, yi)) < params.min_pattern_std
-        ):
+        xi, yi = _pixel(x, y)
+        if not _registrable(dom, xi, yi, params.min_pattern_std):
             out.append(None)
             continue
         ca, cb = lazy_a.rows(yi - reach_a, yi + reach_a), lazy_b.rows(yi - reach_b, yi + reach_b)
@@ -700,20 +696,13 @@ def _semiglobal_matches(
     of the pair over the disparities the head can fixate within ``sgm_reach`` of zero
     (:func:`image_range`), then each point's vote, the pattern floor and the peak's curvature
     floor as for the other matchers. No point, no map."""
-    pad = dom.pad
-    h, w = dom.shape[0]
-    cells = [(int(math.floor(float(x) + 0.5)), int(math.floor(float(y) + 0.5))) for x, y in points]
-    wanted = [
-        0 <= xi < w
-        and 0 <= yi < h
-        and _std(_pattern0(dom.levels[0], xi, yi)) >= params.min_pattern_std
-        for xi, yi in cells
-    ]
+    w = dom.shape[0][1]
+    cells = [_pixel(x, y) for x, y in points]
+    wanted = [_registrable(dom, xi, yi, params.min_pattern_std) for xi, yi in cells]
     d_range = image_range(relative, params, w, centre_x)
     if not any(wanted) or d_range[1] < d_range[0]:
         return [None] * len(cells)
-    a = dom.levels[0][pad : pad + h, pad : pad + w]
-    b = nondom.levels[0][pad : pad + h, pad : pad + w]
+    a, b = _level0(dom), _level0(nondom)
     disp, cost = disparity_map(
         a,
         b,
@@ -750,6 +739,25 @@ def image_range(relative: float, params: Params, width: int, centre_x: float) ->
     first = max(min(r[0] for r in found), -reach)
     last = min(max(r[1] for r in found), reach)
     return (first, last) if first <= last else (0, -1)
+
+
+def _level0(pyr: Pyramid) -> np.ndarray:
+    """The full-resolution image of a pyramid, without its padding."""
+    h, w = pyr.shape[0]
+    return pyr.levels[0][pyr.pad : pyr.pad + h, pyr.pad : pyr.pad + w]
+
+
+def _pixel(x: float, y: float) -> tuple[int, int]:
+    """The pixel a point lies on (rounded half up)."""
+    return int(math.floor(float(x) + 0.5)), int(math.floor(float(y) + 0.5))
+
+
+def _registrable(dom: Pyramid, xi: int, yi: int, min_pattern_std: float) -> bool:
+    """Whether pixel ``(xi, yi)`` lies on the dominant image and its 7 x 7 pattern has the
+    contrast the pattern floor asks (:func:`_pattern0`)."""
+    h, w = dom.shape[0]
+    inside = 0 <= xi < w and 0 <= yi < h
+    return inside and _std(_pattern0(dom.levels[0], xi, yi)) >= min_pattern_std
 
 
 def _pattern0(level0: np.ndarray, xi: int, yi: int) -> np.ndarray:

@@ -62,6 +62,7 @@ __all__ = [
     "aggregate",
     "disparity_map",
     "vote",
+    "similarity",
 ]
 
 P2_GREY_SCALE = 8.0
@@ -99,51 +100,64 @@ def cost_volume(codes_a, codes_b, d_lo, d_hi):  # pragma: no cover - compiled
     return out
 
 
-@njit(cache=True, nogil=True)
-def _path_step(cost, prev, grey_step, p1, p2, out):  # pragma: no cover - compiled
-    """One step of a path's recursion (module docstring, item 2) from ``prev`` into ``out``."""
-    n = cost.shape[0]
-    least = prev[0]
+@njit(cache=True, nogil=True, fastmath=True)
+def _path_step(cost, y, x, prev, pi, grey_step, p1, p2, out, oi, total):  # pragma: no cover
+    """One step of a path's recursion (module docstring, item 2): from ``prev[pi]`` into
+    ``out[oi]``, added to ``total[y, x]``. Float32 throughout, the ends of the range apart so
+    that the loop has no test, and ``fastmath`` (the costs are finite): the aggregation of a
+    160 x 120 pair over 45 disparities 20 -> 16 ms."""
+    n = cost.shape[2]
+    least = prev[pi, 0]
     for k in range(1, n):
-        if prev[k] < least:
-            least = prev[k]
-    jump = max(p1, p2 / (1.0 + grey_step / P2_GREY_SCALE))
-    for k in range(n):
-        v = prev[k]
-        if k > 0 and prev[k - 1] + p1 < v:
-            v = prev[k - 1] + p1
-        if k < n - 1 and prev[k + 1] + p1 < v:
-            v = prev[k + 1] + p1
-        if least + jump < v:
-            v = least + jump
-        out[k] = cost[k] + v - least
+        least = min(least, prev[pi, k])
+    jump = max(p1, p2 / (np.float32(1.0) + grey_step / np.float32(P2_GREY_SCALE)))
+    far = least + jump
+    if n == 1:
+        r = cost[y, x, 0] + min(prev[pi, 0], far) - least
+        out[oi, 0] = r
+        total[y, x, 0] += r
+        return
+    r = cost[y, x, 0] + min(min(prev[pi, 0], prev[pi, 1] + p1), far) - least
+    out[oi, 0] = r
+    total[y, x, 0] += r
+    for k in range(1, n - 1):
+        near = min(prev[pi, k - 1], prev[pi, k + 1]) + p1
+        r = cost[y, x, k] + min(min(prev[pi, k], near), far) - least
+        out[oi, k] = r
+        total[y, x, k] += r
+    r = cost[y, x, n - 1] + min(min(prev[pi, n - 1], prev[pi, n - 2] + p1), far) - least
+    out[oi, n - 1] = r
+    total[y, x, n - 1] += r
 
 
 @njit(cache=True, nogil=True)
 def aggregate(cost, image, p1, p2):  # pragma: no cover - compiled
     """The sum over :data:`DIRECTIONS` of the paths' costs ``L_r`` (module docstring, item 2)
-    of an (H, W, D) cost volume; ``image`` (H, W) float32 gives the grey steps."""
+    of an (H, W, D) float32 cost volume; ``image`` (H, W) float32 gives the grey steps."""
     h, w, n = cost.shape
+    f1, f2 = np.float32(p1), np.float32(p2)
     total = np.zeros((h, w, n), np.float32)
+    # a path's costs of the row before (of the row itself for a horizontal path) and of this
+    before = np.empty((w, n), np.float32)
+    here = np.empty((w, n), np.float32)
     for di in range(DIRECTIONS.shape[0]):
         dy, dx = DIRECTIONS[di, 0], DIRECTIONS[di, 1]
-        # the path's costs of the row before (the row itself for a horizontal path)
-        before = np.empty((w, n), np.float32)
-        here = np.empty((w, n), np.float32)
-        ys = range(h) if dy >= 0 else range(h - 1, -1, -1)
-        for y in ys:
+        for iy in range(h):
+            y = iy if dy >= 0 else h - 1 - iy
             py = y - dy
-            xs = range(w) if dx >= 0 else range(w - 1, -1, -1)
-            for x in xs:
+            for ix in range(w):
+                x = ix if dx >= 0 else w - 1 - ix
                 px = x - dx
                 if 0 <= py < h and 0 <= px < w:
-                    prev = here[px] if dy == 0 else before[px]
                     step = abs(image[y, x] - image[py, px])
-                    _path_step(cost[y, x], prev, step, p1, p2, here[x])
+                    if dy == 0:
+                        _path_step(cost, y, x, here, px, step, f1, f2, here, x, total)
+                    else:
+                        _path_step(cost, y, x, before, px, step, f1, f2, here, x, total)
                 else:
-                    here[x, :] = cost[y, x]
-                for k in range(n):
-                    total[y, x, k] += here[x, k]
+                    for k in range(n):
+                        here[x, k] = cost[y, x, k]
+                        total[y, x, k] += cost[y, x, k]
             before, here = here, before
     return total
 

@@ -99,7 +99,7 @@ def test_bench_reports_both_sizes(tmp_path) -> None:
         # time_ratio = tracker time / bare pass time over the same frames
         assert c["time_ratio"] == pytest.approx(c["bare_opencv_per_s"] / c["pairs_per_s"])
         assert set(c["stage_ms"]) == STAGES
-        # every matcher is timed: the semi-global one registered something on these frames
+        # every matcher is timed, the semi-global one's registration stage too
         assert c["census_pairs_per_s"] > 0 and c["semiglobal_pairs_per_s"] > 0
         assert c["semiglobal_registration_ms"] > 0
 

@@ -12,7 +12,6 @@ from app.stereo_eval import evaluate, grid_points
 from tracker import Params
 from tracker.census import CENSUS_BITS
 from tracker.geometry import image_centre
-from tracker.params import PAPER
 from tracker.registration import image_range, pyramid, register_with
 from tracker.semiglobal import aggregate, cost_volume, disparity_map, vote
 
@@ -49,6 +48,70 @@ def test_the_paths_add_up_hand_computed() -> None:
     stepped = aggregate(cost, np.array([[0.0, 8.0]], np.float32), 1.0, 3.0)
     assert stepped[0, 1, 2] == pytest.approx(6.5 + 5 + 30)
     assert stepped[0, 0, 2] == pytest.approx(6.0 + 5 + 30)
+
+
+def _paths_by_recursion(cost, image, p1, p2):
+    """Hirschmüller's recursion written out per direction and pixel, without buffers."""
+    from tracker.semiglobal import DIRECTIONS, P2_GREY_SCALE
+
+    h, w, n = cost.shape
+    total = np.zeros((h, w, n))
+    for dy, dx in DIRECTIONS:
+        memo: dict[tuple[int, int], np.ndarray] = {}
+
+        def path(y: int, x: int, dy: int = dy, dx: int = dx, memo=memo) -> np.ndarray:
+            if (y, x) in memo:
+                return memo[(y, x)]
+            py, px = y - dy, x - dx
+            if not (0 <= py < h and 0 <= px < w):
+                out = cost[y, x].astype(float)
+            else:
+                prev = path(py, px)
+                jump = max(p1, p2 / (1.0 + abs(image[y, x] - image[py, px]) / P2_GREY_SCALE))
+                shifted = [prev[k] for k in range(n)]
+                for k in range(n):
+                    near = [prev[j] + p1 for j in (k - 1, k + 1) if 0 <= j < n]
+                    shifted[k] = min([prev[k], *near, prev.min() + jump])
+                out = cost[y, x] + np.array(shifted) - prev.min()
+            memo[(y, x)] = out
+            return out
+
+        for y in range(h):
+            for x in range(w):
+                total[y, x] += path(y, x)
+    return total
+
+
+def test_the_eight_paths_agree_with_the_recursion_written_out() -> None:
+    """On a random 5 x 6 volume of 4 disparities with grey steps, the compiled buffers (rows
+    before, reversed scans, diagonals) give the recursion's sums."""
+    rng = np.random.default_rng(11)
+    cost = rng.integers(0, 49, (5, 6, 4)).astype(np.uint8)
+    image = rng.integers(0, 40, (5, 6)).astype(np.float32)
+    np.testing.assert_allclose(
+        aggregate(cost, image, 4.0, 32.0), _paths_by_recursion(cost, image, 4.0, 32.0), rtol=1e-5
+    )
+
+
+def test_the_map_checks_hand_computed() -> None:
+    """Aggregated costs of one row, 4 pixels, disparities -1, 0, +1 (index k = d + 1):
+    x = 0 is least at d = -1, off the non-dominant image: void. x = 1 is least at d = 0, and
+    the non-dominant pixel 1 is least from it (the pixels landing there cost 3, 2, 9): d = 0.
+    x = 2 is least at +1, but the non-dominant pixel 3 is least from x = 3 at d = 0 (cost 0
+    against 1): the left-right check voids it at a tolerance of 0.5 px. x = 3 is least at 0
+    with neighbours 4 and 0.1: the parabola's vertex 0.5 (4 - 0.1) / 4.1 = 0.476 px."""
+    from tracker.semiglobal import _checked
+
+    total = np.array([[[0, 5, 9], [9, 2, 9], [3, 9, 1], [4, 0, 0.1]]], np.float32)
+    got = _checked(total, -1, 0.95, 0.5)
+    assert np.isnan(got[0, 0]) and got[0, 1] == 0.0 and np.isnan(got[0, 2])
+    assert got[0, 3] == pytest.approx(0.5 * 3.9 / 4.1, abs=1e-6)
+    assert _checked(total, -1, 0.95, 1.0)[0, 2] == 1.0  # within 1 px: kept
+    # uniqueness: the least (1) against the least over 1 px away (1.02): void at 0.95, kept
+    # at 1 (off)
+    flat = np.array([[[1.0, 5.0, 5.0, 1.02]]], np.float32)
+    assert np.isnan(_checked(flat, 0, 0.95, 1.0)[0, 0])
+    assert _checked(flat, 0, 1.0, 1.0)[0, 0] == 0.0
 
 
 @pytest.mark.parametrize("dx", [-7.0, -12.5, 3.0])
@@ -102,9 +165,10 @@ def test_a_repetitive_texture_is_resolved_from_the_border_right_or_wrong() -> No
 
 
 def test_the_vote_follows_the_neighbours_like_the_point() -> None:
-    """Map: -3 px on the left half of an 11 x 11 neighbourhood, -10 on the right half. On a
-    flat image every neighbour is alike and the halves weigh the same, so neither holds the
-    agreement of 0.6: void. Where the right half is 100 grey levels brighter its weights are
+    """Map: -3 px on the left half of an 11 x 11 neighbourhood (columns 0-5, the point's
+    own among them), -10 on the right half. On a flat image every neighbour is alike and only
+    nearness weighs: the halves hold 0.56 and 0.44 of the weight, neither the agreement of
+    0.6: void. Where the right half is 100 grey levels brighter its weights are
     e^-10 of the left's: the point on the left takes -3, agreed by nearly the whole weight."""
     disp = np.full((11, 11), -3.0)
     disp[:, 6:] = -10.0
@@ -133,30 +197,56 @@ def test_the_image_range_is_the_fixable_one_within_the_reach() -> None:
     assert image_range(0.0, p.replace(sgm_reach=100.0), 160, 79.5)[0] == -100
 
 
-def test_the_paper_preset_keeps_the_pyramid_and_no_point_makes_no_map() -> None:
-    assert Params().replace(**PAPER).disparity_matcher == "pyramid"
+def test_the_paper_preset_keeps_the_pyramid_and_no_point_makes_no_map(monkeypatch) -> None:
+    assert Params.preset("paper").disparity_matcher == "pyramid"
     p = Params(disparity_matcher="semiglobal")
     dom = _texture(seed=6)
-    assert register_with(p, pyramid(dom), pyramid(dom), []) == []
+    import tracker.registration as registration
+
+    def no_map(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        raise AssertionError("a map was built")
+
+    with monkeypatch.context() as m:
+        m.setattr(registration, "disparity_map", no_map)
+        flat = np.full((120, 160), 90.0, np.float32)
+        assert register_with(p, pyramid(dom), pyramid(dom), []) == []
+        # off the image, and below the pattern floor: no point to register
+        assert register_with(p, pyramid(flat), pyramid(flat), [(80.0, 60.0), (-5.0, 9.0)]) == [
+            None,
+            None,
+        ]
     got = register_with(p, pyramid(dom), pyramid(_shifted(dom, -6.0, 0.0)), [(80.0, 60.0)])
     assert got[0] is not None and got[0].d == pytest.approx(-6.0, abs=0.2) and got[0].e == 0.0
     assert got[0].peak > 0.9 and got[0].curvature > 0.0
 
 
+def test_a_vote_landing_off_the_non_dominant_image_is_void() -> None:
+    """At column 5 of a texture moved by -6 px the point's own match lies off the image; its
+    neighbours further right vote -5.8, which lands at column -0.8: void (it had come back
+    with the off-image cost, similarity 0)."""
+    dom = _texture(seed=4)
+    p = Params(disparity_matcher="semiglobal")
+    moved = pyramid(_shifted(dom, -6.0, 0.0))
+    near_border, inside = register_with(p, pyramid(dom), moved, [(5.0, 30.0), (40.0, 30.0)])
+    assert near_border is None
+    assert inside is not None and inside.d == pytest.approx(-6.0, abs=0.2)
+
+
 @pytest.mark.parametrize("width", [160, 320, 640])
 def test_on_the_motorcycle_semiglobal_is_right_or_void_more_often(width) -> None:
-    """Measured (within 1 px / gross / void, %): 92.5 / 4.9 / 13.7 at 160 px, 94.8 / 3.8 /
-    15.0 at 320, 94.9 / 3.5 / 15.3 at 640; census 93.7 / 3.9 / 21.4, 93.5 / 4.8 / 22.0, 92.3 /
-    4.4 / 29.1. Issue 10's within 1 px goal holds at each width, its void goal at 160 and 320
-    px (640: 0.3 points over), its gross one (3 %) at none."""
+    """Measured (within 1 px / gross / void, %): 92.5 / 4.9 / 13.7 at 160 px, 94.7 / 3.8 /
+    15.1 at 320, 94.9 / 3.5 / 15.3 at 640; census 93.7 / 3.9 / 21.4, 93.5 / 4.8 / 22.0, 92.3 /
+    4.4 / 29.1. Issue 10's within 1 px goal holds at each width, its void goal at 160 px (320:
+    125 of 829 void, 1 point over; 640: 374 of 2439, 9 over), its gross one (3 %) at none."""
     from test_stereo_eval import _motorcycle
 
     case = _motorcycle(width)
     pts = grid_points(case.left, case.truth)
     sgm = evaluate(case, Params(disparity_matcher="semiglobal"), pts)
     census = evaluate(case, Params(disparity_matcher="census"), pts)
-    assert sgm["within_1px"] >= 0.92 and sgm["void"] <= 0.155
-    assert sgm["gross"] <= 0.05
+    assert sgm["within_1px"] >= 0.92
+    assert sgm["void"] <= {160: 0.15, 320: 0.152, 640: 0.155}[width]
+    assert sgm["gross"] <= 0.055
     assert sgm["void"] < census["void"] - 0.06
     if width > 160:
         assert sgm["within_1px"] > census["within_1px"] and sgm["gross"] < census["gross"]

@@ -135,7 +135,10 @@ CONTROLS: dict[str, Control] = {
     "sgm_p1": Control("semi-global: one-pixel change penalty [bits]", 0.0, 24.0, 0.5),
     "sgm_p2": Control("semi-global: larger change penalty [bits]", 0.0, 200.0, 1.0),
     "sgm_uniqueness": Control(
-        "semi-global: least cost at most this times a rival's (1: ties only)", 0.5, 1.0, 0.01
+        "semi-global: least cost at most this times the least over 1 px away (1: off)",
+        0.5,
+        1.0,
+        0.01,
     ),
     "sgm_agreement": Control("semi-global: neighbours' agreement share", 0.0, 1.0, 0.05),
     "sgm_reach": Control(

@@ -657,7 +657,7 @@ class Params:
         0.05,
         1.0,
         "Semi-global matcher: void unless a pixel's least aggregated cost is at most this "
-        "times the least over 1 px away",
+        "times the least over 1 px away (1: off)",
     )
     sgm_agreement: float = param(
         0.5,
@@ -673,7 +673,7 @@ class Params:
         "registration",
         "px",
         1.0,
-        10000.0,
+        160.0,
         "Semi-global matcher: the disparities searched lie within this of zero",
     )
     # 7. attention

@@ -694,8 +694,10 @@ def _semiglobal_matches(
 ) -> list[Match | None]:
     """:mod:`tracker.semiglobal` at each point (``disparity_matcher = "semiglobal"``): one map
     of the pair over the disparities the head can fixate within ``sgm_reach`` of zero
-    (:func:`image_range`), then each point's vote, the pattern floor and the peak's curvature
-    floor as for the other matchers. No point, no map."""
+    (:func:`image_range`), then each point's vote (void where it lands off the non-dominant
+    image), the pattern floor, and the curvature floor when one is set (> 0): the curvature is
+    the point's own census similarity's at the voted disparity, which need not be its least
+    cost (:func:`tracker.semiglobal.similarity`). No point, no map."""
     w = dom.shape[0][1]
     cells = [_pixel(x, y) for x, y in points]
     wanted = [_registrable(dom, xi, yi, params.min_pattern_std) for xi, yi in cells]
@@ -714,8 +716,14 @@ def _semiglobal_matches(
     )
     out: list[Match | None] = []
     for (xi, yi), ok in zip(cells, wanted, strict=True):
-        d = vote(disp, a, xi, yi, gamma=params.census_gamma, agreement=params.sgm_agreement)
-        if not ok or d is None:
+        d = (
+            vote(disp, a, xi, yi, gamma=params.census_gamma, agreement=params.sgm_agreement)
+            if ok
+            else None
+        )
+        # the vote takes its neighbours' disparity: it may land off the non-dominant image
+        # (whose pixels span -0.5 .. w - 0.5 about their centres)
+        if d is None or not -0.5 <= xi + d <= w - 0.5:
             out.append(None)
             continue
         k = min(max(int(round(d)) - d_range[0], 0), cost.shape[2] - 1)

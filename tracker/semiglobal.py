@@ -84,19 +84,20 @@ DIRECTIONS = np.array(
 def cost_volume(codes_a, codes_b, d_lo, d_hi):  # pragma: no cover - compiled
     """Per pixel of the dominant image and disparity ``d_lo + k``, the Hamming distance of the
     census descriptions of ``(x, y)`` and ``(x + d, y)``; :data:`CENSUS_BITS` (the most) where
-    ``x + d`` lies off the non-dominant image. Returns an (H, W, D) float32 array."""
+    ``x + d`` lies off the non-dominant image. Returns an (H, W, D) uint8 array (a quarter
+    of float32's memory: 640 x 480 over 179 disparities is 55 MB)."""
     h, w = codes_a.shape
     n = d_hi - d_lo + 1
-    out = np.empty((h, w, n), np.float32)
+    out = np.empty((h, w, n), np.uint8)
     for y in range(h):
         for x in range(w):
             a = codes_a[y, x]
             for k in range(n):
                 xb = x + d_lo + k
                 if 0 <= xb < w:
-                    out[y, x, k] = np.float32(_popcount(a ^ codes_b[y, xb]))
+                    out[y, x, k] = np.uint8(_popcount(a ^ codes_b[y, xb]))
                 else:
-                    out[y, x, k] = np.float32(CENSUS_BITS)
+                    out[y, x, k] = np.uint8(CENSUS_BITS)
     return out
 
 
@@ -113,19 +114,19 @@ def _path_step(cost, y, x, prev, pi, grey_step, p1, p2, out, oi, total):  # prag
     jump = max(p1, p2 / (np.float32(1.0) + grey_step / np.float32(P2_GREY_SCALE)))
     far = least + jump
     if n == 1:
-        r = cost[y, x, 0] + min(prev[pi, 0], far) - least
+        r = np.float32(cost[y, x, 0]) + min(prev[pi, 0], far) - least
         out[oi, 0] = r
         total[y, x, 0] += r
         return
-    r = cost[y, x, 0] + min(min(prev[pi, 0], prev[pi, 1] + p1), far) - least
+    r = np.float32(cost[y, x, 0]) + min(min(prev[pi, 0], prev[pi, 1] + p1), far) - least
     out[oi, 0] = r
     total[y, x, 0] += r
     for k in range(1, n - 1):
         near = min(prev[pi, k - 1], prev[pi, k + 1]) + p1
-        r = cost[y, x, k] + min(min(prev[pi, k], near), far) - least
+        r = np.float32(cost[y, x, k]) + min(min(prev[pi, k], near), far) - least
         out[oi, k] = r
         total[y, x, k] += r
-    r = cost[y, x, n - 1] + min(min(prev[pi, n - 1], prev[pi, n - 2] + p1), far) - least
+    r = np.float32(cost[y, x, n - 1]) + min(min(prev[pi, n - 1], prev[pi, n - 2] + p1), far) - least
     out[oi, n - 1] = r
     total[y, x, n - 1] += r
 
@@ -133,7 +134,8 @@ def _path_step(cost, y, x, prev, pi, grey_step, p1, p2, out, oi, total):  # prag
 @njit(cache=True, nogil=True)
 def aggregate(cost, image, p1, p2):  # pragma: no cover - compiled
     """The sum over :data:`DIRECTIONS` of the paths' costs ``L_r`` (module docstring, item 2)
-    of an (H, W, D) float32 cost volume; ``image`` (H, W) float32 gives the grey steps."""
+    of an (H, W, D) cost volume (:func:`cost_volume`); ``image`` (H, W) float32 gives the
+    grey steps. The sums are float32."""
     h, w, n = cost.shape
     f1, f2 = np.float32(p1), np.float32(p2)
     total = np.zeros((h, w, n), np.float32)
@@ -156,8 +158,9 @@ def aggregate(cost, image, p1, p2):  # pragma: no cover - compiled
                         _path_step(cost, y, x, before, px, step, f1, f2, here, x, total)
                 else:
                     for k in range(n):
-                        here[x, k] = cost[y, x, k]
-                        total[y, x, k] += cost[y, x, k]
+                        c = np.float32(cost[y, x, k])
+                        here[x, k] = c
+                        total[y, x, k] += c
             before, here = here, before
     return total
 
@@ -238,7 +241,7 @@ def disparity_map(
     -------
     disparity : (H, W) float64 array
         ``x_nondom - x_dom`` (px), NaN where void.
-    cost : (H, W, D) float32 array
+    cost : (H, W, D) uint8 array
         The census cost volume, disparity ``d_range[0] + k`` at index ``k``.
     """
     d_lo, d_hi = int(d_range[0]), int(d_range[1])

@@ -358,7 +358,7 @@ def _tuple(v: Any) -> tuple | None:
 @dataclass(frozen=True, slots=True)
 class Match:
     """A registered point: its disparity and how sure the matcher is of it
-    (:mod:`tracker.registration`, :mod:`tracker.census`).
+    (:mod:`tracker.registration`, :mod:`tracker.census`, :mod:`tracker.semiglobal`).
 
     Attributes
     ----------
@@ -366,13 +366,16 @@ class Match:
         Disparity ``x_nondom - x_dom`` and its vertical component (px).
     peak : float
         Similarity at the accepted integer peak: the pyramid's level-0 normalised correlation
-        (eqs. 6-9), -1 to 1; the census matcher's ``1 - cost / 48``, 0 to 1.
+        (eqs. 6-9), -1 to 1; the census matcher's ``1 - cost / 48``, 0 to 1; the semi-global
+        matcher's ``1 - cost / 48`` of the point's own pixel at the voted disparity, which
+        need not be its least cost.
     curvature : float
         Curvature of the similarity along the epipolar line at the peak, ``2 s(0) - s(-1) -
         s(+1)`` (per px^2; 0 where the peak lies at either horizontal end of the search): for
         the pyramid the correlation surface's Hessian of section 4 along the direction the
         disparity is read in. A flat peak (a texture with no contrast across the line, a
-        repetitive one) has a small curvature and a poorly determined disparity.
+        repetitive one) has a small curvature and a poorly determined disparity. For the
+        semi-global matcher it is taken at the voted disparity, and may be negative.
     """
 
     d: float

@@ -224,6 +224,20 @@ def test_unknown_field_in_from_dict():
         Params.from_dict([("f_u", 300.0)])  # type: ignore[arg-type]
 
 
+def test_an_unknown_field_close_to_a_known_one_names_it():
+    """A typo is named with the field meant; a name like none is refused plainly, and the
+    change is refused whole either way."""
+    with pytest.raises(ParamError) as ei:
+        Params().replace_text({"census_gama": "12", "a1": "4"})
+    assert str(ei.value) == "census_gama: unknown parameter (did you mean census_gamma?)"
+    with pytest.raises(ParamError) as ei:
+        Params.from_dict({"dispartiy_gate": 1.0})
+    assert ei.value.message == "unknown parameter (did you mean disparity_gate?)"
+    with pytest.raises(ParamError) as ei:
+        Params().replace(focal=1.0)
+    assert ei.value.message == "unknown parameter"
+
+
 def test_from_dict_partial_uses_defaults_and_validates():
     p = Params.from_dict({"l_d": 4.0, "opening_size": 5})
     assert p.l_d == 4.0 and p.opening_size == 5

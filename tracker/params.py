@@ -37,6 +37,7 @@ Decisions not fixed by the paper (documented here, once):
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
 from dataclasses import dataclass
 from typing import Any
@@ -910,7 +911,7 @@ class Params:
             info = infos.get(name)
             try:
                 if info is None:
-                    raise ParamError(name, "unknown parameter")
+                    raise _unknown(name, infos)
                 values[name] = _from_text(info, text.strip())
             except ParamError as exc:
                 refused.append(exc)
@@ -935,7 +936,7 @@ class Params:
     def _refusals(cls, changes: dict[str, Any]) -> list[ParamError]:
         """Each field of ``changes`` that is unknown, then each out of its range, refused."""
         fields = {f.name: f for f in dataclasses.fields(cls)}
-        refused = [ParamError(str(k), "unknown parameter") for k in changes if k not in fields]
+        refused = [_unknown(str(k), fields) for k in changes if k not in fields]
         for key, value in changes.items():
             if key in fields:
                 try:
@@ -999,6 +1000,14 @@ class Params:
     def fields_info(cls) -> list[FieldInfo]:
         """Metadata of every field in declaration (= group) order."""
         return [field_info(f) for f in dataclasses.fields(cls)]
+
+
+def _unknown(name: str, known: Any) -> ParamError:
+    """The refusal of an unknown field, naming the nearest known one when a name is that close
+    (a typo: ``census_gama`` -> ``census_gamma``)."""
+    near = difflib.get_close_matches(name, list(known), n=1, cutoff=0.8)
+    hint = f" (did you mean {near[0]}?)" if near else ""
+    return ParamError(name, "unknown parameter" + hint)
 
 
 _TRUE = ("true", "1", "on", "yes")

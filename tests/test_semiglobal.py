@@ -68,11 +68,12 @@ def _paths_by_recursion(cost, image, p1, p2):
             else:
                 prev = path(py, px)
                 jump = max(p1, p2 / (1.0 + abs(image[y, x] - image[py, px]) / P2_GREY_SCALE))
-                shifted = [prev[k] for k in range(n)]
-                for k in range(n):
-                    near = [prev[j] + p1 for j in (k - 1, k + 1) if 0 <= j < n]
-                    shifted[k] = min([prev[k], *near, prev.min() + jump])
-                out = cost[y, x] + np.array(shifted) - prev.min()
+                shifted = [
+                    min([prev[k], *(prev[j] + p1 for j in (k - 1, k + 1) if 0 <= j < n)])
+                    for k in range(n)
+                ]
+                shifted = np.minimum(shifted, prev.min() + jump)
+                out = cost[y, x] + shifted - prev.min()
             memo[(y, x)] = out
             return out
 

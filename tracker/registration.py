@@ -716,11 +716,10 @@ def _semiglobal_matches(
     )
     out: list[Match | None] = []
     for (xi, yi), ok in zip(cells, wanted, strict=True):
-        d = (
-            vote(disp, a, xi, yi, gamma=params.census_gamma, agreement=params.sgm_agreement)
-            if ok
-            else None
-        )
+        if not ok:
+            out.append(None)
+            continue
+        d = vote(disp, a, xi, yi, gamma=params.census_gamma, agreement=params.sgm_agreement)
         # the vote takes its neighbours' disparity: it may land off the non-dominant image
         # (whose pixels span -0.5 .. w - 0.5 about their centres)
         if d is None or not -0.5 <= xi + d <= w - 0.5:

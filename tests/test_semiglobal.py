@@ -10,7 +10,7 @@ from test_census import _shifted, _texture
 
 from app.stereo_eval import evaluate, grid_points
 from tracker import Params
-from tracker.census import CENSUS_BITS
+from tracker.census import CENSUS_BITS, _vertex
 from tracker.geometry import image_centre
 from tracker.registration import image_range, pyramid, register_with
 from tracker.semiglobal import aggregate, cost_volume, disparity_map, vote
@@ -113,6 +113,49 @@ def test_the_map_checks_hand_computed() -> None:
     flat = np.array([[[1.0, 5.0, 5.0, 1.02]]], np.float32)
     assert np.isnan(_checked(flat, 0, 0.95, 1.0)[0, 0])
     assert _checked(flat, 0, 1.0, 1.0)[0, 0] == 0.0
+
+
+def _checked_written_out(total, d_lo, uniqueness, lr_tolerance):
+    """Item 3 of the module docstring as a search: per non-dominant pixel, the disparities in
+    rising order, the first least cost kept."""
+    h, w, n = total.shape
+    out = np.full((h, w), np.nan)
+    for y in range(h):
+        back = [
+            min(
+                (k for k in range(n) if 0 <= xb - d_lo - k < w),
+                key=lambda k, xb=xb: total[y, xb - d_lo - k, k],
+                default=-1,
+            )
+            for xb in range(w)
+        ]
+        for x in range(w):
+            row = total[y, x]
+            kb = int(np.argmin(row))
+            xb = x + d_lo + kb
+            rival = min((row[k] for k in range(n) if abs(k - kb) > 1), default=np.inf)
+            if not 0 <= xb < w or not row[kb] <= uniqueness * rival:
+                continue
+            if lr_tolerance > 0 and abs(back[xb] - kb) > lr_tolerance:
+                continue
+            sub = _vertex(row[kb - 1], row[kb], row[kb + 1]) if 0 < kb < n - 1 else 0.0
+            out[y, x] = d_lo + kb + sub
+    return out
+
+
+@pytest.mark.parametrize("lr_tolerance", [0.0, 1.0])
+def test_the_map_checks_are_the_search_written_out(lr_tolerance) -> None:
+    """The checks visit the volume in its memory order; on a random volume of small whole
+    costs (many ties, which the non-dominant map must give to the least disparity) they give
+    the map of the search written out, pixel for pixel."""
+    from tracker.semiglobal import _checked
+
+    total = np.random.default_rng(3).integers(0, 5, (4, 23, 9)).astype(np.float32)
+    want = _checked_written_out(total, -5, 0.95, lr_tolerance)
+    got = _checked(total, -5, 0.95, lr_tolerance)
+    assert np.isfinite(want).sum() > 10  # the checks keep some and void others
+    assert np.isnan(want).sum() > 10
+    np.testing.assert_array_equal(got, want)
 
 
 @pytest.mark.parametrize("dx", [-7.0, -12.5, 3.0])

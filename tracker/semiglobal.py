@@ -167,46 +167,55 @@ def aggregate(cost, image, p1, p2):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def _checked(total, d_lo, uniqueness, lr_tolerance):  # pragma: no cover - compiled
-    """The disparity map of aggregated costs (module docstring, item 3): NaN where void."""
+    """The disparity map of aggregated costs (module docstring, item 3): NaN where void.
+
+    Row by row, each pass over the volume in its memory order: the least cost per pixel, the
+    map registered from the non-dominant image, then the checks (a search over the
+    disparities of each non-dominant column strode across the volume: 7.2 -> 4.3 ms at 160 x
+    120 over 45 disparities, 257 -> 113 ms at 640 x 480 over 179, the same map)."""
     h, w, n = total.shape
-    best_k = np.empty((h, w), np.int64)
+    out = np.full((h, w), np.nan)
+    best_k = np.empty(w, np.int64)
+    back = np.empty(w, np.int64)
+    least = np.empty(w, np.float32)
     for y in range(h):
         for x in range(w):
+            row = total[y, x]
             kb = 0
             for k in range(1, n):
-                if total[y, x, k] < total[y, x, kb]:
+                if row[k] < row[kb]:
                     kb = k
-            best_k[y, x] = kb
-    # the map registered from the non-dominant image: per pixel x' the disparity whose
-    # dominant pixel x' - d has the least cost
-    back = np.full((h, w), -1, np.int64)
-    for y in range(h):
-        for xb in range(w):
-            least = np.inf
-            for k in range(n):
-                x = xb - (d_lo + k)
-                if 0 <= x < w and total[y, x, k] < least:
-                    least = total[y, x, k]
-                    back[y, xb] = k
-    out = np.full((h, w), np.nan)
-    for y in range(h):
+            best_k[x] = kb
+        # the map registered from the non-dominant image: per column x' the disparity whose
+        # dominant pixel x' - d has the least cost. The pixels of one column come in falling
+        # k, so a tie goes to the later one (the least k), as a search over k gives it.
+        back[:] = -1
+        least[:] = np.inf
         for x in range(w):
-            kb = best_k[y, x]
+            row = total[y, x]
+            for k in range(n):
+                xb = x + d_lo + k
+                if 0 <= xb < w and row[k] <= least[xb]:
+                    least[xb] = row[k]
+                    back[xb] = k
+        for x in range(w):
+            kb = best_k[x]
             xb = x + d_lo + kb
             if not 0 <= xb < w:
                 continue
-            best = total[y, x, kb]
+            row = total[y, x]
+            best = row[kb]
             rival = np.inf
             for k in range(n):
-                if abs(k - kb) > 1 and total[y, x, k] < rival:
-                    rival = total[y, x, k]
+                if abs(k - kb) > 1 and row[k] < rival:
+                    rival = row[k]
             if not best <= uniqueness * rival:
                 continue
-            if lr_tolerance > 0.0 and abs(back[y, xb] - kb) > lr_tolerance:
+            if lr_tolerance > 0.0 and abs(back[xb] - kb) > lr_tolerance:
                 continue
             sub = 0.0
             if 0 < kb < n - 1:
-                sub = _vertex(total[y, x, kb - 1], best, total[y, x, kb + 1])
+                sub = _vertex(row[kb - 1], best, row[kb + 1])
             out[y, x] = d_lo + kb + sub
     return out
 

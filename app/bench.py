@@ -130,6 +130,47 @@ def _time_steps(frames: list, width: int) -> dict[str, float]:
     }
 
 
+def _semiglobal_steps(frames: list, width: int) -> dict[str, float]:
+    """Median CPU ms per pair of each step of the semi-global matcher (:mod:`tracker.semiglobal`,
+    module docstring items 1-4) on the same frames, over the disparities searched at parallel
+    cameras (:func:`tracker.registration.image_range`, relative vergence 0): ``census`` (both
+    images), ``cost_volume``, ``aggregation`` (the eight paths), ``checks`` (uniqueness,
+    left-right, parabola) and ``vote_per_point`` (one point's vote, the mean over a 6 px grid).
+    """
+    from tracker import Params
+    from tracker.census import census_transform
+    from tracker.geometry import image_centre
+    from tracker.registration import image_range
+    from tracker.semiglobal import _checked, aggregate, cost_volume, vote
+
+    p = Params(disparity_matcher="semiglobal").scaled_to(width)
+    steps: dict[str, list[float]] = {
+        k: [] for k in ("census", "cost_volume", "aggregation", "checks", "vote_per_point")
+    }
+    for dom, nd, _, _ in frames:
+        h, w = dom.shape
+        lo, hi = image_range(0.0, p, w, image_centre(w, h)[0])
+        a, b = dom.astype(np.float32), nd.astype(np.float32)
+        t0 = time.process_time()
+        ca, cb = census_transform(a), census_transform(b)
+        t1 = time.process_time()
+        cost = cost_volume(ca, cb, lo, hi)
+        t2 = time.process_time()
+        total = aggregate(cost, a, p.sgm_p1, p.sgm_p2)
+        t3 = time.process_time()
+        disp = _checked(total, lo, p.sgm_uniqueness, p.lr_tolerance)
+        t4 = time.process_time()
+        grid = [(x, y) for y in range(3, h, 6) for x in range(3, w, 6)]
+        for x, y in grid:
+            vote(disp, a, x, y, gamma=p.census_gamma, agreement=p.sgm_agreement)
+        t5 = time.process_time()
+        for k, v in zip(
+            steps, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, (t5 - t4) / len(grid)), strict=True
+        ):
+            steps[k].append(v * 1e3)
+    return {k: statistics.median(v) for k, v in steps.items()}
+
+
 SEMIGLOBAL_FRAMES_LARGE = 20
 """Frames the semi-global matcher is timed on at 640x480."""
 
@@ -143,7 +184,8 @@ def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any
     (``disparity_matcher = "census"``, :mod:`tracker.census`), ``census_pairs_per_s`` and its
     registration stage's mean ms, ``census_registration_ms`` (``stage_ms["registration"]`` is
     the pyramid's); the same for the semi-global matcher (:mod:`tracker.semiglobal`),
-    ``semiglobal_pairs_per_s`` and ``semiglobal_registration_ms``, over the first
+    ``semiglobal_pairs_per_s``, ``semiglobal_registration_ms`` and the ms of its steps,
+    ``semiglobal_steps_ms`` (:func:`_semiglobal_steps`), over the first
     :data:`SEMIGLOBAL_FRAMES_LARGE` frames only at 640x480 (it registers the whole pair, about
     a second a pair there).
     """
@@ -179,6 +221,7 @@ def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any
                 "census_registration_ms": census_stages["registration"],
                 "semiglobal_pairs_per_s": len(sgm_frames) / sum(sgm_per),
                 "semiglobal_registration_ms": sgm_stages["registration"],
+                "semiglobal_steps_ms": _semiglobal_steps(sgm_frames, w),
                 "extra_ms": _time_steps(frames, w),
             }
         )

@@ -323,7 +323,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         )
         print(
             f"  semi-global matcher: {c['semiglobal_pairs_per_s']:.0f} pairs/s, registration "
-            f"{c['semiglobal_registration_ms']:.3f} ms"
+            f"{c['semiglobal_registration_ms']:.3f} ms; its steps, CPU ms per pair: "
+            + ", ".join(f"{k} {v:.3f}" for k, v in c["semiglobal_steps_ms"].items())
         )
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2))

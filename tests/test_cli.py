@@ -102,6 +102,9 @@ def test_bench_reports_both_sizes(tmp_path) -> None:
         # every matcher is timed, the semi-global one's registration stage too
         assert c["census_pairs_per_s"] > 0 and c["semiglobal_pairs_per_s"] > 0
         assert c["semiglobal_registration_ms"] > 0
+        steps = c["semiglobal_steps_ms"]
+        assert list(steps) == ["census", "cost_volume", "aggregation", "checks", "vote_per_point"]
+        assert all(v >= 0 for v in steps.values()) and steps["aggregation"] > 0
 
 
 def _free_port() -> int:

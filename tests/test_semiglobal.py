@@ -116,19 +116,16 @@ def test_the_map_checks_hand_computed() -> None:
 
 
 def _checked_written_out(total, d_lo, uniqueness, lr_tolerance):
-    """Item 3 of the module docstring as a search: per non-dominant pixel, the disparities in
-    rising order, the first least cost kept."""
+    """Item 3 of the module docstring as a search: per non-dominant pixel, its disparities
+    in rising order, the first least finite cost kept (-1 where none)."""
     h, w, n = total.shape
     out = np.full((h, w), np.nan)
     for y in range(h):
-        back = [
-            min(
-                (k for k in range(n) if 0 <= xb - d_lo - k < w),
-                key=lambda k, xb=xb: total[y, xb - d_lo - k, k],
-                default=-1,
-            )
-            for xb in range(w)
-        ]
+        back = []
+        for xb in range(w):
+            ks = [k for k in range(n) if 0 <= xb - d_lo - k < w]
+            ks = [k for k in ks if np.isfinite(total[y, xb - d_lo - k, k])]
+            back.append(min(ks, key=lambda k, xb=xb: total[y, xb - d_lo - k, k], default=-1))
         for x in range(w):
             row = total[y, x]
             kb = int(np.argmin(row))
@@ -143,19 +140,37 @@ def _checked_written_out(total, d_lo, uniqueness, lr_tolerance):
     return out
 
 
-@pytest.mark.parametrize("lr_tolerance", [0.0, 1.0])
-def test_the_map_checks_are_the_search_written_out(lr_tolerance) -> None:
-    """The checks visit the volume in its memory order; on a random volume of small whole
-    costs (many ties, which the non-dominant map must give to the least disparity) they give
-    the map of the search written out, pixel for pixel."""
+@pytest.mark.parametrize(
+    ("seed", "d_lo", "n", "top"),
+    [(3, -5, 9, 5), (4, -5, 9, 48), (5, 3, 9, 5), (6, -12, 25, 5), (7, 0, 1, 5), (8, -1, 2, 5)],
+)
+@pytest.mark.parametrize("lr_tolerance", [0.0, 0.5, 1.0])
+def test_the_map_checks_are_the_search_written_out(seed, d_lo, n, top, lr_tolerance) -> None:
+    """The checks visit the volume in its memory order; on random volumes of whole costs
+    below ``top`` (small: many ties, which the non-dominant map must give to the least
+    disparity), with ranges that run off the image's left (d_lo < 0) and right (d_lo + n - 1
+    > 0) edges, and one or two disparities, they give the map of the search written out,
+    pixel for pixel."""
     from tracker.semiglobal import _checked
 
-    total = np.random.default_rng(3).integers(0, 5, (4, 23, 9)).astype(np.float32)
-    want = _checked_written_out(total, -5, 0.95, lr_tolerance)
-    got = _checked(total, -5, 0.95, lr_tolerance)
-    assert np.isfinite(want).sum() > 10  # the checks keep some and void others
-    assert np.isnan(want).sum() > 10
-    np.testing.assert_array_equal(got, want)
+    rng = np.random.default_rng(seed)
+    total = rng.integers(0, top, (4, 23, n)).astype(np.float32)
+    want = _checked_written_out(total, d_lo, 0.95, lr_tolerance)
+    np.testing.assert_array_equal(_checked(total, d_lo, 0.95, lr_tolerance), want)
+    if n > 2:  # the checks keep some and void others
+        assert np.isfinite(want).sum() > 5 and np.isnan(want).sum() > 5
+
+
+def test_the_map_checks_of_infinite_costs() -> None:
+    """A non-dominant column reached only through infinite costs has no least: at 0.5 px of
+    tolerance the pixels landing there are void (a float64 volume, too)."""
+    from tracker.semiglobal import _checked
+
+    total = np.full((1, 5, 1), np.inf)
+    assert np.isnan(_checked(total, 0, 2.0, 0.5)).all()
+    total[0, 2, 0] = 1.0
+    got = _checked(total, 0, 2.0, 0.5)
+    assert got[0, 2] == 0.0 and np.isnan(got[0, [0, 1, 3, 4]]).all()
 
 
 @pytest.mark.parametrize("dx", [-7.0, -12.5, 3.0])

@@ -22,7 +22,8 @@ registers the whole pair once per frame and then asks each point's neighbours:
 3. **Checks on the map**: a pixel is void unless its least aggregated cost is at most
    ``sgm_uniqueness`` times the least more than 1 px of disparity away, unless the map
    registered from the non-dominant image (the least cost over the pixels that land on each
-   of its pixels) lands back within ``lr_tolerance`` px (0: no check), and where its match
+   of its pixels, a tie to the least disparity) lands back within ``lr_tolerance`` px (0: no
+   check), and where its match
    falls off the non-dominant image. A sub-pixel parabola through the aggregated costs
    refines the rest.
 4. **Vote at the point**: the point takes the weighted median of the valid disparities of
@@ -170,14 +171,16 @@ def _checked(total, d_lo, uniqueness, lr_tolerance):  # pragma: no cover - compi
     """The disparity map of aggregated costs (module docstring, item 3): NaN where void.
 
     Row by row, each pass over the volume in its memory order: the least cost per pixel, the
-    map registered from the non-dominant image, then the checks (a search over the
-    disparities of each non-dominant column strode across the volume: 7.2 -> 4.3 ms at 160 x
-    120 over 45 disparities, 257 -> 113 ms at 640 x 480 over 179, the same map)."""
+    map registered from the non-dominant image, then the checks. (Until 2026-12-25 the map
+    registered back searched the disparities of each non-dominant column, striding across
+    the volume; the same map, 7.2 -> 4.3 ms at 160 x 120 over 45 disparities, 257 -> 113 ms
+    at 640 x 480 over 179.) An infinite cost is never a non-dominant column's least, as in
+    that search."""
     h, w, n = total.shape
     out = np.full((h, w), np.nan)
     best_k = np.empty(w, np.int64)
     back = np.empty(w, np.int64)
-    least = np.empty(w, np.float32)
+    least = np.empty(w, total.dtype)
     for y in range(h):
         for x in range(w):
             row = total[y, x]
@@ -195,7 +198,7 @@ def _checked(total, d_lo, uniqueness, lr_tolerance):  # pragma: no cover - compi
             row = total[y, x]
             for k in range(n):
                 xb = x + d_lo + k
-                if 0 <= xb < w and row[k] <= least[xb]:
+                if 0 <= xb < w and row[k] <= least[xb] and row[k] < np.inf:
                     least[xb] = row[k]
                     back[xb] = k
         for x in range(w):

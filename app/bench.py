@@ -132,42 +132,50 @@ def _time_steps(frames: list, width: int) -> dict[str, float]:
 
 def _semiglobal_steps(frames: list, width: int) -> dict[str, float]:
     """Median CPU ms per pair of each step of the semi-global matcher (:mod:`tracker.semiglobal`,
-    module docstring items 1-4) on the same frames, over the disparities searched at parallel
-    cameras (:func:`tracker.registration.image_range`, relative vergence 0): ``census`` (both
-    images), ``cost_volume``, ``aggregation`` (the eight paths), ``checks`` (uniqueness,
-    left-right, parabola) and ``vote_per_point`` (one point's vote, the mean over a 6 px grid).
+    module docstring items 1-4) on the same frames, over the disparities the registration
+    searches at each frame's head (:func:`tracker.registration.image_range` at its relative
+    vergence): ``census`` (both images), ``cost_volume``, ``aggregation`` (the eight paths),
+    ``checks`` (uniqueness, left-right, parabola; the module's private step, timed alone) and
+    ``vote_per_point`` (one point's vote, the mean over a 6 px grid). Every frame with a
+    range is timed; the registration stage skips a frame with no registrable point.
     """
     from tracker import Params
     from tracker.census import census_transform
+    from tracker.dynamic_list import relative_vergence
     from tracker.geometry import image_centre
     from tracker.registration import image_range
     from tracker.semiglobal import _checked, aggregate, cost_volume, vote
 
     p = Params(disparity_matcher="semiglobal").scaled_to(width)
-    steps: dict[str, list[float]] = {
-        k: [] for k in ("census", "cost_volume", "aggregation", "checks", "vote_per_point")
-    }
-    for dom, nd, _, _ in frames:
+    steps: dict[str, list[float]] = {}
+    for dom, nd, head, _ in frames:
         h, w = dom.shape
-        lo, hi = image_range(0.0, p, w, image_centre(w, h)[0])
+        lo, hi = image_range(relative_vergence(head), p, w, image_centre(w, h)[0])
+        if hi < lo:
+            continue
         a, b = dom.astype(np.float32), nd.astype(np.float32)
         t0 = time.process_time()
         ca, cb = census_transform(a), census_transform(b)
         t1 = time.process_time()
         cost = cost_volume(ca, cb, lo, hi)
         t2 = time.process_time()
-        total = aggregate(cost, a, p.sgm_p1, p.sgm_p2)
+        total = aggregate(cost, a, float(p.sgm_p1), float(p.sgm_p2))
         t3 = time.process_time()
-        disp = _checked(total, lo, p.sgm_uniqueness, p.lr_tolerance)
+        disp = _checked(total, lo, float(p.sgm_uniqueness), float(p.lr_tolerance))
         t4 = time.process_time()
         grid = [(x, y) for y in range(3, h, 6) for x in range(3, w, 6)]
         for x, y in grid:
             vote(disp, a, x, y, gamma=p.census_gamma, agreement=p.sgm_agreement)
         t5 = time.process_time()
-        for k, v in zip(
-            steps, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, (t5 - t4) / len(grid)), strict=True
-        ):
-            steps[k].append(v * 1e3)
+        timed = {
+            "census": t1 - t0,
+            "cost_volume": t2 - t1,
+            "aggregation": t3 - t2,
+            "checks": t4 - t3,
+            "vote_per_point": (t5 - t4) / len(grid),
+        }
+        for k, v in timed.items():
+            steps.setdefault(k, []).append(v * 1e3)
     return {k: statistics.median(v) for k, v in steps.items()}
 
 

@@ -11,7 +11,7 @@ from typing import Any
 
 __all__ = ["main", "run_scenario"]
 
-from tracker.metric import counted
+from tracker.metric import counted, truth_lines
 from tracker.params import PRESETS
 
 from .headless import run_scenario
@@ -67,24 +67,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     print(format_table(report))
     if "truth" in report:
-        tr = report["truth"]
-
-        def pct(v: float | None) -> str:
-            return "-" if v is None else f"{100 * v:.1f}%"
-
-        print(
-            f"truth: tracked {tr['tracked_frames']} frames, lock-on dominant "
-            f"{pct(tr['lock_on_dominant'])}, non-dominant {pct(tr['lock_on_nondominant'])}, "
-            f"identity switches {tr['identity_switches']} "
-            f"({tr['clear_identity_switches']} clearly on one object), spurious reorientations "
-            f"{tr['spurious_reorientations']}"
-        )
-        per = ", ".join(f"{o}: {n}" for o, n in tr["ids_per_object"].items())
-        rate = tr["ids_per_object_per_min"]
-        print(
-            f"truth: ids per object {per or '-'} (mean {'-' if rate is None else f'{rate:.1f}'}"
-            f" per object per minute of the run), ids on no object {tr['false_ids']}"
-        )
+        print("\n".join(truth_lines(report["truth"])))
     print("ms per frame: " + ", ".join(f"{k} {v:.3f}" for k, v in report["stage_ms"].items()))
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2))
@@ -228,8 +211,8 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
     )
     print(format_table(report))
     truth = report.get("truth")
-    if truth is not None:
-        print("truth: " + _truth_line(truth))
+    if truth is not None:  # a replayed simulator recording's truth has no kind
+        print("truth: " + _truth_line(truth) if "kind" in truth else "\n".join(truth_lines(truth)))
     print("ms per frame: " + ", ".join(f"{k} {v:.3f}" for k, v in report["stage_ms"].items()))
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2))

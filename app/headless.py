@@ -5,7 +5,9 @@ fast as the machine allows (files and the virtual head in fast mode, every frame
 progress bar, and gives the report of :meth:`tracker.metric.RunMetrics.report`. Where an
 independent truth exists it is added under ``truth``:
 
-- ``sim:X``: the simulator's ground truth (lock-on, identity switches);
+- ``sim:X``: the simulator's ground truth (lock-on, identity switches), and so ``replay:``
+  of a recording that kept it (:mod:`app.recordings.truth`; run with the recording's initial
+  parameters unless others are given);
 - ``virtual:VIDEO`` (footage from a static camera): the moving objects found by background
   subtraction on the whole-world frames (:class:`app.evaluate.ForegroundTruth`), scored by
   :class:`app.evaluate.TruthScore` (``kind = "foreground"``);
@@ -84,7 +86,7 @@ def run_source(
         raise ValueError(f"--sweep needs a virtual: source over a still image; got {spec!r}")
     source, score = _open(spec, opts)
     try:
-        params = params if params is not None else Params.preset(Params.rate_preset(source.fps))
+        params = params if params is not None else _default_params(source)
         limit = opts.frames if opts.frames is not None else "source"
         runner = Runner(source, params=params, max_frames=limit)
         if score is not None:
@@ -197,6 +199,16 @@ def _run_sim(spec: str, params: Params | None, opts: RunOptions, progress: bool 
         progress=progress,
         faults=opts.faults,
     )
+
+
+def _default_params(source: Any) -> Params:
+    """A recording's own initial parameters for a ``replay:`` (its figures are then those of
+    the recorded run, as ``otelo replay`` gives them, changes apart); else the preset of the
+    source's frame rate."""
+    recording = getattr(source, "recording", None)
+    if recording is not None:
+        return recording.initial_params
+    return Params.preset(Params.rate_preset(source.fps))
 
 
 def _open(spec: str, opts: RunOptions) -> tuple[Any, Any]:

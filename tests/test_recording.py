@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
+from app.headless import run_scenario, run_source
 from app.loop import ThreadRunner as Runner
 from app.recordings import (
     Recorder,
@@ -40,6 +41,7 @@ from app.recordings.report import (
     report,
 )
 from app.recordings.report_cli import add_parsers
+from app.recordings.truth import truth_from_message, truth_message
 from tests.chromium import ARTIFACTS
 from tracker import Params
 from tracker.sim import Simulator
@@ -58,6 +60,7 @@ class Run:
     results: list[dict]
     record_s: list[float]
     step_ms: list[float]
+    truths: list
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +70,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
     params = Params.preset("25fps")
     runner = Runner(Simulator("B", fps=25, duration=20, seed=1), params=params)
     changed = params.replace(a3=0.6, min_occurrences=6)
-    out.images, out.results, out.record_s, out.step_ms = [], [], [], []
+    out.images, out.results, out.record_s, out.step_ms, out.truths = [], [], [], [], []
     with Recorder(
         out.path,
         source="sim:B",
@@ -92,6 +95,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
             out.images.append((snap.frame.dominant.copy(), snap.frame.nondominant.copy()))
             out.results.append(snap.result.to_dict(moving=True))
             out.step_ms.append(snap.process_ms)
+            out.truths.append(snap.frame.truth)
             if snap.result.frame == CHANGE_AT - 1:  # as a console does, between two frames
                 with runner.locked():
                     runner.set_params(changed)
@@ -109,10 +113,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
 
 
 def _targets(rep: dict) -> dict[int, dict]:
-    return {
-        t["id"]: {k: v for k, v in t.items() if k != "correct_registration_pairs"}
-        for t in rep["targets"]
-    }
+    return {t["id"]: t for t in rep["targets"]}
 
 
 def test_report_of_the_recording_equals_the_runs_own(run: Run) -> None:
@@ -125,9 +126,14 @@ def test_report_of_the_recording_equals_the_runs_own(run: Run) -> None:
     replayed, _ = report(rec, replay=True)
     assert _targets(as_rec) == own
     assert as_rec["reorientations"] == run.report["reorientations"]
-    assert as_rec["frames"] == 500 and as_rec["truth"] is None
+    assert as_rec["frames"] == 500
+    # the simulator's truth was recorded: the truth figures are the live run's, to the bit
+    assert as_rec["truth"] == run.report["truth"] and as_rec["truth"]["tracked_frames"] > 300
+    assert any(t["correct_registration_pairs"] > 0 for t in own.values())
     assert replayed["mode"] == "rerun" and _targets(replayed) == own
+    assert replayed["truth"] == run.report["truth"]
     assert _targets(re_run) != own  # the recorded parameter change matters
+    assert re_run["truth"] != run.report["truth"]  # and the re-run is scored on the truth
 
 
 def test_rerun_reproduces_the_recorded_results_exactly(run: Run) -> None:
@@ -149,7 +155,44 @@ def test_rerun_reproduces_the_recorded_results_exactly(run: Run) -> None:
     runner = Runner(ReplaySource(rec), params=rec.initial_params)
     runner.run()
     assert runner.frames_done == 500
-    assert runner.latest().frame.truth is None
+    last = runner.latest().frame.truth  # the replayed frame carries the recorded truth
+    assert np.array_equal(last.labels_dom, run.truths[-1].labels_dom)
+    assert runner.metrics.report(source="replay", fps=25.0)["truth"]["tracked_frames"] > 300
+
+
+def test_the_simulators_truth_round_trips_through_its_message() -> None:
+    """The person of scenario C (many parts, some hidden): the decoded truth's labels, parts
+    and true disparities are the live truth's, exactly (JSON keeps every digit)."""
+    sim = Simulator("C", fps=25, duration=4, seed=3)
+    checked, labelled = 0, 0
+    for _ in range(60):
+        frame = sim.grab()
+        if frame is None:
+            break
+        live = frame.truth
+        back = truth_from_message(json.dumps(truth_message(live, frame.t)).encode())
+        assert np.array_equal(back.labels_dom, live.labels_dom)
+        assert np.array_equal(back.labels_nondom, live.labels_nondom)
+        assert back.parts == live.parts
+        labelled += int((live.labels_dom > 0).sum() + (live.labels_nondom > 0).sum())
+        h, w = live.labels_dom.shape
+        for y in range(0, h, 7):
+            for x in range(0, w, 7):
+                assert back.true_disparity(x + 0.3, y) == live.true_disparity(x + 0.3, y)
+                checked += live.true_disparity(x + 0.3, y) is not None
+    assert checked > 60 * 300  # nearly every grid point has a disparity
+    assert len(live.parts) > 5 and labelled > 60 * 200  # the parts were in view
+
+
+def test_a_replayed_simulator_run_gives_the_live_runs_truth(tmp_path: Path) -> None:
+    """``otelo run --source replay:X`` re-runs a recording of ``otelo run --record`` with its
+    own parameters and scores it on the recorded truth: the live run's truth figures."""
+    path = tmp_path / "a.mcap"
+    live = run_scenario("A", duration=8, seed=4, record=path, progress=False)
+    again = run_source(f"replay:{path}", progress=False)
+    assert live["truth"]["tracked_frames"] > 100
+    assert again["truth"] == live["truth"]
+    assert again["params"] == live["params"]
 
 
 def test_recorded_results_round_trip(run: Run) -> None:
@@ -325,7 +368,7 @@ def test_cli_report_and_replay(run: Run, tmp_path: Path, capsys: pytest.CaptureF
     assert ns.func(ns) == 0
     captured = capsys.readouterr()
     rep = json.loads(captured.out)
-    assert RUN_KEYS | {"targets", "truth"} <= set(rep) and rep["truth"] is None
+    assert RUN_KEYS | {"targets", "truth"} <= set(rep) and rep["truth"] == run.report["truth"]
     assert set(rep["targets"][0]) == TARGET_KEYS
     assert _targets(rep) == _targets(run.report)
     assert rep["mode"] == "as_recorded" and set(rep["stage_ms"]) == set(run.report["stage_ms"])

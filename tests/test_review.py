@@ -45,6 +45,7 @@ def recorded(tmp_path_factory):
     finally:
         s.stop()
     rec = open_recording(path)
+    assert rec.message_counts["truth"] == rec.n_frames  # every frame kept its truth
     return tmp, path, rec, list(rec.frames())
 
 
@@ -99,7 +100,10 @@ def test_seek_as_recorded_shows_the_recorded_frame(review, recorded) -> None:
         assert _result_dict(snap.result) == _result_dict(result_from_dict(frames[k].result))
         assert np.array_equal(snap.frame.dominant, frames[k].dominant)
         assert np.array_equal(snap.frame.nondominant, frames[k].nondominant)
-        assert snap.frame.index == frames[k].index and snap.frame.truth is None
+        assert snap.frame.index == frames[k].index
+        # the simulator's truth, recorded by the console (its engine process sends it whole)
+        assert np.array_equal(snap.frame.truth.labels_dom, frames[k].truth.labels_dom)
+        assert (snap.frame.truth.labels_dom > 0).any()
         assert review.state_dict()["frame_index"] == frames[k].index
     # the history holds the frames before the one shown
     hist = review.history()

@@ -59,6 +59,7 @@ __all__ = [
     "TargetStats",
     "RunMetrics",
     "format_table",
+    "truth_lines",
     "counted",
     "table_rows",
     "N_T_FOOTNOTE",
@@ -535,6 +536,26 @@ def _columns(report: dict[str, Any], top: int) -> list[dict[str, Any]]:
 def counted(n: int, noun: str) -> str:
     """``n noun``, the noun plural unless ``n`` is 1 ("1 reorientation", "3 reorientations")."""
     return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
+def truth_lines(truth: dict[str, Any]) -> list[str]:
+    """Two lines of a report's simulator truth (:meth:`RunMetrics.report`'s ``truth``): truth
+    lock-on (eq. 15), identity switches, spurious reorientations, ids per object."""
+
+    def pct(v: float | None) -> str:
+        return "-" if v is None else f"{100 * v:.1f}%"
+
+    per = ", ".join(f"{o}: {n}" for o, n in truth["ids_per_object"].items())
+    rate = truth["ids_per_object_per_min"]
+    return [
+        f"truth: tracked {truth['tracked_frames']} frames, lock-on dominant "
+        f"{pct(truth['lock_on_dominant'])}, non-dominant {pct(truth['lock_on_nondominant'])}, "
+        f"identity switches {truth['identity_switches']} "
+        f"({truth['clear_identity_switches']} clearly on one object), spurious reorientations "
+        f"{truth['spurious_reorientations']}",
+        f"truth: ids per object {per or '-'} (mean {'-' if rate is None else f'{rate:.1f}'}"
+        f" per object per minute of the run), ids on no object {truth['false_ids']}",
+    ]
 
 
 def format_table(report: dict[str, Any], top: int = 5) -> str:

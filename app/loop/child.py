@@ -7,7 +7,6 @@ Between frames it takes the parent's commands, in order, and it writes every fra
 
 from __future__ import annotations
 
-import dataclasses
 import select
 import socket
 import sys
@@ -21,7 +20,7 @@ from tracker.types import HeadCommand
 
 from .channel import Channel
 from .pacer import Pacer
-from .thread import Snapshot, Source, ThreadRunner
+from .thread import Source, ThreadRunner
 
 __all__ = ["Spec", "SourceInfo"]
 
@@ -44,15 +43,6 @@ class SourceInfo:
     width: int
     height: int
     ranges_deg: dict[str, tuple[float, float]] | None = None  # the head's angle ranges
-
-
-def _light(snap: Snapshot | None) -> Snapshot | None:
-    """The snapshot without the ground truth's label images (40 KB of a 90 KB message)."""
-    truth = getattr(getattr(snap, "frame", None), "truth", None)
-    if truth is None or getattr(truth, "labels_dom", None) is None:
-        return snap
-    light = dataclasses.replace(truth, labels_dom=None, labels_nondom=None)
-    return dataclasses.replace(snap, frame=dataclasses.replace(snap.frame, truth=light))
 
 
 def _ranges_deg(src: Any) -> dict[str, tuple[float, float]] | None:
@@ -105,7 +95,7 @@ class _Child:  # pragma: no cover - runs in the child
             if self.paused:
                 self.steps -= 1
             snap = self.runner.step_once()
-            self.ch.put(("snap", _light(snap), self.state()))
+            self.ch.put(("snap", snap, self.state()))
         self.ch.sock.setblocking(True)
         self.ch.flush()
         self.ch.sock.close()
@@ -168,7 +158,7 @@ class _Child:  # pragma: no cover - runs in the child
         elif name == "step":
             self.steps += int(args[0])
         elif name == "step_now":
-            value = _light(runner.step_once())
+            value = runner.step_once()
             self.ch.put(("snap", value, self.state()))
             return value
         elif name == "reset":

@@ -5,6 +5,7 @@
     rec = open_recording("recordings/x.mcap")   # RecordingError if unreadable
     rec.metadata, rec.n_frames, rec.recovered    # recovered: the file was never finished
     for f in rec.frames(): f.dominant, f.head, f.result   # result: the recorded dict
+    f.truth                                      # a simulator's ground truth, or None
     for res in rec.as_recorded(): ...            # the recorded results as FrameResult objects
     for kind, item in rec.items(): ...           # frames and events in file order
 
@@ -32,8 +33,10 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap.records import Message
 
 from tracker import FrameResult, HeadState, Params
+from tracker.sim import Truth
 
 from .schema import TOPICS
+from .truth import truth_from_message
 
 result_from_dict = FrameResult.from_dict
 """A recorded result dict back to a :class:`tracker.FrameResult` (its ``from_dict``)."""
@@ -64,10 +67,11 @@ class RecordingError(ValueError):
 class RecordedFrame:
     """One recorded stereo pair: what the source gave and what the tracker made of it.
 
-    ``index``, ``t``, ``dominant``, ``nondominant`` and ``head`` are what a source's frame has
-    (:class:`app.loop.thread.Frame`); ``truth`` is always None (no ground truth is recorded).
-    ``result`` is the recorded ``FrameResult.to_dict(moving=True)``; ``seq`` the frame's
-    number in the file; ``wall`` its Unix time at recording; ``process_ms`` the tracker's time.
+        ``index``, ``t``, ``dominant``, ``nondominant`` and ``head`` are what a source's frame has
+        (:class:`app.loop.thread.Frame`); ``truth`` is the simulator's ground truth where it was
+    recorded (:mod:`app.recordings.truth`), else None (a camera, a virtual head, an older file).
+        ``result`` is the recorded ``FrameResult.to_dict(moving=True)``; ``seq`` the frame's
+        number in the file; ``wall`` its Unix time at recording; ``process_ms`` the tracker's time.
     """
 
     index: int
@@ -80,7 +84,7 @@ class RecordedFrame:
     wall: float | None = None
     process_ms: float | None = None
     counts: dict[str, int] | None = None
-    truth: None = None
+    truth: Truth | None = None
 
 
 @dataclass(frozen=True)
@@ -180,18 +184,24 @@ class Recording:
     def items(self) -> Iterator[tuple[str, Any]]:
         """("frame", RecordedFrame) and ("event", Event) in file order (read as you go)."""
         partial: dict[int, dict[str, Any]] = {}
+        truths: dict[int, bytes] = {}  # a frame's truth, written before its images
         if self._limit == 0:
             return
         for n, (key, msg) in enumerate(_iter_messages(self.path, recovered=not self.complete)):
-            if key in _FRAME_KEYS:
+            if key == "truth":
+                truths[msg.sequence] = msg.data
+            elif key in _FRAME_KEYS:
                 parts = partial.setdefault(msg.sequence, {})
                 parts[key] = msg.data
                 parts.setdefault("_t", msg.log_time)
                 if len(parts) == 5:
                     del partial[msg.sequence]
-                    yield "frame", _decode_frame(msg.sequence, parts)
+                    truth = truths.pop(msg.sequence, None)
+                    yield "frame", _decode_frame(msg.sequence, parts, truth)
                     for stale in [s for s in partial if s < msg.sequence]:
                         del partial[stale]  # incomplete frame (cannot happen in one file)
+                    for stale in [s for s in truths if s < msg.sequence]:
+                        del truths[stale]
             elif key in ("params", "operator"):
                 data = json.loads(msg.data)
                 yield "event", _event(key, data, msg.sequence)
@@ -219,7 +229,7 @@ def _event(kind: str, data: dict[str, Any], seq: int) -> Event:
     return Event(kind, float(data.get("t", 0.0)), int(data.get("frame", 0)), seq, data)
 
 
-def _decode_frame(seq: int, parts: dict[str, Any]) -> RecordedFrame:
+def _decode_frame(seq: int, parts: dict[str, Any], truth: bytes | None = None) -> RecordedFrame:
     head = json.loads(parts["head"])
     result = json.loads(parts["result"])
     images = [_decode_image(parts[k]) for k in ("dominant", "nondominant")]
@@ -243,6 +253,7 @@ def _decode_frame(seq: int, parts: dict[str, Any]) -> RecordedFrame:
         wall=head.get("wall"),
         process_ms=head.get("process_ms"),
         counts=head.get("counts"),
+        truth=None if truth is None else truth_from_message(truth),
     )
 
 

@@ -4,8 +4,11 @@
 results, counted by :class:`tracker.RunMetrics`); with ``--params P.json`` the tracker is
 re-run on the recorded pairs under another parameter set. ``otelo replay PATH.mcap --json
 OUT`` re-runs with the recorded parameters, checks that the recorded results are reproduced
-and writes the report. The JSON report has the fields of ``otelo run --json`` (``truth`` is
-null: a recording has no ground truth) plus ``mode``, ``recording`` and ``params``.
+and writes the report. The JSON report has the fields of ``otelo run --json`` plus ``mode``,
+``recording`` and ``params``. ``truth`` holds the simulator's truth figures (lock-on, identity
+switches) where the recording kept the simulator's ground truth (:mod:`app.recordings.truth`);
+a re-run is scored against the same truth, its images being the recorded ones. It is null
+for a recording of a camera or a virtual head.
 
 The command line is :mod:`app.recordings.report_cli`. ``--plots DIR`` draws the paper's
 Figure 11 (six panels: interest value, then the density,
@@ -30,7 +33,7 @@ import numpy as np
 
 from app.progress import Progress
 from tracker import FrameResult, Params, RunMetrics
-from tracker.metric import N_T_FOOTNOTE, TARGET_FIELDS, table_rows
+from tracker.metric import N_T_FOOTNOTE, TARGET_FIELDS, table_rows, truth_lines
 
 from .rerun import (
     Recording,
@@ -109,7 +112,7 @@ def report(
         walls = []
         for f in rec.frames():
             res = result_from_dict(f.result)
-            metrics.update(res, None)
+            metrics.update(res, f.truth)
             kept.append(_light(res))
             if f.wall is not None:
                 walls.append(f.wall)
@@ -120,12 +123,12 @@ def report(
     else:
         mode = "rerun"
         t0 = time.perf_counter()
-        for _f, res in iter_rerun(rec, params, progress=progress):
-            metrics.update(res, None)
+        for f, res in iter_rerun(rec, params, progress=progress):
+            metrics.update(res, f.truth)
             kept.append(_light(res))
         wall_s = time.perf_counter() - t0
     rep = metrics.report(source=rec.source, fps=rec.fps, wall_s=wall_s)
-    rep["truth"] = None
+    rep.setdefault("truth", None)
     rep["mode"] = mode
     rep["recording"] = recording_info(rec)
     rep["params"] = used.to_dict()
@@ -165,6 +168,8 @@ def format_md(rep: dict[str, Any], top: int = 5) -> str:
     if r.get("recovered"):
         lines.append(f"Recovered from an unfinished file: {r.get('lost')}.")
     lines += ["", *md_table(rep, top), ""]
+    if rep.get("truth") is not None:
+        lines += [*truth_lines(rep["truth"]), ""]
     stages = ", ".join(f"{k} {v:.3f}" for k, v in rep["stage_ms"].items())
     lines.append(f"ms per frame: {stages}")
     return "\n".join(lines) + "\n"
@@ -213,9 +218,9 @@ def compare(
     }
     diffs = []
     n = 0
-    for (_fa, a), (_fb, b) in zip(runs["a"], runs["b"], strict=True):
+    for (fa, a), (_fb, b) in zip(runs["a"], runs["b"], strict=True):
         for name, res in (("a", a), ("b", b)):
-            metrics[name].update(res, None)
+            metrics[name].update(res, fa.truth)
             if results is not None:
                 results.setdefault(name, []).append(_light(res))
             if res.reorientation:
@@ -242,7 +247,7 @@ def compare(
     out["differences"] = diffs
     for name, p in (("a", params_a), ("b", params_b)):
         rep = metrics[name].report(source=rec.source, fps=rec.fps, wall_s=spent[name] or None)
-        rep["truth"] = None
+        rep.setdefault("truth", None)
         rep["params"] = used[name].to_dict()
         rep["recorded_params"] = p is None
         out[name] = {"reorientations": reorient[name], "report": rep}

@@ -24,7 +24,7 @@ from app.figure11 import (
 )
 from app.progress import Progress
 from tracker import FrameResult, ParamError, Params, RunMetrics
-from tracker.metric import counted
+from tracker.metric import counted, truth_lines
 
 from .report import (
     compare,
@@ -190,14 +190,14 @@ def cmd_replay(ns: argparse.Namespace) -> int:
         n_same, first = 0, None
         t0 = time.perf_counter()
         for f, res in iter_rerun(rec, params, progress=bar):
-            metrics.update(res, None)
+            metrics.update(res, f.truth)
             if params is None and first is None:
                 if same_result(f.result, res):
                     n_same += 1
                 else:
                     first = int(f.result["frame"])
         rep = metrics.report(source=rec.source, fps=rec.fps, wall_s=time.perf_counter() - t0)
-        rep["truth"] = None
+        rep.setdefault("truth", None)
         rep["mode"] = "rerun"
         rep["recording"] = recording_info(rec)
         rep["params"] = used.to_dict()
@@ -231,6 +231,8 @@ def cmd_replay(ns: argparse.Namespace) -> int:
             f"{rep['pairs_per_s']:.0f} pairs/s, {turns}{same}"
         )
         print("\n".join(md_table(rep, 5)))
+        if rep["truth"] is not None:
+            print("\n".join(truth_lines(rep["truth"])))
         if out:
             print(f"report written to {out}")
         return 0

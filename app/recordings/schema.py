@@ -32,6 +32,7 @@ TOPICS = {
     "params": "/params",
     "operator": "/operator",
     "session": "/session",
+    "truth": "/truth",
 }
 
 SCHEMA_NAMES = {
@@ -41,12 +42,24 @@ SCHEMA_NAMES = {
     "params": "otelo.Params/1",
     "operator": "otelo.Operator/1",
     "session": "otelo.Session/1",
+    "truth": "otelo.Truth/1",
 }
 
 _TIME = {
     "type": "object",
     "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}},
     "required": ["sec", "nsec"],
+}
+
+_LABELS = {
+    "type": "object",
+    "description": "A uint8 label image: 0 background, k the part labelled k",
+    "properties": {
+        "width": {"type": "integer"},
+        "height": {"type": "integer"},
+        "zlib": {"type": "string", "contentEncoding": "base64"},
+    },
+    "required": ["width", "height", "zlib"],
 }
 
 SCHEMAS: dict[str, dict[str, Any]] = {
@@ -153,6 +166,22 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "image_size": {"type": ["array", "null"]},
             "format": {"type": "integer"},
         },
+    },
+    "truth": {
+        "title": "otelo.Truth/1",
+        "description": "The simulator's ground truth of one frame (app.recordings.truth): "
+        "label images (zlib, base64), the parts' projections, the cameras and part planes",
+        "type": "object",
+        "properties": {
+            "t": {"type": "number"},
+            "labels_dom": _LABELS,
+            "labels_nondom": _LABELS,
+            "parts": {"type": "array", "items": {"type": "object"}},
+            "dom": {"type": "object", "description": "Camera: centre C, rotation R, K, size"},
+            "nondom": {"type": "object"},
+            "planes": {"type": "array", "items": {"type": "object"}},
+        },
+        "required": ["labels_dom", "labels_nondom", "parts", "dom", "nondom", "planes"],
     },
 }
 

@@ -17,13 +17,16 @@ Channels (schema name in brackets):
 - ``/tracker/result`` [``otelo.FrameResult/1``]: ``FrameResult.to_dict(moving=True)``;
 - ``/params`` [``otelo.Params/1``]: the full parameter set at the start and at every change;
 - ``/operator`` [``otelo.Operator/1``]: operator actions (attend, release, pause, ...);
-- ``/session`` [``otelo.Session/1``]: metadata, once, before the first frame.
+- ``/session`` [``otelo.Session/1``]: metadata, once, before the first frame;
+- ``/truth`` [``otelo.Truth/1``]: a simulated source's ground truth of the frame
+  (:mod:`app.recordings.truth`), before its images; no message where the source has none.
 
 Timestamps (log and publish time) are the frame times in nanoseconds; a parameter change or an
-operator action takes the time of the latest frame. The four messages of a frame share their
-MCAP ``sequence`` (the number of frames recorded before it). A parameter change and an
-operator action carry ``frame``: the tracker frame number before which it takes effect, so that
-:func:`app.recordings.rerun.rerun` applies it exactly where the live run did.
+operator action takes the time of the latest frame. The four messages of a frame (five with
+its truth) share their MCAP ``sequence`` (the number of frames recorded before it). A
+parameter change and an operator action carry ``frame``: the tracker frame number before
+which it takes effect, so that :func:`app.recordings.rerun.rerun` applies it exactly where
+the live run did.
 
 Crash safety: messages are grouped in small compressed chunks (``chunk_size`` bytes, or
 ``max_chunk_s`` seconds, whichever comes first) and every finished chunk goes to the
@@ -51,6 +54,7 @@ from mcap.writer import CompressionType, Writer
 from tracker import FrameResult, HeadState, Params
 
 from .schema import FORMAT_VERSION, OPERATOR_ACTIONS, SCHEMA_NAMES, SCHEMAS, TOPICS
+from .truth import has_labels, truth_message
 
 __all__ = [
     "Recorder",
@@ -321,7 +325,8 @@ class Recorder:
     def record(self, frame: Any, result: FrameResult, *, process_ms: float | None = None) -> bool:
         """Write one stereo pair, its encoder reading and the tracker's result.
 
-        ``frame`` has ``index``, ``t``, ``dominant``, ``nondominant`` (2-D uint8) and ``head``.
+        ``frame`` has ``index``, ``t``, ``dominant``, ``nondominant`` (2-D uint8) and ``head``;
+        a simulator's frame also its ``truth``, written to ``/truth``.
         Returns False when the recorder is closed.
         """
         with self._lock:
@@ -333,6 +338,9 @@ class Recorder:
                 self._last_t = t
                 self._start((int(dom.shape[1]), int(dom.shape[0])))
             seq = self.frames
+            truth = getattr(frame, "truth", None)
+            if has_labels(truth):
+                self._add("truth", truth_message(truth, t), t, seq)
             for key, img in (("dominant", dom), ("nondominant", nondom)):
                 self._add(key, _raw_image(img, t, key), t, seq)
             head: HeadState = frame.head

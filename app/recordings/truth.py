@@ -1,0 +1,138 @@
+"""The simulator's ground truth in a recording: the ``/truth`` channel (``otelo.Truth/1``).
+
+A run's truth figures (truth lock-on, identity switches, correct registrations: eq. 15 and
+section 5 of the paper, :class:`tracker.RunMetrics`) need, per frame, the simulator's
+:class:`tracker.sim.Truth`: both label images, every part's projections and the geometry that
+answers :meth:`~tracker.sim.Truth.true_disparity`. A recording of a simulated source keeps it
+beside each frame, so that ``otelo report`` and ``otelo replay`` give the same truth figures
+as the live run, and a re-run under other parameters is scored against the same truth (the
+re-run's images are the recorded ones, so the recorded truth is theirs).
+
+Decisions:
+
+- The label images go as zlib-compressed bytes in base64 (a 160 x 120 frame of scenario B:
+  19 200 bytes each, about 150 compressed); cameras and part planes as plain numbers, so that
+  a decoded truth answers ray queries exactly as the live one (JSON keeps a float's every
+  digit).
+- The message is written before the frame's images, with the frame's sequence; a frame
+  without it (a camera, a virtual head) has no truth, and a reader of an older recording
+  sees none.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import zlib
+from typing import Any
+
+import numpy as np
+
+from tracker.sim import Camera, PartTruth, Truth, View
+
+__all__ = ["truth_message", "truth_from_message", "has_labels"]
+
+
+def has_labels(truth: Any) -> bool:
+    """Whether ``truth`` is a simulator truth with both label images (what is recorded)."""
+    return (
+        isinstance(truth, Truth)
+        and truth.labels_dom is not None
+        and truth.labels_nondom is not None
+    )
+
+
+def _labels(img: np.ndarray) -> dict[str, Any]:
+    """A label image as ``width``, ``height`` and ``zlib`` (base64 of its compressed rows)."""
+    a = np.ascontiguousarray(img, np.uint8)
+    packed = base64.b64encode(zlib.compress(a.tobytes(), 6)).decode("ascii")
+    return {"width": int(a.shape[1]), "height": int(a.shape[0]), "zlib": packed}
+
+
+def _unlabels(msg: dict[str, Any]) -> np.ndarray:
+    w, h = int(msg["width"]), int(msg["height"])
+    raw = zlib.decompress(base64.b64decode(msg["zlib"]))
+    return np.frombuffer(raw, np.uint8).reshape(h, w).copy()
+
+
+def _camera(cam: Camera) -> dict[str, Any]:
+    return {
+        "C": np.asarray(cam.C, float).tolist(),
+        "R": np.asarray(cam.R, float).tolist(),
+        "K": np.asarray(cam.K, float).tolist(),
+        "width": int(cam.width),
+        "height": int(cam.height),
+    }
+
+
+def _uncamera(msg: dict[str, Any]) -> Camera:
+    return Camera(
+        C=np.array(msg["C"], float),
+        R=np.array(msg["R"], float),
+        K=np.array(msg["K"], float),
+        width=int(msg["width"]),
+        height=int(msg["height"]),
+    )
+
+
+def _pair(v: Any) -> tuple[float, float] | None:
+    return None if v is None else (float(v[0]), float(v[1]))
+
+
+def _part(msg: dict[str, Any]) -> PartTruth:
+    return PartTruth(
+        label=int(msg["label"]),
+        object=str(msg["object"]),
+        name=str(msg["name"]),
+        centre=tuple(float(c) for c in msg["centre"]),
+        dom_xy=_pair(msg["dom_xy"]),
+        nondom_xy=_pair(msg["nondom_xy"]),
+        visible_dom=int(msg["visible_dom"]),
+        visible_nondom=int(msg["visible_nondom"]),
+    )
+
+
+def truth_message(truth: Truth, t: float) -> dict[str, Any]:
+    """The ``/truth`` message of one frame's truth (module docstring).
+
+    Parameters
+    ----------
+    truth : tracker.sim.Truth
+        With both label images (:func:`has_labels`).
+    t : float
+        The frame's time (s).
+    """
+    planes = [
+        {
+            "label": int(k),
+            "origin": np.asarray(o, float).tolist(),
+            "du": np.asarray(u, float).tolist(),
+            "dv": np.asarray(v, float).tolist(),
+        }
+        for k, (o, u, v) in sorted(truth.view.planes.items())
+    ]
+    return {
+        "t": float(t),
+        "labels_dom": _labels(truth.labels_dom),
+        "labels_nondom": _labels(truth.labels_nondom),
+        "parts": [p.to_dict() for _k, p in sorted(truth.parts.items())],
+        "dom": _camera(truth.view.dom),
+        "nondom": _camera(truth.view.nondom),
+        "planes": planes,
+    }
+
+
+def truth_from_message(data: bytes | str) -> Truth:
+    """A recorded ``/truth`` message back to the :class:`tracker.sim.Truth` it was made of."""
+    msg = json.loads(data)
+    planes = {
+        int(p["label"]): (
+            np.array(p["origin"], float),
+            np.array(p["du"], float),
+            np.array(p["dv"], float),
+        )
+        for p in msg["planes"]
+    }
+    parts = {int(p["label"]): _part(p) for p in msg["parts"]}
+    view = View(_uncamera(msg["dom"]), _uncamera(msg["nondom"]), planes)
+    return Truth(_unlabels(msg["labels_dom"]), _unlabels(msg["labels_nondom"]), parts, view)

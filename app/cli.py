@@ -419,8 +419,18 @@ def _add_console(sub: Any) -> None:
         default="127.0.0.1",
         help="address to serve on (default loopback; others need --token)",
     )
-    c.add_argument("--port", type=int, default=8080, help="console (viser) port")
-    c.add_argument("--api-port", type=int, default=8081, help="HTTP API port")
+    c.add_argument(
+        "--port",
+        type=int,
+        default=8080,
+        help="console (viser) port (default %(default)s; taken: viser takes the next free one)",
+    )
+    c.add_argument(
+        "--api-port",
+        type=int,
+        default=None,
+        help="HTTP API port (default: the console's --port plus 1, 8081; 0: a free one)",
+    )
     c.add_argument("--fps", type=_positive, default=25.0, help="simulated frame rate")
     c.add_argument(
         "--head",

@@ -92,10 +92,26 @@ def browser_host(host: str) -> str:
     return f"[{host}]" if ":" in host else host
 
 
-def _free_port(host: str) -> int:
-    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
+class PortInUse(OSError):
+    """The API's port cannot be bound (another console, or another server, holds it); the
+    message names the port. Nothing was started."""
+
+
+def _api_socket(host: str, port: int) -> socket.socket:
+    """A socket bound to the API's address (``port`` 0: a free one), for uvicorn to serve on.
+
+    Bound before anything starts, so that a taken port stops the console at once: uvicorn
+    binding it itself had logged the error in its thread while the console ran on, its page
+    pointing at the other session's API (a new-user trial, 2026-12-25).
+    """
+    sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((host, port))
+    except OSError as exc:
+        sock.close()
+        raise PortInUse(f"{host}:{port}: {exc.strerror or exc}") from None
+    return sock
 
 
 def start_servers(
@@ -111,7 +127,9 @@ def start_servers(
     """Start the session's loop, the viser console and the API; return their handle.
 
     ``port=0`` / ``api_port=0`` pick free ports. Raises ValueError for a non-loopback host
-    without a token. Both servers answer only to the names of
+    without a token, :class:`PortInUse` (before anything starts) when ``api_port`` is
+    taken; viser takes the next free port after a taken ``port`` (the handle has the one it
+    took). Both servers answer only to the names of
     :func:`app.web_guard.allowed_hosts` (``host``'s, ``hosts`` and ``OTELO_ALLOWED_HOSTS``)
     and take changes and WebSockets only from the console's own origins.
     """
@@ -127,11 +145,11 @@ def start_servers(
         )
     console_host = host if is_loopback(host) else "127.0.0.1"
     names = allowed_hosts(host, hosts)
+    api_sock = _api_socket(host, api_port)
+    api_port = int(api_sock.getsockname()[1])
     if port:
         guard_viser(port, WebGuard(hosts=names))  # from its first connection on
     session.start(paused=paused)
-    if api_port == 0:
-        api_port = _free_port(host)
     console = Console(
         session,
         host=console_host,
@@ -156,7 +174,9 @@ def start_servers(
         api, host=host, port=api_port, log_level="warning", access_log=False, lifespan="off"
     )
     server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, name="otelo-api", daemon=True)
+    thread = threading.Thread(
+        target=server.run, kwargs={"sockets": [api_sock]}, name="otelo-api", daemon=True
+    )
     thread.start()
     for _ in range(500):  # wait until uvicorn listens (max ~5 s)
         if server.started:
@@ -170,7 +190,7 @@ def serve(
     scenario: str = "B",
     host: str = "127.0.0.1",
     port: int = 8080,
-    api_port: int = 8081,
+    api_port: int | None = None,
     fps: float = 25.0,
     token: str | None = None,
     source: str | None = None,
@@ -181,7 +201,9 @@ def serve(
 ) -> int:
     """Run the console until interrupted; the exit status. Recordings and saved presets go
     to ``recordings_dir`` and ``presets_dir`` (relative to the working directory); the
-    tracker starts with ``preset`` (:func:`console_preset`)."""
+    tracker starts with ``preset`` (:func:`console_preset`). The API serves on ``api_port``,
+    by default the port after the console's (:func:`default_api_port`); a taken API port
+    ends it with status 2 and a message, before the head or the simulator starts."""
     from .session import Session
 
     token = token or os.environ.get("OTELO_TOKEN") or None
@@ -216,7 +238,19 @@ def serve(
         print(f"otelo: --source {spec}: {exc}", file=sys.stderr)
         return 2
     _report_skipped(session)
-    handle = start_servers(session, host=host, port=port, api_port=api_port, token=token)
+    chosen_api = default_api_port(port) if api_port is None else api_port
+    try:
+        handle = start_servers(session, host=host, port=port, api_port=chosen_api, token=token)
+    except PortInUse as exc:
+        print(
+            f"otelo: the API's port is taken ({exc}); is another otelo running? Give "
+            f"--api-port N (0: a free one) or another --port (its API takes the next port)",
+            file=sys.stderr,
+        )
+        session.stop()
+        if head is not None:
+            head.close()
+        return 2
     what = f"simulated head, scenario {scenario}" if spec.startswith("sim:") else spec
     print(f"otelo: {what} at {fps:g} fps, parameters: preset {chosen}")
     print(f"  console  {handle.console_url}")
@@ -241,6 +275,12 @@ def serve(
         if head is not None:
             head.close()  # stops the head
     return 0
+
+
+def default_api_port(port: int) -> int:
+    """The API's port when none is given: the one after the console's (8080: 8081), so that
+    ``--port`` alone moves both; 0 (a free console port) gives a free one too."""
+    return port + 1 if port else 0
 
 
 def _report_skipped(session: Any) -> None:

@@ -115,6 +115,39 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _free_pair() -> int:
+    """A free port whose next port is free too (the console's and its API's)."""
+    import socket
+
+    for _ in range(50):
+        port = _free_port()
+        with socket.socket() as s:
+            try:
+                s.bind(("127.0.0.1", port + 1))
+            except OSError:
+                continue
+        return port
+    raise AssertionError("no two free ports in a row")
+
+
+def test_a_taken_api_port_stops_the_console_before_it_starts(capsys) -> None:
+    """A second console had run on with uvicorn's bind error in its log, its page driving
+    the first console's API (a new-user trial): now it ends at once, status 2, naming the
+    port and the way out, and nothing is served."""
+    import socket
+
+    from app.server import serve
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert serve(scenario="A", port=0, api_port=port) == 2
+    err = capsys.readouterr().err
+    assert f"127.0.0.1:{port}" in err and "--api-port" in err and "in use" in err
+    assert "Ctrl-C" not in capsys.readouterr().out
+
+
 def test_console_records_into_the_folder_given(tmp_path) -> None:
     """``otelo console --recordings DIR``: a recording lands in DIR, not in recordings/ of the
     working directory (a new-user trial found no way to keep them out of a checkout); on the
@@ -124,10 +157,11 @@ def test_console_records_into_the_folder_given(tmp_path) -> None:
 
     import httpx
 
-    port, api_port = _free_port(), _free_port()
+    port = _free_pair()
+    api_port = port + 1  # --port alone moves the API to the next port
     folder = tmp_path / "rec"
     code = "from app.cli import main; raise SystemExit(main())"
-    args = ["console", "--scenario", "A", "--port", str(port), "--api-port", str(api_port)]
+    args = ["console", "--scenario", "A", "--port", str(port)]
     args += ["--recordings", str(folder), "--presets", str(tmp_path / "pre")]
     proc = subprocess.Popen(
         [sys.executable, "-c", code, *args],

@@ -14,6 +14,7 @@ __all__ = ["main", "run_scenario"]
 from tracker.metric import counted, truth_lines
 from tracker.params import PRESETS
 
+from .argtypes import at_least_one, output_error, positive
 from .headless import run_scenario
 
 
@@ -431,7 +432,7 @@ def _add_console(sub: Any) -> None:
         default=None,
         help="HTTP API port (default: the console's --port plus 1, 8081; 0: a free one)",
     )
-    c.add_argument("--fps", type=_positive, default=25.0, help="simulated frame rate")
+    c.add_argument("--fps", type=positive, default=25.0, help="simulated frame rate")
     c.add_argument(
         "--head",
         default=None,
@@ -483,7 +484,7 @@ def _add_run(sub: Any) -> None:
     )
     r.add_argument(
         "--sweep",
-        type=_positive,
+        type=positive,
         default=None,
         metavar="DEG_PER_S",
         help="with --source virtual:IMAGE: the head sweeps over the still image by itself "
@@ -495,8 +496,8 @@ def _add_run(sub: Any) -> None:
         default=None,
         help="with --source: stop after this many frames (a video world uses only these)",
     )
-    r.add_argument("--fps", type=_positive, default=25.0, help="frame rate (0.8 = the paper's)")
-    r.add_argument("--duration", type=_positive, default=120.0, help="seconds (simulated)")
+    r.add_argument("--fps", type=positive, default=25.0, help="frame rate (0.8 = the paper's)")
+    r.add_argument("--duration", type=positive, default=120.0, help="seconds (simulated)")
     r.add_argument("--seed", type=int, default=1)
     r.add_argument(
         "--seeds",
@@ -513,7 +514,7 @@ def _add_run(sub: Any) -> None:
     )
     r.add_argument(
         "--speed-scale",
-        type=_positive,
+        type=positive,
         default=1.0,
         help="world speed factor (see tracker.sim; 1 = realistic)",
     )
@@ -560,31 +561,38 @@ def _add_run(sub: Any) -> None:
 def _add_bench(sub: Any) -> None:
     """``otelo bench``: the tracker's, the console's or recording's speed."""
     b = sub.add_parser("bench", help="tracker speed at 160x120 and 640x480 (paper's Table 1)")
-    b.add_argument("--frames", type=int, default=600, help="pairs at 160x120")
-    b.add_argument("--frames-large", type=int, default=150, help="pairs at 640x480")
+    b.add_argument(
+        "--frames", type=at_least_one, default=600, help="pairs at 160x120 (default %(default)s)"
+    )
+    b.add_argument(
+        "--frames-large",
+        type=at_least_one,
+        default=150,
+        help="pairs at 640x480 (default %(default)s)",
+    )
     b.add_argument("--json", help="write the JSON result here")
     b.add_argument(
         "--console",
         action="store_true",
         help="instead: engine rate with browsers on the console, and latency",
     )
-    b.add_argument("--clients", type=int, default=3, help="browsers for --console")
+    b.add_argument(
+        "--clients",
+        type=at_least_one,
+        default=3,
+        help="browsers for --console (default %(default)s)",
+    )
     b.add_argument(
         "--recording",
         action="store_true",
         help="instead: the cost of recording at 25 fps and the speed of re-running one",
     )
-    b.add_argument("--seconds", type=float, default=8.0, help="seconds per measurement")
-
-
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from exc
-    if not v > 0 or v != v or v == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
+    b.add_argument(
+        "--seconds",
+        type=positive,
+        default=8.0,
+        help="seconds per measurement (default %(default)s)",
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -603,6 +611,11 @@ def main(argv: list[str] | None = None) -> int:
     }:
         argv = ["console", *argv]  # the console is the default command
     args = build_parser().parse_args(argv)
+    json_out = getattr(args, "json", None)
+    bad = output_error("--json", json_out) if isinstance(json_out, str) else None
+    if bad:
+        print(f"otelo {args.cmd}: {bad}", file=sys.stderr)
+        return 2
     if args.cmd == "run":
         return _cmd_run(args)
     if args.cmd == "bench":

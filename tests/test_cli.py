@@ -88,6 +88,37 @@ def test_run_refuses_bad_arguments(tmp_path) -> None:
     assert proc.returncode == 2 and "expected a positive number" in proc.stderr
 
 
+def test_an_output_that_cannot_be_written_is_refused_before_the_run(
+    tmp_path, capsys, monkeypatch
+) -> None:
+    """A new-user trial ran a whole experiment to end in a traceback at ``--json``; now the
+    path is checked first (its folder made, as ``--record`` does), and a bench of no frames
+    is refused by argparse instead of dividing by zero."""
+    a_file = tmp_path / "f.txt"
+    a_file.write_text("x")
+    import app.cli
+
+    def no_run(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        raise AssertionError("the scenario ran")
+
+    with monkeypatch.context() as m:
+        m.setattr(app.cli, "run_scenario", no_run)
+        assert main(["run", "--scenario", "A", "--json", str(a_file / "r.json")]) == 2
+        err = capsys.readouterr().err
+        assert f"otelo run: --json {a_file / 'r.json'}: cannot make its folder" in err
+        assert main(["run", "--scenario", "A", "--json", str(tmp_path)]) == 2
+        assert "is a folder" in capsys.readouterr().err
+    deep = tmp_path / "new" / "folder" / "r.json"
+    assert main(["run", "--scenario", "A", "--duration", "1", "--json", str(deep)]) == 0
+    assert json.loads(deep.read_text())["frames"] == 25
+    for bad in (["--frames", "0"], ["--frames-large", "-1"], ["--seconds", "0"]):
+        proc = subprocess.run(
+            [sys.executable, "-m", "app.cli", "bench", *bad], capture_output=True, text=True
+        )
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr
+        assert bad[0] in proc.stderr and (">= 1" in proc.stderr or "positive" in proc.stderr)
+
+
 def test_bench_reports_both_sizes(tmp_path) -> None:
     out = tmp_path / "b.json"
     assert main(["bench", "--frames", "40", "--frames-large", "8", "--json", str(out)]) == 0

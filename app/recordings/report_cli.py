@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from app.argtypes import at_least_one
 from app.figure11 import (
     FORMATS,
     MIN_FRAMES,
@@ -240,17 +241,6 @@ def cmd_replay(ns: argparse.Namespace) -> int:
         return _fail("replay", str(exc))
 
 
-def _at_least_one(text: str) -> int:
-    """An argparse type: a whole number >= 1 (argparse names the option in its error)."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1; got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1; got {n}")
-    return n
-
-
 def add_parsers(subparsers: Any) -> None:
     """Add ``report`` and ``replay`` to an argparse subparsers object (``func`` is set)."""
     r = subparsers.add_parser("report", help="per-target table and plots of a recording")
@@ -269,7 +259,7 @@ def add_parsers(subparsers: Any) -> None:
     r.add_argument("--plots", metavar="DIR", help="write Figure 11 and the lock-on table here")
     r.add_argument(
         "--min-frames",
-        type=_at_least_one,
+        type=at_least_one,
         default=MIN_FRAMES,
         help="plot every target detected in at least this many frames",
     )
@@ -280,7 +270,7 @@ def add_parsers(subparsers: Any) -> None:
         "fields over the recorded ones); a recording: both as recorded. With --plots, both "
         "runs' curves side by side",
     )
-    r.add_argument("--top", type=_at_least_one, default=5, help="targets in the table (md)")
+    r.add_argument("--top", type=at_least_one, default=5, help="targets in the table (md)")
     r.add_argument("-o", "--output", help="write the report here instead of stdout")
     r.set_defaults(func=cmd_report)
     p = subparsers.add_parser("replay", help="re-run the tracker on a recording and report")

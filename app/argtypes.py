@@ -1,0 +1,52 @@
+"""Argument types of the command line (argparse ``type=``): a bad value is refused by argparse,
+which names the option, before anything runs."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+
+__all__ = ["positive", "at_least_one", "output_error"]
+
+
+def positive(text: str) -> float:
+    """A finite number > 0."""
+    try:
+        v = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from exc
+    if not v > 0 or not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def at_least_one(text: str) -> int:
+    """A whole number >= 1."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1; got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1; got {n}")
+    return n
+
+
+def output_error(option: str, path: str | None) -> str | None:
+    """Why ``path`` cannot take a command's output (``option`` names it), or None; its folder
+    is made, as ``--record`` makes a recording's. Checked before a run, so that a long run's
+    report is not lost at its end (a new-user trial: ``--json /nonexistent/x.json`` ran the
+    whole experiment, then ended in a traceback)."""
+    if not path:
+        return None
+    target = Path(path)
+    if target.is_dir():
+        return f"{option} {path}: is a folder; give a file name"
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"{option} {path}: cannot make its folder ({exc.strerror or exc})"
+    if not os.access(target.parent, os.W_OK):
+        return f"{option} {path}: its folder cannot be written"
+    return None

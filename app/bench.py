@@ -204,7 +204,11 @@ def run_bench(frames_small: int = 600, frames_large: int = 150) -> dict[str, Any
 
     for (w, h), n in (((160, 120), frames_small), ((640, 480), frames_large)):
         frames = render_frames(w, h, n)
-        _time_tracker(frames[: min(50, n)], w)  # warm-up: compiled code, caches
+        # warm-up of every set timed below: compiled code, caches (the paper's motion
+        # detection compiles its own functions: without its warm-up a first run after an
+        # install counted the compilation, 16 pairs/s at 160x120 against 577 the next run)
+        _time_tracker(frames[: min(50, n)], w)
+        _time_tracker(frames[: min(50, n)], w, Params(**PAPER))
         _time_tracker(frames[: min(50, n)], w, Params(disparity_matcher="census"))
         _time_tracker(frames[: min(5, n)], w, Params(disparity_matcher="semiglobal"))
         per, stages = _time_tracker(frames, w)

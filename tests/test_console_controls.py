@@ -51,6 +51,33 @@ def test_a_recording_in_the_folder_enables_open_and_add(console) -> None:
     assert console.tune.btn_apply.disabled  # still no study
 
 
+def _until(cond, timeout: float = 10.0) -> bool:
+    t0 = time.monotonic()
+    while not cond():
+        if time.monotonic() - t0 > timeout:
+            return False
+        time.sleep(0.05)
+    return True
+
+
+def test_record_is_disabled_on_a_recording_and_enabled_on_a_live_source(console) -> None:
+    """A new-user trial opened a recording, went back to sim:C, and found Record still
+    disabled (and, the other way, enabled on the replay): it followed the last recording
+    event, not the source."""
+    session = console.session
+    session.start_recording()
+    start = session.frames_done
+    assert _until(lambda: session.frames_done >= start + 5)
+    path = session.stop_recording()["last"]
+    assert _until(lambda: not console.live.cb_record.disabled)
+    session.set_source(f"replay:{path}")
+    assert _until(lambda: console.live.cb_record.disabled)
+    assert "Reviewing a recording" in console.live.md_recording.content
+    session.set_source("sim:C")
+    assert _until(lambda: not console.live.cb_record.disabled)
+    assert console.live.md_recording.content.startswith("Not recording")
+
+
 def test_the_target_list_keeps_a_choice_while_listed_and_falls_back_to_none(
     console, monkeypatch
 ) -> None:

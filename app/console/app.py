@@ -39,7 +39,9 @@ _EVENT_MARKS: dict[str, tuple[str, ...]] = {
     "params": ("params",),
     "presets": ("presets",),
     "control": ("control",),
-    "source": ("control", "params", "review", "recordings"),
+    # a recording cannot be recorded: Record follows the source (it had kept the last
+    # source's state until another recording event, a new-user trial)
+    "source": ("control", "params", "review", "recordings", "recording"),
     "recording": ("recording", "recordings"),
     "recordings": ("recordings",),
     "review": ("review",),

@@ -201,7 +201,9 @@ def test_a_20_px_drag_tunes_a3_finely_and_the_box_takes_any_allowed_value(
         # (5 s was missed once on a loaded host: the console answers each keystroke)
         assert _wait(lambda e=error: e.count() >= 1, timeout=15), typed
         assert api.get("/api/params").json()["params"]["a3"] == 37.5, typed
-        assert _wait(lambda: exact.input_value() == "37.5", timeout=3), typed  # shown back
+        # the refused text stays, to be mended, and the note beside it says what stays
+        assert exact.input_value() == typed
+        assert page.get_by_text("It stays 37.5").count() >= 1, typed
     api.patch("/api/params", json={"a3": before})
 
 

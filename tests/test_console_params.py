@@ -9,7 +9,8 @@ import math
 import pytest
 
 from app.console import Console
-from app.console.panels.params import changed_fields
+from app.console.panels import params as params_panel
+from app.console.panels.params import changed_fields, unfinished
 from app.session import Session
 from tracker import Params
 
@@ -40,13 +41,41 @@ def test_a_box_being_typed_in_survives_the_sync_of_another_fields_change(console
     assert box.value == "0.75"
 
 
+def test_a_number_still_being_typed_waits(console, monkeypatch) -> None:
+    """Cleared to type another value, the box had been refused for its empty text after the
+    pause, and ``0.`` had been applied as 0 (a new-user trial): a text that is empty or ends
+    in a sign, a point or an ``e`` is not applied, whatever the pause."""
+    import time
+
+    assert [unfinished(t) for t in ("", " ", "0.", "-", "1e", "1E-", "+")] == [True] * 7
+    assert [unfinished(t) for t in ("0", "0.7", "-3", "1e-3", ".5", "abc")] == [False] * 6
+    monkeypatch.setattr(params_panel, "BOX_SETTLE_S", 0.05)
+    panel, session = console.params, console.session
+    ctl = panel._handles["a3"]
+    before = session.params.a3
+    for text in ("", "0.", "-"):
+        ctl.box.value = text
+        panel._on_box(ctl, None)
+        time.sleep(0.3)
+        assert session.params.a3 == before and not panel.md_param_error.visible
+        assert ctl.box.value == text  # left as typed
+    ctl.box.value = "0.7"
+    panel._on_box(ctl, None)
+    t0 = time.monotonic()
+    while session.params.a3 != 0.7 and time.monotonic() - t0 < 5.0:
+        time.sleep(0.02)
+    assert session.params.a3 == 0.7 and ctl.box.value == "0.7"
+
+
 def test_a_refusal_stays_shown_until_a_value_changes(console) -> None:
     panel, session = console.params, console.session
     ctl = panel._handles["a3"]
     ctl.box.value = "1000"
     panel._on_param(ctl, ctl.box, None)
     assert panel.md_param_error.content == "**Refused:** a3: must be in [-100, 100]; got 1000.0"
-    assert ctl.box.value == f"{session.params.a3:.10g}"  # the field's value shown back
+    # the box keeps what was typed, to be mended: put back to the old value, the next keys
+    # had been added to it (0.5 then 0.7 typed gave 0.50.7, a new-user trial)
+    assert ctl.box.value == "1000"
     kept = f"{session.params.a3:.10g}"
     assert ctl.note.visible  # and under the field itself, with the value it keeps
     assert (

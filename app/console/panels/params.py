@@ -11,6 +11,9 @@ The box is a text input, applied once its text has stood for :data:`BOX_SETTLE_S
 input sent every keystroke, so typing ``1000`` applied 1, 10 and 100 before the server
 refused 1000, and it dropped the ``e`` of ``1e9`` and applied 19 (found by a new-user trial).
 Now what was typed is applied whole, or refused whole with the field and its range named.
+A text still being typed (:func:`unfinished`: empty, or ending in a sign, a point or an ``e``)
+waits, and a refused text stays in the box, to be mended, beside a note saying which value
+stays in force.
 """
 
 from __future__ import annotations
@@ -128,11 +131,12 @@ class ParamsPanel:
         return ctl
 
     def _on_box(self, ctl: Field, event: Any) -> None:
-        """Apply the box's text once it has stood :data:`BOX_SETTLE_S` unchanged."""
+        """Apply the box's text once it has stood :data:`BOX_SETTLE_S` unchanged, unless it is
+        a number still being typed (:func:`unfinished`)."""
         text = str(ctl.box.value)
 
         def settled() -> None:
-            if str(ctl.box.value) == text:
+            if str(ctl.box.value) == text and not unfinished(text):
                 self._on_param(ctl, ctl.box, event)
 
         with self._lock:
@@ -157,7 +161,9 @@ class ParamsPanel:
             except (ParamError, SessionError, ValueError) as exc:
                 self._refused(name, exc, event)
                 self._shown[name] = getattr(session.params, name)
-                ctl.show(self._shown[name])
+                # the box keeps what was typed, to be mended (the note beside it says what
+                # stays in force): put back, the next keys had been added to the old value
+                ctl.show(self._shown[name], but=src if src is ctl.box else None)
                 return
             self._shown[name] = value
             ctl.show(value, but=src)
@@ -374,6 +380,15 @@ def _box(gui: Any, f: Any, value: Any, hint: str) -> Any:
     """The exact-value box of a number field: any allowed value, full precision, as text
     (module docstring)."""
     return gui.add_text(f"{f.name} (exact)", _box_text(value), hint="Any allowed value. " + hint)
+
+
+def unfinished(text: str) -> bool:
+    """Whether a box's text is a number still being typed: empty, or ending in a sign, a
+    point or an exponent's ``e`` (``0.`` is not yet 0, ``1e`` not yet 1). A new-user trial
+    cleared a box to type another value and the pause refused the empty text; paused after
+    ``0.``, the tracker ran with 0 for a moment."""
+    t = text.strip().lower()
+    return t == "" or t[-1] in "+-.e"
 
 
 def _box_text(value: Any) -> str:

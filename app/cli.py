@@ -37,6 +37,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.sweep is not None:
         print("otelo run: --sweep needs --source virtual:IMAGE", file=sys.stderr)
         return 2
+    if args.frames is not None:  # a scenario runs for --duration; it had been ignored
+        print(
+            "otelo run: --frames stops a --source run; a scenario runs for --duration seconds",
+            file=sys.stderr,
+        )
+        return 2
     preset = args.preset if args.preset != "auto" else Params.rate_preset(args.fps)
     params = _with_sets(args, _params_file(args) or Params.preset(preset))
     if params is _BAD:
@@ -385,7 +391,12 @@ def _cmd_console(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The ``otelo`` command line: console (default), run, bench, sources, report, replay,
     eval-stereo."""
-    ap = argparse.ArgumentParser(prog="otelo", description=__doc__)
+    ap = argparse.ArgumentParser(
+        prog="otelo",
+        description="Otelo, the lab console of attention-driven multi-target tracking on a "
+        "binocular head. With no command: the live console on the simulated head (otelo "
+        "console). Each command's --help says more.",
+    )
     sub = ap.add_subparsers(dest="cmd")
     _add_console(sub)
     _add_run(sub)
@@ -432,7 +443,9 @@ def _add_console(sub: Any) -> None:
         default=None,
         help="HTTP API port (default: the console's --port plus 1, 8081; 0: a free one)",
     )
-    c.add_argument("--fps", type=positive, default=25.0, help="simulated frame rate")
+    c.add_argument(
+        "--fps", type=positive, default=25.0, help="simulated frame rate (default %(default)s)"
+    )
     c.add_argument(
         "--head",
         default=None,
@@ -494,11 +507,24 @@ def _add_run(sub: Any) -> None:
         "--frames",
         type=int,
         default=None,
-        help="with --source: stop after this many frames (a video world uses only these)",
+        help="with --source (not a scenario): stop after this many frames (a video world "
+        "uses only these)",
     )
-    r.add_argument("--fps", type=positive, default=25.0, help="frame rate (0.8 = the paper's)")
-    r.add_argument("--duration", type=positive, default=120.0, help="seconds (simulated)")
-    r.add_argument("--seed", type=int, default=1)
+    r.add_argument(
+        "--fps",
+        type=positive,
+        default=25.0,
+        help="frame rate (default %(default)s; 0.8 = the paper's)",
+    )
+    r.add_argument(
+        "--duration",
+        type=positive,
+        default=120.0,
+        help="seconds simulated, or of a still-image world (default %(default)s)",
+    )
+    r.add_argument(
+        "--seed", type=int, default=1, help="the simulator's random seed (default %(default)s)"
+    )
     r.add_argument(
         "--seeds",
         default=None,

@@ -908,7 +908,7 @@ def test_recording_routes(tmp_path) -> None:
             assert client.get(f"/api/recordings/{bad}").status_code in (404, 422)
         assert client.get("/api/recordings/missing").status_code == 404
         r = client.post(f"/api/recordings/{rec_id}/rename", json={"name": "../escape"})
-        assert r.status_code == 422
+        assert r.status_code == 422 and r.json()["detail"][0]["field"] == "name"  # at fault
         r = client.post(f"/api/recordings/{rec_id}/rename", json={"name": "first run"})
         assert r.status_code == 200 and r.json()["id"] == "first run"
         assert (folder / "first run.mcap").is_file()

@@ -86,6 +86,8 @@ def test_run_refuses_bad_arguments(tmp_path) -> None:
         [sys.executable, "-m", "app.cli", "run", "--fps", "-3"], capture_output=True, text=True
     )
     assert proc.returncode == 2 and "expected a positive number" in proc.stderr
+    # --frames stops a --source run; a scenario had taken it and ignored it
+    assert main(["run", "--scenario", "A", "--frames", "10"]) == 2
 
 
 def test_an_output_that_cannot_be_written_is_refused_before_the_run(

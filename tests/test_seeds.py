@@ -87,9 +87,10 @@ def test_parameters_given_as_text_take_their_fields_types() -> None:
     assert p.reid_depth == 2.5  # the rest is the preset's
     for changes, says in (
         ({"a3": "1000"}, "a3: must be in [-100, 100]; got 1000.0"),
-        ({"band_rows": "2.5"}, "band_rows: must be an integer; got '2.5'"),
+        # the allowed range named, as the API names it
+        ({"band_rows": "2.5"}, "band_rows: must be an integer in [1, 241]; got 2.5"),
         ({"held_pursuit": "maybe"}, "held_pursuit: must be true or false; got 'maybe'"),
-        ({"a3": "x"}, "a3: must be a number; got 'x'"),
+        ({"a3": "x"}, "a3: must be a number in [-100, 100]; got str 'x'"),
         ({"nothing": "1"}, "nothing: unknown parameter"),
     ):
         with pytest.raises(ValueError) as err:

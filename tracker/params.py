@@ -1029,19 +1029,18 @@ def _raise_all(refused: list[ParamError]) -> None:
 
 
 def _from_text(info: FieldInfo, text: str) -> Any:
-    """``text`` as a value of field ``info``'s type (its range is checked by the class)."""
+    """``text`` as a value of field ``info``'s type, where it reads as one (its type and range
+    are checked by the class)."""
     if info.type == "bool":
         if text.lower() in _TRUE + _FALSE:
             return text.lower() in _TRUE
         raise ParamError(info.name, f"must be true or false; got {text!r}")
     if info.type in ("float", "int"):
+        # what is no number, or no integer, goes on as it is: the class's check refuses it
+        # naming the allowed range, as the API does (a bare "must be a number" had not)
         try:
             number = float(text)
         except ValueError:
-            raise ParamError(info.name, f"must be a number; got {text!r}") from None
-        if info.type == "int":
-            if not number.is_integer():
-                raise ParamError(info.name, f"must be an integer; got {text!r}")
-            return int(number)
-        return number
+            return text
+        return int(number) if info.type == "int" and number.is_integer() else number
     return text

@@ -98,17 +98,19 @@ class RecordingCatalog:
             f"folder ({self.folder}); see GET /api/recordings",
         )
 
-    def _path(self, rec_id: str) -> Path:
+    def _path(self, rec_id: str, field: str = "id") -> Path:
+        """The file of a recording id; ``field`` names the value in an error (``name`` for a
+        rename's new name: a new-user trial was told ``id`` was wrong when the name was)."""
         if not isinstance(rec_id, str) or not _ID.fullmatch(rec_id):
             raise CatalogError(
                 422,
-                "id",
+                field,
                 "must be 1-128 letters, digits, space, '_', '.', '+' or '-', "
                 f"starting with a letter or digit; got {rec_id!r}",
             )
         path = self.folder / f"{rec_id}.mcap"
         if not self._in_folder(path):  # a link itself: _problem
-            raise CatalogError(422, "id", f"{rec_id!r} is outside the recordings folder")
+            raise CatalogError(422, field, f"{rec_id!r} is outside the recordings folder")
         return path
 
     def list(self) -> list[dict[str, Any]]:
@@ -181,7 +183,7 @@ class RecordingCatalog:
 
     def rename(self, rec_id: str, new_id: str) -> dict[str, Any]:
         src = self.path(rec_id)
-        dst = self._path(new_id)
+        dst = self._path(new_id, "name")
         if dst.exists() or dst.is_symlink():
             raise CatalogError(422, "name", f"a recording {new_id!r} exists already")
         src.rename(dst)

@@ -261,7 +261,7 @@ def add_parsers(subparsers: Any) -> None:
         "--min-frames",
         type=at_least_one,
         default=MIN_FRAMES,
-        help="plot every target detected in at least this many frames",
+        help="plot every target detected in at least this many frames (default %(default)s)",
     )
     r.add_argument(
         "--compare",
@@ -270,7 +270,12 @@ def add_parsers(subparsers: Any) -> None:
         "fields over the recorded ones); a recording: both as recorded. With --plots, both "
         "runs' curves side by side",
     )
-    r.add_argument("--top", type=at_least_one, default=5, help="targets in the table (md)")
+    r.add_argument(
+        "--top",
+        type=at_least_one,
+        default=5,
+        help="targets in the table (md; default %(default)s)",
+    )
     r.add_argument("-o", "--output", help="write the report here instead of stdout")
     r.set_defaults(func=cmd_report)
     p = subparsers.add_parser("replay", help="re-run the tracker on a recording and report")

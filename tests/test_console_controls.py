@@ -123,3 +123,20 @@ def test_the_attention_banner_says_what_the_truth_says_on_the_simulator(console)
     live.sync_control()
     text = live.md_attending.content
     assert "Top-down attention:" in text and " · truth: on target1 " in text, text
+
+
+def test_the_raw_timer_axis_says_what_the_timer_counts(console) -> None:
+    """Under timer_unit = paper_seconds the raw timer plot had said frames (a new-user trial
+    read 2.4 "frames" after 2.5 s of tracking)."""
+    panel, session = console.attention, console.session
+    panel.dd_mode.value = "raw"
+    from tracker.attention import FIGURE_11
+
+    timer = [row[0] for row in FIGURE_11].index("timer")
+    for unit, axis in (("frames", "timer (frames)"), ("paper_seconds", "timer (s × 0.8)")):
+        session.set_params({"timer_unit": unit})
+        panel.push()
+        assert panel.plots[timer].axes[1]["label"] == axis
+    panel.dd_mode.value = "weighted"
+    panel.push()
+    assert panel.plots[timer].axes[1]["label"] == "1 − a4·timer"

@@ -15,6 +15,8 @@ from .types import Target
 __all__ = [
     "TERMS",
     "FIGURE_11",
+    "TIMER_AXIS",
+    "raw_axis",
     "pieces_of",
     "attention_terms",
     "interest",
@@ -41,6 +43,18 @@ FIGURE_11: tuple[tuple[str, str, str, str], ...] = (
 """The panels of the paper's Figure 11: I(i), then each term of :data:`TERMS` weighted (the
 values of :func:`attention_terms`) or raw (its inputs). The console's plots and the report's
 figure draw these rows; a new term adds its row here."""
+
+TIMER_AXIS = {"frames": "timer (frames)", "paper_seconds": "timer (s × 0.8)"}
+"""The raw timer's axis per ``timer_unit`` (:mod:`tracker.dynamic_list`): it counts frames,
+or seconds times the paper's 0.8 frames/s."""
+
+
+def raw_axis(key: str, timer_unit: str) -> str:
+    """The raw y axis of :data:`FIGURE_11`'s row ``key`` under ``timer_unit``: the timer's
+    says what it counts (it had said frames under ``paper_seconds`` too)."""
+    if key == "timer":
+        return TIMER_AXIS[timer_unit]
+    return next(row[3] for row in FIGURE_11 if row[0] == key)
 
 
 def attention_terms(

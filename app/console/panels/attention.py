@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 import viser
 
+from tracker.attention import raw_axis
+
 from ..views import (
     QUANTITIES,
     REORIENTATION_COLOUR,
@@ -60,6 +62,7 @@ class AttentionPanel:
         ]
         self._series_key: list[tuple] = [()] * len(QUANTITIES)
         self._yranges: list[tuple[float, float] | None] = [None] * len(QUANTITIES)
+        self._y_names: list[str | None] = [None] * len(QUANTITIES)
         self._scale_window: list[float] = [DEFAULT_WINDOW_S] * len(QUANTITIES)
         self.html_list = gui.add_html(dynamic_list_html(None))
 
@@ -118,7 +121,8 @@ class AttentionPanel:
         window: float,
         raw: bool,
     ) -> None:
-        key, title, w_name, r_name = QUANTITIES[i]
+        key, title, w_name, _ = QUANTITIES[i]
+        r_name = raw_axis(key, self.ui.session.params.timer_unit)
         plot = self.plots[i]
         if len(hist) >= 2:
             t, per, trk, marks = series_values(hist, ids, key, raw)
@@ -140,9 +144,11 @@ class AttentionPanel:
             self._series_key[i] = skey
             plot.series = _series_for(ids, *marked)
         full = f"{title} ({'raw' if raw else 'weighted'})"
-        if plot.title != full:
+        y_name = r_name if raw else w_name
+        if plot.title != full or self._y_names[i] != y_name:
             plot.title = full
-            plot.axes = _axes(r_name if raw else w_name)
+            self._y_names[i] = y_name
+            plot.axes = _axes(y_name)
         plot.data = (t, *cols)
 
 

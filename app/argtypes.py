@@ -8,7 +8,7 @@ import math
 import os
 from pathlib import Path
 
-__all__ = ["positive", "at_least_one", "output_error"]
+__all__ = ["positive", "at_least_one", "port", "output_error"]
 
 
 def positive(text: str) -> float:
@@ -30,6 +30,17 @@ def at_least_one(text: str) -> int:
         raise argparse.ArgumentTypeError(f"must be a whole number >= 1; got {text!r}") from None
     if n < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1; got {n}")
+    return n
+
+
+def port(text: str) -> int:
+    """A TCP port, 0 (a free one) to 65534: the console's API takes the port after it."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a port in [0, 65534]; got {text!r}") from None
+    if not 0 <= n <= 65534:
+        raise argparse.ArgumentTypeError(f"must be a port in [0, 65534]; got {n}")
     return n
 
 

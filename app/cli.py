@@ -14,7 +14,7 @@ __all__ = ["main", "run_scenario"]
 from tracker.metric import counted, truth_lines
 from tracker.params import PRESETS
 
-from .argtypes import at_least_one, output_error, positive
+from .argtypes import at_least_one, output_error, port, positive
 from .headless import run_scenario
 
 
@@ -433,13 +433,13 @@ def _add_console(sub: Any) -> None:
     )
     c.add_argument(
         "--port",
-        type=int,
+        type=port,
         default=8080,
         help="console (viser) port (default %(default)s; taken: viser takes the next free one)",
     )
     c.add_argument(
         "--api-port",
-        type=int,
+        type=port,
         default=None,
         help="HTTP API port (default: the console's --port plus 1, 8081; 0: a free one)",
     )

@@ -97,17 +97,25 @@ class PortInUse(OSError):
     message names the port. Nothing was started."""
 
 
-def _api_socket(host: str, port: int) -> socket.socket:
-    """A socket bound to the API's address (``port`` 0: a free one), for uvicorn to serve on.
+def api_socket(host: str, port: int) -> socket.socket:
+    """A socket listening on the API's address (``port`` 0: a free one), for uvicorn.
 
-    Bound before anything starts, so that a taken port stops the console at once: uvicorn
-    binding it itself had logged the error in its thread while the console ran on, its page
-    pointing at the other session's API (a new-user trial, 2026-12-25).
+    Made before anything starts (:func:`serve`: before the source or the head is opened), so
+    that a taken port stops the console at once: uvicorn binding it itself had logged the
+    error in its thread while the console ran on, its page pointing at the other session's
+    API (a new-user trial, 2026-12-25). It listens at once: a port bound but not listening
+    could still be taken by viser moving past a taken console port (review).
+
+    Raises
+    ------
+    PortInUse
+        The port cannot be had; the message names it.
     """
     sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
         sock.bind((host, port))
+        sock.listen(2048)
     except OSError as exc:
         sock.close()
         raise PortInUse(f"{host}:{port}: {exc.strerror or exc}") from None
@@ -119,19 +127,22 @@ def start_servers(
     *,
     host: str = "127.0.0.1",
     port: int = 8080,
-    api_port: int = 8081,
+    api_port: int | None = None,
     token: str | None = None,
     paused: bool = False,
     hosts: Iterable[str] = (),
+    api_sock: socket.socket | None = None,
 ) -> ServerHandle:
     """Start the session's loop, the viser console and the API; return their handle.
 
-    ``port=0`` / ``api_port=0`` pick free ports. Raises ValueError for a non-loopback host
-    without a token, :class:`PortInUse` (before anything starts) when ``api_port`` is
-    taken; viser takes the next free port after a taken ``port`` (the handle has the one it
-    took). Both servers answer only to the names of
-    :func:`app.web_guard.allowed_hosts` (``host``'s, ``hosts`` and ``OTELO_ALLOWED_HOSTS``)
-    and take changes and WebSockets only from the console's own origins.
+    ``port=0`` / ``api_port=0`` pick free ports; ``api_port`` None is
+    :func:`default_api_port`; ``api_sock`` (:func:`api_socket`) is one made already. Raises
+    ValueError for a non-loopback host without a token, :class:`PortInUse` (before anything
+    starts) when the API's port is taken or the API did not start; viser takes the next free
+    port after a taken ``port`` (the handle has the one it took). Both servers answer only to
+    the names of :func:`app.web_guard.allowed_hosts` (``host``'s, ``hosts`` and
+    ``OTELO_ALLOWED_HOSTS``) and take changes and WebSockets only from the console's own
+    origins.
     """
     import uvicorn
 
@@ -145,7 +156,8 @@ def start_servers(
         )
     console_host = host if is_loopback(host) else "127.0.0.1"
     names = allowed_hosts(host, hosts)
-    api_sock = _api_socket(host, api_port)
+    if api_sock is None:
+        api_sock = api_socket(host, default_api_port(port) if api_port is None else api_port)
     api_port = int(api_sock.getsockname()[1])
     if port:
         guard_viser(port, WebGuard(hosts=names))  # from its first connection on
@@ -178,11 +190,15 @@ def start_servers(
         target=server.run, kwargs={"sockets": [api_sock]}, name="otelo-api", daemon=True
     )
     thread.start()
-    for _ in range(500):  # wait until uvicorn listens (max ~5 s)
+    for _ in range(500):  # wait until uvicorn serves (max ~5 s)
         if server.started:
             break
         threading.Event().wait(0.01)
-    return ServerHandle(session, console, server, thread, api_port, console_port, host, token)
+    handle = ServerHandle(session, console, server, thread, api_port, console_port, host, token)
+    if not server.started:
+        handle.stop()
+        raise PortInUse(f"{host}:{api_port}: the API did not start within 5 s")
+    return handle
 
 
 def serve(
@@ -218,6 +234,13 @@ def serve(
 
     from .session import SessionError
 
+    try:  # before the source or the head is opened: a taken port stops it at once
+        sock = api_socket(host, default_api_port(port) if api_port is None else api_port)
+    except PortInUse as exc:
+        print(_port_taken(exc, api_port), file=sys.stderr)
+        if head is not None:
+            head.close()
+        return 2
     spec = source or f"sim:{scenario}"
     chosen = console_preset(spec, fps, preset)
     params = Params.preset(chosen)
@@ -235,18 +258,14 @@ def serve(
             presets_dir=presets_dir,
         )
     except SessionError as exc:
+        sock.close()
         print(f"otelo: --source {spec}: {exc}", file=sys.stderr)
         return 2
     _report_skipped(session)
-    chosen_api = default_api_port(port) if api_port is None else api_port
     try:
-        handle = start_servers(session, host=host, port=port, api_port=chosen_api, token=token)
+        handle = start_servers(session, host=host, port=port, token=token, api_sock=sock)
     except PortInUse as exc:
-        print(
-            f"otelo: the API's port is taken ({exc}); is another otelo running? Give "
-            f"--api-port N (0: a free one) or another --port (its API takes the next port)",
-            file=sys.stderr,
-        )
+        print(_port_taken(exc, api_port), file=sys.stderr)
         session.stop()
         if head is not None:
             head.close()
@@ -275,6 +294,14 @@ def serve(
         if head is not None:
             head.close()  # stops the head
     return 0
+
+
+def _port_taken(exc: PortInUse, api_port: int | None) -> str:
+    """The console's message for a taken API port, with the way out."""
+    out = "give another --api-port N (0: a free one)"
+    if api_port is None:
+        out += " or another --port (its API takes the next port)"
+    return f"otelo: the API's port is taken ({exc}); is another otelo running? {out}"
 
 
 def default_api_port(port: int) -> int:

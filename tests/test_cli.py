@@ -176,9 +176,34 @@ def test_a_taken_api_port_stops_the_console_before_it_starts(capsys) -> None:
         taken.listen()
         port = taken.getsockname()[1]
         assert serve(scenario="A", port=0, api_port=port) == 2
-    err = capsys.readouterr().err
-    assert f"127.0.0.1:{port}" in err and "--api-port" in err and "in use" in err
-    assert "Ctrl-C" not in capsys.readouterr().out
+    said = capsys.readouterr()
+    assert f"127.0.0.1:{port}" in said.err and "--api-port" in said.err and "in use" in said.err
+    assert "Ctrl-C" not in said.out and said.out == ""
+
+
+def test_a_taken_console_port_moves_the_console_past_its_api() -> None:
+    """Something else listens on the console's port: viser takes the next free one, which
+    is not the API's (the API's socket listens before viser starts; bound but not yet
+    listening, viser had taken it and the API had failed in its thread, a review)."""
+    import socket
+
+    import httpx
+
+    from app.server import start_servers
+    from app.session import Session
+
+    port = _free_pair()
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", port))
+        taken.listen()
+        session = Session("sim:A")
+        handle = start_servers(session, port=port)
+        try:
+            assert handle.api_port == port + 1 and handle.console_port not in (port, port + 1)
+            state = httpx.get(f"http://127.0.0.1:{port + 1}/api/state", timeout=10.0)
+            assert state.status_code == 200 and state.json()["source"] == "sim:A"
+        finally:
+            handle.stop()
 
 
 def test_console_records_into_the_folder_given(tmp_path) -> None:

@@ -181,7 +181,7 @@ def _params_file(args: argparse.Namespace) -> Any:
 
 def _cmd_run_source(args: argparse.Namespace) -> int:
     """``otelo run --source SPEC`` for every source but ``sim:`` (:mod:`app.headless`)."""
-    from tracker import Params, format_table
+    from tracker import ParamError, Params, format_table
 
     from .headless import VIRTUAL_FAULTS, RunOptions, run_source
     from .sources import SourceError
@@ -191,23 +191,26 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
         return 2
     if params is None and args.preset != "auto":
         params = Params.preset(args.preset)
-    if args.set:
-        params = _with_sets(args, params if params is not None else Params())
-        if params is _BAD:
-            return 2
     try:
         faults = _faults(args.fault, allowed=VIRTUAL_FAULTS)
     except ValueError as exc:
         print(f"otelo run: --fault: {exc}", file=sys.stderr)
         return 2
-    if args.frames is not None and args.frames < 1:
-        print(f"otelo run: --frames must be >= 1; got {args.frames}", file=sys.stderr)
+    try:
+        sets = set_changes(args.set or [])
+    except ValueError as exc:
+        print(f"otelo run: --set: {exc}", file=sys.stderr)
         return 2
+    # the --set changes go on the source's own set (a recording's, the rate's preset) where
+    # neither --params nor --preset gives one: on Params() they had replaced it whole
     options = RunOptions(
-        frames=args.frames, duration=args.duration, sweep=args.sweep, faults=faults
+        frames=args.frames, duration=args.duration, sweep=args.sweep, faults=faults, sets=sets
     )
     try:
         report = run_source(args.source, params, options)
+    except ParamError as exc:
+        print(f"otelo run: --set {exc}", file=sys.stderr)
+        return 2
     except (SourceError, ValueError, OSError) as exc:
         print(f"otelo run: --source {args.source}: {exc}", file=sys.stderr)
         return 2
@@ -505,7 +508,7 @@ def _add_run(sub: Any) -> None:
     )
     r.add_argument(
         "--frames",
-        type=int,
+        type=at_least_one,
         default=None,
         help="with --source (not a scenario): stop after this many frames (a video world "
         "uses only these)",
@@ -549,13 +552,15 @@ def _add_run(sub: Any) -> None:
         "--preset",
         choices=["auto", *PRESETS],
         default="auto",
-        help="parameter preset; auto: paper below 5 fps, 25fps from 5 fps (tracker.params)",
+        help="parameter preset; auto: paper below 5 fps, 25fps from 5 fps (tracker.params; "
+        "a replay: source, the recording's own set)",
     )
     r.add_argument(
         "--set",
         action="append",
         metavar="NAME=VALUE",
-        help="a parameter changed from the preset or --params file, repeatable (e.g. "
+        help="a parameter changed from the preset or --params file (with --source and "
+        "neither: from the source's own set, a recording's or its rate's preset), repeatable (e.g. "
         "--set a3=0.5 --set held_pursuit=false); out of range is refused, naming the field",
     )
     r.add_argument(

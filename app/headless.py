@@ -53,6 +53,9 @@ class RunOptions:
         head; any :class:`tracker.sim.SimFaults` field for ``sim:``.
     truth : bool
         Compute the foreground truth of a virtual head over a video.
+    sets : dict
+        Parameter changes as text (``otelo run --set``, :meth:`tracker.Params.replace_text`)
+        on the parameters given, or where none are, on the source's own set.
     """
 
     frames: int | None = None
@@ -60,6 +63,7 @@ class RunOptions:
     sweep: float | None = None
     faults: dict[str, float] = field(default_factory=dict)
     truth: bool = True
+    sets: dict[str, str] = field(default_factory=dict)
 
 
 def run_source(
@@ -73,6 +77,8 @@ def run_source(
 
     Raises
     ------
+    tracker.ParamError
+        A change of ``options.sets`` that is unknown or out of range (the source is closed).
     app.sources.SourceError
         A malformed source string, a missing file, a fault the source does not take.
     ValueError
@@ -87,6 +93,8 @@ def run_source(
     source, score = _open(spec, opts)
     try:
         params = params if params is not None else _default_params(source)
+        if opts.sets:
+            params = params.replace_text(dict(opts.sets))
         limit = opts.frames if opts.frames is not None else "source"
         runner = Runner(source, params=params, max_frames=limit)
         if score is not None:
@@ -192,6 +200,8 @@ def _run_sim(spec: str, params: Params | None, opts: RunOptions, progress: bool 
         raise ValueError(f"source {spec!r}: scenario must be one of {sorted(SCENARIOS)}")
     if opts.sweep is not None:
         raise ValueError("--sweep needs a virtual: source over a still image")
+    if opts.sets:
+        params = (params if params is not None else Params()).replace_text(dict(opts.sets))
     return run_scenario(
         name,
         duration=opts.duration,

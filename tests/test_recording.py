@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from app.headless import run_scenario, run_source
+from app.headless import RunOptions, run_scenario, run_source
 from app.loop import ThreadRunner as Runner
 from app.recordings import (
     Recorder,
@@ -188,11 +188,15 @@ def test_a_replayed_simulator_run_gives_the_live_runs_truth(tmp_path: Path) -> N
     """``otelo run --source replay:X`` re-runs a recording of ``otelo run --record`` with its
     own parameters and scores it on the recorded truth: the live run's truth figures."""
     path = tmp_path / "a.mcap"
-    live = run_scenario("A", duration=8, seed=4, record=path, progress=False)
+    preset = Params.preset("25fps")  # not the built-in defaults: a --set must keep it
+    live = run_scenario("A", duration=8, seed=4, record=path, params=preset, progress=False)
     again = run_source(f"replay:{path}", progress=False)
     assert live["truth"]["tracked_frames"] > 100
     assert again["truth"] == live["truth"]
     assert again["params"] == live["params"]
+    # --set changes the recording's own set, one field; on Params() it had replaced the set
+    changed = run_source(f"replay:{path}", options=RunOptions(sets={"a3": "0.6"}), progress=False)
+    assert changed["params"] == {**live["params"], "a3": 0.6}
 
 
 def test_recorded_results_round_trip(run: Run) -> None:

@@ -222,7 +222,8 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
     print(format_table(report))
     truth = report.get("truth")
     if truth is not None:  # a replayed simulator recording's truth has no kind
-        print("truth: " + _truth_line(truth) if "kind" in truth else "\n".join(truth_lines(truth)))
+        lines = ["truth: " + _truth_line(truth)] if "kind" in truth else truth_lines(truth)
+        print("\n".join(lines))
     print("ms per frame: " + ", ".join(f"{k} {v:.3f}" for k, v in report["stage_ms"].items()))
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2))
@@ -643,7 +644,9 @@ def main(argv: list[str] | None = None) -> int:
         argv = ["console", *argv]  # the console is the default command
     args = build_parser().parse_args(argv)
     json_out = getattr(args, "json", None)
-    bad = output_error("--json", json_out) if isinstance(json_out, str) else None
+    # tune checks its outputs itself, in its own order (a refused --preset-name first)
+    checked = isinstance(json_out, str) and args.cmd != "tune"
+    bad = output_error("--json", json_out) if checked else None
     if bad:
         print(f"otelo {args.cmd}: {bad}", file=sys.stderr)
         return 2

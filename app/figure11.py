@@ -108,7 +108,7 @@ def _draw_run(
         if with_labels:
             ax.set_ylabel(y_label)
         ax.grid(True, alpha=0.3)
-        # a little room on the right: a reorientation at the last frame lay on the frame's
+        # a little room at both ends: a reorientation at the last frame lay on the frame's
         # edge, out of sight (a new-user trial counted one line for two reorientations)
         ax.margins(x=0.01)
     axes[-1].set_xlabel(X_LABEL)

@@ -199,6 +199,42 @@ def test_a_replayed_simulator_run_gives_the_live_runs_truth(tmp_path: Path) -> N
     assert changed["params"] == {**live["params"], "a3": 0.6}
 
 
+def _record_sim(path: Path, frames: int, truth: bool = True) -> None:
+    """``frames`` frames of scenario A recorded, with or without the simulator's truth (as a
+    camera's, or a file of before the truth was recorded)."""
+    import dataclasses
+
+    from tracker import Tracker
+
+    sim = Simulator("A", fps=25, duration=frames / 25 + 1, seed=2)
+    tracker = Tracker(Params())
+    with Recorder(path, source="sim:A", scenario="A", seed=2, fps=25.0, params=Params()) as rec:
+        for _ in range(frames):
+            f = sim.grab()
+            res = tracker.step(f.dominant, f.nondominant, head=f.head, t=f.t)
+            sim.command(res.command)
+            rec.record(f if truth else dataclasses.replace(f, truth=None), res)
+
+
+def test_a_recording_without_truth_reports_none_and_a_bad_truth_says_where(
+    tmp_path: Path, monkeypatch
+) -> None:
+    bare = tmp_path / "bare.mcap"
+    _record_sim(bare, 30, truth=False)
+    rec = open_recording(bare)
+    assert "truth" not in rec.message_counts and rec.n_frames == 30
+    rep, _ = report(rec)
+    assert rep["truth"] is None and "truth:" not in format_md(rep)
+    # a /truth message that cannot be read: one line naming the frame, not a traceback
+    import app.recordings.writer as writer
+
+    monkeypatch.setattr(writer, "truth_message", lambda truth, t: {"t": t, "planes": []})
+    bad = tmp_path / "bad.mcap"
+    _record_sim(bad, 5)
+    with pytest.raises(RecordingError, match=r"frame 0: its /truth message cannot be read"):
+        report(open_recording(bad))
+
+
 def test_recorded_results_round_trip(run: Run) -> None:
     rec = open_recording(run.path)
     recorded = list(rec.results())
@@ -442,8 +478,13 @@ def test_compare_two_parameter_sets(run: Run) -> None:
     assert len(cmp["a"]["reorientations"]) == run.report["reorientations"]
     assert _targets(cmp["a"]["report"]) == _targets(run.report)
     assert len(cmp["b"]["reorientations"]) != len(cmp["a"]["reorientations"])
+    # each run scored on the recorded truth, run a (the recorded set) as the live run was
+    assert cmp["a"]["report"]["truth"] == run.report["truth"]
+    md = format_compare_md(cmp)
+    lock = cmp["b"]["report"]["truth"]["lock_on_dominant"]
+    assert md.count("truth: tracked") == 2 and f"lock-on dominant {100 * lock:.1f}%" in md
     # every differing frame in the markdown, no cut list
-    section = format_compare_md(cmp).split("## Differing frames", 1)[1]
+    section = md.split("## Differing frames", 1)[1]
     rows = [ln for ln in section.splitlines() if ln.startswith("| ")]
     assert len(rows) == 1 + cmp["differing_frames"] and "more |" not in section  # + header
     # both runs' curves side by side: six rows of two panels, each run's reorientations

@@ -7,6 +7,7 @@ Between frames it takes the parent's commands, in order, and it writes every fra
 
 from __future__ import annotations
 
+import dataclasses
 import select
 import socket
 import sys
@@ -15,12 +16,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from app.recordings.truth import PackedLabels, has_labels, packed
 from tracker.params import Params
 from tracker.types import HeadCommand
 
 from .channel import Channel
 from .pacer import Pacer
-from .thread import Source, ThreadRunner
+from .thread import Snapshot, Source, ThreadRunner
 
 __all__ = ["Spec", "SourceInfo"]
 
@@ -43,6 +45,16 @@ class SourceInfo:
     width: int
     height: int
     ranges_deg: dict[str, tuple[float, float]] | None = None  # the head's angle ranges
+
+
+def _packed(snap: Snapshot | None) -> Snapshot | None:
+    """The snapshot with the simulator's label images compressed
+    (:class:`app.recordings.truth.PackedLabels`): in the console's process only a recorder
+    reads them, and the metrics that need them are computed here."""
+    truth = getattr(getattr(snap, "frame", None), "truth", None)
+    if not has_labels(truth) or isinstance(truth.labels_dom, PackedLabels):
+        return snap
+    return dataclasses.replace(snap, frame=dataclasses.replace(snap.frame, truth=packed(truth)))
 
 
 def _ranges_deg(src: Any) -> dict[str, tuple[float, float]] | None:
@@ -95,7 +107,7 @@ class _Child:  # pragma: no cover - runs in the child
             if self.paused:
                 self.steps -= 1
             snap = self.runner.step_once()
-            self.ch.put(("snap", snap, self.state()))
+            self.ch.put(("snap", _packed(snap), self.state()))
         self.ch.sock.setblocking(True)
         self.ch.flush()
         self.ch.sock.close()
@@ -158,7 +170,7 @@ class _Child:  # pragma: no cover - runs in the child
         elif name == "step":
             self.steps += int(args[0])
         elif name == "step_now":
-            value = runner.step_once()
+            value = _packed(runner.step_once())
             self.ch.put(("snap", value, self.state()))
             return value
         elif name == "reset":

@@ -26,9 +26,10 @@ Decisions:
   ended, however).
 - Every frame is sent (about 50 KB pickled for a 160x120 pair with its result: ~0.1 ms a
   frame each side), so listeners such as a recorder see every frame. The simulator's
-  ground truth goes whole, label images included (40 KB more; pickling it there and back
-  takes 0.13 ms), so that a recording of the console keeps it (:mod:`app.recordings.truth`).
-  Until 2026-12-25 the label images were left out.
+  ground truth goes with its label images compressed (:class:`app.recordings.truth.
+  PackedLabels`, about 0.3 KB for the 38 KB of a 160 x 120 pair), so that a recording of the
+  console keeps it; the metrics that need the images are computed in the child. Until
+  2026-12-25 the label images were left out.
 - The engine's thread writes what the socket takes and never waits for the parent unless
   64 MB are pending; the parent reads in large chunks.
 - The mirror of the tracker's state (``frame_count``, ``attending``, ``params``) is

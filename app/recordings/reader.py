@@ -20,8 +20,10 @@ raises :class:`RecordingError` with a one-line message. Re-running a recording i
 from __future__ import annotations
 
 import base64
+import functools
 import json
 import struct
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -67,11 +69,12 @@ class RecordingError(ValueError):
 class RecordedFrame:
     """One recorded stereo pair: what the source gave and what the tracker made of it.
 
-        ``index``, ``t``, ``dominant``, ``nondominant`` and ``head`` are what a source's frame has
-        (:class:`app.loop.thread.Frame`); ``truth`` is the simulator's ground truth where it was
-    recorded (:mod:`app.recordings.truth`), else None (a camera, a virtual head, an older file).
-        ``result`` is the recorded ``FrameResult.to_dict(moving=True)``; ``seq`` the frame's
-        number in the file; ``wall`` its Unix time at recording; ``process_ms`` the tracker's time.
+    ``index``, ``t``, ``dominant``, ``nondominant`` and ``head`` are what a source's frame has
+    (:class:`app.loop.thread.Frame`); :attr:`truth` is the simulator's ground truth where it
+    was recorded (:mod:`app.recordings.truth`), else None (a camera, a virtual head, a file of
+    before 2026-12-25). ``result`` is the recorded ``FrameResult.to_dict(moving=True)``;
+    ``seq`` the frame's number in the file; ``wall`` its Unix time at recording;
+    ``process_ms`` the tracker's time; ``truth_data`` the ``/truth`` message as recorded.
     """
 
     index: int
@@ -84,7 +87,26 @@ class RecordedFrame:
     wall: float | None = None
     process_ms: float | None = None
     counts: dict[str, int] | None = None
-    truth: Truth | None = None
+    truth_data: bytes | None = field(default=None, repr=False)
+
+    @functools.cached_property
+    def truth(self) -> Truth | None:
+        """The frame's ground truth, decoded when first asked for (a reader that does not ask,
+        such as an open-loop re-run, does not pay for it: 0.2 ms a frame at 160 x 120).
+
+        Raises
+        ------
+        RecordingError
+            The message cannot be read (damaged, or of another format); it names the frame.
+        """
+        if self.truth_data is None:
+            return None
+        try:
+            return truth_from_message(self.truth_data)
+        except (KeyError, TypeError, ValueError, zlib.error) as exc:
+            raise RecordingError(
+                f"frame {self.seq}: its /truth message cannot be read ({type(exc).__name__}: {exc})"
+            ) from None
 
 
 @dataclass(frozen=True)
@@ -253,7 +275,7 @@ def _decode_frame(seq: int, parts: dict[str, Any], truth: bytes | None = None) -
         wall=head.get("wall"),
         process_ms=head.get("process_ms"),
         counts=head.get("counts"),
-        truth=None if truth is None else truth_from_message(truth),
+        truth_data=truth,
     )
 
 

@@ -8,7 +8,7 @@ and writes the report. The JSON report has the fields of ``otelo run --json`` pl
 ``recording`` and ``params``. ``truth`` holds the simulator's truth figures (lock-on, identity
 switches) where the recording kept the simulator's ground truth (:mod:`app.recordings.truth`);
 a re-run is scored against the same truth, its images being the recorded ones. It is null
-for a recording of a camera or a virtual head.
+for a recording of a camera or a virtual head, and of the simulator before 2026-12-25.
 
 The command line is :mod:`app.recordings.report_cli`. ``--plots DIR`` draws the paper's
 Figure 11 (six panels: interest value, then the density,
@@ -290,6 +290,8 @@ def format_compare_md(cmp: dict[str, Any], top: int = 5, max_rows: int | None = 
             "",
             *md_table(run["report"], top),
         ]
+        if run["report"].get("truth") is not None:
+            lines += ["", *truth_lines(run["report"]["truth"])]
     if cmp["differences"]:
         lines += [
             "",

@@ -10,8 +10,9 @@ re-run's images are the recorded ones, so the recorded truth is theirs).
 
 Decisions:
 
-- The label images go as zlib-compressed bytes in base64 (a 160 x 120 frame of scenario B:
-  19 200 bytes each, about 150 compressed); cameras and part planes as plain numbers, so that
+- The label images go as zlib-compressed bytes (level 1) in base64 (a 160 x 120 frame of
+  scenario B: 19 200 bytes each, about 150 compressed; a review measured level 6 at 1.85 ms
+  a 640 x 480 image, level 1 at 0.66 ms); cameras and part planes as plain numbers, so that
   a decoded truth answers ray queries exactly as the live one (JSON keeps a float's every
   digit).
 - The message is written before the frame's images, with the frame's sequence; a frame
@@ -22,19 +23,55 @@ Decisions:
 from __future__ import annotations
 
 import base64
+import dataclasses
 import json
 import zlib
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from tracker.sim import Camera, PartTruth, Truth, View
 
-__all__ = ["truth_message", "truth_from_message", "has_labels"]
+__all__ = ["PackedLabels", "packed", "truth_message", "truth_from_message", "has_labels"]
+
+
+@dataclass(frozen=True)
+class PackedLabels:
+    """A label image compressed (zlib, level 1) for the trip from the engine's process to the
+    console's (:mod:`app.loop.child`): only a recorder reads the labels there, and it writes
+    these bytes as they are. 38 KB of a 160 x 120 pair's labels become about 0.3 KB (0.6 MB
+    at 640 x 480: a review measured the pickled frame)."""
+
+    width: int
+    height: int
+    zlib: bytes
+
+    @classmethod
+    def of(cls, img: np.ndarray) -> PackedLabels:
+        """``img`` (H, W) uint8, compressed."""
+        a = np.ascontiguousarray(img, np.uint8)
+        return cls(int(a.shape[1]), int(a.shape[0]), zlib.compress(a.tobytes(), 1))
+
+    def image(self) -> np.ndarray:
+        """The (H, W) uint8 label image."""
+        raw = zlib.decompress(self.zlib)
+        return np.frombuffer(raw, np.uint8).reshape(self.height, self.width).copy()
+
+
+def packed(truth: Truth) -> Truth:
+    """``truth`` with both label images as :class:`PackedLabels` (for transport; a recorder
+    takes it as it takes the truth itself)."""
+    return dataclasses.replace(
+        truth,
+        labels_dom=PackedLabels.of(truth.labels_dom),
+        labels_nondom=PackedLabels.of(truth.labels_nondom),
+    )
 
 
 def has_labels(truth: Any) -> bool:
-    """Whether ``truth`` is a simulator truth with both label images (what is recorded)."""
+    """Whether ``truth`` is a simulator truth with both label images, as arrays or packed
+    (what is recorded)."""
     return (
         isinstance(truth, Truth)
         and truth.labels_dom is not None
@@ -42,20 +79,21 @@ def has_labels(truth: Any) -> bool:
     )
 
 
-def _labels(img: np.ndarray) -> dict[str, Any]:
+def _labels(img: np.ndarray | PackedLabels) -> dict[str, Any]:
     """A label image as ``width``, ``height`` and ``zlib`` (base64 of its compressed rows)."""
-    a = np.ascontiguousarray(img, np.uint8)
-    packed = base64.b64encode(zlib.compress(a.tobytes(), 6)).decode("ascii")
-    return {"width": int(a.shape[1]), "height": int(a.shape[0]), "zlib": packed}
+    pack = img if isinstance(img, PackedLabels) else PackedLabels.of(img)
+    text = base64.b64encode(pack.zlib).decode("ascii")
+    return {"width": pack.width, "height": pack.height, "zlib": text}
 
 
 def _unlabels(msg: dict[str, Any]) -> np.ndarray:
-    w, h = int(msg["width"]), int(msg["height"])
-    raw = zlib.decompress(base64.b64decode(msg["zlib"]))
-    return np.frombuffer(raw, np.uint8).reshape(h, w).copy()
+    """:func:`_labels` undone."""
+    pack = PackedLabels(int(msg["width"]), int(msg["height"]), base64.b64decode(msg["zlib"]))
+    return pack.image()
 
 
 def _camera(cam: Camera) -> dict[str, Any]:
+    """A camera's centre, rotation, intrinsics and size as plain numbers."""
     return {
         "C": np.asarray(cam.C, float).tolist(),
         "R": np.asarray(cam.R, float).tolist(),
@@ -66,6 +104,7 @@ def _camera(cam: Camera) -> dict[str, Any]:
 
 
 def _uncamera(msg: dict[str, Any]) -> Camera:
+    """:func:`_camera` undone."""
     return Camera(
         C=np.array(msg["C"], float),
         R=np.array(msg["R"], float),
@@ -76,10 +115,12 @@ def _uncamera(msg: dict[str, Any]) -> Camera:
 
 
 def _pair(v: Any) -> tuple[float, float] | None:
+    """An image point, or None (behind the camera)."""
     return None if v is None else (float(v[0]), float(v[1]))
 
 
 def _part(msg: dict[str, Any]) -> PartTruth:
+    """:meth:`tracker.sim.PartTruth.to_dict` undone."""
     return PartTruth(
         label=int(msg["label"]),
         object=str(msg["object"]),
@@ -98,7 +139,7 @@ def truth_message(truth: Truth, t: float) -> dict[str, Any]:
     Parameters
     ----------
     truth : tracker.sim.Truth
-        With both label images (:func:`has_labels`).
+        With both label images (:func:`has_labels`), arrays or :class:`PackedLabels`.
     t : float
         The frame's time (s).
     """

@@ -20,6 +20,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from app.argtypes import output_error
+
 from . import STUDIES_FOLDER
 
 __all__ = ["add_parser"]
@@ -235,10 +237,10 @@ def _unwritable_outputs(args: argparse.Namespace) -> str | None:
             PresetStore(args.presets).writable(args.preset_name)
         except SessionError as exc:
             return f"--preset-name: {exc.message}"
-    folder = Path(args.json).parent if args.json else None
-    if folder is not None and not (folder.is_dir() and os.access(folder, os.W_OK)):
-        return f"--json {args.json}: its folder {folder} is not a writable folder"
-    if args.plots:  # last: the only check that makes something
+    bad_json = output_error("--json", args.json)  # makes its folder, as otelo run's
+    if bad_json:
+        return bad_json
+    if args.plots:  # last: it makes its folder too
         try:
             Path(args.plots).mkdir(parents=True, exist_ok=True)
         except OSError as exc:

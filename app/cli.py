@@ -203,6 +203,9 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
         return 2
     # the --set changes go on the source's own set (a recording's, the rate's preset) where
     # neither --params nor --preset gives one: on Params() they had replaced it whole
+    if args.frames is not None and args.frames < 1:  # said with the source, as its other errors
+        print(f"otelo run: --frames must be >= 1; got {args.frames}", file=sys.stderr)
+        return 2
     options = RunOptions(
         frames=args.frames, duration=args.duration, sweep=args.sweep, faults=faults, sets=sets
     )
@@ -509,7 +512,7 @@ def _add_run(sub: Any) -> None:
     )
     r.add_argument(
         "--frames",
-        type=at_least_one,
+        type=int,
         default=None,
         help="with --source (not a scenario): stop after this many frames (a video world "
         "uses only these)",

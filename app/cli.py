@@ -11,7 +11,7 @@ from typing import Any
 
 __all__ = ["main", "run_scenario"]
 
-from tracker.metric import counted, truth_lines
+from tracker.metric import counted, percent, truth_lines
 from tracker.params import PRESETS
 
 from .argtypes import at_least_one, output_error, port, positive
@@ -201,11 +201,11 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"otelo run: --set: {exc}", file=sys.stderr)
         return 2
-    # the --set changes go on the source's own set (a recording's, the rate's preset) where
-    # neither --params nor --preset gives one: on Params() they had replaced it whole
     if args.frames is not None and args.frames < 1:  # said with the source, as its other errors
         print(f"otelo run: --frames must be >= 1; got {args.frames}", file=sys.stderr)
         return 2
+    # the --set changes go on the source's own set (a recording's, the rate's preset) where
+    # neither --params nor --preset gives one: on Params() they had replaced it whole
     options = RunOptions(
         frames=args.frames, duration=args.duration, sweep=args.sweep, faults=faults, sets=sets
     )
@@ -236,22 +236,19 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
 
 def _truth_line(truth: dict[str, Any]) -> str:
     """One line of a virtual head's truth figures (shares as percentages)."""
-
-    def pct(v: float | None) -> str:
-        return "-" if v is None else f"{100 * v:.1f}%"
-
     if truth["kind"] == "sweep":
         return (
-            f"{pct(truth['false_target_frames'])} of {truth['processed_frames']} processed "
+            f"{percent(truth['false_target_frames'])} of {truth['processed_frames']} processed "
             "frames have a target (every one false: nothing moves)"
         )
     rate = truth["reorientations_per_min"]
     return (
         f"tracked {truth['tracked_frames']} frames, centroid on a moving object "
-        f"{pct(truth['centroid_on_object'])}, fixation on one {pct(truth['fixation_on_object'])}"
-        f", {'-' if rate is None else f'{rate:.1f}'} reorientations/min, frames with a false "
-        f"target {pct(truth['false_target_frames'])}, tracked in "
-        f"{pct(truth['tracked_share_in_view'])} of the frames with objects in view"
+        f"{percent(truth['centroid_on_object'])}, fixation on one "
+        f"{percent(truth['fixation_on_object'])}, "
+        f"{'-' if rate is None else f'{rate:.1f}'} reorientations/min, frames with a false "
+        f"target {percent(truth['false_target_frames'])}, tracked in "
+        f"{percent(truth['tracked_share_in_view'])} of the frames with objects in view"
     )
 
 

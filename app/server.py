@@ -157,7 +157,7 @@ def start_servers(
     console_host = host if is_loopback(host) else "127.0.0.1"
     names = allowed_hosts(host, hosts)
     if api_sock is None:
-        api_sock = api_socket(host, default_api_port(port) if api_port is None else api_port)
+        api_sock = api_socket(host, default_api_port(port, api_port))
     api_port = int(api_sock.getsockname()[1])
     if port:
         guard_viser(port, WebGuard(hosts=names))  # from its first connection on
@@ -235,7 +235,7 @@ def serve(
     from .session import SessionError
 
     try:  # before the source or the head is opened: a taken port stops it at once
-        sock = api_socket(host, default_api_port(port) if api_port is None else api_port)
+        sock = api_socket(host, default_api_port(port, api_port))
     except PortInUse as exc:
         print(_port_taken(exc, api_port), file=sys.stderr)
         if head is not None:
@@ -304,9 +304,12 @@ def _port_taken(exc: PortInUse, api_port: int | None) -> str:
     return f"otelo: the API's port is taken ({exc}); is another otelo running? {out}"
 
 
-def default_api_port(port: int) -> int:
-    """The API's port when none is given: the one after the console's (8080: 8081), so that
-    ``--port`` alone moves both; 0 (a free console port) gives a free one too."""
+def default_api_port(port: int, api_port: int | None = None) -> int:
+    """The API's port: ``api_port`` where given, else the one after the console's (8080:
+    8081), so that ``--port`` alone moves both; 0 (a free console port) gives a free one
+    too."""
+    if api_port is not None:
+        return api_port
     return port + 1 if port else 0
 
 

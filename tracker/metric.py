@@ -60,6 +60,7 @@ __all__ = [
     "RunMetrics",
     "format_table",
     "truth_lines",
+    "percent",
     "counted",
     "table_rows",
     "N_T_FOOTNOTE",
@@ -538,18 +539,20 @@ def counted(n: int, noun: str) -> str:
     return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
+def percent(v: float | None) -> str:
+    """A share as a percentage with one decimal, ``-`` where there is none."""
+    return "-" if v is None else f"{100 * v:.1f}%"
+
+
 def truth_lines(truth: dict[str, Any]) -> list[str]:
     """Two lines of a report's simulator truth (:meth:`RunMetrics.report`'s ``truth``): truth
     lock-on (eq. 15), identity switches, spurious reorientations, ids per object."""
-
-    def pct(v: float | None) -> str:
-        return "-" if v is None else f"{100 * v:.1f}%"
-
     per = ", ".join(f"{o}: {n}" for o, n in truth["ids_per_object"].items())
     rate = truth["ids_per_object_per_min"]
     return [
         f"truth: tracked {truth['tracked_frames']} frames, lock-on dominant "
-        f"{pct(truth['lock_on_dominant'])}, non-dominant {pct(truth['lock_on_nondominant'])}, "
+        f"{percent(truth['lock_on_dominant'])}, non-dominant "
+        f"{percent(truth['lock_on_nondominant'])}, "
         f"identity switches {truth['identity_switches']} "
         f"({truth['clear_identity_switches']} clearly on one object), spurious reorientations "
         f"{truth['spurious_reorientations']}",

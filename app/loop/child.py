@@ -16,7 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from app.recordings.truth import PackedLabels, has_labels, packed
+from app.recordings.truth import has_labels, packed
 from tracker.params import Params
 from tracker.types import HeadCommand
 
@@ -52,7 +52,7 @@ def _packed(snap: Snapshot | None) -> Snapshot | None:
     (:class:`app.recordings.truth.PackedLabels`): in the console's process only a recorder
     reads them, and the metrics that need them are computed here."""
     truth = getattr(getattr(snap, "frame", None), "truth", None)
-    if not has_labels(truth) or isinstance(truth.labels_dom, PackedLabels):
+    if not has_labels(truth):
         return snap
     return dataclasses.replace(snap, frame=dataclasses.replace(snap.frame, truth=packed(truth)))
 

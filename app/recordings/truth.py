@@ -114,25 +114,6 @@ def _uncamera(msg: dict[str, Any]) -> Camera:
     )
 
 
-def _pair(v: Any) -> tuple[float, float] | None:
-    """An image point, or None (behind the camera)."""
-    return None if v is None else (float(v[0]), float(v[1]))
-
-
-def _part(msg: dict[str, Any]) -> PartTruth:
-    """:meth:`tracker.sim.PartTruth.to_dict` undone."""
-    return PartTruth(
-        label=int(msg["label"]),
-        object=str(msg["object"]),
-        name=str(msg["name"]),
-        centre=tuple(float(c) for c in msg["centre"]),
-        dom_xy=_pair(msg["dom_xy"]),
-        nondom_xy=_pair(msg["nondom_xy"]),
-        visible_dom=int(msg["visible_dom"]),
-        visible_nondom=int(msg["visible_nondom"]),
-    )
-
-
 def truth_message(truth: Truth, t: float) -> dict[str, Any]:
     """The ``/truth`` message of one frame's truth (module docstring).
 
@@ -174,6 +155,6 @@ def truth_from_message(data: bytes | str) -> Truth:
         )
         for p in msg["planes"]
     }
-    parts = {int(p["label"]): _part(p) for p in msg["parts"]}
+    parts = {int(p["label"]): PartTruth.from_dict(p) for p in msg["parts"]}
     view = View(_uncamera(msg["dom"]), _uncamera(msg["nondom"]), planes)
     return Truth(_unlabels(msg["labels_dom"]), _unlabels(msg["labels_nondom"]), parts, view)

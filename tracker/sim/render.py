@@ -122,6 +122,24 @@ class PartTruth:
             "visible_nondom": self.visible_nondom,
         }
 
+    @classmethod
+    def from_dict(cls, d: dict) -> PartTruth:
+        """:meth:`to_dict` undone (a recording's truth, :mod:`app.recordings.truth`)."""
+
+        def point(v: list | None) -> tuple[float, float] | None:
+            return None if v is None else (float(v[0]), float(v[1]))
+
+        return cls(
+            label=int(d["label"]),
+            object=str(d["object"]),
+            name=str(d["name"]),
+            centre=tuple(float(c) for c in d["centre"]),
+            dom_xy=point(d["dom_xy"]),
+            nondom_xy=point(d["nondom_xy"]),
+            visible_dom=int(d["visible_dom"]),
+            visible_nondom=int(d["visible_nondom"]),
+        )
+
 
 @dataclass(frozen=True)
 class View:

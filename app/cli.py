@@ -207,12 +207,22 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
     # the --set changes go on the source's own set (a recording's, the rate's preset) where
     # neither --params nor --preset gives one: on Params() they had replaced it whole
     options = RunOptions(
-        frames=args.frames, duration=args.duration, sweep=args.sweep, faults=faults, sets=sets
+        frames=args.frames,
+        duration=args.duration,
+        sweep=args.sweep,
+        faults=faults,
+        sets=sets,
+        record=args.record,
     )
+    from .recordings import RecordingPathError
+
     try:
         report = run_source(args.source, params, options)
     except ParamError as exc:
         print(f"otelo run: --set {exc}", file=sys.stderr)
+        return 2
+    except RecordingPathError as exc:  # raised before the run starts
+        print(f"otelo run: --record {exc}", file=sys.stderr)
         return 2
     except (SourceError, ValueError, OSError) as exc:
         print(f"otelo run: --source {args.source}: {exc}", file=sys.stderr)
@@ -231,6 +241,8 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2))
         print(f"report written to {args.json}")
+    if "recording" in report:
+        print(f"recorded to {report['recording']}")
     return 0
 
 
@@ -586,7 +598,8 @@ def _add_run(sub: Any) -> None:
         const="",
         default=None,
         metavar="PATH",
-        help="record the run to MCAP (default recordings/<UTC time>-sim_<S>.mcap)",
+        help="record the run to MCAP (default recordings/<UTC time>-<source>.mcap, the source "
+        "sim_<S> for a scenario)",
     )
 
 

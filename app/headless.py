@@ -56,6 +56,10 @@ class RunOptions:
     sets : dict
         Parameter changes as text (``otelo run --set``, :meth:`tracker.Params.replace_text`)
         on the parameters given, or where none are, on the source's own set.
+    record : str, optional
+        Record the run to this MCAP path (``""``: :func:`app.recordings.default_path` of the
+        source); a recording of a virtual head from its video's first frame is one that
+        ``otelo tune`` re-runs in closed loop.
     """
 
     frames: int | None = None
@@ -64,6 +68,7 @@ class RunOptions:
     faults: dict[str, float] = field(default_factory=dict)
     truth: bool = True
     sets: dict[str, str] = field(default_factory=dict)
+    record: str | None = None
 
 
 def run_source(
@@ -99,9 +104,14 @@ def run_source(
         runner = Runner(source, params=params, max_frames=limit)
         if score is not None:
             runner.add_listener(lambda snap: score.update(snap.frame, snap.result))
+        recorder = _recorder(spec, opts.record, float(source.fps), params, runner)
         bar = Progress(f"source {spec}", progress)
         t0 = time.perf_counter()
-        metrics = runner.run(progress=bar)
+        try:
+            metrics = runner.run(progress=bar)
+        finally:
+            if recorder is not None:
+                recorder.close()
         wall = time.perf_counter() - t0
     finally:
         close = getattr(source, "close", None)
@@ -116,7 +126,22 @@ def run_source(
         report["truth"] = {"kind": kind_name, **score.report()}
         if opts.sweep is not None:
             report["sweep_deg_per_s"] = opts.sweep
+    if recorder is not None:
+        report["recording"] = str(recorder.path)
     return report
+
+
+def _recorder(spec: str, record: str | None, fps: float, params: Params, runner: Runner) -> Any:
+    """A :class:`app.recordings.Recorder` of ``spec`` attached to ``runner``, or None
+    (``record`` None); :class:`app.recordings.RecordingPathError` before the run starts."""
+    if record is None:
+        return None
+    from .recordings import Recorder, default_path, unused_path
+
+    path = Path(record) if record else unused_path(default_path(spec))
+    return Recorder(path, source=spec, scenario=None, seed=None, fps=fps, params=params).attach(
+        runner
+    )
 
 
 def run_scenario(
@@ -208,6 +233,7 @@ def _run_sim(spec: str, params: Params | None, opts: RunOptions, progress: bool 
         params=params,
         progress=progress,
         faults=opts.faults,
+        record=opts.record,
     )
 
 

@@ -603,3 +603,34 @@ def test_a_partial_parameter_file_changes_only_what_it_names(run: Run, tmp_path,
     assert ns.func(ns) == 0
     cmp = json.loads(capsys.readouterr().out)
     assert cmp["params_changed"] == {"a3": {"a": recorded.a3, "b": 0.6}}
+
+
+def test_run_source_records_a_virtual_head_that_replays_and_tunes_in_closed_loop(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """``otelo run --source virtual:... --record P`` writes the run (``--record`` had been
+    taken and ignored with ``--source``): replayed under its own set it gives the same
+    targets, ``otelo tune`` re-runs it in closed loop, and a second run to the same path is
+    refused naming ``--record`` without touching the file."""
+    from app.cli import main
+    from app.tune.recordings import describe
+
+    video = "/usr/share/doc/opencv-doc/examples/data/vtest.avi"
+    spec = f"virtual:{video}?scale=2"
+    path, out = tmp_path / "v.mcap", tmp_path / "v.json"
+    argv = ["run", "--source", spec, "--frames", "40", "--record", str(path), "--json", str(out)]
+    assert main(argv) == 0
+    assert f"recorded to {path}" in capsys.readouterr().out
+    live = json.loads(out.read_text())
+    assert live["recording"] == str(path) and live["frames"] == 40
+    rec = open_recording(path)
+    assert rec.source == spec and rec.n_frames == 40
+    replayed, _ = report(rec, replay=True)
+    assert _targets(replayed) == _targets(live) and live["targets"]
+    tune = describe(path)
+    assert (tune.mode, tune.rerun, tune.truth) == ("virtual", {"spec": spec}, False)
+    before = path.read_bytes()
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("otelo run: --record ") and "a file is there" in err
+    assert path.read_bytes() == before

@@ -98,20 +98,43 @@ def test_closed_loop_trial_is_the_recorded_run_again(recs) -> None:
     assert later["tracked_share"] < same["tracked_share"]  # 30 occurrences: 1.2 s to start
 
 
-def test_open_loop_trial_scores_the_papers_lock_on(recs) -> None:
+def test_open_loop_trial_scores_the_recorded_truth_and_the_papers_lock_on(recs) -> None:
     """Open loop on the recorded images under the recorded weights re-makes the recorded
-    results: the paper's P (eq. 15) over every tracked target is the recorded run's."""
+    results. The recording kept the simulator's truth, so the trial's lock-on, spurious
+    reorientations and identity switches are the live run's truth figures; the paper's P
+    (eq. 15) over every tracked target is the recorded run's, and the lock-on where no
+    truth is given."""
+    from app.tune.objective import OpenScore
+    from app.tune.recordings import iter_open
+    from app.tune.trial import candidate
+
     path, report = recs[1]
     rec = dataclasses.replace(describe(path), mode="open")
     got = evaluate(rec.to_dict(), {"a1": rec.params["a1"]}, "composite")
+    truth = report["truth"]
     n_t = sum(t["tracked_frames"] for t in report["targets"])
     n_c = sum(t["in_window_dominant"] for t in report["targets"])
     n_c2 = sum(t["in_window_nondominant"] for t in report["targets"])
-    assert n_t > 0
-    assert got["lock_on_dominant"] == pytest.approx(n_c / n_t)
-    assert got["lock_on"] == pytest.approx((n_c + n_c2) / (2 * n_t))
-    assert got["spurious_per_min"] is None and got["agreement"] is None
+    assert n_t > 0 and truth["tracked_frames"] > 0
+    assert got["lock_on_dominant"] == truth["lock_on_dominant"]
+    assert got["lock_on_nondominant"] == truth["lock_on_nondominant"]
+    assert got["tracked_share"] == truth["tracked_frames"] / report["processed_frames"]
+    assert got["spurious_per_min"] == pytest.approx(truth["spurious_reorientations"] * 30.0)
+    assert got["identity_switches_per_min"] == pytest.approx(truth["identity_switches"] * 30.0)
+    assert got["paper_lock_on"] == pytest.approx((n_c + n_c2) / (2 * n_t))
+    assert got["agreement"] is None
     assert got["reorientations_per_min"] == pytest.approx(report["reorientations"] * 30.0)
+    expected = 1.0 * got["lock_on"] + 0.25 * got["tracked_share"] - 0.02 * got["spurious_per_min"]
+    assert got["score"] == pytest.approx(expected)
+    params = candidate(rec, {})
+    blind = OpenScore(rec.fps, params.test_window, attend_frames=[])
+    for f in iter_open(rec, params):
+        assert f.truth is not None
+        blind.update(f.result, f.recorded)  # the same frames, no truth given
+    parts = blind.parts()
+    assert parts["lock_on_dominant"] == pytest.approx(n_c / n_t)
+    assert parts["lock_on"] == parts["paper_lock_on"] == pytest.approx(got["paper_lock_on"])
+    assert parts["spurious_per_min"] is None and parts["identity_switches_per_min"] is None
 
 
 def test_agreement_with_the_operators_choice(recs) -> None:

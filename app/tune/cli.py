@@ -255,10 +255,11 @@ def _mode_text(rec: Any) -> str:
             f"closed loop (the simulator again for {rec.rerun['duration']:g} s, scored by its "
             "truth)"
         )
-    return {
-        "virtual": "closed loop (the virtual head again, foreground truth)",
-        "open": "open loop (the recorded images, the paper's lock-on P)",
-    }[rec.mode]
+    if rec.mode == "virtual":
+        return "closed loop (the virtual head again, foreground truth)"
+    if rec.truth:
+        return "open loop (the recorded images, scored by their recorded truth)"
+    return "open loop (the recorded images, the paper's lock-on P)"
 
 
 def _save_preset(args: argparse.Namespace, cfg: Any, result: Any) -> None:

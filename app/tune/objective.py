@@ -6,18 +6,24 @@ Every part is reported, whatever the objective (``parts`` of :func:`score_record
     Closed loop on the simulator: the mean of the *true* lock-on of both cameras (the tracked
     object's true projection in the test window, :mod:`tracker.metric`). Virtual head: the
     share of tracked frames whose fixation point lies on a moving object (:mod:`app.evaluate`).
-    Open loop: the paper's lock-on P of eq. 15 (N_c / N_t over every tracked target), mean of
-    both cameras. None counts as 0 (nothing tracked).
+    Open loop: where the recording kept the simulator's ground truth (a console session on
+    the simulator, :mod:`app.recordings.truth`), the true lock-on as in closed loop, the
+    candidate's tracked object tested in the recorded head's images; otherwise the paper's
+    lock-on P of eq. 15 (N_c / N_t over every tracked target), mean of both cameras. None
+    counts as 0 (nothing tracked).
+``paper_lock_on``
+    Open loop only: the paper's P, with or without truth (both cameras' mean).
 ``tracked_share``
     Share of processed frames with a tracked target.
 ``spurious_per_min``
-    Simulator only: reorientations to no object or to the object already tracked, per minute.
+    Where there is truth (the simulator, closed loop or recorded): reorientations to no
+    object or to the object already tracked, per minute.
 ``reorientations_per_min``
     Every attentional reorientation, per minute.
 ``identity_switches_per_min``
-    Simulator only: times a tracked id moved to another true object, per minute.
+    Where there is truth: times a tracked id moved to another true object, per minute.
 ``ids_per_object_per_min``
-    Simulator only: distinct target ids per true object, per minute (target identity).
+    Where there is truth: distinct target ids per true object, per minute (target identity).
 ``agreement``
     Open loop where the operator attended to targets: over the ``AGREEMENT_S`` seconds after
     each recorded attend action, the share of frames in which the candidate tracks a target
@@ -27,7 +33,7 @@ Every part is reported, whatever the objective (``parts`` of :func:`score_record
 The default objective, ``composite`` (higher is better), with the weights of
 :data:`COMPOSITE_WEIGHTS`::
 
-    score = 1.0 lock_on + 0.25 tracked_share - 0.02 spurious_per_min       (simulator)
+    score = 1.0 lock_on + 0.25 tracked_share - 0.02 spurious_per_min       (truth)
     score = 1.0 lock_on + 0.25 tracked_share - 0.01 reorientations_per_min (no truth)
             + 0.5 agreement                                  (where attend actions exist)
 
@@ -44,6 +50,7 @@ from __future__ import annotations
 from typing import Any
 
 from tracker import FrameResult, RunMetrics
+from tracker.metric import TruthLike
 
 __all__ = [
     "AGREEMENT_S",
@@ -133,8 +140,12 @@ class OpenScore:
         self.agree_frames = 0
         self.agree_total = 0
 
-    def update(self, res: FrameResult, recorded: dict[str, Any]) -> None:
-        self.metrics.update(res, None)
+    def update(
+        self, res: FrameResult, recorded: dict[str, Any], truth: TruthLike | None = None
+    ) -> None:
+        """Add one re-run frame: the candidate's ``res``, the live run's ``recorded`` result
+        and the frame's recorded ``truth`` (None where none was kept)."""
+        self.metrics.update(res, truth)
         n = int(recorded["frame"])
         if not any(lo <= n < hi for lo, hi in self.windows):
             return
@@ -153,7 +164,7 @@ class OpenScore:
         nondom = sum(t.in_window_nondominant for t in m.targets.values())
         p_dom = dom / n_t if n_t else None
         p_nondom = nondom / n_t if n_t else None
-        return {
+        paper = {
             "lock_on": _mean(p_dom, p_nondom),
             "lock_on_dominant": p_dom,
             "lock_on_nondominant": p_nondom,
@@ -163,8 +174,26 @@ class OpenScore:
             "identity_switches_per_min": None,
             "ids_per_object_per_min": None,
             "false_target_frames": None,
+        }
+        known = self._truth_parts() if m.has_truth else {}
+        return {
+            **paper,
+            **known,
+            "paper_lock_on": paper["lock_on"],
             "agreement": (self.agree_frames / self.agree_total) if self.windows else None,
         }
+
+    def _truth_parts(self) -> dict[str, Any]:
+        """The parts the recorded truth gives, as a closed-loop run's report gives them."""
+        m = self.metrics
+        report = {
+            "frames": m.frames,
+            "fps": self.fps,
+            "processed_frames": m.processed,
+            "reorientations": m.reorientations,
+            "truth": m.report(source="", fps=self.fps)["truth"],
+        }
+        return parts_from_report(report, "sim")
 
 
 def _near(a: tuple[float, float], b: tuple[float, float], half: float) -> bool:

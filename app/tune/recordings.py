@@ -31,6 +31,7 @@ from typing import Any
 
 from app.recordings import RecordingError
 from tracker import FrameResult, Params
+from tracker.sim import Truth
 
 __all__ = [
     "MODES",
@@ -68,6 +69,9 @@ class TuneRecording:
     recovered : str
         What :meth:`app.recordings.Recording.summary` says of a damaged file (cut or never
         finished, its complete chunks read), empty for a whole one.
+    truth : bool
+        Whether its frames carry the simulator's ground truth (:mod:`app.recordings.truth`):
+        an open-loop re-run is scored by it.
     rerun : dict
         Closed loop: the keyword arguments that make the source again.
     """
@@ -80,6 +84,7 @@ class TuneRecording:
     params: dict[str, Any]
     attends: int = 0
     recovered: str = ""
+    truth: bool = False
     rerun: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -114,6 +119,7 @@ def describe(path: str | Path) -> TuneRecording:
         "params": rec.initial_params.to_dict(),
         "attends": attends,
         "recovered": rec.summary() if rec.recovered else "",
+        "truth": first is not None and first.truth_data is not None,
     }
     if meta.get("scenario") and meta.get("seed") is not None and "duration" in meta and from_start:
         rerun = {
@@ -146,10 +152,13 @@ def run_closed(rec: TuneRecording, params: Params) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class OpenFrame:
-    """One frame of an open-loop re-run: the new result, and the live run's."""
+    """One frame of an open-loop re-run: the new result, the live run's, and the frame's
+    recorded ground truth (a simulator's recording, :mod:`app.recordings.truth`; else None).
+    The images are the recorded ones, so their truth scores the new result too."""
 
     result: FrameResult
     recorded: dict[str, Any]
+    truth: Truth | None = None
 
 
 def iter_open(rec: TuneRecording, params: Params) -> Iterator[OpenFrame]:
@@ -158,7 +167,7 @@ def iter_open(rec: TuneRecording, params: Params) -> Iterator[OpenFrame]:
 
     recording = open_recording(rec.path)
     for frame, res in iter_rerun(recording, params, operator=False):
-        yield OpenFrame(res, frame.result)
+        yield OpenFrame(res, frame.result, frame.truth)
 
 
 def attend_frames(path: str) -> list[int]:

@@ -64,7 +64,7 @@ def _evaluate(rec: dict[str, Any], values: dict[str, Any], objective: str) -> di
     if r.mode == "open":
         score = OpenScore(r.fps, params.test_window, attend_frames(r.path) if r.attends else [])
         for f in iter_open(r, params):
-            score.update(f.result, f.recorded)
+            score.update(f.result, f.recorded, f.truth)
         parts = score.parts()
     else:
         parts = parts_from_report(run_closed(r, params), r.mode)

@@ -500,6 +500,14 @@ _PLOT_PANELS_JS = """() => {
             || (typeof s.stroke === 'function' ? s.stroke(c, i + 2) : s.stroke))
           .map(String),
         widths: c.series.slice(2, -1).map(s => s.width),
+        marker: (() => {  // the reorientation entry's legend marker: border colour, width
+          const row = Array.from(c.root?.querySelectorAll('.u-legend .u-series') || [])
+            .find(e => e.textContent.trim().startsWith('reorientation'));
+          const m = row?.querySelector('.u-marker');
+          if (!m) return '';
+          const st = getComputedStyle(m);
+          return st.borderTopColor + ' ' + st.borderTopWidth;
+        })(),
       }))
       .filter(p => /^[a-f]\\) /.test(p.title));
 }"""
@@ -516,6 +524,7 @@ def test_every_attention_plot_has_a_legend_labelled_axes_and_the_id_palette(
     overlay = {"#3cdc3c", "#28dce6", "#ff9628", "#e00000"}  # tracked, selected, other, reor.
     for p in panels:
         assert p["legend"] > 0 and "reorientation" in p["entries"], p["title"]
+        assert p["marker"] == "rgb(224, 0, 0) 2px", p  # REORIENTATION_COLOUR, seen
         assert p["x"] == "t − t_latest (s)" and p["y"], p["title"]
         drawn = [c for c, w in zip(p["strokes"], p["widths"], strict=True) if w > 1]
         assert drawn and all(c in _PALETTE and c not in overlay for c in drawn), p

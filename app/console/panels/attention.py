@@ -188,13 +188,16 @@ def _series_for(ids: list[int], tracked: int | None, selected: int | None) -> tu
         else:
             series.append(viser.uplot.Series(label=" ", stroke="rgba(0,0,0,0)", width=1))
     series.append(
+        # width 0: no line between the dots; uPlot's legend marker then takes the points'
+        # stroke (it had taken the transparent line's: an entry with no marker)
         viser.uplot.Series(
             label="reorientation",
-            stroke="rgba(0,0,0,0)",
-            width=1,
+            stroke=REORIENTATION_COLOUR,
+            width=0,
             points={
                 "show": True,
                 "size": 8,
+                "width": 2,
                 "fill": REORIENTATION_COLOUR,
                 "stroke": REORIENTATION_COLOUR,
             },

@@ -185,15 +185,7 @@ class OpenScore:
 
     def _truth_parts(self) -> dict[str, Any]:
         """The parts the recorded truth gives, as a closed-loop run's report gives them."""
-        m = self.metrics
-        report = {
-            "frames": m.frames,
-            "fps": self.fps,
-            "processed_frames": m.processed,
-            "reorientations": m.reorientations,
-            "truth": m.report(source="", fps=self.fps)["truth"],
-        }
-        return parts_from_report(report, "sim")
+        return parts_from_report(self.metrics.report(source="", fps=self.fps), "sim")
 
 
 def _near(a: tuple[float, float], b: tuple[float, float], half: float) -> bool:

@@ -8,7 +8,10 @@ import math
 import os
 from pathlib import Path
 
-__all__ = ["positive", "at_least_one", "port", "output_error"]
+__all__ = ["positive", "at_least_one", "seed", "port", "output_error", "folder_error"]
+
+MCAP_MAGIC = b"\x89MCAP"
+"""The first bytes of an MCAP file (a recording): no command's output is written over one."""
 
 
 def positive(text: str) -> float:
@@ -33,6 +36,17 @@ def at_least_one(text: str) -> int:
     return n
 
 
+def seed(text: str) -> int:
+    """A random seed: a whole number >= 0 (numpy's generators take no negative seed)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0; got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0; got {n}")
+    return n
+
+
 def port(text: str) -> int:
     """A TCP port, 0 (a free one) to 65534: the console's API takes the port after it."""
     try:
@@ -54,6 +68,8 @@ def output_error(option: str, path: str | None) -> str | None:
     target = Path(path)
     if target.is_dir():
         return f"{option} {path}: is a folder; give a file name"
+    if _is_recording(target):  # a new-user trial: report -o X.mcap replaced the recording read
+        return f"{option} {path}: is a recording (MCAP); no output is written over one"
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -61,3 +77,29 @@ def output_error(option: str, path: str | None) -> str | None:
     if not os.access(target.parent, os.W_OK):
         return f"{option} {path}: its folder cannot be written"
     return None
+
+
+def folder_error(option: str, path: str | None) -> str | None:
+    """Why ``path`` cannot be the folder of a command's figures (``option`` names it), or
+    None; the folder is made. Checked before the work, as :func:`output_error`."""
+    if not path:
+        return None
+    target = Path(path)
+    if target.exists() and not target.is_dir():
+        return f"{option} {path}: is a file; give a folder"
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"{option} {path}: cannot make the folder ({exc.strerror or exc})"
+    if not os.access(target, os.W_OK):
+        return f"{option} {path}: the folder cannot be written"
+    return None
+
+
+def _is_recording(path: Path) -> bool:
+    """Whether ``path`` is a file that starts as an MCAP recording does."""
+    try:
+        with path.open("rb") as f:
+            return f.read(len(MCAP_MAGIC)) == MCAP_MAGIC
+    except OSError:
+        return False

@@ -14,7 +14,7 @@ __all__ = ["main", "run_scenario"]
 from tracker.metric import counted, percent, truth_lines
 from tracker.params import PRESETS
 
-from .argtypes import at_least_one, output_error, port, positive
+from .argtypes import at_least_one, output_error, port, positive, seed
 from .headless import run_scenario
 
 
@@ -539,7 +539,7 @@ def _add_run(sub: Any) -> None:
         help="seconds simulated, or of a still-image world (default %(default)s)",
     )
     r.add_argument(
-        "--seed", type=int, default=1, help="the simulator's random seed (default %(default)s)"
+        "--seed", type=seed, default=1, help="the simulator's random seed (default %(default)s)"
     )
     r.add_argument(
         "--seeds",

@@ -86,6 +86,11 @@ def test_run_refuses_bad_arguments(tmp_path) -> None:
         [sys.executable, "-m", "app.cli", "run", "--fps", "-3"], capture_output=True, text=True
     )
     assert proc.returncode == 2 and "expected a positive number" in proc.stderr
+    proc = subprocess.run(  # a new-user trial: numpy's traceback for a negative seed
+        [sys.executable, "-m", "app.cli", "run", "--seed", "-1"], capture_output=True, text=True
+    )
+    assert proc.returncode == 2 and "argument --seed: must be >= 0; got -1" in proc.stderr
+    assert "Traceback" not in proc.stderr
     # --frames stops a --source run; a scenario had taken it and ignored it
     assert main(["run", "--scenario", "A", "--frames", "10"]) == 2
 

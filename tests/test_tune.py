@@ -341,6 +341,44 @@ def test_cli_refuses_bad_input(recs, capsys, tmp_path) -> None:
         capsys.readouterr().err
     )
     assert not (tmp_path / "x").exists()
+    # a new-user trial's tracebacks: each is now one line naming the option
+    notes = tmp_path / "notes.json"
+    notes.write_text('{"a": 1}')  # no final newline: Optuna had appended its study
+    for extra, said in [
+        (["--scheduler", "bogus"], "--scheduler: expected local or a Dask address tcp://HOST:P"),
+        (["--scheduler", "tcp://host:99999"], "--scheduler: expected local or a Dask address"),
+        (["--batch", "0"], "batch: must be in [1, 256]; got 0"),  # had run with batch 1
+        (["--study", str(notes)], f"--study: {notes}: not an Optuna study file, journal or"),
+    ]:
+        argv = ["tune", rec, "--trials", "1", "--workers", "1", "--study", str(tmp_path / "x")]
+        assert main([*argv, *extra]) == 2, extra
+        err = capsys.readouterr().err
+        assert said in err and err.count("\n") == 1, (extra, err)
+    assert notes.read_text() == '{"a": 1}' and not (tmp_path / "x").exists()
+    with pytest.raises(SystemExit) as stop:
+        main(["tune", rec, "--seed", "-1"])
+    assert stop.value.code == 2 and "argument --seed: must be >= 0; got -1" in (
+        capsys.readouterr().err
+    )
+
+
+def test_a_tie_with_the_papers_set_saves_no_preset(recs, tmp_path, capsys) -> None:
+    """A grid whose best only ties the paper's score is no gain: the preset asked for is not
+    saved, and the result says so (a grid of a5 on a 2 s run: every cell scores alike)."""
+    presets = tmp_path / "presets"
+    argv = [
+        "tune", str(recs[1][0]), "--grid", "a5=-8:-4", "--grid-points", "2", "--workers", "1",
+        "--study", str(tmp_path / "t.journal"), "--preset-name", "tie", "--presets",
+        str(presets), "--json", str(tmp_path / "r.json"),
+    ]  # fmt: skip
+    assert main(argv) == 0
+    result = json.loads((tmp_path / "r.json").read_text())
+    paper = result["paper_scores"]["train"]["score"]
+    assert [t["score"] for t in result["trials"]] == [paper, paper], result["trials"]
+    assert result["improves"] is False and not (presets / "tie.json").exists()
+    assert result["best"]["values"] != result["paper"]  # the paper's a5 (-1) is off the grid
+    out = capsys.readouterr().out
+    assert "preset 'tie' not saved: no trial scored above the paper's set" in out
 
 
 def test_a_damaged_recording_is_said_and_its_scenario_rerun_whole(recs, tmp_path, capsys) -> None:

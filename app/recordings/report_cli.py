@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from app.argtypes import at_least_one
+from app.argtypes import at_least_one, folder_error, output_error
 from app.figure11 import (
     FORMATS,
     MIN_FRAMES,
@@ -147,6 +147,9 @@ def cmd_report(ns: argparse.Namespace) -> int:
     top = int(getattr(ns, "top", 5))
     output = getattr(ns, "output", None)
     plots = getattr(ns, "plots", None)
+    bad = output_error("--output", output) or folder_error("--plots", plots)
+    if bad:  # before the re-run: a report is not lost at its end, nor written over a recording
+        return _fail("report", bad)
     try:
         text_fmt, fig_fmt = _formats(getattr(ns, "format", "md") or "md", plots)
         data = _read_params(ns.params) if getattr(ns, "params", None) else None
@@ -181,6 +184,9 @@ def cmd_replay(ns: argparse.Namespace) -> int:
     With the recorded parameters the re-run is checked against the recorded results (the
     report's ``reproduced``); a difference is reported on stderr but is not an error.
     """
+    bad = output_error("--json", getattr(ns, "json", None))
+    if bad:
+        return _fail("replay", bad)
     try:
         data = _read_params(ns.params) if getattr(ns, "params", None) else None
         rec = _open(ns)

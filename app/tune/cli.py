@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from app.argtypes import output_error
+from app.argtypes import output_error, seed
 
 from . import STUDIES_FOLDER
 
@@ -73,7 +73,7 @@ def add_parser(sub: Any) -> None:
         "--workers processes (default: plain local processes)",
     )
     t.add_argument("--batch", type=int, default=None, help="trials asked at once (default workers)")
-    t.add_argument("--seed", type=int, default=0, help="the study's seed")
+    t.add_argument("--seed", type=seed, default=0, help="the study's seed (>= 0)")
     t.add_argument(
         "--grid",
         default=None,
@@ -151,13 +151,16 @@ def cmd_tune(args: argparse.Namespace) -> int:
 def _tune(args: argparse.Namespace) -> int:
     from .executor import make_executor
     from .recordings import describe
-    from .study import conclude, run_study, stored_config
+    from .study import StudyError, check_resumable, conclude, run_study, stored_config
 
     workers = args.workers or os.cpu_count() or 1
+    scheduler = _scheduler(args.scheduler)
     study_path = args.study or str(_new_study_path(args.studies))
     stored = stored_config(study_path)
-    batch = args.batch or (stored["batch"] if stored else None) or workers
+    batch = args.batch if args.batch is not None else (stored["batch"] if stored else workers)
     cfg = _config(args, batch)
+    if stored is not None:  # refused before the study's header is printed as if it would run
+        check_resumable(cfg, stored, study_path)
     if not args.study:  # made once the study is known to run: a refusal leaves no folder
         _make_folder(Path(study_path).parent)
     for p in cfg.recordings + cfg.holdout:
@@ -166,7 +169,10 @@ def _tune(args: argparse.Namespace) -> int:
         print(f"{role} {r.name}: {r.n_frames} frames at {r.fps:g} fps, {_mode_text(r)}")
         if r.recovered:
             print(f"warning: {r.recovered}", file=sys.stderr)
-    executor = make_executor(workers, args.scheduler)
+    try:
+        executor = make_executor(workers, scheduler)
+    except (OSError, TimeoutError) as exc:  # a Dask scheduler that does not answer
+        raise StudyError("--scheduler", f"{args.scheduler}: cannot connect ({exc})") from None
     print(
         f"study {study_path}: {cfg.trials} trials of {', '.join(cfg.space.names)} "
         f"({'grid' if cfg.grid_points else 'TPE'}, seed {cfg.seed}, batch {cfg.batch}) on "
@@ -185,7 +191,10 @@ def _tune(args: argparse.Namespace) -> int:
     print(f"{bar.count} trials run in {minutes:.1f} min ({len(trials)} finished in all)")
     _print_result(result, cfg)
     if result.best is not None and args.preset_name:
-        _save_preset(args, cfg, result)
+        if result.improves or result.is_paper:
+            _save_preset(args, cfg, result)
+        else:
+            print(f"preset {args.preset_name!r} not saved: no trial scored above the paper's set")
     if args.plots:
         from .plots import write_plots
 
@@ -202,6 +211,32 @@ def _tune(args: argparse.Namespace) -> int:
         Path(args.json).write_text(json.dumps(result.to_dict(), indent=2))
         print(f"result written to {args.json}")
     return 0
+
+
+def _scheduler(text: str | None) -> str | None:
+    """``--scheduler`` checked: None, ``local``, or a Dask address ``tcp://HOST:PORT`` (also
+    ``tls://``, ``ws://``, ``wss://``, ``inproc://``); StudyError naming it otherwise (a
+    new-user trial: ``bogus`` ended in Dask's traceback)."""
+    from urllib.parse import urlsplit
+
+    from .study import StudyError
+
+    if text is None or text == "local":
+        return text
+    parts = urlsplit(text)
+    try:
+        port_ok = parts.port is not None
+    except ValueError:  # not a number, or out of range
+        port_ok = False
+    if (
+        parts.scheme not in ("tcp", "tls", "ws", "wss", "inproc")
+        or not parts.hostname
+        or (not port_ok and parts.scheme != "inproc")
+    ):
+        raise StudyError(
+            "--scheduler", f"expected local or a Dask address tcp://HOST:PORT; got {text!r}"
+        )
+    return text
 
 
 def _new_study_path(studies: str) -> Path:
@@ -297,6 +332,10 @@ def _print_result(result: Any, cfg: Any) -> None:
         if p is None or b is None:
             continue
         print(f"{split} score ({cfg.objective}): paper {p['score']:.4f}, best {b['score']:.4f}")
+        if split == "train" and result.is_paper:
+            print("  the paper's set is the best (no trial scored above it)")
+        elif split == "train" and not result.improves:
+            print("  no trial scored above the paper's set: the best is a tie or worse")
         for pr, br in zip(p["recordings"], b["recordings"], strict=True):
             print(
                 f"  {pr['recording']} [{pr['mode']}]: lock-on {_pct(pr['lock_on'])} -> "

@@ -33,6 +33,7 @@ it, and its train score is known.
 from __future__ import annotations
 
 import itertools
+import json
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -60,6 +61,7 @@ __all__ = [
     "conclude",
     "finished",
     "stored_config",
+    "check_resumable",
 ]
 
 STUDY_NAME = "otelo-tune"
@@ -170,6 +172,22 @@ class StudyResult:
     paper_scores: dict[str, Any]
     modes: dict[str, str]
 
+    @property
+    def is_paper(self) -> bool:
+        """Whether the best set is the paper's own."""
+        return self.best is not None and self.best.values == self.paper
+
+    @property
+    def improves(self) -> bool:
+        """Whether the best set scored above the paper's on the train recordings. A tie is
+        no gain: a grid without the paper's values found five cells at the paper's score,
+        and the first of them (a1 = 0, a5 = -8: the #pix term off) was saved as a preset."""
+        best = self.best_scores.get("train", {}).get("score")
+        paper = self.paper_scores.get("train", {}).get("score")
+        if best is None:
+            return False
+        return paper is None or best > paper
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "trials": [t.to_dict() for t in self.trials],
@@ -178,7 +196,13 @@ class StudyResult:
             "best_scores": self.best_scores,
             "paper_scores": self.paper_scores,
             "modes": self.modes,
+            "improves": self.improves,
         }
+
+
+SQLITE_SUFFIXES = (".db", ".sqlite", ".sqlite3")
+"""A study file with one of these suffixes is SQLite (Optuna's RDB storage), any other a
+journal."""
 
 
 def _storage(path: str | Path) -> Any:
@@ -186,7 +210,7 @@ def _storage(path: str | Path) -> Any:
 
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    if p.suffix in (".db", ".sqlite", ".sqlite3"):
+    if p.suffix in SQLITE_SUFFIXES:
         return optuna.storages.RDBStorage(f"sqlite:///{p.resolve()}")
     from optuna.storages.journal import JournalFileBackend
 
@@ -200,11 +224,60 @@ def stored_config(path: str | Path) -> dict[str, Any] | None:
     if not Path(path).is_file() or Path(path).stat().st_size == 0:
         return None
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    why = _not_a_study(Path(path))
+    if why is None:
+        try:
+            storage = _storage(path)
+        except Exception as exc:  # noqa: BLE001 - Optuna raises KeyError, ValueError, SQL errors
+            why = _why(exc)
+    if why is not None:
+        # a new-user trial: --study P.json ended in Optuna's traceback, and a file without a
+        # final newline was taken as a journal cut mid-line, and the study written into it
+        raise StudyError(
+            "--study", f"{path}: not an Optuna study file, journal or SQLite ({why})"
+        ) from None
     try:
-        study = optuna.load_study(storage=_storage(path), study_name=STUDY_NAME)
+        study = optuna.load_study(storage=storage, study_name=STUDY_NAME)
     except KeyError:
         return None
     return study.user_attrs.get("config")
+
+
+SQLITE_MAGIC = b"SQLite format 3\x00"
+
+
+def _not_a_study(path: Path) -> str | None:
+    """Why the existing, non-empty ``path`` is no study file, read before Optuna opens it
+    (Optuna appends to a journal it cannot read), or None: a ``.db`` file is SQLite, any
+    other a journal whose first line is one of its JSON operations."""
+    try:
+        with path.open("rb") as f:
+            head = f.read(len(SQLITE_MAGIC)) if path.suffix in SQLITE_SUFFIXES else f.readline()
+    except OSError as exc:
+        return f"cannot read it: {exc.strerror or exc}"
+    if path.suffix in SQLITE_SUFFIXES:
+        return None if head == SQLITE_MAGIC else "not an SQLite file"
+    try:
+        first = json.loads(head)
+    except ValueError:
+        return "its first line is no journal operation"
+    return None if isinstance(first, dict) and "op_code" in first else "no journal operation"
+
+
+def _why(exc: BaseException) -> str:
+    """An exception in a few words: its type, and its message where it has one."""
+    text = " ".join(str(exc).split())[:120]
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def stored_text(key: str, value: Any) -> str:
+    """A stored configuration entry (:meth:`StudyConfig.stored`) as a person reads it: a
+    space as ``a1=0:32, a2=...``, a list of recordings by name."""
+    if key == "space" and isinstance(value, list):
+        return ", ".join(f"{d['name']}={d['low']:g}:{d['high']:g}" for d in value)
+    if key == "recordings" and isinstance(value, list):
+        return ", ".join(Path(str(v)).name for v in value)
+    return repr(value)
 
 
 def open_study(cfg: StudyConfig, path: str | Path) -> Any:
@@ -227,12 +300,20 @@ def open_study(cfg: StudyConfig, path: str | Path) -> Any:
         elif _in_space(cfg.space, paper_values(cfg.space)):
             study.enqueue_trial(paper_values(cfg.space))
         return study
-    for k, v in want.items():
+    check_resumable(cfg, stored, path)
+    return study
+
+
+def check_resumable(cfg: StudyConfig, stored: dict[str, Any], path: str | Path) -> None:
+    """StudyError naming the first entry in which ``cfg`` differs from the configuration
+    ``stored`` with the study in ``path`` (a study resumes only as it was made)."""
+    for k, v in cfg.stored().items():
         if stored.get(k) != v:
             raise StudyError(
-                k, f"the study in {path} was made with {stored.get(k)!r}; got {v!r} (new file?)"
+                k,
+                f"the study in {path} was made with {stored_text(k, stored.get(k))}; got "
+                f"{stored_text(k, v)} (a new --study file for a new study)",
             )
-    return study
 
 
 def _grid_cells(cfg: StudyConfig) -> list[dict[str, Any]]:
@@ -419,6 +500,8 @@ def conclude(cfg: StudyConfig, trials: list[TrialRecord], executor: Executor) ->
     best = best_of(trials)
     paper = paper_values(cfg.space)
     known = next((t for t in trials if t.values == paper and t.score is not None), None)
+    if known is not None and best is not None and known.score == best.score:
+        best = known  # a tie goes to the paper's set (a grid's earlier cell had taken it)
     paper_scores: dict[str, Any] = {
         "train": {"score": known.score, "recordings": known.recordings}
         if known is not None

@@ -44,7 +44,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
         return 2
     preset = args.preset if args.preset != "auto" else Params.rate_preset(args.fps)
-    params = _with_sets(args, _params_file(args) or Params.preset(preset))
+    params = _with_sets(args, _params_file(args, Params.preset(preset)))
     if params is _BAD:
         return 2
     try:
@@ -128,7 +128,8 @@ def _cmd_run_seeds(args: argparse.Namespace, params: Any, preset: str, faults: A
 
 
 _BAD: Any = object()
-"""What :func:`_params_file` returns for a file it could not use (the error is printed)."""
+"""What :func:`_params_file` and :func:`_params_fields` return for a file they could not use
+(the error is printed)."""
 
 
 def _described(args: argparse.Namespace, preset: str) -> str:
@@ -166,17 +167,36 @@ def set_changes(items: list[str]) -> dict[str, str]:
     return changes
 
 
-def _params_file(args: argparse.Namespace) -> Any:
-    """The parameter set of ``--params FILE``, None without one, :data:`_BAD` on error."""
+def _params_file(args: argparse.Namespace, base: Any) -> Any:
+    """``base`` (the run's preset) with the fields of ``--params FILE`` in place (a file may
+    name only some: the others keep the preset's values, as a replay's keep the recording's),
+    :data:`_BAD` on error (printed)."""
+    from tracker import ParamError, Params
+
+    fields = _params_fields(args)
+    if fields is None or fields is _BAD:
+        return base if fields is None else _BAD
+    try:
+        return Params.from_dict(fields, base=base)
+    except ParamError as exc:  # a rule between fields, broken only over the preset's values
+        print(f"otelo run: --params {args.params}: {exc}", file=sys.stderr)
+        return _BAD
+
+
+def _params_fields(args: argparse.Namespace) -> Any:
+    """The fields of ``--params FILE`` (each in its range; the file may name only some), None
+    without one, :data:`_BAD` on error (printed, naming the file)."""
     from tracker import ParamError, Params
 
     if not args.params:
         return None
     try:
-        return Params.from_json(Path(args.params).read_text())
+        fields = Params.json_fields(Path(args.params).read_text())
+        Params.from_dict(fields)  # refused now, naming the file, not after the source opened
     except (OSError, ParamError) as exc:
         print(f"otelo run: --params {args.params}: {exc}", file=sys.stderr)
         return _BAD
+    return fields
 
 
 def _cmd_run_source(args: argparse.Namespace) -> int:
@@ -186,11 +206,10 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
     from .headless import VIRTUAL_FAULTS, RunOptions, run_source
     from .sources import SourceError
 
-    params = _params_file(args)
-    if params is _BAD:
+    fields = _params_fields(args)
+    if fields is _BAD:
         return 2
-    if params is None and args.preset != "auto":
-        params = Params.preset(args.preset)
+    params = Params.preset(args.preset) if args.preset != "auto" else None
     try:
         faults = _faults(args.fault, allowed=VIRTUAL_FAULTS)
     except ValueError as exc:
@@ -211,6 +230,7 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
         duration=args.duration,
         sweep=args.sweep,
         faults=faults,
+        fields=fields or {},
         sets=sets,
         record=args.record,
     )

@@ -53,9 +53,14 @@ class RunOptions:
         head; any :class:`tracker.sim.SimFaults` field for ``sim:``.
     truth : bool
         Compute the foreground truth of a virtual head over a video.
+    fields : dict
+        Parameter fields (``otelo run --params FILE``, which may name only some) on the
+        parameters given, or where none are, on the source's own set: a replayed recording's
+        initial set keeps every field the file does not name, as ``otelo replay --params``
+        does (a new-user trial: they had come from the built-in defaults).
     sets : dict
         Parameter changes as text (``otelo run --set``, :meth:`tracker.Params.replace_text`)
-        on the parameters given, or where none are, on the source's own set.
+        over ``fields``, on the parameters given, or where none are, on the source's own set.
     record : str, optional
         Record the run to this MCAP path (``""``: :func:`app.recordings.default_path` of the
         source); a recording of a virtual head from its video's first frame is one that
@@ -67,6 +72,7 @@ class RunOptions:
     sweep: float | None = None
     faults: dict[str, float] = field(default_factory=dict)
     truth: bool = True
+    fields: dict[str, Any] = field(default_factory=dict)
     sets: dict[str, str] = field(default_factory=dict)
     record: str | None = None
 
@@ -97,9 +103,7 @@ def run_source(
         raise ValueError(f"--sweep needs a virtual: source over a still image; got {spec!r}")
     source, score = _open(spec, opts)
     try:
-        params = params if params is not None else _default_params(source)
-        if opts.sets:
-            params = params.replace_text(dict(opts.sets))
+        params = _with_changes(params if params is not None else _default_params(source), opts)
         limit = opts.frames if opts.frames is not None else "source"
         runner = Runner(source, params=params, max_frames=limit)
         if score is not None:
@@ -217,6 +221,16 @@ def run_scenario(
     return report
 
 
+def _with_changes(params: Params, opts: RunOptions) -> Params:
+    """``params`` with ``opts.fields`` and then ``opts.sets`` in place (ParamError if out of
+    range)."""
+    if opts.fields:
+        params = Params.from_dict(opts.fields, base=params)
+    if opts.sets:
+        params = params.replace_text(dict(opts.sets))
+    return params
+
+
 def _run_sim(spec: str, params: Params | None, opts: RunOptions, progress: bool | None) -> dict:
     from tracker.sim import SCENARIOS
 
@@ -225,8 +239,8 @@ def _run_sim(spec: str, params: Params | None, opts: RunOptions, progress: bool 
         raise ValueError(f"source {spec!r}: scenario must be one of {sorted(SCENARIOS)}")
     if opts.sweep is not None:
         raise ValueError("--sweep needs a virtual: source over a still image")
-    if opts.sets:
-        params = (params if params is not None else Params()).replace_text(dict(opts.sets))
+    if opts.fields or opts.sets:
+        params = _with_changes(params if params is not None else Params(), opts)
     return run_scenario(
         name,
         duration=opts.duration,

@@ -603,6 +603,15 @@ def test_a_partial_parameter_file_changes_only_what_it_names(run: Run, tmp_path,
     assert ns.func(ns) == 0
     cmp = json.loads(capsys.readouterr().out)
     assert cmp["params_changed"] == {"a3": {"a": recorded.a3, "b": 0.6}}
+    # otelo run --source replay: --params alike (a new-user trial: the built-in defaults had
+    # filled what the file left out, giving another run than replay --params)
+    from app.cli import main
+
+    again = tmp_path / "run.json"
+    argv = ["run", "--source", f"replay:{run.path}", "--params", str(part), "--json", str(again)]
+    assert main(argv) == 0
+    assert json.loads(again.read_text())["params"] == used  # (replay also re-applies the
+    # recorded operator actions, which a replay: source does not: their targets differ)
 
 
 def test_run_source_records_a_virtual_head_that_replays_and_tunes_in_closed_loop(
@@ -634,3 +643,29 @@ def test_run_source_records_a_virtual_head_that_replays_and_tunes_in_closed_loop
     err = capsys.readouterr().err
     assert err.startswith("otelo run: --record ") and "a file is there" in err
     assert path.read_bytes() == before
+
+
+def test_no_report_is_written_over_a_recording(run: Run, tmp_path: Path, capsys) -> None:
+    """A new-user trial's ``otelo report X.mcap -o X.mcap`` replaced the recording with its
+    report. Now an output that is a recording, and ``--plots`` that is a file, are refused
+    before anything is re-run or written; the files are as they were."""
+    copy = tmp_path / "b.mcap"
+    shutil.copy(run.path, copy)
+    before = copy.read_bytes()
+    a_file = tmp_path / "notes.txt"
+    a_file.write_text("mine")
+    for argv, said in [
+        (["report", str(copy), "-o", str(copy)], f"--output {copy}: is a recording (MCAP)"),
+        (["report", str(copy), "--plots", str(a_file)], f"--plots {a_file}: is a file; give"),
+        (["replay", str(copy), "--json", str(copy)], f"--json {copy}: is a recording (MCAP)"),
+    ]:
+        ns = _cli(argv)
+        assert ns.func(ns) == 2, argv
+        captured = capsys.readouterr()
+        assert said in captured.err and captured.err.count("\n") == 1, captured.err
+        assert captured.out == "", argv  # refused before the report was printed
+    assert copy.read_bytes() == before and a_file.read_text() == "mine"
+    report_md = tmp_path / "r.md"
+    report_md.write_text("an old report")  # any other file is a report's to replace
+    ns = _cli(["report", str(copy), "-o", str(report_md)])
+    assert ns.func(ns) == 0 and report_md.read_text().startswith(f"# Report of {copy}")

@@ -105,6 +105,10 @@ def test_seek_as_recorded_shows_the_recorded_frame(review, recorded) -> None:
         assert np.array_equal(snap.frame.truth.labels_dom, frames[k].truth.labels_dom)
         assert (snap.frame.truth.labels_dom > 0).any()
         assert review.state_dict()["frame_index"] == frames[k].index
+        # time since the recording's start, as Figure 11 counts it (the source's own clock
+        # had run before the console started recording: a trial read t = 243 s at frame 0)
+        st = review.review_state()
+        assert st["t_rec"] == pytest.approx(frames[k].t - frames[0].t) and frames[0].t > 0.3
     # the history holds the frames before the one shown
     hist = review.history()
     assert hist and hist[-1].frame == frames[rec.n_frames - 1].result["frame"]
@@ -171,6 +175,9 @@ def test_changing_a_weight_changes_the_rerun_as_compare_predicts(review, recorde
     # the session's comparison is report.compare with (recorded, current)
     got = review.review_compare()
     assert got["differing_frames"] == cmp["differing_frames"]
+    assert [d["t_rec"] for d in got["differences"]] == pytest.approx(
+        [d["t"] - frames[0].t for d in got["differences"]]
+    )
     assert got["params_changed"] == {name: {"a": base[name], "b": value}}
     # both runs' results are kept for the figure
     runs = review.review_compare_runs()

@@ -33,7 +33,7 @@ import numpy as np
 
 from app.progress import Progress
 from tracker import FrameResult, Params, RunMetrics
-from tracker.metric import N_T_FOOTNOTE, TARGET_FIELDS, table_rows, truth_lines
+from tracker.metric import N_T_FOOTNOTE, TARGET_FIELDS, counted, table_rows, truth_lines
 
 from .rerun import (
     Recording,
@@ -197,7 +197,9 @@ def compare(
     """Re-run a recording under two parameter sets (None: the recorded ones) and compare.
 
     Returns ``frames``, ``differing_frames`` and ``differences`` (each frame where the
-    selected or tracked target or the motion differs: ``seq``, ``frame``, ``t``, and per run
+    selected or tracked target or the motion differs: ``seq``, ``frame``, ``t`` (the source's
+    time), ``t_rec`` (seconds since the recording's first frame: a console session's source
+    opened minutes before its recording started), and per run
     ``selected_id``, ``tracked_id``, ``motion``), and per run (``a``, ``b``) its
     ``reorientations`` and its ``report`` (the per-target lock-on table). Target ids are each
     run's own: equal behaviour under different ids shows as a difference. Both runs are open
@@ -218,14 +220,21 @@ def compare(
     }
     diffs = []
     n = 0
+    t0: float | None = None  # the first frame's time: t_rec counts from it, as Figure 11 does
     for (fa, a), (_fb, b) in zip(runs["a"], runs["b"], strict=True):
+        t0 = a.t if t0 is None else t0
         for name, res in (("a", a), ("b", b)):
             metrics[name].update(res, fa.truth)
             if results is not None:
                 results.setdefault(name, []).append(_light(res))
             if res.reorientation:
                 reorient[name].append(
-                    {"frame": res.frame, "t": res.t, "tracked_id": res.tracked_id}
+                    {
+                        "frame": res.frame,
+                        "t": res.t,
+                        "t_rec": res.t - t0,
+                        "tracked_id": res.tracked_id,
+                    }
                 )
         ka = (a.selected_id, a.tracked_id, a.motion)
         kb = (b.selected_id, b.tracked_id, b.motion)
@@ -235,6 +244,7 @@ def compare(
                     "seq": n,
                     "frame": a.frame,
                     "t": a.t,
+                    "t_rec": a.t - t0,
                     "a": dict(zip(("selected_id", "tracked_id", "motion"), ka, strict=True)),
                     "b": dict(zip(("selected_id", "tracked_id", "motion"), kb, strict=True)),
                 }
@@ -282,10 +292,12 @@ def format_compare_md(cmp: dict[str, Any], top: int = 5, max_rows: int | None = 
     )
     for name in ("a", "b"):
         run = cmp[name]
-        re_list = ", ".join(f"{r['t']:.2f} s -> {r['tracked_id']}" for r in run["reorientations"])
+        re_list = ", ".join(
+            f"{r['t_rec']:.2f} s -> {r['tracked_id']}" for r in run["reorientations"]
+        )
         lines += [
             "",
-            f"## Run {name}: {len(run['reorientations'])} reorientations"
+            f"## Run {name}: {counted(len(run['reorientations']), 'reorientation')}"
             + (f" ({re_list})" if re_list else ""),
             "",
             *md_table(run["report"], top),
@@ -297,13 +309,14 @@ def format_compare_md(cmp: dict[str, Any], top: int = 5, max_rows: int | None = 
             "",
             "## Differing frames",
             "",
-            "| frame | t (s) | a: sel/tracked/motion | b: sel/tracked/motion |",
+            "| frame | t since the recording's start (s) | a: sel/tracked/motion | "
+            "b: sel/tracked/motion |",
             "|---|---|---|---|",
         ]
         for d in cmp["differences"][:max_rows]:  # [:None]: every one
             a, b = d["a"], d["b"]
             lines.append(
-                f"| {d['frame']} | {d['t']:.2f} | {a['selected_id']}/{a['tracked_id']}/"
+                f"| {d['frame']} | {d['t_rec']:.2f} | {a['selected_id']}/{a['tracked_id']}/"
                 f"{a['motion']} | {b['selected_id']}/{b['tracked_id']}/{b['motion']} |"
             )
         if max_rows is not None and len(cmp["differences"]) > max_rows:

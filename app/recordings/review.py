@@ -258,7 +258,9 @@ class ReviewRunner(Observed):
     def state(self) -> dict[str, Any]:
         """``mode, frame, n_frames, playing, speed, loop`` and ``shown`` (frame on screen),
         ``busy`` (re-running toward ``frame``), ``rerun_cached`` (frames re-run under the
-        current parameters), ``frame_index``/``t``/``tracker_frame`` of the frame shown."""
+        current parameters), ``frame_index``/``t``/``tracker_frame`` of the frame shown and
+        ``t_rec``, its time since the recording's first frame (``t`` is the source's: a
+        console session's source opened minutes before the recording started)."""
         with self._cond:
             snap = self._latest
             out = {
@@ -275,6 +277,8 @@ class ReviewRunner(Observed):
             }
         out["frame_index"] = None if snap is None else snap.frame.index
         out["t"] = None if snap is None else snap.frame.t
+        first = self.recording.first_t  # t_rec: since the recording's first frame (Figure 11's)
+        out["t_rec"] = None if snap is None or first is None else snap.frame.t - first
         out["tracker_frame"] = None if snap is None else snap.result.frame
         return out
 

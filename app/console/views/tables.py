@@ -287,6 +287,13 @@ def head_markdown(result: Any, counts: dict[str, int] | None) -> str:
     return "\n".join(lines)
 
 
+def _since(state: dict[str, Any]) -> str:
+    """The time of the frame shown: since the recording's start, as Figure 11 counts it."""
+    if state.get("t_rec") is None:
+        return f"t = {state['t']:.2f} s"
+    return f"{state['t_rec']:.2f} s into the recording"
+
+
 def review_markdown(state: dict[str, Any] | None, result: Any) -> str:
     """The review's position (``frame k / n``), mode, and the command of the frame shown."""
     if state is None:
@@ -308,7 +315,7 @@ def review_markdown(state: dict[str, Any] | None, result: Any) -> str:
         )
     if state.get("frame_index") is not None:
         lines.append(
-            f"recorded frame index {state['frame_index']} · t = {state['t']:.2f} s · "
+            f"recorded frame index {state['frame_index']} · {_since(state)} · "
             f"tracker frame {state['tracker_frame']}"
         )
     if result is not None:
@@ -390,7 +397,7 @@ def _lock_table(rep: dict[str, Any], top: int = 5) -> str:
 
 def _reorient_table(items: Sequence[dict[str, Any]], top: int = 12) -> str:
     rows = [
-        f"<tr><td {_TD}>{r['frame']}</td><td {_TD}>{r['t']:.2f}</td>"
+        f"<tr><td {_TD}>{r['frame']}</td><td {_TD}>{r['t_rec']:.2f}</td>"
         f"<td {_TD}>{r['tracked_id']}</td></tr>"
         for r in list(items)[:top]
     ] or ["<tr><td colspan='3'>none</td></tr>"]
@@ -408,7 +415,7 @@ def compare_html(cmp: dict[str, Any], max_rows: int = 30) -> str:
         d for d in cmp.get("differences", []) if d["a"]["selected_id"] != d["b"]["selected_id"]
     ]
     rows = [
-        f"<tr data-frame='{d['seq']}'><td {_TD}>{d['seq']}</td><td {_TD}>{d['t']:.2f}</td>"
+        f"<tr data-frame='{d['seq']}'><td {_TD}>{d['seq']}</td><td {_TD}>{d['t_rec']:.2f}</td>"
         f"<td {_TD}>{d['a']['selected_id']}</td><td {_TD}>{d['b']['selected_id']}</td>"
         f"<td {_TD}>{html.escape(str(d['a']['motion']))}</td>"
         f"<td {_TD}>{html.escape(str(d['b']['motion']))}</td></tr>"

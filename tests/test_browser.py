@@ -16,6 +16,7 @@ import httpx
 import pytest
 from playwright.sync_api import Page, sync_playwright
 
+from app.console.panels.attention import RELAYOUT_S
 from app.server import start_servers
 from app.session import Session
 from tests.chromium import (
@@ -500,6 +501,7 @@ _PLOT_PANELS_JS = """() => {
             || (typeof s.stroke === 'function' ? s.stroke(c, i + 2) : s.stroke))
           .map(String),
         widths: c.series.slice(2, -1).map(s => s.width),
+        xticks: (c.axes[0]._splits || []).length,  // uPlot's x axis as laid out
         marker: (() => {  // the reorientation entry's legend marker: border colour, width
           const row = Array.from(c.root?.querySelectorAll('.u-legend .u-series') || [])
             .find(e => e.textContent.trim().startsWith('reorientation'));
@@ -521,6 +523,13 @@ def test_every_attention_plot_has_a_legend_labelled_axes_and_the_id_palette(
     page.get_by_role("tab", name="Attention").click()
     panels = _wait(lambda: (got := page.evaluate(_PLOT_PANELS_JS)) and len(got) == 6 and got, 20)
     assert panels, "six plots of figure 11"
+    # the x axis is laid out within RELAYOUT_S of the tab's opening (a plot made in the hidden
+    # tab had no x ticks until its y range changed: 2.5 s after the click in a trial)
+    laid_out = _wait(
+        lambda: all(p["xticks"] >= 5 for p in page.evaluate(_PLOT_PANELS_JS)),
+        timeout=RELAYOUT_S + 1.0,
+    )
+    assert laid_out, page.evaluate(_PLOT_PANELS_JS)
     overlay = {"#3cdc3c", "#28dce6", "#ff9628", "#e00000"}  # tracked, selected, other, reor.
     for p in panels:
         assert p["legend"] > 0 and "reorientation" in p["entries"], p["title"]

@@ -3,6 +3,7 @@ raw, reorientations marked) and the dynamic list."""
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -22,7 +23,13 @@ from ..views import (
 )
 from .base import Ui
 
-__all__ = ["AttentionPanel", "N_SLOTS", "DEFAULT_WINDOW_S"]
+__all__ = ["AttentionPanel", "N_SLOTS", "DEFAULT_WINDOW_S", "RELAYOUT_S"]
+
+RELAYOUT_S = 2.0
+"""Seconds after which a plot whose scales have not changed is laid out again. The browser
+lays a plot's fixed x axis out when the plot is made, and one made in the hidden tab showed no
+x ticks until its y range next changed (2.5 s after the tab was opened, in a new-user trial);
+new scales make it anew, laid out in view."""
 
 N_SLOTS = 6
 """Target series per attention plot (>= 4 top targets plus the selected/tracked one)."""
@@ -64,6 +71,8 @@ class AttentionPanel:
         self._yranges: list[tuple[float, float] | None] = [None] * len(QUANTITIES)
         self._y_names: list[str | None] = [None] * len(QUANTITIES)
         self._scale_window: list[float] = [DEFAULT_WINDOW_S] * len(QUANTITIES)
+        self._laid_out: list[float] = [0.0] * len(QUANTITIES)  # monotonic s of the last layout
+        self._nudged: list[bool] = [False] * len(QUANTITIES)
         self.html_list = gui.add_html(dynamic_list_html(None))
 
     def _add_plot(self, gui: Any, i: int, title: str) -> Any:
@@ -132,10 +141,15 @@ class AttentionPanel:
             per, trk, marks = [], np.full(2, np.nan), np.full(2, np.nan)
         slots = [per[k] if k < len(per) else np.full(t.shape, np.nan) for k in range(N_SLOTS)]
         yr = y_range([trk, *slots], self._yranges[i])
-        if yr != self._yranges[i] or window != self._scale_window[i]:
+        now = time.monotonic()
+        changed = yr != self._yranges[i] or window != self._scale_window[i]
+        if changed or now - self._laid_out[i] > RELAYOUT_S:
+            # unchanged scales go out nudged every other time: equal ones would be ignored
+            self._nudged[i] = not changed and not self._nudged[i]
             self._yranges[i] = yr
             self._scale_window[i] = window
-            plot.scales = _scales(window, yr)
+            self._laid_out[i] = now
+            plot.scales = _scales(window, yr, nudge=self._nudged[i])
         top = yr[1] - 0.05 * (yr[1] - yr[0])
         marks = np.where(np.isfinite(marks), top, np.nan)
         cols = [fill_empty(trk), *[fill_empty(a) for a in slots], marks]
@@ -152,10 +166,16 @@ class AttentionPanel:
         plot.data = (t, *cols)
 
 
-def _scales(window: float, yr: tuple[float, float] = (-1.0, 1.0)) -> dict[str, Any]:
+def _scales(
+    window: float, yr: tuple[float, float] = (-1.0, 1.0), *, nudge: bool = False
+) -> dict[str, Any]:
+    """The plots' scales: x the window before the latest frame, y ``yr``. ``nudge`` moves the
+    y range's top by a part in 10^9 (not seen), so that the browser lays the plot out
+    again (:data:`RELAYOUT_S`)."""
+    top = float(yr[1]) + (1e-9 * (float(yr[1]) - float(yr[0])) if nudge else 0.0)
     return {
         "x": {"time": False, "range": (-float(window), 0.0)},
-        "y": {"auto": False, "range": (float(yr[0]), float(yr[1]))},
+        "y": {"auto": False, "range": (float(yr[0]), top)},
     }
 
 

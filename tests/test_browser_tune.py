@@ -80,3 +80,12 @@ def test_tuning_tab_runs_a_study_and_applies_the_best_set(setup) -> None:
     assert saved["a1"] == study["trials"][1]["values"]["a1"]
     bad = api.post("/api/tune/1/apply", json={"trial": 9})
     assert bad.status_code == 422 and bad.json()["detail"][0]["field"] == "trial"
+    # the history's trial axis is ticked at whole trials (it read 0, 0.5, 1, 1.5, 2)
+    ticks = page.evaluate(
+        """() => Object.values(window.__viserTestpoints?.uplots || {}).map(t => t.chart)
+            .filter(c => (c.root?.querySelector('.u-title')?.textContent || '')
+                .startsWith('Score against trial'))
+            .map(c => c.axes[0]._splits || [])"""
+    )
+    assert len(ticks) == 1 and ticks[0], ticks
+    assert all(float(v).is_integer() for v in ticks[0]), ticks

@@ -476,12 +476,21 @@ def test_the_history_is_ticked_at_whole_trials() -> None:
     whole number (matplotlib's default put them at 0.25-steps)."""
     from types import SimpleNamespace
 
-    from app.tune.plots import _pyplot, history_figure
+    from app.tune.plots import _pyplot, field_figure, history_figure
 
     done = [SimpleNamespace(number=n, score=s) for n, s in [(0, 0.5), (1, 0.7), (2, 0.6)]]
     fig = history_figure(done, "composite")
     ax = fig.axes[0]
     lo, hi = ax.get_xlim()
     ticks = [t for t in ax.get_xticks() if lo <= t <= hi]
+    assert ticks and all(float(t).is_integer() for t in ticks), ticks
+    _pyplot().close(fig)
+    # the score-against-a-field figure's colour bar of trial numbers alike (0.5, 1.5, 2.5)
+    for t, v in zip(done, (0.0, 8.0, 16.0), strict=True):
+        t.values = {"a1": v}
+    fig = field_figure(done, "a1", "composite", 8.0)
+    bar = fig.axes[1]
+    lo, hi = bar.get_ylim()
+    ticks = [t for t in bar.get_yticks() if lo <= t <= hi]
     assert ticks and all(float(t).is_integer() for t in ticks), ticks
     _pyplot().close(fig)

@@ -55,12 +55,17 @@ def _history(done: list[Any], path: Path, objective: str) -> Path:
     return path
 
 
+def _whole_locator() -> Any:
+    """Ticks at whole numbers only (trial numbers)."""
+    from matplotlib.ticker import MaxNLocator
+
+    return MaxNLocator(integer=True)
+
+
 def history_figure(done: list[Any], objective: str) -> Any:
     """The optimisation history of the finished trials ``done``: each trial's score and the
     best so far against the trial number, ticked at whole trials only (a three-trial study
     was ticked at 0.25, 0.5, ...)."""
-    from matplotlib.ticker import MaxNLocator
-
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=_DPI)
     xs = [t.number for t in done]
@@ -72,7 +77,7 @@ def history_figure(done: list[Any], objective: str) -> Any:
     ax.plot(xs, ys, "o", color="tab:blue", ms=4, label="trial")
     ax.step(xs, best, where="post", color="tab:red", label="best so far")
     ax.set_xlabel("trial number")
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.xaxis.set_major_locator(_whole_locator())
     ax.set_ylabel(f"score ({objective}, higher is better)")
     ax.set_title("Optimisation history")
     ax.grid(alpha=0.3)
@@ -83,13 +88,25 @@ def history_figure(done: list[Any], objective: str) -> Any:
 
 def _field(done: list[Any], name: str, path: Path, objective: str, mark: Any) -> Path:
     plt = _pyplot()
+    fig = field_figure(done, name, objective, mark)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def field_figure(done: list[Any], name: str, objective: str, mark: Any) -> Any:
+    """Each finished trial's score against its value of ``name``, coloured by trial number
+    (the colour bar ticked at whole trials), the paper's value ``mark`` (None: none) dashed."""
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=_DPI)
     pts = [(t.values[name], t.score, t.number) for t in done if name in t.values]
     if pts:
         sc = ax.scatter(
             [p[0] for p in pts], [p[1] for p in pts], c=[p[2] for p in pts], cmap="viridis", s=18
         )
-        fig.colorbar(sc, ax=ax, label="trial number")
+        bar = fig.colorbar(sc, ax=ax, label="trial number")
+        bar.locator = _whole_locator()  # trials are numbered: no tick at 0.5 (a trial)
+        bar.update_ticks()  # (a new-user trial read 0.5, 1.5, 2.5 on this bar)
     if mark is not None:
         ax.axvline(mark, color="tab:red", ls="--", lw=1, label=f"paper's {name} = {mark:.4g}")
         ax.legend(loc="best", framealpha=0.6)
@@ -98,9 +115,7 @@ def _field(done: list[Any], name: str, path: Path, objective: str, mark: Any) ->
     ax.set_title(f"Score against {name}")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def _label(name: str) -> str:

@@ -21,6 +21,8 @@ from .base import NONE, Ui
 __all__ = ["TunePanel"]
 
 BEST = "best"
+WHOLE_STEPS = (1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0)
+"""Tick steps of the trial-number axis: whole trials only (it had ticks at 0.5)."""
 """The trial dropdown's entry for the study's best trial."""
 
 
@@ -62,7 +64,10 @@ class TunePanel:
             ),
             title="Score against trial",
             scales={"x": {"time": False}, "y": {"auto": True}},
-            axes=(viser.uplot.Axis(label="trial number"), viser.uplot.Axis(label="score")),
+            axes=(
+                viser.uplot.Axis(label="trial number", incrs=WHOLE_STEPS),
+                viser.uplot.Axis(label="score"),
+            ),
             legend={"show": True, "live": False},
             height=150,
             aspect=2.5,

@@ -106,6 +106,10 @@ def test_console_loads_and_both_images_update(page: Page, servers) -> None:
         lambda: all(shown_frame(page, cam) >= first[cam] + 5 for cam in first), timeout=5
     )
     assert changed, "both stereo images must update live"
+    # the Live tab's frame field is the images' frame (it ran up to 7 frames behind at the
+    # plots' 5 Hz); read one after the other, so a frame may come between the two reads
+    gaps = sorted(abs(shown_frame(page, "dominant") - _frame_counter(page)) for _ in range(9))
+    assert gaps[4] <= 1, gaps
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "console-live.png"))
 

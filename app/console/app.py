@@ -253,6 +253,8 @@ class Console:
     def _push_frame(self, snap: Any, now: float) -> None:
         """Render and publish the pair; the review's timeline; the 3-D view at its rate."""
         dom, nd = self.pair.render(snap, self.live.layers(), self.display, self.frame_code)
+        # with the images, not at the plots' rate: it lagged their label by up to 7 frames
+        self.live.num_frame.value = int(snap.result.frame)
         self.images_pushed += 1
         if getattr(snap, "seq", None) is not None:
             self.review.sync()
@@ -284,9 +286,8 @@ class Console:
             self.tune.sync()
 
     def _push_plots(self, snap: Any) -> None:
-        """Frame counter, attention plots, status, head state (at :data:`PLOT_HZ`)."""
+        """Attention plots, status, head state (at :data:`PLOT_HZ`)."""
         res = None if snap is None else snap.result
-        self.live.num_frame.value = int(res.frame) if res is not None else 0
         self.attention.push()
         self.live.push_status(res)
         if snap is not None:

@@ -8,7 +8,7 @@ from typing import Any
 from app.render import OVERLAYS
 from app.session.summaries import attention_truth_note, tracked_label
 
-from .base import NONE, PLOT_HZ, Ui
+from .base import NONE, Ui
 
 __all__ = ["LivePanel"]
 
@@ -29,8 +29,7 @@ class LivePanel:
             "frame",
             0,
             disabled=True,
-            hint=f"Engine frame of the latest result, updated {PLOT_HZ:g} times a second: it "
-            "may be a few frames behind the images, which carry their own frame number",
+            hint="Engine frame of the latest result: the frame of the images shown",
         )
         self.md_status = gui.add_markdown("")
         self.btn_run = gui.add_button_group("Run", ("Pause", "Resume", "Step", "Reset"))

@@ -16,6 +16,7 @@ from tracker.params import PRESETS
 
 from .argtypes import at_least_one, output_error, port, positive, seed
 from .headless import run_scenario
+from .params_cli import names_hint
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -152,7 +153,7 @@ def _with_sets(args: argparse.Namespace, params: Any) -> Any:
     try:
         return params.replace_text(changes)
     except ParamError as exc:
-        print(f"otelo run: --set {exc}", file=sys.stderr)
+        print(f"otelo run: --set {names_hint(str(exc))}", file=sys.stderr)
         return _BAD
 
 
@@ -194,7 +195,7 @@ def _params_fields(args: argparse.Namespace) -> Any:
         fields = Params.json_fields(Path(args.params).read_text())
         Params.from_dict(fields)  # refused now, naming the file, not after the source opened
     except (OSError, ParamError) as exc:
-        print(f"otelo run: --params {args.params}: {exc}", file=sys.stderr)
+        print(f"otelo run: --params {args.params}: {names_hint(str(exc))}", file=sys.stderr)
         return _BAD
     return fields
 
@@ -239,7 +240,7 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
     try:
         report = run_source(args.source, params, options)
     except ParamError as exc:
-        print(f"otelo run: --set {exc}", file=sys.stderr)
+        print(f"otelo run: --set {names_hint(str(exc))}", file=sys.stderr)
         return 2
     except RecordingPathError as exc:  # raised before the run starts
         print(f"otelo run: --record {exc}", file=sys.stderr)
@@ -426,7 +427,7 @@ def _cmd_console(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``otelo`` command line: console (default), run, bench, sources, report, replay,
-    eval-stereo."""
+    eval-stereo, tune, params."""
     ap = argparse.ArgumentParser(
         prog="otelo",
         description="Otelo, the lab console of attention-driven multi-target tracking on a "
@@ -446,6 +447,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .tune.cli import add_parser as add_tune
 
     add_tune(sub)
+    from .params_cli import add_parser as add_params
+
+    add_params(sub)
     return ap
 
 
@@ -671,6 +675,7 @@ def main(argv: list[str] | None = None) -> int:
         "sources",
         "eval-stereo",
         "tune",
+        "params",
         "-h",
         "--help",
     }:
@@ -687,7 +692,7 @@ def main(argv: list[str] | None = None) -> int:
         return _cmd_run(args)
     if args.cmd == "bench":
         return _cmd_bench(args)
-    if args.cmd in ("report", "replay", "eval-stereo", "tune"):
+    if args.cmd in ("report", "replay", "eval-stereo", "tune", "params"):
         return args.func(args)
     if args.cmd == "sources":
         from .sources import sources_main

@@ -669,3 +669,41 @@ def test_no_report_is_written_over_a_recording(run: Run, tmp_path: Path, capsys)
     report_md.write_text("an old report")  # any other file is a report's to replace
     ns = _cli(["report", str(copy), "-o", str(report_md)])
     assert ns.func(ns) == 0 and report_md.read_text().startswith(f"# Report of {copy}")
+
+
+def test_a_bad_parameter_file_is_named_and_unknown_names_point_to_the_list(
+    run: Run, tmp_path: Path, capsys
+) -> None:
+    """A new-user trial: ``report --params bad.json`` said ``a1: must be ...`` without the
+    file, ``--compare bad.json`` said ``params: invalid JSON`` (which of two files?), and
+    ``--set nosuch=1`` gave no list of the names; ``otelo params`` is that list."""
+    from app.cli import main
+
+    out_of_range = tmp_path / "range.json"
+    out_of_range.write_text('{"a1": 999}')
+    not_json = tmp_path / "broken.json"
+    not_json.write_text("{a1: 1")
+    for argv, said in [
+        (["report", str(run.path), "--params", str(out_of_range)],
+         f"otelo report: --params {out_of_range}: a1: must be in [-100, 100]; got 999"),
+        (["report", str(run.path), "--compare", str(not_json)],
+         f"otelo report: --compare {not_json}: params: invalid JSON"),
+        (["replay", str(run.path), "--params", str(not_json)],
+         f"otelo replay: --params {not_json}: params: invalid JSON"),
+        (["run", "--scenario", "A", "--duration", "1", "--set", "nosuch=1"],
+         "otelo run: --set nosuch: unknown parameter; otelo params lists the names"),
+    ]:  # fmt: skip
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.startswith(said) and err.count("\n") == 1, (argv, err)
+    assert main(["params", "--group", "attention"]) == 0
+    listing = capsys.readouterr().out.splitlines()
+    assert listing[0].split() == ["name", "value", "allowed", "meaning"]
+    a1 = next(line for line in listing if line.startswith("a1 "))
+    assert a1.split()[:3] == ["a1", "8", "[-100,"] and "moving pixels" in a1
+    assert main(["params", "--preset", "25fps", "--json"]) == 0
+    rows = {r["name"]: r for r in json.loads(capsys.readouterr().out)}
+    assert rows["min_occurrences"]["value"] == 12 and rows["min_occurrences"]["allowed"] == (
+        "[1, 50]"
+    )
+    assert set(rows) == set(Params().to_dict())

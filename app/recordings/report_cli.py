@@ -11,6 +11,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,7 @@ from app.figure11 import (
     lock_on_figure,
     save,
 )
+from app.params_cli import names_hint
 from app.progress import Progress
 from tracker import FrameResult, ParamError, Params, RunMetrics
 from tracker.metric import counted, truth_lines
@@ -42,23 +44,42 @@ __all__ = ["write_figures", "cmd_report", "cmd_replay", "add_parsers"]
 
 
 # --- command line --------------------------------------------------------------------------------
-def _read_params(path: str) -> dict[str, Any]:
+@dataclass(frozen=True)
+class ParamsFile:
+    """A parameter file's fields, and how a message names it (``--params P.json``)."""
+
+    label: str
+    fields: dict[str, Any]
+
+
+def _read_params(path: str, option: str = "--params") -> ParamsFile:
     """The fields of a JSON parameter file (``--params``, ``--compare P.json``), read and
     parsed before the recording is opened (a bad file is refused first,
-    :meth:`tracker.Params.json_fields`); ParamError naming ``params``."""
+    :meth:`tracker.Params.json_fields`, and each field against its range); ValueError naming
+    ``option`` and the file (a new-user trial could not tell which of two files was wrong)."""
     try:
         text = Path(path).read_text()
     except OSError as exc:
-        raise ParamError("params", f"cannot read {path}: {exc.strerror or exc}") from None
-    return Params.json_fields(text)
+        raise ValueError(f"{option} {path}: cannot read it: {exc.strerror or exc}") from None
+    try:
+        data = Params.json_fields(text)
+        Params.from_dict(data)  # each field in range (a rule between fields waits for _over)
+    except ParamError as exc:
+        raise ValueError(f"{option} {path}: {names_hint(str(exc))}") from None
+    return ParamsFile(f"{option} {path}", data)
 
 
-def _over(data: dict[str, Any] | None, rec: Recording) -> Params | None:
+def _over(data: ParamsFile | None, rec: Recording) -> Params | None:
     """The recorded set with a parameter file's fields in place (None: no file): a partial
     file changes what it names, and keeps the recorded value of every other field (it
     filled them from the defaults, so that a file naming only ``a1`` also undid every other
-    field the session had tuned)."""
-    return None if data is None else Params.from_dict(data, base=rec.initial_params)
+    field the session had tuned). ValueError naming the file if the set breaks a rule."""
+    if data is None:
+        return None
+    try:
+        return Params.from_dict(data.fields, base=rec.initial_params)
+    except ParamError as exc:
+        raise ValueError(f"{data.label}: {exc}") from None
 
 
 def _fail(cmd: str, msg: str) -> int:
@@ -128,7 +149,7 @@ def _compare_cmd(
             text = format_md(rep_a, int(ns.top)) + "\n" + format_md(rep_b, int(ns.top))
     else:
         runs: dict[str, list[FrameResult]] = {}
-        other_params = _over(_read_params(ns.compare), rec)
+        other_params = _over(_read_params(ns.compare, "--compare"), rec)
         cmp = compare(rec, params, other_params, results=runs if plots else None)
         res_a, res_b = runs.get("a", []), runs.get("b", [])
         labels = ["a: " + ("--params" if params else "recorded set"), "b: " + str(ns.compare)]

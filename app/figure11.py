@@ -19,6 +19,7 @@ Choices beyond the paper (which plots three targets by hand):
 from __future__ import annotations
 
 import io
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -121,7 +122,7 @@ def _legend(fig: Figure, axes: Sequence[Any], min_frames: int) -> None:
             loc="upper left",
             bbox_to_anchor=(1.01, 1.0),
             fontsize=7,
-            title=f"detected ≥ {min_frames} frames" if ax is axes[0] else None,
+            title=f"detected ≥ {min_frames} frames,\nmost tracked first" if ax is axes[0] else None,
             title_fontsize=7,
             frameon=False,
         )
@@ -163,6 +164,13 @@ def compare_figure(
     return fig
 
 
+FOOTNOTE_CHARS = 150
+"""Characters a line of the lock-on table's footnote holds (7 pt on 8 in)."""
+
+FOOTNOTE_LINE_IN = 0.13
+"""Height of one line of that footnote (in)."""
+
+
 def lock_on_figure(report: dict[str, Any], *, top: int = 10, title: str = "") -> Figure:
     """The per-target table (Tables 3-6 of the paper, eq. 15) of the ``top`` most tracked
     targets, with the N_t footnote."""
@@ -182,14 +190,18 @@ def lock_on_figure(report: dict[str, Any], *, top: int = 10, title: str = "") ->
         ]
         for t in targets
     ] or [["-", "-", "-", "-", "no tracked target"]]
-    fig = Figure(figsize=(8.0, 0.9 + 0.3 * len(rows)), layout="constrained")
+    # the footnote wrapped here, its height given to the figure: matplotlib's wrap=True ran
+    # its last line below the bottom edge (a new-user trial saw it cut)
+    note = textwrap.wrap("N_t: " + N_T_FOOTNOTE, FOOTNOTE_CHARS)
+    note_in = FOOTNOTE_LINE_IN * len(note)
+    fig = Figure(figsize=(8.0, 0.9 + 0.3 * len(rows) + note_in), layout="constrained")
     ax = fig.subplots()
     ax.axis("off")
     table = ax.table(cellText=rows, colLabels=head, loc="upper center", cellLoc="center")
     table.auto_set_font_size(False)
     table.set_fontsize(9)
     ax.set_title(title or "Lock-on rate per target (eq. 15)", fontsize=11)
-    fig.text(0.01, 0.01, "N_t: " + N_T_FOOTNOTE, fontsize=7, wrap=True)
+    fig.text(0.01, 0.02 / fig.get_figheight(), "\n".join(note), fontsize=7, va="bottom")
     return fig
 
 

@@ -59,6 +59,7 @@ __all__ = [
     "TargetStats",
     "RunMetrics",
     "format_table",
+    "hidden_note",
     "truth_lines",
     "percent",
     "counted",
@@ -568,13 +569,21 @@ def format_table(report: dict[str, Any], top: int = 5) -> str:
         return "no target detected"
     widths = [max(len(r[i]) for r in [head, *lines]) for i in range(len(head))]
     out = ["  ".join(c.ljust(widths[i]) for i, c in enumerate(r)) for r in [head, *lines]]
+    note = hidden_note(report, top)
+    if note:
+        out.append(note)
+    return "\n".join([*out, "", "* " + N_T_FOOTNOTE])
+
+
+def hidden_note(report: dict[str, Any], top: int = 5) -> str | None:
+    """What the per-target table of ``report`` leaves out (None: nothing), in words."""
     shown = {t["id"] for t in _columns(report, top)}
     left = [str(t["id"]) for t in report["targets"] if t["id"] not in shown]
-    if left:
-        out.append(
-            f"({len(left)} more target{'s' if len(left) > 1 else ''} not shown, ids "
-            f"{', '.join(left[:12])}{', ...' if len(left) > 12 else ''}: the table shows at "
-            f"most the {top} most tracked, and untracked ones only when none was tracked; "
-            "--json lists every one)"
-        )
-    return "\n".join([*out, "", "* " + N_T_FOOTNOTE])
+    if not left:
+        return None
+    return (
+        f"({len(left)} more target{'s' if len(left) > 1 else ''} not shown, ids "
+        f"{', '.join(left[:12])}{', ...' if len(left) > 12 else ''}: the table shows at "
+        f"most the {top} most tracked, and untracked ones only when none was tracked; "
+        "the JSON report lists every one)"
+    )

@@ -33,7 +33,14 @@ import numpy as np
 
 from app.progress import Progress
 from tracker import FrameResult, Params, RunMetrics
-from tracker.metric import N_T_FOOTNOTE, TARGET_FIELDS, counted, table_rows, truth_lines
+from tracker.metric import (
+    N_T_FOOTNOTE,
+    TARGET_FIELDS,
+    counted,
+    hidden_note,
+    table_rows,
+    truth_lines,
+)
 
 from .rerun import (
     Recording,
@@ -150,7 +157,8 @@ def md_table(rep: dict[str, Any], top: int) -> list[str]:
         return ["no target detected"]
     out = ["| | " + " | ".join(head[1:]) + " |", "|---|" + "---|" * (len(head) - 1)]
     out += ["| " + " | ".join(c.replace("*", "\\*") for c in r) + " |" for r in rows]
-    return [*out, "", "\\* " + N_T_FOOTNOTE]
+    note = hidden_note(rep, top)  # run's table says it; report's had left them out unsaid
+    return [*out, *(["", note] if note else []), "", "\\* " + N_T_FOOTNOTE]
 
 
 def format_md(rep: dict[str, Any], top: int = 5) -> str:
@@ -163,7 +171,7 @@ def format_md(rep: dict[str, Any], top: int = 5) -> str:
         "",
         f"Source {rep['source']}, {mode}: {rep['frames']} frames "
         f"({rep['processed_frames']} processed), {rep['duration_s']:.1f} s at {rep['fps']:g} fps, "
-        f"{rate} pairs/s, {rep['reorientations']} reorientations.",
+        f"{rate} pairs/s, {counted(rep['reorientations'], 'reorientation')}.",
     ]
     if r.get("recovered"):
         lines.append(f"Recovered from an unfinished file: {r.get('lost')}.")

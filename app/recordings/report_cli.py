@@ -112,7 +112,8 @@ def write_figures(
 ) -> list[Path]:
     """Figure 11 and the lock-on table of one run, as ``DIR/STEM-figure11.FMT`` and
     ``DIR/STEM-lock-on.FMT``."""
-    title = f"{stem}: attention function (eq. 11), {rep.get('mode', 'as_recorded')}"
+    mode = {"as_recorded": "as recorded", "rerun": "re-run"}.get(rep.get("mode"), "as recorded")
+    title = f"{stem}: attention function (eq. 11), {mode}"
     fig = attention_figure(results, title=title, min_frames=min_frames)
     table = lock_on_figure(rep, title=f"{stem}: lock-on rate per target (eq. 15)")
     return [

@@ -13,7 +13,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-from tracker.metric import N_T_FOOTNOTE
+from tracker.metric import N_T_FOOTNOTE, counted
 
 from .plots import target_colour
 
@@ -430,7 +430,7 @@ def compare_html(cmp: dict[str, Any], max_rows: int = 30) -> str:
     side = "".join(
         f"<td style='vertical-align:top;width:50%;padding:2px'><b>Run {name}</b> "
         f"({'recorded' if name == 'a' else 'current'} parameters): "
-        f"{len(cmp[name]['reorientations'])} reorientations"
+        f"{counted(len(cmp[name]['reorientations']), 'reorientation')}"
         f"{_reorient_table(cmp[name]['reorientations'])}<br>lock-on"
         f"{_lock_table(cmp[name]['report'])}</td>"
         for name in ("a", "b")

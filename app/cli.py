@@ -193,7 +193,7 @@ def _params_fields(args: argparse.Namespace) -> Any:
         return None
     try:
         fields = Params.json_fields(Path(args.params).read_text())
-        Params.from_dict(fields)  # refused now, naming the file, not after the source opened
+        Params.check_fields(fields)  # now, naming the file, not after the source opened
     except (OSError, ParamError) as exc:
         print(f"otelo run: --params {args.params}: {names_hint(str(exc))}", file=sys.stderr)
         return _BAD
@@ -239,8 +239,9 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
 
     try:
         report = run_source(args.source, params, options)
-    except ParamError as exc:
-        print(f"otelo run: --set {names_hint(str(exc))}", file=sys.stderr)
+    except ParamError as exc:  # the --set changes go on last: theirs, unless the file's field
+        origin = "--set" if exc.field in sets or not fields else f"--params {args.params}:"
+        print(f"otelo run: {origin} {names_hint(str(exc))}", file=sys.stderr)
         return 2
     except RecordingPathError as exc:  # raised before the run starts
         print(f"otelo run: --record {exc}", file=sys.stderr)
@@ -682,6 +683,10 @@ def main(argv: list[str] | None = None) -> int:
         argv = ["console", *argv]  # the console is the default command
     args = build_parser().parse_args(argv)
     json_out = getattr(args, "json", None)
+    record = getattr(args, "record", None)
+    if isinstance(json_out, str) and record and Path(json_out).resolve() == Path(record).resolve():
+        print(f"otelo {args.cmd}: --json {json_out}: is the --record path", file=sys.stderr)
+        return 2
     # tune checks its outputs itself, in its own order (a refused --preset-name first)
     checked = isinstance(json_out, str) and args.cmd != "tune"
     bad = output_error("--json", json_out) if checked else None

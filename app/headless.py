@@ -108,7 +108,7 @@ def run_source(
         runner = Runner(source, params=params, max_frames=limit)
         if score is not None:
             runner.add_listener(lambda snap: score.update(snap.frame, snap.result))
-        recorder = _recorder(spec, opts.record, float(source.fps), params, runner)
+        recorder = _recorder(spec, opts, float(source.fps), params, runner)
         bar = Progress(f"source {spec}", progress)
         t0 = time.perf_counter()
         try:
@@ -135,17 +135,20 @@ def run_source(
     return report
 
 
-def _recorder(spec: str, record: str | None, fps: float, params: Params, runner: Runner) -> Any:
+def _recorder(spec: str, opts: RunOptions, fps: float, params: Params, runner: Runner) -> Any:
     """A :class:`app.recordings.Recorder` of ``spec`` attached to ``runner``, or None
-    (``record`` None); :class:`app.recordings.RecordingPathError` before the run starts."""
-    if record is None:
+    (``opts.record`` None); :class:`app.recordings.RecordingPathError` before the run
+    starts. The header keeps how the source was run (``sweep``, ``faults``, ``duration``),
+    so that ``otelo tune`` runs it again alike (:func:`app.tune.recordings.describe`)."""
+    if opts.record is None:
         return None
     from .recordings import Recorder, default_path, unused_path
 
-    path = Path(record) if record else unused_path(default_path(spec))
-    return Recorder(path, source=spec, scenario=None, seed=None, fps=fps, params=params).attach(
-        runner
-    )
+    path = Path(opts.record) if opts.record else unused_path(default_path(spec))
+    how = {"sweep": opts.sweep, "faults": dict(opts.faults), "duration": opts.duration}
+    return Recorder(
+        path, source=spec, scenario=None, seed=None, fps=fps, params=params, extra=how
+    ).attach(runner)
 
 
 def run_scenario(

@@ -637,7 +637,8 @@ def test_run_source_records_a_virtual_head_that_replays_and_tunes_in_closed_loop
     replayed, _ = report(rec, replay=True)
     assert _targets(replayed) == _targets(live) and live["targets"]
     tune = describe(path)
-    assert (tune.mode, tune.rerun, tune.truth) == ("virtual", {"spec": spec}, False)
+    how = {"spec": spec, "sweep": None, "faults": {}, "duration": 120.0}  # run's default
+    assert (tune.mode, tune.rerun, tune.truth) == ("virtual", how, False)
     before = path.read_bytes()
     assert main(argv) == 2
     err = capsys.readouterr().err
@@ -707,3 +708,65 @@ def test_a_bad_parameter_file_is_named_and_unknown_names_point_to_the_list(
         "[1, 50]"
     )
     assert set(rows) == set(Params().to_dict())
+
+
+def test_a_recorded_sweep_is_tuned_as_it_was_run(tmp_path: Path, capsys) -> None:
+    """A review: ``run --source virtual:IMG --sweep S --fault F --record`` had kept neither
+    the sweep nor the fault, and tune's closed loop re-ran a still head with no fault. Now
+    the header keeps them, and a trial under the recorded set is the recorded run again."""
+    from app.cli import main
+    from app.tune.recordings import describe
+    from app.tune.trial import evaluate
+
+    image = "/usr/share/doc/opencv-doc/examples/data/building.jpg"
+    spec = f"virtual:{image}?scale=2"
+    path, out = tmp_path / "s.mcap", tmp_path / "s.json"
+    argv = ["run", "--source", spec, "--sweep", "20", "--fault", "encoder_noise=0.5",
+            "--duration", "2", "--record", str(path), "--json", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    live = json.loads(out.read_text())
+    rec = describe(path)
+    assert rec.mode == "virtual"
+    assert rec.rerun == {
+        "spec": spec, "sweep": 20.0, "faults": {"encoder_noise": 0.5}, "duration": 2.0
+    }  # fmt: skip
+    again = evaluate(rec.to_dict(), {}, "composite")
+    assert live["truth"]["kind"] == "sweep" and live["frames"] == rec.n_frames
+    assert again["false_target_frames"] == live["truth"]["false_target_frames"]
+    assert again["reorientations_per_min"] == pytest.approx(
+        live["reorientations"] / (live["frames"] / live["fps"] / 60.0)
+    )
+    capsys.readouterr()
+    # --json on the --record path had overwritten the new recording with the report
+    same = ["run", "--source", spec, "--duration", "1", "--record", str(tmp_path / "x.mcap"),
+            "--json", str(tmp_path / "x.mcap")]  # fmt: skip
+    assert main(same) == 2 and not (tmp_path / "x.mcap").exists()
+    assert "--json" in capsys.readouterr().err
+
+
+def test_a_partial_file_is_checked_over_the_set_it_completes(tmp_path: Path, capsys) -> None:
+    """A review: the early check of a parameter file held its rules between fields against
+    the built-in defaults (pattern_size 25 refused for search_size 21, where the recording
+    had 41); and an error of the file over a replay's set was said as a --set error."""
+    from app.cli import main
+
+    path = tmp_path / "s41.mcap"
+    argv = ["run", "--scenario", "B", "--duration", "1", "--set", "search_size=41",
+            "--record", str(path)]  # fmt: skip
+    assert main(argv) == 0
+    p25 = tmp_path / "p25.json"
+    p25.write_text('{"pattern_size": 25}')
+    out = tmp_path / "r.json"
+    assert main(["replay", str(path), "--params", str(p25), "--json", str(out)]) == 0
+    used = json.loads(out.read_text())["params"]
+    assert (used["pattern_size"], used["search_size"]) == (25, 41)
+    assert (
+        main(["run", "--source", f"replay:{path}", "--params", str(p25), "--json", str(out)]) == 0
+    )
+    assert json.loads(out.read_text())["params"]["search_size"] == 41
+    s3 = tmp_path / "s3.json"
+    s3.write_text('{"pattern_size": 25, "search_size": 21}')
+    capsys.readouterr()
+    assert main(["run", "--source", f"replay:{path}", "--params", str(s3)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"otelo run: --params {s3}: search_size: must be larger"), err

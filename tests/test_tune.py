@@ -355,6 +355,23 @@ def test_cli_refuses_bad_input(recs, capsys, tmp_path) -> None:
         err = capsys.readouterr().err
         assert said in err and err.count("\n") == 1, (extra, err)
     assert notes.read_text() == '{"a": 1}' and not (tmp_path / "x").exists()
+    # a user's own SQLite database is no study: Optuna had added its tables to it
+    import sqlite3
+
+    mine = tmp_path / "mine.db"
+    with sqlite3.connect(mine) as db:
+        db.execute("CREATE TABLE notes (x TEXT)")
+    before = mine.read_bytes()
+    assert main(["tune", rec, "--trials", "1", "--workers", "1", "--study", str(mine)]) == 2
+    assert "an SQLite file that holds no Optuna study" in capsys.readouterr().err
+    assert mine.read_bytes() == before
+    # --workers-bench takes the same checks (a review: it had kept batch 0 and bogus)
+    for extra, said in [
+        (["--batch", "0"], "batch: must be in [1, 256]; got 0"),
+        (["--scheduler", "bogus"], "--scheduler: expected local or a Dask address"),
+    ]:
+        assert main(["tune", rec, "--trials", "1", "--workers-bench", "1", *extra]) == 2, extra
+        assert said in capsys.readouterr().err, extra
     with pytest.raises(SystemExit) as stop:
         main(["tune", rec, "--seed", "-1"])
     assert stop.value.code == 2 and "argument --seed: must be >= 0; got -1" in (

@@ -933,6 +933,13 @@ class Params:
         return dataclasses.replace(self, **changes)
 
     @classmethod
+    def check_fields(cls, fields: dict[str, Any]) -> None:
+        """ParamError naming every unknown or out-of-range field of ``fields`` at once; the
+        rules between fields are not checked (a partial set is checked again over the set
+        it completes, whose other fields they may involve)."""
+        _raise_all(cls._refusals(fields))
+
+    @classmethod
     def _refusals(cls, changes: dict[str, Any]) -> list[ParamError]:
         """Each field of ``changes`` that is unknown, then each out of its range, refused."""
         fields = {f.name: f for f in dataclasses.fields(cls)}

@@ -288,6 +288,8 @@ class Console:
     def _push_plots(self, snap: Any) -> None:
         """Attention plots, status, head state (at :data:`PLOT_HZ`)."""
         res = None if snap is None else snap.result
+        if res is None:  # no frame since a reset: the field goes back to 0 with the images
+            self.live.num_frame.value = 0
         self.attention.push()
         self.live.push_status(res)
         if snap is not None:

@@ -63,7 +63,7 @@ def _read_params(path: str, option: str = "--params") -> ParamsFile:
         raise ValueError(f"{option} {path}: cannot read it: {exc.strerror or exc}") from None
     try:
         data = Params.json_fields(text)
-        Params.from_dict(data)  # each field in range (a rule between fields waits for _over)
+        Params.check_fields(data)  # each field in range (a rule between fields waits for _over)
     except ParamError as exc:
         raise ValueError(f"{option} {path}: {names_hint(str(exc))}") from None
     return ParamsFile(f"{option} {path}", data)
@@ -80,6 +80,11 @@ def _over(data: ParamsFile | None, rec: Recording) -> Params | None:
         return Params.from_dict(data.fields, base=rec.initial_params)
     except ParamError as exc:
         raise ValueError(f"{data.label}: {exc}") from None
+
+
+def _is_mcap(path: str) -> bool:
+    """Whether ``--compare`` names a recording (else a parameter file)."""
+    return str(path).endswith(".mcap")
 
 
 def _fail(cmd: str, msg: str) -> int:
@@ -135,12 +140,17 @@ def _formats(fmt: str, plots: str | None) -> tuple[str, str]:
 
 
 def _compare_cmd(
-    ns: argparse.Namespace, rec: Recording, params: Params | None, text_fmt: str, fig_fmt: str
+    ns: argparse.Namespace,
+    rec: Recording,
+    params: Params | None,
+    other_file: ParamsFile | None,
+    text_fmt: str,
+    fig_fmt: str,
 ) -> None:
     """``--compare P.json`` (both runs re-run) or ``--compare REC2.mcap`` (both as recorded)."""
     plots = getattr(ns, "plots", None)
     min_frames = int(getattr(ns, "min_frames", MIN_FRAMES))
-    if str(ns.compare).endswith(".mcap"):
+    if _is_mcap(ns.compare):
         other = open_recording(ns.compare)
         (rep_a, res_a), (rep_b, res_b) = report(rec, params), report(other, params)
         cmp = {"a": rep_a, "b": rep_b}
@@ -150,7 +160,7 @@ def _compare_cmd(
             text = format_md(rep_a, int(ns.top)) + "\n" + format_md(rep_b, int(ns.top))
     else:
         runs: dict[str, list[FrameResult]] = {}
-        other_params = _over(_read_params(ns.compare, "--compare"), rec)
+        other_params = _over(other_file, rec)
         cmp = compare(rec, params, other_params, results=runs if plots else None)
         res_a, res_b = runs.get("a", []), runs.get("b", [])
         labels = ["a: " + ("--params" if params else "recorded set"), "b: " + str(ns.compare)]
@@ -175,10 +185,12 @@ def cmd_report(ns: argparse.Namespace) -> int:
     try:
         text_fmt, fig_fmt = _formats(getattr(ns, "format", "md") or "md", plots)
         data = _read_params(ns.params) if getattr(ns, "params", None) else None
+        against = getattr(ns, "compare", None)
+        other = _read_params(against, "--compare") if against and not _is_mcap(against) else None
         rec = _open(ns)
         params = _over(data, rec)
-        if getattr(ns, "compare", None):
-            _compare_cmd(ns, rec, params, text_fmt, fig_fmt)
+        if against:
+            _compare_cmd(ns, rec, params, other, text_fmt, fig_fmt)
             return 0
         bar = Progress("report", getattr(ns, "progress", None), min_total=200)
         rep, results = report(rec, params, progress=bar)

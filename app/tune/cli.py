@@ -392,12 +392,14 @@ def _bench(args: argparse.Namespace) -> int:
         return _fail(f"--workers-bench must be worker counts like 1,2; got {args.workers_bench}")
     if any(k < 1 for k in counts):
         return _fail(f"--workers-bench: every count must be >= 1; got {counts}")
-    batch = args.batch or 2 * max(counts)  # more tasks than workers: none waits at a batch end
+    # more tasks than workers: none waits at a batch end
+    batch = args.batch if args.batch is not None else 2 * max(counts)
+    scheduler = _scheduler(args.scheduler)
     cfg = _config(args, batch)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in counts:
-            executor = make_executor(k, args.scheduler)
+            executor = make_executor(k, scheduler)
             try:
                 executor.warm_up(warm_up)  # imports, compiled kernels: not what is measured
                 t0 = time.perf_counter()

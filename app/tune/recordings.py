@@ -133,7 +133,12 @@ def describe(path: str | Path) -> TuneRecording:
         }
         return TuneRecording(mode="sim", rerun=rerun, **common)
     if source.startswith("virtual:") and from_start and not rec.recovered:
-        return TuneRecording(mode="virtual", rerun={"spec": source}, **common)
+        how = {  # as otelo run --source ran it (app.headless._recorder; the console: none)
+            "sweep": meta.get("sweep"),
+            "faults": dict(meta.get("faults") or {}),
+            "duration": meta.get("duration"),
+        }
+        return TuneRecording(mode="virtual", rerun={"spec": source, **how}, **common)
     return TuneRecording(mode="open", **common)
 
 
@@ -144,9 +149,14 @@ def run_closed(rec: TuneRecording, params: Params) -> dict[str, Any]:
     if rec.mode == "sim":
         return run_scenario(params=params, progress=False, **rec.rerun)
     if rec.mode == "virtual":
-        return run_source(
-            rec.rerun["spec"], params, RunOptions(frames=rec.n_frames), progress=False
+        seconds = rec.rerun.get("duration")  # a still image's world (None: the default)
+        opts = RunOptions(
+            frames=rec.n_frames,
+            sweep=rec.rerun.get("sweep"),
+            faults=dict(rec.rerun.get("faults") or {}),
+            **({} if seconds is None else {"duration": float(seconds)}),
         )
+        return run_source(rec.rerun["spec"], params, opts, progress=False)
     raise ValueError(f"{rec.name}: mode {rec.mode!r} is no closed loop")
 
 

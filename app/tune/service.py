@@ -24,7 +24,7 @@ from app.session.presets import PresetStore
 from . import STUDIES_FOLDER
 from .executor import Executor, make_executor
 from .space import SearchSpace, SpaceError
-from .study import StudyConfig, StudyError, TrialRecord, best_of, run_study
+from .study import StudyConfig, StudyError, TrialRecord, best_of, paper_values, run_study
 
 __all__ = ["MAX_WORKERS", "TuneJob", "Tuner", "tuner_of", "close_tuner"]
 
@@ -58,8 +58,13 @@ class TuneJob:
     trials: list[TrialRecord] = field(default_factory=list)
     stop: threading.Event = field(default_factory=threading.Event)
 
+    @property
+    def best(self) -> TrialRecord | None:
+        """The best finished trial; a tie goes to the paper's set, as ``otelo tune``'s."""
+        return best_of(self.trials, prefer=paper_values(self.config.space))
+
     def to_dict(self) -> dict[str, Any]:
-        best = best_of(self.trials)
+        best = self.best
         return {
             "id": self.id,
             "state": self.state,
@@ -194,7 +199,7 @@ class Tuner:
         """The values of trial ``trial`` of a job (None: its best)."""
         job = self.job(job_id)
         if trial is None:
-            best = best_of(job.trials)
+            best = job.best
             if best is None:
                 raise SessionError("trial", "no trial has finished yet")
             return dict(best.values)

@@ -256,12 +256,27 @@ def _not_a_study(path: Path) -> str | None:
     except OSError as exc:
         return f"cannot read it: {exc.strerror or exc}"
     if path.suffix in SQLITE_SUFFIXES:
-        return None if head == SQLITE_MAGIC else "not an SQLite file"
+        if head != SQLITE_MAGIC:
+            return "not an SQLite file"
+        return None if _has_optuna_tables(path) else "an SQLite file that holds no Optuna study"
     try:
         first = json.loads(head)
     except ValueError:
         return "its first line is no journal operation"
     return None if isinstance(first, dict) and "op_code" in first else "no journal operation"
+
+
+def _has_optuna_tables(path: Path) -> bool:
+    """Whether the SQLite file ``path`` holds Optuna's tables (read only: Optuna would add them
+    to any database it is given, a user's own among them)."""
+    import sqlite3
+
+    try:
+        with sqlite3.connect(f"file:{path.resolve()}?mode=ro", uri=True) as db:
+            names = {row[0] for row in db.execute("SELECT name FROM sqlite_master")}
+    except sqlite3.Error:
+        return False
+    return {"studies", "trials"} <= names
 
 
 def _why(exc: BaseException) -> str:
@@ -271,12 +286,13 @@ def _why(exc: BaseException) -> str:
 
 
 def stored_text(key: str, value: Any) -> str:
-    """A stored configuration entry (:meth:`StudyConfig.stored`) as a person reads it: a
-    space as ``a1=0:32, a2=...``, a list of recordings by name."""
+    """A stored configuration entry (:meth:`StudyConfig.stored`) as a person reads it, every
+    digit kept (two entries that differ never read alike): a space as ``a1=0.0:32.0, ...``,
+    recordings as their paths."""
     if key == "space" and isinstance(value, list):
-        return ", ".join(f"{d['name']}={d['low']:g}:{d['high']:g}" for d in value)
+        return ", ".join(f"{d['name']}={d['low']!r}:{d['high']!r}" for d in value)
     if key == "recordings" and isinstance(value, list):
-        return ", ".join(Path(str(v)).name for v in value)
+        return ", ".join(str(v) for v in value)  # whole paths: b.mcap may be in two folders
     return repr(value)
 
 
@@ -487,21 +503,23 @@ def _report(on_trial: Callable[[TrialRecord], None] | None, frozen: Any) -> None
         on_trial(_record(frozen))
 
 
-def best_of(trials: list[TrialRecord]) -> TrialRecord | None:
-    """The complete trial of highest score (the earliest on a tie)."""
+def best_of(trials: list[TrialRecord], prefer: dict[str, Any] | None = None) -> TrialRecord | None:
+    """The complete trial of highest score; on a tie the one with the values ``prefer``
+    (the paper's: a tie is no gain over it), else the earliest."""
     done = [t for t in trials if t.score is not None]
-    return max(done, key=lambda t: (t.score, -t.number)) if done else None
+    if not done:
+        return None
+    return max(done, key=lambda t: (t.score, prefer is not None and t.values == prefer, -t.number))
 
 
 def conclude(cfg: StudyConfig, trials: list[TrialRecord], executor: Executor) -> StudyResult:
     """The best set and the paper's, scored on train (known or re-run) and holdout."""
     train = [describe(p) for p in cfg.recordings]
     hold = [describe(p) for p in cfg.holdout]
-    best = best_of(trials)
     paper = paper_values(cfg.space)
+    best = best_of(trials, prefer=paper)  # a tie goes to the paper's set (a grid's earlier
+    # cell had taken it)
     known = next((t for t in trials if t.values == paper and t.score is not None), None)
-    if known is not None and best is not None and known.score == best.score:
-        best = known  # a tie goes to the paper's set (a grid's earlier cell had taken it)
     paper_scores: dict[str, Any] = {
         "train": {"score": known.score, "recordings": known.recordings}
         if known is not None

@@ -21,9 +21,10 @@ from .base import NONE, Ui
 __all__ = ["TunePanel"]
 
 BEST = "best"
+"""The trial dropdown's entry for the study's best trial."""
+
 WHOLE_STEPS = (1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0)
 """Tick steps of the trial-number axis: whole trials only (it had ticks at 0.5)."""
-"""The trial dropdown's entry for the study's best trial."""
 
 
 class TunePanel:

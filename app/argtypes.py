@@ -27,23 +27,24 @@ def positive(text: str) -> float:
 
 def at_least_one(text: str) -> int:
     """A whole number >= 1."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1; got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1; got {n}")
-    return n
+    return _whole(text, 1)
 
 
 def seed(text: str) -> int:
     """A random seed: a whole number >= 0 (numpy's generators take no negative seed)."""
+    return _whole(text, 0)
+
+
+def _whole(text: str, least: int) -> int:
+    """``text`` as a whole number of at least ``least``, or argparse's refusal."""
     try:
         n = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 0; got {text!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0; got {n}")
+        raise argparse.ArgumentTypeError(
+            f"must be a whole number >= {least}; got {text!r}"
+        ) from None
+    if n < least:
+        raise argparse.ArgumentTypeError(f"must be >= {least}; got {n}")
     return n
 
 

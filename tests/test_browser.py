@@ -106,10 +106,6 @@ def test_console_loads_and_both_images_update(page: Page, servers) -> None:
         lambda: all(shown_frame(page, cam) >= first[cam] + 5 for cam in first), timeout=5
     )
     assert changed, "both stereo images must update live"
-    # the Live tab's frame field is the images' frame (it ran up to 7 frames behind at the
-    # plots' 5 Hz); read one after the other, so a frame may come between the two reads
-    gaps = sorted(abs(shown_frame(page, "dominant") - _frame_counter(page)) for _ in range(9))
-    assert gaps[4] <= 1, gaps
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "console-live.png"))
 
@@ -131,6 +127,26 @@ def _density_plot_values(page: Page) -> list[float]:
         return out;
     }"""
     )
+
+
+def test_the_frame_field_is_set_with_the_images(servers) -> None:
+    """The Live tab's frame field is set in the same step as the images it describes (a trial
+    read it up to 7 frames behind them: it was set at the plots' 5 Hz). Checked on the
+    server: the browser gets the images over MJPEG and the field over the websocket, two
+    channels a loaded machine delivers at different times (CI read gaps of 0 to 6 frames)."""
+    import dataclasses
+
+    session, console = servers.session, servers.console
+    session.pause()
+    try:
+        time.sleep(0.5)  # the console has pushed the last frame before the pause
+        snap = session.latest()
+        later = snap.result.frame + 100_000  # no frame the engine has made
+        shown = dataclasses.replace(snap, result=dataclasses.replace(snap.result, frame=later))
+        console._push_frame(shown, time.perf_counter())
+        assert console.live.num_frame.value == later
+    finally:
+        session.resume()
 
 
 def test_a3_slider_changes_params_and_the_density_plot(page: Page, servers) -> None:

@@ -511,3 +511,22 @@ def test_the_history_is_ticked_at_whole_trials() -> None:
     ticks = [t for t in bar.get_yticks() if lo <= t <= hi]
     assert ticks and all(float(t).is_integer() for t in ticks), ticks
     _pyplot().close(fig)
+
+
+def test_a_study_is_not_resumed_on_a_recording_made_again(recs, tmp_path, capsys) -> None:
+    """A new-user trial recorded b.mcap again at the same path and resumed its study without a
+    word: its trials had scored another file. The study keeps each recording's fingerprint
+    (size and a hash of its ends) and refuses to resume on a changed one."""
+    import shutil
+
+    rec = tmp_path / "b.mcap"
+    shutil.copy(recs[1][0], rec)
+    argv = ["tune", str(rec), "--space", "a1", "--trials", "1", "--workers", "1",
+            "--study", str(tmp_path / "s.journal")]  # fmt: skip
+    assert main(argv) == 0
+    assert main([*argv[:5], "2", *argv[6:]]) == 0  # the same file: resumed, one more trial
+    assert "1 trials run in" in capsys.readouterr().out
+    shutil.copy(recs[2][0], rec)  # recorded again (another seed) at the same path
+    assert main([*argv[:5], "3", *argv[6:]]) == 2
+    err = capsys.readouterr().err
+    assert "recordings: b.mcap is not the file the study in" in err and err.count("\n") == 1

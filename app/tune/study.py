@@ -130,6 +130,7 @@ class StudyConfig:
         """What is kept with the study and must match on resume."""
         return {
             "recordings": [str(Path(p).resolve()) for p in self.recordings],
+            "fingerprints": [fingerprint(p) for p in self.recordings],
             "space": self.space.to_dicts(),
             "objective": self.objective,
             "seed": self.seed,
@@ -320,10 +321,45 @@ def open_study(cfg: StudyConfig, path: str | Path) -> Any:
     return study
 
 
+FINGERPRINT_BYTES = 1 << 16
+"""Bytes read at each end of a recording for its fingerprint."""
+
+
+def fingerprint(path: str | Path) -> str:
+    """A recording's size and a hash of its first and last :data:`FINGERPRINT_BYTES`: a file
+    recorded again at the same path differs (a new-user trial resumed a study on a re-made
+    ``b.mcap`` without a word), and no whole file is read."""
+    import hashlib
+
+    p = Path(path)
+    try:
+        size = p.stat().st_size
+        with p.open("rb") as f:
+            head = f.read(FINGERPRINT_BYTES)
+            f.seek(max(0, size - FINGERPRINT_BYTES))
+            tail = f.read(FINGERPRINT_BYTES)
+    except OSError:
+        return "missing"
+    return f"{size}:{hashlib.sha1(head + tail).hexdigest()[:16]}"
+
+
 def check_resumable(cfg: StudyConfig, stored: dict[str, Any], path: str | Path) -> None:
     """StudyError naming the first entry in which ``cfg`` differs from the configuration
     ``stored`` with the study in ``path`` (a study resumes only as it was made)."""
     for k, v in cfg.stored().items():
+        if k == "fingerprints" and k not in stored:
+            continue  # a study made before recordings were fingerprinted (2026-12-25)
+        if k == "fingerprints" and stored[k] != v:
+            changed = [
+                Path(p).name
+                for p, a, b in zip(cfg.recordings, stored[k], v, strict=False)
+                if a != b
+            ]
+            raise StudyError(
+                "recordings",
+                f"{', '.join(changed) or 'a recording'} is not the file the study in {path} "
+                "was made on (recorded again?); a new --study file for a new study",
+            )
         if stored.get(k) != v:
             raise StudyError(
                 k,

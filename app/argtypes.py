@@ -10,9 +10,6 @@ from pathlib import Path
 
 __all__ = ["positive", "at_least_one", "seed", "port", "output_error", "folder_error"]
 
-MCAP_MAGIC = b"\x89MCAP"
-"""The first bytes of an MCAP file (a recording): no command's output is written over one."""
-
 
 def positive(text: str) -> float:
     """A finite number > 0."""
@@ -98,9 +95,8 @@ def folder_error(option: str, path: str | None) -> str | None:
 
 
 def _is_recording(path: Path) -> bool:
-    """Whether ``path`` is a file that starts as an MCAP recording does."""
-    try:
-        with path.open("rb") as f:
-            return f.read(len(MCAP_MAGIC)) == MCAP_MAGIC
-    except OSError:
-        return False
+    """Whether ``path`` is a recording (:func:`app.recordings.reader.is_recording`; imported
+    here, where an output is given: the command line starts without the MCAP reader)."""
+    from app.recordings.reader import is_recording
+
+    return is_recording(path)

@@ -45,7 +45,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
         return 2
     preset = args.preset if args.preset != "auto" else Params.rate_preset(args.fps)
-    params = _with_sets(args, _params_file(args, Params.preset(preset)))
+    params = _run_params(args, Params.preset(preset))
     if params is _BAD:
         return 2
     try:
@@ -129,8 +129,8 @@ def _cmd_run_seeds(args: argparse.Namespace, params: Any, preset: str, faults: A
 
 
 _BAD: Any = object()
-"""What :func:`_params_file` and :func:`_params_fields` return for a file they could not use
-(the error is printed)."""
+"""What :func:`_run_params` and :func:`_params_fields` return for parameters they could not
+use (the error is printed)."""
 
 
 def _described(args: argparse.Namespace, preset: str) -> str:
@@ -139,22 +139,34 @@ def _described(args: argparse.Namespace, preset: str) -> str:
     return base + (f" with {', '.join(args.set)}" if args.set else "")
 
 
-def _with_sets(args: argparse.Namespace, params: Any) -> Any:
-    """``params`` with the ``--set NAME=VALUE`` changes, :data:`_BAD` on error (printed)."""
+def _run_params(args: argparse.Namespace, base: Any) -> Any:
+    """``base`` (the run's preset) with the fields of ``--params FILE`` and then the ``--set``
+    changes in place (a file may name only some fields: the others keep the preset's values,
+    as a replay's keep the recording's), :data:`_BAD` on error (printed)."""
     from tracker import ParamError
 
-    if params is _BAD or not args.set:
-        return params
+    from .headless import with_changes
+
+    fields = _params_fields(args)
+    if fields is _BAD:
+        return _BAD
     try:
-        changes = set_changes(args.set)
+        sets = set_changes(args.set or [])
     except ValueError as exc:
         print(f"otelo run: --set: {exc}", file=sys.stderr)
         return _BAD
     try:
-        return params.replace_text(changes)
+        return with_changes(base, fields or {}, sets)
     except ParamError as exc:
-        print(f"otelo run: --set {names_hint(str(exc))}", file=sys.stderr)
+        print(_param_error(exc, args, sets), file=sys.stderr)
         return _BAD
+
+
+def _param_error(exc: Any, args: argparse.Namespace, sets: dict[str, str]) -> str:
+    """The refusal of the run's parameters, naming where the field came from: the ``--set``
+    changes go on last, so theirs unless the field is only the ``--params`` file's."""
+    origin = "--set" if exc.field in sets or not args.params else f"--params {args.params}:"
+    return f"otelo run: {origin} {names_hint(str(exc))}"
 
 
 def set_changes(items: list[str]) -> dict[str, str]:
@@ -166,22 +178,6 @@ def set_changes(items: list[str]) -> dict[str, str]:
             raise ValueError(f"expected NAME=VALUE; got {item!r}")
         changes[name.strip()] = value
     return changes
-
-
-def _params_file(args: argparse.Namespace, base: Any) -> Any:
-    """``base`` (the run's preset) with the fields of ``--params FILE`` in place (a file may
-    name only some: the others keep the preset's values, as a replay's keep the recording's),
-    :data:`_BAD` on error (printed)."""
-    from tracker import ParamError, Params
-
-    fields = _params_fields(args)
-    if fields is None or fields is _BAD:
-        return base if fields is None else _BAD
-    try:
-        return Params.from_dict(fields, base=base)
-    except ParamError as exc:  # a rule between fields, broken only over the preset's values
-        print(f"otelo run: --params {args.params}: {exc}", file=sys.stderr)
-        return _BAD
 
 
 def _params_fields(args: argparse.Namespace) -> Any:
@@ -239,9 +235,8 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
 
     try:
         report = run_source(args.source, params, options)
-    except ParamError as exc:  # the --set changes go on last: theirs, unless the file's field
-        origin = "--set" if exc.field in sets or not fields else f"--params {args.params}:"
-        print(f"otelo run: {origin} {names_hint(str(exc))}", file=sys.stderr)
+    except ParamError as exc:
+        print(_param_error(exc, args, sets), file=sys.stderr)
         return 2
     except RecordingPathError as exc:  # raised before the run starts
         print(f"otelo run: --record {exc}", file=sys.stderr)

@@ -29,7 +29,7 @@ from .environment import package_versions
 from .evaluate import ForegroundTruth, SweepScore, SweepSource, TruthScore
 from .progress import Progress
 
-__all__ = ["RunOptions", "run_source", "run_scenario", "VIRTUAL_FAULTS"]
+__all__ = ["RunOptions", "run_source", "run_scenario", "with_changes", "VIRTUAL_FAULTS"]
 
 VIRTUAL_FAULTS = ("encoder_noise", "encoder_delay", "optical_offset")
 """Faults a virtual head takes (the simulator takes these and more)."""
@@ -103,7 +103,9 @@ def run_source(
         raise ValueError(f"--sweep needs a virtual: source over a still image; got {spec!r}")
     source, score = _open(spec, opts)
     try:
-        params = _with_changes(params if params is not None else _default_params(source), opts)
+        params = with_changes(
+            params if params is not None else _default_params(source), opts.fields, opts.sets
+        )
         limit = opts.frames if opts.frames is not None else "source"
         runner = Runner(source, params=params, max_frames=limit)
         if score is not None:
@@ -224,14 +226,11 @@ def run_scenario(
     return report
 
 
-def _with_changes(params: Params, opts: RunOptions) -> Params:
-    """``params`` with ``opts.fields`` and then ``opts.sets`` in place (ParamError if out of
-    range)."""
-    if opts.fields:
-        params = Params.from_dict(opts.fields, base=params)
-    if opts.sets:
-        params = params.replace_text(dict(opts.sets))
-    return params
+def with_changes(params: Params, fields: dict[str, Any], sets: dict[str, str]) -> Params:
+    """``params`` with a parameter file's ``fields`` and then the ``--set`` changes ``sets``
+    (text) in place (:meth:`tracker.Params.updated`); ParamError if one is unknown or out of
+    range, or a rule between fields breaks on the result."""
+    return params.updated(fields, sets) if fields or sets else params
 
 
 def _run_sim(spec: str, params: Params | None, opts: RunOptions, progress: bool | None) -> dict:
@@ -243,7 +242,7 @@ def _run_sim(spec: str, params: Params | None, opts: RunOptions, progress: bool 
     if opts.sweep is not None:
         raise ValueError("--sweep needs a virtual: source over a still image")
     if opts.fields or opts.sets:
-        params = _with_changes(params if params is not None else Params(), opts)
+        params = with_changes(params if params is not None else Params(), opts.fields, opts.sets)
     return run_scenario(
         name,
         duration=opts.duration,

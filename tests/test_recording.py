@@ -770,3 +770,9 @@ def test_a_partial_file_is_checked_over_the_set_it_completes(tmp_path: Path, cap
     assert main(["run", "--source", f"replay:{path}", "--params", str(s3)]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"otelo run: --params {s3}: search_size: must be larger"), err
+    # the file's fields and the --set changes are checked together, on the set they make
+    both = ["run", "--scenario", "B", "--duration", "1", "--params", str(p25), "--set",
+            "search_size=41", "--json", str(out)]  # fmt: skip
+    assert main(both) == 0
+    used = json.loads(out.read_text())["params"]
+    assert (used["pattern_size"], used["search_size"]) == (25, 41)

@@ -904,6 +904,30 @@ class Params:
             Naming the field: unknown, not of its type, or out of its allowed range (all or
             nothing, as :meth:`replace`).
         """
+        values, refused = self._typed(changes)
+        order = list(changes)
+        _raise_all(sorted(refused, key=lambda e: order.index(e.field)))
+        return dataclasses.replace(self, **values)  # every field checked above
+
+    def updated(self, fields: dict[str, Any], texts: dict[str, str]) -> Params:
+        """A validated copy with a parameter file's ``fields`` and then ``texts`` (``otelo run
+        --set``, read as :meth:`replace_text` reads them) in place. The rules between fields
+        are checked once, on the result: a file's ``pattern_size`` 25 with ``--set
+        search_size=41`` had been refused against the preset's search_size before the
+        ``--set`` was applied.
+
+        Raises
+        ------
+        ParamError
+            Naming every unknown, mistyped or out-of-range field, or the broken rule.
+        """
+        values, refused = self._typed(texts)
+        _raise_all(self._refusals(fields) + refused)
+        return dataclasses.replace(self, **{**_fields(fields), **values})
+
+    def _typed(self, changes: dict[str, str]) -> tuple[dict[str, Any], list[ParamError]]:
+        """``changes`` (text) read as their fields' types, and each one refused (unknown, not
+        of its type, out of its range)."""
         infos = {f.name: f for f in self.fields_info()}
         values: dict[str, Any] = {}
         refused: list[ParamError] = []
@@ -915,10 +939,7 @@ class Params:
                 values[name] = _from_text(info, text.strip())
             except ParamError as exc:
                 refused.append(exc)
-        refused += self._refusals(values)
-        order = list(changes)
-        _raise_all(sorted(refused, key=lambda e: order.index(e.field)))
-        return dataclasses.replace(self, **values)  # every field checked above
+        return values, refused + self._refusals(values)
 
     def replace(self, **changes: Any) -> Params:
         """A validated copy with ``changes`` applied (all or nothing).

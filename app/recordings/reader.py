@@ -52,7 +52,8 @@ __all__ = [
     "result_from_dict",
 ]
 
-_MAGIC = b"\x89MCAP0\r\n"
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+"""The first bytes of every MCAP file."""
 _FRAME_KEYS = ("dominant", "nondominant", "head", "result")
 _TOPIC_KEY = {topic: key for key, topic in TOPICS.items()}
 _CUT = (EndOfFile, struct.error)  # what a file cut in a record raises (NOTES.md)
@@ -390,18 +391,29 @@ def open_recording(path: str | Path, *, recover: bool = True) -> Recording:
     )
 
 
+def is_recording(path: str | Path) -> bool:
+    """Whether ``path`` is a file that starts as an MCAP file does (one cut before its
+    magic ended too), read without the MCAP library."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(len(MCAP_MAGIC))
+    except OSError:
+        return False
+    return bool(head) and MCAP_MAGIC.startswith(head)
+
+
 def _mcap_size(p: Path) -> int:
     """The size of ``p``; RecordingError if it is unreadable, empty or not MCAP."""
     try:
         size = p.stat().st_size
         with open(p, "rb") as f:
-            head = f.read(len(_MAGIC))
+            head = f.read(len(MCAP_MAGIC))
     except OSError as exc:
         raise RecordingError(f"{p}: cannot read: {exc.strerror or exc}") from None
     if size == 0:
         raise RecordingError(f"{p}: empty file (0 bytes), nothing to recover")
-    if head != _MAGIC:
-        if _MAGIC.startswith(head):
+    if head != MCAP_MAGIC:
+        if MCAP_MAGIC.startswith(head):
             raise RecordingError(
                 f"{p}: cut after {size} bytes, before any data: nothing to recover"
             )

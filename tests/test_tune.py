@@ -330,6 +330,7 @@ def test_cli_refuses_bad_input(recs, capsys, tmp_path) -> None:
         (["--preset-name", "paper"], "--preset-name: 'paper' is a built-in preset; choose"),
         (["--preset-name", "bad/name"], "--preset-name: must be 1-64 letters, digits"),
         (["--plots", "/proc/nope"], "--plots /proc/nope: cannot make the folder ("),
+        (["--plots", rec], f"--plots {rec}: is a file; give a folder"),  # as otelo report's
         (["--json", "/proc/nope/r.json"], "--json /proc/nope/r.json: cannot make its folder"),
     ]:
         assert main(["tune", rec, *study, "--presets", str(presets), *extra]) == 2, extra

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from app.argtypes import output_error, seed
+from app.argtypes import folder_error, output_error, seed
 
 from . import STUDIES_FOLDER
 
@@ -275,12 +275,7 @@ def _unwritable_outputs(args: argparse.Namespace) -> str | None:
     bad_json = output_error("--json", args.json)  # makes its folder, as otelo run's
     if bad_json:
         return bad_json
-    if args.plots:  # last: it makes its folder too
-        try:
-            Path(args.plots).mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            return f"--plots {args.plots}: cannot make the folder ({exc.strerror})"
-    return None
+    return folder_error("--plots", args.plots)  # last: it makes its folder too
 
 
 def _mode_text(rec: Any) -> str:

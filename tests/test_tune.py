@@ -514,19 +514,27 @@ def test_the_history_is_ticked_at_whole_trials() -> None:
     _pyplot().close(fig)
 
 
-def test_a_study_is_not_resumed_on_a_recording_made_again(recs, tmp_path, capsys) -> None:
+def test_a_study_is_not_resumed_on_a_recording_made_again(
+    recs, tmp_path, capsys, monkeypatch
+) -> None:
     """A new-user trial recorded b.mcap again at the same path and resumed its study without a
     word: its trials had scored another file. The study keeps each recording's fingerprint
     (size and a hash of its ends) and refuses to resume on a changed one."""
     import shutil
+
+    from app.tune import study as study_module
 
     rec = tmp_path / "b.mcap"
     shutil.copy(recs[1][0], rec)
     argv = ["tune", str(rec), "--space", "a1", "--trials", "1", "--workers", "1",
             "--study", str(tmp_path / "s.journal")]  # fmt: skip
     assert main(argv) == 0
+    taken = []
+    real = study_module.fingerprint
+    monkeypatch.setattr(study_module, "fingerprint", lambda p: taken.append(p) or real(p))
     assert main([*argv[:5], "2", *argv[6:]]) == 0  # the same file: resumed, one more trial
     assert "1 trials run in" in capsys.readouterr().out
+    assert taken == [str(rec)]  # read once, though checked before the header and on opening
     shutil.copy(recs[2][0], rec)  # recorded again (another seed) at the same path
     assert main([*argv[:5], "3", *argv[6:]]) == 2
     err = capsys.readouterr().err

@@ -37,6 +37,7 @@ import json
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -126,11 +127,18 @@ class StudyConfig:
             except SpaceError as exc:
                 raise StudyError(exc.field, str(exc).split(": ", 1)[1]) from None
 
+    @cached_property
+    def fingerprints(self) -> list[str]:
+        """Each recording's :func:`fingerprint`, taken once: ``otelo tune`` checks a resumed
+        study before its header and again as it opens it (each had read every recording's
+        ends)."""
+        return [fingerprint(p) for p in self.recordings]
+
     def stored(self) -> dict[str, Any]:
         """What is kept with the study and must match on resume."""
         return {
             "recordings": [str(Path(p).resolve()) for p in self.recordings],
-            "fingerprints": [fingerprint(p) for p in self.recordings],
+            "fingerprints": self.fingerprints,
             "space": self.space.to_dicts(),
             "objective": self.objective,
             "seed": self.seed,

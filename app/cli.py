@@ -23,13 +23,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from tracker import Params, format_table
 
     if args.source is not None and not args.source.lower().startswith("sim:"):
-        if args.seeds is not None:
+        given = _scenario_only(args)
+        if given:  # a video had run whole under --duration 3, into vtest's kept-back frames
             print(
-                "otelo run: --seeds runs a simulated scenario (--scenario or --source sim:X)",
+                f"otelo run: {given} is for a simulated scenario (--scenario or --source sim:X), "
+                f"not --source {args.source}{_SOURCE_HINT.get(given, '')}",
                 file=sys.stderr,
             )
             return 2
         return _cmd_run_source(args)
+    for name, value in SCENARIO_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, value)
     if args.source is not None:
         args.scenario = args.source.partition(":")[2].strip().upper()
         if args.scenario not in ("A", "B", "C", "D", "E"):
@@ -83,6 +88,45 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if "recording" in report:
         print(f"recorded to {report['recording']}")
     return 0
+
+
+SCENARIO_DEFAULTS: dict[str, Any] = {
+    "fps": 25.0,
+    "duration": 120.0,
+    "seed": 1,
+    "speed_scale": 1.0,
+    "rendering": "real",
+}
+"""``otelo run``'s options that set a simulated scenario, and their defaults. Given with
+another ``--source`` they are refused (:func:`_scenario_only`); ``--duration`` is also a
+still image's world length (``virtual:IMAGE``, :data:`STILL_SECONDS`)."""
+
+STILL_SECONDS = 120.0
+"""Seconds of a still-image world (``otelo run --source virtual:IMAGE``) unless
+``--duration`` says."""
+
+_SOURCE_HINT = {
+    "--duration": " (a still image's world takes it, virtual:IMAGE; a video runs its own "
+    "frames: --frames N stops it)",
+    "--fps": " (a source runs at its own frame rate)",
+}
+
+
+def _scenario_only(args: argparse.Namespace) -> str | None:
+    """The first option given that sets a simulated scenario only, as written on the command
+    line, with a ``--source`` that is no scenario; None if there is none. ``--duration`` is
+    allowed with a still image (:func:`app.headless.is_still_world`)."""
+    from .headless import is_still_world
+
+    if args.seeds is not None:
+        return "--seeds"
+    for name in SCENARIO_DEFAULTS:
+        if getattr(args, name) is None:
+            continue
+        if name == "duration" and is_still_world(args.source):
+            continue
+        return "--" + name.replace("_", "-")
+    return None
 
 
 def _scenario_settings(args: argparse.Namespace, params: Any, faults: Any) -> dict[str, Any]:
@@ -224,7 +268,7 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
     # neither --params nor --preset gives one: on Params() they had replaced it whole
     options = RunOptions(
         frames=args.frames,
-        duration=args.duration,
+        duration=args.duration if args.duration is not None else STILL_SECONDS,
         sweep=args.sweep,
         faults=faults,
         fields=fields or {},
@@ -549,17 +593,18 @@ def _add_run(sub: Any) -> None:
     r.add_argument(
         "--fps",
         type=positive,
-        default=25.0,
-        help="frame rate (default %(default)s; 0.8 = the paper's)",
+        default=None,
+        help="a scenario's frame rate (default 25; 0.8 = the paper's)",
     )
     r.add_argument(
         "--duration",
         type=positive,
-        default=120.0,
-        help="seconds simulated, or of a still-image world (default %(default)s)",
+        default=None,
+        help="seconds simulated, or of a still-image world, virtual:IMAGE (default 120; a "
+        "video runs its own frames: --frames N stops it)",
     )
     r.add_argument(
-        "--seed", type=seed, default=1, help="the simulator's random seed (default %(default)s)"
+        "--seed", type=seed, default=None, help="the simulator's random seed (default 1)"
     )
     r.add_argument(
         "--seeds",
@@ -577,8 +622,8 @@ def _add_run(sub: Any) -> None:
     r.add_argument(
         "--speed-scale",
         type=positive,
-        default=1.0,
-        help="world speed factor (see tracker.sim; 1 = realistic)",
+        default=None,
+        help="a scenario's world speed factor (see tracker.sim; default 1 = realistic)",
     )
     r.add_argument("--params", help="JSON file of tracker parameters (overrides --preset)")
     r.add_argument(
@@ -607,7 +652,7 @@ def _add_run(sub: Any) -> None:
     r.add_argument(
         "--rendering",
         choices=["real", "classic"],
-        default="real",
+        default=None,
         help="simulator images: real (photographs, area sampling, lens blur; default) or "
         "classic (procedural textures, one bilinear lookup, no blur)",
     )

@@ -294,6 +294,25 @@ def _open(spec: str, opts: RunOptions) -> tuple[Any, Any]:
     return source, TruthScore(truth, source)
 
 
+def is_still_world(spec: str) -> bool:
+    """Whether ``spec`` is a virtual head over a still image (``virtual:IMAGE``, told by the
+    file's extension as :class:`app.sources.virtual.VirtualHeadSource` tells it), whose world
+    lasts ``duration`` seconds; a malformed string is not (its error comes on opening)."""
+    from .sources import SourceError
+    from .sources.readers import IMAGE_EXTENSIONS
+    from .sources.spec import parse_source
+
+    try:
+        parsed = parse_source(spec)
+    except SourceError:
+        return False
+    return (
+        parsed is not None
+        and parsed.kind == "virtual"
+        and Path(parsed.args[0]).suffix.lower() in IMAGE_EXTENSIONS
+    )
+
+
 def _duration(spec: str, opts: RunOptions) -> dict[str, float]:
     """``duration`` for an image world unless the string gives one."""
     return {} if "duration=" in spec else {"duration": opts.duration}

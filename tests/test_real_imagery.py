@@ -308,6 +308,13 @@ def test_otelo_run_source_sweep_prints_and_writes_the_report(
         (["run", "--source", "virtual:x.png", "--fault", "lighting_amplitude=1"], "one of"),
         (["run", "--source", "nope:1"], "unknown kind"),
         (["run", "--source", "virtual:x.png", "--frames", "0"], "--frames must be >= 1"),
+        # a new-user trial: --duration 3 over vtest.avi had run all its 795 frames, into the
+        # frames kept back; the scenario's other options had changed nothing, unsaid
+        (["run", "--source", "virtual:w.avi", "--duration", "3"], "--duration is for a simul"),
+        (["run", "--source", "video:a.avi,b.avi", "--fps", "5"], "own frame rate"),
+        (["run", "--source", "virtual:w.avi", "--seed", "3"], "--seed is for a simulated"),
+        (["run", "--source", "frames:d", "--speed-scale", "5"], "--speed-scale is for a simu"),
+        (["run", "--source", "virtual:x.png", "--rendering", "classic"], "--rendering is for"),
     ],
 )
 def test_otelo_run_source_refuses_bad_input_with_the_field(

@@ -76,7 +76,7 @@ def test_the_command_refuses_what_does_not_go_with_seeds(tmp_path, capsys) -> No
     assert main([*base, "--seeds", "1-2", "--jobs", "0"]) == 2
     assert "--jobs must be >= 1; got 0" in capsys.readouterr().err
     assert main(["run", "--source", "virtual:nothing.avi", "--seeds", "1-2"]) == 2
-    assert "--seeds runs a simulated scenario" in capsys.readouterr().err
+    assert "--seeds is for a simulated scenario" in capsys.readouterr().err
 
 
 def test_parameters_given_as_text_take_their_fields_types() -> None:

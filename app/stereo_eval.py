@@ -40,6 +40,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from app.argtypes import output_error
 from app.environment import package_versions
 from tracker import Params
 from tracker.registration import pyramid, register_with
@@ -69,20 +70,32 @@ class StereoCase:
     pixel_span: np.ndarray | None = None
 
 
+TRUTH_FORMATS = "PFM, PNG (16-bit: 1/256 px; 8-bit: whole px) or NPZ (its first array)"
+"""The ground-truth disparity files read (:func:`load_truth`), as its errors name them."""
+
+
 def load_truth(path: str | Path) -> np.ndarray:
-    """A Middlebury disparity map (PFM, 16-bit PNG in 1/256 px, or NPZ's first array) as
-    float32 with NaN where unknown (inf or 0)."""
+    """A Middlebury disparity map (:data:`TRUTH_FORMATS`) as float32 with NaN where unknown
+    (inf or 0); ValueError naming the file when it is none."""
     p = Path(path)
     if p.suffix.lower() == ".npz":
-        with np.load(p) as z:
-            gt = np.asarray(z[z.files[0]], np.float32)
+        try:
+            with np.load(p) as z:
+                gt = np.asarray(z[z.files[0]], np.float32)
+        except (OSError, ValueError, IndexError) as exc:
+            raise ValueError(f"GT: cannot read {p} as NPZ ({exc})") from None
     elif p.suffix.lower() == ".pfm":
         gt = _read_pfm(p)
     else:
         raw = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
         if raw is None:
-            raise ValueError(f"GT: cannot read {p}")
+            raise ValueError(f"GT: cannot read {p}; expected {TRUTH_FORMATS}")
         gt = raw.astype(np.float32) / (256.0 if raw.dtype == np.uint16 else 1.0)
+    if gt.ndim != 2:  # a colour image given as the truth
+        raise ValueError(
+            f"GT: {p} has {gt.shape[2] if gt.ndim == 3 else gt.ndim} channels; a disparity "
+            f"map has one ({TRUTH_FORMATS})"
+        )
     gt = gt.copy()
     gt[~np.isfinite(gt) | (gt <= 0)] = np.nan
     return gt
@@ -93,10 +106,18 @@ def _read_pfm(path: Path) -> np.ndarray:
         kind = f.readline().strip()
         if kind not in (b"Pf", b"PF"):
             raise ValueError(f"GT: {path} is not a PFM file")
-        w, h = (int(v) for v in f.readline().split())
-        scale = float(f.readline())
+        try:
+            w, h = (int(v) for v in f.readline().split())
+            scale = float(f.readline())
+        except ValueError:
+            raise ValueError(f"GT: {path}: the PFM header's size or scale is unreadable") from None
         data = np.fromfile(f, "<f4" if scale < 0 else ">f4")
-    img = data.reshape(h, w, 3 if kind == b"PF" else 1)[..., 0]
+    channels = 3 if kind == b"PF" else 1
+    if data.size < w * h * channels:
+        raise ValueError(
+            f"GT: {path}: truncated PFM ({data.size} of {w * h * channels} values for {w} x {h})"
+        )
+    img = data[: w * h * channels].reshape(h, w, channels)[..., 0]
     return np.flipud(img).astype(np.float32)
 
 
@@ -303,13 +324,16 @@ DEFAULT_PICTURE = "stereo-eval.png"
 """Where ``eval-stereo`` writes its picture without ``--picture``."""
 
 ERROR_COLOURS = ((1.0, (80, 200, 80)), (2.0, (0, 200, 255)), (np.inf, (60, 60, 255)))
-"""Point colours (BGR) by the absolute error's upper bound: within 1 px green, within 2 px
-amber, gross red; void points are blue crosses."""
+"""Point colours (BGR) by the absolute error's upper bound: within 1 px green, over 1 and
+within 2 px amber, gross red; void points are blue crosses."""
 VOID_COLOUR = (255, 120, 0)
 
 
-def picture(case: StereoCase, points: np.ndarray, error: np.ndarray, zoom: int = 3) -> np.ndarray:
-    """The dominant image (``zoom`` x) with each point coloured by its registration error."""
+def picture(
+    case: StereoCase, points: np.ndarray, error: np.ndarray, zoom: int = 3, title: str = ""
+) -> np.ndarray:
+    """The dominant image (``zoom`` x) with each point coloured by its registration error,
+    over a legend strip (``title`` on its first line, then the marks)."""
     img = cv2.cvtColor(case.left, cv2.COLOR_GRAY2BGR)
     img = cv2.resize(img, None, fx=zoom, fy=zoom, interpolation=cv2.INTER_NEAREST)
     for (x, y), e in zip(points, error, strict=True):
@@ -319,21 +343,33 @@ def picture(case: StereoCase, points: np.ndarray, error: np.ndarray, zoom: int =
             continue
         colour = next(col for bound, col in ERROR_COLOURS if abs(e) <= bound)
         cv2.circle(img, c, max(1, zoom - 1), colour, -1)
-    return np.vstack([img, _legend(img.shape[1])])
+    return np.vstack([img, _legend(img.shape[1], title)])
 
 
-def _legend(width: int) -> np.ndarray:
-    """A strip naming the colours of :func:`picture`."""
-    strip = np.full((22, width, 3), 255, np.uint8)
+LEGEND_ROW = 22
+"""Height (px) of a line of the picture's legend strip."""
+
+
+def _legend(width: int, title: str = "") -> np.ndarray:
+    """A strip naming the marks of :func:`picture`, as drawn there (a void point's cross),
+    under ``title`` when one is given."""
+    rows = 2 if title else 1
+    strip = np.full((LEGEND_ROW * rows, width, 3), 255, np.uint8)
+    if title:
+        cv2.putText(strip, title, (6, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
+    y = LEGEND_ROW * (rows - 1) + 11
     x = 6
     for text, colour in (
         ("<= 1 px", ERROR_COLOURS[0][1]),
-        ("<= 2 px", ERROR_COLOURS[1][1]),
+        ("1-2 px", ERROR_COLOURS[1][1]),
         ("> 2 px", ERROR_COLOURS[2][1]),
         ("void", VOID_COLOUR),
     ):
-        cv2.circle(strip, (x + 4, 11), 4, colour, -1)
-        cv2.putText(strip, text, (x + 12, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
+        if text == "void":
+            cv2.drawMarker(strip, (x + 4, y), colour, cv2.MARKER_TILTED_CROSS, 8, 1)
+        else:
+            cv2.circle(strip, (x + 4, y), 4, colour, -1)
+        cv2.putText(strip, text, (x + 12, y + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
         x += 96
     return strip
 
@@ -392,14 +428,20 @@ def cmd_eval_stereo(args: Any) -> int:
         if not (args.left and args.right and args.gt):
             raise ValueError("LEFT, RIGHT and GT are needed (or --chessboard DIR)")
         case = load_case(args.left, args.right, args.gt, args.width)
+        where = args.picture or DEFAULT_PICTURE
+        unwritable = output_error("--json", args.json) or _picture_error(where)
+        if unwritable:
+            raise ValueError(unwritable)
     except (ValueError, ParamError) as exc:
         print(f"otelo eval-stereo: {exc}", file=sys.stderr)
         return 2
     pts = grid_points(case.left, case.truth)
     ours = evaluate(case, params, pts)
     ref = sgbm_scores(case, pts)
+    label = f"otelo ({params.disparity_matcher})"
     result = {
         "width": args.width,
+        **_measured(args, params),
         "otelo": {
             k: ours[k]
             for k in (
@@ -420,13 +462,11 @@ def cmd_eval_stereo(args: Any) -> int:
         "sgbm": ref,
         "versions": package_versions(),
     }
-    where = args.picture or DEFAULT_PICTURE
-    cv2.imwrite(where, picture(case, pts, ours["error"]))
-    for name in ("otelo", "sgbm"):
+    for name, shown in (("otelo", label), ("sgbm", "opencv sgbm")):
         r = result[name]
         print(
-            f"{name:6s} {r['points']} points: within 1 px {_pc(r['within_1px'])} of non-void, "
-            f"gross (> 2 px) {_pc(r['gross'])}, void {_pc(r['void'])}"
+            f"{shown:20s} {r['points']} points: within 1 px {_pc(r['within_1px'])} of "
+            f"non-void, gross (> 2 px) {_pc(r['gross'])}, void {_pc(r['void'])}"
         )
     r = result["otelo"]
     print(
@@ -449,16 +489,50 @@ def cmd_eval_stereo(args: Any) -> int:
         f"their own pixel; with the occluded ones, {_pc(r['no_answer'])} have no one right "
         "disparity"
     )
-    print(f"picture: {where}")
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=1))
+        print(f"result written to {args.json}")
+    r = result["otelo"]
+    title = (
+        f"{label} at {args.width} px: within 1 px {_pc(r['within_1px'])}, gross "
+        f"{_pc(r['gross'])}, void {_pc(r['void'])} of {r['points']} points"
+    )
+    if not cv2.imwrite(where, picture(case, pts, ours["error"], title=title)):
+        print(f"otelo eval-stereo: --picture {where}: could not be written", file=sys.stderr)
+        return 1
+    print(f"picture: {where}")
     return 0
+
+
+def _measured(args: Any, params: Params) -> dict[str, Any]:
+    """What a result was measured with: the matcher, the preset and ``--set`` changes, and
+    every parameter (two results' files had been told apart only by their figures)."""
+    return {
+        "matcher": params.disparity_matcher,
+        "preset": args.preset or "defaults",
+        "set": list(args.set or []),
+        "params": params.to_dict(),
+    }
+
+
+def _picture_error(path: str) -> str | None:
+    """Why the picture cannot be written to ``path`` (checked before the work, as ``--json``:
+    a folder or an unknown extension had ended the finished run in a traceback, a missing
+    folder in no file and exit status 0), or None; its folder is made."""
+    if not Path(path).is_dir() and not cv2.haveImageWriter(path):
+        return f"--picture {path}: OpenCV writes no image of that extension (give .png or .jpg)"
+    return output_error("--picture", path)
 
 
 def _chessboard_command(args: Any, params: Params) -> int:
     import json
 
     folder = Path(args.chessboard)
+    if not folder.is_dir():
+        raise ValueError(f"--chessboard: no such folder {folder}")
+    unwritable = output_error("--json", args.json)
+    if unwritable:
+        raise ValueError(unwritable)
     pairs = [
         (lp, folder / ("right" + lp.name[len("left") :]))
         for lp in sorted(folder.glob("left[0-9][0-9].jpg"))
@@ -468,12 +542,18 @@ def _chessboard_command(args: Any, params: Params) -> int:
         raise ValueError(f"--chessboard: no leftNN.jpg / rightNN.jpg pairs in {folder}")
     r = chessboard_scores(pairs, params, args.width)
     print(
-        f"otelo  {r['points']} corners of {r['pairs_used']} pairs: within 1 px "
+        f"otelo ({params.disparity_matcher}) {r['points']} corners of {r['pairs_used']} pairs: "
+        "within 1 px "
         f"{_pc(r['within_1px'])} of non-void, gross (> 2 px) {_pc(r['gross'])}, "
         f"void {_pc(r['void'])}"
     )
     if args.json:
-        result = {"width": args.width, "otelo": r, "versions": package_versions()}
+        result = {
+            "width": args.width,
+            **_measured(args, params),
+            "otelo": r,
+            "versions": package_versions(),
+        }
         Path(args.json).write_text(json.dumps(result, indent=1))
     return 0
 

@@ -80,9 +80,11 @@ def test_otelo_eval_stereo_reports_both_matchers_and_draws_each_point(tmp_path, 
     assert got["otelo"]["nonocc"]["within_1px"] == pytest.approx(want["nonocc"]["within_1px"])
     assert got["otelo"]["nonocc"]["points"] < got["otelo"]["points"]
     assert got["sgbm"]["points"] == want["points"]
-    assert "within 1 px" in capsys.readouterr().out
     img = cv2.imread(str(pic))
-    assert img.shape == (108 * 3 + 22, 160 * 3, 3)  # 3x zoom and the legend strip
+    assert img.shape == (108 * 3 + 2 * 22, 160 * 3, 3)  # 3x zoom, the title and legend lines
+    assert got["matcher"] == "pyramid" and got["preset"] == "defaults"  # what was measured
+    assert got["params"] == Params().to_dict()
+    assert "otelo (pyramid)" in capsys.readouterr().out
     # bad input names the argument and writes nothing
     bad = tmp_path / "q.png"
     assert main(["eval-stereo", "nope.png", *files[1:], "--picture", str(bad)]) == 2
@@ -117,6 +119,48 @@ def test_eval_stereo_set_changes_the_matcher_and_refuses_what_is_out_of_range(
     assert main([*args, "--set", "census_support"]) == 2
     assert "--set: expected NAME=VALUE; got 'census_support'" in capsys.readouterr().err
     assert not pic.exists()
+
+
+def test_eval_stereo_refuses_truth_and_picture_it_cannot_use_before_the_run(
+    tmp_path, capsys
+) -> None:
+    """A new-user trial: a colour image as GT was said to differ in size, a truncated PFM gave
+    numpy's reshape message, and a --picture folder or extension ended the finished run in a
+    traceback. Each is one line naming the file, and nothing is written."""
+    import cv2
+
+    from app.cli import main
+
+    files = [str(DATA / f"motorcycle_{n}") for n in ("left.png", "right.png")]
+    short = tmp_path / "short.pfm"
+    short.write_bytes(b"Pf\n741 500\n-1.0\n" + np.zeros(10, "<f4").tobytes())
+    npy = tmp_path / "d.npy"
+    np.save(npy, np.zeros((2, 2)))
+    out = tmp_path / "r.json"
+    for gt, said in [
+        (files[0], f"GT: {files[0]} has 3 channels; a disparity map has one (PFM, PNG"),
+        (str(short), f"GT: {short}: truncated PFM (10 of 370500 values for 741 x 500)"),
+        (str(npy), f"GT: cannot read {npy}; expected PFM, PNG (16-bit: 1/256 px; 8-bit"),
+    ]:
+        assert main(["eval-stereo", *files, gt, "--json", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert said in err and err.count("\n") == 1, err
+    gt = str(DATA / "motorcycle_disp.npz")
+    for pic, said in [
+        (tmp_path, "is a folder; give a file name"),
+        (tmp_path / "noext", "OpenCV writes no image of that extension (give .png or .jpg)"),
+    ]:
+        assert main(["eval-stereo", *files, gt, "--picture", str(pic), "--json", str(out)]) == 2
+        assert f"--picture {pic}: {said}" in capsys.readouterr().err
+    assert not out.exists() and not (tmp_path / "noext").exists()
+    # an 8-bit PNG truth is in whole pixels, a 16-bit one in 1/256 px
+    eight, sixteen = tmp_path / "d8.png", tmp_path / "d16.png"
+    cv2.imwrite(str(eight), np.full((2, 3), 7, np.uint8))
+    cv2.imwrite(str(sixteen), np.full((2, 3), 7 * 256, np.uint16))
+    np.testing.assert_array_equal(load_truth(eight), np.full((2, 3), 7.0))
+    np.testing.assert_array_equal(load_truth(sixteen), np.full((2, 3), 7.0))
+    assert main(["eval-stereo", "--chessboard", str(tmp_path / "none")]) == 2
+    assert f"--chessboard: no such folder {tmp_path / 'none'}" in capsys.readouterr().err
 
 
 def test_eval_stereo_without_picture_writes_the_named_default(tmp_path, monkeypatch, capsys):

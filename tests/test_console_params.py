@@ -135,3 +135,23 @@ def test_a_slider_stretches_to_a_value_beyond_its_tuning_range(console) -> None:
     l_ac = panel._handles["l_ac"]
     assert l_ac.main.value == pytest.approx(math.log10(l_ac.info.tune_min))
     assert l_ac.box.value == "0"
+
+
+def test_the_preset_list_opens_on_the_preset_in_force(tmp_path) -> None:
+    """A new-user trial: the default console runs preset identity, and its preset list showed
+    paper (built-in), one Load preset away from switching the run to the paper's set."""
+    session = Session(
+        "sim:A", params=Params.preset("identity"), presets_dir=tmp_path, recordings_dir=tmp_path
+    )
+    assert session.preset_in_force() == ("identity", True)
+    console = Console(session, port=0).start()
+    try:
+        assert console.params.dd_preset.value == "identity (built-in)"
+    finally:
+        console.stop()
+    session.set_params({"a3": 0.55})
+    assert session.preset_in_force() is None  # changed since: no preset is in force
+    session.save_preset("mine")
+    assert session.preset_in_force() == ("mine", False)
+    session.set_params({"a3": 0.3})
+    assert session.preset_in_force() == ("identity", True)  # the built-in ones first

@@ -274,8 +274,25 @@ class Session(ReviewControls, RecordingControls):
 
     @staticmethod
     def builtin_presets() -> list[str]:
-        """The built-in presets' names (:data:`tracker.params.PRESETS`: ``paper``, ``25fps``)."""
+        """The built-in presets' names (:data:`tracker.params.PRESETS`: ``paper``, ``25fps``,
+        ``identity``)."""
         return list(PRESETS)
+
+    def preset_in_force(self) -> tuple[str, bool] | None:
+        """The first preset whose values are the current parameters, built-in ones first, as
+        ``(name, built_in)``; None when none is. (The console's preset list had shown
+        ``paper`` while the default console ran ``identity``.)"""
+        now = self.params
+        for name in PRESETS:
+            if Params.preset(name) == now:
+                return name, True
+        for name in self._presets.names():
+            try:
+                if self._presets.load(name) == now:
+                    return name, False
+            except (SessionError, ParamError):  # a saved file that no longer reads: not it
+                continue
+        return None
 
     def save_preset(self, name: str) -> Path:
         """Save the current parameters as preset ``name``; its file. A built-in preset's name

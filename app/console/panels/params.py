@@ -81,7 +81,13 @@ class ParamsPanel:
         self.btn_save = gui.add_button("Save preset")
         self.btn_save.on_click(self._on_save_preset)
         names = self._preset_options()
-        self.dd_preset = gui.add_dropdown("preset", names, initial_value=names[0])
+        self.dd_preset = gui.add_dropdown(
+            "preset",
+            names,
+            initial_value=self._option_in_force(names),
+            hint="Load preset applies the one chosen; shown at first: the preset in force as "
+            "the console started, if one is",
+        )
         self.btn_load = gui.add_button("Load preset")
         self.btn_load.on_click(self._on_load_preset)
 
@@ -98,6 +104,16 @@ class ParamsPanel:
         return tuple(f"{n}{BUILTIN}" for n in session.builtin_presets()) + tuple(
             session.list_presets()
         )
+
+    def _option_in_force(self, names: tuple[str, ...]) -> str:
+        """The dropdown's option of the preset in force (:meth:`app.session.Session.
+        preset_in_force`), else its first option."""
+        found = self.ui.session.preset_in_force()
+        if found is None:
+            return names[0]
+        name, built_in = found
+        option = f"{name}{BUILTIN}" if built_in else name
+        return option if option in names else names[0]
 
     def _on_load_preset(self, event: Any) -> None:
         name = self.dd_preset.value.removesuffix(BUILTIN)

@@ -132,28 +132,33 @@ def validate(model: type[M], data: dict[str, Any]) -> M:
             raise BodyError(422, field, f"unknown field; expected only {allowed}") from None
         if err["type"] == "missing":
             raise BodyError(422, field, "required") from None
-        bounds = _range_of(model, field) if err["type"] in _BOUND_ERRORS else None
+        bounds = _range_of(model, field) if err["type"] in BOUND_ERRORS else None
         if bounds is not None:
             got = _short(err.get("input"))
             raise BodyError(422, field, f"must be in {bounds}; got {got}") from None
         raise BodyError(422, field, f"{err['msg']}; got {_short(err.get('input'))}") from None
 
 
-_BOUND_ERRORS = frozenset({"greater_than_equal", "less_than_equal", "greater_than", "less_than"})
+BOUND_ERRORS = frozenset({"greater_than_equal", "less_than_equal", "greater_than", "less_than"})
 """Pydantic's range errors: each names one bound ("greater than or equal to 1"), and the
 message gives both (:func:`_range_of`)."""
 
 
 def _range_of(model: type[BaseModel], field: str) -> str | None:
-    """The allowed range of ``model``'s top-level ``field`` from its constraints, as
-    ``[1, 500]`` (``(`` / ``)`` for strict bounds, ``inf`` for a missing one; of several
-    bounds on one side, the tightest); None if it is not a top-level field with a bound."""
+    """The allowed range of ``model``'s top-level ``field`` (:func:`range_text`); None if it
+    is not a top-level field with a bound."""
     info = model.model_fields.get(field)
-    if info is None:
-        return None
+    return None if info is None else range_text(info.metadata)
+
+
+def range_text(metadata: Any) -> str | None:
+    """The range a field's constraints (pydantic ``FieldInfo.metadata``) allow, as ``[1,
+    500]`` (``(`` / ``)`` for strict bounds, ``inf`` for a missing one; of several bounds on
+    one side, the tightest); None without a bound. Bodies and query parameters say it alike
+    (:mod:`app.api.errors`)."""
     lows: list[tuple[Any, bool]] = []  # (bound, open)
     highs: list[tuple[Any, bool]] = []
-    for m in info.metadata:
+    for m in metadata:
         for name, side, is_open in (("ge", lows, False), ("gt", lows, True)):
             if getattr(m, name, None) is not None:
                 side.append((getattr(m, name), is_open))

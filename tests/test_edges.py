@@ -350,6 +350,21 @@ def test_a_value_out_of_range_is_refused_with_both_bounds() -> None:
     }
 
 
+def test_a_query_parameter_out_of_range_is_refused_with_its_range(client) -> None:
+    """As a body's field: ``step?n=0`` had said pydantic's "Input should be greater than or
+    equal to 1" (a new-user trial); the range and the value now, and nothing is stepped."""
+    api, session = client
+    before = api.get("/api/state").json()["frame"]
+    for url, field, said in [
+        ("/api/control/step?n=0", "n", "must be in [1, 10000]; got 0"),
+        ("/api/control/step?n=10001", "n", "must be in [1, 10000]; got 10001"),
+        ("/api/attend-at?x=1&y=1&frame=-1", "frame", "must be in [0, inf); got -1"),
+    ]:
+        r = api.post(url)
+        assert r.status_code == 422 and r.json()["detail"] == [{"field": field, "message": said}]
+    assert api.get("/api/state").json()["frame"] == before
+
+
 def test_of_several_bounds_the_tightest_is_said() -> None:
     """A constraint in the type (gt 0) and one on the field (ge 2, le 9; lt 20 in the type):
     the range said is [2, 9], and 1 (inside (0, inf)) is refused with it."""

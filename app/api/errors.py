@@ -47,13 +47,36 @@ async def _refused_value(_: Request, exc: ParamError | SessionError) -> Response
     return error(422, exc.field, message(exc))
 
 
-async def _validation_error(_: Request, exc: RequestValidationError) -> Response:
+async def _validation_error(request: Request, exc: RequestValidationError) -> Response:
     detail = []
     for err in exc.errors():
         names = [str(x) for x in err.get("loc", ()) if x not in ("query", "path", "body")]
         field = names[-1] if names else "request"
-        detail.append({"field": field, "message": f"{err.get('msg', 'invalid')}"})
+        detail.append({"field": field, "message": _said(err, request)})
     return PlainJSONResponse({"detail": detail}, status_code=422)
+
+
+def _said(err: dict[str, Any], request: Request) -> str:
+    """One validation error's message: a query or path parameter out of its range as the
+    rest of the API says it (``must be in [1, 10000]; got 0``, :func:`app.bodies.range_text`),
+    where pydantic names one bound ("Input should be greater than or equal to 1"); else
+    pydantic's own words."""
+    loc = err.get("loc", ())
+    if err.get("type") in bodies.BOUND_ERRORS and len(loc) == 2 and loc[0] in ("query", "path"):
+        bounds = _param_range(request, str(loc[1]))
+        if bounds is not None:
+            return f"must be in {bounds}; got {err.get('input')}"
+    return str(err.get("msg", "invalid"))
+
+
+def _param_range(request: Request, name: str) -> str | None:
+    """The range the route's query or path parameter ``name`` allows, or None."""
+    dependant = getattr(request.scope.get("route"), "dependant", None)
+    params = (dependant.query_params + dependant.path_params) if dependant is not None else []
+    for p in params:
+        if p.alias == name:
+            return bodies.range_text(p.field_info.metadata)
+    return None
 
 
 def install_error_handlers(app: FastAPI) -> None:

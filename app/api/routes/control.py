@@ -31,6 +31,9 @@ def control(
     action: str,
     n: Annotated[int, Query(ge=1, le=10000, description="frames, for step")] = 1,
 ) -> Response:
+    """The control state as the action leaves it. A step is taken by the running loop after
+    this reply: its ``frame`` is the one before the step (``GET /api/state`` then gives the
+    new one)."""
     fn = _ACTIONS.get(action)
     if fn is None:
         raise ApiError(404, "action", f"must be one of {list(_ACTIONS)}; got {action!r}")

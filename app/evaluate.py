@@ -14,7 +14,9 @@ object: its bounding box grown by ``margin``, and its mask dilated by ``margin``
 whose masks touch is not). The tracker never sees these masks. :class:`TruthScore` then
 scores every processed frame:
 
-- ``tracked_frames``: frames with a tracked target;
+- ``tracked_frames``: frames with a tracked target in saccade or smooth pursuit, as the
+  paper's ``N_t`` counts them (:mod:`tracker.metric`; frames with a target selected in
+  static search had counted here too, so the truth's count exceeded the table's);
 - ``centroid_on_object``: of those, the share whose tracked target's centroid (mapped into
   the world at the frame's true head angles) lies on an object;
 - ``fixation_on_object``: of those, the share whose image centre (the fixation point) lies on
@@ -40,6 +42,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from tracker.metric import PURSUIT
 from tracker.sim.sweep import SWEEP_RADIUS_DEG, sweep_velocity
 from tracker.types import FrameResult, HeadCommand
 
@@ -203,7 +206,7 @@ class TruthScore:
         k = frame.world_index
         if any(not on(k, to_world(*tg.centroid, frame.angles)) for tg in res.targets):
             self.false_frames += 1
-        if res.tracked_id is None:
+        if res.tracked_id is None or res.motion not in PURSUIT:
             return
         self.tracked += 1
         self.tracked_in_view += int(visible)

@@ -218,6 +218,11 @@ def test_vtest_truth_finds_people_in_most_frames(vtest_reports: dict[str, dict])
     assert truth["frames"] == VTEST_FRAMES
     # the head also looks at the lawn, where nobody walks; still most views show people
     assert truth["frames_with_objects_in_view"] >= 0.5 * truth["processed_frames"]
+    # the truth counts the tracked frames as the table's N_t does (a new-user trial: 296
+    # against the targets' 294, frames with a target selected in static search)
+    for run in vtest_reports.values():
+        n_t = sum(t["tracked_frames"] for t in run["targets"])
+        assert run["truth"]["tracked_frames"] == n_t > 0
 
 
 def test_vtest_robust_defaults_track_people_in_view_with_fewer_false_targets(
@@ -295,6 +300,9 @@ def test_otelo_run_source_sweep_prints_and_writes_the_report(
     )
     text = capsys.readouterr().out
     assert "processed frames have a target (every one false" in text
+    # the rate and the parameters, as a scenario's first line gives them (a new-user trial)
+    assert f"source {spec}: 50 frames at 25 fps (" in text
+    assert "), parameters preset 25fps: " in text
     rep = json.loads(out.read_text())
     assert rep["truth"]["kind"] == "sweep" and rep["sweep_deg_per_s"] == 10.0
     assert rep["frames"] == 50

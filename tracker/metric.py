@@ -53,6 +53,7 @@ from .types import STAGES, FrameResult
 
 __all__ = [
     "CLEAR_SHARE",
+    "PURSUIT",
     "lock_on_rate",
     "in_window",
     "object_projection",
@@ -148,6 +149,11 @@ def object_projection(
         ys, xs = np.nonzero(mask)
         out.append((float(xs.mean()), float(ys.mean())) if xs.size else fallback)
     return out[0], out[1]
+
+
+PURSUIT = ("saccade", "smooth_pursuit")
+"""The motions in which a frame's tracked target counts as tracked (``N_t``, eq. 15; held
+frames too): the table's and every truth's count (:mod:`app.evaluate`)."""
 
 
 @dataclass
@@ -269,7 +275,7 @@ class RunMetrics:
                 if obj is None or obj == self._prev_object:
                     self.spurious += 1
         tracked = res.tracked
-        pursuing = res.motion in ("saccade", "smooth_pursuit")
+        pursuing = res.motion in PURSUIT
         if tracked is None and res.tracked_id is not None and pursuing:
             # tracked but not seen in this frame (held): counts in N_t, never in N_c
             st = self.targets.get(res.tracked_id)

@@ -183,6 +183,19 @@ def _described(args: argparse.Namespace, preset: str) -> str:
     return base + (f" with {', '.join(args.set)}" if args.set else "")
 
 
+def _source_params(args: argparse.Namespace, fps: float) -> str:
+    """The parameters of a ``--source`` run in words (:func:`_described`): the file, the
+    preset given, or the source's own set (a recording's, else its frame rate's preset)."""
+    from tracker import Params
+
+    if args.params or args.preset != "auto":
+        return _described(args, args.preset)
+    if args.source.strip().lower().startswith("replay:"):
+        own = "the recording's own set"
+        return own + (f" with {', '.join(args.set)}" if args.set else "")
+    return _described(args, Params.rate_preset(fps))
+
+
 def _run_params(args: argparse.Namespace, base: Any) -> Any:
     """``base`` (the run's preset) with the fields of ``--params FILE`` and then the ``--set``
     changes in place (a file may name only some fields: the others keep the preset's values,
@@ -289,8 +302,10 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
         print(f"otelo run: --source {args.source}: {exc}", file=sys.stderr)
         return 2
     print(
-        f"source {args.source}: {report['frames']} frames ({report['processed_frames']} "
-        f"processed), {report['pairs_per_s']:.0f} pairs/s, "
+        f"source {args.source}: {report['frames']} frames at {report['fps']:g} fps "
+        f"({report['processed_frames']} processed; the rest arrived during a ballistic motion "
+        f"or as the reference after one), parameters {_source_params(args, report['fps'])}: "
+        f"{report['pairs_per_s']:.0f} pairs/s, "
         f"{counted(report['reorientations'], 'reorientation')}"
     )
     print(format_table(report))

@@ -299,7 +299,7 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
         print(f"otelo run: --record {exc}", file=sys.stderr)
         return 2
     except (SourceError, ValueError, OSError) as exc:
-        print(f"otelo run: --source {args.source}: {exc}", file=sys.stderr)
+        print(f"otelo run: --source: {exc}", file=sys.stderr)  # the error names what it is
         return 2
     print(
         f"source {args.source}: {report['frames']} frames at {report['fps']:g} fps "

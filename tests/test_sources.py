@@ -162,8 +162,19 @@ def test_parse_bad_forms_name_the_problem_and_the_allowed_forms(spec: str, messa
         parse_source(spec)
     text = str(err.value)
     assert message in text
-    assert text.endswith("allowed: " + FORMS)
+    # a bad option of a right form lists the kind's options, not every form (a new-user
+    # trial found the forms beside the point there)
+    assert text.endswith("allowed: " + FORMS) == (" option " not in text)
     assert "\n" not in text
+
+
+def test_a_misspelt_option_is_pointed_to_its_name() -> None:
+    with pytest.raises(SourceError) as err:
+        parse_source("virtual:w.avi?scal=2")
+    assert str(err.value).startswith(
+        "bad source 'virtual:w.avi?scal=2': unknown option 'scal' for virtual: (did you mean "
+        "scale?); known: "
+    )
 
 
 def test_open_reports_missing_files(tmp_path: Path) -> None:

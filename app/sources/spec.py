@@ -37,6 +37,7 @@ Examples: ``cameras:0,1``, ``cameras:/dev/video2,/dev/video4?size=640x480``,
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
 import math
 from collections.abc import Callable, Sequence
@@ -127,8 +128,10 @@ class SourceSpec:
     text: str = ""
 
 
-def _bad(spec: str, what: str) -> SourceError:
-    return SourceError(f"bad source {spec!r}: {what}; allowed: {FORMS}")
+def _bad(spec: str, what: str, forms: bool = True) -> SourceError:
+    """The error of a malformed source string: what is wrong, then the allowed forms unless
+    the form is right and only an option is not (its error lists the kind's options)."""
+    return SourceError(f"bad source {spec!r}: {what}" + (f"; allowed: {FORMS}" if forms else ""))
 
 
 def _bool(v: str) -> bool:
@@ -240,13 +243,17 @@ def parse_source(spec: str) -> SourceSpec | None:
             key = key.strip().lower()
             if key not in _OPTIONS[kind]:
                 allowed = ", ".join(sorted(_OPTIONS[kind]))
-                raise _bad(text, f"unknown option {key!r} for {kind}: (known: {allowed})")
+                near = difflib.get_close_matches(key, sorted(_OPTIONS[kind]), n=1)
+                hint = f" (did you mean {near[0]}?)" if near else ""
+                raise _bad(
+                    text, f"unknown option {key!r} for {kind}:{hint}; known: {allowed}", forms=False
+                )
             if not eq:
-                raise _bad(text, f"option {key!r} needs a value ({key}=...)")
+                raise _bad(text, f"option {key!r} needs a value ({key}=...)", forms=False)
             try:
                 options[key] = _CONVERT[key](value.strip())
             except ValueError as exc:
-                raise _bad(text, f"option {key}={value!r}: {exc}") from None
+                raise _bad(text, f"option {key}={value!r}: {exc}", forms=False) from None
     if kind in ("cameras", "video"):
         what = "two devices" if kind == "cameras" else "two video files"
         parts = [p.strip() for p in body.split(",", 1)] if body else []

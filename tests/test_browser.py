@@ -443,10 +443,14 @@ def test_the_dynamic_list_shows_each_targets_curvatures_as_the_api_gives_them(
         unc = tg["uncertainty"]
         want = f"{unc['lam1']:.2f}/{unc['lam2']:.2f}"
         assert unc["lam1"] >= unc["lam2"]
+        kappa = tg["disparity_curvature"]  # the registration's confidence, its own column
+        want_kappa = "-" if kappa is None else f"{kappa:.2f}"
         row = page.locator(f'#otelo-dynamic-list tr[data-target-id="{tg["id"]}"]')
+        cells = row.locator("td")
         assert _wait(lambda: row.count() == 1 and want in row.inner_text(), timeout=5), want
+        assert cells.nth(8).inner_text() == want and cells.nth(9).inner_text() == want_kappa
         head = page.locator("#otelo-dynamic-list tr").first.inner_text()
-        assert "λ1/λ2" in head
+        assert "λ1/λ2" in head and "κd" in head
     finally:
         api.post("/api/control/resume")
 

@@ -131,6 +131,9 @@ def summarise(res: FrameResult) -> FrameSummary:
                 "curvature": None
                 if tg.uncertainty is None
                 else (tg.uncertainty.lam1, tg.uncertainty.lam2),
+                # the registration's confidence: its correlation peak's curvature along the
+                # epipolar line (section 4); None where the disparity is void
+                "disparity_curvature": tg.disparity_curvature,
             }
             for tg in res.targets
         ),

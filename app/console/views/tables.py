@@ -83,6 +83,7 @@ def dynamic_list_html(
         "a5 disp",
         "I",
         "λ1/λ2",
+        "κd",
         "status",
     ]
     rows = []
@@ -103,6 +104,8 @@ def dynamic_list_html(
             *[f"<td {_TD}>{_fmt(tg['terms'].get(k))}</td>" for k in terms],
             f"<td {_TD}><b>{_fmt(tg['interest'])}</b></td>",
             f"<td {_TD} title='{_CURVATURE_HINT}'>{_curvature(tg.get('curvature'))}</td>",
+            f"<td {_TD} title='{_DISPARITY_HINT}'>"
+            f"{_disparity_confidence(tg.get('disparity_curvature'))}</td>",
             f"<td style='text-align:left;padding:1px 3px'>{html.escape(text)}</td>",
         ]
         click = ""
@@ -130,6 +133,17 @@ _CURVATURE_HINT = (
     "curvatures of the SSD/SSP match at its minimum (eq. 16): large is a well placed "
     "pattern; a small second one, a pattern that slides along an edge"
 )
+
+
+_DISPARITY_HINT = (
+    "curvature of the registration's correlation peak along the epipolar line (section 4, "
+    "per px^2): sharp is a well placed disparity; - where it is void"
+)
+
+
+def _disparity_confidence(kappa: Any) -> str:
+    """A target's disparity curvature to 2 decimals, ``-`` where its disparity is void."""
+    return "-" if kappa is None else _fmt(float(kappa), 2)
 
 
 def _curvature(pair: Any) -> str:

@@ -274,7 +274,7 @@ def serve(
     print(f"otelo: {what} at {fps:g} fps, parameters: preset {chosen}")
     print(f"  console  {handle.console_url}")
     print(f"  API      {handle.api_url}/api  (OpenAPI: {handle.api_url}/docs)")
-    print(f"  bench    {handle.api_url}/   (MJPEG streams and state)")
+    print(f"  streams  {handle.api_url}/   (a small page: both MJPEG streams and the state)")
     print(f"  recordings {Path(recordings_dir).resolve()}, presets {Path(presets_dir).resolve()}")
     if token:
         print("  the API requires the token: header 'Authorization: Bearer <token>' or ?token=")

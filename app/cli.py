@@ -22,12 +22,19 @@ from .params_cli import names_hint
 def _cmd_run(args: argparse.Namespace) -> int:
     from tracker import Params, format_table
 
-    if args.source is not None and not args.source.lower().startswith("sim:"):
+    if args.source is not None and not args.source.strip().lower().startswith("sim:"):
         given = _scenario_only(args)
         if given:  # a video had run whole under --duration 3, into vtest's kept-back frames
             print(
                 f"otelo run: {given} is for a simulated scenario (--scenario or --source sim:X), "
                 f"not --source {args.source}{_SOURCE_HINT.get(given, '')}",
+                file=sys.stderr,
+            )
+            return 2
+        if args.duration is not None and "duration=" in args.source.partition("?")[2]:
+            print(
+                "otelo run: --duration and the source's own duration= both set the still "
+                "image's world length; give one",
                 file=sys.stderr,
             )
             return 2
@@ -183,6 +190,17 @@ def _described(args: argparse.Namespace, preset: str) -> str:
     return base + (f" with {', '.join(args.set)}" if args.set else "")
 
 
+def _processed(report: dict[str, Any]) -> str:
+    """How many of a run's frames were processed, and why not the rest, if any."""
+    done = report["processed_frames"]
+    if done >= report["frames"]:
+        return f"{done} processed"
+    return (
+        f"{done} processed; the rest arrived during a ballistic motion or as the reference "
+        "after one"
+    )
+
+
 def _source_params(args: argparse.Namespace, fps: float) -> str:
     """The parameters of a ``--source`` run in words (:func:`_described`): the file, the
     preset given, or the source's own set (a recording's, else its frame rate's preset)."""
@@ -303,8 +321,7 @@ def _cmd_run_source(args: argparse.Namespace) -> int:
         return 2
     print(
         f"source {args.source}: {report['frames']} frames at {report['fps']:g} fps "
-        f"({report['processed_frames']} processed; the rest arrived during a ballistic motion "
-        f"or as the reference after one), parameters {_source_params(args, report['fps'])}: "
+        f"({_processed(report)}), parameters {_source_params(args, report['fps'])}: "
         f"{report['pairs_per_s']:.0f} pairs/s, "
         f"{counted(report['reorientations'], 'reorientation')}"
     )

@@ -82,7 +82,7 @@ def load_truth(path: str | Path) -> np.ndarray:
         try:
             with np.load(p) as z:
                 gt = np.asarray(z[z.files[0]], np.float32)
-        except (OSError, ValueError, IndexError) as exc:
+        except (OSError, ValueError, IndexError, TypeError) as exc:  # TypeError: a .npy file
             raise ValueError(f"GT: cannot read {p} as NPZ ({exc})") from None
     elif p.suffix.lower() == ".pfm":
         gt = _read_pfm(p)
@@ -91,10 +91,10 @@ def load_truth(path: str | Path) -> np.ndarray:
         if raw is None:
             raise ValueError(f"GT: cannot read {p}; expected {TRUTH_FORMATS}")
         gt = raw.astype(np.float32) / (256.0 if raw.dtype == np.uint16 else 1.0)
-    if gt.ndim != 2:  # a colour image given as the truth
+    if gt.ndim != 2:  # a colour image given as the truth, say
         raise ValueError(
-            f"GT: {p} has {gt.shape[2] if gt.ndim == 3 else gt.ndim} channels; a disparity "
-            f"map has one ({TRUTH_FORMATS})"
+            f"GT: {p} is {' x '.join(map(str, gt.shape))}; a disparity map is one channel, "
+            f"H x W ({TRUTH_FORMATS})"
         )
     gt = gt.copy()
     gt[~np.isfinite(gt) | (gt <= 0)] = np.nan
@@ -111,6 +111,8 @@ def _read_pfm(path: Path) -> np.ndarray:
             scale = float(f.readline())
         except ValueError:
             raise ValueError(f"GT: {path}: the PFM header's size or scale is unreadable") from None
+        if w <= 0 or h <= 0:
+            raise ValueError(f"GT: {path}: the PFM header's size {w} x {h} is not positive")
         data = np.fromfile(f, "<f4" if scale < 0 else ">f4")
     channels = 3 if kind == b"PF" else 1
     if data.size < w * h * channels:
@@ -355,10 +357,16 @@ def _legend(width: int, title: str = "") -> np.ndarray:
     under ``title`` when one is given."""
     rows = 2 if title else 1
     strip = np.full((LEGEND_ROW * rows, width, 3), 255, np.uint8)
-    if title:
-        cv2.putText(strip, title, (6, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
+    if title:  # shrunk to the strip's width (a narrow pair's title had been cut off)
+        scale = 0.4
+        while scale > 0.2 and cv2.getTextSize(title, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0] > (
+            width - 12
+        ):
+            scale *= 0.95
+        cv2.putText(strip, title, (6, 15), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 1)
     y = LEGEND_ROW * (rows - 1) + 11
     x = 6
+    step = min(96, (width - 12) // 4)  # the four marks fit a narrow pair's picture too
     for text, colour in (
         ("<= 1 px", ERROR_COLOURS[0][1]),
         ("1-2 px", ERROR_COLOURS[1][1]),
@@ -370,7 +378,7 @@ def _legend(width: int, title: str = "") -> np.ndarray:
         else:
             cv2.circle(strip, (x + 4, y), 4, colour, -1)
         cv2.putText(strip, text, (x + 12, y + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1)
-        x += 96
+        x += step
     return strip
 
 

@@ -323,6 +323,7 @@ def test_otelo_run_source_sweep_prints_and_writes_the_report(
         (["run", "--source", "virtual:w.avi", "--seed", "3"], "--seed is for a simulated"),
         (["run", "--source", "frames:d", "--speed-scale", "5"], "--speed-scale is for a simu"),
         (["run", "--source", "virtual:x.png", "--rendering", "classic"], "--rendering is for"),
+        (["run", "--source", "virtual:x.png?duration=5", "--duration", "3"], "give one"),
     ],
 )
 def test_otelo_run_source_refuses_bad_input_with_the_field(

@@ -149,7 +149,7 @@ def test_parse_good_forms() -> None:
         ("video:left.avi", "video: needs two video files"),
         ("sbs-video:", "sbs-video: needs a file"),
         ("frames:", "frames: needs a folder"),
-        ("virtual:w.avi?zoom=2", "unknown option 'zoom' for virtual"),
+        ("virtual:w.avi?zoom=2", "unknown option 'zoom' for virtual; known: border, "),
         ("virtual:w.avi?scale=-1", "option scale='-1': expected a positive number"),
         ("video:a.avi,b.avi?loop=maybe", "option loop='maybe': expected 0 or 1"),
         ("cameras:0,1?size=640", "expected WIDTHxHEIGHT"),
@@ -172,7 +172,7 @@ def test_a_misspelt_option_is_pointed_to_its_name() -> None:
     with pytest.raises(SourceError) as err:
         parse_source("virtual:w.avi?scal=2")
     assert str(err.value).startswith(
-        "bad source 'virtual:w.avi?scal=2': unknown option 'scal' for virtual: (did you mean "
+        "bad source 'virtual:w.avi?scal=2': unknown option 'scal' for virtual (did you mean "
         "scale?); known: "
     )
 

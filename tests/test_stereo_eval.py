@@ -136,11 +136,17 @@ def test_eval_stereo_refuses_truth_and_picture_it_cannot_use_before_the_run(
     short.write_bytes(b"Pf\n741 500\n-1.0\n" + np.zeros(10, "<f4").tobytes())
     npy = tmp_path / "d.npy"
     np.save(npy, np.zeros((2, 2)))
+    fake = tmp_path / "fake.npz"  # a .npy file under an .npz name: np.load gives no archive
+    fake.write_bytes(npy.read_bytes())
+    negative = tmp_path / "neg.pfm"
+    negative.write_bytes(b"Pf\n-3 2\n-1.0\n" + np.zeros(6, "<f4").tobytes())
     out = tmp_path / "r.json"
     for gt, said in [
-        (files[0], f"GT: {files[0]} has 3 channels; a disparity map has one (PFM, PNG"),
+        (files[0], f"GT: {files[0]} is 500 x 741 x 3; a disparity map is one channel, H x W"),
         (str(short), f"GT: {short}: truncated PFM (10 of 370500 values for 741 x 500)"),
         (str(npy), f"GT: cannot read {npy}; expected PFM, PNG (16-bit: 1/256 px; 8-bit"),
+        (str(fake), f"GT: cannot read {fake} as NPZ ("),
+        (str(negative), f"GT: {negative}: the PFM header's size -3 x 2 is not positive"),
     ]:
         assert main(["eval-stereo", *files, gt, "--json", str(out)]) == 2
         err = capsys.readouterr().err

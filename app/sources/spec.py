@@ -246,7 +246,7 @@ def parse_source(spec: str) -> SourceSpec | None:
                 near = difflib.get_close_matches(key, sorted(_OPTIONS[kind]), n=1)
                 hint = f" (did you mean {near[0]}?)" if near else ""
                 raise _bad(
-                    text, f"unknown option {key!r} for {kind}:{hint}; known: {allowed}", forms=False
+                    text, f"unknown option {key!r} for {kind}{hint}; known: {allowed}", forms=False
                 )
             if not eq:
                 raise _bad(text, f"option {key!r} needs a value ({key}=...)", forms=False)

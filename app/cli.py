@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import sys
 from pathlib import Path
@@ -97,20 +98,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-SCENARIO_DEFAULTS: dict[str, Any] = {
-    "fps": 25.0,
-    "duration": 120.0,
-    "seed": 1,
-    "speed_scale": 1.0,
-    "rendering": "real",
-}
-"""``otelo run``'s options that set a simulated scenario, and their defaults. Given with
-another ``--source`` they are refused (:func:`_scenario_only`); ``--duration`` is also a
-still image's world length (``virtual:IMAGE``, :data:`STILL_SECONDS`)."""
+SCENARIO_OPTIONS = ("fps", "duration", "seed", "speed_scale", "rendering")
+"""``otelo run``'s options that set a simulated scenario. Given with another ``--source``
+they are refused (:func:`_scenario_only`); ``--duration`` is also a still image's world
+length (``virtual:IMAGE``, :data:`STILL_SECONDS`)."""
 
-STILL_SECONDS = 120.0
+SCENARIO_DEFAULTS: dict[str, Any] = {
+    name: inspect.signature(run_scenario).parameters[name].default for name in SCENARIO_OPTIONS
+}
+"""Their defaults: :func:`app.headless.run_scenario`'s own (one home)."""
+
+STILL_SECONDS = SCENARIO_DEFAULTS["duration"]
 """Seconds of a still-image world (``otelo run --source virtual:IMAGE``) unless
-``--duration`` says."""
+``--duration`` says: a scenario's default length."""
 
 _SOURCE_HINT = {
     "--duration": " (a still image's world takes it, virtual:IMAGE; a video runs its own "
@@ -127,7 +127,7 @@ def _scenario_only(args: argparse.Namespace) -> str | None:
 
     if args.seeds is not None:
         return "--seeds"
-    for name in SCENARIO_DEFAULTS:
+    for name in SCENARIO_OPTIONS:
         if getattr(args, name) is None:
             continue
         if name == "duration" and is_still_world(args.source):
@@ -626,17 +626,20 @@ def _add_run(sub: Any) -> None:
         "--fps",
         type=positive,
         default=None,
-        help="a scenario's frame rate (default 25; 0.8 = the paper's)",
+        help=f"a scenario's frame rate (default {SCENARIO_DEFAULTS['fps']:g}; 0.8 = the paper's)",
     )
     r.add_argument(
         "--duration",
         type=positive,
         default=None,
-        help="seconds simulated, or of a still-image world, virtual:IMAGE (default 120; a "
-        "video runs its own frames: --frames N stops it)",
+        help="seconds simulated, or of a still-image world, virtual:IMAGE (default "
+        f"{STILL_SECONDS:g}; a video runs its own frames: --frames N stops it)",
     )
     r.add_argument(
-        "--seed", type=seed, default=None, help="the simulator's random seed (default 1)"
+        "--seed",
+        type=seed,
+        default=None,
+        help=f"the simulator's random seed (default {SCENARIO_DEFAULTS['seed']})",
     )
     r.add_argument(
         "--seeds",
@@ -655,7 +658,8 @@ def _add_run(sub: Any) -> None:
         "--speed-scale",
         type=positive,
         default=None,
-        help="a scenario's world speed factor (see tracker.sim; default 1 = realistic)",
+        help="a scenario's world speed factor (see tracker.sim; default "
+        f"{SCENARIO_DEFAULTS['speed_scale']:g} = realistic)",
     )
     r.add_argument("--params", help="JSON file of tracker parameters (overrides --preset)")
     r.add_argument(

@@ -119,8 +119,8 @@ def test_open_and_scrub(setup) -> None:
         page.keyboard.press("ArrowRight")
     assert _wait(lambda: session.review_state()["shown"] == 5, 5)
     assert _wait(lambda: _shows_frame(page, 5, n), 5)
-    text = page.locator("p", has_text="recorded frame index").first.inner_text()
-    assert f"recorded frame index {frames[5].index} " in text
+    text = page.locator("p", has_text="when it was recorded").first.inner_text()
+    assert f"the engine's frame {frames[5].index} when it was recorded " in text
     # through the API: the console follows (slider and text)
     api = httpx.Client(base_url=handle.api_url, timeout=10.0)
     before = _blob(page)
@@ -128,8 +128,8 @@ def test_open_and_scrub(setup) -> None:
     assert _wait(lambda: _shows_frame(page, 42, n), 5)
     assert _wait(lambda: float(slider.get_attribute("aria-valuenow")) == 42, 5)
     assert _wait(lambda: _blob(page) != before, 5)
-    text = page.locator("p", has_text="recorded frame index").first.inner_text()
-    assert f"recorded frame index {frames[42].index} " in text
+    text = page.locator("p", has_text="when it was recorded").first.inner_text()
+    assert f"the engine's frame {frames[42].index} when it was recorded " in text
     assert api.get("/api/state").json()["frame_index"] == frames[42].index
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "console-review.png"))

@@ -487,6 +487,9 @@ def test_compare_two_parameter_sets(run: Run) -> None:
     section = md.split("## Differing frames", 1)[1]
     rows = [ln for ln in section.splitlines() if ln.startswith("| ")]
     assert len(rows) == 1 + cmp["differing_frames"] and "more |" not in section  # + header
+    assert "None" not in md  # no target is "-" (a new-user trial read None/1/ballistic)
+    if any(d["a"]["selected_id"] is None for d in cmp["differences"]):
+        assert "| -/" in section
     # both runs' curves side by side: six rows of two panels, each run's reorientations
     from app.figure11 import compare_figure
 

@@ -120,6 +120,11 @@ def test_run_never_overwrites_a_recording(tmp_path, capsys) -> None:
     err = capsys.readouterr().err
     assert f"otelo run: --record {taken}: a file is there; a recording is never overwritten" in err
     assert taken.read_bytes() == b"kept"
+    # a folder is said to be one (a new-user trial: "a file is there")
+    assert main(["run", "--scenario", "A", "--duration", "0.2", "--record", str(tmp_path)]) == 2
+    assert f"otelo run: --record {tmp_path}: is a folder; give a file name" in (
+        capsys.readouterr().err
+    )
     blocked = tmp_path / "file"
     blocked.write_text("")
     assert (

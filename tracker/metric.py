@@ -64,6 +64,7 @@ __all__ = [
     "truth_lines",
     "percent",
     "counted",
+    "id_text",
     "table_rows",
     "N_T_FOOTNOTE",
     "TARGET_FIELDS",
@@ -544,6 +545,11 @@ def _columns(report: dict[str, Any], top: int) -> list[dict[str, Any]]:
 def counted(n: int, noun: str) -> str:
     """``n noun``, the noun plural unless ``n`` is 1 ("1 reorientation", "3 reorientations")."""
     return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
+def id_text(target_id: int | None) -> str:
+    """A target id in a report or the console, ``-`` for none (Python's ``None`` had shown)."""
+    return "-" if target_id is None else str(target_id)
 
 
 def percent(v: float | None) -> str:

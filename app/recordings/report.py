@@ -38,6 +38,7 @@ from tracker.metric import (
     TARGET_FIELDS,
     counted,
     hidden_note,
+    id_text,
     table_rows,
     truth_lines,
 )
@@ -301,7 +302,7 @@ def format_compare_md(cmp: dict[str, Any], top: int = 5, max_rows: int | None = 
     for name in ("a", "b"):
         run = cmp[name]
         re_list = ", ".join(
-            f"{r['t_rec']:.2f} s -> {r['tracked_id']}" for r in run["reorientations"]
+            f"{r['t_rec']:.2f} s -> {id_text(r['tracked_id'])}" for r in run["reorientations"]
         )
         lines += [
             "",
@@ -324,8 +325,9 @@ def format_compare_md(cmp: dict[str, Any], top: int = 5, max_rows: int | None = 
         for d in cmp["differences"][:max_rows]:  # [:None]: every one
             a, b = d["a"], d["b"]
             lines.append(
-                f"| {d['frame']} | {d['t_rec']:.2f} | {a['selected_id']}/{a['tracked_id']}/"
-                f"{a['motion']} | {b['selected_id']}/{b['tracked_id']}/{b['motion']} |"
+                f"| {d['frame']} | {d['t_rec']:.2f} | {id_text(a['selected_id'])}/"
+                f"{id_text(a['tracked_id'])}/{a['motion']} | {id_text(b['selected_id'])}/"
+                f"{id_text(b['tracked_id'])}/{b['motion']} |"
             )
         if max_rows is not None and len(cmp["differences"]) > max_rows:
             lines.append(f"| ... | {len(cmp['differences']) - max_rows} more | | |")

@@ -109,6 +109,8 @@ def _opened(path: Path) -> _Unbuffered:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise RecordingPathError(f"{path}: cannot make its folder ({exc.strerror})") from None
+    if path.is_dir():  # a folder had been said to be "a file there"
+        raise RecordingPathError(f"{path}: is a folder; give a file name") from None
     try:
         return _Unbuffered(path)
     except FileExistsError:

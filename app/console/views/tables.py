@@ -13,7 +13,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-from tracker.metric import N_T_FOOTNOTE, counted
+from tracker.metric import N_T_FOOTNOTE, counted, id_text
 
 from .plots import target_colour
 
@@ -295,8 +295,8 @@ def head_markdown(result: Any, counts: dict[str, int] | None) -> str:
         f"| vergence non-dominant (right) | {deg(h.verg_nondom)} | {deg(h.verg_nondom_vel)} | "
         f"{c.get('verg_nondom', '-')} |",
         "",
-        f"Command: {result.command.kind}; tracked: {result.tracked_id}; "
-        f"selected: {result.selected_id}",
+        f"Command: {result.command.kind}; tracked: {id_text(result.tracked_id)}; "
+        f"selected: {id_text(result.selected_id)}",
     ]
     return "\n".join(lines)
 
@@ -329,7 +329,7 @@ def review_markdown(state: dict[str, Any] | None, result: Any) -> str:
         )
     if state.get("frame_index") is not None:
         lines.append(
-            f"recorded frame index {state['frame_index']} · {_since(state)} · "
+            f"the engine's frame {state['frame_index']} when it was recorded · {_since(state)} · "
             f"tracker frame {state['tracker_frame']}"
         )
     if result is not None:
@@ -338,7 +338,7 @@ def review_markdown(state: dict[str, Any] | None, result: Any) -> str:
         lines.append(
             f"command the tracker {what}: **{c.kind}** (tilt {c.tilt:+.4f}, vergence "
             f"dom {c.verg_dom:+.4f}, non-dom {c.verg_nondom:+.4f}; counts {tuple(c.counts)}) · "
-            f"selected {result.selected_id} · tracked {result.tracked_id}"
+            f"selected {id_text(result.selected_id)} · tracked {id_text(result.tracked_id)}"
         )
     lines.append(f"`{html.escape(str(state.get('path', '')))}`")
     return "\n\n".join(lines)
@@ -412,7 +412,7 @@ def _lock_table(rep: dict[str, Any], top: int = 5) -> str:
 def _reorient_table(items: Sequence[dict[str, Any]], top: int = 12) -> str:
     rows = [
         f"<tr><td {_TD}>{r['frame']}</td><td {_TD}>{r['t_rec']:.2f}</td>"
-        f"<td {_TD}>{r['tracked_id']}</td></tr>"
+        f"<td {_TD}>{id_text(r['tracked_id'])}</td></tr>"
         for r in list(items)[:top]
     ] or ["<tr><td colspan='3'>none</td></tr>"]
     more = f"<tr><td colspan='3'>... {len(items) - top} more</td></tr>" if len(items) > top else ""
@@ -430,7 +430,8 @@ def compare_html(cmp: dict[str, Any], max_rows: int = 30) -> str:
     ]
     rows = [
         f"<tr data-frame='{d['seq']}'><td {_TD}>{d['seq']}</td><td {_TD}>{d['t_rec']:.2f}</td>"
-        f"<td {_TD}>{d['a']['selected_id']}</td><td {_TD}>{d['b']['selected_id']}</td>"
+        f"<td {_TD}>{id_text(d['a']['selected_id'])}</td>"
+        f"<td {_TD}>{id_text(d['b']['selected_id'])}</td>"
         f"<td {_TD}>{html.escape(str(d['a']['motion']))}</td>"
         f"<td {_TD}>{html.escape(str(d['b']['motion']))}</td></tr>"
         for d in diffs[:max_rows]

@@ -27,6 +27,7 @@ from tests.chromium import (
     wait_for,
 )
 from tracker import Params
+from tracker.metric import id_text
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
@@ -159,7 +160,7 @@ def test_rerun_weight_change_follows_compare(setup) -> None:
     api = httpx.Client(base_url=handle.api_url, timeout=10.0)
     api.post("/api/review/seek", json={"frame": k})
     assert session.review_wait(20)
-    want_a = f"selected {d['a']['selected_id']} "
+    want_a = f"selected {id_text(d['a']['selected_id'])} "
     cmd = page.locator("p", has_text="command the tracker would give")
     assert _wait(lambda: _shows_frame(page, k, n) and want_a in cmd.first.inner_text(), 10)
     page.get_by_role("tab", name="Parameters").click()
@@ -169,7 +170,7 @@ def test_rerun_weight_change_follows_compare(setup) -> None:
     assert session.review_wait(20)
     assert session.latest().result.selected_id == d["b"]["selected_id"]
     page.get_by_role("tab", name="Review").click()
-    want_b = f"selected {d['b']['selected_id']} "
+    want_b = f"selected {id_text(d['b']['selected_id'])} "
     assert _wait(lambda: _shows_frame(page, k, n) and want_b in cmd.first.inner_text(), 10)
     # the Compare folder shows the same prediction
     page.get_by_role("button", name="Compare recorded vs current parameters").click()

@@ -16,7 +16,7 @@ from tracker.metric import counted, percent, truth_lines
 from tracker.params import PRESETS
 
 from .argtypes import at_least_one, output_error, port, positive, seed
-from .headless import run_scenario
+from .headless import own_duration, run_scenario
 from .params_cli import names_hint
 
 
@@ -32,7 +32,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return 2
-        if args.duration is not None and "duration=" in args.source.partition("?")[2]:
+        if args.duration is not None and own_duration(args.source):
             print(
                 "otelo run: --duration and the source's own duration= both set the still "
                 "image's world length; give one",
@@ -184,10 +184,11 @@ _BAD: Any = object()
 use (the error is printed)."""
 
 
-def _described(args: argparse.Namespace, preset: str) -> str:
-    """The parameters of a run in words: the file or preset, and the ``--set`` changes."""
-    base = args.params or f"preset {preset}"
-    return base + (f" with {', '.join(args.set)}" if args.set else "")
+def _described(args: argparse.Namespace, preset: str, base: str | None = None) -> str:
+    """The parameters of a run in words: the file, else ``base`` or the preset, and the
+    ``--set`` changes."""
+    text = args.params or base or f"preset {preset}"
+    return text + (f" with {', '.join(args.set)}" if args.set else "")
 
 
 def _processed(report: dict[str, Any]) -> str:
@@ -209,8 +210,7 @@ def _source_params(args: argparse.Namespace, fps: float) -> str:
     if args.params or args.preset != "auto":
         return _described(args, args.preset)
     if args.source.strip().lower().startswith("replay:"):
-        own = "the recording's own set"
-        return own + (f" with {', '.join(args.set)}" if args.set else "")
+        return _described(args, "", base="the recording's own set")
     return _described(args, Params.rate_preset(fps))
 
 

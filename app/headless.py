@@ -29,7 +29,15 @@ from .environment import package_versions
 from .evaluate import ForegroundTruth, SweepScore, SweepSource, TruthScore
 from .progress import Progress
 
-__all__ = ["RunOptions", "run_source", "run_scenario", "with_changes", "VIRTUAL_FAULTS"]
+__all__ = [
+    "RunOptions",
+    "run_source",
+    "run_scenario",
+    "with_changes",
+    "is_still_world",
+    "own_duration",
+    "VIRTUAL_FAULTS",
+]
 
 VIRTUAL_FAULTS = ("encoder_noise", "encoder_delay", "optical_offset")
 """Faults a virtual head takes (the simulator takes these and more)."""
@@ -313,6 +321,11 @@ def is_still_world(spec: str) -> bool:
     )
 
 
+def own_duration(spec: str) -> bool:
+    """Whether a source string gives its own ``duration=`` option (after its ``?``)."""
+    return "duration=" in spec.partition("?")[2]
+
+
 def _duration(spec: str, opts: RunOptions) -> dict[str, float]:
-    """``duration`` for an image world unless the string gives one."""
-    return {} if "duration=" in spec else {"duration": opts.duration}
+    """``duration`` for an image world unless the string gives one (:func:`own_duration`)."""
+    return {} if own_duration(spec) else {"duration": opts.duration}

@@ -446,7 +446,7 @@ def cmd_eval_stereo(args: Any) -> int:
     pts = grid_points(case.left, case.truth)
     ours = evaluate(case, params, pts)
     ref = sgbm_scores(case, pts)
-    label = f"otelo ({params.disparity_matcher})"
+    label = _label(params)
     result = {
         "width": args.width,
         **_measured(args, params),
@@ -500,7 +500,6 @@ def cmd_eval_stereo(args: Any) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=1))
         print(f"result written to {args.json}")
-    r = result["otelo"]
     title = (
         f"{label} at {args.width} px: within 1 px {_pc(r['within_1px'])}, gross "
         f"{_pc(r['gross'])}, void {_pc(r['void'])} of {r['points']} points"
@@ -510,6 +509,11 @@ def cmd_eval_stereo(args: Any) -> int:
         return 1
     print(f"picture: {where}")
     return 0
+
+
+def _label(params: Params) -> str:
+    """How a result names the tracker's registration: ``otelo (MATCHER)``."""
+    return f"otelo ({params.disparity_matcher})"
 
 
 def _measured(args: Any, params: Params) -> dict[str, Any]:
@@ -550,7 +554,7 @@ def _chessboard_command(args: Any, params: Params) -> int:
         raise ValueError(f"--chessboard: no leftNN.jpg / rightNN.jpg pairs in {folder}")
     r = chessboard_scores(pairs, params, args.width)
     print(
-        f"otelo ({params.disparity_matcher}) {r['points']} corners of {r['pairs_used']} pairs: "
+        f"{_label(params)} {r['points']} corners of {r['pairs_used']} pairs: "
         "within 1 px "
         f"{_pc(r['within_1px'])} of non-void, gross (> 2 px) {_pc(r['gross'])}, "
         f"void {_pc(r['void'])}"
